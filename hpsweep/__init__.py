@@ -1,0 +1,14 @@
+"""hpsweep: Monte Carlo parameter sweeps of a quarter car with a hydropneumatic spring.
+
+Notebook use::
+
+    from hpsweep import Model, Road, Run, simulate
+    df = simulate(Model(charge_pressure=5e6), Road(iso_class="D"), Run(seeds=64))
+"""
+
+from .engine import METRICS, simulate, simulate_history
+from .params import Model, ParameterError, Road, Run
+
+__version__ = "0.1.0"
+
+__all__ = ["METRICS", "Model", "ParameterError", "Road", "Run", "simulate", "simulate_history", "__version__"]

@@ -1,0 +1,265 @@
+"""Fixed-step RK4 for the quarter car, batched across trajectories (SPEC §1.3, §1.5).
+
+Layout
+------
+A batch is ``P`` parameter points x ``S`` seeds, the seeds in groups of
+``LANES``. The time loop runs inside the (point, group) loops and the
+innermost loop runs over the lanes of one group: the point's parameters are
+loop-invariant scalars and the road noise ``noise[k, :]`` is one row shared by
+every point (common random numbers), so LLVM vectorises across trajectories.
+
+Unit-free arrays only; :mod:`hpsweep.engine` packs and validates.
+
+The suspension force ``F`` at the current state is carried between steps
+(first-same-as-last): it is the k1 stage of the next step and the body
+acceleration sample of this one, so a step costs four force evaluations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._numba import jit
+from .vecmath import pow_1_75, pow_positive
+
+# --- parameter vector of one point ------------------------------------------------
+P_INV_MS = 0  # 1/m_s [1/kg]
+P_INV_MU = 1  # 1/m_u [1/kg]
+P_KT = 2  # tyre stiffness [N/m]
+P_W = 3  # static load of the gas spring W [N] (0 for the linear model)
+P_ALPHA = 4  # a/H0 [1/m] (0 for the linear model)
+P_NEG_R = 5  # -r [-]
+P_C_REB = 6  # rebound coefficient [N (s/m)^1.75]
+P_C_COM = 7  # compression coefficient [N (s/m)^1.75]
+P_K_LIN = 8  # linear spring [N/m] (0 for the hydropneumatic model)
+P_C_LIN = 9  # linear damper [N s/m] (0 for the hydropneumatic model)
+P_STROKE = 10  # stroke limit [m]
+P_LIFT = 11  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
+P_PHI = 12  # road decay per step [-]
+P_Q = 13  # road innovation scale per step [m]
+P_SIGMA = 14  # road standard deviation [m]
+N_PARAM = 15
+
+# --- rows of the work array: state, accumulators, status --------------------------
+W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = range(6)  # z_s, ż_s, z_u, ż_u, z_r, suspension force (FSAL)
+W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = range(6, 12)  # sums of squares, max |x|, counts
+W_STATUS = 12  # status code as a float
+N_WORK = 13
+LANES = 16  # trajectories per group; a compile-time constant so row offsets are known to LLVM
+OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
+STATUS_NAMES = ("ok", "bottomed_out", "non_finite")
+
+# --- trace channels --------------------------------------------------------------
+TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "damper_force")
+N_TRACE = len(TRACE_CHANNELS)
+
+
+@jit(inline="always")
+def strut_forces(x, v, fp):
+    """Spring and damper parts of the strut force at deflection ``x``, velocity ``v``.
+
+    ``fp = (W, alpha, -r, C_reb, C_com, K_lin, C_lin)``. The spring part is
+    ``W((1 - alpha x)^-r - 1) + K_lin x`` (eq. 6 minus the static load), the
+    damper part ``±C |v|^1.75 + C_lin v`` (SPEC §1.2); one of the two models has
+    zero coefficients, so one branch-free formula serves both. Returns
+    ``(spring, damper, collapsed)``; on collapse (``1 - alpha x <= 0``) the gas
+    term is evaluated at ``u = 1`` to stay finite and the caller stops the
+    trajectory.
+    """
+    w, alpha, neg_r, c_reb, c_com, k_lin, c_lin = fp
+    u = 1.0 - alpha * x
+    collapsed = u <= 0.0
+    u = 1.0 if collapsed else u
+    spring = w * (pow_positive(u, neg_r) - 1.0) + k_lin * x
+    coefficient = c_reb if v >= 0.0 else -c_com
+    damper = coefficient * pow_1_75(abs(v)) + c_lin * v
+    return spring, damper, collapsed
+
+
+@jit(inline="always")
+def suspension_force(zs, vs, zu, vu, fp):
+    """Suspension force on the body ``F = F_gas - W - F_d`` (SPEC §1.3) and the collapse flag."""
+    spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
+    return spring - damper, collapsed
+
+
+@jit(inline="always")
+def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, fp):
+    """One classical RK4 step of the four vehicle states (SPEC §1.5).
+
+    ``f`` is the suspension force at the current state (FSAL), ``zr0, zrm,
+    zr1`` the road at the stage times t, t+dt/2, t+dt. Returns the new state,
+    the suspension force there, and whether any stage collapsed the gas.
+    """
+    h = 0.5 * dt
+    a1s = f * inv_ms
+    a1u = (-f - kt * (zu - zr0)) * inv_mu
+
+    zs2 = zs + h * vs
+    vs2 = vs + h * a1s
+    zu2 = zu + h * vu
+    vu2 = vu + h * a1u
+    f2, c2 = suspension_force(zs2, vs2, zu2, vu2, fp)
+    a2s = f2 * inv_ms
+    a2u = (-f2 - kt * (zu2 - zrm)) * inv_mu
+
+    zs3 = zs + h * vs2
+    vs3 = vs + h * a2s
+    zu3 = zu + h * vu2
+    vu3 = vu + h * a2u
+    f3, c3 = suspension_force(zs3, vs3, zu3, vu3, fp)
+    a3s = f3 * inv_ms
+    a3u = (-f3 - kt * (zu3 - zrm)) * inv_mu
+
+    zs4 = zs + dt * vs3
+    vs4 = vs + dt * a3s
+    zu4 = zu + dt * vu3
+    vu4 = vu + dt * a3u
+    f4, c4 = suspension_force(zs4, vs4, zu4, vu4, fp)
+    a4s = f4 * inv_ms
+    a4u = (-f4 - kt * (zu4 - zr1)) * inv_mu
+
+    w = dt / 6.0
+    zs_n = zs + w * (vs + 2.0 * vs2 + 2.0 * vs3 + vs4)
+    vs_n = vs + w * (a1s + 2.0 * a2s + 2.0 * a3s + a4s)
+    zu_n = zu + w * (vu + 2.0 * vu2 + 2.0 * vu3 + vu4)
+    vu_n = vu + w * (a1u + 2.0 * a2u + 2.0 * a3u + a4u)
+    f_n, c5 = suspension_force(zs_n, vs_n, zu_n, vu_n, fp)
+    return zs_n, vs_n, zu_n, vu_n, f_n, c2 | c3 | c4 | c5
+
+
+@jit(inline="always")
+def _force_params(prm):
+    return (prm[P_W], prm[P_ALPHA], prm[P_NEG_R], prm[P_C_REB], prm[P_C_COM], prm[P_K_LIN], prm[P_C_LIN])
+
+
+@jit
+def advance_block(work, params, noise, first_step, warmup_steps, dt):
+    """Advance every trajectory of a batch by ``noise.shape[0]`` steps, in place.
+
+    Parameters
+    ----------
+    work : float64[P * G * N_WORK * LANES], flat; see :func:`work_index`.
+        Trajectory ``s = g * LANES + l`` of point ``p`` keeps its state,
+        accumulators and status in rows ``0 .. N_WORK-1`` of lane ``l`` of
+        group ``g``. One flat array with compile-time row offsets lets LLVM
+        prove that the lanes are independent and vectorise across them (with
+        separate arrays it gives up: "too many memory checks needed").
+    params : float64[P, N_PARAM]
+    noise : float64[G * K * LANES], flat ``[G, K, LANES]``: standard normal
+        road innovations of steps ``first_step .. first_step+K-1``; lane ``l``
+        of group ``g`` belongs to seed ``g * LANES + l`` and is shared by every
+        point (common random numbers)
+    first_step, warmup_steps : step index of noise row 0; a step with index
+        ``< warmup_steps`` ends inside the warm-up and is not sampled
+    dt : time step [s]
+    """
+    n_points = params.shape[0]
+    n_groups = work.shape[0] // (n_points * N_WORK * LANES)
+    n_steps = noise.shape[0] // (n_groups * LANES)
+    for p in range(n_points):
+        prm = params[p]
+        inv_ms = prm[P_INV_MS]
+        inv_mu = prm[P_INV_MU]
+        kt = prm[P_KT]
+        fp = _force_params(prm)
+        stroke = prm[P_STROKE]
+        lift = prm[P_LIFT]
+        phi = prm[P_PHI]
+        q = prm[P_Q]
+        for g in range(n_groups):
+            # Views starting at the group: every index below is then a
+            # non-negative constant offset plus a loop counter, so numba emits
+            # no wraparound select and LLVM sees plain affine addresses.
+            b0 = (p * n_groups + g) * (N_WORK * LANES)
+            lane = work[b0 : b0 + N_WORK * LANES]
+            xi = noise[g * n_steps * LANES : (g + 1) * n_steps * LANES]
+            for k in range(n_steps):
+                sampled = first_step + k >= warmup_steps
+                for l in range(LANES):
+                    zr0 = lane[W_ZR * LANES + l]
+                    zr1 = phi * zr0 + q * xi[k * LANES + l]
+                    zs, vs, zu, vu, f, collapsed = rk4_step(
+                        lane[W_ZS * LANES + l], lane[W_VS * LANES + l],
+                        lane[W_ZU * LANES + l], lane[W_VU * LANES + l],
+                        lane[W_F * LANES + l], zr0, 0.5 * (zr0 + zr1), zr1,
+                        dt, inv_ms, inv_mu, kt, fp,
+                    )
+                    st = lane[W_STATUS * LANES + l]
+                    st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
+                    finite = abs(zs + vs + zu + vu + f) < np.inf
+                    st = float(NON_FINITE) if (not finite and st == OK) else st
+                    alive = st == OK
+                    # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane.
+                    lane[W_ZS * LANES + l] = zs if alive else 0.0
+                    lane[W_VS * LANES + l] = vs if alive else 0.0
+                    lane[W_ZU * LANES + l] = zu if alive else 0.0
+                    lane[W_VU * LANES + l] = vu if alive else 0.0
+                    lane[W_F * LANES + l] = f if alive else 0.0
+                    lane[W_ZR * LANES + l] = zr1
+                    lane[W_STATUS * LANES + l] = st
+                    use = alive and sampled
+                    a_s = f * inv_ms
+                    x = zu - zs
+                    d = zu - zr1
+                    ax = abs(x)
+                    i = W_BA2 * LANES + l
+                    lane[i] = lane[i] + (a_s * a_s if use else 0.0)
+                    i = W_X2 * LANES + l
+                    lane[i] = lane[i] + (x * x if use else 0.0)
+                    i = W_DTD2 * LANES + l
+                    lane[i] = lane[i] + (d * d if use else 0.0)
+                    i = W_PEAK * LANES + l
+                    lane[i] = ax if (use and ax > lane[i]) else lane[i]
+                    i = W_EXCEED * LANES + l
+                    lane[i] = lane[i] + (1.0 if (use and ax > stroke) else 0.0)
+                    i = W_LIFT * LANES + l
+                    lane[i] = lane[i] + (1.0 if (use and d > lift) else 0.0)
+
+
+@jit
+def trace(y0, road_ends, road_mids, prm, dt, out):
+    """Integrate one trajectory and record its time histories (for figures and tests).
+
+    Parameters
+    ----------
+    y0 : float64[4], initial ``z_s, ż_s, z_u, ż_u``
+    road_ends : float64[n+1], road at the step ends t_0 .. t_n
+    road_mids : float64[n], road at the step midpoints
+    prm : float64[N_PARAM]
+    dt : time step [s]
+    out : float64[n+1, N_TRACE], rows of :data:`TRACE_CHANNELS` at t_0 .. t_n
+
+    Returns the status code; rows after a failure are NaN.
+    """
+    inv_ms = prm[P_INV_MS]
+    inv_mu = prm[P_INV_MU]
+    kt = prm[P_KT]
+    fp = _force_params(prm)
+    zs, vs, zu, vu = y0[0], y0[1], y0[2], y0[3]
+    f, collapsed = suspension_force(zs, vs, zu, vu, fp)
+    status = BOTTOMED_OUT if collapsed else OK
+    n = road_mids.shape[0]
+    for k in range(n + 1):
+        if k > 0 and status == OK:
+            zs, vs, zu, vu, f, collapsed = rk4_step(
+                zs, vs, zu, vu, f, road_ends[k - 1], road_mids[k - 1], road_ends[k], dt, inv_ms, inv_mu, kt, fp
+            )
+            if collapsed:
+                status = BOTTOMED_OUT
+            elif not abs(zs + vs + zu + vu + f) < np.inf:
+                status = NON_FINITE
+        if status != OK:
+            out[k, :] = np.nan
+            continue
+        spring, damper, _ = strut_forces(zu - zs, vs - vu, fp)
+        out[k, 0] = zs
+        out[k, 1] = zu
+        out[k, 2] = road_ends[k]
+        out[k, 3] = zu - zs
+        out[k, 4] = vs - vu
+        out[k, 5] = f * inv_ms
+        out[k, 6] = (-f - kt * (zu - road_ends[k])) * inv_mu
+        out[k, 7] = spring
+        out[k, 8] = damper
+    return status

@@ -1,0 +1,162 @@
+"""The user layer over the kernel: pack validated parameters, drive the batch, collect metrics.
+
+``simulate(model, road, run)`` is the notebook entry point; :func:`run_batch`
+is what the sweep engine calls for one chunk (several points, a range of seeds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from .core import kernel as K
+from .core.noise import NoiseStreams
+from .params import Model, Road, Run
+from .physics.gas_spring import GRAVITY
+from .physics.road import road_update_coefficients
+
+METRICS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedance", "lift_off")
+METRIC_UNITS = {
+    "ba_rms": "m/s^2",
+    "sws_rms": "m",
+    "dtd_rms": "m",
+    "sws_peak": "m",
+    "stroke_exceedance": "1",
+    "lift_off": "1",
+}
+STATUS_NAMES = K.STATUS_NAMES
+BLOCK_STEPS = 2048  # noise block length: 2048 steps x 32 seeds = 0.5 MiB, cache-resident
+
+
+def pack_point(model: Model, road: Road, dt: float) -> np.ndarray:
+    """Unit-free parameter vector of one point for the kernel."""
+    prm = np.zeros(K.N_PARAM)
+    prm[K.P_INV_MS] = 1.0 / model.sprung_mass
+    prm[K.P_INV_MU] = 1.0 / model.unsprung_mass
+    prm[K.P_KT] = model.tyre_stiffness
+    if model.spring == "hydropneumatic":
+        prm[K.P_W] = model.weight
+        prm[K.P_ALPHA] = model.area_ratio / model.gas_height
+        prm[K.P_C_REB] = model.rebound_coefficient
+        prm[K.P_C_COM] = model.compression_coefficient
+    else:
+        prm[K.P_K_LIN] = model.effective_linear_stiffness
+        prm[K.P_C_LIN] = model.linear_damping
+    prm[K.P_NEG_R] = -model.polytropic_exponent
+    prm[K.P_STROKE] = model.stroke_limit
+    prm[K.P_LIFT] = (model.sprung_mass + model.unsprung_mass) * GRAVITY / model.tyre_stiffness
+    sigma = road.sigma
+    prm[K.P_PHI], prm[K.P_Q] = road_update_coefficients(sigma, road.f0, dt)
+    prm[K.P_SIGMA] = sigma
+    return prm
+
+
+def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, stop_seed: int,
+              block_steps: int = BLOCK_STEPS) -> dict[str, np.ndarray]:
+    """Simulate seeds ``first_seed .. stop_seed-1`` at every point; arrays shaped ``[P, S]``.
+
+    Memory is independent of the duration: noise is drawn in blocks and the
+    metrics are accumulated on the fly. Returns the metric columns (NaN where
+    the status is not ok) and ``status`` (int8 codes of ``STATUS_NAMES``).
+    """
+    params = np.stack([pack_point(m, r, run.dt) for m, r in points])
+    n_points, n_seeds = len(points), stop_seed - first_seed
+    n_groups = -(-n_seeds // K.LANES)
+    width = n_groups * K.LANES  # padding lanes see zero noise and a flat road
+    streams = NoiseStreams(run.seed, first_seed, stop_seed)
+    work = np.zeros((n_points, n_groups, K.N_WORK, K.LANES))
+    z0 = np.zeros(width)
+    z0[:n_seeds] = streams.initial()
+    work[:, :, K.W_ZR, :] = params[:, K.P_SIGMA, None, None] * z0.reshape(n_groups, K.LANES)
+    flat = work.reshape(-1)
+    noise = np.zeros((block_steps, width))
+    step = 0
+    while step < run.n_steps:
+        steps = min(block_steps, run.n_steps - step)
+        noise[:steps, :n_seeds] = streams.block(steps)
+        grouped = np.ascontiguousarray(noise[:steps].reshape(steps, n_groups, K.LANES).transpose(1, 0, 2))
+        K.advance_block(flat, params, grouped.reshape(-1), step, run.warmup_steps, run.dt)
+        step += steps
+    rows = work.transpose(2, 0, 1, 3).reshape(K.N_WORK, n_points, width)[:, :, :n_seeds]
+    n = run.n_steps - run.warmup_steps
+    out = {
+        "ba_rms": np.sqrt(rows[K.W_BA2] / n),
+        "sws_rms": np.sqrt(rows[K.W_X2] / n),
+        "dtd_rms": np.sqrt(rows[K.W_DTD2] / n),
+        "sws_peak": rows[K.W_PEAK].copy(),
+        "stroke_exceedance": rows[K.W_EXCEED] / n,
+        "lift_off": rows[K.W_LIFT] / n,
+    }
+    status = rows[K.W_STATUS].astype(np.int8)
+    failed = status != K.OK
+    for v in out.values():
+        v[failed] = np.nan
+    out["status"] = status
+    return out
+
+
+def batch_frame(result: dict[str, np.ndarray], first_seed: int, point_index: Sequence[int] | None = None) -> pd.DataFrame:
+    """Flatten a :func:`run_batch` result into one row per trajectory."""
+    n_points, n_seeds = result["status"].shape
+    points = np.arange(n_points) if point_index is None else np.asarray(point_index)
+    frame = pd.DataFrame({
+        "point": np.repeat(points, n_seeds).astype(np.int64),
+        "seed": np.tile(np.arange(first_seed, first_seed + n_seeds), n_points).astype(np.int64),
+    })
+    for name in METRICS:
+        frame[name] = result[name].reshape(-1)
+    frame["status"] = pd.Categorical.from_codes(result["status"].reshape(-1).astype(np.int64), categories=list(STATUS_NAMES))
+    return frame
+
+
+def simulate(model: Model | None = None, road: Road | None = None, run: Run | None = None,
+             seeds: range | None = None) -> pd.DataFrame:
+    """Monte Carlo ride metrics of one configuration, one row per trajectory.
+
+    Parameters
+    ----------
+    model, road, run : validated parameters (defaults: the paper's configuration)
+    seeds : trajectory indices (default ``range(run.seeds)``); results for a
+        given index are bit-identical however the indices are grouped
+
+    Returns
+    -------
+    DataFrame with ``seed``, the metric columns of :data:`METRICS` (SI units,
+    NaN unless ``status == "ok"``) and ``status``.
+    """
+    model, road, run = model or Model(), road or Road(), run or Run()
+    seeds = range(run.seeds) if seeds is None else seeds
+    if seeds.step != 1:
+        raise ValueError("seeds must be a contiguous range")
+    result = run_batch([(model, road)], run, seeds.start, seeds.stop)
+    return batch_frame(result, seeds.start).drop(columns="point")
+
+
+def simulate_history(model: Model | None = None, road: Road | None = None, run: Run | None = None,
+                     seed: int = 0) -> tuple[pd.DataFrame, str]:
+    """Full time histories of trajectory ``seed`` (same road as in :func:`simulate`).
+
+    Returns a DataFrame indexed by time ``t`` [s] with the columns of
+    ``TRACE_CHANNELS`` (z_s, z_u, z_r, x [m]; v [m/s]; a_s, a_u [m/s²];
+    spring_force, damper_force [N]) and the status name.
+    """
+    model, road, run = model or Model(), road or Road(), run or Run()
+    prm = pack_point(model, road, run.dt)
+    streams = NoiseStreams(run.seed, seed, seed + 1)
+    z = np.empty(run.n_steps + 1)
+    z[0] = prm[K.P_SIGMA] * streams.initial()[0]
+    xi = streams.block(run.n_steps)[:, 0]
+    _road_recursion(z, xi, prm[K.P_PHI], prm[K.P_Q])
+    out = np.empty((run.n_steps + 1, K.N_TRACE))
+    code = K.trace(np.zeros(4), z, 0.5 * (z[:-1] + z[1:]), prm, run.dt, out)
+    frame = pd.DataFrame(out, columns=list(K.TRACE_CHANNELS))
+    frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
+    return frame, STATUS_NAMES[code]
+
+
+def _road_recursion(z, xi, phi, q):
+    # Same arithmetic as the kernel's road update (phi*z + q*xi), so traces match batches bit for bit.
+    for k in range(xi.size):
+        z[k + 1] = phi * z[k] + q * xi[k]

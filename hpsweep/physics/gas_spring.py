@@ -1,0 +1,83 @@
+"""Polytropic gas spring of the hydropneumatic strut (paper §2.1, eqs. 1-6)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRAVITY = 9.81
+"""Gravitational acceleration [m/s²] (SPEC §1.1)."""
+
+
+def static_pressure(sprung_mass, piston_area):
+    """Static equilibrium gas pressure ``p0 = m_s g / A1`` (eqs. 1-2).
+
+    Parameters
+    ----------
+    sprung_mass : sprung mass carried by the strut, m_s [kg]
+    piston_area : main piston area, A1 [m²]
+
+    Returns
+    -------
+    p0 [Pa]; 9.22 MPa for the paper's data (the paper prints 9.21 MPa).
+    """
+    return sprung_mass * GRAVITY / piston_area
+
+
+def gas_height(charge_pressure, reference_charge_pressure=7.0e6, reference_gas_height=0.180):
+    """Static equilibrium reduced gas height ``H0`` at a charge pressure (SPEC §1.1).
+
+    The accumulator is charged and then loaded slowly (isothermally), so the
+    gas height at static load scales with the charge pressure:
+    ``H0 = H_ref p_c / p_ref``. Lower charge pressure -> smaller H0 -> stiffer.
+
+    Parameters
+    ----------
+    charge_pressure : initial charge pressure p_c [Pa], 0 < p_c < p0
+    reference_charge_pressure : p_ref [Pa] at which H0 is known (paper: 7 MPa)
+    reference_gas_height : H_ref [m] (paper: 0.180 m)
+
+    Returns
+    -------
+    H0 [m]
+    """
+    return reference_gas_height * charge_pressure / reference_charge_pressure
+
+
+def gas_spring_force(deflection, weight, area_ratio, gas_height, polytropic_exponent):
+    """Gas-spring force ``F = W / (1 - a x / H0)^r`` (eq. 6, sign as in SPEC §1.1).
+
+    Parameters
+    ----------
+    deflection : suspension deflection x [m], compression positive
+    weight : static load W = A1 p0 = m_s g [N]
+    area_ratio : a = A1/A2 [-]
+    gas_height : H0 [m]
+    polytropic_exponent : r [-]
+
+    Returns
+    -------
+    F_gas [N]; ``inf`` where the gas volume has collapsed (1 - a x/H0 <= 0).
+    """
+    u = 1.0 - area_ratio * np.asarray(deflection, dtype=float) / gas_height
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(u > 0.0, weight * np.power(np.where(u > 0, u, 1.0), -polytropic_exponent), np.inf)
+
+
+def gas_spring_stiffness(deflection, weight, area_ratio, gas_height, polytropic_exponent):
+    """Tangent stiffness ``dF/dx = W r (a/H0) (1 - a x/H0)^(-r-1)`` of eq. (6).
+
+    Parameters as for :func:`gas_spring_force`. Returns k [N/m].
+    """
+    u = 1.0 - area_ratio * np.asarray(deflection, dtype=float) / gas_height
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = weight * polytropic_exponent * area_ratio / gas_height * np.power(np.where(u > 0, u, 1.0), -polytropic_exponent - 1.0)
+    return np.where(u > 0.0, k, np.inf)
+
+
+def linearised_stiffness(weight, area_ratio, gas_height, polytropic_exponent):
+    """Stiffness at static equilibrium ``k_s = W r a / H0`` (SPEC §1.1).
+
+    About 124 kN/m at 7 MPa for the paper's data (body mode near 1 Hz).
+    Returns k_s [N/m].
+    """
+    return weight * polytropic_exponent * area_ratio / gas_height

@@ -1,0 +1,67 @@
+"""Linear reference quarter car (eqs. 15-16) and its exact stationary RMS.
+
+With the road of SPEC §1.4 as a fifth state, the linear model is the Itô system
+``dX = A X dt + B dW`` in ``X = (z_s, ż_s, z_u, ż_u, z_r)``; its stationary
+covariance ``P`` solves the Lyapunov equation ``A P + P Aᵀ + B Bᵀ = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .road import REFERENCE_WAVENUMBER
+
+
+def state_space(sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping, roughness, speed, cutoff_frequency):
+    """Matrices ``(A, B)`` of the linear quarter car driven by the road process.
+
+    Parameters
+    ----------
+    sprung_mass, unsprung_mass : m_s, m_u [kg]
+    tyre_stiffness : K_t [N/m]
+    stiffness, damping : K_s [N/m], C_s [N s/m] (suspension force K_s x - C_s v)
+    roughness : G0 [m³]; speed : v [m/s]; cutoff_frequency : f0 [Hz]
+    """
+    ms, mu, kt, ks, cs = sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping
+    a = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0, 0.0],
+            [-ks / ms, -cs / ms, ks / ms, cs / ms, 0.0],
+            [0.0, 0.0, 0.0, 1.0, 0.0],
+            [ks / mu, cs / mu, -(ks + kt) / mu, -cs / mu, kt / mu],
+            [0.0, 0.0, 0.0, 0.0, -2.0 * math.pi * cutoff_frequency],
+        ]
+    )
+    b = np.zeros((5, 1))
+    b[4, 0] = 2.0 * math.pi * REFERENCE_WAVENUMBER * math.sqrt(roughness * speed / 2.0)
+    return a, b
+
+
+def stationary_covariance(a, b):
+    """Solve ``A P + P Aᵀ + B Bᵀ = 0`` by its Kronecker form (numpy only)."""
+    n = a.shape[0]
+    eye = np.eye(n)
+    lhs = np.kron(eye, a) + np.kron(a, eye)
+    p = np.linalg.solve(lhs, -(b @ b.T).reshape(-1))
+    p = p.reshape(n, n)
+    return 0.5 * (p + p.T)
+
+
+def stationary_rms(sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping, roughness, speed, cutoff_frequency):
+    """Exact stationary RMS of the linear model: ``{"ba_rms", "sws_rms", "dtd_rms"}``.
+
+    ``ba`` = body acceleration [m/s²], ``sws`` = suspension deflection z_u - z_s [m],
+    ``dtd`` = dynamic tyre deflection z_u - z_r [m].
+    """
+    a, b = state_space(sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping, roughness, speed, cutoff_frequency)
+    p = stationary_covariance(a, b)
+    ks, cs, ms = stiffness, damping, sprung_mass
+    rows = {
+        # m_s z̈_s = K_s (z_u - z_s) - C_s (ż_s - ż_u)
+        "ba_rms": np.array([-ks, -cs, ks, cs, 0.0]) / ms,
+        "sws_rms": np.array([-1.0, 0.0, 1.0, 0.0, 0.0]),
+        "dtd_rms": np.array([0.0, 0.0, 1.0, 0.0, -1.0]),
+    }
+    return {k: float(math.sqrt(c @ p @ c)) for k, c in rows.items()}

@@ -1,0 +1,96 @@
+"""The published equations (SPEC §1.1-1.4) and the kernel's forces against them."""
+
+import numpy as np
+import pytest
+
+from hpsweep import Model, Road, Run, simulate_history
+from hpsweep.physics import (
+    ISO_8608_ROUGHNESS,
+    damper_force,
+    gas_height,
+    gas_spring_force,
+    gas_spring_stiffness,
+    linearised_stiffness,
+    road_psd,
+    road_sigma,
+    static_pressure,
+)
+
+PAPER = Model()
+
+
+def test_static_pressure_and_stiffness_match_spec():
+    # SPEC §1.1: p0 = 9.22 MPa (the paper prints 9.21), k_s ~ 124 kN/m at 7 MPa; rounding of the printed values.
+    assert static_pressure(3120.0, 0.003318) == pytest.approx(9.22e6, abs=0.005e6)
+    assert PAPER.gas_stiffness == pytest.approx(124e3, rel=0.005)
+    f_body = np.sqrt(PAPER.gas_stiffness / PAPER.sprung_mass) / (2 * np.pi)
+    assert f_body == pytest.approx(1.0, abs=0.01)
+
+
+def test_gas_height_is_isothermal_in_charge_pressure():
+    assert gas_height(7e6) == pytest.approx(0.180)
+    assert gas_height(3.5e6) == pytest.approx(0.090)
+
+
+def test_compression_stiffens_the_spring():
+    x = np.linspace(-0.15, 0.15, 301)  # rebound (x < 0) to compression
+    k = gas_spring_stiffness(x, PAPER.weight, PAPER.area_ratio, PAPER.gas_height, 1.4)
+    assert np.all(np.diff(k) > 0)
+    f = gas_spring_force(x, PAPER.weight, PAPER.area_ratio, PAPER.gas_height, 1.4)
+    assert np.all(np.diff(f) > 0)
+    # Asymmetry: 100 mm of compression adds more force than 100 mm of rebound removes.
+    f0 = PAPER.weight
+    fc, fr = gas_spring_force(np.array([0.1, -0.1]), f0, PAPER.area_ratio, PAPER.gas_height, 1.4)
+    assert fc - f0 > f0 - fr
+
+
+def test_stiffness_is_the_derivative_of_force():
+    x = np.linspace(-0.12, 0.12, 49)
+    h = 1e-6
+    args = (PAPER.weight, PAPER.area_ratio, PAPER.gas_height, 1.4)
+    fd = (gas_spring_force(x + h, *args) - gas_spring_force(x - h, *args)) / (2 * h)
+    # Central difference error ~ h² F''' / 6 ~ 1e-7 relative; round-off ~ 1e-16 F / h ~ 1e-9 relative.
+    np.testing.assert_allclose(gas_spring_stiffness(x, *args), fd, rtol=1e-6)
+    assert linearised_stiffness(*args) == pytest.approx(gas_spring_stiffness(0.0, *args), rel=1e-15)
+
+
+def test_lower_charge_pressure_is_stiffer():
+    ks = [Model(charge_pressure=p).gas_stiffness for p in (7e6, 5e6, 3e6)]
+    assert ks[0] < ks[1] < ks[2]
+
+
+def test_gas_volume_collapse_gives_infinite_force():
+    x_collapse = PAPER.gas_height / PAPER.area_ratio
+    assert gas_spring_force(x_collapse, PAPER.weight, PAPER.area_ratio, PAPER.gas_height, 1.4) == np.inf
+
+
+def test_damper_is_asymmetric_blasius():
+    v = np.array([-0.5, -0.1, 0.0, 0.1, 0.5])
+    f = damper_force(v, 2533.4, 6781.6)
+    np.testing.assert_allclose(f, [-2533.4 * 0.5**1.75, -2533.4 * 0.1**1.75, 0.0, 6781.6 * 0.1**1.75, 6781.6 * 0.5**1.75])
+
+
+def test_iso_classes_and_road_sigma():
+    assert ISO_8608_ROUGHNESS["D"] == pytest.approx(1024e-6)
+    assert ISO_8608_ROUGHNESS["H"] == pytest.approx(262144e-6)
+    # SPEC §1.4: class D, 45 km/h, f0 = 0.125 Hz: sigma = 40.1 mm (printed to 0.1 mm).
+    assert road_sigma(1024e-6, 12.5, 0.125) == pytest.approx(0.0401, abs=0.00005)
+    # The PSD integrates to the variance: int_0^inf G0 n0² v/(f²+f0²) df = pi G0 n0² v / (2 f0).
+    from scipy.integrate import quad
+
+    var, _ = quad(lambda f: road_psd(f, 1024e-6, 12.5, 0.125), 0, np.inf)
+    assert var == pytest.approx(road_sigma(1024e-6, 12.5, 0.125) ** 2, rel=1e-8)
+
+
+def test_kernel_forces_match_the_equations():
+    # The kernel evaluates eq. (6) and the damper with its own vectorisable pow;
+    # along a real trajectory it must agree with the numpy transcription to round-off.
+    model = Model(charge_pressure=3e6)
+    hist, status = simulate_history(model, Road(iso_class="E"), Run(duration=5.0, warmup=1.0), seed=1)
+    assert status == "ok"
+    gas = gas_spring_force(hist.x, model.weight, model.area_ratio, model.gas_height, 1.4) - model.weight
+    np.testing.assert_allclose(hist.spring_force, gas, rtol=1e-13, atol=1e-13 * model.weight)
+    damper = damper_force(hist.v, model.compression_coefficient, model.rebound_coefficient)
+    np.testing.assert_allclose(hist.damper_force, damper, rtol=1e-13, atol=1e-9)
+    # Newton: m_s a_s = F_spring - F_d.
+    np.testing.assert_allclose(model.sprung_mass * hist.a_s, hist.spring_force - hist.damper_force, rtol=1e-12, atol=1e-8)
