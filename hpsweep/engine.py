@@ -148,15 +148,10 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
     z = np.empty(run.n_steps + 1)
     z[0] = prm[K.P_SIGMA] * streams.initial()[0]
     xi = streams.block(run.n_steps)[:, 0]
-    _road_recursion(z, xi, prm[K.P_PHI], prm[K.P_Q])
+    K.road_recursion(z, xi, prm[K.P_PHI], prm[K.P_Q])
     out = np.empty((run.n_steps + 1, K.N_TRACE))
     code = K.trace(np.zeros(4), z, 0.5 * (z[:-1] + z[1:]), prm, run.dt, out)
     frame = pd.DataFrame(out, columns=list(K.TRACE_CHANNELS))
     frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
     return frame, STATUS_NAMES[code]
 
-
-def _road_recursion(z, xi, phi, q):
-    # Same arithmetic as the kernel's road update (phi*z + q*xi), so traces match batches bit for bit.
-    for k in range(xi.size):
-        z[k + 1] = phi * z[k] + q * xi[k]

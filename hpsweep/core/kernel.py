@@ -129,6 +129,19 @@ def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, fp):
 
 
 @jit(inline="always")
+def road_update(z, xi, phi, q):
+    """Exact update of the road process over one step (SPEC §1.4)."""
+    return phi * z + q * xi
+
+
+@jit
+def road_recursion(z, xi, phi, q):
+    """Road heights ``z[1:]`` from ``z[0]`` and innovations ``xi`` (same arithmetic as the batch)."""
+    for k in range(xi.size):
+        z[k + 1] = road_update(z[k], xi[k], phi, q)
+
+
+@jit(inline="always")
 def _force_params(prm):
     return (prm[P_W], prm[P_ALPHA], prm[P_NEG_R], prm[P_C_REB], prm[P_C_COM], prm[P_K_LIN], prm[P_C_LIN])
 
@@ -178,7 +191,7 @@ def advance_block(work, params, noise, first_step, warmup_steps, dt):
                 sampled = first_step + k >= warmup_steps
                 for l in range(LANES):
                     zr0 = lane[W_ZR * LANES + l]
-                    zr1 = phi * zr0 + q * xi[k * LANES + l]
+                    zr1 = road_update(zr0, xi[k * LANES + l], phi, q)
                     zs, vs, zu, vu, f, collapsed = rk4_step(
                         lane[W_ZS * LANES + l], lane[W_VS * LANES + l],
                         lane[W_ZU * LANES + l], lane[W_VU * LANES + l],
