@@ -1,0 +1,144 @@
+"""Command line (SPEC §3.2): a thin layer over :mod:`hpsweep.sweep` and :mod:`hpsweep.report`.
+
+Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while running.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeRemainingColumn
+from rich.table import Table
+from rich.text import Text
+
+from .params import ParameterError
+from .sweep.spec import SweepError
+
+app = typer.Typer(
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    no_args_is_help=True,
+    help="Monte Carlo ride-quality sweeps of a quarter car with a hydropneumatic spring on ISO 8608 roads.",
+)
+# Tables are wider than 80 columns: keep them unwrapped when output goes to a file or pipe.
+out_console = Console(width=None if sys.stdout.isatty() else 160)
+err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
+
+
+def _fail(message: str, code: int = 2):
+    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+class _RateColumn(ProgressColumn):
+    def render(self, task) -> Text:
+        speed = task.finished_speed or task.speed
+        return Text(f"{speed:,.0f} traj/s" if speed else "- traj/s", style="progress.data.speed")
+
+
+@app.command()
+def grid(
+    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML, see SPEC §3.1 and the README)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Results folder [default: results/<name>]."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", help="Override run.seeds: trajectories per grid point."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s], warm-up included."),
+    dt: Optional[float] = typer.Option(None, "--dt", help="Override run.dt: the RK4 time step [s]."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes [default: all CPU cores]."),
+    executor: str = typer.Option("local", "--executor", help="'local' (process pool) or 'dask' (dask.distributed)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address tcp://HOST:PORT "
+                                            "[default: a LocalCluster of --workers processes]."),
+    force: bool = typer.Option(False, "--force", help="Replace results of a different sweep in --out."),
+):
+    """Run a sweep: every grid point x every seed, written as Parquet parts to the results folder.
+
+    Re-running the same sweep into the same folder computes only the chunks that
+    are missing (e.g. after an interrupted run).
+    """
+    from .report.tables import summary_table
+    from .sweep import load_sweep, run_sweep
+
+    try:
+        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, dt=dt)
+        progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("trajectories"), _RateColumn(), TimeRemainingColumn(), console=err_console,
+                            transient=False)
+        state = {}
+
+        def on_start(total, done):
+            state["task"] = progress.add_task(sweep.name, total=total, completed=done)
+            progress.start()
+
+        started = time.perf_counter()
+        try:
+            frame = run_sweep(sweep, out, workers=workers, executor=executor, scheduler=scheduler, force=force,
+                              on_start=on_start, on_chunk=lambda n: progress.advance(state["task"], n))
+        finally:
+            progress.stop()
+    except (SweepError, ParameterError) as e:
+        _fail(str(e))
+    except KeyboardInterrupt:
+        _fail("interrupted; finished chunks are saved, re-run the same command to complete the sweep", 1)
+    except Exception as e:  # a failure while running, not bad input
+        _fail(f"{type(e).__name__}: {e}", 1)
+    elapsed = time.perf_counter() - started
+    target = out or Path("results") / sweep.name
+    out_console.print(summary_table(frame, sweep.swept_columns, title=f"{sweep.title} ({len(frame)} trajectories, "
+                                    f"{elapsed:.1f} s) -> {target}"))
+
+
+@app.command()
+def report(
+    results_dir: Path = typer.Argument(..., help="A results folder written by 'hpsweep grid'."),
+):
+    """Pivot a results folder into the paper's tables (with the paper's values) and write
+    DIR/_report/report.md with figures."""
+    from .report.build import build_report
+
+    try:
+        text = build_report(results_dir)
+    except (SweepError, ParameterError) as e:
+        _fail(str(e))
+    out_console.print(text, highlight=False, markup=False)
+
+
+@app.command()
+def simulate(
+    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML)."),
+    point: int = typer.Option(0, "--point", help="Grid point index (0-based, in grid order)."),
+    seed: int = typer.Option(0, "--seed", help="Trajectory (seed) index; same road as in 'grid'."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>/_trajectories]."),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s]."),
+    dt: Optional[float] = typer.Option(None, "--dt", help="Override run.dt [s]."),
+):
+    """Write one trajectory's time histories (Parquet) and its figure (paper Figs. 9-12)."""
+    from .report.trajectory import write_trajectory
+    from .sweep import load_sweep
+
+    try:
+        sweep = load_sweep(sweep_file, duration=duration, dt=dt)
+        if not 0 <= point < len(sweep.points):
+            raise SweepError(f"--point = {point}: must be in 0..{len(sweep.points) - 1} for {sweep_file}")
+        if not 0 <= seed < sweep.seeds:
+            raise SweepError(f"--seed = {seed}: must be in 0..{sweep.seeds - 1} (run.seeds = {sweep.seeds})")
+        folder = out or Path("results") / sweep.name / "_trajectories"
+        parquet, png, status = write_trajectory(sweep, point, seed, folder)
+    except (SweepError, ParameterError) as e:
+        _fail(str(e))
+    out_console.print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
+
+
+def main(argv: list[str] | None = None):
+    """Console-script entry point."""
+    try:
+        app(args=argv, prog_name="hpsweep")
+    except SystemExit as e:
+        raise SystemExit(e.code)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

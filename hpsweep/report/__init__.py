@@ -1,0 +1,1 @@
+"""Reporting: pooled statistics, the paper's tables, figures and Markdown reports."""

@@ -1,0 +1,228 @@
+"""Sweep files (SPEC §3.1): parse, validate every key before any work, expand the grid.
+
+Every failure is a :class:`SweepError` whose message names the file, the key,
+the value and what is allowed; the CLI prints it and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..params import Model, ParameterError, Road, Run
+
+SECTIONS = {"model": Model, "road": Road, "run": Run}
+TOP_LEVEL = ("name", "title", "model", "road", "run", "grid")
+NOT_SWEEPABLE = {"run.seeds": "the number of trajectories is one per sweep", "run.seed": "the master seed is one per sweep"}
+POINTS_PER_CHUNK = 8  # grid points per chunk; they share one noise block (common random numbers)
+SEEDS_PER_CHUNK = 32  # seeds per chunk: 2 kernel lane groups, ~0.1-1 s of work at 120 s
+
+
+class SweepError(ValueError):
+    """Bad sweep input; the message is complete and meant for the user."""
+
+
+def _field_types(cls) -> dict[str, str]:
+    return {f.name: f.type.split("|")[0].strip() for f in dataclasses.fields(cls)}
+
+
+FIELD_TYPES = {name: _field_types(cls) for name, cls in SECTIONS.items()}
+
+
+def _did_you_mean(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _check_type(file: str, key: str, value, kind: str):
+    ok = {
+        "float": isinstance(value, (int, float)) and not isinstance(value, bool),
+        "int": isinstance(value, int) and not isinstance(value, bool),
+        "str": isinstance(value, str),
+    }[kind]
+    if not ok:
+        want = {"float": "a number", "int": "an integer", "str": "a string"}[kind]
+        raise SweepError(f"{file}: {key} = {value!r}: must be {want}")
+    return float(value) if kind == "float" else value
+
+
+@dataclass(frozen=True)
+class Point:
+    """One grid point: its index, swept values (by column name) and parameters."""
+
+    index: int
+    values: dict
+    model: Model
+    road: Road
+    run: Run
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """A unit of work and of storage: some points of one run group x a block of seeds."""
+
+    id: str
+    points: tuple[int, ...]
+    first_seed: int
+    stop_seed: int
+
+    @property
+    def trajectories(self) -> int:
+        return len(self.points) * (self.stop_seed - self.first_seed)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: resolved sections, grid, points and chunk plan."""
+
+    path: str
+    name: str
+    title: str
+    sections: dict  # resolved "model"/"road"/"run" key -> value (given keys and overrides only)
+    grid: dict  # "section.key" -> list of values
+    points: tuple[Point, ...]
+    seeds: int
+    seed: int
+
+    @property
+    def swept_columns(self) -> list[str]:
+        return [key.split(".", 1)[1] for key in self.grid]
+
+    def resolved(self) -> dict:
+        """Everything that determines the results, as plain JSON-able data."""
+        return {
+            "name": self.name,
+            "title": self.title,
+            **{s: self.sections[s] for s in SECTIONS},
+            "grid": self.grid,
+            "chunking": {"points_per_chunk": POINTS_PER_CHUNK, "seeds_per_chunk": SEEDS_PER_CHUNK},
+        }
+
+    def resolved_toml(self) -> str:
+        """The resolved sweep written back as TOML (stored in the results' metadata)."""
+        lines = [f"name = {json.dumps(self.name)}", f"title = {json.dumps(self.title)}"]
+        for section in (*SECTIONS, "grid"):
+            data = self.grid if section == "grid" else self.sections[section]
+            lines.append(f"\n[{section}]")
+            for key, value in data.items():
+                k = json.dumps(key) if section == "grid" else key
+                lines.append(f"{k} = {json.dumps(value)}")
+        return "\n".join(lines) + "\n"
+
+    @property
+    def hash(self) -> str:
+        blob = json.dumps(self.resolved(), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def chunks(self) -> list[Chunk]:
+        """Deterministic chunk plan: points sharing a run, in groups, x seed blocks."""
+        groups: dict[Run, list[int]] = {}
+        for p in self.points:
+            groups.setdefault(p.run, []).append(p.index)
+        plan = []
+        for indices in groups.values():
+            for i in range(0, len(indices), POINTS_PER_CHUNK):
+                pts = tuple(indices[i : i + POINTS_PER_CHUNK])
+                for s in range(0, self.seeds, SEEDS_PER_CHUNK):
+                    stop = min(s + SEEDS_PER_CHUNK, self.seeds)
+                    plan.append(Chunk(f"p{pts[0]:05d}-{pts[-1]:05d}_s{s:07d}-{stop - 1:07d}", pts, s, stop))
+        return plan
+
+    @property
+    def trajectories(self) -> int:
+        return len(self.points) * self.seeds
+
+
+def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | None = None,
+               dt: float | None = None) -> Sweep:
+    """Read and fully validate a sweep file; CLI overrides replace ``[run]`` keys."""
+    path = Path(path)
+    file = str(path)
+    if not path.is_file():
+        raise SweepError(f"{file}: no such sweep file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise SweepError(f"{file}: TOML syntax error: {e}") from None
+    except UnicodeDecodeError:
+        raise SweepError(f"{file}: not a UTF-8 text file") from None
+    return sweep_from_dict(data, file, seeds=seeds, duration=duration, dt=dt)
+
+
+def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=None, dt=None) -> Sweep:
+    for key in data:
+        if key not in TOP_LEVEL:
+            raise SweepError(f"{file}: unknown top-level key or section {key!r}{_did_you_mean(key, TOP_LEVEL)}; "
+                             f"allowed: {', '.join(TOP_LEVEL)}")
+    name = data.get("name", Path(file).stem)
+    title = data.get("title", name)
+    for key, value in (("name", name), ("title", title)):
+        _check_type(file, key, value, "str")
+    if not name or "/" in name or name.startswith((".", "_")):
+        raise SweepError(f"{file}: name = {name!r}: must be a non-empty folder name (no '/', not starting with '.' or '_')")
+
+    sections = {}
+    for section, types in FIELD_TYPES.items():
+        table = data.get(section, {})
+        if not isinstance(table, dict):
+            raise SweepError(f"{file}: {section} = {table!r}: must be a [{section}] table")
+        resolved = {}
+        for key, value in table.items():
+            if key not in types:
+                raise SweepError(f"{file}: unknown key {section}.{key}{_did_you_mean(key, types)}; "
+                                 f"allowed in [{section}]: {', '.join(types)}")
+            resolved[key] = _check_type(file, f"{section}.{key}", value, types[key])
+        sections[section] = resolved
+    overrides = {"seeds": seeds, "duration": duration, "dt": dt}
+    for key, value in overrides.items():
+        if value is not None:
+            sections["run"][key] = _check_type(f"{file} (command line)", f"run.{key}", value, FIELD_TYPES["run"][key])
+
+    grid_table = data.get("grid", {})
+    if not isinstance(grid_table, dict):
+        raise SweepError(f"{file}: grid = {grid_table!r}: must be a [grid] table of \"section.key\" = [values]")
+    grid = {}
+    all_keys = [f"{s}.{k}" for s, t in FIELD_TYPES.items() for k in t]
+    for key, values in grid_table.items():
+        section, _, name_ = key.partition(".")
+        if section not in FIELD_TYPES or name_ not in FIELD_TYPES[section]:
+            raise SweepError(f"{file}: grid key {key!r} names no parameter{_did_you_mean(key, all_keys)}; "
+                             "grid keys are \"section.key\" with section model, road or run")
+        if key in NOT_SWEEPABLE:
+            raise SweepError(f"{file}: grid key {key!r} cannot be swept: {NOT_SWEEPABLE[key]}")
+        if key in {f"run.{k}" for k, v in overrides.items() if v is not None}:
+            raise SweepError(f"{file}: grid key {key!r} is swept, so it cannot also be set on the command line")
+        if not isinstance(values, list) or not values:
+            raise SweepError(f"{file}: grid.{key} = {values!r}: must be a non-empty list of values")
+        grid[key] = [_check_type(file, f"grid.{key}[{i}]", v, FIELD_TYPES[section][name_]) for i, v in enumerate(values)]
+        if len(set(map(repr, grid[key]))) != len(grid[key]):
+            raise SweepError(f"{file}: grid.{key} = {values!r}: values must be distinct")
+
+    points = []
+    for index, combo in enumerate(itertools.product(*grid.values()) if grid else [()]):
+        chosen = dict(zip(grid, combo))
+        objs = {}
+        for section, cls in SECTIONS.items():
+            kwargs = dict(sections[section])
+            kwargs.update({k.split(".", 1)[1]: v for k, v in chosen.items() if k.startswith(section + ".")})
+            if section == "road":
+                # Giving one of a pair of alternatives replaces the default of the other.
+                if "roughness" in kwargs and "iso_class" not in kwargs:
+                    kwargs["iso_class"] = None
+                if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
+                    kwargs["cutoff_frequency"] = None
+            try:
+                objs[section] = cls(**kwargs)
+            except ParameterError as e:
+                where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
+                source = "grid." + e.key if e.key in chosen else e.key
+                raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")) from None
+        points.append(Point(index, {k.split(".", 1)[1]: v for k, v in chosen.items()}, objs["model"], objs["road"], objs["run"]))
+    run = points[0].run
+    return Sweep(file, name, title, sections, grid, tuple(points), run.seeds, run.seed)

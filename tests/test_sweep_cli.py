@@ -1,0 +1,182 @@
+"""Sweep files, the results store and `hpsweep grid` (SPEC §3)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from hpsweep.cli import app
+from hpsweep.sweep import load_sweep, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+SMALL = """
+name = "small"
+[run]
+duration = 2.0
+warmup = 1.0
+seeds = 40
+[grid]
+"model.charge_pressure" = [7.0e6, 4.0e6]
+"road.iso_class" = ["C", "E"]
+"""
+
+
+def write(tmp_path, text, name="sweep.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+BAD_INPUTS = [
+    # (sweep text, words the message must contain)
+    ("[model\nsprung_mass = 1", ["line 1", "TOML"]),
+    ("[modle]\n", ["modle", "did you mean 'model'"]),
+    ("[model]\nsprung_mas = 3000.0\n", ["model.sprung_mas", "did you mean 'sprung_mass'"]),
+    ("[model]\nsprung_mass = \"heavy\"\n", ["model.sprung_mass", "number"]),
+    ("[model]\nsprung_mass = -3.0\n", ["model.sprung_mass", "> 0"]),
+    ("[model]\npiston_area = 0.0\n", ["model.piston_area", "> 0"]),
+    ("[model]\ntyre_stiffness = 0\n", ["model.tyre_stiffness", "> 0"]),
+    ("[run]\ndt = 0.0007\n", ["run.duration", "whole number of steps"]),
+    ("[run]\nwarmup = 130.0\n", ["run.warmup", "shorter than run.duration"]),
+    ("[model]\ncharge_pressure = 9.5e6\n", ["model.charge_pressure", "9.2", "MPa"]),
+    ("[model]\ncharge_pressure = 0.0\n", ["model.charge_pressure", "(0, p0)"]),
+    ("[road]\niso_class = \"Z\"\n", ["road.iso_class", "'Z'", "A, B, C"]),
+    ("[road]\niso_class = \"D\"\nroughness = 1e-3\n", ["road.roughness", "not both"]),
+    ("[road]\ncutoff_frequency = 0.1\ncutoff_wavenumber = 0.01\n", ["cutoff", "exactly one"]),
+    ("[grid]\n\"model.charge_pressure\" = []\n", ["grid.model.charge_pressure", "non-empty list"]),
+    ("[grid]\n\"model.charge_pressure\" = 7e6\n", ["grid.model.charge_pressure", "list"]),
+    ("[grid]\n\"model.charge_presure\" = [7e6]\n", ["model.charge_presure", "did you mean 'model.charge_pressure'"]),
+    ("[grid]\n\"model.charge_pressure\" = [7e6, 12e6]\n", ["grid.model.charge_pressure", "12000000.0", "p0"]),
+    ("[grid]\n\"road.iso_class\" = [\"D\", \"Q\"]\n", ["grid.road.iso_class", "'Q'"]),
+    ("[run]\nseeds = 0\n", ["run.seeds", ">= 1"]),
+    ("[run]\nseeds = 2.5\n", ["run.seeds", "integer"]),
+    ("[grid]\n\"run.seeds\" = [1, 2]\n", ["run.seeds", "cannot be swept"]),
+    ("[model]\nspring = \"linear\"\n", ["model.linear_damping", "required"]),
+    ("colour = \"red\"\n", ["colour", "unknown"]),
+]
+
+
+@pytest.mark.parametrize("text,words", BAD_INPUTS, ids=[w[0] for _, w in BAD_INPUTS])
+def test_bad_input_exits_2_with_one_clear_message(tmp_path, text, words):
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    message = " ".join(result.stderr.split())
+    assert str(path) in message
+    for word in words:
+        assert word in message, (word, message)
+    assert not out.exists()
+
+
+def test_missing_file_and_bad_overrides(tmp_path):
+    result = runner.invoke(app, ["grid", str(tmp_path / "nope.toml")])
+    assert result.exit_code == 2 and "no such sweep file" in result.stderr
+    path = write(tmp_path, SMALL)
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o"), "--seeds", "0"])
+    assert result.exit_code == 2 and "run.seeds" in result.stderr
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o"), "--dt", "0.0003"])
+    assert result.exit_code == 2 and "whole number of steps" in result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_real_entry_point_has_no_traceback(tmp_path):
+    path = write(tmp_path, "[model]\nsprung_mass = -1.0\n")
+    proc = subprocess.run([sys.executable, "-m", "hpsweep", "grid", str(path), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert "model.sprung_mass" in proc.stderr
+    helped = subprocess.run([sys.executable, "-m", "hpsweep", "grid", "--help"], capture_output=True, text=True)
+    assert helped.returncode == 0
+    for option in ("--out", "--seeds", "--duration", "--dt", "--workers", "--executor", "--scheduler", "--force"):
+        assert option in helped.stdout
+
+
+def test_parquet_round_trip(tmp_path):
+    sweep = load_sweep(write(tmp_path, SMALL))
+    run_sweep(sweep, tmp_path / "out", workers=1)
+    df = pd.read_parquet(tmp_path / "out")
+    assert len(df) == 4 * 40
+    assert list(df.columns) == ["point", "charge_pressure", "iso_class", "seed", "ba_rms", "sws_rms", "dtd_rms",
+                                "sws_peak", "stroke_exceedance", "lift_off", "status"]
+    assert df.point.dtype == np.int64 and df.seed.dtype == np.int64
+    assert df.charge_pressure.dtype == np.float64 and df.ba_rms.dtype == np.float64
+    assert set(df.iso_class) == {"C", "E"} and set(df.status) == {"ok"}
+    assert not df.duplicated(["point", "seed"]).any()
+    assert sorted(df.groupby("point").size()) == [40] * 4
+    schema = pq.read_schema(next((tmp_path / "out").glob("part-*.parquet")))
+    assert schema.field("ba_rms").metadata[b"unit"] == b"m/s^2"
+    assert schema.field("charge_pressure").metadata[b"unit"] == b"Pa"
+    meta = json.loads(schema.metadata[b"hpsweep"])
+    assert meta["sweep_hash"] == sweep.hash and meta["units"]["sws_rms"] == "m"
+    assert "numba" in meta["versions"] and "[grid]" in meta["sweep_toml"]
+    manifest = json.loads((tmp_path / "out" / "_manifest.json").read_text())
+    assert manifest["sweep_hash"] == sweep.hash
+
+
+def test_one_and_two_workers_are_bit_identical(tmp_path):
+    sweep = load_sweep(write(tmp_path, SMALL))
+    a = run_sweep(sweep, tmp_path / "w1", workers=1)
+    b = run_sweep(sweep, tmp_path / "w2", workers=2)
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_resume_and_refusal(tmp_path):
+    path = write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1"]).exit_code == 0
+    seen = {}
+    run_sweep(load_sweep(path), out, workers=1, on_start=lambda total, done: seen.update(total=total, done=done))
+    assert seen["done"] == seen["total"] == 160  # nothing recomputed
+    other = write(tmp_path, SMALL.replace("seeds = 40", "seeds = 8"), "other.toml")
+    result = runner.invoke(app, ["grid", str(other), "--out", str(out)])
+    assert result.exit_code == 2 and "different sweep" in result.stderr and "--force" in result.stderr
+    assert len(pd.read_parquet(out)) == 160  # untouched
+    result = runner.invoke(app, ["grid", str(other), "--out", str(out), "--force", "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert len(pd.read_parquet(out)) == 32
+
+
+def test_sigkill_then_resume_gives_the_uninterrupted_rows(tmp_path):
+    text = SMALL.replace("duration = 2.0", "duration = 12.0").replace("seeds = 40", "seeds = 256")
+    path = write(tmp_path, text)  # 4 points x 256 seeds: 8 chunks of 4 x 32
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "hpsweep", "grid", str(path), "--out", str(killed), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(killed.glob("part-*.parquet"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_parts = len(list(killed.glob("part-*.parquet")))
+    assert 2 <= n_parts < 8, n_parts  # killed in the middle
+    subprocess.run(cmd, check=True, capture_output=True)
+    assert not list(killed.glob(".*.tmp"))
+    resumed = pd.read_parquet(killed).sort_values(["point", "seed"]).reset_index(drop=True)
+    fresh = run_sweep(load_sweep(path), tmp_path / "fresh", workers=2)
+    assert not resumed.duplicated(["point", "seed"]).any()
+    pd.testing.assert_frame_equal(resumed, fresh, check_exact=True)
+
+
+def test_shipped_sweeps_are_the_papers_tables():
+    p = load_sweep(ROOT / "sweeps" / "pressure.toml")
+    d = load_sweep(ROOT / "sweeps" / "damping.toml")
+    assert p.grid == {"model.charge_pressure": [7e6, 5e6, 3e6]}
+    assert d.grid == {"model.damping_scale": [1.0, 2.0, 4.0, 6.0]}
+    for s in (p, d):
+        run = s.points[0].run
+        assert (run.seeds, run.duration, run.warmup, run.dt) == (256, 120.0, 20.0, 1e-3)
+        assert s.points[0].road.iso_class == "D" and s.points[0].road.speed == 12.5
