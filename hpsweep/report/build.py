@@ -1,0 +1,165 @@
+"""`hpsweep report DIR`: the paper's tables reproduced side by side, figures, Markdown."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .. import reference  # noqa: E402
+from ..params import Model, Road  # noqa: E402
+from ..sweep.spec import Sweep, SweepError, sweep_from_dict  # noqa: E402
+from ..sweep.store import REPORT_DIR, ResultStore  # noqa: E402
+from .stats import summarize  # noqa: E402
+from .tables import format_value  # noqa: E402
+from .trajectory import plot_trajectory  # noqa: E402
+
+METRIC_LABELS = {"ba_rms": ("BA", "m/s²", 1.0, 3), "sws_rms": ("SWS", "mm", 1e3, 2), "dtd_rms": ("DTD", "mm", 1e3, 2)}
+
+
+def load_results(directory: str | Path) -> tuple[Sweep, pd.DataFrame]:
+    """The sweep (from the manifest) and all finished rows of a results folder."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise SweepError(f"{directory}: not a folder; give a results folder written by 'hpsweep grid'")
+    store = ResultStore(directory)
+    manifest = store.read_manifest()
+    sweep = sweep_from_dict(tomllib.loads(manifest["sweep_toml"]), str(directory / "_manifest.json"))
+    frame = store.read()
+    if frame.empty:
+        raise SweepError(f"{directory}: holds no finished chunks yet; run 'hpsweep grid' first")
+    return sweep, frame
+
+
+def published_table(sweep: Sweep) -> tuple[str, str, dict] | None:
+    """``(table name, swept column, values)`` when the sweep is one of the paper's tables.
+
+    It is when the only swept key is the table's and every other parameter has
+    the paper's value (SPEC §2): class D, 45 km/h, f0 = 0.125 Hz, paper vehicle.
+    """
+    if len(sweep.grid) != 1:
+        return None
+    (key, values), = sweep.grid.items()
+    table = {"model.charge_pressure": ("Table 1", reference.TABLE_1),
+             "model.damping_scale": ("Table 2", reference.TABLE_2)}.get(key)
+    if table is None or not set(values) <= set(table[1]):
+        return None
+    column = key.split(".", 1)[1]
+    for p in sweep.points:
+        if p.model != Model(**{column: p.values[column]}) or p.road != Road():
+            return None
+    return table[0], column, table[1]
+
+
+def _cell(value, ci, scale, digits, paper=None):
+    text = f"{value * scale:.{digits}f} ± {ci * scale:.{digits}f}"
+    if paper is not None:
+        text += f" | {paper:g} | {100 * (value * scale / paper - 1):+.1f} %"
+    return text
+
+
+def paper_layout(summary: pd.DataFrame, name: str, column: str, values: dict) -> str:
+    """Markdown of the published layout with the paper's value and the deviation beside each cell."""
+    head = f"{name}: pooled RMS ± 95 % CI | paper | deviation\n\n"
+    if name == "Table 1":
+        cols = [format_value(column, v) for v in summary[column]]
+        lines = ["| ride metric | " + " | ".join(f"{c} | paper | dev." for c in cols) + " |",
+                 "|---|" + "---|---|---|" * len(cols)]
+        for m, (label, unit, scale, digits) in METRIC_LABELS.items():
+            cells = [_cell(r[m], r[m + "_ci"], scale, digits, values[r[column]]["ba_rms sws_rms dtd_rms".split().index(m)])
+                     for _, r in summary.iterrows()]
+            lines.append(f"| {label} [{unit}] | " + " | ".join(cells) + " |")
+    else:
+        lines = ["| damping scale | " + " | ".join(f"{lab} [{u}] | paper | dev." for lab, u, _, _ in METRIC_LABELS.values()) + " |",
+                 "|---|" + "---|---|---|" * 3]
+        for _, r in summary.iterrows():
+            ref = values[r[column]]
+            cells = [_cell(r[m], r[m + "_ci"], s, d, ref[i]) for i, (m, (_, _, s, d)) in enumerate(METRIC_LABELS.items())]
+            lines.append(f"| {r[column]:g} | " + " | ".join(cells) + " |")
+    return head + "\n".join(lines) + "\n"
+
+
+def generic_layout(summary: pd.DataFrame, columns: list[str]) -> str:
+    lines = ["| point | " + " | ".join(columns) + " | " + " | ".join(f"{lab} [{u}]" for lab, u, _, _ in METRIC_LABELS.values()) + " |",
+             "|---|" + "---|" * (len(columns) + 3)]
+    for _, r in summary.iterrows():
+        cells = [_cell(r[m], r[m + "_ci"], s, d) for m, (_, _, s, d) in METRIC_LABELS.items()]
+        lines.append(f"| {int(r['point'])} | " + " | ".join(format_value(c, r[c]) for c in columns) + " | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def status_layout(summary: pd.DataFrame, columns: list[str]) -> str:
+    lines = ["| point | " + " | ".join(columns) + " | trajectories | ok | bottomed_out | non_finite | "
+             "stroke exceedance (abs(x) > limit) | lift-off | mean peak abs(x) [mm] |",
+             "|---|" + "---|" * (len(columns) + 7)]
+    for _, r in summary.iterrows():
+        lines.append(f"| {int(r['point'])} | " + " | ".join(format_value(c, r[c]) for c in columns)
+                     + f" | {int(r['n'])} | {int(r['ok'])} | {int(r['bottomed_out'])} | {int(r['non_finite'])} | "
+                     f"{100 * r.stroke_exceedance:.3f} % ± {100 * r.stroke_exceedance_ci:.3f} | "
+                     f"{100 * r.lift_off:.4f} % | {1e3 * r.sws_peak:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_metrics(summary: pd.DataFrame, columns: list[str], paper: tuple | None, path: Path, title: str) -> None:
+    """Bars of BA, SWS, DTD per grid point with 95 % CI whiskers and the paper's values marked."""
+    labels = [", ".join(format_value(c, r[c]) for c in columns) or "base" for _, r in summary.iterrows()]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
+    x = np.arange(len(summary))
+    for i, (ax, (m, (label, unit, scale, _))) in enumerate(zip(axes, METRIC_LABELS.items())):
+        ax.bar(x, summary[m] * scale, yerr=summary[m + "_ci"] * scale, capsize=4, color="tab:blue", alpha=0.8,
+               label="hpsweep (95 % CI)")
+        if paper is not None:
+            _, column, values = paper
+            ax.plot(x, [values[v][i] for v in summary[column]], "rD", ms=7, label="paper")
+        ax.set_xticks(x, labels, rotation=30 if len(x) > 4 else 0, ha="right" if len(x) > 4 else "center", fontsize=8)
+        ax.set_ylabel(f"{label} [{unit}]")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def build_report(directory: str | Path, trajectory_seed: int = 0) -> str:
+    """Write ``DIR/_report/{report.md, summary.csv, metrics.png, trajectory.png}``; return the Markdown.
+
+    The report lives under ``_report/`` because Parquet dataset discovery skips
+    names starting with ``_``: ``pandas.read_parquet(DIR)`` keeps working.
+    """
+    from ..engine import simulate_history
+
+    directory = Path(directory)
+    sweep, frame = load_results(directory)
+    columns = sweep.swept_columns
+    summary = summarize(frame, ["point", *columns])
+    out = directory / REPORT_DIR
+    out.mkdir(exist_ok=True)
+    summary.to_csv(out / "summary.csv", index=False)
+    paper = published_table(sweep)
+    parts = [f"# {sweep.title}\n", f"Results folder `{directory}`: {len(frame)} trajectories "
+             f"({sweep.seeds} seeds x {len(sweep.points)} points; sweep hash `{sweep.hash}`).\n"]
+    if len(frame) < sweep.trajectories:
+        parts.append(f"**Incomplete**: {len(frame)} of {sweep.trajectories} trajectories are finished.\n")
+    parts.append("Pooled RMS over trajectories, ± the half-width of the 95 % confidence interval "
+                 "(delta method on the per-trajectory mean squares). Failed trajectories are excluded and counted below.\n")
+    if paper is not None:
+        parts.append(paper_layout(summary, *paper))
+    parts.append("All grid points:\n\n" + generic_layout(summary, columns))
+    parts.append("Status and stroke use:\n\n" + status_layout(summary, columns))
+    plot_metrics(summary, columns, paper, out / "metrics.png", sweep.title)
+    parts.append("![metrics](metrics.png)\n")
+    p = sweep.points[0]
+    hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
+    label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
+    plot_trajectory(hist, p.run.warmup, f"point 0 ({label}), seed {trajectory_seed} [{status}]", out / "trajectory.png")
+    parts.append(f"Representative trajectory (point 0, seed {trajectory_seed}): paper Figures 9-12 and the "
+                 f"body-acceleration PSD.\n\n![trajectory](trajectory.png)\n")
+    text = "\n".join(parts)
+    (out / "report.md").write_text(text)
+    return text

@@ -1,0 +1,66 @@
+"""One trajectory's time histories (paper Figures 9-12) and its body-acceleration PSD."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pyarrow as pa  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+
+from ..engine import simulate_history  # noqa: E402
+from .psd import welch_psd  # noqa: E402
+
+TRACE_UNITS = {"t": "s", "z_s": "m", "z_u": "m", "z_r": "m", "x": "m", "v": "m/s", "a_s": "m/s^2", "a_u": "m/s^2",
+               "spring_force": "N", "damper_force": "N"}
+
+
+def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0) -> None:
+    """Figures 9-12 of the paper for a ``window`` after the warm-up, plus the BA PSD."""
+    part = hist[(hist.index >= warmup) & (hist.index <= warmup + window)]
+    fig, axes = plt.subplots(5, 1, figsize=(9, 12), constrained_layout=True)
+    rows = [("a_u", 1.0, "unsprung acceleration [m/s²]", "Fig. 9"), ("a_s", 1.0, "sprung (body) acceleration [m/s²]", "Fig. 10"),
+            ("x", 1e3, "suspension deflection x [mm]", "Fig. 11"), ("damper_force", 1e-3, "damper force [kN]", "Fig. 12")]
+    for ax, (col, scale, label, fig_no) in zip(axes, rows):
+        ax.plot(part.index, part[col] * scale, lw=0.7)
+        ax.set_ylabel(label)
+        ax.set_title(f"{fig_no}: {label.split(' [')[0]}", loc="left", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[2].axhline(100, color="r", ls="--", lw=0.8)
+    axes[2].axhline(-100, color="r", ls="--", lw=0.8, label="±100 mm design stroke")
+    axes[2].legend(loc="upper right", fontsize=8)
+    axes[3].set_xlabel("time [s]")
+    after = hist[hist.index >= warmup]
+    dt = hist.index[1] - hist.index[0]
+    f, p = welch_psd(after.a_s.to_numpy(), 1.0 / dt, nperseg=min(8192, len(after)))
+    axes[4].loglog(f[1:], p[1:], lw=0.8)
+    axes[4].set_xlim(0.1, 50)
+    axes[4].set_xlabel("frequency [Hz]")
+    axes[4].set_ylabel("BA PSD [(m/s²)²/Hz]")
+    axes[4].set_title("body-acceleration PSD (Welch, Hann)", loc="left", fontsize=9)
+    axes[4].grid(alpha=0.3, which="both")
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_trajectory(sweep, point: int, seed: int, folder: Path) -> tuple[Path, Path, str]:
+    """Simulate one trajectory of a sweep; write its histories (Parquet) and figure (PNG)."""
+    p = sweep.points[point]
+    hist, status = simulate_history(p.model, p.road, p.run, seed=seed)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = f"{sweep.name}-point{point}-seed{seed}"
+    table = pa.Table.from_pandas(hist.reset_index(), preserve_index=False)
+    table = table.replace_schema_metadata({"units": str(TRACE_UNITS), "status": status})
+    parquet = folder / f"{stem}.parquet"
+    tmp = folder / f".{stem}.tmp"
+    pq.write_table(table, tmp)
+    tmp.replace(parquet)
+    label = ", ".join(f"{k} = {v}" for k, v in p.values.items()) or "base configuration"
+    png = folder / f"{stem}.png"
+    plot_trajectory(hist, p.run.warmup, f"{sweep.title}: point {point} ({label}), seed {seed} [{status}]", png)
+    return parquet, png, status

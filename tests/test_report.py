@@ -1,0 +1,118 @@
+"""Reporting: pooled statistics, the paper's layout, trends, and the report/simulate commands."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from hpsweep import Model, Road, Run
+from hpsweep.cli import app
+from hpsweep.engine import run_batch
+from hpsweep.report.build import paper_layout
+from hpsweep.report.stats import Z95, summarize
+
+runner = CliRunner()
+
+
+def test_pivot_of_a_synthetic_table():
+    frame = pd.DataFrame({
+        "point": [0, 0, 0, 1, 1, 1],
+        "charge_pressure": [7e6, 7e6, 7e6, 3e6, 3e6, 3e6],
+        "seed": [0, 1, 2, 0, 1, 2],
+        "ba_rms": [1.0, 2.0, np.nan, 3.0, 3.0, 4.0],
+        "sws_rms": [0.01, 0.03, np.nan, 0.02, 0.02, 0.02],
+        "dtd_rms": [0.01, 0.01, np.nan, 0.02, 0.02, 0.02],
+        "sws_peak": [0.05, 0.06, np.nan, 0.1, 0.1, 0.1],
+        "stroke_exceedance": [0.0, 0.5, np.nan, 0.0, 0.0, 0.3],
+        "lift_off": [0.0] * 2 + [np.nan] + [0.0] * 3,
+        "status": ["ok", "ok", "bottomed_out", "ok", "ok", "ok"],
+    })
+    s = summarize(frame, ["point", "charge_pressure"]).set_index("point")
+    # Point 0 by hand: mean squares 1 and 4 (the bottomed-out row is excluded), pooled RMS sqrt(2.5);
+    # SE of the mean square = std([1, 4], ddof=1)/sqrt(2) = 1.5; CI = 1.96 * 1.5 / (2 sqrt(2.5)).
+    assert s.loc[0, "ba_rms"] == pytest.approx(math.sqrt(2.5))
+    assert s.loc[0, "ba_rms_ci"] == pytest.approx(Z95 * 1.5 / (2 * math.sqrt(2.5)))
+    assert (s.loc[0, "ok"], s.loc[0, "bottomed_out"], s.loc[0, "n"]) == (2, 1, 3)
+    assert s.loc[0, "sws_rms"] == pytest.approx(math.sqrt((1e-4 + 9e-4) / 2))
+    assert s.loc[0, "stroke_exceedance"] == pytest.approx(0.25)
+    # Point 1: mean squares 9, 9, 16 -> sqrt(34/3); SE = std([9, 9, 16])/sqrt(3).
+    se = np.std([9, 9, 16], ddof=1) / math.sqrt(3)
+    assert s.loc[1, "ba_rms"] == pytest.approx(math.sqrt(34 / 3))
+    assert s.loc[1, "ba_rms_ci"] == pytest.approx(Z95 * se / (2 * math.sqrt(34 / 3)))
+    assert s.loc[1, "sws_rms_ci"] == 0.0  # identical values
+    # The paper's layout: each cell with the published value and the relative deviation.
+    table = paper_layout(s.reset_index(), "Table 1", "charge_pressure",
+                         {7e6: (1.357, 31.36, 13.39), 3e6: (2.6727, 29.51, 16.54)})
+    ba_row = next(line for line in table.splitlines() if line.startswith("| BA"))
+    assert f"{math.sqrt(2.5):.3f} ± {Z95 * 1.5 / (2 * math.sqrt(2.5)):.3f} | 1.357 | {100 * (math.sqrt(2.5) / 1.357 - 1):+.1f} %" in ba_row
+    assert "| 7 MPa |" in table.splitlines()[2] or "7 MPa" in table.splitlines()[2]
+
+
+def _paired(ms_a, ms_b):
+    d = ms_a - ms_b  # common random numbers: seed s sees the same road at both points
+    return d.mean(), d.std(ddof=1) / math.sqrt(d.size)
+
+
+def test_papers_trends_are_reproduced():
+    run = Run(seeds=64, duration=60.0, warmup=10.0)
+    p = run_batch([(Model(charge_pressure=c), Road()) for c in (7e6, 5e6, 3e6)], run, 0, run.seeds)
+    d = run_batch([(Model(damping_scale=s), Road()) for s in (1.0, 2.0, 4.0, 6.0)], run, 0, run.seeds)
+    for r in (p, d):
+        assert (r["status"] == 0).all()
+    # Each comparison is a paired difference of per-seed mean squares; 3 paired SE (one-sided p ~ 1e-3).
+    ba = p["ba_rms"] ** 2
+    for hi, lo in ((1, 0), (2, 1)):  # BA rises as the charge pressure falls
+        mean, se = _paired(ba[hi], ba[lo])
+        assert mean > 3 * se
+    for metric in ("sws_rms", "dtd_rms"):  # SWS and DTD fall as damping grows
+        ms = d[metric] ** 2
+        for i in range(3):
+            mean, se = _paired(ms[i], ms[i + 1])
+            assert mean > 3 * se, (metric, i)
+    ba = d["ba_rms"] ** 2  # BA is lowest at damping scale 4
+    for other in (0, 1, 3):
+        mean, se = _paired(ba[other], ba[2])
+        assert mean > 3 * se, other
+
+
+SMALL = """
+name = "tiny"
+[run]
+duration = 6.0
+warmup = 2.0
+seeds = 8
+[grid]
+"model.damping_scale" = [1.0, 2.0]
+"""
+
+
+def test_report_and_simulate_commands(tmp_path):
+    sweep = tmp_path / "tiny.toml"
+    sweep.write_text(SMALL)
+    out = tmp_path / "res"
+    assert runner.invoke(app, ["grid", str(sweep), "--out", str(out), "--workers", "1"]).exit_code == 0
+    result = runner.invoke(app, ["report", str(out)])
+    assert result.exit_code == 0, result.output
+    report = (out / "_report" / "report.md").read_text()
+    assert "Table 2" in report  # damping scales 1 and 2 on the paper's configuration
+    for name in ("metrics.png", "trajectory.png", "summary.csv"):
+        assert (out / "_report" / name).stat().st_size > 0
+    assert len(pd.read_parquet(out)) == 16  # the report does not break the dataset
+    result = runner.invoke(app, ["simulate", str(sweep), "--point", "1", "--seed", "3", "--out", str(tmp_path / "tr")])
+    assert result.exit_code == 0, result.output
+    hist = pd.read_parquet(tmp_path / "tr" / "tiny-point1-seed3.parquet")
+    assert len(hist) == 6001 and {"t", "a_s", "a_u", "x", "damper_force"} <= set(hist.columns)
+    assert (tmp_path / "tr" / "tiny-point1-seed3.png").exists()
+    bad = runner.invoke(app, ["simulate", str(sweep), "--point", "5"])
+    assert bad.exit_code == 2 and "--point" in bad.stderr
+
+
+def test_report_on_a_folder_that_is_not_results(tmp_path):
+    (tmp_path / "notes.txt").write_text("hello")
+    for target in (tmp_path, tmp_path / "missing"):
+        result = runner.invoke(app, ["report", str(target)])
+        assert result.exit_code == 2
+        assert "Traceback" not in result.output
+        assert "results folder" in " ".join(result.stderr.split())
