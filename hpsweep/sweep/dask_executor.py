@@ -27,25 +27,39 @@ def check_dask() -> None:
         raise SweepError(f"--executor dask needs dask.distributed, which is not installed; install it with: {INSTALL_HINT}") from None
 
 
-def run_dask(tasks: list[Task], workers: int, scheduler: str | None) -> Iterator[tuple[str, pd.DataFrame]]:
-    from dask.distributed import Client, LocalCluster, as_completed
+class DaskSession:
+    """A connected client (and, without a scheduler address, its LocalCluster).
 
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    else:
+    Connecting happens before the results folder is touched, so an unreachable
+    scheduler is reported as bad input with nothing written.
+    """
+
+    def __init__(self, workers: int, scheduler: str | None):
+        from dask.distributed import Client, LocalCluster
+
+        self.cluster = None
+        if scheduler is None:
+            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as e:
+                raise SweepError(f"--scheduler {scheduler}: cannot connect ({e})") from None
+
+    def run(self, tasks: list[Task]) -> Iterator[tuple[str, pd.DataFrame]]:
+        from dask.distributed import as_completed
+
         try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as e:
-            raise SweepError(f"--scheduler {scheduler}: cannot connect ({e})") from None
-    try:
-        # key = chunk id: a chunk is computed once per cluster even if submitted twice.
-        futures = [client.submit(compute_chunk, t, key=f"hpsweep-{t.chunk_id}-{id(tasks)}", retries=3) for t in tasks]
-        for future in as_completed(futures):
-            yield future.result()
-            future.release()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+            # pure=False: each submission is computed; retries cover workers that die mid-task.
+            futures = [self.client.submit(compute_chunk, t, pure=False, retries=3) for t in tasks]
+            for future in as_completed(futures):
+                yield future.result()
+                future.release()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()

@@ -40,19 +40,24 @@ def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | Non
         raise SweepError(f"--workers = {workers}: must be >= 1")
     if executor not in ("local", "dask"):
         raise SweepError(f"--executor = {executor!r}: must be 'local' or 'dask'")
+    session = None
     if executor == "dask":
-        from .dask_executor import check_dask
+        from .dask_executor import DaskSession, check_dask
 
         check_dask()
+        session = DaskSession(workers, scheduler)
     store = ResultStore(out)
-    store.prepare(sweep, force=force)
+    try:
+        store.prepare(sweep, force=force)
+    except SweepError:
+        if session is not None:
+            session.close()
+        raise
     tasks = tasks_for(sweep, skip=store.done())
     if on_start:
         on_start(sweep.trajectories, sweep.trajectories - sum(len(t.point_index) * (t.stop_seed - t.first_seed) for t in tasks))
-    if executor == "dask":
-        from .dask_executor import run_dask
-
-        results = run_dask(tasks, workers, scheduler)
+    if session is not None:
+        results = session.run(tasks)
     else:
         results = run_local(tasks, workers)
     by_id = {t.chunk_id: t for t in tasks}

@@ -1,0 +1,230 @@
+"""Benchmark suite: the hpsweep engine against what users would otherwise write, in one run.
+
+    python -m benchmarks.run            # ~3 minutes on 2 cores; writes results/benchmarks.{json,png}
+    python -m benchmarks.run --quick    # smaller workloads, for a smoke test
+
+Every contender simulates the same HP quarter car (SPEC §1) at dt = 1 ms with road-noise
+generation included; throughput is trajectory-steps per wall second after a warm-up call
+(compilation excluded, reported separately).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hpsweep import Model, Road, Run
+from hpsweep.engine import run_batch
+
+from . import peers
+
+ROOT = Path(__file__).resolve().parents[1]
+DT = 1e-3
+MODEL, ROAD = Model(), Road()
+
+
+def timed(fn, repeat=1):
+    fn()  # warm-up: compilation and caches
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def rate(n_traj, n_steps, seconds):
+    return {"traj_steps_per_s": n_traj * n_steps / seconds, "sim_s_per_wall_s": n_traj * n_steps * DT / seconds,
+            "wall_s": seconds, "trajectories": n_traj, "steps": n_steps}
+
+
+def engine(n_points, n_seeds, n_steps):
+    run = Run(dt=DT, duration=n_steps * DT, warmup=DT, seeds=n_seeds)
+    points = [(MODEL.replace(charge_pressure=7e6 - 1e5 * i), ROAD) for i in range(n_points)]
+    return lambda: run_batch(points, run, 0, n_seeds)
+
+
+def subprocess_peak(code: str, env=None) -> tuple[float, float]:
+    """Run Python code in a fresh process; return (wall seconds, peak RSS in MB)."""
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, **(env or {})}, cwd=ROOT,
+                   capture_output=True)
+    wall = time.perf_counter() - t
+    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return wall, peak_kb / 1024
+
+
+def compile_times() -> dict:
+    code = textwrap.dedent("""
+        import time; t = time.perf_counter()
+        from hpsweep.sweep.executors import warm_up; warm_up()
+        print(time.perf_counter() - t)
+    """)
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        for label in ("cold", "cached"):
+            proc = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=ROOT,
+                                  env={**os.environ, "NUMBA_CACHE_DIR": cache})
+            out[label + "_s"] = float(proc.stdout.strip().splitlines()[-1])
+    return out
+
+
+def grid_end_to_end(workers: int, seeds: int, duration: float) -> dict:
+    """`hpsweep grid` on Tables 1 and 2 (7 grid points) in fresh processes, warm numba cache."""
+    total, steps = 0.0, 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for sweep in ("pressure", "damping"):
+            cmd = [sys.executable, "-m", "hpsweep", "grid", f"sweeps/{sweep}.toml", "--workers", str(workers),
+                   "--seeds", str(seeds), "--duration", str(duration)]
+            subprocess.run(cmd + ["--out", f"{tmp}/warm-{sweep}"], check=True, capture_output=True, cwd=ROOT)
+            t = time.perf_counter()
+            subprocess.run(cmd + ["--out", f"{tmp}/{sweep}"], check=True, capture_output=True, cwd=ROOT)
+            total += time.perf_counter() - t
+            steps += (3 if sweep == "pressure" else 4) * seeds * round(duration / DT)
+    return {"wall_s": total, "traj_steps_per_s": steps / total, "sim_s_per_wall_s": steps * DT / total,
+            "workers": workers, "seeds": seeds, "duration_s": duration}
+
+
+def million_trajectories(n_points=100, seeds=10_000, duration=0.5) -> dict:
+    toml = textwrap.dedent(f"""
+        name = "million"
+        [run]
+        duration = {duration}
+        warmup = 0.1
+        seeds = {seeds}
+        [grid]
+        "model.damping_scale" = {[1.0 + 0.05 * i for i in range(n_points)]}
+    """)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "million.toml"
+        path.write_text(toml)
+        code = (f"import sys; from hpsweep.cli import main; "
+                f"main(['grid', {str(path)!r}, '--out', {tmp + '/out'!r}, '--workers', '1'])")
+        wall, _ = 0.0, 0.0
+        t = time.perf_counter()
+        proc = subprocess.run(["/usr/bin/time", "-v", sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+        wall = time.perf_counter() - t
+        peak = next(int(line.split(":")[1]) for line in proc.stderr.splitlines() if "Maximum resident" in line) / 1024
+        import pandas as pd
+
+        rows = len(pd.read_parquet(Path(tmp) / "out", columns=["seed"]))
+    return {"trajectories": rows, "steps_each": round(duration / DT), "wall_s": wall, "peak_rss_mb": peak, "workers": 1}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="small workloads (smoke test)")
+    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks.json"))
+    args = ap.parse_args(argv)
+    q = args.quick
+    res: dict = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                             "python": platform.python_version(), "platform": platform.platform()},
+                 "contenders": {}}
+    try:
+        import cpuinfo  # noqa: F401
+    except ImportError:
+        pass
+    with open("/proc/cpuinfo") as f:
+        names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+    res["machine"]["cpu"] = names[0] if names else res["machine"]["cpu"]
+    C = res["contenders"]
+
+    print("hpsweep kernel, 1 core ...", flush=True)
+    n = 2_000 if q else 20_000
+    C["hpsweep kernel (1 core, 1 point x 256 seeds)"] = rate(256, n, timed(engine(1, 256, n), 3))
+    C["hpsweep kernel (1 core, 7 points x 256 seeds, shared noise)"] = rate(7 * 256, n // 4, timed(engine(7, 256, n // 4), 2))
+    base = C["hpsweep kernel (1 core, 1 point x 256 seeds)"]["traj_steps_per_s"]
+
+    print("hpsweep grid, 2 workers, Tables 1+2 ...", flush=True)
+    C["hpsweep grid (2 workers, Tables 1+2, end to end)"] = grid_end_to_end(2, 64 if q else 256, 30.0 if q else 120.0)
+
+    print("straightforward numba ...", flush=True)
+    n = 1_000 if q else 5_000
+    C["numba, per trajectory (libm pow, RNG in loop)"] = rate(64, n, timed(lambda: peers.numba_naive(MODEL, ROAD, DT, n, 64, 1)))
+    print("numpy vectorised RK4 ...", flush=True)
+    n = 200 if q else 1_000
+    C["numpy RK4 vectorised over 256 trajectories"] = rate(256, n, timed(lambda: peers.numpy_rk4(MODEL, ROAD, DT, n, 256, 1)))
+    print("scipy solve_ivp ...", flush=True)
+    n = 200 if q else 1_000
+    C["scipy solve_ivp per trajectory (RK45, max_step=dt)"] = rate(1, n, timed(lambda: peers.scipy_trajectory(MODEL, ROAD, DT, n, 1)))
+    try:
+        import jax  # noqa: F401
+
+        print("JAX ...", flush=True)
+        n = 1_000 if q else 5_000
+        fn = peers.jax_rk4(MODEL, ROAD, DT, n, 256, 1)
+        key = jax.random.PRNGKey(0)
+        t0 = time.perf_counter()
+        fn(key).block_until_ready()
+        jax_compile = time.perf_counter() - t0
+        C["JAX (float64, lax.scan, 256 trajectories)"] = rate(256, n, timed(lambda: fn(key).block_until_ready(), 2))
+        C["JAX (float64, lax.scan, 256 trajectories)"]["compile_s"] = jax_compile
+    except ImportError:
+        print("JAX not installed: skipped (pip install '.[bench]')", flush=True)
+        res["skipped"] = {"JAX": "not installed; pip install '.[bench]'"}
+
+    for v in C.values():
+        v["engine_over_this"] = base / v["traj_steps_per_s"]
+
+    print("compile times ...", flush=True)
+    res["compile"] = compile_times()
+    print("scaling ladder ...", flush=True)
+    n = 1_000 if q else 5_000
+    res["batch_ladder"] = {str(b): rate(b, n, timed(engine(1, b, n)))["traj_steps_per_s"]
+                           for b in (16, 64, 256, 1024, 4096)}
+    res["grid_ladder"] = {str(p): rate(p * 64, n, timed(engine(p, 64, n)))["traj_steps_per_s"] for p in (1, 2, 4, 8)}
+    print("one million trajectories ...", flush=True)
+    res["million"] = million_trajectories(10, 1_000, 0.2) if q else million_trajectories()
+
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(res, indent=2))
+    chart(res, out.with_suffix(".png"))
+    print_table(res)
+
+
+def print_table(res):
+    print(f"\nmachine: {res['machine']['cpu']}, {res['machine']['cores']} cores")
+    print(f"{'contender':62s} {'Mtraj-steps/s':>14s} {'sim s / wall s':>15s} {'engine ×':>9s}")
+    for k, v in res["contenders"].items():
+        print(f"{k:62s} {v['traj_steps_per_s'] / 1e6:14.3f} {v['sim_s_per_wall_s']:15.0f} {v['engine_over_this']:9.1f}")
+    print(f"compile: cold {res['compile']['cold_s']:.1f} s, cached {res['compile']['cached_s']:.2f} s")
+    print("batch ladder (Mtraj-steps/s):", {k: round(v / 1e6, 1) for k, v in res["batch_ladder"].items()})
+    print("grid ladder, 64 seeds (Mtraj-steps/s):", {k: round(v / 1e6, 1) for k, v in res["grid_ladder"].items()})
+    m = res["million"]
+    print(f"{m['trajectories']:,} trajectories x {m['steps_each']} steps: {m['wall_s']:.1f} s, peak RSS {m['peak_rss_mb']:.0f} MB")
+
+
+def chart(res, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(res["contenders"])
+    values = [res["contenders"][k]["traj_steps_per_s"] for k in names]
+    fig, ax = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+    ax.barh(names[::-1], values[::-1], color=["tab:blue" if "hpsweep" in k else "tab:gray" for k in names[::-1]])
+    ax.set_xscale("log")
+    ax.set_xlabel("trajectory-steps per second (log scale)")
+    ax.set_title(f"HP quarter car, dt = 1 ms, noise included — {res['machine']['cpu']}, {res['machine']['cores']} cores",
+                 fontsize=9)
+    for y, v in enumerate(values[::-1]):
+        ax.text(v, y, f" {v / 1e6:.3g} M", va="center", fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
