@@ -98,9 +98,9 @@ def test_road_variance_and_psd():
     assert np.all(np.abs(ratio - 1) < 5 * se_bin)  # no single bin beyond 5 of its SE
 
 
-def _smooth_road_error(dt: float, ref: np.ndarray, t_ref: np.ndarray) -> float:
-    model = Model(charge_pressure=3e6)  # the most nonlinear spring of Table 1
-    prm = pack_point(model, Road(), dt)
+def _smooth_trace(dt: float) -> np.ndarray:
+    """z_s over 2 s on a smooth two-tone road, gas spring at 3 MPa (the most nonlinear of Table 1)."""
+    prm = pack_point(Model(charge_pressure=3e6), Road(), dt)
     # Smooth damper for the order test: |v|^1.75 has an unbounded second
     # derivative at v = 0, which limits any fixed-step method below order 4.
     prm[K.P_C_REB] = prm[K.P_C_COM] = 0.0
@@ -109,24 +109,16 @@ def _smooth_road_error(dt: float, ref: np.ndarray, t_ref: np.ndarray) -> float:
     t = np.arange(n + 1) * dt
     road = lambda tt: 0.04 * np.sin(2 * np.pi * 1.3 * tt) + 0.02 * np.sin(2 * np.pi * 4.1 * tt + 0.3)
     out = np.empty((n + 1, K.N_TRACE))
+    # The road is given exactly at the stage times (no interpolation), so only RK4's own error remains.
     assert K.trace(np.zeros(4), road(t), road(t[:-1] + dt / 2), prm, dt, out) == K.OK
-    stride = round(dt / (t_ref[1] - t_ref[0]))
-    return float(np.max(np.abs(out[:, 0] - ref[::stride])))
+    return out[:, 0]
 
 
 def test_rk4_is_fourth_order():
     dt_ref = 1e-3 / 16
-    n = round(2.0 / dt_ref)
-    t_ref = np.arange(n + 1) * dt_ref
-    model = Model(charge_pressure=3e6)
-    prm = pack_point(model, Road(), dt_ref)
-    prm[K.P_C_REB] = prm[K.P_C_COM] = 0.0
-    prm[K.P_C_LIN] = 6000.0
-    road = lambda tt: 0.04 * np.sin(2 * np.pi * 1.3 * tt) + 0.02 * np.sin(2 * np.pi * 4.1 * tt + 0.3)
-    out = np.empty((n + 1, K.N_TRACE))
-    K.trace(np.zeros(4), road(t_ref), road(t_ref[:-1] + dt_ref / 2), prm, dt_ref, out)
+    ref = _smooth_trace(dt_ref)
     dts = np.array([8e-3, 4e-3, 2e-3, 1e-3])
-    errors = np.array([_smooth_road_error(dt, out[:, 0], t_ref) for dt in dts])
+    errors = np.array([np.max(np.abs(_smooth_trace(dt) - ref[:: round(dt / dt_ref)])) for dt in dts])
     slope = np.polyfit(np.log(dts), np.log(errors), 1)[0]
     # Classical RK4: error ~ dt^4. The reference (dt/16 of the finest) adds < 1e-5 of the finest error.
     assert 3.8 < slope < 4.2, (slope, errors)
