@@ -53,7 +53,7 @@ def grid(
     executor: str = typer.Option("local", "--executor", help="'local' (process pool) or 'dask' (dask.distributed)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address tcp://HOST:PORT "
                                             "[default: a LocalCluster of --workers processes]."),
-    force: bool = typer.Option(False, "--force", help="Replace results of a different sweep in --out."),
+    force: bool = typer.Option(False, "--force", help="Discard the results already in --out (of this or a different sweep) and recompute."),
 ):
     """Run a sweep: every grid point x every seed, written as Parquet parts to the results folder.
 

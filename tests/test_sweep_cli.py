@@ -148,6 +148,11 @@ def test_resume_and_refusal(tmp_path):
     result = runner.invoke(app, ["grid", str(other), "--out", str(out), "--force", "--workers", "1"])
     assert result.exit_code == 0, result.output
     assert len(pd.read_parquet(out)) == 32
+    before = {p.name: p.stat().st_mtime_ns for p in out.glob("part-*.parquet")}
+    time.sleep(0.01)
+    assert runner.invoke(app, ["grid", str(other), "--out", str(out), "--force", "--workers", "1"]).exit_code == 0
+    after = {p.name: p.stat().st_mtime_ns for p in out.glob("part-*.parquet")}
+    assert before.keys() == after.keys() and all(after[k] > before[k] for k in before)  # recomputed
 
 
 def test_sigkill_then_resume_gives_the_uninterrupted_rows(tmp_path):

@@ -57,7 +57,10 @@ class ResultStore:
 
     # --- opening ---------------------------------------------------------------------
     def prepare(self, sweep: Sweep, force: bool = False) -> None:
-        """Create, resume or (with ``force``) reset the folder for ``sweep``; refuse otherwise."""
+        """Create or resume the folder for ``sweep``; ``force`` discards what it holds first.
+
+        A folder holding another sweep's results is refused unless ``force``.
+        """
         if self.dir.exists() and not self.dir.is_dir():
             raise SweepError(f"{self.dir}: --out must be a folder, and this is a file")
         if self.dir.exists() and any(self.dir.iterdir()):
@@ -65,13 +68,13 @@ class ResultStore:
             if manifest is None:
                 raise SweepError(f"{self.dir}: --out is not empty and holds no hpsweep results ({MANIFEST} missing); "
                                  "choose an empty or new folder")
-            if manifest["sweep_hash"] != sweep.hash:
-                if not force:
-                    raise SweepError(
-                        f"{self.dir}: holds results of a different sweep ({manifest['name']!r}, hash "
-                        f"{manifest['sweep_hash']}; this one is {sweep.hash}); use --force to replace them "
-                        "or --out for another folder")
+            if force:
                 self.clear()
+            elif manifest["sweep_hash"] != sweep.hash:
+                raise SweepError(
+                    f"{self.dir}: holds results of a different sweep ({manifest['name']!r}, hash "
+                    f"{manifest['sweep_hash']}; this one is {sweep.hash}); use --force to replace them "
+                    "or --out for another folder")
         self.dir.mkdir(parents=True, exist_ok=True)
         for stale in self.dir.glob(".part-*.tmp"):
             stale.unlink()
