@@ -14,7 +14,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -53,16 +52,6 @@ def engine(n_points, n_seeds, n_steps):
     run = Run(dt=DT, duration=n_steps * DT, warmup=DT, seeds=n_seeds)
     points = [(MODEL.replace(charge_pressure=7e6 - 1e5 * i), ROAD) for i in range(n_points)]
     return lambda: run_batch(points, run, 0, n_seeds)
-
-
-def subprocess_peak(code: str, env=None) -> tuple[float, float]:
-    """Run Python code in a fresh process; return (wall seconds, peak RSS in MB)."""
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, **(env or {})}, cwd=ROOT,
-                   capture_output=True)
-    wall = time.perf_counter() - t
-    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return wall, peak_kb / 1024
 
 
 def compile_times() -> dict:
@@ -111,7 +100,6 @@ def million_trajectories(n_points=100, seeds=10_000, duration=0.5) -> dict:
         path.write_text(toml)
         code = (f"import sys; from hpsweep.cli import main; "
                 f"main(['grid', {str(path)!r}, '--out', {tmp + '/out'!r}, '--workers', '1'])")
-        wall, _ = 0.0, 0.0
         t = time.perf_counter()
         proc = subprocess.run(["/usr/bin/time", "-v", sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
         wall = time.perf_counter() - t
@@ -131,10 +119,6 @@ def main(argv=None):
     res: dict = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                              "python": platform.python_version(), "platform": platform.platform()},
                  "contenders": {}}
-    try:
-        import cpuinfo  # noqa: F401
-    except ImportError:
-        pass
     with open("/proc/cpuinfo") as f:
         names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
     res["machine"]["cpu"] = names[0] if names else res["machine"]["cpu"]

@@ -31,8 +31,6 @@ FORMAT = "hpsweep-results/1"
 
 
 def column_units(sweep: Sweep) -> dict[str, str]:
-    from .spec import SECTIONS
-
     units = {"point": "1", "seed": "1", **METRIC_UNITS, "status": ""}
     for key in sweep.grid:
         units[key.split(".", 1)[1]] = PARAMETER_UNITS.get(key, "")
