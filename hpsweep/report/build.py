@@ -71,9 +71,8 @@ def paper_layout(summary: pd.DataFrame, name: str, column: str, values: dict) ->
         cols = [format_value(column, v) for v in summary[column]]
         lines = ["| ride metric | " + " | ".join(f"{c} | paper | dev." for c in cols) + " |",
                  "|---|" + "---|---|---|" * len(cols)]
-        for m, (label, unit, scale, digits) in METRIC_LABELS.items():
-            cells = [_cell(r[m], r[m + "_ci"], scale, digits, values[r[column]]["ba_rms sws_rms dtd_rms".split().index(m)])
-                     for _, r in summary.iterrows()]
+        for i, (m, (label, unit, scale, digits)) in enumerate(METRIC_LABELS.items()):
+            cells = [_cell(r[m], r[m + "_ci"], scale, digits, values[r[column]][i]) for _, r in summary.iterrows()]
             lines.append(f"| {label} [{unit}] | " + " | ".join(cells) + " |")
     else:
         lines = ["| damping scale | " + " | ".join(f"{lab} [{u}] | paper | dev." for lab, u, _, _ in METRIC_LABELS.values()) + " |",

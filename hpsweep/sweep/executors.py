@@ -34,6 +34,10 @@ class Task:
     stop_seed: int
     columns: tuple[str, ...]  # swept columns, in grid order
 
+    @property
+    def trajectories(self) -> int:
+        return len(self.point_index) * (self.stop_seed - self.first_seed)
+
 
 def compute_chunk(task: Task) -> tuple[str, pd.DataFrame]:
     """Simulate one chunk and return its tidy rows (one per trajectory)."""

@@ -55,7 +55,7 @@ def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | Non
         raise
     tasks = tasks_for(sweep, skip=store.done())
     if on_start:
-        on_start(sweep.trajectories, sweep.trajectories - sum(len(t.point_index) * (t.stop_seed - t.first_seed) for t in tasks))
+        on_start(sweep.trajectories, sweep.trajectories - sum(t.trajectories for t in tasks))
     if session is not None:
         results = session.run(tasks)
     else:
@@ -64,6 +64,5 @@ def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | Non
     for chunk_id, frame in results:
         store.write_part(chunk_id, frame, sweep)
         if on_chunk:
-            t = by_id[chunk_id]
-            on_chunk(len(t.point_index) * (t.stop_seed - t.first_seed))
+            on_chunk(by_id[chunk_id].trajectories)
     return store.read()
