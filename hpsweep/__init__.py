@@ -6,7 +6,8 @@ Notebook use::
     df = simulate(Model(charge_pressure=5e6), Road(iso_class="D"), Run(seeds=64))
 """
 
-from .engine import METRICS, simulate, simulate_history
+from .engine import simulate, simulate_history
+from .metrics import METRICS
 from .params import Model, ParameterError, Road, Run
 
 __version__ = "0.2.0"

@@ -14,27 +14,13 @@ import pandas as pd
 from .core import kernel as K
 from .core.filters import discretise
 from .core.noise import FIRST_STEP_NORMAL, fill_normals, stream_keys, trajectory_normals
+from .metrics import COMFORT_METRICS, METRIC_NAMES, METRICS
+from .params import Model, Road, Run, check_time_step
 from .physics.comfort import absorbed_power_sections, wk_sections
-from .params import Model, Road, Run
-from .physics.gas_spring import GRAVITY
 from .physics.road import road_update_coefficients
+from .physics.strut import N_STRUT_COEFFICIENTS, strut_coefficients
 
-METRICS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedance", "lift_off",
-           "wk_rms", "vdv", "crest_factor", "absorbed_power")
-METRIC_UNITS = {
-    "ba_rms": "m/s^2",
-    "sws_rms": "m",
-    "dtd_rms": "m",
-    "sws_peak": "m",
-    "stroke_exceedance": "1",
-    "lift_off": "1",
-    "wk_rms": "m/s^2",  # ISO 2631-1 W_k-weighted RMS body acceleration
-    "vdv": "m/s^1.75",  # vibration dose value over the sampled period (after warm-up)
-    "crest_factor": "1",  # max |a_w| / wk_rms
-    "absorbed_power": "W",  # vertical absorbed power (Pradko & Lee), mean over the sampled period
-}
-COMFORT_METRICS = ("wk_rms", "vdv", "crest_factor", "absorbed_power")  # NaN when run.comfort is false
-RESULTS_VERSION = 4  # bump when the same sweep would give different numbers (part of the sweep hash)
+RESULTS_VERSION = 5  # bump when the same sweep would give different numbers (part of the sweep hash)
 STATUS_NAMES = K.STATUS_NAMES
 BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on noise-block boundaries
 
@@ -45,17 +31,15 @@ def pack_point(model: Model, road: Road, dt: float) -> np.ndarray:
     prm[K.P_INV_MS] = 1.0 / model.sprung_mass
     prm[K.P_INV_MU] = 1.0 / model.unsprung_mass
     prm[K.P_KT] = model.tyre_stiffness
-    if model.spring == "hydropneumatic":
-        prm[K.P_W] = model.weight
-        prm[K.P_ALPHA] = model.area_ratio / model.gas_height
-        prm[K.P_C_REB] = model.rebound_coefficient
-        prm[K.P_C_COM] = model.compression_coefficient
-    else:
-        prm[K.P_K_LIN] = model.effective_linear_stiffness
-        prm[K.P_C_LIN] = model.linear_damping
-    prm[K.P_NEG_R] = -model.polytropic_exponent
+    prm[K.P_TYRE_FLOOR] = -model.tyre_static_load if model.strut == "physical" else -np.inf
+    prm[K.P_INV_TYRE_STATIC] = 1.0 / model.tyre_static_load
+    prm[K.P_STRUT:K.P_STRUT + N_STRUT_COEFFICIENTS] = strut_coefficients(model)
     prm[K.P_STROKE] = model.stroke_limit
-    prm[K.P_LIFT] = (model.sprung_mass + model.unsprung_mass) * GRAVITY / model.tyre_stiffness
+    prm[K.P_LIFT] = model.tyre_static_load / model.tyre_stiffness
+    prm[K.P_TOP] = model.top_out_deflection
+    physical = model.strut == "physical"
+    prm[K.P_STOP_C] = model.bump_stop_travel if physical else np.inf
+    prm[K.P_STOP_R] = model.rebound_stop_travel if physical else np.inf
     sigma = road.sigma
     prm[K.P_PHI], prm[K.P_Q] = road_update_coefficients(sigma, road.f0, dt)
     prm[K.P_SIGMA] = sigma
@@ -88,7 +72,9 @@ def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, s
     for g in range(n_groups):
         fill_normals(keys[g * 2 * K.LANES:(g + 1) * 2 * K.LANES], 0, z0[g])
     work = np.zeros((n_points, n_groups, K.N_WORK, K.LANES))
-    work[:, :, K.W_ZR, :] = params[:, K.P_SIGMA, None, None] * z0[None, :, :K.LANES]  # normal 0 of each stream
+    zr0 = params[:, K.P_SIGMA, None, None] * z0[None, :, :K.LANES]  # normal 0 of each stream
+    # Start at the static equilibrium over the initial road height (SPEC §1.5): z_s = z_u = z_r(0).
+    work[:, :, K.W_ZR, :] = work[:, :, K.W_ZS, :] = work[:, :, K.W_ZU, :] = zr0
     flat = work.reshape(-1)
     scratch = np.empty(K.NORMALS_SCRATCH)
     accel = np.empty(K.SUB_STEPS * K.LANES)
@@ -96,28 +82,36 @@ def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, s
         steps = min(block_steps, run.n_steps - step)
         K.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort)
     rows = work.transpose(2, 0, 1, 3).reshape(K.N_WORK, n_points, width)[:, :, :n_seeds]
-    n = run.n_steps - run.warmup_steps
-    out = {
-        "ba_rms": np.sqrt(rows[K.W_BA2] / n),
-        "sws_rms": np.sqrt(rows[K.W_X2] / n),
-        "dtd_rms": np.sqrt(rows[K.W_DTD2] / n),
-        "sws_peak": rows[K.W_PEAK].copy(),
-        "stroke_exceedance": rows[K.W_EXCEED] / n,
-        "lift_off": rows[K.W_LIFT] / n,
-        "wk_rms": np.sqrt(rows[K.W_WK2] / n),
-        "vdv": (rows[K.W_WK4] * run.dt) ** 0.25,
-        "absorbed_power": rows[K.W_AP2] / n,
-    }
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out["crest_factor"] = rows[K.W_WKPEAK] / out["wk_rms"]
-    if not run.comfort:
-        for name in COMFORT_METRICS:
-            out[name] = np.full_like(out["ba_rms"], np.nan)
+    out = reduce_accumulators(rows, run)
     status = rows[K.W_STATUS].astype(np.int8)
     failed = status != K.OK
     for v in out.values():
         v[failed] = np.nan
     out["status"] = status
+    return out
+
+
+def reduce_accumulators(rows: np.ndarray, run: Run) -> dict[str, np.ndarray]:
+    """Per-trajectory metric values from the kernel's accumulator rows (reductions of :mod:`hpsweep.metrics`)."""
+    n = run.n_steps - run.warmup_steps
+    out = {}
+    for m in METRICS:
+        acc = rows[m.row]
+        if m.reduce == "rms":
+            out[m.name] = np.sqrt(acc / n)
+        elif m.reduce in ("fraction", "mean"):
+            out[m.name] = acc / n
+        elif m.reduce == "max":
+            out[m.name] = acc.copy()
+        elif m.reduce == "vdv":
+            out[m.name] = (acc * run.dt) ** 0.25
+    for m in METRICS:
+        if m.reduce == "crest":
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out[m.name] = rows[m.row] / out["wk_rms"]
+    if not run.comfort:
+        for name in COMFORT_METRICS:
+            out[name] = np.full_like(out["ba_rms"], np.nan)
     return out
 
 
@@ -129,7 +123,7 @@ def batch_frame(result: dict[str, np.ndarray], first_seed: int, point_index: Seq
         "point": np.repeat(points, n_seeds).astype(np.int64),
         "seed": np.tile(np.arange(first_seed, first_seed + n_seeds), n_points).astype(np.int64),
     })
-    for name in METRICS:
+    for name in METRIC_NAMES:
         frame[name] = result[name].reshape(-1)
     frame["status"] = pd.Categorical.from_codes(result["status"].reshape(-1).astype(np.int64), categories=list(STATUS_NAMES))
     return frame
@@ -147,15 +141,21 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
 
     Returns
     -------
-    DataFrame with ``seed``, the metric columns of :data:`METRICS` (SI units,
+    DataFrame with ``seed``, the metric columns of :mod:`hpsweep.metrics` (SI units,
     NaN unless ``status == "ok"``) and ``status``.
     """
     model, road, run = model or Model(), road or Road(), run or Run()
+    check_time_step(model, run.dt)
     seeds = range(run.seeds) if seeds is None else seeds
     if seeds.step != 1:
         raise ValueError("seeds must be a contiguous range")
     result = run_batch([(model, road)], run, seeds.start, seeds.stop)
     return batch_frame(result, seeds.start).drop(columns="point")
+
+
+def equilibrium_state(road_height: float) -> np.ndarray:
+    """``(z_s, ż_s, z_u, ż_u)`` at rest in static equilibrium over the road height [m] (SPEC §1.5)."""
+    return np.array([road_height, 0.0, road_height, 0.0])
 
 
 def simulate_history(model: Model | None = None, road: Road | None = None, run: Run | None = None,
@@ -164,16 +164,18 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
 
     Returns a DataFrame indexed by time ``t`` [s] with the columns of
     ``TRACE_CHANNELS`` (z_s, z_u, z_r, x [m]; v [m/s]; a_s, a_u [m/s²];
-    spring_force, damper_force [N]) and the status name.
+    spring_force, damper_force [N]; tyre_force [N], the tyre force on the wheel
+    minus its static value) and the status name.
     """
     model, road, run = model or Model(), road or Road(), run or Run()
+    check_time_step(model, run.dt)
     prm = pack_point(model, road, run.dt)
     z = np.empty(run.n_steps + 1)
     z[0] = prm[K.P_SIGMA] * trajectory_normals(run.seed, seed, 1)[0]
     xi = trajectory_normals(run.seed, seed, run.n_steps, start=FIRST_STEP_NORMAL)
     K.road_recursion(z, xi, prm[K.P_PHI], prm[K.P_Q])
     out = np.empty((run.n_steps + 1, K.N_TRACE))
-    code = K.trace(np.zeros(4), z, 0.5 * (z[:-1] + z[1:]), prm, run.dt, out)
+    code = K.trace(equilibrium_state(z[0]), z, 0.5 * (z[:-1] + z[1:]), prm, run.dt, out)
     frame = pd.DataFrame(out, columns=list(K.TRACE_CHANNELS))
     frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
     return frame, STATUS_NAMES[code]

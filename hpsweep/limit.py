@@ -23,16 +23,10 @@ import numpy as np
 import pandas as pd
 
 from .engine import run_batch
+from .metrics import CRITERIA
 from .params import Model, Road, Run
-from .report.stats import mean_ci, pooled_rms
+from .stats import mean_ci, pooled_rms
 
-# criterion name -> (metric column, aggregate, unit)
-CRITERIA = {
-    "absorbed-power": ("absorbed_power", "mean", "W"),
-    "wk-rms": ("wk_rms", "pooled_rms", "m/s^2"),
-    "sws-peak": ("sws_peak", "mean", "m"),
-    "ba-rms": ("ba_rms", "pooled_rms", "m/s^2"),
-}
 DEFAULT_SPEEDS = (1.0, 40.0)  # [m/s] search range when the sweep does not sweep road.speed
 DEFAULT_TOLERANCE = 0.05  # [m/s] final bracket width
 
@@ -48,21 +42,21 @@ class Criterion:
 
     @property
     def metric(self) -> str:
-        return CRITERIA[self.name][0]
+        return CRITERIA[self.name].name
 
     @property
     def aggregate(self) -> str:
-        return CRITERIA[self.name][1]
+        return CRITERIA[self.name].pooling
 
     @property
     def unit(self) -> str:
-        return CRITERIA[self.name][2]
+        return CRITERIA[self.name].unit
 
     @classmethod
     def parse(cls, text: str) -> "Criterion":
         """``"absorbed-power=6"``, ``"wk-rms=1.0"``, ``"sws-peak=0.1"`` (SI units: W, m/s², m)."""
         name, sep, value = text.partition("=")
-        allowed = ", ".join(f"{k}=VALUE [{v[2]}]" for k, v in CRITERIA.items())
+        allowed = ", ".join(f"{k}=VALUE [{m.unit}]" for k, m in CRITERIA.items())
         if not sep or name.strip() not in CRITERIA:
             raise CriterionError(f"--criterion = {text!r}: must be one of {allowed}")
         try:
@@ -112,7 +106,7 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
         jobs = [(model, road, run, int(a), int(b), criterion.metric) for a, b in zip(edges[:-1], edges[1:]) if b > a]
         values = np.concatenate(list(pool.map(_metric_values, jobs)))
     ok = int(np.isfinite(values).sum())
-    estimate, hw = (pooled_rms if criterion.aggregate == "pooled_rms" else mean_ci)(values)
+    estimate, hw = (pooled_rms if criterion.aggregate == "rms" else mean_ci)(values)
     return Evaluation(float(speed), estimate, hw, ok, len(values) - ok)
 
 

@@ -22,62 +22,99 @@ class ParameterError(ValueError):
         super().__init__(f"{key} = {value!r}: {allowed}")
 
 
+def _is_number(value) -> bool:
+    """A finite real number; bools are not numbers here (``True`` is no mass)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _positive(obj, *names):
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        if not (_is_number(value) and value > 0):
             raise ParameterError(f"{obj._section}.{name}", value, "must be a finite number > 0")
 
 
 def _non_negative(obj, *names):
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        if not (_is_number(value) and value >= 0):
             raise ParameterError(f"{obj._section}.{name}", value, "must be a finite number >= 0")
 
 
-SPRING_KINDS = ("hydropneumatic", "linear")
+SPRING_LAWS = ("hydropneumatic", "linear")
+STRUT_KINDS = ("paper", "physical")
+# H_c: the gas column at charge (SPEC §1.1), chosen so that H0 = 0.180 m exactly at 7 MPa under the
+# paper's 3120 kg on A1 = 0.003318 m² (H0 = H_c p_c / p0).
+DEFAULT_CHARGE_GAS_HEIGHT = 0.180 * gas_spring.static_pressure(3120.0, 0.003318) / 7.0e6
+RENAMED_KEYS = {  # old key -> the key that replaces it (SPEC §1.1)
+    "reference_charge_pressure": "charge_gas_height",
+    "reference_gas_height": "charge_gas_height",
+}
+# Largest accepted omega * dt of the stiffest linearised mode (SPEC §1.5): about 12 steps per period.
+MAX_OMEGA_DT = 0.5
+# With comfort metrics on, a step beyond this [s] no longer resolves the W_k weighting: its 12.5 Hz
+# and 100 Hz corners are prewarped at most to 0.45 of the sampling rate (core.filters.discretise).
+COMFORT_MAX_DT = 4.4e-3
+MAX_SEEDS = 2**24  # trajectories per grid point: keeps the chunk plan and the noise keys small
+
+
+def _param(default, unit: str, doc: str, **extra):
+    """A dataclass field carrying its unit and one-line doc (the parameter registry)."""
+    return field(default=default, metadata={"unit": unit, "doc": doc, **extra})
+
+
+def parameter_info(cls) -> dict[str, dict]:
+    """``{field name: {"unit", "doc", "type"}}`` of a parameter class, from its field metadata."""
+    return {f.name: {"unit": f.metadata.get("unit", ""), "doc": f.metadata.get("doc", ""),
+                     "type": f.type.split("|")[0].strip()} for f in dataclasses.fields(cls)}
 
 
 @dataclass(frozen=True)
 class Model:
-    """Quarter car with a hydropneumatic strut (paper §4 data as defaults)."""
+    """Quarter car with a hydropneumatic strut (paper §4 data as defaults; SPEC §1, §4)."""
 
-    spring: str = "hydropneumatic"
-    sprung_mass: float = 3120.0  # [kg]
-    unsprung_mass: float = 615.0  # [kg]
-    tyre_stiffness: float = 600e3  # [N/m]
-    piston_area: float = 0.003318  # A1 [m²]
-    area_ratio: float = 0.5216  # a = A1/A2 [-]
-    polytropic_exponent: float = 1.4  # r [-]
-    reference_charge_pressure: float = 7.0e6  # [Pa]
-    reference_gas_height: float = 0.180  # H0 at the reference charge pressure [m]
-    charge_pressure: float = 7.0e6  # [Pa]
-    c_compression: float = 2533.4  # [N (s/m)^1.75]
-    c_rebound: float = 6781.6  # [N (s/m)^1.75]
-    damping_scale: float = 1.0  # [-]
-    compression_scale: float = 1.0  # [-]
-    rebound_scale: float = 1.0  # [-]
-    linear_stiffness: float | None = None  # [N/m]; default k_s of the gas spring
-    linear_damping: float | None = None  # [N s/m]; required for spring = "linear"
-    stroke_limit: float = 0.100  # [m]
+    spring: str = _param("hydropneumatic", "", 'force law: "hydropneumatic" (eq. 6) or "linear" (eqs. 15-16)')
+    strut: str = _param("paper", "", '"paper" (SPEC §1) or "physical" (top-out, end stops, tyre lift-off; SPEC §4)')
+    sprung_mass: float = _param(3120.0, "kg", "sprung mass m_s")
+    unsprung_mass: float = _param(615.0, "kg", "unsprung mass m_u")
+    tyre_stiffness: float = _param(600e3, "N/m", "tyre stiffness K_t")
+    piston_area: float = _param(0.003318, "m^2", "main piston area A1")
+    area_ratio: float = _param(0.5216, "1", "a = A1/A2")
+    polytropic_exponent: float = _param(1.4, "1", "r, 1.0 (isothermal) to 2.0; not published")
+    charge_gas_height: float = _param(DEFAULT_CHARGE_GAS_HEIGHT, "m", "H_c, gas column at charge (H0 = H_c p_c / p0)")
+    charge_pressure: float = _param(7.0e6, "Pa", "charge pressure p_c, in (0, p0)")
+    c_compression: float = _param(2533.4, "N (s/m)^1.75", "compression coefficient")
+    c_rebound: float = _param(6781.6, "N (s/m)^1.75", "rebound coefficient")
+    damping_scale: float = _param(1.0, "1", "multiplies both coefficients")
+    compression_scale: float = _param(1.0, "1", "multiplies C_com only")
+    rebound_scale: float = _param(1.0, "1", "multiplies C_reb only")
+    linear_stiffness: float | None = _param(None, "N/m", 'K_s (spring = "linear"; default k_s of the gas spring)')
+    linear_damping: float | None = _param(None, "N s/m", 'C_s (spring = "linear"; required there)')
+    stroke_limit: float = _param(0.100, "m", "design stroke for stroke_exceedance")
+    oil_bulk_modulus: float = _param(1.5e9, "Pa", "beta_e of the oil column at top-out (physical strut)")
+    oil_volume: float = _param(1.5e-3, "m^3", "oil volume of the column at top-out (physical strut)")
+    bump_stop_travel: float = _param(0.150, "m", "compression at which the bump stop engages (physical; < H0/a)")
+    rebound_stop_travel: float = _param(0.150, "m", "extension at which the rebound stop engages (physical)")
+    stop_stiffness: float = _param(2.0e6, "N/m", "end-stop stiffness (physical strut)")
 
     _section = "model"
 
     def __post_init__(self):
-        if self.spring not in SPRING_KINDS:
-            raise ParameterError("model.spring", self.spring, f"must be one of {', '.join(map(repr, SPRING_KINDS))}")
+        if self.spring not in SPRING_LAWS:
+            raise ParameterError("model.spring", self.spring, f"must be one of {', '.join(map(repr, SPRING_LAWS))}")
+        if self.strut not in STRUT_KINDS:
+            raise ParameterError("model.strut", self.strut, f"must be one of {', '.join(map(repr, STRUT_KINDS))}")
         _positive(
-            self, "sprung_mass", "unsprung_mass", "tyre_stiffness", "piston_area", "area_ratio",
-            "reference_charge_pressure", "reference_gas_height", "stroke_limit",
+            self, "sprung_mass", "unsprung_mass", "tyre_stiffness", "piston_area", "area_ratio", "charge_gas_height",
+            "stroke_limit", "oil_bulk_modulus", "oil_volume", "bump_stop_travel", "rebound_stop_travel", "stop_stiffness",
         )
         _non_negative(self, "c_compression", "c_rebound", "damping_scale", "compression_scale", "rebound_scale")
         r = self.polytropic_exponent
-        if not (isinstance(r, (int, float)) and 1.0 <= r <= 2.0):
+        if not (_is_number(r) and 1.0 <= r <= 2.0):
             raise ParameterError("model.polytropic_exponent", r, "must be between 1.0 (isothermal) and 2.0")
         p0 = self.static_pressure
         pc = self.charge_pressure
-        if not (isinstance(pc, (int, float)) and 0.0 < pc < p0):
+        if not (_is_number(pc) and 0.0 < pc < p0):
             raise ParameterError(
                 "model.charge_pressure", pc,
                 f"must lie in (0, p0) with p0 = m_s g / A1 = {p0 / 1e6:.3f} MPa the static pressure "
@@ -93,6 +130,11 @@ class Model:
             for name in ("linear_stiffness", "linear_damping"):
                 if getattr(self, name) is not None:
                     raise ParameterError(f"model.{name}", getattr(self, name), 'is only used with spring = "linear"')
+            if self.strut == "physical" and not self.bump_stop_travel < self.collapse_deflection:
+                raise ParameterError(
+                    "model.bump_stop_travel", self.bump_stop_travel,
+                    f"must be < H0/a = {self.collapse_deflection:.4g} m (the gas collapses there) at charge pressure "
+                    f"{pc / 1e6:g} MPa: the stop must engage first")
 
     @property
     def weight(self) -> float:
@@ -106,8 +148,30 @@ class Model:
 
     @property
     def gas_height(self) -> float:
-        """H0 at the charge pressure [m]."""
-        return gas_spring.gas_height(self.charge_pressure, self.reference_charge_pressure, self.reference_gas_height)
+        """H0 at the charge pressure and the static load [m] (SPEC §1.1)."""
+        return gas_spring.gas_height(self.charge_pressure, self.charge_gas_height, self.static_pressure)
+
+    @property
+    def collapse_deflection(self) -> float:
+        """Compression H0/a at which the gas volume of eq. (6) vanishes [m]."""
+        return self.gas_height / self.area_ratio
+
+    @property
+    def top_out_deflection(self) -> float:
+        """x_top = -(H_c - H0)/a: the floating piston reaches its stop (SPEC §4.1) [m]; -inf for the linear spring."""
+        if self.spring == "linear":
+            return -math.inf
+        return gas_spring.top_out_deflection(self.charge_gas_height, self.gas_height, self.area_ratio)
+
+    @property
+    def oil_stiffness(self) -> float:
+        """Oil-column stiffness k_oil = beta_e A1² / V_oil [N/m] (SPEC §4.1)."""
+        return self.oil_bulk_modulus * self.piston_area**2 / self.oil_volume
+
+    @property
+    def tyre_static_load(self) -> float:
+        """Static tyre force (m_s + m_u) g [N]."""
+        return (self.sprung_mass + self.unsprung_mass) * gas_spring.GRAVITY
 
     @property
     def gas_stiffness(self) -> float:
@@ -129,19 +193,64 @@ class Model:
         """K_s of the linear model [N/m] (defaults to k_s of the gas spring)."""
         return self.gas_stiffness if self.linear_stiffness is None else self.linear_stiffness
 
+    def stiff_modes(self) -> dict[str, float]:
+        """Angular frequency [rad/s] of the stiffest mode of each linearised regime (SPEC §1.5).
+
+        Each regime replaces the strut by its tangent stiffness there: at equilibrium (gas or
+        linear spring), and for the physical strut on each end stop (gas tangent at the stop
+        plus the stop) and in top-out (oil column). The highest eigenfrequency of the two-mass
+        system with the tyre is the one the time step must resolve.
+        """
+        k_eq = self.effective_linear_stiffness if self.spring == "linear" else self.gas_stiffness
+        regimes = {"wheel hop / body (equilibrium)": k_eq}
+        if self.strut == "physical":
+            if self.spring == "linear":
+                k_bump = k_reb = k_eq
+            else:
+                args = (self.weight, self.area_ratio, self.gas_height, self.polytropic_exponent)
+                k_bump = float(gas_spring.gas_spring_stiffness(self.bump_stop_travel, *args))
+                k_reb = float(gas_spring.gas_spring_stiffness(max(-self.rebound_stop_travel, self.top_out_deflection), *args))
+                regimes["oil column (top-out)"] = self.oil_stiffness
+            regimes["bump stop"] = k_bump + self.stop_stiffness
+            regimes["rebound stop"] = k_reb + self.stop_stiffness
+        return {name: _two_mass_top_frequency(k, self.tyre_stiffness, self.sprung_mass, self.unsprung_mass)
+                for name, k in regimes.items()}
+
+    def max_stable_dt(self) -> tuple[float, str, float]:
+        """``(largest accepted dt [s], stiffest mode's name, its omega [rad/s])``: omega dt <= 0.5 (SPEC §1.5)."""
+        name, omega = max(self.stiff_modes().items(), key=lambda item: item[1])
+        return MAX_OMEGA_DT / omega, name, omega
+
     def replace(self, **changes) -> "Model":
         return dataclasses.replace(self, **changes)
+
+
+def _two_mass_top_frequency(k_strut: float, k_tyre: float, m_s: float, m_u: float) -> float:
+    """Higher natural angular frequency [rad/s] of body (m_s) - strut (k_strut) - wheel (m_u) - tyre (k_tyre)."""
+    a = k_strut / m_s
+    b = (k_strut + k_tyre) / m_u
+    c = k_strut * k_tyre / (m_s * m_u)  # determinant of the stiffness-over-mass matrix
+    return math.sqrt(0.5 * (a + b) + math.sqrt(max(0.25 * (a + b) ** 2 - c, 0.0)))
+
+
+def check_time_step(model: Model, dt: float, key: str = "run.dt") -> None:
+    """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (SPEC §1.5)."""
+    limit, name, omega = model.max_stable_dt()
+    if dt > limit:
+        raise ParameterError(key, dt, f"too coarse for the stiffest mode ({name}, omega = {omega:.1f} rad/s, "
+                                      f"{omega / (2 * math.pi):.1f} Hz): omega dt = {omega * dt:.2f} > {MAX_OMEGA_DT}; "
+                                      f"the largest accepted dt is {limit:.4g} s")
 
 
 @dataclass(frozen=True)
 class Road:
     """ISO 8608 random road at a constant speed (SPEC §1.4)."""
 
-    iso_class: str | None = "D"
-    roughness: float | None = None  # G0 [m³]; instead of iso_class
-    speed: float = 12.5  # [m/s]
-    cutoff_frequency: float | None = 0.125  # f0 [Hz]
-    cutoff_wavenumber: float | None = None  # n00 [cycles/m]; f0 = n00 v
+    iso_class: str | None = _param("D", "", "ISO 8608 class A..H (or road.roughness)")
+    roughness: float | None = _param(None, "m^3", "G_d(n0), instead of iso_class")
+    speed: float = _param(12.5, "m/s", "vehicle speed v (45 km/h)")
+    cutoff_frequency: float | None = _param(0.125, "Hz", "f0 (or road.cutoff_wavenumber)")
+    cutoff_wavenumber: float | None = _param(None, "cycles/m", "n00, f0 = n00 v: the same terrain at every speed")
 
     _section = "road"
 
@@ -186,12 +295,12 @@ class Road:
 class Run:
     """Numerics and Monte Carlo size of a run (SPEC §1.5, §3.4)."""
 
-    dt: float = 1e-3  # [s]
-    duration: float = 120.0  # [s], including warm-up
-    warmup: float = 20.0  # [s]
-    seeds: int = 256  # trajectories per grid point
-    seed: int = 2026  # master seed
-    comfort: bool = True  # ISO 2631-1 / absorbed-power metrics (false: NaN, ~5 % faster)
+    dt: float = _param(1e-3, "s", "RK4 time step; must divide duration and warm-up, omega dt <= 0.5")
+    duration: float = _param(120.0, "s", "simulated time per trajectory, warm-up included")
+    warmup: float = _param(20.0, "s", "initial time not sampled")
+    seeds: int = _param(256, "1", f"trajectories per grid point, 1..{MAX_SEEDS:,}; not sweepable")
+    seed: int = _param(2026, "1", "master seed; not sweepable")
+    comfort: bool = _param(True, "", "W_k / VDV / crest factor / absorbed power columns (false: NaN, ~5 % faster)")
 
     _section = "run"
 
@@ -204,10 +313,11 @@ class Run:
                 raise ParameterError(f"run.{name}", value, "must be an integer")
         if not isinstance(self.comfort, bool):
             raise ParameterError("run.comfort", self.comfort, "must be true or false")
-        if self.seeds < 1:
-            raise ParameterError("run.seeds", self.seeds, "must be >= 1")
-        if self.seed < 0:
-            raise ParameterError("run.seed", self.seed, "must be >= 0")
+        if not 1 <= self.seeds <= MAX_SEEDS:
+            raise ParameterError("run.seeds", self.seeds, f"must be from 1 to {MAX_SEEDS:,} per grid point "
+                                 "(split larger studies into several sweeps with different run.seed)")
+        if not 0 <= self.seed < 2**63:
+            raise ParameterError("run.seed", self.seed, "must be from 0 to 2^63 - 1")
         for name in ("duration", "warmup"):
             value = getattr(self, name)
             steps = value / self.dt

@@ -22,6 +22,7 @@ from .core import strut_loop as L
 from .params import Model, ParameterError
 from .physics.damper import BLASIUS_EXPONENT
 from .physics.gas_spring import gas_spring_force, gas_spring_stiffness
+from .physics.strut import strut_force_curve
 
 SAMPLES_PER_CYCLE = 2000
 MAX_LOOP_STEP = 1e-5  # [s] largest RK4 step of the compressible loop
@@ -143,19 +144,45 @@ def _check_stroke(model: Model, amplitude: float):
 
 
 def loop_incompressible(model: Model, amplitude: float, frequency: float) -> pd.DataFrame:
-    """One cycle of ``F = F_gas(x) + sign(ẋ) C |ẋ|^1.75`` (eqs. 6, 13, 14), ``x = X sin(2 pi f t)``.
+    """One cycle of the strut's rod force under ``x = X sin(2 pi f t)`` (eqs. 6, 13, 14), incompressible oil.
 
-    Returns ``t`` [s], ``deflection`` [m], ``velocity`` [m/s] (compression
-    positive) and ``force`` [N] (total rod force, static load included).
+    The force is the strut law of :mod:`hpsweep.physics.strut` (the kernel's), with the rod
+    velocity ``v = -ẋ`` in its rebound-positive convention: ``W + (F_gas - W + F_stop) - F_d(v)``.
+    Returns ``t`` [s], ``deflection`` [m], ``velocity`` [m/s] (compression positive) and
+    ``force`` [N] (total rod force, static load included).
     """
     _check_stroke(model, amplitude)
     w = 2.0 * math.pi * frequency
     t = np.linspace(0.0, 1.0 / frequency, SAMPLES_PER_CYCLE + 1)
     x = amplitude * np.sin(w * t)
     xdot = amplitude * w * np.cos(w * t)
-    c = np.where(xdot > 0.0, model.compression_coefficient, model.rebound_coefficient)
-    f = gas_spring_force(x, model.weight, model.area_ratio, model.gas_height, model.polytropic_exponent)
-    return pd.DataFrame({"t": t, "deflection": x, "velocity": xdot, "force": f + np.sign(xdot) * c * np.abs(xdot) ** BLASIUS_EXPONENT})
+    spring, damper, _ = strut_force_curve(model, x, -xdot)
+    return pd.DataFrame({"t": t, "deflection": x, "velocity": xdot, "force": model.weight + spring - damper})
+
+
+def strut_curves(model: Model, charge_pressures, deflection) -> pd.DataFrame:
+    """Static rod force of the paper's and the physical strut against deflection (SPEC §1.1, §4).
+
+    One row per (strut kind, charge pressure [Pa], deflection [m]) with ``force`` [N]
+    (``W + F_gas - W + F_stop``, NaN beyond gas collapse), and the marks of the physical
+    strut: ``top_out`` [m] (x_top), ``bump_stop`` and ``rebound_stop`` [m] (signed deflections).
+    A charge pressure at which the bump stop would lie beyond gas collapse (``model.bump_stop_travel
+    >= H0/a``) has no physical strut and only its paper curve.
+    """
+    x = np.asarray(deflection, dtype=float)
+    rows = []
+    for kind in ("paper", "physical"):
+        for pc in charge_pressures:
+            try:
+                m = model.replace(charge_pressure=float(pc), strut=kind)
+            except ParameterError:  # the bump stop lies beyond gas collapse at this charge: no such physical strut
+                continue
+            spring, _, collapsed = strut_force_curve(m, x)
+            rows.append(pd.DataFrame({"strut": kind, "charge_pressure": float(pc), "deflection": x,
+                                      "force": np.where(collapsed, np.nan, m.weight + spring),
+                                      "top_out": m.top_out_deflection, "bump_stop": m.bump_stop_travel,
+                                      "rebound_stop": -m.rebound_stop_travel}))
+    return pd.concat(rows, ignore_index=True)
 
 
 def loop_compressible(model: Model, amplitude: float, frequency: float, bulk_modulus: float,
@@ -193,6 +220,7 @@ def loop_compressible(model: Model, amplitude: float, frequency: float, bulk_mod
 @dataclass(frozen=True)
 class SpringCharacteristics:
     curves: pd.DataFrame  # Figs. 4-5: charge_pressure, deflection, gas_force, stiffness
+    struts: pd.DataFrame  # paper vs physical strut: strut, charge_pressure, deflection, force, top_out, stops
     loops: pd.DataFrame  # Figs. 6-7: frequency, oil ("incompressible"/"compressible"), t, deflection, velocity, force
     energy: pd.DataFrame  # per frequency and oil model: energy per cycle, closed form (incompressible damper)
 
@@ -217,7 +245,8 @@ def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> Spr
             energy.append({"frequency": float(f), "oil": oil, "peak_velocity": study.amplitude * 2 * math.pi * f,
                            "energy_per_cycle": loop_energy(frame), "closed_form_damper": closed[f],
                            "peak_force": float(frame["force"].max()), "min_force": float(frame["force"].min())})
-    return SpringCharacteristics(curves, pd.concat(loops, ignore_index=True), pd.DataFrame(energy))
+    struts = strut_curves(model, pressures, np.linspace(min(study.deflection_min, -0.25), max(study.deflection_max, 0.20), 901))
+    return SpringCharacteristics(curves, struts, pd.concat(loops, ignore_index=True), pd.DataFrame(energy))
 
 
 def write_characterisation(result: SpringCharacteristics, model: Model, study: SpringStudy, out: Path) -> list[Path]:
@@ -230,7 +259,8 @@ def write_characterisation(result: SpringCharacteristics, model: Model, study: S
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, frame in (("force_deflection", result.curves), ("loops", result.loops), ("energy", result.energy)):
+    for name, frame in (("force_deflection", result.curves), ("strut_force_deflection", result.struts),
+                        ("loops", result.loops), ("energy", result.energy)):
         path = out / f"{name}.parquet"
         tmp = path.with_suffix(".parquet.tmp")
         frame.to_parquet(tmp, index=False)
@@ -259,8 +289,40 @@ def write_characterisation(result: SpringCharacteristics, model: Model, study: S
         plt.close(fig)
         paths.append(path)
 
-    loops = result.loops
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, ax = plt.subplots(figsize=(7, 4.6), constrained_layout=True)
+    for i, (pc, g) in enumerate(result.struts.groupby("charge_pressure")):
+        color = colors[i % len(colors)]
+        for kind, style in (("paper", ":"), ("physical", "-")):
+            h = g[g["strut"] == kind]
+            if h.empty:
+                continue
+            ax.plot(h["deflection"] * 1e3, h["force"] * 1e-3, style, color=color, lw=1.3,
+                    label=f"{pc / 1e6:g} MPa, {kind}")
+        if not (g["strut"] == "physical").any():
+            continue
+        h = g[g["strut"] == "physical"].iloc[0]
+        ax.axvline(h["top_out"] * 1e3, color=color, ls="--", lw=0.8)
+        ax.annotate("top-out", (h["top_out"] * 1e3, 0.2 * w * 1e-3), rotation=90, fontsize=7, color=color,
+                    ha="right", va="bottom")
+    first = result.struts[result.struts["strut"] == "physical"].iloc[0]
+    for travel, name in ((first["bump_stop"], "bump stop"), (first["rebound_stop"], "rebound stop")):
+        ax.axvspan(travel * 1e3, (travel + np.sign(travel) * 1.0) * 1e3, color="0.85", zorder=0)
+        ax.annotate(name, (travel * 1e3, 3.0 * w * 1e-3), rotation=90, fontsize=7, ha="right")
+    ax.set_ylim(0, 5 * w * 1e-3)
+    ax.set_xlim(result.struts["deflection"].min() * 1e3, result.struts["deflection"].max() * 1e3)
+    ax.axhline(w * 1e-3, color="0.6", lw=0.8)
+    ax.set_xlabel("deflection x [mm] (compression +)")
+    ax.set_ylabel("static rod force [kN]")
+    ax.set_title("Paper strut (dotted, eq. 6 everywhere) vs physical strut (SPEC §4: top-out, end stops)", fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    path = out / "strut_force_deflection.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    paths.append(path)
+
+    loops = result.loops
     for fig_no, column, scale, label, name in (
         (6, "deflection", 1e3, "deflection x [mm] (compression +)", "fig6_load_deflection"),
         (7, "velocity", 1.0, "velocity dx/dt [m/s] (compression +)", "fig7_load_velocity"),

@@ -11,7 +11,7 @@ from hpsweep import Model, Road, Run
 from hpsweep.cli import app
 from hpsweep.engine import run_batch
 from hpsweep.report.build import paper_layout
-from hpsweep.report.stats import Z95, summarize
+from hpsweep.stats import Z95, summarize
 
 runner = CliRunner()
 

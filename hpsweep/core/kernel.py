@@ -24,25 +24,24 @@ import numpy as np
 from .._numba import jit
 from .filters import N_COEF, biquad_step
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
-from .vecmath import pow_1_75, pow_positive
+from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 
 # --- parameter vector of one point ------------------------------------------------
 P_INV_MS = 0  # 1/m_s [1/kg]
 P_INV_MU = 1  # 1/m_u [1/kg]
 P_KT = 2  # tyre stiffness [N/m]
-P_W = 3  # static load of the gas spring W [N] (0 for the linear model)
-P_ALPHA = 4  # a/H0 [1/m] (0 for the linear model)
-P_NEG_R = 5  # -r [-]
-P_C_REB = 6  # rebound coefficient [N (s/m)^1.75]
-P_C_COM = 7  # compression coefficient [N (s/m)^1.75]
-P_K_LIN = 8  # linear spring [N/m] (0 for the hydropneumatic model)
-P_C_LIN = 9  # linear damper [N s/m] (0 for the hydropneumatic model)
-P_STROKE = 10  # stroke limit [m]
-P_LIFT = 11  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
-P_PHI = 12  # road decay per step [-]
-P_Q = 13  # road innovation scale per step [m]
-P_SIGMA = 14  # road standard deviation [m]
-P_FILTERS = 15  # comfort filter sections, N_COEF coefficients each (core.filters): W_k, then absorbed power
+P_TYRE_FLOOR = 3  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (SPEC §4.3)
+P_INV_TYRE_STATIC = 4  # 1 / static tyre force [1/N] (dynamic load coefficient)
+P_STRUT = 5  # the strut coefficients of hpsweep.physics.strut, N_STRUT_COEFFICIENTS of them, in its order
+P_STROKE = P_STRUT + N_STRUT_COEFFICIENTS  # stroke limit [m]
+P_LIFT = P_STROKE + 1  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
+P_TOP = P_LIFT + 1  # top-out deflection x_top for the top_out metric [m] (for every strut kind; -inf: none)
+P_STOP_C = P_TOP + 1  # bump-stop travel for the stop_contact metric [m] (inf: no stops)
+P_STOP_R = P_STOP_C + 1  # rebound-stop travel [m] (inf: no stops)
+P_PHI = P_STOP_R + 1  # road decay per step [-]
+P_Q = P_PHI + 1  # road innovation scale per step [m]
+P_SIGMA = P_Q + 1  # road standard deviation [m]
+P_FILTERS = P_SIGMA + 1  # comfort filter sections, N_COEF coefficients each (core.filters): W_k, then absorbed power
 N_WK_SECTIONS = 4  # ISO 2631-1 W_k (input m/s², output m/s²)
 N_AP_SECTIONS = 2  # vertical absorbed power (input m/s², unit conversion folded in; output sqrt(W))
 N_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS
@@ -52,7 +51,8 @@ N_PARAM = P_FILTERS + N_SECTIONS * N_COEF
 W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = range(6)  # z_s, ż_s, z_u, ż_u, z_r, suspension force (FSAL)
 W_FILT = 6  # two states per comfort filter section
 W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = range(W_FILT + 2 * N_SECTIONS, W_FILT + 2 * N_SECTIONS + 6)
-W_WK2, W_WK4, W_WKPEAK, W_AP2 = range(W_LIFT + 1, W_LIFT + 5)  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
+W_STOP, W_TOP, W_TYRE2 = range(W_LIFT + 1, W_LIFT + 4)  # samples on a stop, in top-out; sum of (tyre dev / static)²
+W_WK2, W_WK4, W_WKPEAK, W_AP2 = range(W_TYRE2 + 1, W_TYRE2 + 5)  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
 W_STATUS = W_AP2 + 1  # status code as a float
 N_WORK = W_STATUS + 1
 # LANES (trajectories per group) is a compile-time constant so row offsets are known to LLVM.
@@ -62,41 +62,19 @@ OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
 STATUS_NAMES = ("ok", "bottomed_out", "non_finite")
 
 # --- trace channels --------------------------------------------------------------
-TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "damper_force")
+TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "damper_force", "tyre_force")
 N_TRACE = len(TRACE_CHANNELS)
 
 
 @jit(inline="always")
-def strut_forces(x, v, fp):
-    """Spring and damper parts of the strut force at deflection ``x``, velocity ``v``.
-
-    ``fp = (W, alpha, -r, C_reb, C_com, K_lin, C_lin)``. The spring part is
-    ``W((1 - alpha x)^-r - 1) + K_lin x`` (eq. 6 minus the static load), the
-    damper part ``±C |v|^1.75 + C_lin v`` (SPEC §1.2); one of the two models has
-    zero coefficients, so one branch-free formula serves both. Returns
-    ``(spring, damper, collapsed)``; on collapse (``1 - alpha x <= 0``) the gas
-    term is evaluated at ``u = 1`` to stay finite and the caller stops the
-    trajectory.
-    """
-    w, alpha, neg_r, c_reb, c_com, k_lin, c_lin = fp
-    u = 1.0 - alpha * x
-    collapsed = u <= 0.0
-    u = 1.0 if collapsed else u
-    spring = w * (pow_positive(u, neg_r) - 1.0) + k_lin * x
-    coefficient = c_reb if v >= 0.0 else -c_com
-    damper = coefficient * pow_1_75(abs(v)) + c_lin * v
-    return spring, damper, collapsed
-
-
-@jit(inline="always")
 def suspension_force(zs, vs, zu, vu, fp):
-    """Suspension force on the body ``F = F_gas - W - F_d`` (SPEC §1.3) and the collapse flag."""
+    """Suspension force on the body ``F = F_gas - W + F_stop - F_d`` (SPEC §1.3, §4) and the collapse flag."""
     spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
     return spring - damper, collapsed
 
 
 @jit(inline="always")
-def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, fp):
+def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
     """One classical RK4 step of the four vehicle states (SPEC §1.5).
 
     ``f`` is the suspension force at the current state (FSAL), ``zr0, zrm,
@@ -105,7 +83,7 @@ def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, fp):
     """
     h = 0.5 * dt
     a1s = f * inv_ms
-    a1u = (-f - kt * (zu - zr0)) * inv_mu
+    a1u = (tyre_force_deviation(zu - zr0, kt, floor) - f) * inv_mu
 
     zs2 = zs + h * vs
     vs2 = vs + h * a1s
@@ -113,7 +91,7 @@ def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, fp):
     vu2 = vu + h * a1u
     f2, c2 = suspension_force(zs2, vs2, zu2, vu2, fp)
     a2s = f2 * inv_ms
-    a2u = (-f2 - kt * (zu2 - zrm)) * inv_mu
+    a2u = (tyre_force_deviation(zu2 - zrm, kt, floor) - f2) * inv_mu
 
     zs3 = zs + h * vs2
     vs3 = vs + h * a2s
@@ -121,7 +99,7 @@ def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, fp):
     vu3 = vu + h * a2u
     f3, c3 = suspension_force(zs3, vs3, zu3, vu3, fp)
     a3s = f3 * inv_ms
-    a3u = (-f3 - kt * (zu3 - zrm)) * inv_mu
+    a3u = (tyre_force_deviation(zu3 - zrm, kt, floor) - f3) * inv_mu
 
     zs4 = zs + dt * vs3
     vs4 = vs + dt * a3s
@@ -129,7 +107,7 @@ def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, fp):
     vu4 = vu + dt * a3u
     f4, c4 = suspension_force(zs4, vs4, zu4, vu4, fp)
     a4s = f4 * inv_ms
-    a4u = (-f4 - kt * (zu4 - zr1)) * inv_mu
+    a4u = (tyre_force_deviation(zu4 - zr1, kt, floor) - f4) * inv_mu
 
     w = dt / 6.0
     zs_n = zs + w * (vs + 2.0 * vs2 + 2.0 * vs3 + vs4)
@@ -155,7 +133,9 @@ def road_recursion(z, xi, phi, q):
 
 @jit(inline="always")
 def _force_params(prm):
-    return (prm[P_W], prm[P_ALPHA], prm[P_NEG_R], prm[P_C_REB], prm[P_C_COM], prm[P_K_LIN], prm[P_C_LIN])
+    s = P_STRUT
+    return (prm[s], prm[s + 1], prm[s + 2], prm[s + 3], prm[s + 4], prm[s + 5], prm[s + 6], prm[s + 7], prm[s + 8],
+            prm[s + 9], prm[s + 10], prm[s + 11], prm[s + 12])
 
 
 @jit(inline="always")
@@ -186,9 +166,14 @@ def _advance_group(lane, xi, accel, prm, first_step, n_steps, warmup_steps, dt):
     inv_ms = prm[P_INV_MS]
     inv_mu = prm[P_INV_MU]
     kt = prm[P_KT]
+    floor = prm[P_TYRE_FLOOR]
+    inv_tyre = prm[P_INV_TYRE_STATIC]
     fp = _force_params(prm)
     stroke = prm[P_STROKE]
     lift = prm[P_LIFT]
+    x_top = prm[P_TOP]
+    stop_c = prm[P_STOP_C]
+    stop_r = -prm[P_STOP_R]
     phi = prm[P_PHI]
     q = prm[P_Q]
     for k in range(n_steps):
@@ -200,7 +185,7 @@ def _advance_group(lane, xi, accel, prm, first_step, n_steps, warmup_steps, dt):
                 lane[W_ZS * LANES + l], lane[W_VS * LANES + l],
                 lane[W_ZU * LANES + l], lane[W_VU * LANES + l],
                 lane[W_F * LANES + l], zr0, 0.5 * (zr0 + zr1), zr1,
-                dt, inv_ms, inv_mu, kt, fp,
+                dt, inv_ms, inv_mu, kt, floor, fp,
             )
             st = lane[W_STATUS * LANES + l]
             st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
@@ -233,6 +218,13 @@ def _advance_group(lane, xi, accel, prm, first_step, n_steps, warmup_steps, dt):
             lane[i] = lane[i] + (1.0 if (use and ax > stroke) else 0.0)
             i = W_LIFT * LANES + l
             lane[i] = lane[i] + (1.0 if (use and d > lift) else 0.0)
+            i = W_STOP * LANES + l
+            lane[i] = lane[i] + (1.0 if (use and (x > stop_c or x < stop_r)) else 0.0)
+            i = W_TOP * LANES + l
+            lane[i] = lane[i] + (1.0 if (use and x < x_top) else 0.0)
+            load = tyre_force_deviation(d, kt, floor) * inv_tyre
+            i = W_TYRE2 * LANES + l
+            lane[i] = lane[i] + (load * load if use else 0.0)
 
 
 @jit(inline="always")
@@ -340,6 +332,7 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
     inv_ms = prm[P_INV_MS]
     inv_mu = prm[P_INV_MU]
     kt = prm[P_KT]
+    floor = prm[P_TYRE_FLOOR]
     fp = _force_params(prm)
     zs, vs, zu, vu = y0[0], y0[1], y0[2], y0[3]
     f, collapsed = suspension_force(zs, vs, zu, vu, fp)
@@ -348,7 +341,7 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
     for k in range(n + 1):
         if k > 0 and status == OK:
             zs, vs, zu, vu, f, collapsed = rk4_step(
-                zs, vs, zu, vu, f, road_ends[k - 1], road_mids[k - 1], road_ends[k], dt, inv_ms, inv_mu, kt, fp
+                zs, vs, zu, vu, f, road_ends[k - 1], road_mids[k - 1], road_ends[k], dt, inv_ms, inv_mu, kt, floor, fp
             )
             if collapsed:
                 status = BOTTOMED_OUT
@@ -364,7 +357,9 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
         out[k, 3] = zu - zs
         out[k, 4] = vs - vu
         out[k, 5] = f * inv_ms
-        out[k, 6] = (-f - kt * (zu - road_ends[k])) * inv_mu
+        tyre = tyre_force_deviation(zu - road_ends[k], kt, floor)
+        out[k, 6] = (tyre - f) * inv_mu
         out[k, 7] = spring
         out[k, 8] = damper
+        out[k, 9] = tyre
     return status

@@ -15,6 +15,7 @@ from .gas_spring import (
     gas_spring_stiffness,
     linearised_stiffness,
     static_pressure,
+    top_out_deflection,
 )
 from .road import ISO_8608_ROUGHNESS, road_psd, road_sigma, road_update_coefficients
 
@@ -30,4 +31,5 @@ __all__ = [
     "road_sigma",
     "road_update_coefficients",
     "static_pressure",
+    "top_out_deflection",
 ]

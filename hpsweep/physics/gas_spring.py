@@ -23,24 +23,34 @@ def static_pressure(sprung_mass, piston_area):
     return sprung_mass * GRAVITY / piston_area
 
 
-def gas_height(charge_pressure, reference_charge_pressure=7.0e6, reference_gas_height=0.180):
-    """Static equilibrium reduced gas height ``H0`` at a charge pressure (SPEC §1.1).
+def gas_height(charge_pressure, charge_gas_height, static_pressure):
+    """Static equilibrium reduced gas height ``H0 = H_c p_c / p0`` (SPEC §1.1).
 
-    The accumulator is charged and then loaded slowly (isothermally), so the
-    gas height at static load scales with the charge pressure:
-    ``H0 = H_ref p_c / p_ref``. Lower charge pressure -> smaller H0 -> stiffer.
+    The accumulator is charged to ``p_c`` with its gas column at ``H_c`` (floating
+    piston on its stop) and then loaded slowly (isothermally, ``p_c H_c = p0 H0``).
+    Lower charge pressure -> smaller H0 -> stiffer; a heavier load (larger p0) ->
+    smaller H0 too, so ``k_s = W r a / H0`` grows as ``m_s²`` with the same accumulator.
 
     Parameters
     ----------
     charge_pressure : initial charge pressure p_c [Pa], 0 < p_c < p0
-    reference_charge_pressure : p_ref [Pa] at which H0 is known (paper: 7 MPa)
-    reference_gas_height : H_ref [m] (paper: 0.180 m)
+    charge_gas_height : H_c [m], reduced gas height at charge (default 0.23720 m: H0 = 0.180 m at 7 MPa, 3120 kg)
+    static_pressure : p0 = m_s g / A1 [Pa]
 
     Returns
     -------
     H0 [m]
     """
-    return reference_gas_height * charge_pressure / reference_charge_pressure
+    return charge_gas_height * charge_pressure / static_pressure
+
+
+def top_out_deflection(charge_gas_height, gas_height, area_ratio):
+    """Deflection ``x_top = -(H_c - H0)/a`` at which the gas is back at its charge height (SPEC §4.1) [m].
+
+    Beyond it (``x < x_top``, more extension) the floating piston rests on its stop and the gas
+    no longer acts on the rod: -110 mm at 7 MPa and -208 mm at 5 MPa for the paper's strut.
+    """
+    return -(charge_gas_height - gas_height) / area_ratio
 
 
 def gas_spring_force(deflection, weight, area_ratio, gas_height, polytropic_exponent):

@@ -17,11 +17,20 @@ from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError, sweep_from_dict  # noqa: E402
 from ..sweep.store import REPORT_DIR, ResultStore  # noqa: E402
-from .stats import summarize  # noqa: E402
+from ..metrics import BY_NAME  # noqa: E402
+from ..stats import summarize  # noqa: E402
 from .tables import format_value  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
-METRIC_LABELS = {"ba_rms": ("BA", "m/s²", 1.0, 3), "sws_rms": ("SWS", "mm", 1e3, 2), "dtd_rms": ("DTD", "mm", 1e3, 2)}
+PAPER_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the paper's Tables 1-2, in its order
+METRIC_LABELS = {m: (BY_NAME[m].label, *BY_NAME[m].display) for m in PAPER_METRICS}  # label, unit, scale, digits
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table whose separator always has as many columns as its header."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
 
 
 def load_results(directory: str | Path) -> tuple[Sweep, pd.DataFrame]:
@@ -86,34 +95,40 @@ def paper_layout(summary: pd.DataFrame, name: str, column: str, values: dict) ->
 
 
 def generic_layout(summary: pd.DataFrame, columns: list[str]) -> str:
-    lines = ["| point | " + " | ".join(columns) + " | " + " | ".join(f"{lab} [{u}]" for lab, u, _, _ in METRIC_LABELS.values()) + " |",
-             "|---|" + "---|" * (len(columns) + 3)]
-    for _, r in summary.iterrows():
-        cells = [_cell(r[m], r[m + "_ci"], s, d) for m, (_, _, s, d) in METRIC_LABELS.items()]
-        lines.append(f"| {int(r['point'])} | " + " | ".join(format_value(c, r[c]) for c in columns) + " | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    header = ["point", *columns, *(f"{lab} [{u}]" for lab, u, _, _ in METRIC_LABELS.values())]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns),
+             *(_cell(r[m], r[m + "_ci"], s, d) for m, (_, _, s, d) in METRIC_LABELS.items())] for _, r in summary.iterrows()]
+    return markdown_table(header, rows)
+
+
+STROKE_METRICS = ("stroke_exceedance", "lift_off", "stop_contact", "top_out", "sws_peak", "tyre_load_rms")
+
+
+def _mean_cell(r, name: str) -> str:
+    unit, scale, digits = BY_NAME[name].display
+    if pd.isna(r[name]):
+        return "-"
+    ci = r[name + "_ci"]
+    text = f"{r[name] * scale:.{digits}f}" + (f" ± {ci * scale:.{digits}f}" if pd.notna(ci) else "")
+    return text + (f" {unit}" if unit == "%" else "")
 
 
 def status_layout(summary: pd.DataFrame, columns: list[str]) -> str:
-    lines = ["| point | " + " | ".join(columns) + " | trajectories | ok | bottomed_out | non_finite | "
-             "stroke exceedance (abs(x) > limit) | lift-off | mean peak abs(x) [mm] |",
-             "|---|" + "---|" * (len(columns) + 7)]
-    for _, r in summary.iterrows():
-        lines.append(f"| {int(r['point'])} | " + " | ".join(format_value(c, r[c]) for c in columns)
-                     + f" | {int(r['n'])} | {int(r['ok'])} | {int(r['bottomed_out'])} | {int(r['non_finite'])} | "
-                     f"{100 * r.stroke_exceedance:.3f} % ± {100 * r.stroke_exceedance_ci:.3f} | "
-                     f"{100 * r.lift_off:.4f} % | {1e3 * r.sws_peak:.1f} |")
-    return "\n".join(lines) + "\n"
+    header = ["point", *columns, "trajectories", "ok", "bottomed_out", "non_finite",
+              *(f"{BY_NAME[m].label}" + (f" [{BY_NAME[m].display[0]}]" if BY_NAME[m].display[0] not in ("", "%") else "")
+                for m in STROKE_METRICS)]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), str(int(r["n"])), str(int(r["ok"])),
+             str(int(r["bottomed_out"])), str(int(r["non_finite"])), *(_mean_cell(r, m) for m in STROKE_METRICS)]
+            for _, r in summary.iterrows()]
+    return markdown_table(header, rows)
 
 
 def comfort_layout(summary: pd.DataFrame, columns: list[str]) -> str:
-    lines = ["| point | " + " | ".join(columns) + " | W_k RMS [m/s²] | VDV [m/s^1.75] | crest factor | absorbed power [W] |",
-             "|---|" + "---|" * (len(columns) + 4)]
-    for _, r in summary.iterrows():
-        lines.append(f"| {int(r['point'])} | " + " | ".join(format_value(c, r[c]) for c in columns) + " | "
-                     + " | ".join(_cell(r[m], r[m + "_ci"], 1.0, d) for m, d in
-                                  (("wk_rms", 3), ("vdv", 2), ("crest_factor", 2), ("absorbed_power", 3))) + " |")
-    return "\n".join(lines) + "\n"
+    header = ["point", *columns, "W_k RMS [m/s²]", "VDV [m/s^1.75]", "crest factor", "absorbed power [W]"]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns),
+             *(_cell(r[m], r[m + "_ci"], 1.0, d) for m, d in
+               (("wk_rms", 3), ("vdv", 2), ("crest_factor", 2), ("absorbed_power", 3)))] for _, r in summary.iterrows()]
+    return markdown_table(header, rows)
 
 
 def plot_against_speed(summary: pd.DataFrame, columns: list[str], path: Path, title: str) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 from rich.table import Table
 
-from .stats import summarize
+from ..stats import summarize
 
 
 def _fmt(value, ci, scale=1.0, digits=3):
@@ -24,7 +24,8 @@ def format_value(column: str, value) -> str:
     return f"{value:g}"
 
 
-SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedance", "lift_off", "status")
+SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedance", "lift_off", "stop_contact",
+                   "top_out", "status")
 
 
 def summary_table(frame: pd.DataFrame, columns: list[str], title: str = "") -> Table:
@@ -33,7 +34,7 @@ def summary_table(frame: pd.DataFrame, columns: list[str], title: str = "") -> T
     table.add_column("point", justify="right")
     for c in columns:
         table.add_column(c, justify="right")
-    for label in ("ok", "BA [m/s²]", "SWS [mm]", "DTD [mm]", "|x|>stroke"):
+    for label in ("ok", "BA [m/s²]", "SWS [mm]", "DTD [mm]", "|x|>stroke", "on a stop"):
         table.add_column(label, justify="right")
     if frame.empty:
         return table
@@ -43,5 +44,6 @@ def summary_table(frame: pd.DataFrame, columns: list[str], title: str = "") -> T
             str(int(r["point"])), *[format_value(c, r[c]) for c in columns], f"{int(r['ok'])}/{int(r['n'])}",
             _fmt(r.ba_rms, r.ba_rms_ci), _fmt(r.sws_rms, r.sws_rms_ci, 1e3, 2), _fmt(r.dtd_rms, r.dtd_rms_ci, 1e3, 2),
             f"{r.stroke_exceedance:.2%}" if pd.notna(r.stroke_exceedance) else "-",
+            f"{r.stop_contact:.2%}" if pd.notna(r.stop_contact) else "-",
         )
     return table

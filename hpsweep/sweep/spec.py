@@ -6,7 +6,6 @@ the value and what is allowed; the CLI prints it and exits with status 2.
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import hashlib
 import itertools
@@ -16,13 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..engine import RESULTS_VERSION
-from ..params import Model, ParameterError, Road, Run
+from ..params import COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, Road, Run, check_time_step, parameter_info
 from ..physics.orifice import DampingGeometry, Orifice
 from ..spring import SpringStudy
 
 SECTIONS = {"model": Model, "road": Road, "run": Run}
 TOP_LEVEL = ("name", "title", "model", "road", "run", "grid", "spring")
-SPRING_KINDS = {"charge_pressures": "float_list", "frequencies": "float_list", "cycles": "int"}
+SPRING_STUDY_TYPES = {"charge_pressures": "float_list", "frequencies": "float_list", "cycles": "int"}
 ORIFICE_KEYS = {"diameter": "float", "length": "float", "count": "int", "area": "float"}
 GEOMETRY_KEYS = ("oil_density", "oil_viscosity", "compression", "rebound", "tube")
 # Rod speeds [m/s] at which a geometry's Reynolds numbers are checked against the Blasius range:
@@ -38,11 +37,7 @@ class SweepError(ValueError):
     """Bad sweep input; the message is complete and meant for the user."""
 
 
-def _field_types(cls) -> dict[str, str]:
-    return {f.name: f.type.split("|")[0].strip() for f in dataclasses.fields(cls)}
-
-
-FIELD_TYPES = {name: _field_types(cls) for name, cls in SECTIONS.items()}
+FIELD_TYPES = {name: {k: v["type"] for k, v in parameter_info(cls).items()} for name, cls in SECTIONS.items()}
 
 
 def _did_you_mean(word: str, options) -> str:
@@ -230,7 +225,7 @@ def _parse_spring(file: str, table) -> SpringStudy:
     _check_table(file, "spring", table, list(SpringStudy.__dataclass_fields__), "a [spring] table")
     kwargs = {}
     for key, value in table.items():
-        kind = SPRING_KINDS.get(key, "float")
+        kind = SPRING_STUDY_TYPES.get(key, "float")
         if kind == "float_list":
             if not isinstance(value, list) or not value:
                 raise SweepError(f"{file}: spring.{key} = {value!r}: must be a non-empty list of numbers")
@@ -244,7 +239,7 @@ def _parse_spring(file: str, table) -> SpringStudy:
 
 
 def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | None = None,
-               dt: float | None = None) -> Sweep:
+               dt: float | None = None, warmup: float | None = None) -> Sweep:
     """Read and fully validate a sweep file; CLI overrides replace ``[run]`` keys."""
     path = Path(path)
     file = str(path)
@@ -256,10 +251,10 @@ def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | 
         raise SweepError(f"{file}: TOML syntax error: {e}") from None
     except UnicodeDecodeError:
         raise SweepError(f"{file}: not a UTF-8 text file") from None
-    return sweep_from_dict(data, file, seeds=seeds, duration=duration, dt=dt)
+    return sweep_from_dict(data, file, seeds=seeds, duration=duration, dt=dt, warmup=warmup)
 
 
-def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=None, dt=None) -> Sweep:
+def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=None, dt=None, warmup=None) -> Sweep:
     for key in data:
         if key not in TOP_LEVEL:
             raise SweepError(f"{file}: unknown top-level key or section {key!r}{_did_you_mean(key, TOP_LEVEL)}; "
@@ -286,16 +281,20 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                                      "(model.c_compression, model.c_rebound) or as [model.orifices] geometry, not both")
         resolved = {}
         for key, value in table.items():
+            if section == "model" and key in RENAMED_KEYS:
+                raise SweepError(f"{file}: model.{key} = {value!r}: this key was replaced by model.{RENAMED_KEYS[key]} "
+                                 "[m], the accumulator's gas height at its charge pressure (H0 = H_c p_c / p0, SPEC §1.1)")
             if key not in types:
                 raise SweepError(f"{file}: unknown key {section}.{key}{_did_you_mean(key, types)}; "
                                  f"allowed in [{section}]: {', '.join(types)}")
             resolved[key] = _check_type(file, f"{section}.{key}", value, types[key])
         sections[section] = resolved
-    overrides = {"seeds": seeds, "duration": duration, "dt": dt}
+    overrides = {"seeds": seeds, "duration": duration, "warmup": warmup, "dt": dt}
     for key, value in overrides.items():
         if value is not None:
             sections["run"][key] = _check_type(f"{file} (command line)", f"run.{key}", value, FIELD_TYPES["run"][key])
 
+    given_overrides = {k for k, v in overrides.items() if v is not None}
     grid_table = data.get("grid", {})
     if not isinstance(grid_table, dict):
         raise SweepError(f"{file}: grid = {grid_table!r}: must be a [grid] table of \"section.key\" = [values]")
@@ -313,10 +312,13 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                              "model.damping_scale, model.compression_scale or model.rebound_scale instead")
         if key in {f"run.{k}" for k, v in overrides.items() if v is not None}:
             raise SweepError(f"{file}: grid key {key!r} is swept, so it cannot also be set on the command line")
+        if name_ in data.get(section, {}):
+            raise SweepError(f"{file}: {key} = {data[section][name_]!r} is given in [{section}] and swept in [grid]; "
+                             "give it in one place only")
         if not isinstance(values, list) or not values:
             raise SweepError(f"{file}: grid.{key} = {values!r}: must be a non-empty list of values")
         grid[key] = [_check_type(file, f"grid.{key}[{i}]", v, FIELD_TYPES[section][name_]) for i, v in enumerate(values)]
-        if len(set(map(repr, grid[key]))) != len(grid[key]):
+        if len(set(grid[key])) != len(grid[key]):  # as numbers: 0.0 == -0.0, 1 == 1.0
             raise SweepError(f"{file}: grid.{key} = {values!r}: values must be distinct")
 
     points = []
@@ -336,9 +338,13 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                     kwargs["cutoff_frequency"] = None
             try:
                 objs[section] = cls(**kwargs)
+                if section == "run":
+                    check_time_step(objs["model"], objs["run"].dt)
             except ParameterError as e:
                 where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
                 source = "grid." + e.key if e.key in chosen else e.key
+                if e.key.startswith("run.") and e.key.split(".", 1)[1] in given_overrides:
+                    source, where = f"--{e.key.split('.', 1)[1]} (command line)", where
                 raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")) from None
         points.append(Point(index, {k.split(".", 1)[1]: v for k, v in chosen.items()}, objs["model"], objs["road"], objs["run"]))
     run = points[0].run
@@ -348,5 +354,10 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         areas = sorted({p.model.piston_area for p in points})
         warnings = tuple(f"{file}: model.orifices: {problem}" for a in areas
                          for problem in geometry.blasius_range_problems(a, REYNOLDS_CHECK_SPEEDS))
+    coarse = sorted({p.run.dt for p in points if p.run.comfort and p.run.dt > COMFORT_MAX_DT})
+    if coarse:
+        warnings += (f"{file}: run.dt = {coarse[-1]!r} s is coarser than {COMFORT_MAX_DT * 1e3:g} ms: the ISO 2631-1 W_k "
+                     "weighting (corners up to 100 Hz) is then only approximate; use a smaller dt for the comfort metrics "
+                     "or run.comfort = false",)
     return Sweep(file, name, title, sections, grid, tuple(points), run.seeds, run.seed, spring, geometry,
                  geometry_table, warnings)

@@ -22,8 +22,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .. import __version__
-from ..engine import METRIC_UNITS
-from .spec import Sweep, SweepError
+from ..metrics import METRIC_UNITS
+from ..params import parameter_info
+from .spec import SECTIONS, Sweep, SweepError
 
 MANIFEST = "_manifest.json"
 REPORT_DIR = "_report"
@@ -33,20 +34,12 @@ FORMAT = "hpsweep-results/1"
 def column_units(sweep: Sweep) -> dict[str, str]:
     units = {"point": "1", "seed": "1", **METRIC_UNITS, "status": ""}
     for key in sweep.grid:
-        units[key.split(".", 1)[1]] = PARAMETER_UNITS.get(key, "")
+        section, name = key.split(".", 1)
+        units[name] = PARAMETER_UNITS[section].get(name, {}).get("unit", "")
     return units
 
 
-PARAMETER_UNITS = {
-    "model.sprung_mass": "kg", "model.unsprung_mass": "kg", "model.tyre_stiffness": "N/m", "model.piston_area": "m^2",
-    "model.area_ratio": "1", "model.polytropic_exponent": "1", "model.reference_charge_pressure": "Pa",
-    "model.reference_gas_height": "m", "model.charge_pressure": "Pa", "model.c_compression": "N (s/m)^1.75",
-    "model.c_rebound": "N (s/m)^1.75", "model.damping_scale": "1", "model.compression_scale": "1",
-    "model.rebound_scale": "1", "model.linear_stiffness": "N/m", "model.linear_damping": "N s/m",
-    "model.stroke_limit": "m", "model.spring": "", "road.iso_class": "", "road.roughness": "m^3", "road.speed": "m/s",
-    "road.cutoff_frequency": "Hz", "road.cutoff_wavenumber": "cycles/m", "run.dt": "s", "run.duration": "s",
-    "run.warmup": "s",
-}
+PARAMETER_UNITS = {section: parameter_info(cls) for section, cls in SECTIONS.items()}
 
 
 class ResultStore:

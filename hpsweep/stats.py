@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-RMS_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "wk_rms")  # pooled as sqrt(mean of mean squares)
-MEAN_METRICS = ("stroke_exceedance", "lift_off", "sws_peak", "vdv", "crest_factor", "absorbed_power")
+from .metrics import METRICS
+
 Z95 = 1.959963984540054
 
 
@@ -47,9 +47,8 @@ def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
         status = g["status"].astype(str)
         row.update(n=len(g), ok=int((status == "ok").sum()), bottomed_out=int((status == "bottomed_out").sum()),
                    non_finite=int((status == "non_finite").sum()))
-        for m in RMS_METRICS:
-            row[m], row[m + "_ci"] = pooled_rms(g[m]) if m in g else (float("nan"), float("nan"))
-        for m in MEAN_METRICS:
-            row[m], row[m + "_ci"] = mean_ci(g[m]) if m in g else (float("nan"), float("nan"))
+        for m in METRICS:
+            pool = pooled_rms if m.pooling == "rms" else mean_ci
+            row[m.name], row[m.name + "_ci"] = pool(g[m.name]) if m.name in g else (float("nan"), float("nan"))
         rows.append(row)
     return pd.DataFrame(rows)

@@ -1,0 +1,134 @@
+"""The strut and tyre force laws as jitted scalar functions: one implementation for every caller.
+
+The batch kernel, the trace kernel and the spring study all evaluate these
+(SPEC §1.1-1.3 and §4); :func:`strut_force_curve` is the numpy entry point.
+Each law is branch-free (selects, ``min``/``max``) so the kernel's lane loop
+stays SIMD-vectorised, and the paper's strut is the physical one with its
+limits moved to infinity: ``u_top = inf``, ``x_top = -inf``, ``k_oil = 0``,
+``k_stop = 0``, stop travels ``inf``, tyre floor ``-inf``. Those limits then
+leave every intermediate result bit-identical to the law without them.
+
+Coefficient tuple ``sp`` of the strut (built by :func:`strut_coefficients`)::
+
+    (W [N], alpha = a/H0 [1/m], -r [-], u_top = H_c/H0 [-], x_top [m], k_oil [N/m],
+     k_stop [N/m], s_c [m], s_r [m], C_reb, C_com [N (s/m)^1.75], K_lin [N/m], C_lin [N s/m])
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._numba import jit
+from ..core.vecmath import pow_1_75, pow_positive
+
+N_STRUT_COEFFICIENTS = 13
+
+
+@jit(inline="always")
+def gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil):
+    """``F_gas(x) - W`` [N]: eq. (6) (SPEC §1.1) with the top-out of SPEC §4.1.
+
+    ``u = 1 - a x / H0`` is the relative gas volume. Beyond the top-out point
+    (``u > u_top``, ``x < x_top``) the gas stays at its charge state and the oil
+    column decompresses with stiffness ``k_oil``; the rod force never pulls
+    (``F_gas >= 0``). Returns ``(deviation, collapsed)``; on collapse
+    (``u <= 0``) the gas is evaluated at ``u = 1`` to stay finite and the caller
+    stops the trajectory.
+    """
+    u = 1.0 - alpha * x
+    collapsed = u <= 0.0
+    u = 1.0 if collapsed else u
+    gas = w * (pow_positive(min(u, u_top), neg_r) - 1.0) + k_oil * min(0.0, x - x_top)
+    return max(gas, -w), collapsed
+
+
+@jit(inline="always")
+def stop_force(x, k_stop, s_c, s_r):
+    """Elastomer end stops ``k_stop (max(0, x - s_c) + min(0, x + s_r))`` [N] (SPEC §4.2), up on the body."""
+    return k_stop * (max(0.0, x - s_c) + min(0.0, x + s_r))
+
+
+@jit(inline="always")
+def blasius_damper_force(v, c_reb, c_com):
+    """``F_d = +C_reb v^1.75`` (v >= 0, rebound), ``-C_com |v|^1.75`` (compression) [N] (SPEC §1.2)."""
+    coefficient = c_reb if v >= 0.0 else -c_com
+    return coefficient * pow_1_75(abs(v))
+
+
+@jit(inline="always")
+def strut_forces(x, v, sp):
+    """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s].
+
+    The spring part is ``F_gas - W + F_stop + K_lin x`` (one of gas and linear
+    spring has zero coefficients), the damper part ``F_d + C_lin v``; the
+    suspension force on the body is ``spring - damper`` (SPEC §1.3). Returns
+    ``(spring, damper, collapsed)``.
+    """
+    w, alpha, neg_r, u_top, x_top, k_oil, k_stop, s_c, s_r, c_reb, c_com, k_lin, c_lin = sp
+    gas, collapsed = gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil)
+    spring = gas + stop_force(x, k_stop, s_c, s_r) + k_lin * x
+    damper = blasius_damper_force(v, c_reb, c_com) + c_lin * v
+    return spring, damper, collapsed
+
+
+@jit(inline="always")
+def tyre_force_deviation(d, kt, floor):
+    """Tyre force on the wheel minus its static value [N]: ``max(-K_t d, floor)``, ``d = z_u - z_r``.
+
+    ``floor = -(m_s + m_u) g`` for a tyre that can leave the ground (SPEC §4.3: it
+    pushes, never pulls), ``-inf`` for the paper's linear tyre.
+    """
+    return max(-kt * d, floor)
+
+
+@jit
+def _strut_force_loop(x, v, sp, spring, damper, collapsed):
+    for i in range(x.size):
+        spring[i], damper[i], collapsed[i] = strut_forces(x[i], v[i], sp)
+
+
+def strut_coefficients(model) -> tuple:
+    """The coefficient tuple ``sp`` of a :class:`hpsweep.params.Model` (see the module docstring)."""
+    inf = math.inf
+    hydro = model.spring == "hydropneumatic"
+    physical = model.strut == "physical"
+    top = physical and hydro
+    return (
+        model.weight if hydro else 0.0,
+        model.area_ratio / model.gas_height if hydro else 0.0,
+        -model.polytropic_exponent,
+        model.charge_gas_height / model.gas_height if top else inf,
+        model.top_out_deflection if top else -inf,
+        model.oil_stiffness if top else 0.0,
+        model.stop_stiffness if physical else 0.0,
+        model.bump_stop_travel if physical else inf,
+        model.rebound_stop_travel if physical else inf,
+        model.rebound_coefficient if hydro else 0.0,
+        model.compression_coefficient if hydro else 0.0,
+        0.0 if hydro else model.effective_linear_stiffness,
+        0.0 if hydro else model.linear_damping,
+    )
+
+
+def strut_force_curve(model, deflection, velocity=0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(spring, damper, collapsed)`` of :func:`strut_forces` over arrays (numpy entry point).
+
+    Parameters
+    ----------
+    model : :class:`hpsweep.params.Model`
+    deflection : x [m], compression positive
+    velocity : v [m/s], rebound positive (broadcast against ``deflection``)
+
+    Returns
+    -------
+    spring part ``F_gas - W + F_stop (+ K_lin x)`` [N], damper part [N], and the collapse flags.
+    """
+    x, v = np.broadcast_arrays(np.asarray(deflection, dtype=float), np.asarray(velocity, dtype=float))
+    x, v = np.ascontiguousarray(x).ravel(), np.ascontiguousarray(v).ravel()
+    spring, damper = np.empty_like(x), np.empty_like(x)
+    collapsed = np.empty(x.shape, dtype=np.bool_)
+    _strut_force_loop(x, v, strut_coefficients(model), spring, damper, collapsed)
+    shape = np.broadcast(np.asarray(deflection), np.asarray(velocity)).shape
+    return spring.reshape(shape), damper.reshape(shape), collapsed.reshape(shape)
