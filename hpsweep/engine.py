@@ -165,7 +165,7 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
     Returns a DataFrame indexed by time ``t`` [s] with the columns of
     ``TRACE_CHANNELS`` (z_s, z_u, z_r, x [m]; v [m/s]; a_s, a_u [m/s²];
     spring_force, damper_force [N]; tyre_force [N], the tyre force on the wheel
-    minus its static value) and the status name.
+    minus its static value; v_s, v_u [m/s]) and the status name.
     """
     model, road, run = model or Model(), road or Road(), run or Run()
     check_time_step(model, run.dt)

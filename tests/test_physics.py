@@ -28,8 +28,25 @@ def test_static_pressure_and_stiffness_match_spec():
 
 
 def test_gas_height_is_isothermal_in_charge_pressure():
-    assert gas_height(7e6) == pytest.approx(0.180)
-    assert gas_height(3.5e6) == pytest.approx(0.090)
+    # SPEC §1.1: H_c is defined so that H0 = 0.180 m at 7 MPa under 3120 kg (one rounding of H_c p_c / p0 at most).
+    assert PAPER.charge_gas_height == pytest.approx(0.23720, abs=5e-6)
+    assert PAPER.gas_height == pytest.approx(0.180, rel=1e-15)
+    p0 = static_pressure(3120.0, 0.003318)
+    assert gas_height(3.5e6, PAPER.charge_gas_height, p0) == pytest.approx(0.090, rel=1e-15)
+    # Isothermal charging: p_c H_c = p0 H0.
+    assert Model(charge_pressure=4e6).gas_height * p0 == pytest.approx(4e6 * PAPER.charge_gas_height, rel=1e-15)
+
+
+@pytest.mark.parametrize("mass", [2000.0, 3120.0, 4500.0])
+def test_gas_height_falls_with_the_load_and_body_frequency_rises_as_sqrt_mass(mass):
+    # Same accumulator (H_c, p_c), heavier body: p0 = m g / A1 grows, so H0 = H_c p_c / p0 ~ 1/m and
+    # k_s = m g r a / H0 ~ m²; the body frequency sqrt(k_s / m) ~ sqrt(m) (SPEC §1.1).
+    ref = Model(charge_pressure=3e6)
+    m = Model(charge_pressure=3e6, sprung_mass=mass)
+    assert m.gas_height * mass == pytest.approx(ref.gas_height * 3120.0, rel=1e-14)
+    assert m.gas_stiffness / ref.gas_stiffness == pytest.approx((mass / 3120.0) ** 2, rel=1e-14)
+    f_body = np.sqrt(m.gas_stiffness / mass)
+    assert f_body / np.sqrt(ref.gas_stiffness / 3120.0) == pytest.approx(np.sqrt(mass / 3120.0), rel=1e-14)
 
 
 def test_compression_stiffens_the_spring():

@@ -178,7 +178,7 @@ def test_spring_command_writes_curves_figures_and_energy(tmp_path):
                  "fig5_stiffness_deflection.png", "fig6_load_deflection.png", "fig7_load_velocity.png"):
         assert (out / name).stat().st_size > 0, name
     curves = pd.read_parquet(out / "force_deflection.parquet")
-    assert sorted(curves["charge_pressure"].unique()) == [3e6, 5e6, 7e6]  # from the sweep's grid
+    assert sorted(curves["charge_pressure"].unique()) == [3e6, 5e6, 7e6]  # from the sweep's [spring] table
     energy = pd.read_parquet(out / "energy.parquet")
     inc = energy[energy["oil"] == "incompressible"]
     np.testing.assert_allclose(inc["energy_per_cycle"], inc["closed_form_damper"], rtol=1e-7)

@@ -59,7 +59,7 @@ BAD_INPUTS = [
     ("[grid]\n\"model.charge_presure\" = [7e6]\n", ["model.charge_presure", "did you mean 'model.charge_pressure'"]),
     ("[grid]\n\"model.charge_pressure\" = [7e6, 12e6]\n", ["grid.model.charge_pressure", "12000000.0", "p0"]),
     ("[grid]\n\"road.iso_class\" = [\"D\", \"Q\"]\n", ["grid.road.iso_class", "'Q'"]),
-    ("[run]\nseeds = 0\n", ["run.seeds", ">= 1"]),
+    ("[run]\nseeds = 0\n", ["run.seeds", "from 1"]),
     ("[run]\nseeds = 2.5\n", ["run.seeds", "integer"]),
     ("[grid]\n\"run.seeds\" = [1, 2]\n", ["run.seeds", "cannot be swept"]),
     ("[model]\nspring = \"linear\"\n", ["model.linear_damping", "required"]),
@@ -111,7 +111,8 @@ def test_parquet_round_trip(tmp_path):
     df = pd.read_parquet(tmp_path / "out")
     assert len(df) == 4 * 40
     assert list(df.columns) == ["point", "charge_pressure", "iso_class", "seed", "ba_rms", "sws_rms", "dtd_rms",
-                                "sws_peak", "stroke_exceedance", "lift_off", "wk_rms", "vdv", "crest_factor",
+                                "sws_peak", "stroke_exceedance", "lift_off", "stop_contact", "top_out", "tyre_load_rms",
+                                "wk_rms", "vdv", "crest_factor",
                                 "absorbed_power", "status"]
     assert df.point.dtype == np.int64 and df.seed.dtype == np.int64
     assert df.charge_pressure.dtype == np.float64 and df.ba_rms.dtype == np.float64

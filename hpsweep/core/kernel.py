@@ -24,7 +24,7 @@ import numpy as np
 from .._numba import jit
 from .filters import N_COEF, biquad_step
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
-from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
+from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 
 # --- parameter vector of one point ------------------------------------------------
 P_INV_MS = 0  # 1/m_s [1/kg]
@@ -33,6 +33,7 @@ P_KT = 2  # tyre stiffness [N/m]
 P_TYRE_FLOOR = 3  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (SPEC §4.3)
 P_INV_TYRE_STATIC = 4  # 1 / static tyre force [1/N] (dynamic load coefficient)
 P_STRUT = 5  # the strut coefficients of hpsweep.physics.strut, N_STRUT_COEFFICIENTS of them, in its order
+P_C_REB, P_C_COM, P_K_LIN, P_C_LIN = (P_STRUT + STRUT_COEFFICIENTS.index(n) for n in ("c_reb", "c_com", "k_lin", "c_lin"))
 P_STROKE = P_STRUT + N_STRUT_COEFFICIENTS  # stroke limit [m]
 P_LIFT = P_STROKE + 1  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
 P_TOP = P_LIFT + 1  # top-out deflection x_top for the top_out metric [m] (for every strut kind; -inf: none)
@@ -62,7 +63,8 @@ OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
 STATUS_NAMES = ("ok", "bottomed_out", "non_finite")
 
 # --- trace channels --------------------------------------------------------------
-TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "damper_force", "tyre_force")
+TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "damper_force", "tyre_force",
+                  "v_s", "v_u")
 N_TRACE = len(TRACE_CHANNELS)
 
 
@@ -362,4 +364,6 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
         out[k, 7] = spring
         out[k, 8] = damper
         out[k, 9] = tyre
+        out[k, 10] = vs
+        out[k, 11] = vu
     return status

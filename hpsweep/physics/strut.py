@@ -23,7 +23,9 @@ import numpy as np
 from .._numba import jit
 from ..core.vecmath import pow_1_75, pow_positive
 
-N_STRUT_COEFFICIENTS = 13
+STRUT_COEFFICIENTS = ("w", "alpha", "neg_r", "u_top", "x_top", "k_oil", "k_stop", "s_c", "s_r",
+                      "c_reb", "c_com", "k_lin", "c_lin")  # the order of ``sp``
+N_STRUT_COEFFICIENTS = len(STRUT_COEFFICIENTS)
 
 
 @jit(inline="always")

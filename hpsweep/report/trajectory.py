@@ -15,7 +15,8 @@ from ..engine import simulate_history  # noqa: E402
 from .psd import welch_psd  # noqa: E402
 
 TRACE_UNITS = {"t": "s", "z_s": "m", "z_u": "m", "z_r": "m", "x": "m", "v": "m/s", "a_s": "m/s^2", "a_u": "m/s^2",
-               "spring_force": "N", "damper_force": "N", "tyre_force": "N"}
+               "spring_force": "N", "damper_force": "N", "tyre_force": "N",
+               "v_s": "m/s", "v_u": "m/s"}
 
 
 def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0) -> None:

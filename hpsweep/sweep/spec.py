@@ -344,7 +344,8 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                 where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
                 source = "grid." + e.key if e.key in chosen else e.key
                 if e.key.startswith("run.") and e.key.split(".", 1)[1] in given_overrides:
-                    source, where = f"--{e.key.split('.', 1)[1]} (command line)", where
+                    # A command-line value is the same at every point: point at the option, not at a grid point.
+                    source, where = f"{e.key} (--{e.key.split('.', 1)[1]} on the command line)", ""
                 raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")) from None
         points.append(Point(index, {k.split(".", 1)[1]: v for k, v in chosen.items()}, objs["model"], objs["road"], objs["run"]))
     run = points[0].run
