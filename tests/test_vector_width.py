@@ -1,0 +1,36 @@
+"""Results do not depend on the SIMD width the kernels were compiled for (hpsweep._numba)."""
+
+import hashlib
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hpsweep._numba import VECTOR_WIDTH
+
+SCRIPT = """
+import hashlib, sys
+from hpsweep import Model, Road, Run, simulate
+from hpsweep._numba import VECTOR_WIDTH
+frames = [simulate(m, Road(iso_class="E"), Run(seeds=40, duration=4.0, warmup=1.0))
+          for m in (Model(charge_pressure=3e6), Model(strut="physical"))]
+blob = b"".join(f.drop(columns="status").to_numpy().tobytes() + f.status.astype(str).str.cat().encode() for f in frames)
+print(VECTOR_WIDTH, hashlib.sha256(blob).hexdigest())
+"""
+
+
+def run_with(width: str) -> tuple[int, str]:
+    env = {**os.environ, "HPSWEEP_VECTOR_WIDTH": width}
+    env.pop("NUMBA_CPU_FEATURES", None)
+    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600, check=True)
+    bits, digest = out.stdout.split()
+    return int(bits), digest
+
+
+@pytest.mark.skipif(VECTOR_WIDTH != 512, reason="the host has no AVX-512: only one vector width to compare")
+def test_results_are_bit_identical_across_vector_widths():
+    wide, narrow = run_with("512"), run_with("256")
+    assert (wide[0], narrow[0]) == (512, 256)
+    # Same IEEE operations per lane in the same order, with FMA either way: the same bits.
+    assert wide[1] == narrow[1]
