@@ -49,6 +49,7 @@ def grid(
     out: Optional[Path] = typer.Option(None, "--out", help="Results folder [default: results/<name>]."),
     seeds: Optional[int] = typer.Option(None, "--seeds", help="Override run.seeds: trajectories per grid point."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s], warm-up included."),
+    warmup: Optional[float] = typer.Option(None, "--warmup", help="Override run.warmup [s], not sampled."),
     dt: Optional[float] = typer.Option(None, "--dt", help="Override run.dt: the RK4 time step [s]."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes [default: all CPU cores]."),
     executor: str = typer.Option("local", "--executor", help="'local' (process pool) or 'dask' (dask.distributed)."),
@@ -65,7 +66,7 @@ def grid(
     from .sweep import load_sweep, run_sweep
 
     try:
-        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, dt=dt)
+        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, dt=dt)
         for w in sweep.warnings:
             _warn(w)
         progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -118,6 +119,7 @@ def simulate(
     seed: int = typer.Option(0, "--seed", help="Trajectory (seed) index; same road as in 'grid'."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>/_trajectories]."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s]."),
+    warmup: Optional[float] = typer.Option(None, "--warmup", help="Override run.warmup [s]."),
     dt: Optional[float] = typer.Option(None, "--dt", help="Override run.dt [s]."),
 ):
     """Write one trajectory's time histories (Parquet) and its figure (paper Figs. 9-12)."""
@@ -125,7 +127,7 @@ def simulate(
     from .sweep import load_sweep
 
     try:
-        sweep = load_sweep(sweep_file, duration=duration, dt=dt)
+        sweep = load_sweep(sweep_file, duration=duration, warmup=warmup, dt=dt)
         if not 0 <= point < len(sweep.points):
             raise SweepError(f"--point = {point}: must be in 0..{len(sweep.points) - 1} for {sweep_file}")
         if not 0 <= seed < sweep.seeds:
@@ -196,26 +198,28 @@ def spring(
 @app.command("limit-speed")
 def limit_speed(
     sweep_file: Path = typer.Argument(..., help="Sweep file; every grid configuration except road.speed gets a limit."),
-    criterion: str = typer.Option(..., "--criterion", help="absorbed-power=W, wk-rms=M/S2, sws-peak=M or ba-rms=M/S2 "
-                                  "(SI units; e.g. absorbed-power=6)."),
+    criterion: str = typer.Option(..., "--criterion", help="absorbed-power=W, wk-rms=M/S2, sws-peak=M, ba-rms=M/S2 or "
+                                  "tyre-load=DLC (SI units; e.g. absorbed-power=6)."),
     speeds: Optional[Tuple[float, float]] = typer.Option(None, "--speeds", help="Search range LO HI [m/s] "
                                                          "[default: the grid's road.speed range, else 1 40]."),
     tolerance: float = typer.Option(0.05, "--tolerance", help="Final bracket width [m/s]."),
     seeds: Optional[int] = typer.Option(None, "--seeds", help="Override run.seeds."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s]."),
+    warmup: Optional[float] = typer.Option(None, "--warmup", help="Override run.warmup [s]."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Processes, one configuration each [default: all cores]."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>-limit]."),
 ):
     """Ride-limiting speed: for each configuration, the speed at which the criterion is reached
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
     from .limit import Criterion, CriterionError, limit_speeds, plot_limits, results_frames
+    from .metrics import CRITERIA
     from .limit import DEFAULT_SPEEDS
     from .sweep import load_sweep
     from .sweep.executors import default_workers
 
     try:
         crit = Criterion.parse(criterion)
-        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration)
+        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup)
         for w in sweep.warnings:
             _warn(w)
         swept = sweep.grid.get("road.speed")
@@ -226,7 +230,7 @@ def limit_speed(
             raise SweepError(f"--tolerance = {tolerance!r}: must be > 0 (m/s)")
         if workers is not None and workers < 1:
             raise SweepError(f"--workers = {workers}: must be >= 1")
-        if crit.metric in ("wk_rms", "absorbed_power") and not sweep.points[0].run.comfort:
+        if CRITERIA[crit.name].comfort and not sweep.points[0].run.comfort:
             raise SweepError(f"{sweep_file}: run.comfort = false: the criterion {crit.name} needs the comfort metrics")
         configurations, labels = [], []
         for p in sweep.points:

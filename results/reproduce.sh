@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Regenerates every committed result: the paper's Tables 1 and 2 (results/pressure, results/damping),
-# the spring characterisation (results/spring), the speed x class sweep (results/speed) and the
-# ride-limiting speeds (results/speed-limit, results/speed-limit-wk). About 1 minute on 2 cores.
+# the spring characterisation (results/spring), the speed x class sweep (results/speed), paper vs physical
+# strut on rough roads (results/rough) and the ride-limiting speeds (results/speed-limit, results/speed-limit-wk,
+# results/rough-limit). About 2 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-for sweep in pressure damping speed; do
+for sweep in pressure damping speed rough; do
   hpsweep grid "sweeps/$sweep.toml" --force
   hpsweep report "results/$sweep" > /dev/null
 done
 hpsweep spring
 hpsweep limit-speed sweeps/speed.toml --criterion absorbed-power=6 --speeds 2 40
 hpsweep limit-speed sweeps/speed.toml --criterion wk-rms=1 --speeds 2 40 --out results/speed-limit-wk
+hpsweep limit-speed sweeps/rough.toml --criterion absorbed-power=6 --speeds 2 40 --out results/rough-limit

@@ -1,6 +1,7 @@
 """Reporting: pooled statistics, the paper's layout, trends, and the report/simulate commands."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -14,6 +15,7 @@ from hpsweep.report.build import paper_layout
 from hpsweep.stats import Z95, summarize
 
 runner = CliRunner()
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_pivot_of_a_synthetic_table():
@@ -116,3 +118,38 @@ def test_report_on_a_folder_that_is_not_results(tmp_path):
         assert result.exit_code == 2
         assert "Traceback" not in result.output
         assert "results folder" in " ".join(result.stderr.split())
+
+
+def _table_widths(markdown: str) -> list[list[int]]:
+    """Cell counts of each line of each Markdown table (escaped pipes are not separators)."""
+    import re
+
+    tables, current = [], []
+    for line in markdown.splitlines() + [""]:
+        if line.startswith("|"):
+            current.append(len(re.split(r"(?<!\\)\|", line.strip())) - 2)
+        elif current:
+            tables.append(current)
+            current = []
+    return tables
+
+
+def test_every_committed_report_renders():
+    # Each Markdown table's header, separator and rows must have the same number of cells, or it does not render.
+    reports = sorted((ROOT / "results").glob("*/_report/report.md"))
+    assert len(reports) >= 4
+    for path in reports:
+        tables = _table_widths(path.read_text())
+        assert tables, path
+        for widths in tables:
+            assert len(set(widths)) == 1 and len(widths) >= 3, (path, widths)
+
+
+def test_report_of_a_sweep_without_grid_renders(tmp_path):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('name = "plain"\n[run]\nseeds = 4\nduration = 2.0\nwarmup = 1.0\n')
+    assert runner.invoke(app, ["grid", str(sweep), "--out", str(tmp_path / "r"), "--workers", "1"]).exit_code == 0
+    result = runner.invoke(app, ["report", str(tmp_path / "r")])
+    assert result.exit_code == 0, result.output
+    for widths in _table_widths((tmp_path / "r" / "_report" / "report.md").read_text()):
+        assert len(set(widths)) == 1, widths

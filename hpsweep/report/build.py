@@ -18,6 +18,7 @@ from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError, sweep_from_dict  # noqa: E402
 from ..sweep.store import REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME  # noqa: E402
+from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
 from .tables import format_value  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
@@ -28,8 +29,11 @@ METRIC_LABELS = {m: (BY_NAME[m].label, *BY_NAME[m].display) for m in PAPER_METRI
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     """A Markdown table whose separator always has as many columns as its header."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    def escape(cell: str) -> str:  # a literal pipe (e.g. "|x|") would split the cell
+        return str(cell).replace("|", "\\|")
+
+    lines = ["| " + " | ".join(map(escape, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(escape, row)) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -92,6 +96,31 @@ def paper_layout(summary: pd.DataFrame, name: str, column: str, values: dict) ->
             cells = [_cell(r[m], r[m + "_ci"], s, d, ref[i]) for i, (m, (_, _, s, d)) in enumerate(METRIC_LABELS.items())]
             lines.append(f"| {r[column]:g} | " + " | ".join(cells) + " |")
     return head + "\n".join(lines) + "\n"
+
+
+LINEAR_REFERENCE_DAMPING = 8000.0  # [N s/m] a viscous damper of the same order as the Blasius one at class D speeds
+
+
+def linear_reference_layout(sweep: Sweep, summary: pd.DataFrame) -> str:
+    """Exact stationary RMS of the linear quarter car with each point's gas stiffness, beside the nonlinear result.
+
+    For the road of SPEC §1.4 (road velocity white above f0) the linear model's SWS barely depends
+    on K_s while BA grows with it: the paper's falling SWS cannot come from that road model.
+    """
+    header = ["point", *sweep.swept_columns, "k_s [kN/m]", "exact linear BA [m/s²]", "exact linear SWS [mm]",
+              "exact linear DTD [mm]", "nonlinear BA [m/s²]", "nonlinear SWS [mm]"]
+    rows = []
+    for p, (_, r) in zip(sweep.points, summary.iterrows()):
+        m, road = p.model, p.road
+        exact = stationary_rms(m.sprung_mass, m.unsprung_mass, m.tyre_stiffness, m.gas_stiffness,
+                               LINEAR_REFERENCE_DAMPING, road.G0, road.speed, road.f0)
+        rows.append([str(p.index), *(format_value(c, p.values[c]) for c in sweep.swept_columns),
+                     f"{m.gas_stiffness / 1e3:.1f}", f"{exact['ba_rms']:.3f}", f"{exact['sws_rms'] * 1e3:.2f}",
+                     f"{exact['dtd_rms'] * 1e3:.2f}", _cell(r["ba_rms"], r["ba_rms_ci"], 1.0, 3),
+                     _cell(r["sws_rms"], r["sws_rms_ci"], 1e3, 2)])
+    return (f"Linear quarter car with each point's linearised gas stiffness k_s and C_s = {LINEAR_REFERENCE_DAMPING:g} N s/m, "
+            "exact stationary RMS (Lyapunov), beside the nonlinear result: on this road the linear SWS does not depend "
+            "on the spring stiffness, while BA grows with it.\n\n" + markdown_table(header, rows))
 
 
 def generic_layout(summary: pd.DataFrame, columns: list[str]) -> str:
@@ -197,6 +226,8 @@ def build_report(directory: str | Path, trajectory_seed: int = 0) -> str:
                  "(delta method on the per-trajectory mean squares). Failed trajectories are excluded and counted below.\n")
     if paper is not None:
         parts.append(paper_layout(summary, *paper))
+        if paper[0] == "Table 1":
+            parts.append(linear_reference_layout(sweep, summary))
     parts.append("All grid points:\n\n" + generic_layout(summary, columns))
     parts.append("Status and stroke use:\n\n" + status_layout(summary, columns))
     if summary["wk_rms"].notna().any():
