@@ -11,15 +11,10 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from .errors import ParameterError
 from .physics import gas_spring, road as road_physics
 
 
-class ParameterError(ValueError):
-    """A parameter value that the model cannot accept."""
-
-    def __init__(self, key: str, value, allowed: str):
-        self.key, self.value, self.allowed = key, value, allowed
-        super().__init__(f"{key} = {value!r}: {allowed}")
 
 
 def _is_number(value) -> bool:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError
 from .damper import BLASIUS_EXPONENT
 
 BLASIUS_CONSTANT = 0.3164  # Blasius friction-factor constant [-] (eq. 7)
@@ -102,8 +103,6 @@ def damping_coefficient(piston_area, density, viscosity, flow_coefficient):
 
 
 def _error(key, value, allowed):
-    from ..params import ParameterError  # params imports physics: import late
-
     return ParameterError(key, value, allowed)
 
 

@@ -21,7 +21,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .. import __version__
+from .._version import __version__
 from ..metrics import METRIC_UNITS
 from ..params import parameter_info
 from .spec import SECTIONS, Sweep, SweepError

@@ -1,0 +1,11 @@
+"""Exceptions meant for the user: a leaf module, so every layer can raise them without importing upward."""
+
+from __future__ import annotations
+
+
+class ParameterError(ValueError):
+    """A parameter value that the model cannot accept; names the parameter, its value and what is allowed."""
+
+    def __init__(self, key: str, value, allowed: str):
+        self.key, self.value, self.allowed = key, value, allowed
+        super().__init__(f"{key} = {value!r}: {allowed}")

@@ -1,0 +1,149 @@
+"""Layers import only downward (ast-based), and numbers cannot change without a RESULTS_VERSION bump."""
+
+import ast
+import hashlib
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "hpsweep"
+
+# Layer of each module (by dotted-name prefix, longest match wins): a module may import its own
+# layer and the layers below, never above.
+LAYERS = {
+    "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0,
+    "hpsweep.core": 1, "hpsweep.physics": 1,
+    "hpsweep.params": 2, "hpsweep.metrics": 2, "hpsweep.reference": 2,
+    "hpsweep.stats": 3, "hpsweep.engine": 3,
+    "hpsweep.sweep": 4, "hpsweep.spring": 4, "hpsweep.limit": 4,
+    "hpsweep.report": 5,
+    "hpsweep.cli": 6, "hpsweep.__main__": 6, "hpsweep": 6,  # the package itself is the public facade
+}
+
+
+def layer(module: str) -> int:
+    best = max((k for k in LAYERS if module == k or module.startswith(k + ".")), key=len)
+    return LAYERS[best]
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def imports_of(path: Path) -> list[tuple[str, int]]:
+    """Every hpsweep module imported anywhere in the file (top level or inside functions), with its line."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found += [(a.name, node.lineno) for a in node.names if a.name.split(".")[0] == "hpsweep"]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.split(".")[0] != "hpsweep":
+                continue
+            # "from . import x" may name a submodule: resolve it when it is one.
+            for alias in node.names:
+                sub = f"{target}.{alias.name}"
+                is_module = (ROOT / Path(*sub.split("."))).with_suffix(".py").exists() or (ROOT / Path(*sub.split("."))).is_dir()
+                found.append((sub if is_module else target, node.lineno))
+    return found
+
+
+def test_layers_import_only_downward():
+    violations = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = module_name(path)
+        if name == "hpsweep":
+            continue
+        for target, line in imports_of(path):
+            if layer(target) > layer(name):
+                violations.append(f"{path.relative_to(ROOT)}:{line}: {name} (layer {layer(name)}) imports {target} "
+                                  f"(layer {layer(target)})")
+    assert not violations, "\n".join(violations)
+
+
+def test_the_contract_checker_sees_an_upward_import(tmp_path):
+    # The checker itself must be able to fail: a physics module importing the engine is flagged.
+    fake = PACKAGE / "physics" / "_contract_probe.py"
+    fake.write_text("from ..engine import simulate\n")
+    try:
+        assert any(layer(t) > layer(module_name(fake)) for t, _ in imports_of(fake))
+    finally:
+        fake.unlink()
+
+
+# --- golden regression --------------------------------------------------------------------------------------
+# A regression guard, not a correctness test: the hash of a tiny sweep's per-trajectory output, pinned per
+# RESULTS_VERSION. A change of numbers without a version bump fails here; a bump must add its hash (and
+# regenerate the committed results with results/reproduce.sh). Correctness is what the other tests check.
+GOLDEN = {
+    5: "d17a9182794b5de08c61df11464cfcae",
+}
+
+
+def golden_frame() -> pd.DataFrame:
+    from hpsweep import Model, Road, Run, simulate
+
+    run = Run(seeds=20, duration=3.0, warmup=1.0)
+    frames = []
+    for i, (model, road) in enumerate([
+        (Model(charge_pressure=3e6), Road(iso_class="E")),
+        (Model(strut="physical"), Road(iso_class="F", speed=15.0)),
+        (Model(spring="linear", linear_damping=8000.0), Road(cutoff_frequency=None, cutoff_wavenumber=0.01)),
+    ]):
+        frames.append(simulate(model, road, run).assign(case=i))
+    return pd.concat(frames, ignore_index=True)
+
+
+def frame_digest(frame: pd.DataFrame) -> str:
+    numeric = frame.drop(columns="status")
+    blob = np.ascontiguousarray(numeric.to_numpy(dtype=np.float64)).tobytes() + "|".join(frame.status.astype(str)).encode()
+    return hashlib.sha256(blob + ",".join(numeric.columns).encode()).hexdigest()[:32]
+
+
+@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned hash is of the FMA build")
+def test_golden_hash_is_pinned_to_the_results_version():
+    from hpsweep.engine import RESULTS_VERSION
+
+    digest = frame_digest(golden_frame())
+    assert RESULTS_VERSION in GOLDEN, f"RESULTS_VERSION {RESULTS_VERSION} has no golden hash; add {digest!r}"
+    assert digest == GOLDEN[RESULTS_VERSION], (
+        f"the numbers changed (hash {digest}) but RESULTS_VERSION is still {RESULTS_VERSION}: bump it, add the new "
+        "hash here and regenerate the committed results (results/reproduce.sh)")
+
+
+def test_committed_results_match_a_fresh_run():
+    # The first chunk of the committed Table 1 results, recomputed now, bit for bit; and the committed
+    # summary.csv is what the committed parts pool to.
+    from hpsweep.stats import summarize
+    from hpsweep.sweep import load_sweep
+    from hpsweep.sweep.executors import compute_chunk
+    from hpsweep.sweep.runner import tasks_for
+
+    folder = ROOT / "results" / "pressure"
+    manifest = tomllib.loads(__import__("json").loads((folder / "_manifest.json").read_text())["sweep_toml"])
+    sweep = load_sweep(ROOT / "sweeps" / "pressure.toml")
+    assert manifest["name"] == sweep.name
+    task = tasks_for(sweep)[0]
+    _, fresh = compute_chunk(task)
+    committed = pd.read_parquet(folder / f"part-{task.chunk_id}.parquet")
+    pd.testing.assert_frame_equal(fresh.reset_index(drop=True), committed.reset_index(drop=True), check_exact=True,
+                                  check_dtype=False, check_categorical=False)
+    every = pd.read_parquet(folder)
+    summary = summarize(every, ["point", *sweep.swept_columns])
+    saved = pd.read_csv(folder / "_report" / "summary.csv")
+    for column in ("ba_rms", "sws_rms", "dtd_rms", "ba_rms_ci", "n", "ok"):
+        np.testing.assert_allclose(summary[column].to_numpy(float), saved[column].to_numpy(float), rtol=1e-12)
