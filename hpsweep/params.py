@@ -68,26 +68,33 @@ def parameter_info(cls) -> dict[str, dict]:
 class Model:
     """Quarter car with a hydropneumatic strut (paper §4 data as defaults; SPEC §1, §4)."""
 
+    # Which laws
     spring: str = _param("hydropneumatic", "", 'force law: "hydropneumatic" (eq. 6) or "linear" (eqs. 15-16)')
     strut: str = _param("paper", "", '"paper" (SPEC §1) or "physical" (top-out, end stops, tyre lift-off; SPEC §4)')
+    # The quarter car's masses and tyre
     sprung_mass: float = _param(3120.0, "kg", "sprung mass m_s")
     unsprung_mass: float = _param(615.0, "kg", "unsprung mass m_u")
     tyre_stiffness: float = _param(600e3, "N/m", "tyre stiffness K_t")
+    # The gas spring (eq. 6, SPEC §1.1)
     piston_area: float = _param(0.003318, "m^2", "main piston area A1")
     area_ratio: float = _param(0.5216, "1", "a = A1/A2")
     polytropic_exponent: float = _param(1.4, "1", "r, 1.0 (isothermal) to 2.0; not published")
     charge_gas_height: float = _param(DEFAULT_CHARGE_GAS_HEIGHT, "m", "H_c, gas column at charge (H0 = H_c p_c / p0)")
     charge_pressure: float = _param(7.0e6, "Pa", "charge pressure p_c, in (0, p0)")
+    # The Blasius damper (SPEC §1.2)
     c_compression: float = _param(2533.4, "N (s/m)^1.75", "compression coefficient")
     c_rebound: float = _param(6781.6, "N (s/m)^1.75", "rebound coefficient")
     damping_scale: float = _param(1.0, "1", "multiplies both coefficients")
     compression_scale: float = _param(1.0, "1", "multiplies C_com only")
     rebound_scale: float = _param(1.0, "1", "multiplies C_reb only")
+    # The linear reference model (eqs. 15-16)
     linear_stiffness: float | None = _param(None, "N/m", 'K_s (spring = "linear"; default k_s of the gas spring)')
     linear_damping: float | None = _param(None, "N s/m", 'C_s (spring = "linear"; required there)')
+    # The design stroke, and the physical strut's limits (SPEC §4)
     stroke_limit: float = _param(0.100, "m", "design stroke for stroke_exceedance")
     oil_bulk_modulus: float = _param(1.5e9, "Pa", "beta_e of the oil column at top-out (physical strut)")
     oil_volume: float = _param(1.5e-3, "m^3", "oil volume of the column at top-out (physical strut)")
+    # End stops (SPEC §4.2)
     bump_stop_travel: float = _param(0.150, "m", "compression at which the bump stop engages (physical; < H0/a)")
     rebound_stop_travel: float = _param(0.150, "m", "extension at which the rebound stop engages (physical)")
     stop_stiffness: float = _param(2.0e6, "N/m", "end-stop stiffness (physical strut)")
