@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from .core import kernel as K
+from .core import kernel
 from .core.filters import discretise
 from .core.noise import FIRST_STEP_NORMAL, fill_normals, stream_keys, trajectory_normals
 from .metrics import COMFORT_METRICS, METRIC_NAMES, METRICS
@@ -21,29 +21,29 @@ from .physics.road import road_update_coefficients
 from .physics.strut import N_STRUT_COEFFICIENTS, strut_coefficients
 
 RESULTS_VERSION = 5  # bump when the same sweep would give different numbers (part of the sweep hash)
-STATUS_NAMES = K.STATUS_NAMES
+STATUS_NAMES = kernel.STATUS_NAMES
 BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on noise-block boundaries
 
 
 def pack_point(model: Model, road: Road, dt: float) -> np.ndarray:
     """Unit-free parameter vector of one point for the kernel."""
-    prm = np.zeros(K.N_PARAM)
-    prm[K.P_INV_MS] = 1.0 / model.sprung_mass
-    prm[K.P_INV_MU] = 1.0 / model.unsprung_mass
-    prm[K.P_KT] = model.tyre_stiffness
-    prm[K.P_TYRE_FLOOR] = -model.tyre_static_load if model.strut == "physical" else -np.inf
-    prm[K.P_INV_TYRE_STATIC] = 1.0 / model.tyre_static_load
-    prm[K.P_STRUT:K.P_STRUT + N_STRUT_COEFFICIENTS] = strut_coefficients(model)
-    prm[K.P_STROKE] = model.stroke_limit
-    prm[K.P_LIFT] = model.tyre_static_load / model.tyre_stiffness
-    prm[K.P_TOP] = model.top_out_deflection
+    prm = np.zeros(kernel.N_PARAM)
+    prm[kernel.P_INV_MS] = 1.0 / model.sprung_mass
+    prm[kernel.P_INV_MU] = 1.0 / model.unsprung_mass
+    prm[kernel.P_KT] = model.tyre_stiffness
+    prm[kernel.P_TYRE_FLOOR] = -model.tyre_static_load if model.strut == "physical" else -np.inf
+    prm[kernel.P_INV_TYRE_STATIC] = 1.0 / model.tyre_static_load
+    prm[kernel.P_STRUT:kernel.P_STRUT + N_STRUT_COEFFICIENTS] = strut_coefficients(model)
+    prm[kernel.P_STROKE] = model.stroke_limit
+    prm[kernel.P_LIFT] = model.tyre_static_load / model.tyre_stiffness
+    prm[kernel.P_TOP] = model.top_out_deflection
     physical = model.strut == "physical"
-    prm[K.P_STOP_C] = model.bump_stop_travel if physical else np.inf
-    prm[K.P_STOP_R] = model.rebound_stop_travel if physical else np.inf
+    prm[kernel.P_STOP_C] = model.bump_stop_travel if physical else np.inf
+    prm[kernel.P_STOP_R] = model.rebound_stop_travel if physical else np.inf
     sigma = road.sigma
-    prm[K.P_PHI], prm[K.P_Q] = road_update_coefficients(sigma, road.f0, dt)
-    prm[K.P_SIGMA] = sigma
-    prm[K.P_FILTERS:] = comfort_filters(dt).reshape(-1)
+    prm[kernel.P_PHI], prm[kernel.P_Q] = road_update_coefficients(sigma, road.f0, dt)
+    prm[kernel.P_SIGMA] = sigma
+    prm[kernel.P_FILTERS:] = comfort_filters(dt).reshape(-1)
     return prm
 
 
@@ -62,29 +62,29 @@ def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, s
     """
     params = np.stack([pack_point(m, r, run.dt) for m, r in points])
     n_points, n_seeds = len(points), stop_seed - first_seed
-    n_groups = -(-n_seeds // K.LANES)
-    width = n_groups * K.LANES
+    n_groups = -(-n_seeds // kernel.LANES)
+    width = n_groups * kernel.LANES
     # Padding lanes get key (0, 0): a valid stream whose results are discarded.
     keys = np.zeros((width, 2), dtype=np.uint64)
     keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
-    keys = np.ascontiguousarray(keys.reshape(n_groups, K.LANES, 2).transpose(0, 2, 1)).reshape(-1)
-    z0 = np.empty((n_groups, 4 * K.LANES))
+    keys = np.ascontiguousarray(keys.reshape(n_groups, kernel.LANES, 2).transpose(0, 2, 1)).reshape(-1)
+    z0 = np.empty((n_groups, 4 * kernel.LANES))
     for g in range(n_groups):
-        fill_normals(keys[g * 2 * K.LANES:(g + 1) * 2 * K.LANES], 0, z0[g])
-    work = np.zeros((n_points, n_groups, K.N_WORK, K.LANES))
-    zr0 = params[:, K.P_SIGMA, None, None] * z0[None, :, :K.LANES]  # normal 0 of each stream
+        fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
+    work = np.zeros((n_points, n_groups, kernel.N_WORK, kernel.LANES))
+    zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
     # Start at the static equilibrium over the initial road height (SPEC §1.5): z_s = z_u = z_r(0).
-    work[:, :, K.W_ZR, :] = work[:, :, K.W_ZS, :] = work[:, :, K.W_ZU, :] = zr0
+    work[:, :, kernel.W_ZR, :] = work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = zr0
     flat = work.reshape(-1)
-    scratch = np.empty(K.NORMALS_SCRATCH)
-    accel = np.empty(K.SUB_STEPS * K.LANES)
+    scratch = np.empty(kernel.NORMALS_SCRATCH)
+    accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
     for step in range(0, run.n_steps, block_steps):
         steps = min(block_steps, run.n_steps - step)
-        K.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort)
-    rows = work.transpose(2, 0, 1, 3).reshape(K.N_WORK, n_points, width)[:, :, :n_seeds]
+        kernel.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort)
+    rows = work.transpose(2, 0, 1, 3).reshape(kernel.N_WORK, n_points, width)[:, :, :n_seeds]
     out = reduce_accumulators(rows, run)
-    status = rows[K.W_STATUS].astype(np.int8)
-    failed = status != K.OK
+    status = rows[kernel.W_STATUS].astype(np.int8)
+    failed = status != kernel.OK
     for v in out.values():
         v[failed] = np.nan
     out["status"] = status
@@ -171,12 +171,12 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
     check_time_step(model, run.dt)
     prm = pack_point(model, road, run.dt)
     z = np.empty(run.n_steps + 1)
-    z[0] = prm[K.P_SIGMA] * trajectory_normals(run.seed, seed, 1)[0]
+    z[0] = prm[kernel.P_SIGMA] * trajectory_normals(run.seed, seed, 1)[0]
     xi = trajectory_normals(run.seed, seed, run.n_steps, start=FIRST_STEP_NORMAL)
-    K.road_recursion(z, xi, prm[K.P_PHI], prm[K.P_Q])
-    out = np.empty((run.n_steps + 1, K.N_TRACE))
-    code = K.trace(equilibrium_state(z[0]), z, 0.5 * (z[:-1] + z[1:]), prm, run.dt, out)
-    frame = pd.DataFrame(out, columns=list(K.TRACE_CHANNELS))
+    kernel.road_recursion(z, xi, prm[kernel.P_PHI], prm[kernel.P_Q])
+    out = np.empty((run.n_steps + 1, kernel.N_TRACE))
+    code = kernel.trace(equilibrium_state(z[0]), z, 0.5 * (z[:-1] + z[1:]), prm, run.dt, out)
+    frame = pd.DataFrame(out, columns=list(kernel.TRACE_CHANNELS))
     frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
     return frame, STATUS_NAMES[code]
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .core import kernel as K
+from .core import kernel
 
 
 @dataclass(frozen=True)
@@ -43,33 +43,33 @@ class Metric:
 
 
 METRICS: tuple[Metric, ...] = (
-    Metric("ba_rms", "m/s^2", "BA", K.W_BA2, "rms", "rms", "RMS body acceleration (paper: BA)",
+    Metric("ba_rms", "m/s^2", "BA", kernel.W_BA2, "rms", "rms", "RMS body acceleration (paper: BA)",
            criterion="ba-rms", display=("m/s²", 1.0, 3)),
-    Metric("sws_rms", "m", "SWS", K.W_X2, "rms", "rms", "RMS suspension deflection x = z_u - z_s (paper: SWS)",
+    Metric("sws_rms", "m", "SWS", kernel.W_X2, "rms", "rms", "RMS suspension deflection x = z_u - z_s (paper: SWS)",
            display=("mm", 1e3, 2)),
-    Metric("dtd_rms", "m", "DTD", K.W_DTD2, "rms", "rms", "RMS dynamic tyre deflection z_u - z_r (paper: DTD)",
+    Metric("dtd_rms", "m", "DTD", kernel.W_DTD2, "rms", "rms", "RMS dynamic tyre deflection z_u - z_r (paper: DTD)",
            display=("mm", 1e3, 2)),
-    Metric("sws_peak", "m", "peak |x|", K.W_PEAK, "max", "mean", "max |x|", criterion="sws-peak",
+    Metric("sws_peak", "m", "peak |x|", kernel.W_PEAK, "max", "mean", "max |x|", criterion="sws-peak",
            display=("mm", 1e3, 1)),
-    Metric("stroke_exceedance", "1", "|x| > stroke", K.W_EXCEED, "fraction", "mean",
+    Metric("stroke_exceedance", "1", "|x| > stroke", kernel.W_EXCEED, "fraction", "mean",
            "fraction of samples with |x| > stroke_limit", display=("%", 100.0, 3)),
-    Metric("lift_off", "1", "lift-off", K.W_LIFT, "fraction", "mean",
+    Metric("lift_off", "1", "lift-off", kernel.W_LIFT, "fraction", "mean",
            "fraction of samples with the wheel off the ground (K_t (z_u - z_r) > (m_s + m_u) g)", display=("%", 100.0, 4)),
-    Metric("stop_contact", "1", "on a stop", K.W_STOP, "fraction", "mean",
+    Metric("stop_contact", "1", "on a stop", kernel.W_STOP, "fraction", "mean",
            "fraction of samples with an end stop engaged (0 for the paper's strut)", display=("%", 100.0, 4)),
-    Metric("top_out", "1", "top-out", K.W_TOP, "fraction", "mean",
+    Metric("top_out", "1", "top-out", kernel.W_TOP, "fraction", "mean",
            "fraction of samples with x < x_top (paper strut: eq. 6 extrapolated past the piston stop)",
            display=("%", 100.0, 4)),
-    Metric("tyre_load_rms", "1", "DLC", K.W_TYRE2, "rms", "rms",
+    Metric("tyre_load_rms", "1", "DLC", kernel.W_TYRE2, "rms", "rms",
            "RMS dynamic tyre force / static tyre force (dynamic load coefficient)", criterion="tyre-load",
            display=("", 1.0, 4)),
-    Metric("wk_rms", "m/s^2", "W_k RMS", K.W_WK2, "rms", "rms", "ISO 2631-1 W_k-weighted RMS body acceleration",
+    Metric("wk_rms", "m/s^2", "W_k RMS", kernel.W_WK2, "rms", "rms", "ISO 2631-1 W_k-weighted RMS body acceleration",
            comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3)),
-    Metric("vdv", "m/s^1.75", "VDV", K.W_WK4, "vdv", "mean", "vibration dose value over the sampled period",
+    Metric("vdv", "m/s^1.75", "VDV", kernel.W_WK4, "vdv", "mean", "vibration dose value over the sampled period",
            comfort=True, display=("m/s^1.75", 1.0, 2)),
-    Metric("crest_factor", "1", "crest factor", K.W_WKPEAK, "crest", "mean", "max |a_w| / wk_rms",
+    Metric("crest_factor", "1", "crest factor", kernel.W_WKPEAK, "crest", "mean", "max |a_w| / wk_rms",
            comfort=True, display=("", 1.0, 2)),
-    Metric("absorbed_power", "W", "absorbed power", K.W_AP2, "mean", "mean",
+    Metric("absorbed_power", "W", "absorbed power", kernel.W_AP2, "mean", "mean",
            "vertical absorbed power (Pradko & Lee), mean over the sampled period", comfort=True,
            criterion="absorbed-power", display=("W", 1.0, 3)),
 )

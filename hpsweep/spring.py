@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .core import strut_loop as L
+from .core import strut_loop
 from .params import Model, ParameterError
 from .physics.damper import BLASIUS_EXPONENT
 from .physics.gas_spring import gas_spring_force, gas_spring_stiffness
@@ -193,24 +193,24 @@ def loop_compressible(model: Model, amplitude: float, frequency: float, bulk_mod
     """
     _check_stroke(model, amplitude)
     a1 = model.piston_area
-    prm = np.zeros(L.N_LOOP_PARAM)
-    prm[L.L_A1], prm[L.L_A2] = a1, a1 / model.area_ratio
-    prm[L.L_P0], prm[L.L_H0], prm[L.L_R] = model.static_pressure, model.gas_height, model.polytropic_exponent
+    prm = np.zeros(strut_loop.N_LOOP_PARAM)
+    prm[strut_loop.L_A1], prm[strut_loop.L_A2] = a1, a1 / model.area_ratio
+    prm[strut_loop.L_P0], prm[strut_loop.L_H0], prm[strut_loop.L_R] = model.static_pressure, model.gas_height, model.polytropic_exponent
     # Valve law p1 - p_g = K |Q|^1.75: with Q = A1 ẋ this is C ẋ^1.75 / A1, so K = C / A1^2.75.
-    prm[L.L_K_COM] = model.compression_coefficient / a1 ** (1.0 + BLASIUS_EXPONENT)
-    prm[L.L_K_REB] = model.rebound_coefficient / a1 ** (1.0 + BLASIUS_EXPONENT)
-    if prm[L.L_K_COM] <= 0 or prm[L.L_K_REB] <= 0:
+    prm[strut_loop.L_K_COM] = model.compression_coefficient / a1 ** (1.0 + BLASIUS_EXPONENT)
+    prm[strut_loop.L_K_REB] = model.rebound_coefficient / a1 ** (1.0 + BLASIUS_EXPONENT)
+    if prm[strut_loop.L_K_COM] <= 0 or prm[strut_loop.L_K_REB] <= 0:
         raise ParameterError("model.c_compression", model.c_compression, "the compressible loop needs both damping coefficients > 0")
-    prm[L.L_BETA], prm[L.L_V1], prm[L.L_V2] = bulk_modulus, cylinder_oil_volume, accumulator_oil_volume
+    prm[strut_loop.L_BETA], prm[strut_loop.L_V1], prm[strut_loop.L_V2] = bulk_modulus, cylinder_oil_volume, accumulator_oil_volume
     w = 2.0 * math.pi * frequency
-    prm[L.L_X], prm[L.L_OMEGA] = amplitude, w
+    prm[strut_loop.L_X], prm[strut_loop.L_OMEGA] = amplitude, w
     period = 1.0 / frequency
     max_step = min(MAX_LOOP_STEP, LOOP_STEP_FACTOR * min(cylinder_oil_volume, accumulator_oil_volume) / bulk_modulus)
     every = max(1, math.ceil(period / SAMPLES_PER_CYCLE / max_step))
     dt = period / (SAMPLES_PER_CYCLE * every)
     n_steps = cycles * SAMPLES_PER_CYCLE * every
     out = np.full((n_steps // every + 1, 3), np.nan)
-    L.compressible_loop(prm, dt, n_steps, every, out)
+    strut_loop.compressible_loop(prm, dt, n_steps, every, out)
     last = out[(cycles - 1) * SAMPLES_PER_CYCLE:]
     t = last[:, 0] - last[0, 0] if np.isfinite(last[0, 0]) else np.linspace(0.0, period, SAMPLES_PER_CYCLE + 1)
     x = amplitude * np.sin(w * t)

@@ -8,7 +8,7 @@ import pytest
 from scipy import linalg, signal
 
 from hpsweep import Model, Road, Run, simulate, simulate_history
-from hpsweep.core import kernel as K
+from hpsweep.core import kernel
 from hpsweep.engine import batch_frame, pack_point, run_batch
 from hpsweep.physics.road import road_psd
 
@@ -103,14 +103,14 @@ def _smooth_trace(dt: float) -> np.ndarray:
     prm = pack_point(Model(charge_pressure=3e6), Road(), dt)
     # Smooth damper for the order test: |v|^1.75 has an unbounded second
     # derivative at v = 0, which limits any fixed-step method below order 4.
-    prm[K.P_C_REB] = prm[K.P_C_COM] = 0.0
-    prm[K.P_C_LIN] = 6000.0
+    prm[kernel.P_C_REB] = prm[kernel.P_C_COM] = 0.0
+    prm[kernel.P_C_LIN] = 6000.0
     n = round(2.0 / dt)
     t = np.arange(n + 1) * dt
     road = lambda tt: 0.04 * np.sin(2 * np.pi * 1.3 * tt) + 0.02 * np.sin(2 * np.pi * 4.1 * tt + 0.3)
-    out = np.empty((n + 1, K.N_TRACE))
+    out = np.empty((n + 1, kernel.N_TRACE))
     # The road is given exactly at the stage times (no interpolation), so only RK4's own error remains.
-    assert K.trace(np.zeros(4), road(t), road(t[:-1] + dt / 2), prm, dt, out) == K.OK
+    assert kernel.trace(np.zeros(4), road(t), road(t[:-1] + dt / 2), prm, dt, out) == kernel.OK
     return out[:, 0]
 
 

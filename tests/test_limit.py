@@ -90,13 +90,13 @@ def test_limit_speed_bad_input(tmp_path, args, words):
 
 def test_failed_trajectories_are_reported(tmp_path, monkeypatch):
     # Trajectories that bottom out are excluded from the criterion metric; the user must be told.
-    import hpsweep.limit as L
+    import hpsweep.limit as limit_module
 
     def fake(configurations, criterion, low, high, tolerance, workers):
-        evals = (L.Evaluation(low, 0.5, 0.01, 16, 0), L.Evaluation(high, 2.0, 0.05, 13, 3))
-        return [L.LimitResult("found", 10.0, 0.2, evals) for _ in configurations]
+        evals = (limit_module.Evaluation(low, 0.5, 0.01, 16, 0), limit_module.Evaluation(high, 2.0, 0.05, 13, 3))
+        return [limit_module.LimitResult("found", 10.0, 0.2, evals) for _ in configurations]
 
-    monkeypatch.setattr(L, "limit_speeds", fake)
+    monkeypatch.setattr(limit_module, "limit_speeds", fake)
     sweep = tmp_path / "s.toml"
     sweep.write_text("[run]\nseeds = 16\nduration = 2.0\nwarmup = 1.0\n")
     result = runner.invoke(app, ["limit-speed", str(sweep), "--criterion", "wk-rms=1", "--out", str(tmp_path / "o")])

@@ -78,12 +78,12 @@ def test_damping_coefficient_reproduces_eq13_and_the_force_law():
     a1 = 0.003318
     c_com, c_reb = geometry.coefficients(a1)
     for stroke, c in (("compression", c_com), ("rebound", c_reb)):
-        cd = geometry.flow_coefficient(stroke)
+        cd = geometry.flow_resistance(stroke)
         assert c == pytest.approx(0.1582 * a1**2.75 * 870.0 * (20e-6) ** 0.25 * cd, rel=1e-12)  # eq. (13) as printed
     # Force law of SPEC §1.2: the rod force A1 * dp(Q = A1 |v|) is C |v|^1.75, with the sign of damper_force.
     for v in (0.01, 0.3, 1.7):
         for stroke, c, signed_v in (("compression", c_com, -v), ("rebound", c_reb, v)):
-            rod_force = a1 * O.pressure_drop(a1 * v, geometry.flow_coefficient(stroke), 870.0, 20e-6)
+            rod_force = a1 * O.pressure_drop(a1 * v, geometry.flow_resistance(stroke), 870.0, 20e-6)
             assert rod_force == pytest.approx(c * v**1.75, rel=1e-12)
             assert abs(damper_force(signed_v, c_com, c_reb)) == pytest.approx(rod_force, rel=1e-12)
 

@@ -12,14 +12,14 @@ from typer.testing import CliRunner
 
 from hpsweep import Model, Road, Run, simulate, simulate_history
 from hpsweep.cli import app
-from hpsweep.core import kernel as K
+from hpsweep.core import kernel
 from hpsweep.engine import equilibrium_state, pack_point
 from hpsweep.params import ParameterError
 from hpsweep.physics.gas_spring import GRAVITY
 from hpsweep.physics.strut import strut_force_curve
 
 FLAT = Road(iso_class=None, roughness=0.0)
-CHANNEL = {c: i for i, c in enumerate(K.TRACE_CHANNELS)}
+CHANNEL = {c: i for i, c in enumerate(kernel.TRACE_CHANNELS)}
 runner = CliRunner()
 
 
@@ -27,9 +27,9 @@ def trace(model: Model, y0, road_height: float, dt: float, duration: float) -> n
     """Integrate one trajectory over a road frozen at ``road_height`` [m]; rows of TRACE_CHANNELS."""
     prm = pack_point(model, FLAT, dt)
     n = round(duration / dt)
-    out = np.empty((n + 1, K.N_TRACE))
-    code = K.trace(np.asarray(y0, dtype=float), np.full(n + 1, road_height), np.full(n, road_height), prm, dt, out)
-    assert code == K.OK
+    out = np.empty((n + 1, kernel.N_TRACE))
+    code = kernel.trace(np.asarray(y0, dtype=float), np.full(n + 1, road_height), np.full(n, road_height), prm, dt, out)
+    assert code == kernel.OK
     return out
 
 

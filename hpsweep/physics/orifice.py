@@ -88,7 +88,7 @@ def pressure_drop(flow, resistance, density, viscosity):
     return BLASIUS_CONSTANT / 2.0 * density * viscosity**0.25 * resistance * np.abs(flow) ** BLASIUS_EXPONENT * np.sign(flow)
 
 
-def damping_coefficient(piston_area, density, viscosity, flow_coefficient):
+def damping_coefficient(piston_area, density, viscosity, flow_resistance):
     """Damper coefficient from geometry, eq. (13) [N (s/m)^1.75].
 
     ``C = 0.1582 A1^2.75 ρ ν^0.25 C_d``: the force ``A1 Δp`` with ``Q = A1 ẋ``
@@ -97,9 +97,9 @@ def damping_coefficient(piston_area, density, viscosity, flow_coefficient):
     Parameters
     ----------
     piston_area : A1 [m²]; density : ρ [kg/m³]; viscosity : ν [m²/s];
-    flow_coefficient : C_d, the combined resistance of the valve set and channel [m^-3.75]
+    flow_resistance : C_d, the combined resistance of the valve set and channel [m^-3.75]
     """
-    return BLASIUS_CONSTANT / 2.0 * piston_area ** (1.0 + BLASIUS_EXPONENT) * density * viscosity**0.25 * flow_coefficient
+    return BLASIUS_CONSTANT / 2.0 * piston_area ** (1.0 + BLASIUS_EXPONENT) * density * viscosity**0.25 * flow_resistance
 
 
 def _error(key, value, allowed):
@@ -160,14 +160,14 @@ class DampingGeometry:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise _error(key, v, "must be positive")
 
-    def flow_coefficient(self, stroke: str) -> float:
+    def flow_resistance(self, stroke: str) -> float:
         """C_d of eq. (13) for ``stroke`` "compression" or "rebound": valve set + channel [m^-3.75]."""
         valves = parallel_resistance([o.resistance for o in getattr(self, stroke)])
         return series_resistance([valves] + ([self.tube.resistance] if self.tube else []))
 
     def coefficients(self, piston_area: float) -> tuple[float, float]:
         """``(C_com, C_reb)`` [N (s/m)^1.75] from eq. (13)."""
-        return tuple(damping_coefficient(piston_area, self.oil_density, self.oil_viscosity, self.flow_coefficient(s))
+        return tuple(damping_coefficient(piston_area, self.oil_density, self.oil_viscosity, self.flow_resistance(s))
                      for s in ("compression", "rebound"))
 
     def reynolds_numbers(self, piston_area: float, velocity: float, stroke: str) -> dict[str, float]:
