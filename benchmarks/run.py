@@ -1,6 +1,6 @@
 """Benchmark suite: the hpsweep engine against what users would otherwise write, in one run.
 
-    python -m benchmarks.run            # ~3 minutes on 2 cores; writes results/benchmarks.{json,png}
+    python -m benchmarks.run            # ~8 minutes on 2 cores; writes results/benchmarks.{json,png}
     python -m benchmarks.run --quick    # smaller workloads, for a smoke test
 
 Every contender simulates the same HP quarter car (SPEC §1) at dt = 1 ms with road-noise
@@ -22,7 +22,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import numpy as np
 
 from hpsweep import Model, Road, Run
 from hpsweep.engine import run_batch

@@ -5,7 +5,6 @@ Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while run
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -154,7 +153,8 @@ def spring(
     for several charge pressures, load loops under a sinusoidal stroke with and without oil
     compressibility; writes Parquet tables and PNG figures and prints the energy per cycle."""
     from .params import Model
-    from .spring import SpringStudy, characterise, write_characterisation
+    from .report.figures import spring_figures
+    from .spring import SpringStudy, characterise, write_tables
     from .sweep import load_sweep
 
     try:
@@ -171,7 +171,7 @@ def spring(
             pressures = tuple(sweep.grid["model.charge_pressure"]) if "model.charge_pressure" in sweep.grid else None
         result = characterise(model, study, charge_pressures=study.charge_pressures or pressures)
         folder = out or Path("results") / (f"{name}-spring" if name else "spring")
-        paths = write_characterisation(result, model, study, folder)
+        paths = write_tables(result, folder) + spring_figures(result, model, study, folder)
     except SweepError as e:
         _fail(str(e))
     except ParameterError as e:  # a value valid alone but not with this spring (e.g. stroke beyond collapse)
@@ -211,9 +211,8 @@ def limit_speed(
 ):
     """Ride-limiting speed: for each configuration, the speed at which the criterion is reached
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
-    from .limit import Criterion, CriterionError, limit_speeds, plot_limits, results_frames
-    from .metrics import CRITERIA
-    from .limit import DEFAULT_SPEEDS
+    from .limit import Criterion, CriterionError, limit_study, write_limit_tables
+    from .report.figures import plot_limits
     from .sweep import load_sweep
     from .sweep.executors import default_workers
 
@@ -222,54 +221,33 @@ def limit_speed(
         sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup)
         for w in sweep.warnings:
             _warn(w)
-        swept = sweep.grid.get("road.speed")
-        low, high = speeds if speeds else ((min(swept), max(swept)) if swept else DEFAULT_SPEEDS)
-        if not (0 < low < high and math.isfinite(high)):
-            raise SweepError(f"--speeds = {low!r} {high!r}: must satisfy 0 < LO < HI (m/s)")
-        if not tolerance > 0:
-            raise SweepError(f"--tolerance = {tolerance!r}: must be > 0 (m/s)")
         if workers is not None and workers < 1:
             raise SweepError(f"--workers = {workers}: must be >= 1")
-        if CRITERIA[crit.name].comfort and not sweep.points[0].run.comfort:
-            raise SweepError(f"{sweep_file}: run.comfort = false: the criterion {crit.name} needs the comfort metrics")
-        configurations, labels = [], []
-        for p in sweep.points:
-            label = {k: v for k, v in p.values.items() if k != "speed"}
-            if label not in labels:
-                labels.append(label)
-                configurations.append((p.model, p.road, p.run))
-        if any(r.cutoff_frequency is not None for _, r, _ in configurations):
-            _warn(f"{sweep_file}: road.cutoff_frequency is fixed in Hz, so the terrain's long waves change with speed; "
-                  "give road.cutoff_wavenumber (cycles/m) to keep the same terrain")
-        results = limit_speeds(configurations, crit, low, high, tolerance, workers or default_workers())
+        study = limit_study(sweep, crit, speeds, tolerance, workers or default_workers())
     except (SweepError, ParameterError, CriterionError) as e:
         _fail(str(e))
     except KeyboardInterrupt:
         _fail("interrupted; nothing was written", 1)
     except Exception as e:  # a failure while running, not bad input
         _fail(f"{type(e).__name__}: {e}", 1)
-    limits, evals = results_frames(labels, results, crit)
-    failed = evals[evals["failed"] > 0]
-    if len(failed):
-        _warn(f"{int(failed['failed'].sum())} trajectories failed (bottomed out or non-finite) in {len(failed)} evaluations, "
-              f"from {failed['speed'].min() * 3.6:.1f} km/h up; the criterion metric excludes them "
-              "(see evaluations.parquet, columns ok and failed)")
+    for w in study.warnings:
+        _warn(w)
+    if study.failure_warning():
+        _warn(study.failure_warning())
     folder = out or Path("results") / f"{sweep.name}-limit"
-    folder.mkdir(parents=True, exist_ok=True)
-    limits.to_csv(folder / "limits.csv", index=False)
-    evals.to_parquet(folder / "evaluations.parquet", index=False)
+    limits, evals = write_limit_tables(study, folder)
     plot_limits(limits, evals, crit, folder / "limit_speed.png")
     table = Table(title=escape(f"Ride-limiting speed, {crit.name} = {crit.value:g} {crit.unit} "
-                               f"({sweep.points[0].run.seeds} seeds, CRN) -> {folder}"))
-    for c in [*labels[0].keys(), "limit [km/h]", "95 % CI [km/h]", "evaluations"]:
+                               f"({study.seeds} seeds, CRN) -> {folder}"))
+    for c in [*study.labels[0].keys(), "limit [km/h]", "95 % CI [km/h]", "evaluations"]:
         table.add_column(escape(c), justify="right")
-    for label, row in zip(labels, limits.itertuples()):
+    for label, row in zip(study.labels, limits.itertuples()):
         if row.status == "found":
             speed, ci = f"{row.limit_speed * 3.6:.2f}", f"± {row.limit_speed_ci * 3.6:.2f}"
         elif row.status == "below":
-            speed, ci = f"< {low * 3.6:.1f}", "-"
+            speed, ci = f"< {study.low * 3.6:.1f}", "-"
         else:
-            speed, ci = f"> {high * 3.6:.1f}", "-"
+            speed, ci = f"> {study.high * 3.6:.1f}", "-"
         table.add_row(*[str(v) for v in label.values()], speed, ci, str(row.evaluations))
     out_console.print(table)
 

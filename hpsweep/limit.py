@@ -181,32 +181,74 @@ def results_frames(labels: list[dict], results: list[LimitResult], criterion: Cr
     return pd.DataFrame(limits), pd.DataFrame(evals).sort_values(["configuration", "speed"], ignore_index=True)
 
 
-def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion: Criterion, path) -> None:
-    """Metric against speed for every configuration, criterion line, limits marked."""
-    import matplotlib
+@dataclass(frozen=True)
+class LimitStudy:
+    """The ride-limiting speed of every configuration of a sweep (its grid points without ``road.speed``)."""
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    criterion: Criterion
+    labels: tuple[dict, ...]  # swept values other than speed, per configuration
+    results: tuple[LimitResult, ...]
+    low: float  # [m/s] search range
+    high: float
+    seeds: int
+    warnings: tuple[str, ...] = ()
 
-    label_columns = [c for c in limits.columns if c not in ("configuration", "criterion", "criterion_value", "status",
-                                                             "limit_speed", "limit_speed_ci", "evaluations")]
-    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, row in limits.iterrows():
-        e = evals[evals["configuration"] == row["configuration"]]
-        color = colors[i % len(colors)]
-        name = ", ".join(f"{c} {row[c]}" for c in label_columns) or "configuration"
-        ax.errorbar(e["speed"] * 3.6, e["estimate"], yerr=e["half_width"], fmt="o-", ms=3, color=color, label=name,
-                    capsize=2, lw=1)
-        if row["status"] == "found":
-            ax.axvline(row["limit_speed"] * 3.6, color=color, ls=":", lw=1)
-            ax.axvspan((row["limit_speed"] - row["limit_speed_ci"]) * 3.6, (row["limit_speed"] + row["limit_speed_ci"]) * 3.6,
-                       color=color, alpha=0.15)
-    ax.axhline(criterion.value, color="k", ls="--", lw=1, label=f"criterion {criterion.name} = {criterion.value:g} {criterion.unit}")
-    ax.set_xlabel("speed [km/h]")
-    ax.set_ylabel(f"{criterion.metric} [{criterion.unit}]")
-    ax.set_title("Ride-limiting speed (bisection with common random numbers; 95 % CI)", fontsize=10)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    def frames(self) -> tuple[pd.DataFrame, pd.DataFrame]:
+        return results_frames(list(self.labels), list(self.results), self.criterion)
+
+    def failure_warning(self) -> str | None:
+        """One line when failed trajectories were excluded from the criterion metric, else None."""
+        _, evals = self.frames()
+        failed = evals[evals["failed"] > 0]
+        if not len(failed):
+            return None
+        return (f"{int(failed['failed'].sum())} trajectories failed (bottomed out or non-finite) in {len(failed)} "
+                f"evaluations, from {failed['speed'].min() * 3.6:.1f} km/h up; the criterion metric excludes them "
+                "(see evaluations.parquet, columns ok and failed)")
+
+
+def configurations_of(sweep) -> tuple[list[dict], list[tuple[Model, Road, Run]]]:
+    """The sweep's distinct configurations other than speed: ``(labels, [(model, road, run), ...])``."""
+    labels, configurations = [], []
+    for p in sweep.points:
+        label = {k: v for k, v in p.values.items() if k != "speed"}
+        if label not in labels:
+            labels.append(label)
+            configurations.append((p.model, p.road, p.run))
+    return labels, configurations
+
+
+def limit_study(sweep, criterion: Criterion, speeds: tuple[float, float] | None = None,
+                tolerance: float = DEFAULT_TOLERANCE, workers: int = 1) -> LimitStudy:
+    """:func:`limit_speed` for every configuration of ``sweep`` (a :class:`hpsweep.sweep.Sweep`).
+
+    The search range is ``speeds`` [m/s], else the grid's ``road.speed`` range, else
+    :data:`DEFAULT_SPEEDS`. Raises :class:`CriterionError` for an impossible request.
+    """
+    swept = sweep.grid.get("road.speed")
+    low, high = speeds if speeds else ((min(swept), max(swept)) if swept else DEFAULT_SPEEDS)
+    if not (0 < low < high and math.isfinite(high)):
+        raise CriterionError(f"--speeds = {low!r} {high!r}: must satisfy 0 < LO < HI (m/s)")
+    if not tolerance > 0:
+        raise CriterionError(f"--tolerance = {tolerance!r}: must be > 0 (m/s)")
+    if CRITERIA[criterion.name].comfort and not sweep.points[0].run.comfort:
+        raise CriterionError(f"{sweep.path}: run.comfort = false: the criterion {criterion.name} needs the comfort metrics")
+    labels, configurations = configurations_of(sweep)
+    warnings = ()
+    if any(r.cutoff_frequency is not None for _, r, _ in configurations):
+        warnings = (f"{sweep.path}: road.cutoff_frequency is fixed in Hz, so the terrain's long waves change with "
+                    "speed; give road.cutoff_wavenumber (cycles/m) to keep the same terrain",)
+    results = limit_speeds(configurations, criterion, low, high, tolerance, workers)
+    return LimitStudy(criterion, tuple(labels), tuple(results), low, high, sweep.seeds, warnings)
+
+
+def write_limit_tables(study: LimitStudy, folder) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``limits.csv`` and ``evaluations.parquet`` into ``folder``; returns the two tables."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    limits, evals = study.frames()
+    limits.to_csv(folder / "limits.csv", index=False)
+    evals.to_parquet(folder / "evaluations.parquet", index=False)
+    return limits, evals

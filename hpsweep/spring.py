@@ -6,7 +6,7 @@ under a sinusoidal stroke at several frequencies (Figs. 6-7), with and
 without oil compressibility (eq. 12), with the energy dissipated per cycle.
 
 ``characterise(model, study)`` is the notebook entry point; the CLI command
-``hpsweep spring`` wraps it and :func:`write_characterisation`.
+``hpsweep spring`` wraps it, :func:`write_tables` and :func:`hpsweep.report.figures.spring_figures`.
 """
 
 from __future__ import annotations
@@ -249,13 +249,11 @@ def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> Spr
     return SpringCharacteristics(curves, struts, pd.concat(loops, ignore_index=True), pd.DataFrame(energy))
 
 
-def write_characterisation(result: SpringCharacteristics, model: Model, study: SpringStudy, out: Path) -> list[Path]:
-    """Parquet tables and PNG figures (Figs. 4-7) into ``out``; returns the paths written."""
-    import matplotlib
+def write_tables(result: SpringCharacteristics, out: Path) -> list[Path]:
+    """The characterisation's Parquet tables into ``out`` (each written whole, then renamed); returns their paths.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    The figures are :func:`hpsweep.report.figures.spring_figures`.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -265,82 +263,5 @@ def write_characterisation(result: SpringCharacteristics, model: Model, study: S
         tmp = path.with_suffix(".parquet.tmp")
         frame.to_parquet(tmp, index=False)
         tmp.replace(path)
-        paths.append(path)
-
-    w = model.weight
-    curves = result.curves
-    for fig_no, column, scale, label, name in (
-        (4, "gas_force", 1e-3, "gas-spring force [kN]", "fig4_force_deflection"),
-        (5, "stiffness", 1e-3, "stiffness [kN/m]", "fig5_stiffness_deflection"),
-    ):
-        fig, ax = plt.subplots(figsize=(6, 4.2), constrained_layout=True)
-        for pc, g in curves.groupby("charge_pressure"):
-            ax.plot(g["deflection"] * 1e3, g[column] * scale, label=f"{pc / 1e6:g} MPa")
-        top = (8 * w if column == "gas_force" else 8 * model.replace(charge_pressure=max(curves["charge_pressure"])).gas_stiffness)
-        ax.set_ylim(0, min(np.nanmax(curves[column]), top) * scale)
-        ax.axvline(0, color="0.7", lw=0.8)
-        ax.set_xlabel("deflection x [mm] (compression +)")
-        ax.set_ylabel(label)
-        ax.set_title(f"Fig. {fig_no}: {label.split(' [')[0]} vs deflection (r = {model.polytropic_exponent:g})", fontsize=10)
-        ax.legend(title="charge pressure", fontsize=8)
-        ax.grid(alpha=0.3)
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
-
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    fig, ax = plt.subplots(figsize=(7, 4.6), constrained_layout=True)
-    for i, (pc, g) in enumerate(result.struts.groupby("charge_pressure")):
-        color = colors[i % len(colors)]
-        for kind, style in (("paper", ":"), ("physical", "-")):
-            h = g[g["strut"] == kind]
-            if h.empty:
-                continue
-            ax.plot(h["deflection"] * 1e3, h["force"] * 1e-3, style, color=color, lw=1.3,
-                    label=f"{pc / 1e6:g} MPa, {kind}")
-        if not (g["strut"] == "physical").any():
-            continue
-        h = g[g["strut"] == "physical"].iloc[0]
-        ax.axvline(h["top_out"] * 1e3, color=color, ls="--", lw=0.8)
-        ax.annotate("top-out", (h["top_out"] * 1e3, 0.2 * w * 1e-3), rotation=90, fontsize=7, color=color,
-                    ha="right", va="bottom")
-    first = result.struts[result.struts["strut"] == "physical"].iloc[0]
-    for travel, name in ((first["bump_stop"], "bump stop"), (first["rebound_stop"], "rebound stop")):
-        ax.axvspan(travel * 1e3, (travel + np.sign(travel) * 1.0) * 1e3, color="0.85", zorder=0)
-        ax.annotate(name, (travel * 1e3, 3.0 * w * 1e-3), rotation=90, fontsize=7, ha="right")
-    ax.set_ylim(0, 5 * w * 1e-3)
-    ax.set_xlim(result.struts["deflection"].min() * 1e3, result.struts["deflection"].max() * 1e3)
-    ax.axhline(w * 1e-3, color="0.6", lw=0.8)
-    ax.set_xlabel("deflection x [mm] (compression +)")
-    ax.set_ylabel("static rod force [kN]")
-    ax.set_title("Paper strut (dotted, eq. 6 everywhere) vs physical strut (SPEC §4: top-out, end stops)", fontsize=9)
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(alpha=0.3)
-    path = out / "strut_force_deflection.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    paths.append(path)
-
-    loops = result.loops
-    for fig_no, column, scale, label, name in (
-        (6, "deflection", 1e3, "deflection x [mm] (compression +)", "fig6_load_deflection"),
-        (7, "velocity", 1.0, "velocity dx/dt [m/s] (compression +)", "fig7_load_velocity"),
-    ):
-        fig, ax = plt.subplots(figsize=(6, 4.2), constrained_layout=True)
-        for i, (f, g) in enumerate(loops.groupby("frequency")):
-            for oil, style in (("incompressible", "-"), ("compressible", "--")):
-                h = g[g["oil"] == oil]
-                ax.plot(h[column] * scale, h["force"] * 1e-3, style, color=colors[i % len(colors)],
-                        label=f"{f:g} Hz" if oil == "incompressible" else None, lw=1.2)
-        ax.set_xlabel(label)
-        ax.set_ylabel("rod force [kN]")
-        ax.set_title(f"Fig. {fig_no}: load loops, X = {study.amplitude * 1e3:g} mm, "
-                     f"{model.charge_pressure / 1e6:g} MPa (dashed: compressible oil)", fontsize=9)
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
         paths.append(path)
     return paths

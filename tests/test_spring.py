@@ -15,7 +15,7 @@ from hpsweep.params import Model
 from hpsweep.physics import orifice as O
 from hpsweep.physics.damper import damper_force
 from hpsweep.physics.gas_spring import gas_spring_force, gas_spring_stiffness
-from hpsweep.spring import (SpringStudy, damping_energy_per_cycle, loop_compressible, loop_energy,
+from hpsweep.spring import (damping_energy_per_cycle, loop_compressible, loop_energy,
                             loop_incompressible)
 from hpsweep.sweep import load_sweep
 

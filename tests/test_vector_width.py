@@ -1,6 +1,5 @@
 """Results do not depend on the SIMD width the kernels were compiled for (hpsweep._numba)."""
 
-import hashlib
 import os
 import subprocess
 import sys
