@@ -1,10 +1,13 @@
-"""Command line (SPEC §3.2): a thin layer over :mod:`hpsweep.sweep` and :mod:`hpsweep.report`.
+"""Command line (SPEC §3.2): a thin layer over :mod:`hpsweep.sweep`, :mod:`hpsweep.limit` and :mod:`hpsweep.report`.
 
-Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while running.
+Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while running,
+130 / 143 interrupted by SIGINT / SIGTERM (a second interrupt exits at once).
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -17,15 +20,32 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.table import Table
 from rich.text import Text
 
-from .params import ParameterError
+from ._version import __version__
+from .errors import ParameterError
 from .sweep.spec import SweepError
+
+
+def _version(value: bool):
+    if value:
+        print(f"hpsweep {__version__}")
+        raise typer.Exit(0)
+
 
 app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     no_args_is_help=True,
+    rich_markup_mode=None,  # help texts are plain: "[default: ...]" and "[s]" stay as written
     help="Monte Carlo ride-quality sweeps of a quarter car with a hydropneumatic spring on ISO 8608 roads.",
 )
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")):
+    """Monte Carlo ride-quality sweeps of a quarter car with a hydropneumatic spring on ISO 8608 roads."""
+
+
 # Tables are wider than 80 columns: keep them unwrapped when output goes to a file or pipe.
 out_console = Console(width=None if sys.stdout.isatty() else 160)
 err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
@@ -36,84 +56,153 @@ def _fail(message: str, code: int = 2):
     raise typer.Exit(code)
 
 
+def _warn(message: str):
+    err_console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM arrived; carries the signal number."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interruptible() -> None:
+    """First SIGINT/SIGTERM raises :class:`Interrupted` in the main thread; a second one exits at once."""
+    count = [0]
+
+    def handler(signum, frame):
+        count[0] += 1
+        if count[0] > 1:
+            os._exit(128 + signum)
+        raise Interrupted(signum)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _exit_interrupted(signum: int, message: str):
+    """One line on stderr, then leave without running exit handlers (no pool may hold the exit up).
+
+    A further interrupt while this line is printed exits at once (the handler counts).
+    """
+    err_console.print(f"[bold yellow]interrupted ({signal.Signals(signum).name}):[/] {escape(message)}",
+                      highlight=False, soft_wrap=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(128 + signum)
+
+
+def _workers(workers: Optional[int]) -> Optional[int]:
+    """``--workers``, the same in every command: N >= 1 processes, 0 or absent = all CPU cores."""
+    if workers is None or workers == 0:
+        return None
+    if workers < 0:
+        raise SweepError(f"--workers = {workers}: must be >= 1 (or 0 for all CPU cores)")
+    return workers
+
+
 class _RateColumn(ProgressColumn):
     def render(self, task) -> Text:
         speed = task.finished_speed or task.speed
         return Text(f"{speed:,.0f} traj/s" if speed else "- traj/s", style="progress.data.speed")
 
 
+SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
+
+
 @app.command()
 def grid(
-    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML, see SPEC §3.1 and the README)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Results folder [default: results/<name>]."),
-    seeds: Optional[int] = typer.Option(None, "--seeds", help="Override run.seeds: trajectories per grid point."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s], warm-up included."),
-    warmup: Optional[float] = typer.Option(None, "--warmup", help="Override run.warmup [s], not sampled."),
-    dt: Optional[float] = typer.Option(None, "--dt", help="Override run.dt: the RK4 time step [s]."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes [default: all CPU cores]."),
-    executor: str = typer.Option("local", "--executor", help="'local' (process pool) or 'dask' (dask.distributed)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address tcp://HOST:PORT "
+    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML, see SPEC §3.1 and the README).", **SWEEP_ARGUMENT),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Results folder [default: results/<name>]."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", metavar="N", help="Override run.seeds: trajectories per grid point."),
+    duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s], warm-up included."),
+    warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s], not sampled."),
+    dt: Optional[float] = typer.Option(None, "--dt", metavar="S", help="Override run.dt: the RK4 time step [s]."),
+    workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Worker processes [default: 0 = all CPU cores]."),
+    executor: str = typer.Option("local", "--executor", metavar="local|dask", help="'local' (process pool) or 'dask' (dask.distributed)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT", help="Dask scheduler address "
                                             "[default: a LocalCluster of --workers processes]."),
     force: bool = typer.Option(False, "--force", help="Discard the results already in --out (of this or a different sweep) and recompute."),
+    wait: bool = typer.Option(False, "--wait", help="If another run is writing --out, wait for it instead of exiting."),
 ):
     """Run a sweep: every grid point x every seed, written as Parquet parts to the results folder.
 
     Re-running the same sweep into the same folder computes only the chunks that
     are missing (e.g. after an interrupted run).
     """
-    from .report.tables import SUMMARY_COLUMNS, summary_table
+    _interruptible()
+    from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table
     from .sweep import load_sweep, run_sweep
 
+    state = {"done": 0, "total": 0}
+    progress = None
+    target = out
     try:
         sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, dt=dt)
+        target = out or Path("results") / sweep.name
         for w in sweep.warnings:
             _warn(w)
         progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                             TextColumn("trajectories"), _RateColumn(), TimeRemainingColumn(), console=err_console,
                             transient=False)
-        state = {}
 
         def on_start(total, done):
+            state.update(total=total, done=done)
             state["task"] = progress.add_task(sweep.name, total=total, completed=done)
             progress.start()
 
+        def on_chunk(n):
+            state["done"] += n
+            progress.advance(state["task"], n)
+
         started = time.perf_counter()
         try:
-            frame = run_sweep(sweep, out, workers=workers, executor=executor, scheduler=scheduler, force=force,
-                              on_start=on_start, on_chunk=lambda n: progress.advance(state["task"], n),
+            frame = run_sweep(sweep, out, workers=_workers(workers), executor=executor, scheduler=scheduler, force=force,
+                              wait=wait, on_start=on_start, on_chunk=on_chunk, on_warning=_warn,
                               columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
         finally:
             progress.stop()
+    except Interrupted as e:
+        if progress is not None:
+            progress.stop()
+        kept = f"{state['done']} of {state['total']} trajectories are saved in {target}" if state["total"] else "nothing was written"
+        _exit_interrupted(e.signum, f"{kept}; run the same command again to compute the rest")
     except (SweepError, ParameterError) as e:
         _fail(str(e))
-    except KeyboardInterrupt:
-        _fail("interrupted; finished chunks are saved, re-run the same command to complete the sweep", 1)
     except Exception as e:  # a failure while running, not bad input
         _fail(f"{type(e).__name__}: {e}", 1)
     elapsed = time.perf_counter() - started
-    target = out or Path("results") / sweep.name
     out_console.print(summary_table(frame, sweep.swept_columns, title=f"{sweep.title} ({len(frame)} trajectories, "
                                     f"{elapsed:.1f} s) -> {target}"))
+    lines, all_failed = failure_lines(frame, sweep.swept_columns)
+    for line in lines:
+        _warn(line)
+    if all_failed:
+        _fail(f"every trajectory failed at {all_failed} grid point(s): no metric there (see the status column)", 1)
 
 
 @app.command()
 def report(
-    results_dir: Path = typer.Argument(..., help="A results folder written by 'hpsweep grid'."),
+    results_dir: Path = typer.Argument(..., metavar="DIR", help="A results folder written by 'hpsweep grid'."),
 ):
     """Pivot a results folder into the paper's tables (with the paper's values) and write
     DIR/_report/report.md with figures."""
     from .report.build import build_report
 
     try:
-        text = build_report(results_dir)
+        text = build_report(results_dir, on_warning=_warn)
     except (SweepError, ParameterError) as e:
         _fail(str(e))
+    except Exception as e:  # a failure while reading or plotting, not bad input
+        _fail(f"{type(e).__name__}: {e}", 1)
     out_console.print(text, highlight=False, markup=False)
 
 
 @app.command()
 def simulate(
-    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML)."),
+    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML).", **SWEEP_ARGUMENT),
     point: int = typer.Option(0, "--point", help="Grid point index (0-based, in grid order)."),
     seed: int = typer.Option(0, "--seed", help="Trajectory (seed) index; same road as in 'grid'."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>/_trajectories]."),
@@ -138,14 +227,10 @@ def simulate(
     out_console.print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
 
 
-def _warn(message: str):
-    err_console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
-
-
 @app.command()
 def spring(
     sweep_file: Optional[Path] = typer.Argument(None, help="Sweep file whose [model] (and [spring]) to use "
-                                                "[default: the paper's spring]."),
+                                                "[default: the paper's spring].", **SWEEP_ARGUMENT),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>-spring, "
                                        "results/spring without a sweep file]."),
 ):
@@ -177,7 +262,7 @@ def spring(
     except ParameterError as e:  # a value valid alone but not with this spring (e.g. stroke beyond collapse)
         _fail(f"{sweep_file}: {e}" if sweep_file else str(e))
     except KeyboardInterrupt:
-        _fail("interrupted", 1)
+        _fail("interrupted; nothing more was written", 130)
     except Exception as e:  # a failure while running, not bad input
         _fail(f"{type(e).__name__}: {e}", 1)
     table = Table(title=f"Energy dissipated per cycle, X = {study.amplitude * 1e3:g} mm, "
@@ -197,7 +282,8 @@ def spring(
 
 @app.command("limit-speed")
 def limit_speed(
-    sweep_file: Path = typer.Argument(..., help="Sweep file; every grid configuration except road.speed gets a limit."),
+    sweep_file: Path = typer.Argument(..., help="Sweep file; every grid configuration except road.speed gets a limit.",
+                                      **SWEEP_ARGUMENT),
     criterion: str = typer.Option(..., "--criterion", help="absorbed-power=W, wk-rms=M/S2, sws-peak=M, ba-rms=M/S2 or "
                                   "tyre-load=DLC (SI units; e.g. absorbed-power=6)."),
     speeds: Optional[Tuple[float, float]] = typer.Option(None, "--speeds", help="Search range LO HI [m/s] "
@@ -206,11 +292,12 @@ def limit_speed(
     seeds: Optional[int] = typer.Option(None, "--seeds", help="Override run.seeds."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s]."),
     warmup: Optional[float] = typer.Option(None, "--warmup", help="Override run.warmup [s]."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Processes, one configuration each [default: all cores]."),
+    workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Processes, one configuration each [default: 0 = all CPU cores]."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>-limit]."),
 ):
     """Ride-limiting speed: for each configuration, the speed at which the criterion is reached
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
+    _interruptible()
     from .limit import Criterion, CriterionError, limit_study, write_limit_tables
     from .report.figures import plot_limits
     from .sweep import load_sweep
@@ -221,13 +308,11 @@ def limit_speed(
         sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup)
         for w in sweep.warnings:
             _warn(w)
-        if workers is not None and workers < 1:
-            raise SweepError(f"--workers = {workers}: must be >= 1")
-        study = limit_study(sweep, crit, speeds, tolerance, workers or default_workers())
+        study = limit_study(sweep, crit, speeds, tolerance, _workers(workers) or default_workers())
     except (SweepError, ParameterError, CriterionError) as e:
         _fail(str(e))
-    except KeyboardInterrupt:
-        _fail("interrupted; nothing was written", 1)
+    except Interrupted as e:
+        _exit_interrupted(e.signum, "nothing was written")
     except Exception as e:  # a failure while running, not bad input
         _fail(f"{type(e).__name__}: {e}", 1)
     for w in study.warnings:
@@ -253,11 +338,15 @@ def limit_speed(
 
 
 def main(argv: list[str] | None = None):
-    """Console-script entry point."""
+    """Run the CLI (the console script goes through :func:`hpsweep._entry.main`)."""
     try:
         app(args=argv, prog_name="hpsweep")
     except SystemExit as e:
         raise SystemExit(e.code)
+    except Interrupted as e:
+        _exit_interrupted(e.signum, "stopped")
+    except KeyboardInterrupt:
+        _exit_interrupted(signal.SIGINT, "stopped")
 
 
 if __name__ == "__main__":

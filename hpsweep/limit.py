@@ -154,18 +154,19 @@ def limit_speeds(configurations, criterion: Criterion, low: float, high: float,
     jobs = [(m, r, run, criterion, low, high, tolerance) for m, r, run in configurations]
     if workers <= 1:
         return [_run_configuration(j) for j in jobs]
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    from .sweep.executors import warm_up
+    from .sweep.executors import stop_pool, warm_up, worker_pool
 
     warm_up()
-    context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    pool = worker_pool(workers)
+    try:
         if len(jobs) >= workers:
             return list(pool.map(_run_configuration, jobs))
         return [limit_speed(*job, pool=pool, parts=workers) for job in jobs]
+    except BaseException:
+        stop_pool(pool)
+        raise
+    finally:
+        pool.shutdown(wait=False)
 
 
 def results_frames(labels: list[dict], results: list[LimitResult], criterion: Criterion) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -137,7 +137,7 @@ def test_committed_results_match_a_fresh_run():
     manifest = tomllib.loads(__import__("json").loads((folder / "_manifest.json").read_text())["sweep_toml"])
     sweep = load_sweep(ROOT / "sweeps" / "pressure.toml")
     assert manifest["name"] == sweep.name
-    task = tasks_for(sweep)[0]
+    task = next(tasks_for(sweep))
     _, fresh = compute_chunk(task)
     committed = pd.read_parquet(folder / f"part-{task.chunk_id}.parquet")
     pd.testing.assert_frame_equal(fresh.reset_index(drop=True), committed.reset_index(drop=True), check_exact=True,

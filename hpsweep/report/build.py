@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import matplotlib
@@ -15,12 +14,12 @@ import pandas as pd  # noqa: E402
 from .. import reference  # noqa: E402
 from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
-from ..sweep.spec import Sweep, SweepError, sweep_from_dict  # noqa: E402
+from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.store import REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
-from .tables import format_value  # noqa: E402
+from .tables import failure_lines, format_value  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
 PAPER_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the paper's Tables 1-2, in its order
@@ -37,18 +36,20 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def load_results(directory: str | Path) -> tuple[Sweep, pd.DataFrame]:
-    """The sweep (from the manifest) and all finished rows of a results folder."""
+def load_results(directory: str | Path) -> tuple[Sweep, pd.DataFrame, list[str]]:
+    """The sweep (from the manifest, or rebuilt from the parts), its verified rows, and warnings."""
     directory = Path(directory)
     if not directory.is_dir():
         raise SweepError(f"{directory}: not a folder; give a results folder written by 'hpsweep grid'")
     store = ResultStore(directory)
-    manifest = store.read_manifest()
-    sweep = sweep_from_dict(tomllib.loads(manifest["sweep_toml"]), str(directory / "_manifest.json"))
-    frame = store.read()
+    sweep = store.sweep()
+    scan = store.scan(sweep, quarantine=False)
+    warnings = [w.replace("it will be recomputed", "it is not counted; 'hpsweep grid' will recompute it")
+                for w in store.scan_warnings(scan)]
+    frame = store.read(sweep, scan=scan)
     if frame.empty:
         raise SweepError(f"{directory}: holds no finished chunks yet; run 'hpsweep grid' first")
-    return sweep, frame
+    return sweep, frame, warnings
 
 
 def published_table(sweep: Sweep) -> tuple[str, str, dict] | None:
@@ -202,7 +203,7 @@ def plot_metrics(summary: pd.DataFrame, columns: list[str], paper: tuple | None,
     plt.close(fig)
 
 
-def build_report(directory: str | Path, trajectory_seed: int = 0) -> str:
+def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=None) -> str:
     """Write ``DIR/_report/{report.md, summary.csv, metrics.png, trajectory.png}``; return the Markdown.
 
     The report lives under ``_report/`` because Parquet dataset discovery skips
@@ -211,7 +212,9 @@ def build_report(directory: str | Path, trajectory_seed: int = 0) -> str:
     from ..engine import simulate_history
 
     directory = Path(directory)
-    sweep, frame = load_results(directory)
+    sweep, frame, warnings = load_results(directory)
+    for w in warnings:
+        (on_warning or (lambda message: None))(w)
     columns = sweep.swept_columns
     summary = summarize(frame, ["point", *columns])
     out = directory / REPORT_DIR
@@ -224,6 +227,10 @@ def build_report(directory: str | Path, trajectory_seed: int = 0) -> str:
         parts.append(f"**Incomplete**: {len(frame)} of {sweep.trajectories} trajectories are finished.\n")
     parts.append("Pooled RMS over trajectories, ± the half-width of the 95 % confidence interval "
                  "(delta method on the per-trajectory mean squares). Failed trajectories are excluded and counted below.\n")
+    failures, _ = failure_lines(frame, columns)
+    if failures:
+        parts.append("**Failed trajectories** (their metrics are NaN; pooled values describe the survivors):\n\n"
+                     + "\n".join(f"- {line}" for line in failures) + "\n")
     if paper is not None:
         parts.append(paper_layout(summary, *paper))
         if paper[0] == "Table 1":

@@ -47,3 +47,30 @@ def summary_table(frame: pd.DataFrame, columns: list[str], title: str = "") -> T
             f"{r.stop_contact:.2%}" if pd.notna(r.stop_contact) else "-",
         )
     return table
+
+
+def failure_lines(frame: pd.DataFrame, columns: list[str]) -> tuple[list[str], int]:
+    """``(warnings, points where every trajectory failed)`` for the per-point summary.
+
+    Failed trajectories (``status`` other than ``ok``) have NaN metrics and are left out of
+    the pooled values, which then describe the survivors only: that must be said, per point.
+    """
+    if frame.empty:
+        return [], 0
+    lines, all_failed = [], 0
+    for key, g in frame.groupby(["point", *columns], sort=True, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        status = g["status"].astype(str)
+        failed = status[status != "ok"]
+        if failed.empty:
+            continue
+        kinds = ", ".join(f"{n} {kind}" for kind, n in failed.value_counts().items())
+        where = f"point {int(key[0])}" + (" (" + ", ".join(f"{c} = {format_value(c, v)}" for c, v in zip(columns, key[1:])) + ")"
+                                           if columns else "")
+        if len(failed) == len(g):
+            all_failed += 1
+            lines.append(f"{where}: all {len(g)} trajectories failed ({kinds}); it has no metrics")
+        else:
+            lines.append(f"{where}: {len(failed)} of {len(g)} trajectories failed ({kinds}); its pooled values "
+                         f"describe the {len(g) - len(failed)} survivors only")
+    return lines, all_failed

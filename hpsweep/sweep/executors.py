@@ -7,9 +7,14 @@ bit-identical results.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import itertools
 import multiprocessing
 import os
-from collections.abc import Iterator
+import signal
+import sys
+from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
@@ -60,22 +65,74 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def run_local(tasks: list[Task], workers: int) -> Iterator[tuple[str, pd.DataFrame]]:
-    """Run chunks on ``workers`` processes (in this process when ``workers == 1``)."""
-    if not tasks:  # a complete results folder: nothing to compile
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies (no orphans after a SIGKILL of the CLI)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the parent's cleanup still terminates the workers
+            pass
+
+
+def _worker_init(lock_fd: int | None) -> None:
+    """Worker start-up: interrupts are the parent's business; die with it; let go of its folder lock."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent()
+    if lock_fd is not None:
+        with contextlib.suppress(OSError):
+            os.close(lock_fd)
+
+
+def worker_pool(workers: int, lock_fd: int | None = None) -> ProcessPoolExecutor:
+    context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init, initargs=(lock_fd,))
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what is pending and end the workers now (a running chunk is lost; its part was never written)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.kill()
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(timeout=2.0)
+
+
+def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -> Iterator[tuple[str, pd.DataFrame]]:
+    """Run chunks on ``workers`` processes (in this process when ``workers == 1``).
+
+    Tasks are submitted a few per worker at a time, so a plan of any size needs
+    little memory; on any exception (an interrupt included) the workers are ended.
+    """
+    tasks = iter(tasks)
+    first = next(tasks, None)
+    if first is None:  # a complete results folder: nothing to compile
         return
     warm_up()
-    if workers <= 1 or len(tasks) <= 1:
+    if workers <= 1:
+        yield compute_chunk(first)
         for task in tasks:
             yield compute_chunk(task)
         return
-    context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context)
+    pool = worker_pool(workers, lock_fd)
     try:
-        pending = {pool.submit(compute_chunk, t) for t in tasks}
+        window = 4 * workers
+        pending = {pool.submit(compute_chunk, first)}
+        pending |= {pool.submit(compute_chunk, t) for t in itertools.islice(tasks, window - 1)}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
                 yield future.result()
-    finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+            pending |= {pool.submit(compute_chunk, t) for t in itertools.islice(tasks, window - len(pending))}
+    except BaseException:
+        stop_pool(pool)
+        raise
+    else:
+        pool.shutdown(wait=True)

@@ -1,8 +1,8 @@
-"""Run a sweep into a results folder: plan, skip finished chunks, execute, store."""
+"""Run a sweep into a results folder: lock it, plan, verify what is there, execute the rest, store."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pandas as pd
@@ -12,58 +12,66 @@ from .spec import Sweep, SweepError
 from .store import ResultStore
 
 
-def tasks_for(sweep: Sweep, skip: set[str] = frozenset()) -> list[Task]:
+def tasks_for(sweep: Sweep, skip: set[str] | dict = frozenset()) -> Iterator[Task]:
+    """The tasks of every chunk not in ``skip``, lazily, in plan order."""
     columns = tuple(sweep.swept_columns)
-    tasks = []
     for chunk in sweep.chunks():
         if chunk.id in skip:
             continue
         pts = [sweep.points[i] for i in chunk.points]
-        tasks.append(Task(chunk.id, chunk.points, tuple(p.values for p in pts), tuple(p.model for p in pts),
-                          tuple(p.road for p in pts), pts[0].run, chunk.first_seed, chunk.stop_seed, columns))
-    return tasks
+        yield Task(chunk.id, chunk.points, tuple(p.values for p in pts), tuple(p.model for p in pts),
+                   tuple(p.road for p in pts), pts[0].run, chunk.first_seed, chunk.stop_seed, columns)
 
 
 def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | None = None, executor: str = "local",
-              scheduler: str | None = None, force: bool = False,
+              scheduler: str | None = None, force: bool = False, wait: bool = False,
               on_start: Callable[[int, int], None] | None = None,
-              on_chunk: Callable[[int], None] | None = None, columns: list[str] | None = None) -> pd.DataFrame:
+              on_chunk: Callable[[int], None] | None = None,
+              on_warning: Callable[[str], None] | None = None, columns: list[str] | None = None) -> pd.DataFrame:
     """Compute every missing chunk of ``sweep`` into ``out`` and return all its rows.
 
     ``on_start(total, already_done)`` and ``on_chunk(trajectories)`` report
-    progress in trajectories. A re-run into the same folder computes only the
-    chunks without a part; a different sweep there is refused unless ``force``.
+    progress in trajectories, ``on_warning(message)`` what the folder held that
+    does not count. A re-run into the same folder computes only the chunks
+    without a verified part; a different sweep there is refused unless ``force``;
+    a folder another run is writing is refused unless ``wait``.
     ``columns`` limits the returned table (all columns by default).
     """
     out = Path(out) if out is not None else Path("results") / sweep.name
     workers = workers or default_workers()
     if workers < 1:
-        raise SweepError(f"--workers = {workers}: must be >= 1")
+        raise SweepError(f"--workers = {workers}: must be >= 1 (0: all CPU cores)")
     if executor not in ("local", "dask"):
         raise SweepError(f"--executor = {executor!r}: must be 'local' or 'dask'")
+    warn = on_warning or (lambda message: None)
     session = None
     if executor == "dask":
         from .dask_executor import DaskSession, check_dask
 
         check_dask()
-        session = DaskSession(workers, scheduler)
+        session = DaskSession(workers, scheduler, n_tasks=len(sweep.plan))
     store = ResultStore(out)
     try:
-        store.prepare(sweep, force=force)
-    except SweepError:
+        with store.locked(wait=wait):
+            for message in store.prepare(sweep, force=force):
+                warn(message)
+            scan = store.scan(sweep)
+            for message in store.scan_warnings(scan):
+                warn(message)
+            done = scan.parts
+            missing = sweep.trajectories - sum(sweep.plan.chunk(i).trajectories for i in done)
+            if on_start:
+                on_start(sweep.trajectories, sweep.trajectories - missing)
+            tasks = tasks_for(sweep, skip=done)
+            if session is not None:
+                results = session.run(list(tasks))
+            else:
+                results = run_local(tasks, workers, lock_fd=store.lock_fd)
+            for chunk_id, frame in results:
+                store.write_part(chunk_id, frame, sweep)
+                if on_chunk:
+                    on_chunk(len(frame))
+            return store.read(sweep, columns)
+    finally:
         if session is not None:
             session.close()
-        raise
-    tasks = tasks_for(sweep, skip=store.done())
-    if on_start:
-        on_start(sweep.trajectories, sweep.trajectories - sum(t.trajectories for t in tasks))
-    if session is not None:
-        results = session.run(tasks)
-    else:
-        results = run_local(tasks, workers)
-    by_id = {t.chunk_id: t for t in tasks}
-    for chunk_id, frame in results:
-        store.write_part(chunk_id, frame, sweep)
-        if on_chunk:
-            on_chunk(by_id[chunk_id].trajectories)
-    return store.read(columns)

@@ -10,6 +10,7 @@ import difflib
 import hashlib
 import itertools
 import json
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,6 +84,55 @@ class Chunk:
         return len(self.points) * (self.stop_seed - self.first_seed)
 
 
+_CHUNK_ID = re.compile(r"p(\d{5,})-(\d{5,})_s(\d{7,})-(\d{7,})")
+
+
+@dataclass(frozen=True)
+class ChunkPlan:
+    """Which chunks a sweep has, as a rule: point groups x blocks of ``seeds_per_chunk`` seeds.
+
+    Memory and the manifest stay small for any seed count; :meth:`chunk` turns a
+    chunk id back into its chunk, or None when the id is not in the plan.
+    """
+
+    groups: tuple[tuple[int, ...], ...]
+    seeds: int
+    seeds_per_chunk: int
+
+    @staticmethod
+    def chunk_id(points: tuple[int, ...], first_seed: int, stop_seed: int) -> str:
+        return f"p{points[0]:05d}-{points[-1]:05d}_s{first_seed:07d}-{stop_seed - 1:07d}"
+
+    @property
+    def blocks(self) -> int:
+        return -(-self.seeds // self.seeds_per_chunk)
+
+    def __len__(self) -> int:
+        return len(self.groups) * self.blocks
+
+    def __iter__(self):
+        for points in self.groups:
+            for s in range(0, self.seeds, self.seeds_per_chunk):
+                stop = min(s + self.seeds_per_chunk, self.seeds)
+                yield Chunk(self.chunk_id(points, s, stop), points, s, stop)
+
+    def chunk(self, chunk_id: str) -> Chunk | None:
+        m = _CHUNK_ID.fullmatch(chunk_id)
+        if m is None:
+            return None
+        first, last, s, end = map(int, m.groups())
+        points = next((g for g in self.groups if g[0] == first and g[-1] == last), None)
+        if points is None or s % self.seeds_per_chunk or s >= self.seeds:
+            return None
+        stop = min(s + self.seeds_per_chunk, self.seeds)
+        if end != stop - 1 or chunk_id != self.chunk_id(points, s, stop):
+            return None
+        return Chunk(chunk_id, points, s, stop)
+
+    def rule(self) -> dict:
+        return {"groups": [list(g) for g in self.groups], "seeds": self.seeds, "seeds_per_chunk": self.seeds_per_chunk}
+
+
 @dataclass(frozen=True)
 class Sweep:
     """A validated sweep: resolved sections, grid, points and chunk plan."""
@@ -141,19 +191,19 @@ class Sweep:
         blob = json.dumps(self.resolved(), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
-    def chunks(self) -> list[Chunk]:
-        """Deterministic chunk plan: points sharing a run, in groups, x seed blocks."""
+    @property
+    def plan(self) -> "ChunkPlan":
+        """The chunk plan: points sharing a run, in groups of :data:`POINTS_PER_CHUNK`, x seed blocks."""
         groups: dict[Run, list[int]] = {}
         for p in self.points:
             groups.setdefault(p.run, []).append(p.index)
-        plan = []
-        for indices in groups.values():
-            for i in range(0, len(indices), POINTS_PER_CHUNK):
-                pts = tuple(indices[i : i + POINTS_PER_CHUNK])
-                for s in range(0, self.seeds, SEEDS_PER_CHUNK):
-                    stop = min(s + SEEDS_PER_CHUNK, self.seeds)
-                    plan.append(Chunk(f"p{pts[0]:05d}-{pts[-1]:05d}_s{s:07d}-{stop - 1:07d}", pts, s, stop))
-        return plan
+        point_groups = tuple(tuple(indices[i : i + POINTS_PER_CHUNK]) for indices in groups.values()
+                             for i in range(0, len(indices), POINTS_PER_CHUNK))
+        return ChunkPlan(point_groups, self.seeds, SEEDS_PER_CHUNK)
+
+    def chunks(self):
+        """Every chunk of :attr:`plan`, in order (a generator: the plan is a rule, not a list)."""
+        return iter(self.plan)
 
     @property
     def trajectories(self) -> int:
@@ -243,14 +293,18 @@ def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | 
     """Read and fully validate a sweep file; CLI overrides replace ``[run]`` keys."""
     path = Path(path)
     file = str(path)
+    if path.is_dir():
+        raise SweepError(f"{file}: is a folder, not a sweep file (give the .toml file itself)")
     if not path.is_file():
         raise SweepError(f"{file}: no such sweep file")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a byte-order mark is not TOML, but harmless
     except tomllib.TOMLDecodeError as e:
         raise SweepError(f"{file}: TOML syntax error: {e}") from None
     except UnicodeDecodeError:
         raise SweepError(f"{file}: not a UTF-8 text file") from None
+    except OSError as e:
+        raise SweepError(f"{file}: cannot be read ({e.strerror or e})") from None
     return sweep_from_dict(data, file, seeds=seeds, duration=duration, dt=dt, warmup=warmup)
 
 
@@ -343,9 +397,13 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
             except ParameterError as e:
                 where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
                 source = "grid." + e.key if e.key in chosen else e.key
-                if e.key.startswith("run.") and e.key.split(".", 1)[1] in given_overrides:
-                    # A command-line value is the same at every point: point at the option, not at a grid point.
-                    source, where = f"{e.key} (--{e.key.split('.', 1)[1]} on the command line)", ""
+                if e.key.startswith("run.") and not any(k.startswith("run.") for k in chosen):
+                    where = ""  # [run] is the same at every point: no grid point to name
+                if e.key.startswith("run.") and given_overrides:
+                    flags = ", ".join(f"--{k} {overrides[k]!r}" for k in given_overrides)
+                    source = f"{e.key}" + (" (from the command line)" if e.key.split(".", 1)[1] in given_overrides else "")
+                    raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed} [with {flags} given on the command "
+                                     "line]") from None
                 raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")) from None
         points.append(Point(index, {k.split(".", 1)[1]: v for k, v in chosen.items()}, objs["model"], objs["road"], objs["run"]))
     run = points[0].run

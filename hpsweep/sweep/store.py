@@ -1,18 +1,36 @@
-"""The results folder (SPEC §3.3): one Parquet part per finished chunk plus a manifest.
+"""The results folder (SPEC §3.3): one Parquet part per finished chunk, a manifest, a lock.
 
-``pandas.read_parquet(DIR)`` opens the folder as one table: Parquet dataset
-discovery skips names starting with ``_`` or ``.``, so the manifest
-(``_manifest.json``), temporary parts (``.part-*.tmp``) and the report folder
-(``_report/``) never get in its way. Parts are written to a temporary name
-and renamed, so a killed run leaves only whole parts behind.
+What counts is decided by the sweep's chunk plan, never by a file name alone: a part
+counts only when its name is a chunk of the plan and its footer says so (the chunk id,
+the sweep hash and the row count in its schema metadata). A part that cannot be opened
+or does not match is moved to ``_quarantine/`` and recomputed; any other file is
+ignored with a warning. So a copied part, a truncated part, a part of another sweep or
+a stray file can never be counted, and (point, seed) is unique in what
+:func:`read_results` returns.
+
+One writer per folder: a run holds an exclusive ``flock`` on ``_lock`` from the first
+look at the folder to its last write; a second run is refused at once (naming the
+holder's pid) or waits. The kernel releases the lock when its holder dies, so a stale
+lock never blocks. Temporary files carry the writer's pid and a random token.
+
+``pandas.read_parquet(DIR)`` opens a clean folder as one table: Parquet dataset
+discovery skips names starting with ``_`` or ``.`` (manifest, lock, report,
+quarantine, temporary parts). Stray files break that; the warning says so, and
+:func:`read_results` always works.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import fcntl
 import json
 import os
 import platform
+import secrets
 import shutil
+import tomllib
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numba
@@ -24,11 +42,15 @@ import pyarrow.parquet as pq
 from .._version import __version__
 from ..metrics import METRIC_UNITS
 from ..params import parameter_info
-from .spec import SECTIONS, Sweep, SweepError
+from .spec import SECTIONS, Sweep, SweepError, sweep_from_dict
 
 MANIFEST = "_manifest.json"
+LOCK = "_lock"
 REPORT_DIR = "_report"
-FORMAT = "hpsweep-results/1"
+QUARANTINE = "_quarantine"
+FORMAT = "hpsweep-results/2"
+OWNED = (MANIFEST, LOCK, REPORT_DIR, QUARANTINE)  # names hpsweep manages besides the parts
+PARAMETER_UNITS = {section: parameter_info(cls) for section, cls in SECTIONS.items()}
 
 
 def column_units(sweep: Sweep) -> dict[str, str]:
@@ -39,48 +61,159 @@ def column_units(sweep: Sweep) -> dict[str, str]:
     return units
 
 
-PARAMETER_UNITS = {section: parameter_info(cls) for section, cls in SECTIONS.items()}
+def versions() -> dict[str, str]:
+    return {"hpsweep": __version__, "numba": numba.__version__, "numpy": np.__version__, "pyarrow": pa.__version__,
+            "python": platform.python_version()}
+
+
+def _part_name(chunk_id: str) -> str:
+    return f"part-{chunk_id}.parquet"
+
+
+def _part_meta(path: Path) -> dict:
+    """The hpsweep metadata in a part's footer (raises on an unreadable or foreign file)."""
+    schema = pq.read_schema(path)
+    raw = (schema.metadata or {}).get(b"hpsweep")
+    if raw is None:
+        raise ValueError("no hpsweep metadata")
+    return json.loads(raw)
+
+
+@dataclass
+class Scan:
+    """What a results folder holds for one sweep."""
+
+    parts: dict[str, Path] = field(default_factory=dict)  # chunk id -> verified part
+    quarantined: list[str] = field(default_factory=list)  # lines: what was moved to _quarantine/ and why
+    ignored: list[Path] = field(default_factory=list)  # files that are not parts of this plan
 
 
 class ResultStore:
     def __init__(self, directory: str | Path):
         self.dir = Path(directory)
+        self._lock_fd: int | None = None
 
-    # --- opening ---------------------------------------------------------------------
-    def prepare(self, sweep: Sweep, force: bool = False) -> None:
-        """Create or resume the folder for ``sweep``; ``force`` discards what it holds first.
+    # --- the lock ----------------------------------------------------------------------
+    @contextlib.contextmanager
+    def locked(self, wait: bool = False):
+        """Hold the folder's writer lock (created with the folder if needed) for the ``with`` block."""
+        if self.dir.is_dir() and self._entries() and not any(self._ours(p) for p in self._entries()):
+            raise SweepError(f"{self.dir}: --out is not empty and holds no hpsweep results ({MANIFEST} missing); "
+                             "choose an empty or new folder")
+        self._make_folder()
+        path = self.dir / LOCK
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            except BlockingIOError:
+                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+                raise SweepError(f"{self.dir}: another hpsweep run (pid {holder}) is writing this results folder; "
+                                 "wait for it to finish, pass --wait to queue behind it, or choose another --out") from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            self._lock_fd = fd
+            yield self
+        finally:
+            self._lock_fd = None
+            os.close(fd)  # releases the flock
 
-        A folder holding another sweep's results is refused unless ``force``.
-        """
+    @property
+    def lock_fd(self) -> int | None:
+        """The lock's descriptor while held (forked workers close their copy)."""
+        return self._lock_fd
+
+    def _make_folder(self) -> None:
         if self.dir.exists() and not self.dir.is_dir():
             raise SweepError(f"{self.dir}: --out must be a folder, and this is a file")
-        if self.dir.exists() and any(self.dir.iterdir()):
-            manifest = self.read_manifest(missing_ok=True)
-            if manifest is None:
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+        except (NotADirectoryError, FileExistsError):
+            raise SweepError(f"{self.dir}: --out cannot be created: a part of its path is a file") from None
+        except PermissionError:
+            raise SweepError(f"{self.dir}: --out cannot be created: permission denied") from None
+        except OSError as e:
+            raise SweepError(f"{self.dir}: --out cannot be created: {e.strerror or e}") from None
+        if not os.access(self.dir, os.W_OK | os.X_OK):
+            raise SweepError(f"{self.dir}: --out is not writable (permission denied)")
+
+    # --- opening -----------------------------------------------------------------------
+    def prepare(self, sweep: Sweep, force: bool = False) -> list[str]:
+        """Create, resume or (``force``) reset the folder for ``sweep``; call with the lock held.
+
+        Returns warnings for the user. A folder of another sweep is refused unless ``force``;
+        a missing or corrupt manifest is rebuilt from the parts when they are this sweep's,
+        and ``force`` resets such a folder whatever it held. Files that hpsweep did not
+        write are never deleted.
+        """
+        warnings = []
+        manifest, problem = self._try_manifest()
+        held = manifest["sweep_hash"] if manifest else None
+        if manifest is None:
+            recovered = self._hash_from_parts()
+            foreign = [p for p in self._entries() if not self._ours(p)]
+            if recovered is None and foreign and not any(self._ours(p) for p in self._entries()):
                 raise SweepError(f"{self.dir}: --out is not empty and holds no hpsweep results ({MANIFEST} missing); "
                                  "choose an empty or new folder")
-            if force:
-                self.clear()
-            elif manifest["sweep_hash"] != sweep.hash:
-                raise SweepError(
-                    f"{self.dir}: holds results of a different sweep ({manifest['name']!r}, hash "
-                    f"{manifest['sweep_hash']}; this one is {sweep.hash}); use --force to replace them "
-                    "or --out for another folder")
-        self.dir.mkdir(parents=True, exist_ok=True)
-        for stale in self.dir.glob(".part-*.tmp"):
-            stale.unlink()
-        if self.read_manifest(missing_ok=True) is None:
+            if problem:
+                warnings.append(f"{self.dir}: {problem}; " + ("rebuilt from the parts" if recovered == sweep.hash
+                                                              else "replaced"))
+            held = recovered
+        if held is not None and held != sweep.hash and not force:
+            name = manifest["name"] if manifest else "unknown"
+            raise SweepError(f"{self.dir}: holds results of a different sweep ({name!r}, hash {held}; this one is "
+                             f"{sweep.hash}); use --force to replace them or --out for another folder")
+        if force:
+            self.clear()
+        self._remove_temporaries()
+        if force or manifest is None or held != sweep.hash:
             self._write_manifest(sweep)
+        return warnings
+
+    def _entries(self) -> list[Path]:
+        return [p for p in self.dir.iterdir() if not p.name.startswith(".")] if self.dir.is_dir() else []
+
+    @staticmethod
+    def _ours(path: Path) -> bool:
+        return path.name in OWNED or (path.name.startswith("part-") and path.name.endswith(".parquet"))
+
+    def _try_manifest(self) -> tuple[dict | None, str | None]:
+        path = self.dir / MANIFEST
+        if not path.exists():
+            return None, None
+        try:
+            manifest = json.loads(path.read_text())
+            if manifest.get("format") != FORMAT or "sweep_hash" not in manifest or "sweep_toml" not in manifest:
+                return None, f"{MANIFEST} is of another format ({manifest.get('format')!r}, expected {FORMAT})"
+            return manifest, None
+        except (OSError, ValueError, AttributeError) as e:
+            return None, f"{MANIFEST} is unreadable ({type(e).__name__})"
+
+    def _hash_from_parts(self) -> str | None:
+        """The sweep hash most parts of the folder carry (None without readable parts)."""
+        counts: dict[str, int] = {}
+        for p in self.dir.glob("part-*.parquet"):
+            with contextlib.suppress(Exception):
+                h = _part_meta(p)["sweep_hash"]
+                counts[h] = counts.get(h, 0) + 1
+        return max(counts, key=counts.get) if counts else None
 
     def clear(self) -> None:
+        """Remove everything hpsweep wrote here (parts, manifest, report, quarantine); nothing else."""
         for part in self.dir.glob("part-*.parquet"):
             part.unlink()
-        for name in (MANIFEST, REPORT_DIR):
+        for name in (MANIFEST, REPORT_DIR, QUARANTINE):
             target = self.dir / name
             if target.is_dir():
                 shutil.rmtree(target)
             elif target.exists():
                 target.unlink()
+
+    def _remove_temporaries(self) -> None:
+        # Under the lock no one else writes here: any temporary file is a dead run's.
+        for stale in self.dir.glob(".*.tmp"):
+            with contextlib.suppress(FileNotFoundError):
+                stale.unlink()
 
     def _write_manifest(self, sweep: Sweep) -> None:
         manifest = {
@@ -91,40 +224,96 @@ class ResultStore:
             "sweep": sweep.resolved(),
             "sweep_toml": sweep.resolved_toml(),
             "source": sweep.path,
-            "chunks": [c.id for c in sweep.chunks()],
+            "chunk_plan": sweep.plan.rule(),
             "units": column_units(sweep),
             "versions": versions(),
         }
         self._atomic_write(self.dir / MANIFEST, json.dumps(manifest, indent=2).encode())
 
-    def read_manifest(self, missing_ok: bool = False) -> dict | None:
-        path = self.dir / MANIFEST
-        if not path.is_file():
-            if missing_ok:
-                return None
-            raise SweepError(f"{self.dir}: not an hpsweep results folder ({MANIFEST} missing)")
-        try:
-            manifest = json.loads(path.read_text())
-        except (OSError, ValueError) as e:
-            raise SweepError(f"{path}: unreadable manifest ({e})") from None
-        if manifest.get("format") != FORMAT:
-            raise SweepError(f"{path}: unknown results format {manifest.get('format')!r} (expected {FORMAT})")
-        return manifest
+    def read_manifest(self) -> dict:
+        """The manifest, rebuilt from the parts' footers if it is missing or corrupt (it is not written back)."""
+        if not self.dir.is_dir():
+            raise SweepError(f"{self.dir}: not a folder; give a results folder written by 'hpsweep grid'")
+        manifest, problem = self._try_manifest()
+        if manifest is not None:
+            return manifest
+        for p in sorted(self.dir.glob("part-*.parquet")):
+            with contextlib.suppress(Exception):
+                meta = _part_meta(p)
+                if meta.get("sweep_hash") == self._hash_from_parts():
+                    return {"format": FORMAT, "sweep_hash": meta["sweep_hash"], "sweep_toml": meta["sweep_toml"],
+                            "name": tomllib.loads(meta["sweep_toml"]).get("name", "?"), "recovered": problem or "missing"}
+        raise SweepError(f"{self.dir}: not an hpsweep results folder ({MANIFEST} "
+                         f"{'missing' if problem is None else problem.split(' ', 1)[1]}, and no readable parts)")
 
-    # --- parts -----------------------------------------------------------------------
-    def done(self) -> set[str]:
-        return {p.name[len("part-"):-len(".parquet")] for p in self.dir.glob("part-*.parquet")}
+    def sweep(self) -> Sweep:
+        """The sweep this folder holds, from its manifest (or its parts)."""
+        manifest = self.read_manifest()
+        return sweep_from_dict(tomllib.loads(manifest["sweep_toml"]), str(self.dir / MANIFEST))
+
+    # --- parts -------------------------------------------------------------------------
+    def scan(self, sweep: Sweep, quarantine: bool = True) -> Scan:
+        """Verify every file against ``sweep``'s plan; broken parts go to ``_quarantine/`` (if ``quarantine``)."""
+        plan, scan = sweep.plan, Scan()
+        for path in sorted(self._entries()):
+            if path.name in OWNED:
+                continue
+            chunk = plan.chunk(path.name[len("part-"):-len(".parquet")]) if self._ours(path) else None
+            if chunk is None or not path.is_file():
+                scan.ignored.append(path)
+                continue
+            reason = self._verify(path, chunk, sweep)
+            if reason is None:
+                scan.parts[chunk.id] = path
+            else:
+                scan.quarantined.append(f"{path.name}: {reason}")
+                if quarantine:
+                    target = self.dir / QUARANTINE
+                    target.mkdir(exist_ok=True)
+                    os.replace(path, target / f"{path.name}.{secrets.token_hex(3)}")
+        return scan
+
+    @staticmethod
+    def _verify(path: Path, chunk, sweep: Sweep) -> str | None:
+        try:
+            meta = _part_meta(path)
+            rows = pq.ParquetFile(path).metadata.num_rows
+        except Exception as e:  # truncated, not Parquet, unreadable
+            return f"unreadable ({type(e).__name__})"
+        if meta.get("sweep_hash") != sweep.hash:
+            return f"written by another sweep (hash {meta.get('sweep_hash')})"
+        if meta.get("chunk_id") != chunk.id:
+            return f"holds chunk {meta.get('chunk_id')!r}, not {chunk.id!r}"
+        if rows != chunk.trajectories:
+            return f"{rows} rows instead of {chunk.trajectories}"
+        return None
+
+    def scan_warnings(self, scan: Scan) -> list[str]:
+        out = [f"{self.dir}: moved {line} to {QUARANTINE}/; it will be recomputed" for line in scan.quarantined]
+        if scan.ignored:
+            names = ", ".join(p.name + ("/" if p.is_dir() else "") for p in scan.ignored[:5])
+            more = f" and {len(scan.ignored) - 5} more" if len(scan.ignored) > 5 else ""
+            out.append(f"{self.dir}: ignoring {names}{more}: not a part of this sweep's plan. pandas.read_parquet of "
+                       "this folder would read them too; hpsweep.read_results(DIR) reads only the verified parts")
+        return out
 
     def write_part(self, chunk_id: str, frame: pd.DataFrame, sweep: Sweep) -> None:
-        table = pa.Table.from_pandas(frame, schema=self.schema(sweep, frame), preserve_index=False)
-        tmp = self.dir / f".part-{chunk_id}.tmp"
-        with open(tmp, "wb") as f:
-            pq.write_table(table, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, self.dir / f"part-{chunk_id}.parquet")
+        table = pa.Table.from_pandas(frame, schema=self.schema(sweep, frame, chunk_id), preserve_index=False)
+        tmp = self.dir / f".part-{chunk_id}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+        try:
+            with open(tmp, "wb") as f:
+                pq.write_table(table, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.dir / _part_name(chunk_id))
+        except OSError as e:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+            if e.errno in (errno.ENOSPC, errno.EDQUOT):
+                raise SweepError(f"{self.dir}: no space left to write the results") from None
+            raise
 
-    def schema(self, sweep: Sweep, frame: pd.DataFrame) -> pa.Schema:
+    def schema(self, sweep: Sweep, frame: pd.DataFrame, chunk_id: str = "") -> pa.Schema:
         units = column_units(sweep)
         fields = []
         for name in frame.columns:
@@ -136,27 +325,40 @@ class ResultStore:
                 typ = pa.float64()
             fields.append(pa.field(name, typ, metadata={"unit": units.get(name, "")}))
         meta = {
-            "hpsweep": json.dumps({"units": units, "sweep_hash": sweep.hash, "sweep_toml": sweep.resolved_toml(),
-                                   "versions": versions()}),
+            "hpsweep": json.dumps({"units": units, "sweep_hash": sweep.hash, "chunk_id": chunk_id,
+                                   "sweep_toml": sweep.resolved_toml(), "versions": versions()}),
         }
         return pa.schema(fields, metadata=meta)
 
-    def read(self, columns: list[str] | None = None) -> pd.DataFrame:
-        """All finished parts as one table (``columns`` only, if given), sorted by point and seed."""
-        if not any(self.dir.glob("part-*.parquet")):
+    def read(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None) -> pd.DataFrame:
+        """The verified parts as one table (``columns`` only, if given), sorted by point and seed."""
+        scan = scan or self.scan(sweep, quarantine=False)
+        if not scan.parts:
             return pd.DataFrame()
         if columns is not None:
             columns = list(dict.fromkeys(["point", "seed", *columns]))
-        frame = pd.read_parquet(self.dir, columns=columns)
-        return frame.sort_values(["point", "seed"], kind="stable").reset_index(drop=True)
+        frames = [pd.read_parquet(p, columns=columns) for _, p in sorted(scan.parts.items())]
+        frame = pd.concat(frames, ignore_index=True)
+        frame = frame.sort_values(["point", "seed"], kind="stable").reset_index(drop=True)
+        if frame.duplicated(["point", "seed"]).any():  # impossible for verified parts of one plan
+            raise SweepError(f"{self.dir}: duplicate (point, seed) rows in verified parts")
+        return frame
 
     @staticmethod
     def _atomic_write(path: Path, data: bytes) -> None:
-        tmp = path.with_name("." + path.name + ".tmp")
-        tmp.write_bytes(data)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, path)
 
 
-def versions() -> dict[str, str]:
-    return {"hpsweep": __version__, "numba": numba.__version__, "numpy": np.__version__, "pyarrow": pa.__version__,
-            "python": platform.python_version()}
+def read_results(directory: str | Path, columns: list[str] | None = None) -> pd.DataFrame:
+    """All verified rows of a results folder, one per trajectory, whatever else the folder holds.
+
+    Unlike ``pandas.read_parquet(DIR)`` it reads only the parts of the folder's own chunk plan
+    that verify (chunk id, sweep hash, row count), so stray or copied files are never counted.
+    """
+    store = ResultStore(directory)
+    return store.read(store.sweep(), columns)

@@ -1,0 +1,347 @@
+"""The results store cannot be fooled, and the process tree always ends cleanly (hostile but ordinary actions)."""
+
+import http.server
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import psutil
+import pytest
+from typer.testing import CliRunner
+
+from hpsweep import read_results
+from hpsweep.cli import app
+from hpsweep.sweep import load_sweep, run_sweep
+
+runner = CliRunner()
+SMALL = """
+name = "small"
+[run]
+duration = 2.0
+warmup = 1.0
+seeds = 64
+[grid]
+"model.charge_pressure" = [7.0e6, 4.0e6]
+"""
+# About 8 s of work on this machine's 2 cores (2 points x 2048 seeds x 120 s): long enough to act on mid-run.
+LONG = SMALL.replace("duration = 2.0", "duration = 120.0").replace("seeds = 64", "seeds = 2048")
+
+
+def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def cli(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hpsweep", *map(str, args)], capture_output=True, text=True, timeout=300)
+
+
+def start(*args) -> subprocess.Popen:
+    """The CLI in its own process group (cleaned up by the caller)."""
+    return subprocess.Popen([sys.executable, "-m", "hpsweep", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def group_alive(pgid: int) -> list[int]:
+    alive = []
+    for p in psutil.process_iter(["pid", "status"]):
+        try:
+            if os.getpgid(p.pid) == pgid and p.info["status"] != psutil.STATUS_ZOMBIE:
+                alive.append(p.pid)
+        except (ProcessLookupError, psutil.Error):
+            pass
+    return alive
+
+
+def wait_for_parts(folder: Path, n: int, timeout: float = 120.0) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline and len(list(folder.glob("part-*.parquet"))) < n:
+        time.sleep(0.05)
+    assert len(list(folder.glob("part-*.parquet"))) >= n
+
+
+@pytest.fixture
+def finished(tmp_path):
+    """A complete results folder of SMALL (2 points x 64 seeds: 2 parts of 2 points x 32 seeds)."""
+    path = write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, workers=1)
+    return path, out
+
+
+# --- a store that verifies -----------------------------------------------------------------------------------
+
+
+def test_a_copied_part_is_not_counted(finished):
+    path, out = finished
+    part = sorted(out.glob("part-*.parquet"))[0]
+    shutil.copy(part, out / "part-copy (1).parquet")
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "part-copy (1).parquet" in result.stderr and "read_results" in result.stderr
+    assert "64/64" in result.stdout and "128/64" not in result.stdout
+    rows = read_results(out)
+    assert len(rows) == 128 and not rows.duplicated(["point", "seed"]).any()
+    report = runner.invoke(app, ["report", str(out)])
+    assert report.exit_code == 0 and "part-copy (1).parquet" in report.stderr
+    summary = pd.read_csv(out / "_report" / "summary.csv")
+    assert list(summary["n"]) == [64, 64]
+
+
+def test_a_part_renamed_to_another_chunk_is_quarantined(finished):
+    path, out = finished
+    parts = sorted(out.glob("part-*.parquet"))
+    parts[1].unlink()
+    shutil.copy(parts[0], parts[1])  # right name, wrong content (chunk id in its footer)
+    seen = {}
+    run_sweep(load_sweep(path), out, workers=1, on_start=lambda total, done: seen.update(done=done),
+              on_warning=lambda m: seen.setdefault("warnings", []).append(m))
+    assert seen["done"] == 64 and any("holds chunk" in w for w in seen["warnings"])
+    assert len(list((out / "_quarantine").iterdir())) == 1
+    pd.testing.assert_frame_equal(read_results(out), run_sweep(load_sweep(path), out.parent / "fresh", workers=1),
+                                  check_exact=True)
+
+
+def test_a_truncated_part_is_quarantined_and_recomputed(finished):
+    path, out = finished
+    part = sorted(out.glob("part-*.parquet"))[1]
+    data = part.read_bytes()
+    part.write_bytes(data[: len(data) // 2])
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "_quarantine" in result.stderr and "unreadable" in result.stderr
+    fresh = run_sweep(load_sweep(path), out.parent / "fresh", workers=1)
+    pd.testing.assert_frame_equal(read_results(out), fresh, check_exact=True)
+    assert runner.invoke(app, ["report", str(out)]).exit_code == 0
+
+
+def test_stray_files_and_folders_are_ignored_with_a_warning(finished):
+    path, out = finished
+    (out / "notes.txt").write_text("my notes")
+    sim = runner.invoke(app, ["simulate", str(path), "--out", str(out / "traj"), "--duration", "2", "--warmup", "1"])
+    assert sim.exit_code == 0, sim.output
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "notes.txt" in result.stderr and "traj/" in result.stderr
+    report = runner.invoke(app, ["report", str(out)])
+    assert report.exit_code == 0, report.output
+    assert len(read_results(out)) == 128
+
+
+def test_a_deleted_or_corrupt_manifest_is_recovered(finished):
+    path, out = finished
+    (out / "_manifest.json").unlink()
+    assert runner.invoke(app, ["report", str(out)]).exit_code == 0  # rebuilt from the parts' footers
+    seen = {}
+    run_sweep(load_sweep(path), out, workers=1, on_start=lambda total, done: seen.update(total=total, done=done))
+    assert seen["done"] == seen["total"] == 128  # resumed, nothing recomputed
+    assert json.loads((out / "_manifest.json").read_text())["sweep_hash"] == load_sweep(path).hash
+    (out / "_manifest.json").write_text('{"format": "hpsweep-results/2", "sweep_hash": "x"} trailing garbage')
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1", "--force"])
+    assert result.exit_code == 0, result.output
+    assert len(read_results(out)) == 128
+
+
+def test_a_folder_of_foreign_files_is_never_deleted(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "thesis.tex").write_text("precious")
+    path = write(tmp_path, SMALL)
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--force"])
+    assert result.exit_code == 2 and "holds no hpsweep results" in result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]
+
+
+def test_the_manifest_stays_small_and_seeds_are_bounded(tmp_path):
+    path = write(tmp_path, SMALL.replace("seeds = 64", "seeds = 16000000"))
+    sweep = load_sweep(path)
+    assert len(sweep.plan) == 500000  # one group of both points x 500,000 blocks of 32 seeds
+    assert len(json.dumps(sweep.plan.rule())) < 200
+    for seeds in ("99999999999999999999", str(2**63 - 1), "16777217"):
+        t = time.time()
+        result = runner.invoke(app, ["grid", str(write(tmp_path, SMALL)), "--out", str(tmp_path / "o"), "--seeds", seeds])
+        assert result.exit_code == 2 and "run.seeds" in result.stderr and time.time() - t < 10
+        assert not (tmp_path / "o").exists()
+
+
+# --- one writer per folder -----------------------------------------------------------------------------------
+
+
+def test_two_concurrent_sweeps_into_one_folder(tmp_path):
+    a = write(tmp_path, LONG, "a.toml")
+    b = write(tmp_path, LONG.replace("4.0e6", "3.0e6"), "b.toml")
+    out = tmp_path / "shared"
+    first = start("grid", a, "--out", out, "--workers", "1")
+    try:
+        wait_for_parts(out, 1)
+        t = time.time()
+        second = cli("grid", b, "--out", out, "--force", "--workers", "1")
+        assert second.returncode == 2 and time.time() - t < 15
+        assert f"pid {first.pid}" in second.stderr and "Traceback" not in second.stderr
+        assert first.wait(timeout=300) == 0
+    finally:
+        if first.poll() is None:
+            os.killpg(first.pid, signal.SIGKILL)
+    rows = read_results(out)
+    assert len(rows) == 2 * 2048 and set(rows.charge_pressure) == {7e6, 4e6}
+    assert not rows.duplicated(["point", "seed"]).any()
+    # --wait queues behind a writer instead of failing; with the folder free it just runs.
+    assert cli("grid", a, "--out", out, "--wait", "--workers", "1").returncode == 0
+
+
+# --- loud failures, ambiguous input, the CLI -----------------------------------------------------------------
+
+
+def test_failed_trajectories_are_loud(tmp_path):
+    # Class H at 100 m/s on a 3 MPa charge: every trajectory bottoms out; at 7 MPa some survive.
+    text = ('[road]\niso_class = "H"\nspeed = 100.0\n[run]\nduration = 5.0\nwarmup = 1.0\nseeds = 16\n'
+            '[grid]\n"model.charge_pressure" = [3e6]\n')
+    result = runner.invoke(app, ["grid", str(write(tmp_path, text)), "--out", str(tmp_path / "o"), "--workers", "1"])
+    assert result.exit_code == 1, result.output
+    message = " ".join(result.stderr.split())
+    assert "all 16 trajectories failed" in message and "bottomed_out" in message
+    partial = text.replace("speed = 100.0", "speed = 25.0").replace("[3e6]", "[3e6, 7e6]")
+    result = runner.invoke(app, ["grid", str(write(tmp_path, partial, "p.toml")), "--out", str(tmp_path / "p"),
+                                 "--workers", "1"])
+    message = " ".join(result.stderr.split())
+    assert "survivors only" in message
+    report = runner.invoke(app, ["report", str(tmp_path / "p")])
+    assert "Failed trajectories" in (tmp_path / "p" / "_report" / "report.md").read_text() and report.exit_code == 0
+
+
+@pytest.mark.parametrize("text, words", [
+    ('[model]\ncharge_pressure = 5e6\n[grid]\n"model.charge_pressure" = [7e6, 3e6]\n', ["model.charge_pressure", "one place"]),
+    ('[grid]\n"model.damping_scale" = [0.0, -0.0]\n', ["distinct"]),
+    ('[grid]\n"model.damping_scale" = [1, 1.0]\n', ["distinct"]),
+])
+def test_ambiguous_input_is_refused(tmp_path, text, words):
+    result = runner.invoke(app, ["grid", str(write(tmp_path, text)), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    for w in words:
+        assert w in result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_help_texts_keep_their_brackets_and_there_is_a_version():
+    grid = runner.invoke(app, ["grid", "--help"]).output
+    assert "[default: results/<name>]" in grid and "[s]" in grid and "--wait" in grid and "<bool>" not in grid
+    spring = " ".join(runner.invoke(app, ["spring", "--help"]).output.split())
+    assert "[model] (and [spring])" in spring and "[default: the paper's spring]" in spring
+    from hpsweep import __version__
+
+    assert runner.invoke(app, ["--version"]).output.strip() == f"hpsweep {__version__}"
+
+
+def test_bad_paths_are_bad_input(tmp_path):
+    path = write(tmp_path, SMALL)
+    (tmp_path / "afile").write_text("x")
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "afile" / "sub")])
+    assert result.exit_code == 2 and "a part of its path is a file" in result.stderr
+    result = runner.invoke(app, ["grid", str(tmp_path), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "is a folder, not a sweep file" in result.stderr
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + SMALL.encode())
+    assert load_sweep(bom).name == "small"
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o"), "--duration", "5"])
+    assert result.exit_code == 0 or "grid point" not in result.stderr
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o2"), "--duration", "0.5"])
+    assert result.exit_code == 2 and "--duration" in result.stderr and "grid point" not in result.stderr
+
+
+def test_workers_means_the_same_everywhere(tmp_path):
+    path = write(tmp_path, SMALL)
+    assert runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o"), "--workers", "0"]).exit_code == 0
+    for command in (["grid", str(path), "--out", str(tmp_path / "x")], ["limit-speed", str(path), "--criterion", "ba-rms=1"]):
+        result = runner.invoke(app, [*command, "--workers", "-1"])
+        assert result.exit_code == 2 and "--workers" in result.stderr
+
+
+# --- signals -------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("how", ["double-ctrl-c", "sigterm-to-parent", "one-ctrl-c"])
+def test_interrupts_end_the_whole_process_tree(tmp_path, how):
+    path = write(tmp_path, LONG)
+    out = tmp_path / "out"
+    proc = start("grid", path, "--out", out, "--workers", "2")
+    try:
+        wait_for_parts(out, 1)
+        if how == "double-ctrl-c":
+            os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C reaches the whole group
+            time.sleep(0.2)
+            os.killpg(proc.pid, signal.SIGINT)
+        elif how == "one-ctrl-c":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            os.kill(proc.pid, signal.SIGTERM)  # the parent alone
+        _, err = proc.communicate(timeout=15)
+        assert proc.returncode == (143 if how == "sigterm-to-parent" else 130), err
+        assert "Traceback" not in err and "Exception ignored" not in err
+        if how != "double-ctrl-c":
+            assert "run the same command again" in err
+        deadline = time.time() + 10
+        while group_alive(proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not group_alive(proc.pid)
+    finally:
+        with __import__("contextlib").suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    # What was saved is kept and a re-run completes it, bit-identical to an uninterrupted run.
+    assert cli("grid", path, "--out", out, "--workers", "2").returncode == 0
+    fresh = run_sweep(load_sweep(path), tmp_path / "fresh", workers=2)
+    pd.testing.assert_frame_equal(read_results(out), fresh, check_exact=True)
+
+
+def test_sigkill_of_the_parent_leaves_no_orphan_worker(tmp_path):
+    path = write(tmp_path, LONG)
+    out = tmp_path / "out"
+    proc = start("grid", path, "--out", out, "--workers", "2")
+    try:
+        wait_for_parts(out, 1)
+        workers = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+        assert workers
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.time() + 10
+        while any(psutil.pid_exists(w) and psutil.Process(w).status() != psutil.STATUS_ZOMBIE for w in workers) \
+                and time.time() < deadline:
+            time.sleep(0.1)
+        assert not any(psutil.pid_exists(w) and psutil.Process(w).status() != psutil.STATUS_ZOMBIE for w in workers)
+    finally:
+        with __import__("contextlib").suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+# --- Dask scheduler checks -----------------------------------------------------------------------------------
+
+
+def test_a_fake_or_closed_scheduler_is_bad_input(tmp_path):
+    pytest.importorskip("dask.distributed")
+    path = write(tmp_path, SMALL)
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        t = time.time()
+        result = cli("grid", path, "--out", tmp_path / "o", "--executor", "dask", "--scheduler",
+                     f"tcp://127.0.0.1:{server.server_address[1]}")
+        assert result.returncode == 2 and time.time() - t < 30, result.stderr
+        assert "not a Dask scheduler" in result.stderr and "Traceback" not in result.stderr
+    finally:
+        server.shutdown()
+    with socket.socket() as s:  # a port with nothing listening
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    result = cli("grid", path, "--out", tmp_path / "o", "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}")
+    assert result.returncode == 2 and "cannot connect" in result.stderr
+    result = cli("grid", path, "--out", tmp_path / "o", "--executor", "dask", "--scheduler", "tcp://127.0.0.1:notaport")
+    assert result.returncode == 2 and "tcp://HOST:PORT" in result.stderr
+    assert not (tmp_path / "o").exists()
