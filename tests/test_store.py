@@ -345,3 +345,23 @@ def test_a_fake_or_closed_scheduler_is_bad_input(tmp_path):
     result = cli("grid", path, "--out", tmp_path / "o", "--executor", "dask", "--scheduler", "tcp://127.0.0.1:notaport")
     assert result.returncode == 2 and "tcp://HOST:PORT" in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_ctrl_c_on_a_dask_run_is_quiet(tmp_path):
+    pytest.importorskip("dask.distributed")
+    path = write(tmp_path, LONG)
+    out = tmp_path / "out"
+    proc = start("grid", path, "--out", out, "--executor", "dask", "--workers", "2")
+    try:
+        wait_for_parts(out, 1)
+        os.killpg(proc.pid, signal.SIGINT)  # reaches the client and the cluster's worker processes alike
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 130, err
+        assert "Traceback" not in err and "run the same command again" in err
+        deadline = time.time() + 15
+        while group_alive(proc.pid) and time.time() < deadline:
+            time.sleep(0.2)
+        assert not group_alive(proc.pid)
+    finally:
+        with __import__("contextlib").suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)

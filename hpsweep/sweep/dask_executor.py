@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import signal
 import socket
 import threading
 from collections.abc import Iterator
@@ -55,6 +56,10 @@ def parse_address(address: str) -> tuple[str, int]:
     return host, port
 
 
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
 def _quiet_distributed() -> None:
     # distributed logs connection retries and shutdown chatter as tracebacks at WARNING/ERROR level;
     # the CLI reports what matters itself.
@@ -79,8 +84,16 @@ class DaskSession:
         self.client = None
         if scheduler is None:
             n = max(1, min(workers, n_tasks)) if n_tasks else workers
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                        silence_logs=logging.CRITICAL)
+            # Worker processes inherit an ignored SIGINT (POSIX keeps SIG_IGN across exec, and Python then
+            # leaves it so): a terminal's Ctrl-C reaches the whole process group, and the client, not each
+            # worker, decides what happens (it closes the cluster).
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+            try:
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                            silence_logs=logging.CRITICAL)
+            finally:
+                if previous is not None:
+                    signal.signal(signal.SIGINT, previous)
             self.client = Client(self.cluster)
             return
         host, port = parse_address(scheduler)
