@@ -1,3 +1,9 @@
 """The package version, in a leaf module (the results store records it; ``hpsweep.__version__`` re-exports it)."""
 
 __version__ = "0.3.0"
+
+RESULTS_VERSION = 5
+"""Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.
+
+5: equilibrium start, the strut law with its physical limits, new columns; 4: Philox noise, comfort columns.
+"""

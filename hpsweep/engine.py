@@ -7,9 +7,9 @@ is what the sweep engine calls for one chunk (several points, a range of seeds).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from .core import kernel
 from .core.filters import discretise
@@ -20,7 +20,10 @@ from .physics.comfort import absorbed_power_sections, wk_sections
 from .physics.road import road_update_coefficients
 from .physics.strut import N_STRUT_COEFFICIENTS, strut_coefficients
 
-RESULTS_VERSION = 5  # bump when the same sweep would give different numbers (part of the sweep hash)
+if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
+    import pandas as pd
+
+from ._version import RESULTS_VERSION  # noqa: E402,F401 (re-exported: hpsweep.engine.RESULTS_VERSION)
 STATUS_NAMES = kernel.STATUS_NAMES
 BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on noise-block boundaries
 
@@ -117,6 +120,8 @@ def reduce_accumulators(rows: np.ndarray, run: Run) -> dict[str, np.ndarray]:
 
 def batch_frame(result: dict[str, np.ndarray], first_seed: int, point_index: Sequence[int] | None = None) -> pd.DataFrame:
     """Flatten a :func:`run_batch` result into one row per trajectory."""
+    import pandas as pd
+
     n_points, n_seeds = result["status"].shape
     points = np.arange(n_points) if point_index is None else np.asarray(point_index)
     frame = pd.DataFrame({
@@ -167,6 +172,8 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
     spring_force, damper_force [N]; tyre_force [N], the tyre force on the wheel
     minus its static value; v_s, v_u [m/s]) and the status name.
     """
+    import pandas as pd
+
     model, road, run = model or Model(), road or Road(), run or Run()
     check_time_step(model, run.dt)
     prm = pack_point(model, road, run.dt)

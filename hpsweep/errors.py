@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
+
+def is_number(value) -> bool:
+    """A finite real number; bools are not numbers here (``True`` is no mass). The one such check of the package."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
 
 class ParameterError(ValueError):
     """A parameter value that the model cannot accept; names the parameter, its value and what is allowed."""

@@ -11,15 +11,13 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-from .errors import ParameterError
+from .errors import ParameterError, is_number
 from .physics import gas_spring, road as road_physics
 
 
 
 
-def _is_number(value) -> bool:
-    """A finite real number; bools are not numbers here (``True`` is no mass)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+_is_number = is_number
 
 
 def _positive(obj, *names):
@@ -340,3 +338,52 @@ class Run:
 
     def replace(self, **changes) -> "Run":
         return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class SpringStudy:
+    """What to compute (the ``[spring]`` table of a sweep file; all SI).
+
+    charge_pressures : [Pa] curves of Figs. 4-5 (None: the grid's
+        ``model.charge_pressure`` values if swept, else 3, 5 and 7 MPa)
+    deflection_min, deflection_max : [m] range of Figs. 4-5 (compression positive)
+    amplitude : [m] stroke amplitude X of the loops, ``x = X sin(2 pi f t)``
+    frequencies : [Hz] loop frequencies
+    bulk_modulus : effective oil bulk modulus beta_e [Pa] (eq. 12)
+    cylinder_oil_volume, accumulator_oil_volume : V_oil1, V_oil2 [m³] (eq. 12)
+    cycles : cycles simulated per compressible loop; the last is reported
+
+    The paper gives no values for beta_e and the oil volumes; the defaults are
+    typical (mineral oil with some entrained air; about 0.3 m of cylinder
+    stroke of oil and half as much on the accumulator side).
+    """
+
+    charge_pressures: tuple[float, ...] | None = None
+    deflection_min: float = -0.15
+    deflection_max: float = 0.15
+    amplitude: float = 0.05
+    frequencies: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
+    bulk_modulus: float = 1.5e9
+    cylinder_oil_volume: float = 1.0e-3
+    accumulator_oil_volume: float = 0.5e-3
+    cycles: int = 3
+
+    _section = "spring"
+
+    def __post_init__(self):
+        _positive(self, "amplitude", "bulk_modulus", "cylinder_oil_volume", "accumulator_oil_volume")
+        for name in ("charge_pressures", "frequencies"):
+            values = getattr(self, name)
+            if values is None:
+                continue
+            if not isinstance(values, tuple) or not values or not all(_is_number(v) and v > 0 for v in values):
+                raise ParameterError(f"spring.{name}", values, "must be a non-empty list of finite numbers > 0")
+        for name in ("deflection_min", "deflection_max"):
+            v = getattr(self, name)
+            if not _is_number(v):
+                raise ParameterError(f"spring.{name}", v, "must be a finite number (m)")
+        if not self.deflection_min < 0.0 < self.deflection_max:
+            raise ParameterError("spring.deflection_max", self.deflection_max,
+                                 f"the range must contain 0: deflection_min = {self.deflection_min!r} < 0 < deflection_max")
+        if not (isinstance(self.cycles, int) and not isinstance(self.cycles, bool) and 2 <= self.cycles <= 50):
+            raise ParameterError("spring.cycles", self.cycles, "must be an integer from 2 to 50")

@@ -12,14 +12,14 @@ without oil compressibility (eq. 12), with the energy dissipated per cycle.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .core import strut_loop
-from .params import Model, ParameterError
+from .params import Model, ParameterError, SpringStudy  # noqa: F401 (SpringStudy re-exported)
 from .physics.damper import BLASIUS_EXPONENT
 from .physics.gas_spring import gas_spring_force, gas_spring_stiffness
 from .physics.strut import strut_force_curve
@@ -32,63 +32,6 @@ MAX_LOOP_STEP = 1e-5  # [s] largest RK4 step of the compressible loop
 LOOP_STEP_FACTOR = 3.0e7
 
 
-@dataclass(frozen=True)
-class SpringStudy:
-    """What to compute (the ``[spring]`` table of a sweep file; all SI).
-
-    charge_pressures : [Pa] curves of Figs. 4-5 (None: the grid's
-        ``model.charge_pressure`` values if swept, else 3, 5 and 7 MPa)
-    deflection_min, deflection_max : [m] range of Figs. 4-5 (compression positive)
-    amplitude : [m] stroke amplitude X of the loops, ``x = X sin(2 pi f t)``
-    frequencies : [Hz] loop frequencies
-    bulk_modulus : effective oil bulk modulus beta_e [Pa] (eq. 12)
-    cylinder_oil_volume, accumulator_oil_volume : V_oil1, V_oil2 [m³] (eq. 12)
-    cycles : cycles simulated per compressible loop; the last is reported
-
-    The paper gives no values for beta_e and the oil volumes; the defaults are
-    typical (mineral oil with some entrained air; about 0.3 m of cylinder
-    stroke of oil and half as much on the accumulator side).
-    """
-
-    charge_pressures: tuple[float, ...] | None = None
-    deflection_min: float = -0.15
-    deflection_max: float = 0.15
-    amplitude: float = 0.05
-    frequencies: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
-    bulk_modulus: float = 1.5e9
-    cylinder_oil_volume: float = 1.0e-3
-    accumulator_oil_volume: float = 0.5e-3
-    cycles: int = 3
-
-    _section = "spring"
-
-    def __post_init__(self):
-        def positive(name, v):
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-                raise ParameterError(f"spring.{name}", v, "must be a finite number > 0")
-
-        for name in ("amplitude", "bulk_modulus", "cylinder_oil_volume", "accumulator_oil_volume"):
-            positive(name, getattr(self, name))
-        for name in ("charge_pressures", "frequencies"):
-            values = getattr(self, name)
-            if values is None:
-                continue
-            if not isinstance(values, tuple) or not values:
-                raise ParameterError(f"spring.{name}", values, "must be a non-empty list of numbers > 0")
-            for v in values:
-                positive(name, v)
-        for name in ("deflection_min", "deflection_max"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
-                raise ParameterError(f"spring.{name}", v, "must be a finite number (m)")
-        if not self.deflection_min < 0.0 < self.deflection_max:
-            raise ParameterError("spring.deflection_max", self.deflection_max,
-                                 f"the range must contain 0: deflection_min = {self.deflection_min!r} < 0 < deflection_max")
-        if not (isinstance(self.cycles, int) and not isinstance(self.cycles, bool) and 2 <= self.cycles <= 50):
-            raise ParameterError("spring.cycles", self.cycles, "must be an integer from 2 to 50")
-
-
-SPRING_FIELD_TYPES = {f.name: f.type for f in fields(SpringStudy)}
 
 
 def damping_energy_per_cycle(c_compression, c_rebound, amplitude, frequency):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, is_number
 from .damper import BLASIUS_EXPONENT
 
 BLASIUS_CONSTANT = 0.3164  # Blasius friction-factor constant [-] (eq. 7)
@@ -118,11 +118,11 @@ class Orifice:
     def __post_init__(self):
         for key in ("diameter", "length"):
             v = getattr(self, key)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if not (is_number(v) and v > 0):
                 raise _error(key, v, "must be a positive length in metres")
         if not (isinstance(self.count, int) and not isinstance(self.count, bool) and self.count >= 1):
             raise _error("count", self.count, "must be a positive integer")
-        if self.area is not None and not (isinstance(self.area, (int, float)) and math.isfinite(self.area) and self.area > 0):
+        if self.area is not None and not (is_number(self.area) and self.area > 0):
             raise _error("area", self.area, "must be a positive area in m²")
 
     @property
@@ -157,7 +157,7 @@ class DampingGeometry:
                 raise _error(key, list(getattr(self, key)), "must list at least one orifice")
         for key in ("oil_density", "oil_viscosity"):
             v = getattr(self, key)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if not (is_number(v) and v > 0):
                 raise _error(key, v, "must be positive")
 
     def flow_resistance(self, stroke: str) -> float:

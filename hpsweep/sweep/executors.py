@@ -18,11 +18,15 @@ from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from ..engine import batch_frame, run_batch
 from ..params import Model, Road, Run
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @dataclass(frozen=True)
@@ -116,6 +120,8 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
     if first is None:  # a complete results folder: nothing to compile
         return
     warm_up()
+    import pandas  # noqa: F401 - imported once here, before forking, not once per worker
+
     if workers <= 1:
         yield compute_chunk(first)
         for task in tasks:

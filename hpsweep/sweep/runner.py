@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from .executors import Task, default_workers, run_local
 from .spec import Sweep, SweepError
 from .store import ResultStore
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def tasks_for(sweep: Sweep, skip: set[str] | dict = frozenset()) -> Iterator[Task]:

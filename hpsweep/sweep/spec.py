@@ -15,10 +15,10 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..engine import RESULTS_VERSION
-from ..params import COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, Road, Run, check_time_step, parameter_info
+from .._version import RESULTS_VERSION
+from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, Road, Run, SpringStudy, check_time_step,
+                      parameter_info)
 from ..physics.orifice import DampingGeometry, Orifice
-from ..spring import SpringStudy
 
 SECTIONS = {"model": Model, "road": Road, "run": Run}
 TOP_LEVEL = ("name", "title", "model", "road", "run", "grid", "spring")

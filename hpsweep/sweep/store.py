@@ -33,16 +33,17 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numba
-import numpy as np
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
+from importlib.metadata import version
+from typing import TYPE_CHECKING
 
 from .._version import __version__
 from ..metrics import METRIC_UNITS
 from ..params import parameter_info
 from .spec import SECTIONS, Sweep, SweepError, sweep_from_dict
+
+if TYPE_CHECKING:  # pandas and pyarrow are imported where a part is read or written, not at start-up
+    import pandas as pd
+    import pyarrow as pa
 
 MANIFEST = "_manifest.json"
 LOCK = "_lock"
@@ -62,7 +63,7 @@ def column_units(sweep: Sweep) -> dict[str, str]:
 
 
 def versions() -> dict[str, str]:
-    return {"hpsweep": __version__, "numba": numba.__version__, "numpy": np.__version__, "pyarrow": pa.__version__,
+    return {"hpsweep": __version__, **{name: version(name) for name in ("numba", "numpy", "pyarrow")},
             "python": platform.python_version()}
 
 
@@ -72,6 +73,8 @@ def _part_name(chunk_id: str) -> str:
 
 def _part_meta(path: Path) -> dict:
     """The hpsweep metadata in a part's footer (raises on an unreadable or foreign file)."""
+    import pyarrow.parquet as pq
+
     schema = pq.read_schema(path)
     raw = (schema.metadata or {}).get(b"hpsweep")
     if raw is None:
@@ -275,6 +278,8 @@ class ResultStore:
 
     @staticmethod
     def _verify(path: Path, chunk, sweep: Sweep) -> str | None:
+        import pyarrow.parquet as pq
+
         try:
             meta = _part_meta(path)
             rows = pq.ParquetFile(path).metadata.num_rows
@@ -298,6 +303,9 @@ class ResultStore:
         return out
 
     def write_part(self, chunk_id: str, frame: pd.DataFrame, sweep: Sweep) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
         table = pa.Table.from_pandas(frame, schema=self.schema(sweep, frame, chunk_id), preserve_index=False)
         tmp = self.dir / f".part-{chunk_id}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
         try:
@@ -314,6 +322,9 @@ class ResultStore:
             raise
 
     def schema(self, sweep: Sweep, frame: pd.DataFrame, chunk_id: str = "") -> pa.Schema:
+        import pandas as pd
+        import pyarrow as pa
+
         units = column_units(sweep)
         fields = []
         for name in frame.columns:
@@ -332,6 +343,8 @@ class ResultStore:
 
     def read(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None) -> pd.DataFrame:
         """The verified parts as one table (``columns`` only, if given), sorted by point and seed."""
+        import pandas as pd
+
         scan = scan or self.scan(sweep, quarantine=False)
         if not scan.parts:
             return pd.DataFrame()
