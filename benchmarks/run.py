@@ -137,6 +137,85 @@ def million_trajectories(n_points=100, seeds=10_000, duration=0.5) -> dict:
     return {"trajectories": rows, "steps_each": round(duration / DT), "wall_s": wall, "peak_rss_mb": peak, "workers": 1}
 
 
+def cpu_clock_hz() -> float | None:
+    """Nominal clock of this CPU [Hz] from /proc/cpuinfo ("cpu MHz"), for cycles per step."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            mhz = [float(line.split(":", 1)[1]) for line in f if line.startswith("cpu MHz")]
+        return mhz[0] * 1e6 if mhz else None
+    except (OSError, ValueError):
+        return None
+
+
+FIRST_STEP = textwrap.dedent("""
+    import sys, time
+    t0 = time.perf_counter()
+    import hpsweep.core.kernel as kernel
+    original, seen = kernel.advance_block, {}
+    def probe(*a, **k):
+        out = original(*a, **k)
+        seen.setdefault("t", time.perf_counter())  # the cached kernel is loaded and has taken its first steps
+        return out
+    kernel.advance_block = probe
+    from hpsweep._entry import main
+    try:
+        main(["grid", sys.argv[1], "--out", sys.argv[2], "--force", "--workers", "1"])
+    except SystemExit:
+        pass
+    print(seen["t"] - t0)
+""")
+
+
+def time_to_first_step(repeat: int = 5) -> dict:
+    """Seconds from interpreter start-up done to the first kernel step of `hpsweep grid` (warm cache), best of N."""
+    with tempfile.TemporaryDirectory() as tmp:
+        sweep = Path(tmp) / "tiny.toml"
+        sweep.write_text('name = "tiny"\n[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 16\n')
+        times = []
+        for _ in range(repeat + 1):  # the first fills the caches
+            t = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", FIRST_STEP, str(sweep), f"{tmp}/out"], capture_output=True,
+                                  text=True, cwd=ROOT, check=True)
+            whole = time.perf_counter() - t
+            times.append((float(proc.stdout.strip().splitlines()[-1]), whole))
+    best = min(times[1:])
+    return {"first_step_s": best[0], "process_s": best[1]}
+
+
+def run_size_ladder(sizes, workers: int = 2) -> dict:
+    """`hpsweep grid` of one point, whole process, from tiny to large: where start-up stops mattering."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for seeds, duration in sizes:
+            sweep = Path(tmp) / f"s{seeds}_{duration:g}.toml"
+            sweep.write_text(f'name = "ladder"\n[run]\nduration = {duration}\nwarmup = 1.0\nseeds = {seeds}\n'
+                             "comfort = false\n")
+            cmd = [sys.executable, "-m", "hpsweep", "grid", str(sweep), "--workers", str(workers), "--force"]
+            subprocess.run(cmd + ["--out", f"{tmp}/warm"], check=True, capture_output=True, cwd=ROOT)
+            t = time.perf_counter()
+            subprocess.run(cmd + ["--out", f"{tmp}/o"], check=True, capture_output=True, cwd=ROOT)
+            wall = time.perf_counter() - t
+            steps = seeds * round(duration / DT)
+            out[f"{seeds} seeds x {duration:g} s"] = {"wall_s": wall, "traj_steps_per_s": steps / wall, "workers": workers}
+    return out
+
+
+def grid_one_point(workers: int, seeds: int = 2048, duration: float = 60.0) -> dict:
+    """`hpsweep grid`, one point x ``seeds`` x ``duration``, whole process (issue 13's scaling case)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        sweep = Path(tmp) / "one.toml"
+        sweep.write_text(f'name = "one"\n[run]\nduration = {duration}\nwarmup = 1.0\nseeds = {seeds}\n')
+        cmd = [sys.executable, "-m", "hpsweep", "grid", str(sweep), "--workers", str(workers), "--force"]
+        subprocess.run(cmd + ["--out", f"{tmp}/warm", "--seeds", "32"], check=True, capture_output=True, cwd=ROOT)
+        best = float("inf")
+        for _ in range(2):
+            t = time.perf_counter()
+            subprocess.run(cmd + ["--out", f"{tmp}/o"], check=True, capture_output=True, cwd=ROOT)
+            best = min(best, time.perf_counter() - t)
+    steps = seeds * round(duration / DT)
+    return {"wall_s": best, "traj_steps_per_s": steps / best, "sim_s_per_wall_s": steps * DT / best, "workers": workers}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small workloads (smoke test)")
@@ -149,6 +228,10 @@ def main(argv=None):
     with open("/proc/cpuinfo") as f:
         names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
     res["machine"]["cpu"] = names[0] if names else res["machine"]["cpu"]
+    from hpsweep._numba import VECTOR_WIDTH
+
+    res["machine"]["vector_width_bits"] = VECTOR_WIDTH
+    res["machine"]["clock_hz"] = cpu_clock_hz()
     C = res["contenders"]
     start_cpu = cpu_times()
 
@@ -159,6 +242,10 @@ def main(argv=None):
     C["hpsweep kernel (1 core, 7 points x 256 seeds, shared noise)"] = rate(7 * 256, n // 4, timed(engine(7, 256, n // 4), 2))
     C["hpsweep kernel + comfort filters (1 core, 1 point x 256 seeds)"] = rate(256, n, timed(engine(1, 256, n, True), 3))
     base = C["hpsweep kernel (1 core, 1 point x 256 seeds)"]["traj_steps_per_s"]
+    if res["machine"]["clock_hz"]:
+        lanes = VECTOR_WIDTH // 64
+        res["machine"]["cycles_per_traj_step"] = res["machine"]["clock_hz"] / base
+        res["machine"]["cycles_per_vector_step"] = lanes * res["machine"]["clock_hz"] / base
 
     print("hpsweep grid, 2 workers, Tables 1+2 ...", flush=True)
     C["hpsweep grid (2 workers, Tables 1+2 as shipped, end to end)"] = grid_end_to_end(2, 64 if q else 256, 30.0 if q else 120.0)
@@ -167,6 +254,15 @@ def main(argv=None):
     for w in (1, 2):
         C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, Table 2 x 2048 seeds, no comfort, end to end)"] = grid_end_to_end(
             w, 128 if q else 2048, 30.0 if q else 120.0, sweeps=("damping",), warm=False, comfort=False)
+
+    print("hpsweep grid, one point x 2048 seeds x 60 s, 1 and 2 workers, whole process ...", flush=True)
+    for w in (1, 2):
+        C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"] = grid_one_point(
+            w, 256 if q else 2048, 10.0 if q else 60.0)
+    print("start-up: time to the first kernel step, and a ladder of run sizes ...", flush=True)
+    res["start_up"] = time_to_first_step(2 if q else 5)
+    res["run_size_ladder"] = run_size_ladder([(16, 10.0), (128, 30.0)] if q else
+                                             [(16, 10.0), (128, 30.0), (512, 60.0), (2048, 120.0)])
 
     print("straightforward numba ...", flush=True)
     n = 1_000 if q else 5_000
@@ -235,8 +331,12 @@ def main(argv=None):
 
 
 def print_table(res):
-    print(f"\nmachine: {res['machine']['cpu']}, {res['machine']['cores']} cores, "
-          f"CPU steal during the run: {100 * res['machine'].get('steal_fraction', float('nan')):.1f} %")
+    m = res["machine"]
+    print(f"\nmachine: {m['cpu']}, {m['cores']} cores, {m.get('vector_width_bits')}-bit vectors, "
+          f"CPU steal during the run: {100 * m.get('steal_fraction', float('nan')):.1f} %")
+    if m.get("cycles_per_traj_step"):
+        print(f"kernel: {m['cycles_per_traj_step']:.0f} cycles per trajectory-step, {m['cycles_per_vector_step']:.0f} "
+              f"per {m['vector_width_bits'] // 64}-lane vector step at {m['clock_hz'] / 1e9:.2f} GHz")
     print(f"{'contender':72s} {'Mtraj-steps/s':>14s} {'sim s / wall s':>15s} {'engine ×':>9s} {'adjacent ×':>11s}")
     for k, v in res["contenders"].items():
         adj = f"{v['adjacent_engine_over_this']:11.1f}" if "adjacent_engine_over_this" in v else " " * 11
@@ -248,6 +348,10 @@ def print_table(res):
         if "in_process_s" in v:
             print(f"{k}: {v['wall_s']:.1f} s end to end, {v['in_process_s']:.1f} s inside the CLI "
                   f"({v['in_process_traj_steps_per_s'] / 1e6:.1f} M traj-steps/s)")
+    s = res["start_up"]
+    print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s whole process")
+    print("run-size ladder, whole process, 2 workers:",
+          {k: f"{v['wall_s']:.2f} s ({v['traj_steps_per_s'] / 1e6:.1f} M/s)" for k, v in res["run_size_ladder"].items()})
     m = res["million"]
     print(f"{m['trajectories']:,} trajectories x {m['steps_each']} steps: {m['wall_s']:.1f} s, peak RSS {m['peak_rss_mb']:.0f} MB")
 
