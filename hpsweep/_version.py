@@ -2,8 +2,8 @@
 
 __version__ = "0.3.0"
 
-RESULTS_VERSION = 5
+RESULTS_VERSION = 6
 """Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.
 
-5: equilibrium start, the strut law with its physical limits, new columns; 4: Philox noise, comfort columns.
+6: peak_accel column and the deterministic road; 5: equilibrium start, the strut law with its physical limits, new columns; 4: Philox noise, comfort columns.
 """

@@ -299,7 +299,7 @@ def limit_speed(
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
     _interruptible()
     from .limit import Criterion, CriterionError, limit_study, write_limit_tables
-    from .report.figures import plot_limits
+    from .report.figures import plot_limit_curve, plot_limits
     from .sweep import load_sweep
     from .sweep.executors import default_workers
 
@@ -322,19 +322,68 @@ def limit_speed(
     folder = out or Path("results") / f"{sweep.name}-limit"
     limits, evals = write_limit_tables(study, folder)
     plot_limits(limits, evals, crit, folder / "limit_speed.png")
-    table = Table(title=escape(f"Ride-limiting speed, {crit.name} = {crit.value:g} {crit.unit} "
-                               f"({study.seeds} seeds, CRN) -> {folder}"))
+    numeric = [c for c in study.labels[0] if isinstance(study.labels[0][c], float)]
+    if len(study.labels[0]) == 1 and numeric and len(limits) > 2:
+        plot_limit_curve(limits, numeric[0], crit, folder / "limit_curve.png")
+    kind = "Shock-limiting" if crit.name == "peak-accel" else "Ride-limiting"
+    sample = f"{study.seeds} seeds, CRN" if study.seeds > 1 else "deterministic road, 1 trajectory"
+    table = Table(title=escape(f"{kind} speed, {crit.name} = {crit.value:g} {crit.unit} ({sample}) -> {folder}"))
     for c in [*study.labels[0].keys(), "limit [km/h]", "95 % CI [km/h]", "evaluations"]:
         table.add_column(escape(c), justify="right")
     for label, row in zip(study.labels, limits.itertuples()):
         if row.status == "found":
-            speed, ci = f"{row.limit_speed * 3.6:.2f}", f"± {row.limit_speed_ci * 3.6:.2f}"
+            speed = f"{row.limit_speed * 3.6:.2f}"
+            ci = f"± {row.limit_speed_ci * 3.6:.2f}" if row.limit_speed_ci == row.limit_speed_ci else "-"
         elif row.status == "below":
             speed, ci = f"< {study.low * 3.6:.1f}", "-"
         else:
             speed, ci = f"> {study.high * 3.6:.1f}", "-"
         table.add_row(*[str(v) for v in label.values()], speed, ci, str(row.evaluations))
     out_console.print(table)
+
+
+@app.command()
+def road(
+    profile: Optional[Path] = typer.Argument(None, metavar="PROFILE", help="Measured profile: CSV with header "
+                                             "distance,elevation [m], or Parquet with those columns."),
+    iso_class: Optional[str] = typer.Option(None, "--iso-class", metavar="A..H", help="Instead of a file: generate a "
+                                            "synthetic profile of this ISO 8608 class (SPEC §1.4 in distance) and classify it."),
+    length: float = typer.Option(2000.0, "--length", metavar="M", help="Length of the synthetic profile [m]."),
+    spacing: float = typer.Option(0.05, "--spacing", metavar="M", help="Sample spacing of the synthetic profile [m]."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the synthetic profile."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Folder for the figure [default: results/road]."),
+):
+    """Characterise a road profile: length, spacing, spatial PSD (Welch), the fitted ISO 8608 G_d(n0) and
+    waviness w, and its class; writes the PSD figure with the A-H class bands."""
+    from .physics.profile import CLASS_LETTERS, ProfileError, fit_iso_8608, read_profile, synthetic_profile
+    from .report.figures import plot_road_fit
+
+    try:
+        if (profile is None) == (iso_class is None):
+            raise SweepError("give a PROFILE file or --iso-class (A..H), one of the two")
+        if iso_class is not None:
+            if iso_class not in CLASS_LETTERS:
+                raise SweepError(f"--iso-class = {iso_class!r}: must be one of {', '.join(CLASS_LETTERS)}")
+            if not (length > 0 and 0 < spacing < length / 100):
+                raise SweepError(f"--length = {length!r}, --spacing = {spacing!r}: need length > 0 and 0 < spacing < length / 100")
+            distance, elevation = synthetic_profile(iso_class, length, spacing, seed)
+            name = f"synthetic class {iso_class}, {length:g} m"
+        else:
+            p = read_profile(profile)
+            distance, elevation, name = p.distance, p.elevation, str(profile)
+        fit = fit_iso_8608(distance, elevation)
+        folder = out or Path("results") / "road"
+        folder.mkdir(parents=True, exist_ok=True)
+        figure = folder / f"{Path(name).stem if profile else f'synthetic-{iso_class}'}_psd.png".replace(" ", "_")
+        plot_road_fit(fit, figure, f"{name}: ISO 8608 fit over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m")
+    except (SweepError, ProfileError) as e:
+        _fail(str(e))
+    except OSError as e:
+        _fail(f"{e.filename or ''}: {e.strerror or e}")
+    out_console.print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
+                      f"spatial PSD: Welch (Hann, 50 % overlap), fitted over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
+                      f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
+                      f"figure: {figure}", highlight=False, markup=False)
 
 
 def main(argv: list[str] | None = None):

@@ -6,6 +6,9 @@ is what the sweep engine calls for one chunk (several points, a range of seeds).
 
 from __future__ import annotations
 
+import functools
+import math
+import os
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -18,6 +21,8 @@ from .metrics import COMFORT_METRICS, METRIC_NAMES, METRICS
 from .params import Model, Road, Run, check_time_step
 from .physics.comfort import absorbed_power_sections, wk_sections
 from .physics.road import road_update_coefficients
+from .physics.comfort import shock_lowpass_sections
+from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
 from .physics.strut import N_STRUT_COEFFICIENTS, strut_coefficients
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
@@ -28,7 +33,7 @@ STATUS_NAMES = kernel.STATUS_NAMES
 BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on noise-block boundaries
 
 
-def pack_point(model: Model, road: Road, dt: float) -> np.ndarray:
+def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) -> np.ndarray:
     """Unit-free parameter vector of one point for the kernel."""
     prm = np.zeros(kernel.N_PARAM)
     prm[kernel.P_INV_MS] = 1.0 / model.sprung_mass
@@ -46,13 +51,93 @@ def pack_point(model: Model, road: Road, dt: float) -> np.ndarray:
     sigma = road.sigma
     prm[kernel.P_PHI], prm[kernel.P_Q] = road_update_coefficients(sigma, road.f0, dt)
     prm[kernel.P_SIGMA] = sigma
-    prm[kernel.P_FILTERS:] = comfort_filters(dt).reshape(-1)
+    prm[kernel.P_SPEED] = road.speed
+    # No deterministic road: both tables are the two zeros at the start of the tables array (see road_tables).
+    prm[kernel.P_PROF_BASE] = prm[kernel.P_OBS_BASE] = 0.0
+    prm[kernel.P_PROF_N] = prm[kernel.P_OBS_N] = 2.0
+    prm[kernel.P_FILTERS:] = comfort_filters(dt, shock_cutoff).reshape(-1)
     return prm
 
 
-def comfort_filters(dt: float) -> np.ndarray:
-    """W_k and absorbed-power sections at step ``dt`` [s] (input m/s²), ``float64[N_SECTIONS, 5]``."""
-    return np.vstack([discretise(wk_sections(), dt), discretise(absorbed_power_sections(), dt)])
+def comfort_filters(dt: float, shock_cutoff: float = 30.0) -> np.ndarray:
+    """W_k, absorbed-power and shock low-pass sections at step ``dt`` [s] (input m/s²), ``float64[N_SECTIONS, 5]``."""
+    return np.vstack([discretise(wk_sections(), dt), discretise(absorbed_power_sections(), dt),
+                      discretise(shock_lowpass_sections(shock_cutoff), dt)])
+
+
+@functools.lru_cache(maxsize=8)
+def _profile(path: str, mtime_ns: int) -> Profile:
+    return read_profile(path)
+
+
+def load_profile(path: str) -> Profile:
+    """The profile at ``path``, read once per process (and again if the file changes)."""
+    return _profile(path, os.stat(path).st_mtime_ns)
+
+
+def obstacle_start(road: Road, run: Run) -> float:
+    """Distance [m] at which the obstacle starts: ``road.obstacle_position``, else 1 m after the warm-up ends."""
+    return road.obstacle_position if road.obstacle_position is not None else road.speed * run.warmup + 1.0
+
+
+def road_tables(road: Road, run: Run) -> tuple[tuple[np.ndarray, float, float], tuple[np.ndarray, float, float]] | None:
+    """The deterministic road of SPEC §6 as ``((profile, s0, 1/ds), (obstacle, s0, 1/ds))`` tables, or None.
+
+    Each table is uniform and enveloped over ``road.contact_length``. The profile table starts
+    at the profile's first sample (distance 0 of its own axis); the obstacle table covers the
+    obstacle with a margin and holds its end values beyond (0 before, 0 or the step height after).
+    The obstacle grid resolves both a quarter of a time step's travel and 1/200 of the obstacle.
+    """
+    if not road.deterministic_input:
+        return None
+    zero = (np.zeros(2), 0.0, 0.0)
+    prof = zero
+    if road.profile is not None:
+        p = load_profile(road.profile)
+        prof = (enveloped(p.elevation, p.spacing, road.contact_length), 0.0, 1.0 / p.spacing)
+    obs = zero
+    if road.obstacle is not None:
+        extent = {"half_round": 2.0 * road.obstacle_height, "cosine_bump": road.obstacle_length, "step": 0.0}[road.obstacle]
+        ds = min(0.25 * road.speed * run.dt, max(extent, road.obstacle_height) / 200.0)
+        if road.contact_length > 0:
+            ds = min(ds, road.contact_length / 20.0)
+        start = obstacle_start(road, run)
+        margin = 0.5 * road.contact_length + 4.0 * ds
+        s = (start - margin) + ds * np.arange(int(math.ceil((extent + 2.0 * margin) / ds)) + 1)
+        z = obstacle_elevation(s - start, road.obstacle, road.obstacle_height, road.obstacle_length)
+        obs = (enveloped(z, ds, road.contact_length), float(s[0]), 1.0 / ds)
+    return prof, obs
+
+
+def pack_tables(params: np.ndarray, points: Sequence[tuple[Model, Road]], run: Run) -> np.ndarray:
+    """The flat ``tables`` array of a batch; writes each point's table indices into ``params``."""
+    chunks, size = [np.zeros(2)], 2
+    for prm, (_, road) in zip(params, points):
+        tables = road_tables(road, run)
+        if tables is None:
+            continue
+        for (table, s0, inv_ds), (base, n, first, inv) in zip(tables, (
+                (kernel.P_PROF_BASE, kernel.P_PROF_N, kernel.P_PROF_S0, kernel.P_PROF_INV_DS),
+                (kernel.P_OBS_BASE, kernel.P_OBS_N, kernel.P_OBS_S0, kernel.P_OBS_INV_DS))):
+            prm[base], prm[n], prm[first], prm[inv] = size, table.size, s0, inv_ds
+            chunks.append(table)
+            size += table.size
+    return np.concatenate(chunks)
+
+
+def profile_offsets(road: Road, run: Run, uniform: np.ndarray) -> np.ndarray:
+    """Start distance [m] of each trajectory on the profile: fixed, or ``uniform`` (per seed) over the usable length."""
+    if road.profile is None:
+        return np.zeros_like(uniform)
+    if road.profile_offset != "random":
+        return np.full_like(uniform, float(road.profile_offset))
+    free = load_profile(road.profile).length - profile_needed(road, run)
+    return uniform * free
+
+
+def profile_needed(road: Road, run: Run) -> float:
+    """Profile length [m] a trajectory drives over: ``v T`` plus the tyre's contact length."""
+    return road.speed * run.duration + road.contact_length
 
 
 def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, stop_seed: int,
@@ -63,7 +148,8 @@ def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, s
     metrics are accumulated on the fly. Returns the metric columns (NaN where
     the status is not ok) and ``status`` (int8 codes of ``STATUS_NAMES``).
     """
-    params = np.stack([pack_point(m, r, run.dt) for m, r in points])
+    params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff) for m, r in points])
+    tables = pack_tables(params, points, run)
     n_points, n_seeds = len(points), stop_seed - first_seed
     n_groups = -(-n_seeds // kernel.LANES)
     width = n_groups * kernel.LANES
@@ -76,14 +162,28 @@ def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, s
         fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
     work = np.zeros((n_points, n_groups, kernel.N_WORK, kernel.LANES))
     zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
+    work[:, :, kernel.W_ZR, :] = zr0
+    # Normal 1 of each stream, as a uniform, places the trajectory on a measured profile (the same at every point).
+    uniform = 0.5 * _erfc(-z0[:, kernel.LANES:2 * kernel.LANES] / math.sqrt(2.0))
+    det0 = np.zeros(1)
+    for p, (_, road) in enumerate(points):
+        offsets = profile_offsets(road, run, uniform)
+        work[p, :, kernel.W_OFFSET, :] = offsets
+        if road.deterministic_input:
+            for g in range(n_groups):
+                for l in range(kernel.LANES):
+                    kernel.deterministic_road_series(tables, params[p], offsets[g, l], run.dt, det0)
+                    work[p, g, kernel.W_DET, l] = det0[0]
     # Start at the static equilibrium over the initial road height (SPEC §1.5): z_s = z_u = z_r(0).
-    work[:, :, kernel.W_ZR, :] = work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = zr0
+    work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
     flat = work.reshape(-1)
     scratch = np.empty(kernel.NORMALS_SCRATCH)
     accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
+    dets = np.empty(kernel.SUB_STEPS * kernel.LANES)
     for step in range(0, run.n_steps, block_steps):
         steps = min(block_steps, run.n_steps - step)
-        kernel.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort)
+        kernel.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort,
+                             tables, dets)
     rows = work.transpose(2, 0, 1, 3).reshape(kernel.N_WORK, n_points, width)[:, :, :n_seeds]
     out = reduce_accumulators(rows, run)
     status = rows[kernel.W_STATUS].astype(np.int8)
@@ -150,12 +250,15 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
     NaN unless ``status == "ok"``) and ``status``.
     """
     model, road, run = model or Model(), road or Road(), run or Run()
-    check_time_step(model, run.dt)
+    check_time_step(model, run.dt, shock_cutoff=run.shock_cutoff)
     seeds = range(run.seeds) if seeds is None else seeds
     if seeds.step != 1:
         raise ValueError("seeds must be a contiguous range")
     result = run_batch([(model, road)], run, seeds.start, seeds.stop)
     return batch_frame(result, seeds.start).drop(columns="point")
+
+
+_erfc = np.vectorize(math.erfc, otypes=[float])
 
 
 def equilibrium_state(road_height: float) -> np.ndarray:
@@ -175,12 +278,19 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
     import pandas as pd
 
     model, road, run = model or Model(), road or Road(), run or Run()
-    check_time_step(model, run.dt)
-    prm = pack_point(model, road, run.dt)
+    check_time_step(model, run.dt, shock_cutoff=run.shock_cutoff)
+    prm = pack_point(model, road, run.dt, run.shock_cutoff)
+    tables = pack_tables(prm[None, :], [(model, road)], run)
     z = np.empty(run.n_steps + 1)
-    z[0] = prm[kernel.P_SIGMA] * trajectory_normals(run.seed, seed, 1)[0]
+    first = trajectory_normals(run.seed, seed, 2)
+    z[0] = prm[kernel.P_SIGMA] * first[0]
     xi = trajectory_normals(run.seed, seed, run.n_steps, start=FIRST_STEP_NORMAL)
     kernel.road_recursion(z, xi, prm[kernel.P_PHI], prm[kernel.P_Q])
+    if road.deterministic_input:
+        offset = float(profile_offsets(road, run, np.array([0.5 * _erfc(-first[1] / math.sqrt(2.0))]))[0])
+        det = np.empty(run.n_steps + 1)
+        kernel.deterministic_road_series(tables, prm, offset, run.dt, det)
+        z = z + det
     out = np.empty((run.n_steps + 1, kernel.N_TRACE))
     code = kernel.trace(equilibrium_state(z[0]), z, 0.5 * (z[:-1] + z[1:]), prm, run.dt, out)
     frame = pd.DataFrame(out, columns=list(kernel.TRACE_CHANNELS))

@@ -236,7 +236,7 @@ def limit_study(sweep, criterion: Criterion, speeds: tuple[float, float] | None 
         raise CriterionError(f"{sweep.path}: run.comfort = false: the criterion {criterion.name} needs the comfort metrics")
     labels, configurations = configurations_of(sweep)
     warnings = ()
-    if any(r.cutoff_frequency is not None for _, r, _ in configurations):
+    if any(r.cutoff_frequency is not None and r.G0 > 0 for _, r, _ in configurations):
         warnings = (f"{sweep.path}: road.cutoff_frequency is fixed in Hz, so the terrain's long waves change with "
                     "speed; give road.cutoff_wavenumber (cycles/m) to keep the same terrain",)
     results = limit_speeds(configurations, criterion, low, high, tolerance, workers)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 from .errors import ParameterError, is_number
 from .physics import gas_spring, road as road_physics
+from .physics.profile import OBSTACLES
 
 
 
@@ -59,7 +60,7 @@ def _param(default, unit: str, doc: str, **extra):
 def parameter_info(cls) -> dict[str, dict]:
     """``{field name: {"unit", "doc", "type"}}`` of a parameter class, from its field metadata."""
     return {f.name: {"unit": f.metadata.get("unit", ""), "doc": f.metadata.get("doc", ""),
-                     "type": f.type.split("|")[0].strip()} for f in dataclasses.fields(cls)}
+                     "type": f.metadata.get("toml_type", f.type.split("|")[0].strip())} for f in dataclasses.fields(cls)}
 
 
 @dataclass(frozen=True)
@@ -233,13 +234,17 @@ def _two_mass_top_frequency(k_strut: float, k_tyre: float, m_s: float, m_u: floa
     return math.sqrt(0.5 * (a + b) + math.sqrt(max(0.25 * (a + b) ** 2 - c, 0.0)))
 
 
-def check_time_step(model: Model, dt: float, key: str = "run.dt") -> None:
-    """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (SPEC §1.5)."""
+def check_time_step(model: Model, dt: float, key: str = "run.dt", shock_cutoff: float | None = None) -> None:
+    """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (SPEC §1.5), or the
+    ``shock_cutoff`` [Hz] of peak_accel lies beyond what the sampling rate resolves."""
     limit, name, omega = model.max_stable_dt()
     if dt > limit:
         raise ParameterError(key, dt, f"too coarse for the stiffest mode ({name}, omega = {omega:.1f} rad/s, "
                                       f"{omega / (2 * math.pi):.1f} Hz): omega dt = {omega * dt:.2f} > {MAX_OMEGA_DT}; "
                                       f"the largest accepted dt is {limit:.4g} s")
+    if shock_cutoff is not None and shock_cutoff >= 0.45 / dt:
+        raise ParameterError("run.shock_cutoff", shock_cutoff,
+                             f"must be below 0.45 / dt = {0.45 / dt:g} Hz (the sampling rate resolves no more)")
 
 
 @dataclass(frozen=True)
@@ -251,14 +256,24 @@ class Road:
     speed: float = _param(12.5, "m/s", "vehicle speed v (45 km/h)")
     cutoff_frequency: float | None = _param(0.125, "Hz", "f0 (or road.cutoff_wavenumber)")
     cutoff_wavenumber: float | None = _param(None, "cycles/m", "n00, f0 = n00 v: the same terrain at every speed")
+    # Deterministic inputs (SPEC §6), added to the random road (which they switch off unless it is given)
+    profile: str | None = _param(None, "", "measured profile: CSV distance,elevation [m] or Parquet; relative to the sweep file")
+    profile_offset: str | float = _param("random", "m", '"random" (per seed, from its own stream) or a start distance',
+                                         toml_type="offset")
+    obstacle: str | None = _param(None, "", '"half_round", "step" or "cosine_bump"')
+    obstacle_height: float = _param(0.10, "m", "obstacle height (half_round: its radius)")
+    obstacle_length: float = _param(0.50, "m", "cosine_bump length (half_round is 2 x height long)")
+    obstacle_position: float | None = _param(None, "m", "obstacle start along the road (default: 1 m after the warm-up ends)")
+    contact_length: float = _param(0.0, "m", "tyre enveloping: profile averaged over this length (0: point contact)")
 
     _section = "road"
 
     def __post_init__(self):
         if self.iso_class is not None and self.roughness is not None:
             raise ParameterError("road.roughness", self.roughness, "give either road.iso_class or road.roughness, not both")
-        if self.iso_class is None and self.roughness is None:
-            raise ParameterError("road.iso_class", None, "give road.iso_class (A..H) or road.roughness (m³)")
+        if self.iso_class is None and self.roughness is None and not self.deterministic_input:
+            raise ParameterError("road.iso_class", None, "give road.iso_class (A..H), road.roughness (m³), "
+                                 "road.profile or road.obstacle")
         if self.iso_class is not None and self.iso_class not in road_physics.ISO_8608_ROUGHNESS:
             raise ParameterError("road.iso_class", self.iso_class, "must be one of the ISO 8608 classes A, B, C, D, E, F, G, H")
         if self.roughness is not None:
@@ -271,10 +286,32 @@ class Road:
                 "give exactly one of road.cutoff_frequency (Hz) or road.cutoff_wavenumber (cycles/m)",
             )
         _positive(self, "cutoff_frequency" if self.cutoff_frequency is not None else "cutoff_wavenumber")
+        if self.obstacle is not None and self.obstacle not in OBSTACLES:
+            raise ParameterError("road.obstacle", self.obstacle, f"must be one of {', '.join(map(repr, OBSTACLES))}")
+        _positive(self, "obstacle_height", "obstacle_length")
+        _non_negative(self, "contact_length")
+        if self.obstacle_position is not None:
+            _non_negative(self, "obstacle_position")
+        if not (self.profile_offset == "random" or (_is_number(self.profile_offset) and self.profile_offset >= 0)):
+            raise ParameterError("road.profile_offset", self.profile_offset, '"random" or a distance >= 0 (m)')
+        if self.profile is not None and not isinstance(self.profile, str):
+            raise ParameterError("road.profile", self.profile, "must be a file name")
+
+    @property
+    def deterministic_input(self) -> bool:
+        """A measured profile or an obstacle is part of the road (SPEC §6)."""
+        return self.profile is not None or self.obstacle is not None
+
+    @property
+    def random(self) -> bool:
+        """The trajectories differ: a random road, or a profile sampled from random offsets."""
+        return self.G0 > 0.0 or (self.profile is not None and self.profile_offset == "random")
 
     @property
     def G0(self) -> float:
-        """Roughness G_d(n0) [m³]."""
+        """Roughness G_d(n0) [m³] of the random road (0 when it is off)."""
+        if self.iso_class is None and self.roughness is None:
+            return 0.0
         return road_physics.ISO_8608_ROUGHNESS[self.iso_class] if self.roughness is None else self.roughness
 
     @property
@@ -301,6 +338,7 @@ class Run:
     seeds: int = _param(256, "1", f"trajectories per grid point, 1..{MAX_SEEDS:,}; not sweepable")
     seed: int = _param(2026, "1", "master seed; not sweepable")
     comfort: bool = _param(True, "", "W_k / VDV / crest factor / absorbed power columns (false: NaN, ~5 % faster)")
+    shock_cutoff: float = _param(30.0, "Hz", "low-pass corner of peak_accel (2nd-order Butterworth)")
 
     _section = "run"
 
@@ -323,6 +361,7 @@ class Run:
             steps = value / self.dt
             if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
                 raise ParameterError(f"run.{name}", value, f"must be a whole number of steps dt = {self.dt!r} s")
+        _positive(self, "shock_cutoff")
         if self.warmup >= self.duration:
             raise ParameterError("run.warmup", self.warmup, f"must be shorter than run.duration = {self.duration!r} s")
         if self.n_steps > 2**31:

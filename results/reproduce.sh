@@ -2,10 +2,11 @@
 # Regenerates every committed result: the paper's Tables 1 and 2 (results/pressure, results/damping),
 # the spring characterisation (results/spring), the speed x class sweep (results/speed), paper vs physical
 # strut on rough roads (results/rough) and the ride-limiting speeds (results/speed-limit, results/speed-limit-wk,
-# results/rough-limit). About 2 minutes on 2 cores.
+# results/rough-limit), the shock curve (results/shock, results/shock-limit) and a synthetic road's ISO 8608 fit
+# (results/road). About 2 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-for sweep in pressure damping speed rough; do
+for sweep in pressure damping speed rough shock; do
   hpsweep grid "sweeps/$sweep.toml" --force
   hpsweep report "results/$sweep" > /dev/null
 done
@@ -13,3 +14,5 @@ hpsweep spring
 hpsweep limit-speed sweeps/speed.toml --criterion absorbed-power=6 --speeds 2 40
 hpsweep limit-speed sweeps/speed.toml --criterion wk-rms=1 --speeds 2 40 --out results/speed-limit-wk
 hpsweep limit-speed sweeps/rough.toml --criterion absorbed-power=6 --speeds 2 40 --out results/rough-limit
+hpsweep limit-speed sweeps/shock.toml --criterion peak-accel=24.5 --speeds 0.5 6 --out results/shock-limit
+hpsweep road --iso-class D --length 2000 --out results/road

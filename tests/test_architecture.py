@@ -91,6 +91,7 @@ def test_the_contract_checker_sees_an_upward_import(tmp_path):
 # regenerate the committed results with results/reproduce.sh). Correctness is what the other tests check.
 GOLDEN = {
     5: "d17a9182794b5de08c61df11464cfcae",
+    6: "453690f13be9495bef424713728e83ee",
 }
 
 

@@ -50,7 +50,7 @@ def test_absorbed_power_filter():
     f = np.linspace(0.5, 30, 600)
     assert 4.0 <= f[np.argmax(absorbed_power_coefficient(f))] <= 8.0
     # The digital version at dt = 1 ms (plain bilinear): within 0.3 % up to 16 Hz.
-    ap = comfort_filters(1e-3)[4:]
+    ap = comfort_filters(1e-3)[4:6]  # sections 4-5: absorbed power (6: the shock low-pass)
     digital = np.abs(digital_response(ap, f[f <= 16], 1e-3)) ** 2
     np.testing.assert_allclose(digital, absorbed_power_coefficient(f[f <= 16]), rtol=3e-3)
 
@@ -85,7 +85,7 @@ def test_kernel_columns_equal_the_filters_on_the_body_acceleration():
         a_s = history["a_s"].to_numpy()
         aw, ap = np.empty_like(a_s), np.empty_like(a_s)
         filter_signal(coefficients[:4], a_s, aw)
-        filter_signal(coefficients[4:], a_s, ap)
+        filter_signal(coefficients[4:6], a_s, ap)
         sampled = slice(run.warmup_steps + 1, None)  # step ends after the warm-up
         row = rows.iloc[seed]
         wk = np.sqrt(np.mean(aw[sampled] ** 2))

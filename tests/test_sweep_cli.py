@@ -112,6 +112,7 @@ def test_parquet_round_trip(tmp_path):
     assert len(df) == 4 * 40
     assert list(df.columns) == ["point", "charge_pressure", "iso_class", "seed", "ba_rms", "sws_rms", "dtd_rms",
                                 "sws_peak", "stroke_exceedance", "lift_off", "stop_contact", "top_out", "tyre_load_rms",
+                                "peak_accel",
                                 "wk_rms", "vdv", "crest_factor",
                                 "absorbed_power", "status"]
     assert df.point.dtype == np.int64 and df.seed.dtype == np.int64

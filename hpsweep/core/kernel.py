@@ -42,10 +42,16 @@ P_STOP_R = P_STOP_C + 1  # rebound-stop travel [m] (inf: no stops)
 P_PHI = P_STOP_R + 1  # road decay per step [-]
 P_Q = P_PHI + 1  # road innovation scale per step [m]
 P_SIGMA = P_Q + 1  # road standard deviation [m]
-P_FILTERS = P_SIGMA + 1  # comfort filter sections, N_COEF coefficients each (core.filters): W_k, then absorbed power
+# Deterministic road (SPEC §6): two tables in the flat ``tables`` array, read by linear interpolation
+# (table_value): the profile at the lane's offset + v t, and the obstacle at v t (the same for every lane).
+P_SPEED = P_SIGMA + 1  # v [m/s]
+P_PROF_BASE, P_PROF_N, P_PROF_S0, P_PROF_INV_DS = range(P_SPEED + 1, P_SPEED + 5)  # [-], [-], [m], [1/m]
+P_OBS_BASE, P_OBS_N, P_OBS_S0, P_OBS_INV_DS = range(P_PROF_INV_DS + 1, P_PROF_INV_DS + 5)
+P_FILTERS = P_OBS_INV_DS + 1  # filter sections, N_COEF coefficients each (core.filters): W_k, absorbed power, shock
 N_WK_SECTIONS = 4  # ISO 2631-1 W_k (input m/s², output m/s²)
 N_AP_SECTIONS = 2  # vertical absorbed power (input m/s², unit conversion folded in; output sqrt(W))
-N_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS
+N_SHOCK_SECTIONS = 1  # low-pass of peak_accel at run.shock_cutoff (input and output m/s²)
+N_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS + N_SHOCK_SECTIONS
 N_PARAM = P_FILTERS + N_SECTIONS * N_COEF
 
 # --- rows of the work array: state, accumulators, status --------------------------
@@ -54,7 +60,9 @@ W_FILT = 6  # two states per comfort filter section
 W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = range(W_FILT + 2 * N_SECTIONS, W_FILT + 2 * N_SECTIONS + 6)
 W_STOP, W_TOP, W_TYRE2 = range(W_LIFT + 1, W_LIFT + 4)  # samples on a stop, in top-out; sum of (tyre dev / static)²
 W_WK2, W_WK4, W_WKPEAK, W_AP2 = range(W_TYRE2 + 1, W_TYRE2 + 5)  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
-W_STATUS = W_AP2 + 1  # status code as a float
+W_SHOCKPEAK = W_AP2 + 1  # max |low-passed body acceleration|
+W_OFFSET, W_DET = W_SHOCKPEAK + 1, W_SHOCKPEAK + 2  # the lane's start distance on the profile [m]; deterministic road now [m]
+W_STATUS = W_DET + 1  # status code as a float
 N_WORK = W_STATUS + 1
 # LANES (trajectories per group) is a compile-time constant so row offsets are known to LLVM.
 SUB_STEPS = 64  # steps of noise generated at a time: 64 x 16 lanes x 8 B = 8 KiB, in L1
@@ -126,6 +134,32 @@ def road_update(z, xi, phi, q):
     return phi * z + q * xi
 
 
+@jit(inline="always")
+def table_value(tables, base, n, s0, inv_ds, s):
+    """Linear interpolation of the uniform table ``tables[base : base + n]`` (first sample at ``s0`` [m],
+    spacing ``1 / inv_ds`` [m]) at distance ``s`` [m]; held at the end values outside the table."""
+    u = min(max((s - s0) * inv_ds, 0.0), n - 1.0)
+    j = min(int(u), int(n) - 2)
+    f = u - j
+    a = tables[base + j]
+    return a + f * (tables[base + j + 1] - a)
+
+
+@jit(inline="always")
+def deterministic_road(tables, prm, offset, t):
+    """Profile (at ``offset + v t``) plus obstacle (at ``v t``) [m] at time ``t`` [s] (SPEC §6)."""
+    s = prm[P_SPEED] * t
+    profile = table_value(tables, int(prm[P_PROF_BASE]), prm[P_PROF_N], prm[P_PROF_S0], prm[P_PROF_INV_DS], offset + s)
+    return profile + table_value(tables, int(prm[P_OBS_BASE]), prm[P_OBS_N], prm[P_OBS_S0], prm[P_OBS_INV_DS], s)
+
+
+@jit
+def deterministic_road_series(tables, prm, offset, dt, out):
+    """:func:`deterministic_road` at ``t = k dt`` for ``k = 0 .. out.size - 1`` (for traces and tests)."""
+    for k in range(out.size):
+        out[k] = deterministic_road(tables, prm, offset, k * dt)
+
+
 @jit
 def road_recursion(z, xi, phi, q):
     """Road heights ``z[1:]`` from ``z[0]`` and innovations ``xi`` (same arithmetic as the batch)."""
@@ -155,7 +189,7 @@ def _section(lane, coef, j, l, x):
 
 
 @jit(inline="always")
-def _advance_group(lane, xi, accel, prm, first_step, n_steps, warmup_steps, dt):
+def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
     """Advance the ``LANES`` trajectories of one group of one point by ``n_steps``.
 
     ``lane`` is the group's ``[N_WORK, LANES]`` block of the work array,
@@ -183,10 +217,13 @@ def _advance_group(lane, xi, accel, prm, first_step, n_steps, warmup_steps, dt):
         for l in range(LANES):
             zr0 = lane[W_ZR * LANES + l]
             zr1 = road_update(zr0, xi[k * LANES + l], phi, q)
+            det1 = dets[k * LANES + l]
+            tot0 = zr0 + lane[W_DET * LANES + l]  # random + deterministic road, at the step start and end
+            tot1 = zr1 + det1
             zs, vs, zu, vu, f, collapsed = rk4_step(
                 lane[W_ZS * LANES + l], lane[W_VS * LANES + l],
                 lane[W_ZU * LANES + l], lane[W_VU * LANES + l],
-                lane[W_F * LANES + l], zr0, 0.5 * (zr0 + zr1), zr1,
+                lane[W_F * LANES + l], tot0, 0.5 * (tot0 + tot1), tot1,
                 dt, inv_ms, inv_mu, kt, floor, fp,
             )
             st = lane[W_STATUS * LANES + l]
@@ -201,12 +238,13 @@ def _advance_group(lane, xi, accel, prm, first_step, n_steps, warmup_steps, dt):
             lane[W_VU * LANES + l] = vu if alive else 0.0
             lane[W_F * LANES + l] = f if alive else 0.0
             lane[W_ZR * LANES + l] = zr1
+            lane[W_DET * LANES + l] = det1
             lane[W_STATUS * LANES + l] = st
             use = alive and sampled
             a_s = f * inv_ms
             accel[k * LANES + l] = a_s if alive else 0.0
             x = zu - zs
-            d = zu - zr1
+            d = zu - tot1
             ax = abs(x)
             i = W_BA2 * LANES + l
             lane[i] = lane[i] + (a_s * a_s if use else 0.0)
@@ -264,8 +302,38 @@ def _comfort_group(lane, accel, prm, first_step, n_steps, warmup_steps):
             lane[i] = lane[i] + (ap * ap if sampled else 0.0)
 
 
+@jit(inline="always")
+def _fill_deterministic(dets, lane, prm, tables, first_step, n_steps, dt):
+    """The deterministic road at the step ends of a sub-block, ``dets[n_steps, LANES]`` (SPEC §6).
+
+    A loop of its own: its table lookups are gathers, which would keep LLVM from vectorising
+    the RK4 loop if they were in it; the RK4 loop then reads ``dets`` like the noise.
+    """
+    v = prm[P_SPEED]
+    prof_base, prof_n, prof_s0, prof_inv = int(prm[P_PROF_BASE]), prm[P_PROF_N], prm[P_PROF_S0], prm[P_PROF_INV_DS]
+    obs_base, obs_n, obs_s0, obs_inv = int(prm[P_OBS_BASE]), prm[P_OBS_N], prm[P_OBS_S0], prm[P_OBS_INV_DS]
+    for k in range(n_steps):
+        s1 = v * ((first_step + k + 1) * dt)  # distance travelled at the step end
+        obstacle = table_value(tables, obs_base, obs_n, obs_s0, obs_inv, s1)  # the same for every lane
+        for l in range(LANES):
+            profile = table_value(tables, prof_base, prof_n, prof_s0, prof_inv, lane[W_OFFSET * LANES + l] + s1)
+            dets[k * LANES + l] = profile + obstacle
+
+
+@jit(inline="always")
+def _shock_group(lane, accel, prm, first_step, n_steps, warmup_steps):
+    """peak_accel: the largest |body acceleration| after the low-pass of section 6 (SPEC §6), for every run."""
+    c6 = _coefficients(prm, 6)
+    for k in range(n_steps):
+        sampled = first_step + k >= warmup_steps
+        for l in range(LANES):
+            y = abs(_section(lane, c6, 6, l, accel[k * LANES + l]))
+            i = W_SHOCKPEAK * LANES + l
+            lane[i] = y if (sampled and y > lane[i]) else lane[i]
+
+
 @jit
-def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort):
+def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets):
     """Advance every trajectory of a batch by ``n_steps`` steps, in place.
 
     Parameters
@@ -288,6 +356,8 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
     normals : float64[NORMALS_SCRATCH], scratch for one group's innovations
     accel : float64[SUB_STEPS * LANES], scratch for one group's body accelerations
     comfort : run the ISO 2631-1 W_k and absorbed-power filters (a second, short loop)
+    tables : float64[...], the deterministic road tables of every point (``P_PROF_*``, ``P_OBS_*`` index them)
+    dets : float64[SUB_STEPS * LANES], scratch for one group's deterministic road at the step ends
 
     The innovations of ``SUB_STEPS`` steps of a group are generated once
     into the L1-resident scratch and then used by every point.
@@ -310,7 +380,13 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
                 b0 = (p * n_groups + g) * (N_WORK * LANES)
                 lane = work[b0 : b0 + N_WORK * LANES]
                 acc = accel[: count * LANES]
-                _advance_group(lane, xi, acc, params[p], k, count, warmup_steps, dt)
+                det = dets[: count * LANES]
+                if params[p, P_PROF_N] > 2.0 or params[p, P_OBS_N] > 2.0:
+                    _fill_deterministic(det, lane, params[p], tables, k, count, dt)
+                else:
+                    det[:] = 0.0
+                _advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
+                _shock_group(lane, acc, params[p], k, count, warmup_steps)
                 if comfort:
                     _comfort_group(lane, acc, params[p], k, count, warmup_steps)
             k += count

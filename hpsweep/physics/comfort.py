@@ -67,6 +67,17 @@ def absorbed_power_sections():
     )
 
 
+def shock_lowpass_sections(cutoff_hz: float):
+    """Second-order Butterworth low-pass at ``cutoff_hz`` [Hz] for ``peak_accel`` (SPEC §6), prewarped at its corner.
+
+    Shock criteria for obstacle crossing (e.g. 2.5 g at the driver, NATO Reference Mobility Model practice) are
+    read from the acceleration low-passed at about 30 Hz, which removes the structural ringing a rigid-body
+    model does not have anyway and the one-step spikes of a point contact.
+    """
+    w = _w(cutoff_hz)
+    return (((1.0, 0.0, 0.0), (1.0, math.sqrt(2.0) / w, 1.0 / w**2), cutoff_hz),)
+
+
 def analogue_response(sections, f):
     """Complex response of a cascade of analogue sections at frequency ``f`` [Hz]."""
     s = 2j * np.pi * np.asarray(f, dtype=float)

@@ -123,3 +123,47 @@ def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion, path) -> N
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_road_fit(fit, path, title: str) -> None:
+    """Spatial PSD of a profile with its ISO 8608 fit and the A-H class bands (geometric means, w = 2)."""
+    from ..physics.profile import CLASS_LETTERS
+    from ..physics.road import ISO_8608_ROUGHNESS, REFERENCE_WAVENUMBER
+
+    n = fit.wavenumber[1:]
+    fig, ax = plt.subplots(figsize=(7, 4.6), constrained_layout=True)
+    ax.loglog(n, fit.psd[1:], lw=0.8, color="k", label="profile (Welch)")
+    band = np.geomspace(*fit.band, 50)
+    ax.loglog(band, fit.roughness * (band / REFERENCE_WAVENUMBER) ** -fit.waviness, "r-", lw=2,
+              label=f"fit: G_d(n0) = {fit.roughness:.3g} m³, w = {fit.waviness:.2f} -> class {fit.iso_class}")
+    lines = np.geomspace(n.min(), n.max(), 50)
+    for k, letter in enumerate(CLASS_LETTERS):
+        upper = 32e-6 * 4.0**k  # band limits at the geometric mean between neighbouring classes
+        ax.fill_between(lines, upper / 4 * (lines / REFERENCE_WAVENUMBER) ** -2, upper * (lines / REFERENCE_WAVENUMBER) ** -2,
+                        color=plt.cm.viridis(k / 7), alpha=0.12, lw=0)
+        ax.text(lines[-1], ISO_8608_ROUGHNESS[letter] * (lines[-1] / REFERENCE_WAVENUMBER) ** -2, f" {letter}", fontsize=8,
+                va="center")
+    ax.set_xlabel("spatial frequency n [cycles/m]")
+    ax.set_ylabel("displacement PSD G_d(n) [m³]")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_limit_curve(limits: pd.DataFrame, column: str, criterion, path) -> None:
+    """The limiting speed against one swept parameter (e.g. the shock curve: speed against obstacle height)."""
+    found = limits[limits["status"] == "found"]
+    fig, ax = plt.subplots(figsize=(6, 4.2), constrained_layout=True)
+    ax.plot(found[column], found["limit_speed"] * 3.6, "o-", label=f"{criterion.name} = {criterion.value:g} {criterion.unit}")
+    above = limits[limits["status"] == "above"]
+    if len(above):
+        ax.plot(above[column], np.zeros(len(above)), "^", color="0.5", label="not reached in the search range")
+    ax.set_xlabel(column)
+    ax.set_ylabel("limiting speed [km/h]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Limiting speed against {column}", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

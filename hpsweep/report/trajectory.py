@@ -12,7 +12,7 @@ import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
 from ..engine import simulate_history  # noqa: E402
-from .psd import welch_psd  # noqa: E402
+from ..physics.psd import welch_psd  # noqa: E402
 
 TRACE_UNITS = {"t": "s", "z_s": "m", "z_u": "m", "z_r": "m", "x": "m", "v": "m/s", "a_s": "m/s^2", "a_u": "m/s^2",
                "spring_force": "N", "damper_force": "N", "tyre_force": "N",

@@ -6,6 +6,7 @@ the value and what is allowed; the CLI prints it and exits with status 2.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import itertools
@@ -49,14 +50,16 @@ def _did_you_mean(word: str, options) -> str:
 def _check_type(file: str, key: str, value, kind: str):
     ok = {
         "float": isinstance(value, (int, float)) and not isinstance(value, bool),
+        "offset": value == "random" or (isinstance(value, (int, float)) and not isinstance(value, bool)),
         "int": isinstance(value, int) and not isinstance(value, bool),
         "str": isinstance(value, str),
         "bool": isinstance(value, bool),
     }[kind]
     if not ok:
-        want = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false"}[kind]
+        want = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false",
+                "offset": '"random" or a number'}[kind]
         raise SweepError(f"{file}: {key} = {value!r}: must be {want}")
-    return float(value) if kind == "float" else value
+    return float(value) if kind == "float" or (kind == "offset" and value != "random") else value
 
 
 @dataclass(frozen=True)
@@ -148,6 +151,7 @@ class Sweep:
     spring: SpringStudy = SpringStudy()  # [spring]: used by `hpsweep spring` only, not part of the hash
     orifices: DampingGeometry | None = None  # [model.orifices]: damping from geometry
     orifices_table: dict | None = None  # ... as given (resolved TOML, hash)
+    profiles: dict | None = None  # measured profile path -> sha256 of its bytes (part of the hash)
     warnings: tuple[str, ...] = ()  # non-fatal remarks for the user (e.g. Reynolds number range)
 
     def base_model(self) -> Model:
@@ -170,6 +174,8 @@ class Sweep:
         }
         if self.orifices_table is not None:
             out["model_orifices"] = self.orifices_table
+        if self.profiles:
+            out["profiles"] = self.profiles
         return out
 
     def resolved_toml(self) -> str:
@@ -349,6 +355,9 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
             sections["run"][key] = _check_type(f"{file} (command line)", f"run.{key}", value, FIELD_TYPES["run"][key])
 
     given_overrides = {k for k, v in overrides.items() if v is not None}
+    base_dir = Path(file).parent
+    if "profile" in sections["road"]:
+        sections["road"]["profile"] = _resolve_profile(base_dir, sections["road"]["profile"])
     grid_table = data.get("grid", {})
     if not isinstance(grid_table, dict):
         raise SweepError(f"{file}: grid = {grid_table!r}: must be a [grid] table of \"section.key\" = [values]")
@@ -372,6 +381,8 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         if not isinstance(values, list) or not values:
             raise SweepError(f"{file}: grid.{key} = {values!r}: must be a non-empty list of values")
         grid[key] = [_check_type(file, f"grid.{key}[{i}]", v, FIELD_TYPES[section][name_]) for i, v in enumerate(values)]
+        if key == "road.profile":
+            grid[key] = [_resolve_profile(base_dir, v) for v in grid[key]]
         if len(set(grid[key])) != len(grid[key]):  # as numbers: 0.0 == -0.0, 1 == 1.0
             raise SweepError(f"{file}: grid.{key} = {values!r}: values must be distinct")
 
@@ -388,12 +399,15 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                 # Giving one of a pair of alternatives replaces the default of the other.
                 if "roughness" in kwargs and "iso_class" not in kwargs:
                     kwargs["iso_class"] = None
+                # A profile or an obstacle switches the random road off unless it is given too (SPEC §6).
+                if ("profile" in kwargs or "obstacle" in kwargs) and "iso_class" not in kwargs and "roughness" not in kwargs:
+                    kwargs["iso_class"] = None
                 if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
                     kwargs["cutoff_frequency"] = None
             try:
                 objs[section] = cls(**kwargs)
                 if section == "run":
-                    check_time_step(objs["model"], objs["run"].dt)
+                    check_time_step(objs["model"], objs["run"].dt, shock_cutoff=objs["run"].shock_cutoff)
             except ParameterError as e:
                 where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
                 source = "grid." + e.key if e.key in chosen else e.key
@@ -406,9 +420,14 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                                      "line]") from None
                 raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")) from None
         points.append(Point(index, {k.split(".", 1)[1]: v for k, v in chosen.items()}, objs["model"], objs["road"], objs["run"]))
+    profiles = _check_profiles(file, points)
+    warnings = ()
+    if not any(p.road.random for p in points) and points[0].run.seeds != 1:
+        warnings += (f"{file}: the road is deterministic (no random road, no random profile offset): one trajectory "
+                     f"per point; run.seeds = {points[0].run.seeds} is not used",)
+        points = [dataclasses.replace(p, run=p.run.replace(seeds=1)) for p in points]
     run = points[0].run
     spring = _parse_spring(file, data.get("spring", {}))
-    warnings = ()
     if geometry is not None:
         areas = sorted({p.model.piston_area for p in points})
         warnings = tuple(f"{file}: model.orifices: {problem}" for a in areas
@@ -419,4 +438,36 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                      "weighting (corners up to 100 Hz) is then only approximate; use a smaller dt for the comfort metrics "
                      "or run.comfort = false",)
     return Sweep(file, name, title, sections, grid, tuple(points), run.seeds, run.seed, spring, geometry,
-                 geometry_table, warnings)
+                 geometry_table, profiles, warnings)
+
+
+def _resolve_profile(base_dir: Path, value: str) -> str:
+    """A profile path relative to the sweep file's folder, made absolute (the resolved sweep must not depend on cwd)."""
+    path = Path(value).expanduser()
+    return str(path if path.is_absolute() else (base_dir / path).resolve())
+
+
+def _check_profiles(file: str, points) -> dict:
+    """Read every profile once (exit 2 naming file and row when malformed) and check each run fits on it."""
+    from ..physics.profile import ProfileError, read_profile
+
+    read, hashes = {}, {}
+    for p in points:
+        road, run = p.road, p.run
+        if road.profile is None:
+            continue
+        if road.profile not in read:
+            try:
+                read[road.profile] = read_profile(road.profile)
+            except ProfileError as e:
+                raise SweepError(f"{file}: road.profile: {e}") from None
+            hashes[road.profile] = read[road.profile].sha256
+        profile = read[road.profile]
+        needed = road.speed * run.duration + road.contact_length
+        start = 0.0 if road.profile_offset == "random" else float(road.profile_offset)
+        if start + needed > profile.length:
+            where = f" [at grid point {p.index}]" if p.values else ""
+            raise SweepError(f"{file}: road.profile = {road.profile!r} is {profile.length:.1f} m long; the run needs "
+                             f"{start + needed:.1f} m (offset {start:g} m + speed x duration {road.speed * run.duration:.1f} m "
+                             f"+ contact length {road.contact_length:g} m){where}")
+    return hashes

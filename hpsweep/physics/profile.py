@@ -1,0 +1,228 @@
+"""Deterministic road inputs (SPEC §6): measured profiles, discrete obstacles, tyre enveloping, ISO 8608 fits.
+
+A measured profile is a table ``distance, elevation`` [m]. Obstacles are analytic
+shapes placed at a distance along the road. The tyre's enveloping is a moving
+average of the elevation over the contact length (a point contact follows every
+sharp edge exactly, so it overstates obstacle shocks: a real tyre bridges them).
+
+The spatial PSD is estimated by Welch's method and fitted with ISO 8608 §5,
+``G_d(n) = G_d(n0) (n / n0)^-w`` with ``n0 = 0.1 cycles/m``, over the band where
+the fit is defined.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ParameterError
+from .._numba import jit
+from .psd import welch_psd
+from .road import ISO_8608_ROUGHNESS, REFERENCE_WAVENUMBER
+
+OBSTACLES = ("half_round", "step", "cosine_bump")
+ISO_FIT_BAND = (0.011, 2.83)  # [cycles/m] ISO 8608's spatial frequency range of the fit
+CLASS_LETTERS = "ABCDEFGH"
+
+
+class ProfileError(ValueError):
+    """A malformed profile file; the message names the file and the row."""
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A measured road profile on a uniform grid (resampled linearly if the file's spacing varies)."""
+
+    path: str
+    distance: np.ndarray  # [m], increasing, uniform
+    elevation: np.ndarray  # [m]
+    sha256: str  # of the file's bytes: results of a changed file are not resumed
+
+    @property
+    def length(self) -> float:
+        return float(self.distance[-1] - self.distance[0])
+
+    @property
+    def spacing(self) -> float:
+        return float(self.distance[1] - self.distance[0])
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_profile(path: str | Path) -> Profile:
+    """Read a ``distance,elevation`` CSV (header required) or a Parquet file with those columns.
+
+    Raises :class:`ProfileError` naming the file and, where it applies, the 1-based data row:
+    missing columns, non-numeric or NaN values, non-increasing distance, fewer than 2 rows.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ProfileError(f"{path}: no such profile file")
+    try:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(path)
+            names = table.column_names
+            missing = [c for c in ("distance", "elevation") if c not in names]
+            if missing:
+                raise ProfileError(f"{path}: missing column(s) {', '.join(missing)}; found {', '.join(names) or 'none'}")
+            d = np.asarray(table.column("distance").to_numpy(zero_copy_only=False), dtype=float)
+            z = np.asarray(table.column("elevation").to_numpy(zero_copy_only=False), dtype=float)
+        else:
+            d, z = _read_csv(path)
+    except ProfileError:
+        raise
+    except Exception as e:  # not a table at all
+        raise ProfileError(f"{path}: not a readable profile table ({type(e).__name__}: {e})") from None
+    for name, values in (("distance", d), ("elevation", z)):
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise ProfileError(f"{path}: row {bad[0] + 1}: {name} = {values[bad[0]]!r} is not a finite number")
+    if d.size < 2:
+        raise ProfileError(f"{path}: needs at least 2 rows, has {d.size}")
+    steps = np.diff(d)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        i = bad[0] + 1
+        raise ProfileError(f"{path}: row {i + 1}: distance {d[i]!r} does not increase (previous row: {d[i - 1]!r})")
+    spacing = float(np.median(steps))
+    if np.ptp(steps) > 1e-6 * spacing:  # resample onto a uniform grid at the median spacing
+        grid = d[0] + spacing * np.arange(int(math.floor((d[-1] - d[0]) / spacing)) + 1)
+        z, d = np.interp(grid, d, z), grid
+    return Profile(str(path), d, z, _file_hash(path))
+
+
+def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise ProfileError(f"{path}: not a UTF-8 text file (CSV with header distance,elevation, or Parquet)") from None
+    lines = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    if not lines:
+        raise ProfileError(f"{path}: empty; needs a header distance,elevation and rows")
+    header = [h.strip().lower() for h in lines[0].split(",")]
+    missing = [c for c in ("distance", "elevation") if c not in header]
+    if missing:
+        raise ProfileError(f"{path}: header {lines[0]!r} lacks column(s) {', '.join(missing)}; "
+                           "needs distance,elevation [m]")
+    i_d, i_z = header.index("distance"), header.index("elevation")
+    d, z = np.empty(len(lines) - 1), np.empty(len(lines) - 1)
+    for row, line in enumerate(lines[1:], start=1):
+        cells = line.split(",")
+        try:
+            d[row - 1], z[row - 1] = float(cells[i_d]), float(cells[i_z])
+        except (ValueError, IndexError):
+            raise ProfileError(f"{path}: row {row}: {line.strip()!r} is not two numbers distance,elevation") from None
+    return d, z
+
+
+def obstacle_elevation(s, shape: str, height: float, length: float):
+    """Elevation [m] of an obstacle at distance ``s`` [m] from its start (0 before it).
+
+    ``half_round``: a half cylinder of radius ``height`` (``2 height`` long);
+    ``step``: ``height`` from ``s = 0`` on; ``cosine_bump``: ``height (1 - cos(2 pi s / length)) / 2``
+    over ``0 <= s <= length``.
+    """
+    s = np.asarray(s, dtype=float)
+    if shape == "half_round":
+        r = height
+        inside = (s >= 0.0) & (s <= 2.0 * r)
+        return np.where(inside, np.sqrt(np.clip(r * r - (s - r) ** 2, 0.0, None)), 0.0)
+    if shape == "step":
+        return np.where(s >= 0.0, height, 0.0)
+    if shape == "cosine_bump":
+        inside = (s >= 0.0) & (s <= length)
+        return np.where(inside, 0.5 * height * (1.0 - np.cos(2.0 * math.pi * s / length)), 0.0)
+    raise ParameterError("road.obstacle", shape, f"must be one of {', '.join(OBSTACLES)}")
+
+
+def enveloped(z: np.ndarray, spacing: float, contact_length: float) -> np.ndarray:
+    """Moving average of ``z`` (uniform ``spacing`` [m]) over ``contact_length`` [m], centred (0: unchanged).
+
+    The average of the linear interpolant over [s - L/2, s + L/2], from the cumulative trapezoid
+    integral; near the ends the window is cut to the data.
+    """
+    if contact_length <= 0.0:
+        return z
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (z[1:] + z[:-1]) * spacing)])
+    s = np.arange(z.size) * spacing
+    lo = np.clip(s - 0.5 * contact_length, 0.0, s[-1])
+    hi = np.clip(s + 0.5 * contact_length, 0.0, s[-1])
+    integral = np.interp(hi, s, cum) - np.interp(lo, s, cum)
+    width = np.maximum(hi - lo, 1e-300)
+    return np.where(hi > lo, integral / width, z)
+
+
+# --- ISO 8608 fit --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RoadFit:
+    length: float  # [m]
+    spacing: float  # [m]
+    wavenumber: np.ndarray  # [cycles/m]
+    psd: np.ndarray  # [m³] (m² per cycle/m), one-sided
+    roughness: float  # fitted G_d(n0) [m³]
+    waviness: float  # fitted w [-]
+    band: tuple[float, float]  # [cycles/m] band of the fit
+    iso_class: str
+
+
+def iso_class_of(roughness: float) -> str:
+    """ISO 8608 class whose band holds ``G_d(n0)`` (bounds at the geometric means between classes)."""
+    for k, letter in enumerate(CLASS_LETTERS):
+        if roughness < 32e-6 * 4.0**k:
+            return letter
+    return CLASS_LETTERS[-1]
+
+
+def fit_iso_8608(distance, elevation, segment_length: float = 200.0) -> RoadFit:
+    """Welch PSD of a profile (Hann, 50 % overlap, segments of ``segment_length`` m) and its ISO 8608 fit.
+
+    The fit is least squares of ``log G`` on ``log n`` over the ISO band ∩ the resolved band
+    (above 2 cycles per segment, below a quarter of the sampling wavenumber).
+    """
+    d, z = np.asarray(distance, dtype=float), np.asarray(elevation, dtype=float)
+    spacing = float(d[1] - d[0])
+    nperseg = int(min(z.size, max(16, round(segment_length / spacing))))
+    n, g = welch_psd(z - z.mean(), 1.0 / spacing, nperseg=nperseg)
+    lo = max(ISO_FIT_BAND[0], 2.0 / (nperseg * spacing))
+    hi = min(ISO_FIT_BAND[1], 0.25 / spacing)
+    band = (n >= lo) & (n <= hi) & (g > 0)
+    if band.sum() < 3:
+        raise ProfileError(f"profile of {d[-1] - d[0]:.1f} m at {spacing:g} m spacing resolves too little of the "
+                           f"ISO 8608 band {ISO_FIT_BAND[0]}..{ISO_FIT_BAND[1]} cycles/m for a fit")
+    slope, intercept = np.polyfit(np.log(n[band] / REFERENCE_WAVENUMBER), np.log(g[band]), 1)
+    roughness = float(math.exp(intercept))
+    return RoadFit(float(d[-1] - d[0]), spacing, n, g, roughness, float(-slope), (lo, hi), iso_class_of(roughness))
+
+
+def synthetic_profile(iso_class: str, length: float, spacing: float = 0.05, seed: int = 0,
+                      cutoff_wavenumber: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """A profile with ISO 8608 class ``iso_class``'s PSD (w = 2 above ``cutoff_wavenumber``), exact AR(1) in distance.
+
+    The spatial form of SPEC §1.4: ``G_d(n) = G0 n0² / (n² + n00²)``, variance ``pi G0 n0² / (2 n00)``.
+    """
+    g0 = ISO_8608_ROUGHNESS[iso_class]
+    sigma = math.sqrt(math.pi * g0 * REFERENCE_WAVENUMBER**2 / (2.0 * cutoff_wavenumber))
+    phi = math.exp(-2.0 * math.pi * cutoff_wavenumber * spacing)
+    q = sigma * math.sqrt(-math.expm1(-4.0 * math.pi * cutoff_wavenumber * spacing))
+    count = int(round(length / spacing)) + 1
+    xi = np.random.default_rng(seed).standard_normal(count)
+    z = np.empty(count)
+    z[0] = sigma * xi[0]
+    _ar1(z, xi, phi, q)
+    return spacing * np.arange(count), z
+
+
+@jit
+def _ar1(z, xi, phi, q):
+    for k in range(1, z.size):
+        z[k] = phi * z[k - 1] + q * xi[k]
