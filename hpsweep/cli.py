@@ -60,8 +60,12 @@ def _warn(message: str):
     err_console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
 
 
-class Interrupted(Exception):
-    """SIGINT or SIGTERM arrived; carries the signal number."""
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived; carries the signal number.
+
+    A BaseException, like KeyboardInterrupt, so that no ``except Exception`` on the way (ours or a
+    library's) can swallow it or report it as a failure.
+    """
 
     def __init__(self, signum: int):
         super().__init__(signal.Signals(signum).name)

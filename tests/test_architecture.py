@@ -148,3 +148,26 @@ def test_committed_results_match_a_fresh_run():
     saved = pd.read_csv(folder / "_report" / "summary.csv")
     for column in ("ba_rms", "sws_rms", "dtd_rms", "ba_rms_ci", "n", "ok"):
         np.testing.assert_allclose(summary[column].to_numpy(float), saved[column].to_numpy(float), rtol=1e-12)
+
+
+def test_readme_key_table_lists_every_parameter_with_its_unit():
+    # The parameter registry (dataclass field metadata) and the README's key table must agree: every field of
+    # [model], [road] and [run] has a row, no row names a key that does not exist.
+    import re
+
+    from hpsweep.params import Model, Road, Run, parameter_info
+
+    text = (ROOT / "README.md").read_text()
+    table = text[text.index("### Sweep files"):text.index("### Results layout")]
+    listed = set()
+    for line in table.splitlines():
+        if not line.startswith("| `"):
+            continue
+        first_cell = line.split("|")[1]
+        section = None
+        for key in re.findall(r"`([\w.]+)`", first_cell):
+            if "." in key:
+                section, key = key.split(".", 1)
+            listed.add(f"{section}.{key}")
+    fields = {f"{s}.{k}" for s, cls in (("model", Model), ("road", Road), ("run", Run)) for k in parameter_info(cls)}
+    assert listed == fields, (sorted(fields - listed), sorted(listed - fields))

@@ -105,9 +105,12 @@ def test_kernel_forces_match_the_equations():
     model = Model(charge_pressure=3e6)
     hist, status = simulate_history(model, Road(iso_class="E"), Run(duration=5.0, warmup=1.0), seed=1)
     assert status == "ok"
-    gas = gas_spring_force(hist.x, model.weight, model.area_ratio, model.gas_height, 1.4) - model.weight
+    # Eq. (6) and SPEC §1.2 transcribed here with numpy's power, independently of hpsweep.physics.strut.
+    u = 1.0 - model.area_ratio * hist.x.to_numpy() / model.gas_height
+    gas = model.weight * u**-1.4 - model.weight
     np.testing.assert_allclose(hist.spring_force, gas, rtol=1e-13, atol=1e-13 * model.weight)
-    damper = damper_force(hist.v, model.compression_coefficient, model.rebound_coefficient)
+    v = hist.v.to_numpy()
+    damper = np.where(v >= 0, model.rebound_coefficient, -model.compression_coefficient) * np.abs(v) ** 1.75
     np.testing.assert_allclose(hist.damper_force, damper, rtol=1e-13, atol=1e-9)
     # Newton: m_s a_s = F_spring - F_d.
     np.testing.assert_allclose(model.sprung_mass * hist.a_s, hist.spring_force - hist.damper_force, rtol=1e-12, atol=1e-8)

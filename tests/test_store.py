@@ -1,5 +1,6 @@
 """The results store cannot be fooled, and the process tree always ends cleanly (hostile but ordinary actions)."""
 
+import contextlib
 import http.server
 import json
 import os
@@ -49,6 +50,24 @@ def start(*args) -> subprocess.Popen:
     """The CLI in its own process group (cleaned up by the caller)."""
     return subprocess.Popen([sys.executable, "-m", "hpsweep", *map(str, args)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+@contextlib.contextmanager
+def process_group(*args):
+    """The CLI started in its own process group, which is SIGKILLed on the way out whatever happened."""
+    proc = start(*args)
+    try:
+        yield proc
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def assert_group_ends(pgid: int, timeout: float) -> None:
+    deadline = time.time() + timeout
+    while group_alive(pgid) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not group_alive(pgid)
 
 
 def group_alive(pgid: int) -> list[int]:
@@ -180,17 +199,13 @@ def test_two_concurrent_sweeps_into_one_folder(tmp_path):
     a = write(tmp_path, LONG, "a.toml")
     b = write(tmp_path, LONG.replace("4.0e6", "3.0e6"), "b.toml")
     out = tmp_path / "shared"
-    first = start("grid", a, "--out", out, "--workers", "1")
-    try:
+    with process_group("grid", a, "--out", out, "--workers", "1") as first:
         wait_for_parts(out, 1)
         t = time.time()
         second = cli("grid", b, "--out", out, "--force", "--workers", "1")
         assert second.returncode == 2 and time.time() - t < 15
         assert f"pid {first.pid}" in second.stderr and "Traceback" not in second.stderr
         assert first.wait(timeout=300) == 0
-    finally:
-        if first.poll() is None:
-            os.killpg(first.pid, signal.SIGKILL)
     rows = read_results(out)
     assert len(rows) == 2 * 2048 and set(rows.charge_pressure) == {7e6, 4e6}
     assert not rows.duplicated(["point", "seed"]).any()
@@ -272,8 +287,7 @@ def test_workers_means_the_same_everywhere(tmp_path):
 def test_interrupts_end_the_whole_process_tree(tmp_path, how):
     path = write(tmp_path, LONG)
     out = tmp_path / "out"
-    proc = start("grid", path, "--out", out, "--workers", "2")
-    try:
+    with process_group("grid", path, "--out", out, "--workers", "2") as proc:
         wait_for_parts(out, 1)
         if how == "double-ctrl-c":
             os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C reaches the whole group
@@ -288,13 +302,7 @@ def test_interrupts_end_the_whole_process_tree(tmp_path, how):
         assert "Traceback" not in err and "Exception ignored" not in err
         if how != "double-ctrl-c":
             assert "run the same command again" in err
-        deadline = time.time() + 10
-        while group_alive(proc.pid) and time.time() < deadline:
-            time.sleep(0.1)
-        assert not group_alive(proc.pid)
-    finally:
-        with __import__("contextlib").suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
+        assert_group_ends(proc.pid, 10)
     # What was saved is kept and a re-run completes it, bit-identical to an uninterrupted run.
     assert cli("grid", path, "--out", out, "--workers", "2").returncode == 0
     fresh = run_sweep(load_sweep(path), tmp_path / "fresh", workers=2)
@@ -304,8 +312,7 @@ def test_interrupts_end_the_whole_process_tree(tmp_path, how):
 def test_sigkill_of_the_parent_leaves_no_orphan_worker(tmp_path):
     path = write(tmp_path, LONG)
     out = tmp_path / "out"
-    proc = start("grid", path, "--out", out, "--workers", "2")
-    try:
+    with process_group("grid", path, "--out", out, "--workers", "2") as proc:
         wait_for_parts(out, 1)
         workers = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
         assert workers
@@ -316,9 +323,6 @@ def test_sigkill_of_the_parent_leaves_no_orphan_worker(tmp_path):
                 and time.time() < deadline:
             time.sleep(0.1)
         assert not any(psutil.pid_exists(w) and psutil.Process(w).status() != psutil.STATUS_ZOMBIE for w in workers)
-    finally:
-        with __import__("contextlib").suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
 
 
 # --- Dask scheduler checks -----------------------------------------------------------------------------------
@@ -351,17 +355,22 @@ def test_ctrl_c_on_a_dask_run_is_quiet(tmp_path):
     pytest.importorskip("dask.distributed")
     path = write(tmp_path, LONG)
     out = tmp_path / "out"
-    proc = start("grid", path, "--out", out, "--executor", "dask", "--workers", "2")
-    try:
+    with process_group("grid", path, "--out", out, "--executor", "dask", "--workers", "2") as proc:
         wait_for_parts(out, 1)
         os.killpg(proc.pid, signal.SIGINT)  # reaches the client and the cluster's worker processes alike
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 130, err
         assert "Traceback" not in err and "run the same command again" in err
-        deadline = time.time() + 15
-        while group_alive(proc.pid) and time.time() < deadline:
-            time.sleep(0.2)
-        assert not group_alive(proc.pid)
-    finally:
-        with __import__("contextlib").suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
+        assert_group_ends(proc.pid, 15)
+
+
+@pytest.mark.parametrize("delay", [0.15, 0.4, 0.8])
+def test_ctrl_c_while_starting_prints_no_traceback(tmp_path, delay):
+    # Interpreter start-up, the imports, loading the kernel: an interrupt at any moment is one quiet line.
+    path = write(tmp_path, LONG)
+    with process_group("grid", path, "--out", tmp_path / "o", "--workers", "1") as proc:
+        time.sleep(delay)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "interrupted" in err

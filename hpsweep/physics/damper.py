@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 BLASIUS_EXPONENT = 1.75
 """Velocity exponent of turbulent (Blasius) orifice flow, eq. (9) [-]."""
 
@@ -22,7 +20,8 @@ def damper_force(velocity, c_compression, c_rebound):
 
     Returns
     -------
-    F_d [N]
+    F_d [N]. A numpy wrapper of :func:`hpsweep.physics.strut.blasius_damper_force`, the kernels' law.
     """
-    v = np.asarray(velocity, dtype=float)
-    return np.where(v >= 0.0, c_rebound, -c_compression) * np.abs(v) ** BLASIUS_EXPONENT
+    from .strut import damper_force_array
+
+    return damper_force_array(velocity, c_rebound, c_compression)

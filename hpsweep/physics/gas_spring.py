@@ -56,6 +56,10 @@ def top_out_deflection(charge_gas_height, gas_height, area_ratio):
 def gas_spring_force(deflection, weight, area_ratio, gas_height, polytropic_exponent):
     """Gas-spring force ``F = W / (1 - a x / H0)^r`` (eq. 6, sign as in SPEC §1.1).
 
+    A numpy wrapper of :func:`hpsweep.physics.strut.gas_force_deviation`, the one
+    implementation of the law (the kernels call it too), without the physical strut's
+    top-out (SPEC §4.1).
+
     Parameters
     ----------
     deflection : suspension deflection x [m], compression positive
@@ -68,9 +72,9 @@ def gas_spring_force(deflection, weight, area_ratio, gas_height, polytropic_expo
     -------
     F_gas [N]; ``inf`` where the gas volume has collapsed (1 - a x/H0 <= 0).
     """
-    u = 1.0 - area_ratio * np.asarray(deflection, dtype=float) / gas_height
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(u > 0.0, weight * np.power(np.where(u > 0, u, 1.0), -polytropic_exponent), np.inf)
+    from .strut import gas_force_array
+
+    return gas_force_array(deflection, weight, area_ratio / gas_height, -polytropic_exponent)
 
 
 def gas_spring_stiffness(deflection, weight, area_ratio, gas_height, polytropic_exponent):

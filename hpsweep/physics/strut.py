@@ -86,6 +86,37 @@ def tyre_force_deviation(d, kt, floor):
 
 
 @jit
+def _gas_force_loop(x, w, alpha, neg_r, out):
+    for i in range(x.size):
+        deviation, collapsed = gas_force_deviation(x[i], w, alpha, neg_r, math.inf, -math.inf, 0.0)
+        out[i] = math.inf if collapsed else w + deviation
+
+
+@jit
+def _damper_force_loop(v, c_reb, c_com, out):
+    for i in range(v.size):
+        out[i] = blasius_damper_force(v[i], c_reb, c_com)
+
+
+def _elementwise(loop, values, *args):
+    x = np.asarray(values, dtype=float)
+    flat = np.ascontiguousarray(x).ravel()
+    out = np.empty_like(flat)
+    loop(flat, *args, out)
+    return out.reshape(x.shape) if x.shape else float(out[0])
+
+
+def gas_force_array(deflection, weight, alpha, neg_r):
+    """``W + (F_gas - W)`` of :func:`gas_force_deviation` over an array, ``inf`` where the gas collapsed [N]."""
+    return _elementwise(_gas_force_loop, deflection, float(weight), float(alpha), float(neg_r))
+
+
+def damper_force_array(velocity, c_reb, c_com):
+    """:func:`blasius_damper_force` over an array [N]."""
+    return _elementwise(_damper_force_loop, velocity, float(c_reb), float(c_com))
+
+
+@jit
 def _strut_force_loop(x, v, sp, spring, damper, collapsed):
     for i in range(x.size):
         spring[i], damper[i], collapsed[i] = strut_forces(x[i], v[i], sp)
