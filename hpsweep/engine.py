@@ -156,11 +156,11 @@ def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, s
     # Padding lanes get key (0, 0): a valid stream whose results are discarded.
     keys = np.zeros((width, 2), dtype=np.uint64)
     keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
-    keys = np.ascontiguousarray(keys.reshape(n_groups, kernel.LANES, 2).transpose(0, 2, 1)).reshape(-1)
+    keys = kernel.group_keys(keys)
     z0 = np.empty((n_groups, 4 * kernel.LANES))
     for g in range(n_groups):
         fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
-    work = np.zeros((n_points, n_groups, kernel.N_WORK, kernel.LANES))
+    work = kernel.new_work(n_points, n_groups)
     zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
     work[:, :, kernel.W_ZR, :] = zr0
     # Normal 1 of each stream, as a uniform, places the trajectory on a measured profile (the same at every point).
@@ -184,7 +184,7 @@ def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, s
         steps = min(block_steps, run.n_steps - step)
         kernel.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort,
                              tables, dets)
-    rows = work.transpose(2, 0, 1, 3).reshape(kernel.N_WORK, n_points, width)[:, :, :n_seeds]
+    rows = kernel.work_rows(work, n_seeds)
     out = reduce_accumulators(rows, run)
     status = rows[kernel.W_STATUS].astype(np.int8)
     failed = status != kernel.OK

@@ -128,6 +128,23 @@ def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp
     return zs_n, vs_n, zu_n, vu_n, f_n, c2 | c3 | c4 | c5
 
 
+def new_work(n_points: int, n_groups: int) -> np.ndarray:
+    """A zeroed work array ``[P, G, N_WORK, LANES]`` (pass its flat view to :func:`advance_block`)."""
+    return np.zeros((n_points, n_groups, N_WORK, LANES))
+
+
+def work_rows(work: np.ndarray, n_seeds: int) -> np.ndarray:
+    """The work array as ``[N_WORK, P, seeds]``: row ``W_*`` of every trajectory, padding lanes dropped."""
+    n_points, n_groups = work.shape[:2]
+    return work.transpose(2, 0, 1, 3).reshape(N_WORK, n_points, n_groups * LANES)[:, :, :n_seeds]
+
+
+def group_keys(keys: np.ndarray) -> np.ndarray:
+    """Noise keys ``[seeds, 2]`` (padded to whole groups) in the kernel's flat ``[G, 2, LANES]`` order."""
+    n_groups = keys.shape[0] // LANES
+    return np.ascontiguousarray(keys.reshape(n_groups, LANES, 2).transpose(0, 2, 1)).reshape(-1)
+
+
 @jit(inline="always")
 def road_update(z, xi, phi, q):
     """Exact update of the road process over one step (SPEC §1.4)."""
