@@ -14,21 +14,20 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine.RESULTS_VERSION)
 from .core import kernel
 from .core.filters import discretise
 from .core.noise import FIRST_STEP_NORMAL, fill_normals, stream_keys, trajectory_normals
 from .metrics import COMFORT_METRICS, METRIC_NAMES, METRICS
 from .params import Model, Road, Run, check_time_step
-from .physics.comfort import absorbed_power_sections, wk_sections
-from .physics.road import road_update_coefficients
-from .physics.comfort import shock_lowpass_sections
+from .physics.comfort import absorbed_power_sections, shock_lowpass_sections, wk_sections
 from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
+from .physics.road import road_update_coefficients
 from .physics.strut import N_STRUT_COEFFICIENTS, strut_coefficients
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
     import pandas as pd
 
-from ._version import RESULTS_VERSION  # noqa: E402,F401 (re-exported: hpsweep.engine.RESULTS_VERSION)
 STATUS_NAMES = kernel.STATUS_NAMES
 BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on noise-block boundaries
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import hashlib
 import itertools
 import json
@@ -197,7 +198,7 @@ class Sweep:
         blob = json.dumps(self.resolved(), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
-    @property
+    @functools.cached_property  # computed once per sweep (works on a frozen dataclass: it bypasses __setattr__)
     def plan(self) -> "ChunkPlan":
         """The chunk plan: points sharing a run, in groups of :data:`POINTS_PER_CHUNK`, x seed blocks."""
         groups: dict[Run, list[int]] = {}
