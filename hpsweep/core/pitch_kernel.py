@@ -1,0 +1,246 @@
+"""Fixed-step RK4 for the bounce-and-pitch vehicle (SPEC §5), batched across trajectories like the quarter car.
+
+States per lane: body heave ``z`` and pitch ``th`` (nose up) with their rates, and per axle
+``z_u, ż_u`` (up to :data:`MAX_AXLES`; an unused axle has zero coefficients and stays at rest).
+Axle ``a`` at ``x_a`` (forward positive) has the strut of :mod:`hpsweep.physics.strut` between
+the body point ``z + x_a th`` and its wheel, and reads the front axle's road delayed by
+``D_a`` steps (``tau_a / dt``), linearly interpolated from a per-lane ring buffer of the front
+road (``hist``), also inside the RK4 stages. The axle loop is written out: a constant-trip
+inner loop would become the innermost loop and stop LLVM from vectorising across lanes.
+
+Unit-free; :mod:`hpsweep.vehicle` packs and validates.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._numba import jit
+from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
+from .kernel import road_update
+from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
+
+MAX_AXLES = 3
+NS = N_STRUT_COEFFICIENTS
+
+# --- parameters of one point --------------------------------------------------------------------------------
+Q_INV_M, Q_INV_I, Q_DRIVER, Q_PHI, Q_Q, Q_SIGMA, Q_STROKE = range(7)
+Q_AXLE = 7  # per axle: x, 1/m_u, K_t, tyre floor, lift, delay [steps], then the strut coefficients
+AXLE_SIZE = 6 + NS
+N_PITCH_PARAM = Q_AXLE + MAX_AXLES * AXLE_SIZE
+
+# --- rows of the work array ---------------------------------------------------------------------------------
+R_Z, R_VZ, R_TH, R_VTH = range(4)
+R_ZU = 4  # z_u, ż_u of axle a at R_ZU + 2a, R_ZU + 2a + 1
+R_F = R_ZU + 2 * MAX_AXLES  # FSAL strut force of each axle
+R_ZR = R_F + MAX_AXLES  # front road (random part)
+R_BA2, R_PITCH2 = R_ZR + 1, R_ZR + 2  # sums of driver-seat acceleration², pitch acceleration²
+R_X2 = R_PITCH2 + 1  # per axle: sum x², sum dtd², max |x|, samples |x| > stroke, samples airborne
+R_DTD2 = R_X2 + MAX_AXLES
+R_PEAK = R_DTD2 + MAX_AXLES
+R_EXCEED = R_PEAK + MAX_AXLES
+R_LIFT = R_EXCEED + MAX_AXLES
+R_STATUS = R_LIFT + MAX_AXLES
+N_PITCH_WORK = R_STATUS + 1
+PRE_ROAD_BLOCK = 2**60  # noise block index of the front road before t = 0 (far from any run's steps)
+OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
+
+
+@jit(inline="always")
+def _sp(prm, a):
+    s = Q_AXLE + a * AXLE_SIZE + 6
+    return (prm[s], prm[s + 1], prm[s + 2], prm[s + 3], prm[s + 4], prm[s + 5], prm[s + 6], prm[s + 7], prm[s + 8],
+            prm[s + 9], prm[s + 10], prm[s + 11], prm[s + 12])
+
+
+@jit(inline="always")
+def _axle_force(z, vz, th, vth, zu, vu, x, sp):
+    """Strut force on the body at axle position ``x`` [N] (up), and the collapse flag."""
+    spring, damper, collapsed = strut_forces(zu - (z + x * th), (vz + x * vth) - vu, sp)
+    return spring - damper, collapsed
+
+
+@jit(inline="always")
+def _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2):
+    """Accelerations of heave, pitch and each wheel from the strut forces and the roads under each wheel."""
+    az = (f0 + f1 + f2) * inv_m
+    ath = (x0 * f0 + x1 * f1 + x2 * f2) * inv_i
+    a0 = (tyre_force_deviation(zu0 - r0, k0, fl0) - f0) * m0
+    a1 = (tyre_force_deviation(zu1 - r1, k1, fl1) - f1) * m1
+    a2 = (tyre_force_deviation(zu2 - r2, k2, fl2) - f2) * m2
+    return az, ath, a0, a1, a2
+
+
+@jit(inline="always")
+def _slots(position, n_hist):
+    """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""
+    i0 = int(math.floor(position))
+    return (i0 % n_hist) * LANES, ((i0 + 1) % n_hist) * LANES, position - i0
+
+
+@jit
+def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals):
+    """Advance every trajectory of a pitch-plane batch by ``n_steps``, in place.
+
+    work : float64[P * G * N_PITCH_WORK * LANES]; hist : float64[P * G * n_hist * LANES], the ring
+    buffer of the front road (slot ``k mod n_hist`` holds step ``k``); params : float64[P, N_PITCH_PARAM];
+    keys : as :func:`hpsweep.core.kernel.advance_block`; normals : scratch float64[4 * (n_steps // 4 + 2) * LANES].
+    """
+    n_points = params.shape[0]
+    n_groups = work.shape[0] // (n_points * N_PITCH_WORK * LANES)
+    stop = first_step + n_steps
+    first_normal = FIRST_STEP_NORMAL + first_step
+    first_block = first_normal // 4
+    n_blocks = (first_normal + n_steps - 1) // 4 + 1 - first_block
+    offset = first_normal - 4 * first_block
+    h = 0.5 * dt
+    w6 = dt / 6.0
+    for g in range(n_groups):
+        fill_normals(keys[g * 2 * LANES:(g + 1) * 2 * LANES], first_block, normals[: 4 * n_blocks * LANES])
+        for p in range(n_points):
+            prm = params[p]
+            b0 = (p * n_groups + g) * (N_PITCH_WORK * LANES)
+            lane = work[b0: b0 + N_PITCH_WORK * LANES]
+            hb = (p * n_groups + g) * (n_hist * LANES)
+            ring = hist[hb: hb + n_hist * LANES]
+            inv_m, inv_i, xd = prm[Q_INV_M], prm[Q_INV_I], prm[Q_DRIVER]
+            phi, q, stroke = prm[Q_PHI], prm[Q_Q], prm[Q_STROKE]
+            x0, x1, x2 = prm[Q_AXLE], prm[Q_AXLE + AXLE_SIZE], prm[Q_AXLE + 2 * AXLE_SIZE]
+            m0, m1, m2 = prm[Q_AXLE + 1], prm[Q_AXLE + AXLE_SIZE + 1], prm[Q_AXLE + 2 * AXLE_SIZE + 1]
+            k0, k1, k2 = prm[Q_AXLE + 2], prm[Q_AXLE + AXLE_SIZE + 2], prm[Q_AXLE + 2 * AXLE_SIZE + 2]
+            fl0, fl1, fl2 = prm[Q_AXLE + 3], prm[Q_AXLE + AXLE_SIZE + 3], prm[Q_AXLE + 2 * AXLE_SIZE + 3]
+            li0, li1, li2 = prm[Q_AXLE + 4], prm[Q_AXLE + AXLE_SIZE + 4], prm[Q_AXLE + 2 * AXLE_SIZE + 4]
+            d0, d1, d2 = prm[Q_AXLE + 5], prm[Q_AXLE + AXLE_SIZE + 5], prm[Q_AXLE + 2 * AXLE_SIZE + 5]
+            sp0, sp1, sp2 = _sp(prm, 0), _sp(prm, 1), _sp(prm, 2)
+            for k in range(first_step, stop):
+                sampled = k >= warmup_steps
+                xi = normals[(offset + k - first_step) * LANES:(offset + k - first_step + 1) * LANES]
+                # Ring-buffer slots and weights of each axle's road at the stage times t_k, t_k + dt/2, t_k + dt.
+                a00, b00, w00 = _slots(k - d0, n_hist)
+                a01, b01, w01 = _slots(k + 0.5 - d0, n_hist)
+                a02, b02, w02 = _slots(k + 1.0 - d0, n_hist)
+                a10, b10, w10 = _slots(k - d1, n_hist)
+                a11, b11, w11 = _slots(k + 0.5 - d1, n_hist)
+                a12, b12, w12 = _slots(k + 1.0 - d1, n_hist)
+                a20, b20, w20 = _slots(k - d2, n_hist)
+                a21, b21, w21 = _slots(k + 0.5 - d2, n_hist)
+                a22, b22, w22 = _slots(k + 1.0 - d2, n_hist)
+                new = (k + 1) % n_hist
+                for l in range(LANES):
+                    zr0 = lane[R_ZR * LANES + l]
+                    zr1 = road_update(zr0, xi[l], phi, q)
+                    ring[new * LANES + l] = zr1
+                    lane[R_ZR * LANES + l] = zr1
+                # Roads under each wheel (front: the same arithmetic as the quarter car's 0.5 (z0 + z1)).
+                for l in range(LANES):
+                    r00 = ring[a00 + l] * (1.0 - w00) + ring[b00 + l] * w00
+                    r01 = ring[a01 + l] * (1.0 - w01) + ring[b01 + l] * w01
+                    r02 = ring[a02 + l] * (1.0 - w02) + ring[b02 + l] * w02
+                    r10 = ring[a10 + l] * (1.0 - w10) + ring[b10 + l] * w10
+                    r11 = ring[a11 + l] * (1.0 - w11) + ring[b11 + l] * w11
+                    r12 = ring[a12 + l] * (1.0 - w12) + ring[b12 + l] * w12
+                    r20 = ring[a20 + l] * (1.0 - w20) + ring[b20 + l] * w20
+                    r21 = ring[a21 + l] * (1.0 - w21) + ring[b21 + l] * w21
+                    r22 = ring[a22 + l] * (1.0 - w22) + ring[b22 + l] * w22
+
+                    z, vz = lane[R_Z * LANES + l], lane[R_VZ * LANES + l]
+                    th, vth = lane[R_TH * LANES + l], lane[R_VTH * LANES + l]
+                    zu0, vu0 = lane[(R_ZU + 0) * LANES + l], lane[(R_ZU + 1) * LANES + l]
+                    zu1, vu1 = lane[(R_ZU + 2) * LANES + l], lane[(R_ZU + 3) * LANES + l]
+                    zu2, vu2 = lane[(R_ZU + 4) * LANES + l], lane[(R_ZU + 5) * LANES + l]
+                    f0, f1, f2 = lane[R_F * LANES + l], lane[(R_F + 1) * LANES + l], lane[(R_F + 2) * LANES + l]
+                    # stage 1 (FSAL forces)
+                    az1, at1, au01, au11, au21 = _rates(f0, f1, f2, zu0, zu1, zu2, r00, r10, r20, x0, x1, x2, inv_m, inv_i,
+                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                    # stage 2
+                    zs2, vzs2, ths2, vths2 = z + h * vz, vz + h * az1, th + h * vth, vth + h * at1
+                    zu02, vu02, zu12, vu12, zu22, vu22 = (zu0 + h * vu0, vu0 + h * au01, zu1 + h * vu1, vu1 + h * au11,
+                                                          zu2 + h * vu2, vu2 + h * au21)
+                    g0, c0 = _axle_force(zs2, vzs2, ths2, vths2, zu02, vu02, x0, sp0)
+                    g1, c1 = _axle_force(zs2, vzs2, ths2, vths2, zu12, vu12, x1, sp1)
+                    g2, c2 = _axle_force(zs2, vzs2, ths2, vths2, zu22, vu22, x2, sp2)
+                    az2, at2, au02, au12, au22 = _rates(g0, g1, g2, zu02, zu12, zu22, r01, r11, r21, x0, x1, x2, inv_m, inv_i,
+                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                    # stage 3
+                    zs3, vzs3, ths3, vths3 = z + h * vzs2, vz + h * az2, th + h * vths2, vth + h * at2
+                    zu03, vu03, zu13, vu13, zu23, vu23 = (zu0 + h * vu02, vu0 + h * au02, zu1 + h * vu12, vu1 + h * au12,
+                                                          zu2 + h * vu22, vu2 + h * au22)
+                    e0, c3 = _axle_force(zs3, vzs3, ths3, vths3, zu03, vu03, x0, sp0)
+                    e1, c4 = _axle_force(zs3, vzs3, ths3, vths3, zu13, vu13, x1, sp1)
+                    e2, c5 = _axle_force(zs3, vzs3, ths3, vths3, zu23, vu23, x2, sp2)
+                    az3, at3, au03, au13, au23 = _rates(e0, e1, e2, zu03, zu13, zu23, r01, r11, r21, x0, x1, x2, inv_m, inv_i,
+                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                    # stage 4
+                    zs4, vzs4, ths4, vths4 = z + dt * vzs3, vz + dt * az3, th + dt * vths3, vth + dt * at3
+                    zu04, vu04, zu14, vu14, zu24, vu24 = (zu0 + dt * vu03, vu0 + dt * au03, zu1 + dt * vu13, vu1 + dt * au13,
+                                                          zu2 + dt * vu23, vu2 + dt * au23)
+                    q0, c6 = _axle_force(zs4, vzs4, ths4, vths4, zu04, vu04, x0, sp0)
+                    q1, c7 = _axle_force(zs4, vzs4, ths4, vths4, zu14, vu14, x1, sp1)
+                    q2, c8 = _axle_force(zs4, vzs4, ths4, vths4, zu24, vu24, x2, sp2)
+                    az4, at4, au04, au14, au24 = _rates(q0, q1, q2, zu04, zu14, zu24, r02, r12, r22, x0, x1, x2, inv_m, inv_i,
+                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                    zn = z + w6 * (vz + 2.0 * vzs2 + 2.0 * vzs3 + vzs4)
+                    vzn = vz + w6 * (az1 + 2.0 * az2 + 2.0 * az3 + az4)
+                    thn = th + w6 * (vth + 2.0 * vths2 + 2.0 * vths3 + vths4)
+                    vthn = vth + w6 * (at1 + 2.0 * at2 + 2.0 * at3 + at4)
+                    zu0n = zu0 + w6 * (vu0 + 2.0 * vu02 + 2.0 * vu03 + vu04)
+                    vu0n = vu0 + w6 * (au01 + 2.0 * au02 + 2.0 * au03 + au04)
+                    zu1n = zu1 + w6 * (vu1 + 2.0 * vu12 + 2.0 * vu13 + vu14)
+                    vu1n = vu1 + w6 * (au11 + 2.0 * au12 + 2.0 * au13 + au14)
+                    zu2n = zu2 + w6 * (vu2 + 2.0 * vu22 + 2.0 * vu23 + vu24)
+                    vu2n = vu2 + w6 * (au21 + 2.0 * au22 + 2.0 * au23 + au24)
+                    n0, c9 = _axle_force(zn, vzn, thn, vthn, zu0n, vu0n, x0, sp0)
+                    n1, c10 = _axle_force(zn, vzn, thn, vthn, zu1n, vu1n, x1, sp1)
+                    n2, c11 = _axle_force(zn, vzn, thn, vthn, zu2n, vu2n, x2, sp2)
+                    collapsed = c0 | c1 | c2 | c3 | c4 | c5 | c6 | c7 | c8 | c9 | c10 | c11
+                    st = lane[R_STATUS * LANES + l]
+                    st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
+                    finite = abs(zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2) < np.inf
+                    st = float(NON_FINITE) if (not finite and st == OK) else st
+                    alive = st == OK
+                    lane[R_Z * LANES + l] = zn if alive else 0.0
+                    lane[R_VZ * LANES + l] = vzn if alive else 0.0
+                    lane[R_TH * LANES + l] = thn if alive else 0.0
+                    lane[R_VTH * LANES + l] = vthn if alive else 0.0
+                    lane[(R_ZU + 0) * LANES + l] = zu0n if alive else 0.0
+                    lane[(R_ZU + 1) * LANES + l] = vu0n if alive else 0.0
+                    lane[(R_ZU + 2) * LANES + l] = zu1n if alive else 0.0
+                    lane[(R_ZU + 3) * LANES + l] = vu1n if alive else 0.0
+                    lane[(R_ZU + 4) * LANES + l] = zu2n if alive else 0.0
+                    lane[(R_ZU + 5) * LANES + l] = vu2n if alive else 0.0
+                    lane[R_F * LANES + l] = n0 if alive else 0.0
+                    lane[(R_F + 1) * LANES + l] = n1 if alive else 0.0
+                    lane[(R_F + 2) * LANES + l] = n2 if alive else 0.0
+                    lane[R_STATUS * LANES + l] = st
+                    use = alive and sampled
+                    az = (n0 + n1 + n2) * inv_m
+                    ath = (x0 * n0 + x1 * n1 + x2 * n2) * inv_i
+                    ad = az + xd * ath  # driver's seat
+                    i = R_BA2 * LANES + l
+                    lane[i] = lane[i] + (ad * ad if use else 0.0)
+                    i = R_PITCH2 * LANES + l
+                    lane[i] = lane[i] + (ath * ath if use else 0.0)
+                    s0 = zu0n - (zn + x0 * thn)
+                    s1 = zu1n - (zn + x1 * thn)
+                    s2 = zu2n - (zn + x2 * thn)
+                    t0, t1, t2 = zu0n - r02, zu1n - r12, zu2n - r22
+                    lane[(R_X2 + 0) * LANES + l] += s0 * s0 if use else 0.0
+                    lane[(R_X2 + 1) * LANES + l] += s1 * s1 if use else 0.0
+                    lane[(R_X2 + 2) * LANES + l] += s2 * s2 if use else 0.0
+                    lane[(R_DTD2 + 0) * LANES + l] += t0 * t0 if use else 0.0
+                    lane[(R_DTD2 + 1) * LANES + l] += t1 * t1 if use else 0.0
+                    lane[(R_DTD2 + 2) * LANES + l] += t2 * t2 if use else 0.0
+                    i = R_PEAK * LANES + l
+                    lane[i] = abs(s0) if (use and abs(s0) > lane[i]) else lane[i]
+                    i = (R_PEAK + 1) * LANES + l
+                    lane[i] = abs(s1) if (use and abs(s1) > lane[i]) else lane[i]
+                    i = (R_PEAK + 2) * LANES + l
+                    lane[i] = abs(s2) if (use and abs(s2) > lane[i]) else lane[i]
+                    lane[(R_EXCEED + 0) * LANES + l] += 1.0 if (use and abs(s0) > stroke) else 0.0
+                    lane[(R_EXCEED + 1) * LANES + l] += 1.0 if (use and abs(s1) > stroke) else 0.0
+                    lane[(R_EXCEED + 2) * LANES + l] += 1.0 if (use and abs(s2) > stroke) else 0.0
+                    lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use and t0 > li0) else 0.0
+                    lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use and t1 > li1) else 0.0
+                    lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use and t2 > li2) else 0.0

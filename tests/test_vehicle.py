@@ -1,0 +1,125 @@
+"""The bounce-and-pitch vehicle (SPEC §5, issue 15, work in progress): kernel and Python API against closed forms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hpsweep import Model, ParameterError, Road, Run, simulate
+from hpsweep.physics.gas_spring import GRAVITY
+from hpsweep.vehicle import PitchPlane, default_axle_loads, run_vehicle
+
+LINEAR = Model(spring="linear", linear_damping=8000.0)
+
+
+def exact_pitch_plane(v: PitchPlane, road: Road) -> dict[str, float]:
+    """Stationary RMS of the linear pitch-plane vehicle in the frequency domain, written out here.
+
+    With Y_i = K_i + j w C_i and q = (Z, Theta, U_1..U_n): body, pitch and wheel equations
+    -w² M Z = sum Y_i (U_i - Z - x_i Theta), -w² I Theta = sum x_i Y_i (...), -w² m_i U_i = -Y_i (...) - K_t (U_i - R_i),
+    each axle's road R_i = exp(-j w tau_i) R_1 (tau_i = (x_1 - x_i)/v); mean squares integrate |H|² against the
+    one-sided road PSD G(f) = G0 n0² v / (f² + f0²) of SPEC §1.4 (trapezoid on 0..200 Hz, 40,000 points: < 1e-4).
+    """
+    x = np.asarray(v.axle_positions, dtype=float)
+    n = x.size
+    f = np.concatenate([np.linspace(1e-4, 3.0, 20000), np.linspace(3.0, 200.0, 20001)[1:]])
+    w = 2 * np.pi * f
+    g = road.G0 * 0.1**2 * road.speed / (f**2 + road.f0**2)
+    tau = (x[0] - x) / road.speed
+    a = np.zeros((f.size, n + 2, n + 2), complex)
+    b = np.zeros((f.size, n + 2), complex)
+    a[:, 0, 0] = -w**2 * v.body_mass
+    a[:, 1, 1] = -w**2 * v.pitch_inertia
+    for i, m in enumerate(v.axles):
+        y = m.effective_linear_stiffness + 1j * w * m.linear_damping
+        a[:, 0, 0] += y
+        a[:, 0, 1] += y * x[i]
+        a[:, 0, 2 + i] -= y
+        a[:, 1, 0] += x[i] * y
+        a[:, 1, 1] += x[i] ** 2 * y
+        a[:, 1, 2 + i] -= x[i] * y
+        a[:, 2 + i, 2 + i] = -w**2 * m.unsprung_mass + y + m.tyre_stiffness
+        a[:, 2 + i, 0] = -y
+        a[:, 2 + i, 1] = -y * x[i]
+        b[:, 2 + i] = m.tyre_stiffness * np.exp(-1j * w * tau[i])
+    q = np.linalg.solve(a, b[..., None])[..., 0]
+    zb, th, u = q[:, 0], q[:, 1], q[:, 2:]
+    h = {"ba_rms": -w**2 * (zb + v.driver_position * th), "pitch_rms": -w**2 * th}
+    for i in range(n):
+        h[f"sws_rms_a{i + 1}"] = u[:, i] - zb - x[i] * th
+        h[f"dtd_rms_a{i + 1}"] = u[:, i] - np.exp(-1j * w * tau[i])
+    return {k: math.sqrt(np.trapezoid(np.abs(v_) ** 2 * g, f)) for k, v_ in h.items()}
+
+
+@pytest.mark.parametrize("vehicle", [
+    # two axles, unequal: 1.9 m ahead and 1.3 m behind the CG (lever-rule loads), heavier rear wheel
+    PitchPlane(body_mass=6000.0, pitch_inertia=9000.0, axle_positions=(1.9, -1.3), driver_position=1.5,
+               strut=LINEAR, unsprung_mass=(500.0, 700.0)),
+    # three axles with loads given (sum M g, zero moment), unequal wheels
+    PitchPlane(body_mass=9360.0, pitch_inertia=2.4e4, axle_positions=(1.6, 0.0, -1.6), driver_position=1.2,
+               axle_loads=(30607.2 * 0.9, 30607.2 * 1.2, 30607.2 * 0.9), strut=LINEAR, unsprung_mass=(615.0, 615.0, 700.0)),
+])
+def test_linear_vehicle_matches_its_exact_frequency_response(vehicle, pooled):
+    road = Road()
+    exact = exact_pitch_plane(vehicle, road)
+    out = run_vehicle(vehicle, road, Run(seeds=64, duration=80.0, warmup=10.0), 0, 64)
+    for name, value in exact.items():
+        rms, se = pooled(out[name])
+        # 4 standard errors, plus 0.5 % for the rear axles' road, which is the front road's dt-spaced samples joined
+        # linearly (it loses the content near the 500 Hz Nyquist frequency, far above every mode here).
+        assert abs(rms - value) < 4 * se + 0.005 * value, (name, rms, value, se)
+
+
+def test_one_axle_at_the_cg_is_the_quarter_car():
+    run = Run(seeds=40, duration=20.0, warmup=5.0)
+    one = run_vehicle(PitchPlane(body_mass=3120.0, axle_positions=(0.0,), driver_position=0.0), Road(), run, 0, 40)
+    quarter = simulate(Model(), Road(), run)
+    for name in ("ba_rms", "sws_rms", "dtd_rms", "sws_peak"):
+        # The same seeds drive the same road through the same strut law: equal to rounding.
+        np.testing.assert_allclose(one[name], quarter[name].to_numpy(), rtol=1e-12)
+    assert (one["pitch_rms"] == 0.0).all()
+
+
+def test_two_identical_axles_at_zero_wheelbase():
+    run = Run(seeds=24, duration=15.0, warmup=5.0)
+    twin = run_vehicle(PitchPlane(body_mass=2 * 3120.0, axle_positions=(0.0, 0.0), driver_position=0.5), Road(), run, 0, 24)
+    quarter = simulate(Model(), Road(), run)
+    assert (twin["pitch_rms"] == 0.0).all()
+    for name in ("sws_rms", "dtd_rms"):
+        for axle in ("a1", "a2"):
+            np.testing.assert_allclose(twin[f"{name}_{axle}"], quarter[name].to_numpy(), rtol=1e-9)
+
+
+def test_a_symmetric_vehicle_on_one_road_does_not_pitch():
+    run = Run(seeds=16, duration=15.0, warmup=5.0)
+    vehicle = PitchPlane(axle_positions=(1.6, 0.0, -1.6), driver_position=1.2)
+    out = run_vehicle(vehicle, Road(iso_class="E"), run, 0, 16, zero_delays=True)
+    assert np.nanmax(out["pitch_rms"]) < 1e-12
+    for name in ("sws_rms", "dtd_rms", "sws_peak"):
+        np.testing.assert_allclose(out[f"{name}_a1"], out[f"{name}_a3"], rtol=1e-12)
+
+
+def test_statics():
+    # Default loads: least squares to equal loads with sum M g and zero moment (two axles: the lever rule).
+    loads = default_axle_loads(6000.0, (1.9, -1.3))
+    assert loads.sum() == pytest.approx(6000.0 * GRAVITY, rel=1e-14)
+    assert loads @ np.array([1.9, -1.3]) == pytest.approx(0.0, abs=1e-9)
+    assert loads[0] == pytest.approx(6000.0 * GRAVITY * 1.3 / 3.2, rel=1e-14)
+    three = PitchPlane().loads
+    assert three.sum() == pytest.approx(9360.0 * GRAVITY, rel=1e-14) and three @ np.array([1.6, 0, -1.6]) == pytest.approx(0, abs=1e-9)
+    with pytest.raises(ParameterError, match="model.axle_loads.*sum to M g"):
+        PitchPlane(axle_loads=(30000.0, 30000.0, 30000.0))
+    with pytest.raises(ParameterError, match="model.axle_loads.*zero moment"):
+        PitchPlane(axle_loads=(35607.2, 30607.2, 25607.2))
+    # Each axle carries its load: p0,i = W_i / A1, so H0,i = H_c p_c / p0,i (SPEC §1.1, §5).
+    v = PitchPlane(axle_loads=(30607.2 * 0.9, 30607.2 * 1.2, 30607.2 * 0.9))
+    assert v.axles[1].gas_height == pytest.approx(0.180 / 1.2, rel=1e-14)
+
+
+def test_chunking_is_bit_identical():
+    run = Run(seeds=40, duration=4.0, warmup=1.0)
+    vehicle = PitchPlane(strut=Model(strut="physical"))
+    whole = run_vehicle(vehicle, Road(iso_class="E"), run, 0, 40)
+    parts = [run_vehicle(vehicle, Road(iso_class="E"), run, a, b) for a, b in ((0, 7), (7, 33), (33, 40))]
+    for name, values in whole.items():
+        np.testing.assert_array_equal(values, np.concatenate([p[name] for p in parts]))
