@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import pitch_kernel as pk
+from .engine import comfort_filters
+from .metrics import COMFORT_METRICS
 from .core.noise import LANES, fill_normals, stream_keys
 from .errors import ParameterError, is_number
 from .params import Model, Road, Run, check_time_step
@@ -119,6 +121,7 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     prm[pk.Q_PHI], prm[pk.Q_Q] = road_update_coefficients(sigma, road.f0, run.dt)
     prm[pk.Q_SIGMA] = sigma
     prm[pk.Q_STROKE] = vehicle.strut.stroke_limit
+    prm[pk.Q_FILTERS:] = comfort_filters(run.dt, run.shock_cutoff).reshape(-1)
     delays = vehicle.delays(road.speed) / run.dt
     for a in range(pk.MAX_AXLES):
         s = pk.Q_AXLE + a * pk.AXLE_SIZE
@@ -197,12 +200,24 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     flat, hflat = work.reshape(-1), hist.reshape(-1)
     block = 8192
     normals = np.empty(4 * (block // 4 + 2) * LANES)
+    accel = np.empty(block * LANES)
     for step in range(0, run.n_steps, block):
         steps = min(block, run.n_steps - step)
-        pk.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals)
+        pk.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals,
+                               accel, run.comfort)
     rows = work.transpose(2, 0, 1, 3).reshape(pk.N_PITCH_WORK, n_groups * LANES)[:, :n_seeds]
     n = run.n_steps - run.warmup_steps
-    out = {"ba_rms": np.sqrt(rows[pk.R_BA2] / n), "pitch_rms": np.sqrt(rows[pk.R_PITCH2] / n)}
+    out = {"ba_rms": np.sqrt(rows[pk.R_BA2] / n), "pitch_rms": np.sqrt(rows[pk.R_PITCH2] / n),
+           "peak_accel": rows[pk.R_SHOCKPEAK].copy()}
+    # At the driver's seat, with the quarter car's reductions (hpsweep.metrics).
+    out["wk_rms"] = np.sqrt(rows[pk.R_WK2] / n)
+    out["vdv"] = (rows[pk.R_WK4] * run.dt) ** 0.25
+    out["absorbed_power"] = rows[pk.R_AP2] / n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out["crest_factor"] = rows[pk.R_WKPEAK] / out["wk_rms"]
+    if not run.comfort:
+        for name in COMFORT_METRICS:
+            out[name] = np.full(n_seeds, np.nan)
     for a in range(n_axles):
         out[f"sws_rms_a{a + 1}"] = np.sqrt(rows[pk.R_X2 + a] / n)
         out[f"dtd_rms_a{a + 1}"] = np.sqrt(rows[pk.R_DTD2 + a] / n)

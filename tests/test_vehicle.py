@@ -123,3 +123,15 @@ def test_chunking_is_bit_identical():
     parts = [run_vehicle(vehicle, Road(iso_class="E"), run, a, b) for a, b in ((0, 7), (7, 33), (33, 40))]
     for name, values in whole.items():
         np.testing.assert_array_equal(values, np.concatenate([p[name] for p in parts]))
+
+
+def test_driver_seat_comfort_and_shock_of_one_axle_at_the_cg_are_the_quarter_cars():
+    # The seat filters are the quarter car's sections run on the driver-seat acceleration: with one axle at the CG
+    # and the driver there, W_k, VDV, crest factor, absorbed power and peak_accel equal the quarter car's.
+    run = Run(seeds=24, duration=15.0, warmup=5.0)
+    one = run_vehicle(PitchPlane(body_mass=3120.0, axle_positions=(0.0,), driver_position=0.0), Road(iso_class="E"), run, 0, 24)
+    quarter = simulate(Model(), Road(iso_class="E"), run)
+    for name in ("wk_rms", "vdv", "crest_factor", "absorbed_power", "peak_accel"):
+        np.testing.assert_allclose(one[name], quarter[name].to_numpy(), rtol=1e-12)
+    off = run_vehicle(PitchPlane(), Road(), Run(seeds=16, duration=4.0, warmup=1.0, comfort=False), 0, 16)
+    assert np.isnan(off["wk_rms"]).all() and (off["peak_accel"] > 0).all()

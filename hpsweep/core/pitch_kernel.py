@@ -19,7 +19,8 @@ import numpy as np
 
 from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
-from .kernel import road_update
+from .filters import N_COEF, biquad_step
+from .kernel import N_SECTIONS, road_update
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 
 MAX_AXLES = 3
@@ -29,7 +30,8 @@ NS = N_STRUT_COEFFICIENTS
 Q_INV_M, Q_INV_I, Q_DRIVER, Q_PHI, Q_Q, Q_SIGMA, Q_STROKE = range(7)
 Q_AXLE = 7  # per axle: x, 1/m_u, K_t, tyre floor, lift, delay [steps], then the strut coefficients
 AXLE_SIZE = 6 + NS
-N_PITCH_PARAM = Q_AXLE + MAX_AXLES * AXLE_SIZE
+Q_FILTERS = Q_AXLE + MAX_AXLES * AXLE_SIZE  # the quarter car's filter sections (W_k, absorbed power, shock)
+N_PITCH_PARAM = Q_FILTERS + N_SECTIONS * N_COEF
 
 # --- rows of the work array ---------------------------------------------------------------------------------
 R_Z, R_VZ, R_TH, R_VTH = range(4)
@@ -42,7 +44,9 @@ R_DTD2 = R_X2 + MAX_AXLES
 R_PEAK = R_DTD2 + MAX_AXLES
 R_EXCEED = R_PEAK + MAX_AXLES
 R_LIFT = R_EXCEED + MAX_AXLES
-R_STATUS = R_LIFT + MAX_AXLES
+R_FILT = R_LIFT + MAX_AXLES  # two states per filter section
+R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK = range(R_FILT + 2 * N_SECTIONS, R_FILT + 2 * N_SECTIONS + 5)
+R_STATUS = R_SHOCKPEAK + 1
 N_PITCH_WORK = R_STATUS + 1
 PRE_ROAD_BLOCK = 2**60  # noise block index of the front road before t = 0 (far from any run's steps)
 OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
@@ -80,13 +84,61 @@ def _slots(position, n_hist):
     return (i0 % n_hist) * LANES, ((i0 + 1) % n_hist) * LANES, position - i0
 
 
+@jit(inline="always")
+def _coefficients(prm, j):
+    c = Q_FILTERS + j * N_COEF
+    return prm[c], prm[c + 1], prm[c + 2], prm[c + 3], prm[c + 4]
+
+
+@jit(inline="always")
+def _section(lane, coef, j, l, x):
+    r = (R_FILT + 2 * j) * LANES + l
+    y, lane[r], lane[r + LANES] = biquad_step(x, coef[0], coef[1], coef[2], coef[3], coef[4], lane[r], lane[r + LANES])
+    return y
+
+
+@jit(inline="always")
+def _seat_filters(lane, accel, prm, first_step, n_steps, warmup_steps, comfort):
+    """W_k, absorbed power and the shock low-pass of the driver-seat acceleration (the quarter car's sections)."""
+    c0, c1, c2, c3 = _coefficients(prm, 0), _coefficients(prm, 1), _coefficients(prm, 2), _coefficients(prm, 3)
+    c4, c5, c6 = _coefficients(prm, 4), _coefficients(prm, 5), _coefficients(prm, 6)
+    for k in range(n_steps):
+        sampled = first_step + k >= warmup_steps
+        for l in range(LANES):
+            x0 = accel[k * LANES + l]
+            y = abs(_section(lane, c6, 6, l, x0))
+            i = R_SHOCKPEAK * LANES + l
+            lane[i] = y if (sampled and y > lane[i]) else lane[i]
+    if comfort:
+        for k in range(n_steps):
+            sampled = first_step + k >= warmup_steps
+            for l in range(LANES):
+                x0 = accel[k * LANES + l]
+                aw = _section(lane, c0, 0, l, x0)
+                aw = _section(lane, c1, 1, l, aw)
+                aw = _section(lane, c2, 2, l, aw)
+                aw = _section(lane, c3, 3, l, aw)
+                ap = _section(lane, c4, 4, l, x0)
+                ap = _section(lane, c5, 5, l, ap)
+                aw2 = aw * aw
+                i = R_WK2 * LANES + l
+                lane[i] = lane[i] + (aw2 if sampled else 0.0)
+                i = R_WK4 * LANES + l
+                lane[i] = lane[i] + (aw2 * aw2 if sampled else 0.0)
+                i = R_WKPEAK * LANES + l
+                lane[i] = abs(aw) if (sampled and abs(aw) > lane[i]) else lane[i]
+                i = R_AP2 * LANES + l
+                lane[i] = lane[i] + (ap * ap if sampled else 0.0)
+
+
 @jit
-def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals):
+def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort):
     """Advance every trajectory of a pitch-plane batch by ``n_steps``, in place.
 
     work : float64[P * G * N_PITCH_WORK * LANES]; hist : float64[P * G * n_hist * LANES], the ring
     buffer of the front road (slot ``k mod n_hist`` holds step ``k``); params : float64[P, N_PITCH_PARAM];
-    keys : as :func:`hpsweep.core.kernel.advance_block`; normals : scratch float64[4 * (n_steps // 4 + 2) * LANES].
+    keys : as :func:`hpsweep.core.kernel.advance_block`; normals : scratch float64[4 * (n_steps // 4 + 2) * LANES];
+    accel : scratch float64[n_steps * LANES] for the driver-seat acceleration; comfort : run the W_k / AP filters.
     """
     n_points = params.shape[0]
     n_groups = work.shape[0] // (n_points * N_PITCH_WORK * LANES)
@@ -218,6 +270,7 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     az = (n0 + n1 + n2) * inv_m
                     ath = (x0 * n0 + x1 * n1 + x2 * n2) * inv_i
                     ad = az + xd * ath  # driver's seat
+                    accel[(k - first_step) * LANES + l] = ad if alive else 0.0
                     i = R_BA2 * LANES + l
                     lane[i] = lane[i] + (ad * ad if use else 0.0)
                     i = R_PITCH2 * LANES + l
@@ -244,3 +297,4 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use and t0 > li0) else 0.0
                     lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use and t1 > li1) else 0.0
                     lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use and t2 > li2) else 0.0
+            _seat_filters(lane, accel, prm, first_step, n_steps, warmup_steps, comfort)
