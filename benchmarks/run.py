@@ -247,6 +247,15 @@ def main(argv=None):
         res["machine"]["cycles_per_traj_step"] = res["machine"]["clock_hz"] / base
         res["machine"]["cycles_per_vector_step"] = lanes * res["machine"]["clock_hz"] / base
 
+    print("pitch-plane vehicle, 1 core ...", flush=True)
+    from hpsweep.vehicle import PitchPlane, run_vehicle
+
+    steps = 2_000 if q else 20_000
+    pp_run = Run(dt=DT, duration=steps * DT, warmup=DT, seeds=256, comfort=False)
+    line = rate(256, steps, timed(lambda: run_vehicle(PitchPlane(), ROAD, pp_run, 0, 256), 3))
+    line["axle_steps_per_s"] = 3 * line["traj_steps_per_s"]
+    C["hpsweep pitch-plane kernel (1 core, 3 axles, 256 seeds)"] = line
+
     print("hpsweep grid, 2 workers, Tables 1+2 ...", flush=True)
     C["hpsweep grid (2 workers, Tables 1+2 as shipped, end to end)"] = grid_end_to_end(2, 64 if q else 256, 30.0 if q else 120.0)
     # A sweep long enough (~1e9 trajectory-steps) that the ~1 s process start-up is a small part: sustained throughput.
