@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import pitch_kernel as pk
+from .core.kernel import group_keys
 from .engine import comfort_filters
 from .metrics import COMFORT_METRICS
 from .core.noise import LANES, fill_normals, stream_keys
@@ -162,7 +163,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     n_groups = -(-n_seeds // LANES)
     keys = np.zeros((n_groups * LANES, 2), dtype=np.uint64)
     keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
-    keys = np.ascontiguousarray(keys.reshape(n_groups, LANES, 2).transpose(0, 2, 1)).reshape(-1)
+    keys = group_keys(keys)
     work = np.zeros((1, n_groups, pk.N_PITCH_WORK, LANES))
     hist = np.zeros((1, n_groups, n_hist, LANES))
     phi, q, sigma = prm[pk.Q_PHI], prm[pk.Q_Q], prm[pk.Q_SIGMA]

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from .._numba import jit
+from .noise import LANES
 
 N_COEF = 5
 
@@ -69,3 +70,68 @@ def filter_signal(coefficients, x, out):
             c = coefficients[i]
             y, state[i, 0], state[i, 1] = biquad_step(y, c[0], c[1], c[2], c[3], c[4], state[i, 0], state[i, 1])
         out[k] = y
+
+
+# --- the ride filters over one lane group's stored accelerations (quarter car and pitch plane) -----------------
+# Sections, in the order of hpsweep.engine.comfort_filters: 0-3 ISO 2631-1 W_k, 4-5 absorbed power, 6 shock low-pass.
+# ``lane`` is a group's flat work block, ``filt_row`` its first filter-state row (two rows per section),
+# ``coef_base`` the offset of section 0's coefficients in ``prm``.
+
+
+@jit(inline="always")
+def _coefficients(prm, coef_base, j):
+    c = coef_base + j * N_COEF
+    return prm[c], prm[c + 1], prm[c + 2], prm[c + 3], prm[c + 4]
+
+
+@jit(inline="always")
+def _section(lane, filt_row, coef, j, l, x):
+    """Section ``j`` of lane ``l``: returns its output and updates its two states in ``lane``."""
+    r = (filt_row + 2 * j) * LANES + l
+    y, lane[r], lane[r + LANES] = biquad_step(x, coef[0], coef[1], coef[2], coef[3], coef[4], lane[r], lane[r + LANES])
+    return y
+
+
+@jit(inline="always")
+def shock_peak_loop(lane, accel, prm, coef_base, filt_row, peak_row, first_step, n_steps, warmup_steps):
+    """peak_accel: the largest |acceleration| after the low-pass of section 6, over ``accel[n_steps, LANES]``."""
+    c6 = _coefficients(prm, coef_base, 6)
+    for k in range(n_steps):
+        sampled = first_step + k >= warmup_steps
+        for l in range(LANES):
+            y = abs(_section(lane, filt_row, c6, 6, l, accel[k * LANES + l]))
+            i = peak_row * LANES + l
+            lane[i] = y if (sampled and y > lane[i]) else lane[i]
+
+
+@jit(inline="always")
+def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak_row, ap2_row,
+                 first_step, n_steps, warmup_steps):
+    """W_k (sum a_w², sum a_w⁴, max |a_w|) and absorbed power (sum of output²) over ``accel[n_steps, LANES]``.
+
+    Runs from t = 0 (transients die in the warm-up). The sections are written out because a loop
+    over sections would be the innermost loop, and LLVM vectorises innermost loops only. The
+    coefficients are read into scalars first: LLVM cannot prove that stores into the work array
+    leave ``prm`` alone, so loads in the loop would be repeated and block SIMD.
+    """
+    c0, c1, c2 = _coefficients(prm, coef_base, 0), _coefficients(prm, coef_base, 1), _coefficients(prm, coef_base, 2)
+    c3, c4, c5 = _coefficients(prm, coef_base, 3), _coefficients(prm, coef_base, 4), _coefficients(prm, coef_base, 5)
+    for k in range(n_steps):
+        sampled = first_step + k >= warmup_steps
+        for l in range(LANES):
+            x0 = accel[k * LANES + l]
+            aw = _section(lane, filt_row, c0, 0, l, x0)
+            aw = _section(lane, filt_row, c1, 1, l, aw)
+            aw = _section(lane, filt_row, c2, 2, l, aw)
+            aw = _section(lane, filt_row, c3, 3, l, aw)
+            ap = _section(lane, filt_row, c4, 4, l, x0)
+            ap = _section(lane, filt_row, c5, 5, l, ap)
+            aw2 = aw * aw
+            i = wk2_row * LANES + l
+            lane[i] = lane[i] + (aw2 if sampled else 0.0)
+            i = wk4_row * LANES + l
+            lane[i] = lane[i] + (aw2 * aw2 if sampled else 0.0)
+            i = wkpeak_row * LANES + l
+            lane[i] = abs(aw) if (sampled and abs(aw) > lane[i]) else lane[i]
+            i = ap2_row * LANES + l
+            lane[i] = lane[i] + (ap * ap if sampled else 0.0)

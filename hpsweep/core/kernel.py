@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._numba import jit
-from .filters import N_COEF, biquad_step
+from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 
@@ -192,20 +192,6 @@ def _force_params(prm):
 
 
 @jit(inline="always")
-def _coefficients(prm, j):
-    c = P_FILTERS + j * N_COEF
-    return prm[c], prm[c + 1], prm[c + 2], prm[c + 3], prm[c + 4]
-
-
-@jit(inline="always")
-def _section(lane, coef, j, l, x):
-    """Comfort filter section ``j`` (coefficients ``coef``) of lane ``l``: returns its output, updates its states."""
-    r = (W_FILT + 2 * j) * LANES + l
-    y, lane[r], lane[r + LANES] = biquad_step(x, coef[0], coef[1], coef[2], coef[3], coef[4], lane[r], lane[r + LANES])
-    return y
-
-
-@jit(inline="always")
 def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
     """Advance the ``LANES`` trajectories of one group of one point by ``n_steps``.
 
@@ -285,41 +271,6 @@ def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps
 
 
 @jit(inline="always")
-def _comfort_group(lane, accel, prm, first_step, n_steps, warmup_steps):
-    """Comfort filters over the body accelerations ``accel[n_steps, LANES]`` of one group.
-
-    Runs from t = 0 (transients die in the warm-up). Sections 0-3 are W_k,
-    4-5 the absorbed-power filter; they are written out because a loop over
-    sections would be the innermost loop, and LLVM vectorises innermost loops
-    only. A failed trajectory's input is 0 from its failure on; its metrics
-    are NaN anyway. The coefficients are read into scalars first: LLVM cannot
-    prove that stores into the work array leave ``params`` alone, so loads in
-    the loop would be repeated and block SIMD.
-    """
-    c0, c1, c2 = _coefficients(prm, 0), _coefficients(prm, 1), _coefficients(prm, 2)
-    c3, c4, c5 = _coefficients(prm, 3), _coefficients(prm, 4), _coefficients(prm, 5)
-    for k in range(n_steps):
-        sampled = first_step + k >= warmup_steps
-        for l in range(LANES):
-            x0 = accel[k * LANES + l]
-            aw = _section(lane, c0, 0, l, x0)
-            aw = _section(lane, c1, 1, l, aw)
-            aw = _section(lane, c2, 2, l, aw)
-            aw = _section(lane, c3, 3, l, aw)
-            ap = _section(lane, c4, 4, l, x0)
-            ap = _section(lane, c5, 5, l, ap)
-            aw2 = aw * aw
-            i = W_WK2 * LANES + l
-            lane[i] = lane[i] + (aw2 if sampled else 0.0)
-            i = W_WK4 * LANES + l
-            lane[i] = lane[i] + (aw2 * aw2 if sampled else 0.0)
-            i = W_WKPEAK * LANES + l
-            lane[i] = abs(aw) if (sampled and abs(aw) > lane[i]) else lane[i]
-            i = W_AP2 * LANES + l
-            lane[i] = lane[i] + (ap * ap if sampled else 0.0)
-
-
-@jit(inline="always")
 def _fill_deterministic(dets, lane, prm, tables, first_step, n_steps, dt):
     """The deterministic road at the step ends of a sub-block, ``dets[n_steps, LANES]`` (SPEC §6).
 
@@ -335,18 +286,6 @@ def _fill_deterministic(dets, lane, prm, tables, first_step, n_steps, dt):
         for l in range(LANES):
             profile = table_value(tables, prof_base, prof_n, prof_s0, prof_inv, lane[W_OFFSET * LANES + l] + s1)
             dets[k * LANES + l] = profile + obstacle
-
-
-@jit(inline="always")
-def _shock_group(lane, accel, prm, first_step, n_steps, warmup_steps):
-    """peak_accel: the largest |body acceleration| after the low-pass of section 6 (SPEC §6), for every run."""
-    c6 = _coefficients(prm, 6)
-    for k in range(n_steps):
-        sampled = first_step + k >= warmup_steps
-        for l in range(LANES):
-            y = abs(_section(lane, c6, 6, l, accel[k * LANES + l]))
-            i = W_SHOCKPEAK * LANES + l
-            lane[i] = y if (sampled and y > lane[i]) else lane[i]
 
 
 @jit
@@ -403,9 +342,10 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
                 else:
                     det[:] = 0.0
                 _advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
-                _shock_group(lane, acc, params[p], k, count, warmup_steps)
+                shock_peak_loop(lane, acc, params[p], P_FILTERS, W_FILT, W_SHOCKPEAK, k, count, warmup_steps)
                 if comfort:
-                    _comfort_group(lane, acc, params[p], k, count, warmup_steps)
+                    comfort_loop(lane, acc, params[p], P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, k, count,
+                                 warmup_steps)
             k += count
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
-from .filters import N_COEF, biquad_step
+from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .kernel import N_SECTIONS, road_update
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 
@@ -82,53 +82,6 @@ def _slots(position, n_hist):
     """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""
     i0 = int(math.floor(position))
     return (i0 % n_hist) * LANES, ((i0 + 1) % n_hist) * LANES, position - i0
-
-
-@jit(inline="always")
-def _coefficients(prm, j):
-    c = Q_FILTERS + j * N_COEF
-    return prm[c], prm[c + 1], prm[c + 2], prm[c + 3], prm[c + 4]
-
-
-@jit(inline="always")
-def _section(lane, coef, j, l, x):
-    r = (R_FILT + 2 * j) * LANES + l
-    y, lane[r], lane[r + LANES] = biquad_step(x, coef[0], coef[1], coef[2], coef[3], coef[4], lane[r], lane[r + LANES])
-    return y
-
-
-@jit(inline="always")
-def _seat_filters(lane, accel, prm, first_step, n_steps, warmup_steps, comfort):
-    """W_k, absorbed power and the shock low-pass of the driver-seat acceleration (the quarter car's sections)."""
-    c0, c1, c2, c3 = _coefficients(prm, 0), _coefficients(prm, 1), _coefficients(prm, 2), _coefficients(prm, 3)
-    c4, c5, c6 = _coefficients(prm, 4), _coefficients(prm, 5), _coefficients(prm, 6)
-    for k in range(n_steps):
-        sampled = first_step + k >= warmup_steps
-        for l in range(LANES):
-            x0 = accel[k * LANES + l]
-            y = abs(_section(lane, c6, 6, l, x0))
-            i = R_SHOCKPEAK * LANES + l
-            lane[i] = y if (sampled and y > lane[i]) else lane[i]
-    if comfort:
-        for k in range(n_steps):
-            sampled = first_step + k >= warmup_steps
-            for l in range(LANES):
-                x0 = accel[k * LANES + l]
-                aw = _section(lane, c0, 0, l, x0)
-                aw = _section(lane, c1, 1, l, aw)
-                aw = _section(lane, c2, 2, l, aw)
-                aw = _section(lane, c3, 3, l, aw)
-                ap = _section(lane, c4, 4, l, x0)
-                ap = _section(lane, c5, 5, l, ap)
-                aw2 = aw * aw
-                i = R_WK2 * LANES + l
-                lane[i] = lane[i] + (aw2 if sampled else 0.0)
-                i = R_WK4 * LANES + l
-                lane[i] = lane[i] + (aw2 * aw2 if sampled else 0.0)
-                i = R_WKPEAK * LANES + l
-                lane[i] = abs(aw) if (sampled and abs(aw) > lane[i]) else lane[i]
-                i = R_AP2 * LANES + l
-                lane[i] = lane[i] + (ap * ap if sampled else 0.0)
 
 
 @jit
@@ -297,4 +250,8 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use and t0 > li0) else 0.0
                     lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use and t1 > li1) else 0.0
                     lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use and t2 > li2) else 0.0
-            _seat_filters(lane, accel, prm, first_step, n_steps, warmup_steps, comfort)
+            # The quarter car's ride filters, on the driver-seat acceleration.
+            shock_peak_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_SHOCKPEAK, first_step, n_steps, warmup_steps)
+            if comfort:
+                comfort_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_WK2, R_WK4, R_WKPEAK, R_AP2, first_step, n_steps,
+                             warmup_steps)
