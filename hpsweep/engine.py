@@ -16,11 +16,10 @@ import numpy as np
 
 from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine.RESULTS_VERSION)
 from .core import kernel
-from .core.filters import discretise
+from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, fill_normals, stream_keys, trajectory_normals
-from .metrics import COMFORT_METRICS, METRIC_NAMES, METRICS
-from .params import Model, Road, Run, check_time_step
-from .physics.comfort import absorbed_power_sections, shock_lowpass_sections, wk_sections
+from .metrics import COMFORT_METRICS, QUARTER_CAR_METRICS, metric_columns, reduce_metric
+from .params import Model, PitchPlane, Road, Run, check_time_step
 from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
 from .physics.road import road_update_coefficients
 from .physics.strut import N_STRUT_COEFFICIENTS, strut_coefficients
@@ -56,12 +55,6 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) 
     prm[kernel.P_PROF_N] = prm[kernel.P_OBS_N] = 2.0
     prm[kernel.P_FILTERS:] = comfort_filters(dt, shock_cutoff).reshape(-1)
     return prm
-
-
-def comfort_filters(dt: float, shock_cutoff: float = 30.0) -> np.ndarray:
-    """W_k, absorbed-power and shock low-pass sections at step ``dt`` [s] (input m/s²), ``float64[N_SECTIONS, 5]``."""
-    return np.vstack([discretise(wk_sections(), dt), discretise(absorbed_power_sections(), dt),
-                      discretise(shock_lowpass_sections(shock_cutoff), dt)])
 
 
 @functools.lru_cache(maxsize=8)
@@ -139,14 +132,21 @@ def profile_needed(road: Road, run: Run) -> float:
     return road.speed * run.duration + road.contact_length
 
 
-def run_batch(points: Sequence[tuple[Model, Road]], run: Run, first_seed: int, stop_seed: int,
+def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first_seed: int, stop_seed: int,
               block_steps: int = BLOCK_STEPS) -> dict[str, np.ndarray]:
     """Simulate seeds ``first_seed .. stop_seed-1`` at every point; arrays shaped ``[P, S]``.
+
+    The points are all quarter cars or all pitch-plane vehicles (whose result has the
+    vehicle's extra columns, :func:`hpsweep.metrics.metric_columns`).
 
     Memory is independent of the duration: the kernel makes its own noise and the
     metrics are accumulated on the fly. Returns the metric columns (NaN where
     the status is not ok) and ``status`` (int8 codes of ``STATUS_NAMES``).
     """
+    if isinstance(points[0][0], PitchPlane):  # the bounce-and-pitch vehicle (SPEC §5): its own kernel
+        from .vehicle import run_vehicle_batch
+
+        return run_vehicle_batch(points, run, first_seed, stop_seed)
     params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff) for m, r in points])
     tables = pack_tables(params, points, run)
     n_points, n_seeds = len(points), stop_seed - first_seed
@@ -197,17 +197,10 @@ def reduce_accumulators(rows: np.ndarray, run: Run) -> dict[str, np.ndarray]:
     """Per-trajectory metric values from the kernel's accumulator rows (reductions of :mod:`hpsweep.metrics`)."""
     n = run.n_steps - run.warmup_steps
     out = {}
-    for m in METRICS:
-        acc = rows[m.row]
-        if m.reduce == "rms":
-            out[m.name] = np.sqrt(acc / n)
-        elif m.reduce in ("fraction", "mean"):
-            out[m.name] = acc / n
-        elif m.reduce == "max":
-            out[m.name] = acc.copy()
-        elif m.reduce == "vdv":
-            out[m.name] = (acc * run.dt) ** 0.25
-    for m in METRICS:
+    for m in QUARTER_CAR_METRICS:
+        if m.reduce != "crest":
+            out[m.name] = reduce_metric(m, rows[m.row], n, run.dt)
+    for m in QUARTER_CAR_METRICS:
         if m.reduce == "crest":
             with np.errstate(invalid="ignore", divide="ignore"):
                 out[m.name] = rows[m.row] / out["wk_rms"]
@@ -227,7 +220,8 @@ def batch_frame(result: dict[str, np.ndarray], first_seed: int, point_index: Seq
         "point": np.repeat(points, n_seeds).astype(np.int64),
         "seed": np.tile(np.arange(first_seed, first_seed + n_seeds), n_points).astype(np.int64),
     })
-    for name in METRIC_NAMES:
+    n_axles = sum(1 for name in result if name.startswith("sws_rms_a")) or None  # a vehicle's per-axle columns
+    for name in metric_columns(n_axles):
         frame[name] = result[name].reshape(-1)
     frame["status"] = pd.Categorical.from_codes(result["status"].reshape(-1).astype(np.int64), categories=list(STATUS_NAMES))
     return frame

@@ -1,7 +1,12 @@
 """The metric registry: one row per per-trajectory metric column (SPEC §1.5, §4).
 
 Engine, store, report, limit-speed and CLI read this table; adding a metric is
-one row here plus its accumulator row in :mod:`hpsweep.core.kernel`.
+one row here plus its accumulator row in :mod:`hpsweep.core.kernel` (and in
+:mod:`hpsweep.core.pitch_kernel` for the pitch-plane vehicle).
+
+The pitch-plane vehicle (SPEC §5) has the same columns at the driver's seat,
+``pitch_rms``, and for each ``per_axle`` metric one column per axle
+(``sws_rms_a1`` = front) plus the unsuffixed worst axle.
 
 Per-trajectory reductions of an accumulator ``acc`` over the ``n`` sampled steps:
 
@@ -19,7 +24,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import re
+
+import numpy as np
+
 from .core import kernel
+from .core import pitch_kernel as pk
 
 
 @dataclass(frozen=True)
@@ -27,13 +37,15 @@ class Metric:
     name: str  # column name
     unit: str  # SI unit of the column
     label: str  # short label for tables and figures
-    row: int  # accumulator row of the kernel's work array
+    row: int | None  # accumulator row of the quarter car's work array (None: the vehicle only)
     reduce: str  # per-trajectory reduction (module docstring)
     pooling: str  # "rms" or "mean" across trajectories
     doc: str
     comfort: bool = False  # NaN when run.comfort is false
     criterion: str | None = None  # `hpsweep limit-speed --criterion NAME=VALUE`
     display: tuple[str, float, int] = ("", 1.0, 3)  # (unit printed, scale from SI, decimals)
+    pitch_row: int | None = None  # ... of the pitch-plane vehicle's (per axle: the front axle's; axle a at + a)
+    per_axle: bool = False  # the vehicle has one column per axle and reports the worst axle unsuffixed
 
     def __post_init__(self):
         if self.reduce not in ("rms", "fraction", "mean", "max", "vdv", "crest"):
@@ -44,41 +56,81 @@ class Metric:
 
 METRICS: tuple[Metric, ...] = (
     Metric("ba_rms", "m/s^2", "BA", kernel.W_BA2, "rms", "rms", "RMS body acceleration (paper: BA)",
-           criterion="ba-rms", display=("m/s²", 1.0, 3)),
+           criterion="ba-rms", display=("m/s²", 1.0, 3), pitch_row=pk.R_BA2),
     Metric("sws_rms", "m", "SWS", kernel.W_X2, "rms", "rms", "RMS suspension deflection x = z_u - z_s (paper: SWS)",
-           display=("mm", 1e3, 2)),
+           display=("mm", 1e3, 2), pitch_row=pk.R_X2, per_axle=True),
     Metric("dtd_rms", "m", "DTD", kernel.W_DTD2, "rms", "rms", "RMS dynamic tyre deflection z_u - z_r (paper: DTD)",
-           display=("mm", 1e3, 2)),
+           display=("mm", 1e3, 2), pitch_row=pk.R_DTD2, per_axle=True),
     Metric("sws_peak", "m", "peak |x|", kernel.W_PEAK, "max", "mean", "max |x|", criterion="sws-peak",
-           display=("mm", 1e3, 1)),
+           display=("mm", 1e3, 1), pitch_row=pk.R_PEAK, per_axle=True),
     Metric("stroke_exceedance", "1", "|x| > stroke", kernel.W_EXCEED, "fraction", "mean",
-           "fraction of samples with |x| > stroke_limit", display=("%", 100.0, 3)),
+           "fraction of samples with |x| > stroke_limit", display=("%", 100.0, 3), pitch_row=pk.R_EXCEED,
+           per_axle=True),
     Metric("lift_off", "1", "lift-off", kernel.W_LIFT, "fraction", "mean",
-           "fraction of samples with the wheel off the ground (K_t (z_u - z_r) > (m_s + m_u) g)", display=("%", 100.0, 4)),
+           "fraction of samples with the wheel off the ground (K_t (z_u - z_r) > (m_s + m_u) g)", display=("%", 100.0, 4),
+           pitch_row=pk.R_LIFT, per_axle=True),
     Metric("stop_contact", "1", "on a stop", kernel.W_STOP, "fraction", "mean",
-           "fraction of samples with an end stop engaged (0 for the paper's strut)", display=("%", 100.0, 4)),
+           "fraction of samples with an end stop engaged (0 for the paper's strut)", display=("%", 100.0, 4),
+           pitch_row=pk.R_STOP, per_axle=True),
     Metric("top_out", "1", "top-out", kernel.W_TOP, "fraction", "mean",
            "fraction of samples with x < x_top (paper strut: eq. 6 extrapolated past the piston stop)",
-           display=("%", 100.0, 4)),
+           display=("%", 100.0, 4), pitch_row=pk.R_TOP, per_axle=True),
     Metric("tyre_load_rms", "1", "DLC", kernel.W_TYRE2, "rms", "rms",
            "RMS dynamic tyre force / static tyre force (dynamic load coefficient)", criterion="tyre-load",
-           display=("", 1.0, 4)),
+           display=("", 1.0, 4), pitch_row=pk.R_TYRE2, per_axle=True),
     Metric("peak_accel", "m/s^2", "peak accel", kernel.W_SHOCKPEAK, "max", "mean",
            "max |body acceleration| after a 2nd-order low-pass at run.shock_cutoff (obstacle shock, SPEC §6)",
-           criterion="peak-accel", display=("m/s²", 1.0, 2)),
+           criterion="peak-accel", display=("m/s²", 1.0, 2), pitch_row=pk.R_SHOCKPEAK),
     Metric("wk_rms", "m/s^2", "W_k RMS", kernel.W_WK2, "rms", "rms", "ISO 2631-1 W_k-weighted RMS body acceleration",
-           comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3)),
+           comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3), pitch_row=pk.R_WK2),
     Metric("vdv", "m/s^1.75", "VDV", kernel.W_WK4, "vdv", "mean", "vibration dose value over the sampled period",
-           comfort=True, display=("m/s^1.75", 1.0, 2)),
+           comfort=True, display=("m/s^1.75", 1.0, 2), pitch_row=pk.R_WK4),
     Metric("crest_factor", "1", "crest factor", kernel.W_WKPEAK, "crest", "mean", "max |a_w| / wk_rms",
-           comfort=True, display=("", 1.0, 2)),
+           comfort=True, display=("", 1.0, 2), pitch_row=pk.R_WKPEAK),
     Metric("absorbed_power", "W", "absorbed power", kernel.W_AP2, "mean", "mean",
            "vertical absorbed power (Pradko & Lee), mean over the sampled period", comfort=True,
-           criterion="absorbed-power", display=("W", 1.0, 3)),
+           criterion="absorbed-power", display=("W", 1.0, 3), pitch_row=pk.R_AP2),
+    Metric("pitch_rms", "rad/s^2", "pitch", None, "rms", "rms", "RMS pitch acceleration of the body (pitch-plane vehicle)",
+           display=("rad/s²", 1.0, 3), pitch_row=pk.R_PITCH2),
 )
 
 BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
-METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS)
+QUARTER_CAR_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS if m.row is not None)
+METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS)  # the columns of every sweep
 METRIC_UNITS: dict[str, str] = {m.name: m.unit for m in METRICS}
 COMFORT_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS if m.comfort)
 CRITERIA: dict[str, Metric] = {m.criterion: m for m in METRICS if m.criterion}
+_AXLE_SUFFIX = re.compile(r"(.+)_a([1-9][0-9]*)")
+
+
+def metric_columns(n_axles: int | None = None) -> tuple[str, ...]:
+    """Metric column names of a quarter-car sweep (``None``) or of a vehicle with ``n_axles`` axles, in order."""
+    if n_axles is None:
+        return METRIC_NAMES
+    axle = tuple(f"{m.name}_a{a + 1}" for m in METRICS if m.per_axle for a in range(n_axles))
+    return (*METRIC_NAMES, "pitch_rms", *axle)
+
+
+def metric_of(column: str) -> Metric | None:
+    """The registry row of a metric column, per-axle columns (``sws_rms_a2``) included; None for other columns."""
+    if column in BY_NAME:
+        return BY_NAME[column]
+    m = _AXLE_SUFFIX.fullmatch(column)
+    base = BY_NAME.get(m.group(1)) if m else None
+    return base if base is not None and base.per_axle else None
+
+
+def reduce_metric(metric: Metric, acc, n: int, dt: float):
+    """Per-trajectory value of ``metric`` from its accumulator ``acc`` over ``n`` sampled steps of ``dt`` [s].
+
+    ``crest`` needs the W_k RMS too and is reduced by the caller (``acc / wk_rms``).
+    """
+    if metric.reduce == "rms":
+        return np.sqrt(acc / n)
+    if metric.reduce in ("fraction", "mean"):
+        return acc / n
+    if metric.reduce == "max":
+        return acc.copy()
+    if metric.reduce == "vdv":
+        return (acc * dt) ** 0.25
+    raise ValueError(f"metric {metric.name}: reduce {metric.reduce!r} by hand")

@@ -11,12 +11,11 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .errors import ParameterError, is_number
 from .physics import gas_spring, road as road_physics
 from .physics.profile import OBSTACLES
-
-
-
 
 _is_number = is_number
 
@@ -245,6 +244,142 @@ def check_time_step(model: Model, dt: float, key: str = "run.dt", shock_cutoff: 
     if shock_cutoff is not None and shock_cutoff >= 0.45 / dt:
         raise ParameterError("run.shock_cutoff", shock_cutoff,
                              f"must be below 0.45 / dt = {0.45 / dt:g} Hz (the sampling rate resolves no more)")
+
+
+VEHICLE_KINDS = ("quarter_car", "pitch_plane")
+MAX_AXLES = 3  # what the pitch-plane kernel has written out (hpsweep.core.pitch_kernel.MAX_AXLES)
+# Model keys that a pitch-plane vehicle takes per axle (one value for all, or a list of one per axle).
+AXLE_KEYS = tuple(f.name for f in dataclasses.fields(Model) if f.name != "sprung_mass")
+
+
+def default_axle_loads(body_mass: float, positions) -> np.ndarray:
+    """Static axle loads [N] closest (least squares) to equal ones with ``sum = M g`` and zero moment about the CG.
+
+    body_mass [kg], positions [m] from the CG (SPEC §5); with two axles this is the lever rule.
+    """
+    x = np.asarray(positions, dtype=float)
+    n = x.size
+    total = body_mass * gas_spring.GRAVITY
+    equal = np.full(n, total / n)
+    a = np.vstack([np.ones(n), x])
+    b = np.array([total, 0.0])
+    return equal + a.T @ np.linalg.lstsq(a @ a.T, b - a @ equal, rcond=None)[0]
+
+
+@dataclass(frozen=True)
+class PitchPlane:
+    """A rigid body in bounce and pitch on ``len(axle_positions)`` struts (SPEC §5), one side of the vehicle.
+
+    ``axle`` holds the strut and wheel keys of :class:`Model` (all but ``sprung_mass``): one value for
+    every axle, or a tuple of one per axle. Each axle is a quarter-car Model whose ``sprung_mass`` is
+    its static load over g, so ``p0,i = W_i / A1`` and ``H0,i = H_c p_c / p0,i`` (SPEC §1.1).
+    """
+
+    vehicle: str = _param("pitch_plane", "", '"quarter_car" (the paper\'s, default) or "pitch_plane" (SPEC §5)')
+    body_mass: float = _param(9360.0, "kg", "sprung mass M of the side modelled (pitch plane; replaces sprung_mass)")
+    pitch_inertia: float = _param(2.4e4, "kg m^2", "pitch moment of inertia I about the CG (pitch plane)")
+    axle_positions: tuple[float, ...] = _param((1.6, 0.0, -1.6), "m", "x_i from the CG, forward positive, front first",
+                                               toml_type="float_list")
+    axle_loads: tuple[float, ...] | None = _param(None, "N", "static axle loads W_i (default: least squares to equal)",
+                                                  toml_type="float_list")
+    driver_position: float = _param(1.2, "m", "driver's seat x_d from the CG, forward positive (pitch plane)")
+    axle: tuple = field(default=(), metadata={"toml": False})  # ((Model key, value or per-axle tuple), ...)
+
+    _section = "model"
+
+    @classmethod
+    def from_keys(cls, keys: dict) -> "PitchPlane":
+        """From ``[model]`` keys: the vehicle's own keys, every other key a strut or wheel key of each axle."""
+        own = {f.name for f in dataclasses.fields(cls) if f.metadata.get("toml", True)}
+        return cls(**{k: v for k, v in keys.items() if k in own}, axle=tuple((k, v) for k, v in keys.items() if k not in own))
+
+    def __post_init__(self):
+        if self.vehicle != "pitch_plane":
+            raise ParameterError("model.vehicle", self.vehicle, f"must be one of {', '.join(map(repr, VEHICLE_KINDS))}")
+        values = dict(self.axle.items() if isinstance(self.axle, dict) else self.axle)
+        values = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in values.items()}
+        object.__setattr__(self, "axle", tuple(sorted(values.items())))
+        for key in ("body_mass", "pitch_inertia"):
+            v = getattr(self, key)
+            if not (is_number(v) and v > 0):
+                raise ParameterError(f"model.{key}", v, "must be a finite number > 0")
+        x = self.axle_positions
+        if isinstance(x, list):
+            x = tuple(x)
+            object.__setattr__(self, "axle_positions", x)
+        if not (isinstance(x, tuple) and 1 <= len(x) <= MAX_AXLES and all(is_number(v) for v in x)):
+            raise ParameterError("model.axle_positions", x, f"must list 1 to {MAX_AXLES} positions [m]")
+        if any(b > a for a, b in zip(x, x[1:])):
+            raise ParameterError("model.axle_positions", list(x), "must be front first (non-increasing)")
+        if not is_number(self.driver_position):
+            raise ParameterError("model.driver_position", self.driver_position, "must be a finite number [m]")
+        for key, v in values.items():
+            if key == "sprung_mass":
+                raise ParameterError("model.sprung_mass", v, 'is replaced by model.body_mass when vehicle = "pitch_plane" '
+                                     "(each strut carries its axle load)")
+            if key not in AXLE_KEYS:
+                raise ParameterError(f"model.{key}", v, "is not a strut or wheel key")
+            if isinstance(v, tuple) and len(v) != len(x):
+                raise ParameterError(f"model.{key}", list(v), f"must be one value or a list of {len(x)} (one per axle)")
+        loads = self.loads
+        total = self.body_mass * gas_spring.GRAVITY
+        if self.axle_loads is not None:
+            if isinstance(self.axle_loads, list):
+                object.__setattr__(self, "axle_loads", tuple(self.axle_loads))
+            if len(self.axle_loads) != len(x) or not all(is_number(v) and v > 0 for v in self.axle_loads):
+                raise ParameterError("model.axle_loads", self.axle_loads, f"must list {len(x)} loads > 0 [N]")
+            if abs(sum(loads) - total) > 1e-9 * total:
+                raise ParameterError("model.axle_loads", list(self.axle_loads),
+                                     f"must sum to M g = {total:.6g} N (they sum to {sum(loads):.6g} N)")
+            moment = float(np.dot(loads, x))
+            if abs(moment) > 1e-9 * total * max(1.0, max(abs(v) for v in x)):
+                raise ParameterError("model.axle_loads", list(self.axle_loads),
+                                     f"must have zero moment about the CG (sum x_i W_i = {moment:.6g} N m)")
+        if min(loads) <= 0:
+            raise ParameterError("model.axle_positions", list(x), "give a load > 0 at every axle (the default loads "
+                                 f"would be {[round(float(w), 1) for w in loads]} N): place the CG between the axles")
+        self.axles  # validates every axle's strut at its load
+
+    @property
+    def n_axles(self) -> int:
+        return len(self.axle_positions)
+
+    @property
+    def loads(self) -> np.ndarray:
+        """Static axle loads W_i [N]."""
+        return (np.asarray(self.axle_loads, dtype=float) if self.axle_loads is not None
+                else default_axle_loads(self.body_mass, self.axle_positions))
+
+    def axle_value(self, key: str, axle: int):
+        """The value of strut or wheel ``key`` at ``axle`` (0 = front), or the Model default."""
+        v = dict(self.axle).get(key, Model.__dataclass_fields__[key].default)
+        return v[axle] if isinstance(v, tuple) else v
+
+    @property
+    def axles(self) -> tuple[Model, ...]:
+        """The strut and wheel of each axle as a quarter-car Model carrying that axle's load."""
+        out = []
+        for i, w in enumerate(self.loads):
+            kwargs = {k: (v[i] if isinstance(v, tuple) else v) for k, v in self.axle}
+            try:
+                out.append(Model(**kwargs, sprung_mass=float(w) / gas_spring.GRAVITY))
+            except ParameterError as e:
+                raise ParameterError(e.key, e.value, f"{e.allowed} [at axle {i + 1} of {self.n_axles}, load {w:.6g} N]") \
+                    from None
+        return tuple(out)
+
+    def max_stable_dt(self) -> tuple[float, str, float]:
+        """The smallest :meth:`Model.max_stable_dt` of the axles (wheel hop and stops dominate; the body modes are slower)."""
+        limit, name, omega = min(m.max_stable_dt() for m in self.axles)
+        return limit, name, omega
+
+    def delays(self, speed: float) -> np.ndarray:
+        """``tau_i = (x_1 - x_i) / v`` [s] at speed ``v`` [m/s]."""
+        x = np.asarray(self.axle_positions)
+        return (x[0] - x) / speed
+
+    def replace(self, **changes) -> "PitchPlane":
+        return dataclasses.replace(self, **changes)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .metrics import METRICS
+from .metrics import METRICS, metric_of
 
 Z95 = 1.959963984540054
 
@@ -40,6 +40,9 @@ def mean_ci(values) -> tuple[float, float]:
 def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """One row per group: counts by status, pooled RMS ± CI, mean fractions."""
     rows = []
+    # Every metric of the registry (NaN where the frame lacks it), then a vehicle's pitch and per-axle columns.
+    extra = [c for c in frame.columns if metric_of(c) is not None and c not in {m.name for m in METRICS}]
+    metrics = [(m.name, m) for m in METRICS if m.row is not None or m.name in frame] + [(c, metric_of(c)) for c in extra]
     groups = frame.groupby(by, sort=False, dropna=False) if by else [((), frame)]
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
@@ -47,8 +50,8 @@ def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
         status = g["status"].astype(str)
         row.update(n=len(g), ok=int((status == "ok").sum()), bottomed_out=int((status == "bottomed_out").sum()),
                    non_finite=int((status == "non_finite").sum()))
-        for m in METRICS:
+        for name, m in metrics:
             pool = pooled_rms if m.pooling == "rms" else mean_ci
-            row[m.name], row[m.name + "_ci"] = pool(g[m.name]) if m.name in g else (float("nan"), float("nan"))
+            row[name], row[name + "_ci"] = pool(g[name]) if name in g else (float("nan"), float("nan"))
         rows.append(row)
     return pd.DataFrame(rows)

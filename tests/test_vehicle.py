@@ -9,7 +9,7 @@ from hpsweep import Model, ParameterError, Road, Run, simulate
 from hpsweep.physics.gas_spring import GRAVITY
 from hpsweep.vehicle import PitchPlane, default_axle_loads, run_vehicle
 
-LINEAR = Model(spring="linear", linear_damping=8000.0)
+LINEAR = {"spring": "linear", "linear_damping": 8000.0}
 
 
 def exact_pitch_plane(v: PitchPlane, road: Road) -> dict[str, float]:
@@ -54,10 +54,10 @@ def exact_pitch_plane(v: PitchPlane, road: Road) -> dict[str, float]:
 @pytest.mark.parametrize("vehicle", [
     # two axles, unequal: 1.9 m ahead and 1.3 m behind the CG (lever-rule loads), heavier rear wheel
     PitchPlane(body_mass=6000.0, pitch_inertia=9000.0, axle_positions=(1.9, -1.3), driver_position=1.5,
-               strut=LINEAR, unsprung_mass=(500.0, 700.0)),
+               axle=dict(LINEAR, unsprung_mass=(500.0, 700.0))),
     # three axles with loads given (sum M g, zero moment), unequal wheels
     PitchPlane(body_mass=9360.0, pitch_inertia=2.4e4, axle_positions=(1.6, 0.0, -1.6), driver_position=1.2,
-               axle_loads=(30607.2 * 0.9, 30607.2 * 1.2, 30607.2 * 0.9), strut=LINEAR, unsprung_mass=(615.0, 615.0, 700.0)),
+               axle_loads=(30607.2 * 0.9, 30607.2 * 1.2, 30607.2 * 0.9), axle=dict(LINEAR, unsprung_mass=(615.0, 615.0, 700.0))),
 ])
 def test_linear_vehicle_matches_its_exact_frequency_response(vehicle, pooled):
     road = Road()
@@ -118,7 +118,7 @@ def test_statics():
 
 def test_chunking_is_bit_identical():
     run = Run(seeds=40, duration=4.0, warmup=1.0)
-    vehicle = PitchPlane(strut=Model(strut="physical"))
+    vehicle = PitchPlane(axle={"strut": "physical"})
     whole = run_vehicle(vehicle, Road(iso_class="E"), run, 0, 40)
     parts = [run_vehicle(vehicle, Road(iso_class="E"), run, a, b) for a, b in ((0, 7), (7, 33), (33, 40))]
     for name, values in whole.items():

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from .._numba import jit
+from ..physics.comfort import absorbed_power_sections, shock_lowpass_sections, wk_sections
 from .noise import LANES
 
 N_COEF = 5
@@ -73,7 +74,13 @@ def filter_signal(coefficients, x, out):
 
 
 # --- the ride filters over one lane group's stored accelerations (quarter car and pitch plane) -----------------
-# Sections, in the order of hpsweep.engine.comfort_filters: 0-3 ISO 2631-1 W_k, 4-5 absorbed power, 6 shock low-pass.
+def comfort_filters(dt: float, shock_cutoff: float = 30.0) -> np.ndarray:
+    """W_k, absorbed-power and shock low-pass sections at step ``dt`` [s] (input m/s²), ``float64[N_SECTIONS, 5]``."""
+    return np.vstack([discretise(wk_sections(), dt), discretise(absorbed_power_sections(), dt),
+                      discretise(shock_lowpass_sections(shock_cutoff), dt)])
+
+
+# Sections, in the order of comfort_filters: 0-3 ISO 2631-1 W_k, 4-5 absorbed power, 6 shock low-pass.
 # ``lane`` is a group's flat work block, ``filt_row`` its first filter-state row (two rows per section),
 # ``coef_base`` the offset of section 0's coefficients in ``prm``.
 

@@ -23,13 +23,17 @@ from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .kernel import N_SECTIONS, road_update
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 
-MAX_AXLES = 3
+MAX_AXLES = 3  # = hpsweep.params.MAX_AXLES (a test checks)
 NS = N_STRUT_COEFFICIENTS
 
 # --- parameters of one point --------------------------------------------------------------------------------
-Q_INV_M, Q_INV_I, Q_DRIVER, Q_PHI, Q_Q, Q_SIGMA, Q_STROKE = range(7)
-Q_AXLE = 7  # per axle: x, 1/m_u, K_t, tyre floor, lift, delay [steps], then the strut coefficients
-AXLE_SIZE = 6 + NS
+Q_INV_M, Q_INV_I, Q_DRIVER, Q_PHI, Q_Q, Q_SIGMA = range(6)
+Q_AXLE = 6  # the axles' blocks of AXLE_SIZE values, front first
+# Offsets inside an axle's block: position x [m], 1/m_u, K_t, tyre floor [N] (-inf: the tyre can pull),
+# lift-off tyre deflection [m], road delay [steps], then for the metrics only the design stroke, x_top and the
+# bump- and rebound-stop travel [m] and 1 / static tyre force [1/N]; then the strut coefficients (physics.strut).
+A_X, A_INV_MU, A_KT, A_FLOOR, A_LIFT, A_DELAY, A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = range(12)
+AXLE_SIZE = A_STRUT + NS
 Q_FILTERS = Q_AXLE + MAX_AXLES * AXLE_SIZE  # the quarter car's filter sections (W_k, absorbed power, shock)
 N_PITCH_PARAM = Q_FILTERS + N_SECTIONS * N_COEF
 
@@ -44,7 +48,10 @@ R_DTD2 = R_X2 + MAX_AXLES
 R_PEAK = R_DTD2 + MAX_AXLES
 R_EXCEED = R_PEAK + MAX_AXLES
 R_LIFT = R_EXCEED + MAX_AXLES
-R_FILT = R_LIFT + MAX_AXLES  # two states per filter section
+R_STOP = R_LIFT + MAX_AXLES  # per axle: samples on an end stop, samples in top-out, sum of (tyre dev / static)²
+R_TOP = R_STOP + MAX_AXLES
+R_TYRE2 = R_TOP + MAX_AXLES
+R_FILT = R_TYRE2 + MAX_AXLES  # two states per filter section
 R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK = range(R_FILT + 2 * N_SECTIONS, R_FILT + 2 * N_SECTIONS + 5)
 R_STATUS = R_SHOCKPEAK + 1
 N_PITCH_WORK = R_STATUS + 1
@@ -54,7 +61,7 @@ OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
 
 @jit(inline="always")
 def _sp(prm, a):
-    s = Q_AXLE + a * AXLE_SIZE + 6
+    s = Q_AXLE + a * AXLE_SIZE + A_STRUT
     return (prm[s], prm[s + 1], prm[s + 2], prm[s + 3], prm[s + 4], prm[s + 5], prm[s + 6], prm[s + 7], prm[s + 8],
             prm[s + 9], prm[s + 10], prm[s + 11], prm[s + 12])
 
@@ -111,13 +118,19 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
             hb = (p * n_groups + g) * (n_hist * LANES)
             ring = hist[hb: hb + n_hist * LANES]
             inv_m, inv_i, xd = prm[Q_INV_M], prm[Q_INV_I], prm[Q_DRIVER]
-            phi, q, stroke = prm[Q_PHI], prm[Q_Q], prm[Q_STROKE]
-            x0, x1, x2 = prm[Q_AXLE], prm[Q_AXLE + AXLE_SIZE], prm[Q_AXLE + 2 * AXLE_SIZE]
-            m0, m1, m2 = prm[Q_AXLE + 1], prm[Q_AXLE + AXLE_SIZE + 1], prm[Q_AXLE + 2 * AXLE_SIZE + 1]
-            k0, k1, k2 = prm[Q_AXLE + 2], prm[Q_AXLE + AXLE_SIZE + 2], prm[Q_AXLE + 2 * AXLE_SIZE + 2]
-            fl0, fl1, fl2 = prm[Q_AXLE + 3], prm[Q_AXLE + AXLE_SIZE + 3], prm[Q_AXLE + 2 * AXLE_SIZE + 3]
-            li0, li1, li2 = prm[Q_AXLE + 4], prm[Q_AXLE + AXLE_SIZE + 4], prm[Q_AXLE + 2 * AXLE_SIZE + 4]
-            d0, d1, d2 = prm[Q_AXLE + 5], prm[Q_AXLE + AXLE_SIZE + 5], prm[Q_AXLE + 2 * AXLE_SIZE + 5]
+            phi, q = prm[Q_PHI], prm[Q_Q]
+            b0_, b1_, b2_ = Q_AXLE, Q_AXLE + AXLE_SIZE, Q_AXLE + 2 * AXLE_SIZE
+            x0, x1, x2 = prm[b0_ + A_X], prm[b1_ + A_X], prm[b2_ + A_X]
+            m0, m1, m2 = prm[b0_ + A_INV_MU], prm[b1_ + A_INV_MU], prm[b2_ + A_INV_MU]
+            k0, k1, k2 = prm[b0_ + A_KT], prm[b1_ + A_KT], prm[b2_ + A_KT]
+            fl0, fl1, fl2 = prm[b0_ + A_FLOOR], prm[b1_ + A_FLOOR], prm[b2_ + A_FLOOR]
+            li0, li1, li2 = prm[b0_ + A_LIFT], prm[b1_ + A_LIFT], prm[b2_ + A_LIFT]
+            d0, d1, d2 = prm[b0_ + A_DELAY], prm[b1_ + A_DELAY], prm[b2_ + A_DELAY]
+            st0, st1, st2 = prm[b0_ + A_STROKE], prm[b1_ + A_STROKE], prm[b2_ + A_STROKE]
+            top0, top1, top2 = prm[b0_ + A_TOP], prm[b1_ + A_TOP], prm[b2_ + A_TOP]
+            sc0, sc1, sc2 = prm[b0_ + A_STOP_C], prm[b1_ + A_STOP_C], prm[b2_ + A_STOP_C]
+            sr0, sr1, sr2 = -prm[b0_ + A_STOP_R], -prm[b1_ + A_STOP_R], -prm[b2_ + A_STOP_R]
+            it0, it1, it2 = prm[b0_ + A_INV_TYRE], prm[b1_ + A_INV_TYRE], prm[b2_ + A_INV_TYRE]
             sp0, sp1, sp2 = _sp(prm, 0), _sp(prm, 1), _sp(prm, 2)
             for k in range(first_step, stop):
                 sampled = k >= warmup_steps
@@ -244,12 +257,24 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     lane[i] = abs(s1) if (use and abs(s1) > lane[i]) else lane[i]
                     i = (R_PEAK + 2) * LANES + l
                     lane[i] = abs(s2) if (use and abs(s2) > lane[i]) else lane[i]
-                    lane[(R_EXCEED + 0) * LANES + l] += 1.0 if (use and abs(s0) > stroke) else 0.0
-                    lane[(R_EXCEED + 1) * LANES + l] += 1.0 if (use and abs(s1) > stroke) else 0.0
-                    lane[(R_EXCEED + 2) * LANES + l] += 1.0 if (use and abs(s2) > stroke) else 0.0
+                    lane[(R_EXCEED + 0) * LANES + l] += 1.0 if (use and abs(s0) > st0) else 0.0
+                    lane[(R_EXCEED + 1) * LANES + l] += 1.0 if (use and abs(s1) > st1) else 0.0
+                    lane[(R_EXCEED + 2) * LANES + l] += 1.0 if (use and abs(s2) > st2) else 0.0
                     lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use and t0 > li0) else 0.0
                     lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use and t1 > li1) else 0.0
                     lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use and t2 > li2) else 0.0
+                    lane[(R_STOP + 0) * LANES + l] += 1.0 if (use and (s0 > sc0 or s0 < sr0)) else 0.0
+                    lane[(R_STOP + 1) * LANES + l] += 1.0 if (use and (s1 > sc1 or s1 < sr1)) else 0.0
+                    lane[(R_STOP + 2) * LANES + l] += 1.0 if (use and (s2 > sc2 or s2 < sr2)) else 0.0
+                    lane[(R_TOP + 0) * LANES + l] += 1.0 if (use and s0 < top0) else 0.0
+                    lane[(R_TOP + 1) * LANES + l] += 1.0 if (use and s1 < top1) else 0.0
+                    lane[(R_TOP + 2) * LANES + l] += 1.0 if (use and s2 < top2) else 0.0
+                    y0 = tyre_force_deviation(t0, k0, fl0) * it0
+                    y1 = tyre_force_deviation(t1, k1, fl1) * it1
+                    y2 = tyre_force_deviation(t2, k2, fl2) * it2
+                    lane[(R_TYRE2 + 0) * LANES + l] += y0 * y0 if use else 0.0
+                    lane[(R_TYRE2 + 1) * LANES + l] += y1 * y1 if use else 0.0
+                    lane[(R_TYRE2 + 2) * LANES + l] += y2 * y2 if use else 0.0
             # The quarter car's ride filters, on the driver-seat acceleration.
             shock_peak_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_SHOCKPEAK, first_step, n_steps, warmup_steps)
             if comfort:

@@ -245,6 +245,13 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts.append("Against speed (common random numbers: the same seeds at every speed):\n\n![speed](speed.png)\n")
     plot_metrics(summary, columns, paper, out / "metrics.png", sweep.title)
     parts.append("![metrics](metrics.png)\n")
+    if sweep.n_axles is not None:  # the pitch-plane vehicle: its own section instead of a quarter-car trajectory
+        from .vehicle import vehicle_section
+
+        parts += vehicle_section(sweep, summary, out)
+        text = "\n".join(parts)
+        (out / "report.md").write_text(text)
+        return text
     p = sweep.points[0]
     hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
     label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import RESULTS_VERSION
-from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, Road, Run, SpringStudy, check_time_step,
-                      parameter_info)
+from ..params import (AXLE_KEYS, COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, PitchPlane, Road, Run, SpringStudy,
+                      check_time_step, parameter_info)
 from ..physics.orifice import DampingGeometry, Orifice
 
 SECTIONS = {"model": Model, "road": Road, "run": Run}
@@ -31,7 +31,8 @@ GEOMETRY_KEYS = ("oil_density", "oil_viscosity", "compression", "rebound", "tube
 # RMS damper speed on a class D road (~0.3 m/s in the paper's configuration) up to peaks of 1 m/s.
 REYNOLDS_CHECK_SPEEDS = (0.3, 1.0)
 NOT_SWEEPABLE = {"run.seeds": "the number of trajectories is one per sweep", "run.seed": "the master seed is one per sweep",
-                 "run.comfort": "the metric set is one per sweep"}
+                 "run.comfort": "the metric set is one per sweep",
+                 "model.vehicle": "the vehicle model (and with it the metric columns) is one per sweep"}
 POINTS_PER_CHUNK = 8  # grid points per chunk; they share their seeds' road noise (common random numbers)
 SEEDS_PER_CHUNK = 32  # seeds per chunk: 2 kernel lane groups, ~0.1-1 s of work at 120 s
 
@@ -40,7 +41,11 @@ class SweepError(ValueError):
     """Bad sweep input; the message is complete and meant for the user."""
 
 
-FIELD_TYPES = {name: {k: v["type"] for k, v in parameter_info(cls).items()} for name, cls in SECTIONS.items()}
+# The [model] keys of the pitch-plane vehicle (SPEC §5) besides the strut and wheel keys of Model.
+VEHICLE_INFO = {k: v for k, v in parameter_info(PitchPlane).items() if k != "axle"}
+PARAMETER_INFO = {name: {**parameter_info(cls), **(VEHICLE_INFO if name == "model" else {})}
+                  for name, cls in SECTIONS.items()}
+FIELD_TYPES = {name: {k: v["type"] for k, v in info.items()} for name, info in PARAMETER_INFO.items()}
 
 
 def _did_you_mean(word: str, options) -> str:
@@ -55,12 +60,40 @@ def _check_type(file: str, key: str, value, kind: str):
         "int": isinstance(value, int) and not isinstance(value, bool),
         "str": isinstance(value, str),
         "bool": isinstance(value, bool),
+        "float_list": isinstance(value, list) and bool(value),
     }[kind]
     if not ok:
         want = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false",
-                "offset": '"random" or a number'}[kind]
+                "offset": '"random" or a number', "float_list": "a non-empty list of numbers"}[kind]
         raise SweepError(f"{file}: {key} = {value!r}: must be {want}")
+    if kind == "float_list":
+        return tuple(_check_type(file, f"{key}[{i}]", v, "float") for i, v in enumerate(value))
     return float(value) if kind == "float" or (kind == "offset" and value != "random") else value
+
+
+def _check_model_value(file: str, key: str, name: str, value, kind: str, pitch_plane: bool):
+    """A [model] value (``name``, given as ``key``): for the pitch-plane vehicle a strut or wheel key may list one
+    value per axle (a tuple)."""
+    if name in VEHICLE_INFO and name != "vehicle" and not pitch_plane:
+        raise SweepError(f'{file}: {key} = {value!r}: is only used with model.vehicle = "pitch_plane" (SPEC §5)')
+    if isinstance(value, list) and kind != "float_list":
+        if not pitch_plane:
+            raise SweepError(f"{file}: {key} = {value!r}: a list (one value per axle) needs model.vehicle = "
+                             '"pitch_plane"; the quarter car takes one value')
+        if name not in AXLE_KEYS or not value:
+            raise SweepError(f"{file}: {key} = {value!r}: must be one value" + (" or a non-empty list of one per axle"
+                                                                                if name in AXLE_KEYS else ""))
+        return tuple(_check_type(file, f"{key}[{i}]", v, kind) for i, v in enumerate(value))
+    return _check_type(file, key, value, kind)
+
+
+def axle_columns(name: str, value, n_axles: int | None) -> dict:
+    """Parquet columns of a swept value: ``{name: value}``, or ``name_a1 .. name_aN`` when the key lists axles."""
+    if n_axles is None:
+        return {name: value}
+    if name in VEHICLE_INFO and FIELD_TYPES["model"][name] != "float_list":
+        return {name: value}
+    return {f"{name}_a{a + 1}": (value[a] if isinstance(value, tuple) else value) for a in range(n_axles)}
 
 
 @dataclass(frozen=True)
@@ -156,12 +189,33 @@ class Sweep:
     warnings: tuple[str, ...] = ()  # non-fatal remarks for the user (e.g. Reynolds number range)
 
     def base_model(self) -> Model:
-        """The ``[model]`` section alone (no grid values), damping geometry applied."""
-        return Model(**_with_geometry(self.sections["model"], self.orifices))
+        """The ``[model]`` section alone (no grid values), damping geometry applied; a vehicle's front axle."""
+        keys = _with_geometry(self.sections["model"], self.orifices)
+        if self.n_axles is not None:
+            return PitchPlane.from_keys(keys).axles[0]
+        return Model(**keys)
+
+    @property
+    def n_axles(self) -> int | None:
+        """Axles of the pitch-plane vehicle (the same at every point), None for the quarter car."""
+        model = self.points[0].model
+        return model.n_axles if isinstance(model, PitchPlane) else None
 
     @property
     def swept_columns(self) -> list[str]:
-        return [key.split(".", 1)[1] for key in self.grid]
+        """The Parquet columns of the swept values, in grid order (per-axle keys: one column per axle)."""
+        return list(self.column_keys)
+
+    @property
+    def column_keys(self) -> dict[str, str]:
+        """``{swept column: its grid key}``, in grid order."""
+        columns = {}
+        for key, values in self.grid.items():
+            section, name = key.split(".", 1)
+            listed = section == "model" and (any(isinstance(v, tuple) for v in values)
+                                             or FIELD_TYPES["model"][name] == "float_list")
+            columns.update(dict.fromkeys(axle_columns(name, values[0], self.n_axles if listed else None), key))
+        return columns
 
     def resolved(self) -> dict:
         """Everything that determines the results, as plain JSON-able data."""
@@ -221,7 +275,11 @@ def _with_geometry(model_kwargs: dict, geometry: DampingGeometry | None) -> dict
     """``[model]`` values with C_com, C_reb from the orifice geometry (eq. 13, this piston area), if any."""
     if geometry is None:
         return model_kwargs
-    c_com, c_reb = geometry.coefficients(model_kwargs.get("piston_area", Model.piston_area))
+    area = model_kwargs.get("piston_area", Model.piston_area)
+    if isinstance(area, tuple):  # a pitch-plane vehicle with one piston area per axle
+        c_com, c_reb = (tuple(c) for c in zip(*(geometry.coefficients(a) for a in area)))
+    else:
+        c_com, c_reb = geometry.coefficients(area)
     return {**model_kwargs, "c_compression": c_com, "c_rebound": c_reb}
 
 
@@ -329,6 +387,9 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
 
     sections = {}
     geometry = geometry_table = None
+    model_table = data.get("model", {})
+    vehicle = model_table.get("vehicle", "quarter_car") if isinstance(model_table, dict) else "quarter_car"
+    pitch_plane = vehicle == "pitch_plane"
     for section, types in FIELD_TYPES.items():
         table = data.get(section, {})
         if not isinstance(table, dict):
@@ -348,8 +409,15 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
             if key not in types:
                 raise SweepError(f"{file}: unknown key {section}.{key}{_did_you_mean(key, types)}; "
                                  f"allowed in [{section}]: {', '.join(types)}")
-            resolved[key] = _check_type(file, f"{section}.{key}", value, types[key])
+            if section == "model":
+                resolved[key] = _check_model_value(file, f"model.{key}", key, value, types[key], pitch_plane)
+            else:
+                resolved[key] = _check_type(file, f"{section}.{key}", value, types[key])
         sections[section] = resolved
+    if "vehicle" in sections["model"] and vehicle not in ("quarter_car", "pitch_plane"):
+        raise SweepError(f"{file}: model.vehicle = {vehicle!r}: must be 'quarter_car' or 'pitch_plane'")
+    if vehicle == "quarter_car":
+        sections["model"].pop("vehicle", None)  # the default: the quarter car's sweep hash stays what it was
     overrides = {"seeds": seeds, "duration": duration, "warmup": warmup, "dt": dt}
     for key, value in overrides.items():
         if value is not None:
@@ -381,7 +449,12 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                              "give it in one place only")
         if not isinstance(values, list) or not values:
             raise SweepError(f"{file}: grid.{key} = {values!r}: must be a non-empty list of values")
-        grid[key] = [_check_type(file, f"grid.{key}[{i}]", v, FIELD_TYPES[section][name_]) for i, v in enumerate(values)]
+        if section == "model":
+            grid[key] = [_check_model_value(file, f"grid.{key}[{i}]", name_, v, FIELD_TYPES[section][name_],
+                                            pitch_plane)
+                         for i, v in enumerate(values)]
+        else:
+            grid[key] = [_check_type(file, f"grid.{key}[{i}]", v, FIELD_TYPES[section][name_]) for i, v in enumerate(values)]
         if key == "road.profile":
             grid[key] = [_resolve_profile(base_dir, v) for v in grid[key]]
         if len(set(grid[key])) != len(grid[key]):  # as numbers: 0.0 == -0.0, 1 == 1.0
@@ -406,7 +479,14 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                 if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
                     kwargs["cutoff_frequency"] = None
             try:
-                objs[section] = cls(**kwargs)
+                if section == "model" and pitch_plane:
+                    objs[section] = PitchPlane.from_keys(kwargs)
+                else:
+                    objs[section] = cls(**kwargs)
+                if section == "road" and pitch_plane and objs["road"].deterministic_input:
+                    raise ParameterError("road.profile" if objs["road"].profile is not None else "road.obstacle",
+                                         objs["road"].profile or objs["road"].obstacle,
+                                         'the pitch-plane vehicle takes the random road only (so far)')
                 if section == "run":
                     check_time_step(objs["model"], objs["run"].dt, shock_cutoff=objs["run"].shock_cutoff)
             except ParameterError as e:
@@ -420,7 +500,17 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                     raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed} [with {flags} given on the command "
                                      "line]") from None
                 raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")) from None
-        points.append(Point(index, {k.split(".", 1)[1]: v for k, v in chosen.items()}, objs["model"], objs["road"], objs["run"]))
+        n_axles = objs["model"].n_axles if pitch_plane else None
+        if points and pitch_plane and n_axles != points[0].model.n_axles:
+            raise SweepError(f"{file}: model.axle_positions: every grid point must have the same number of axles "
+                             f"(point 0 has {points[0].model.n_axles}, point {index} has {n_axles}): the metric columns "
+                             "depend on it")
+        values = {}
+        for k, v in chosen.items():
+            section, name_ = k.split(".", 1)
+            listed = any(isinstance(u, tuple) for u in grid[k]) or FIELD_TYPES["model"].get(name_) == "float_list"
+            values.update(axle_columns(name_, v, n_axles if listed and section == "model" else None))
+        points.append(Point(index, values, objs["model"], objs["road"], objs["run"]))
     profiles = _check_profiles(file, points)
     warnings = ()
     if not any(p.road.random for p in points) and points[0].run.seeds != 1:

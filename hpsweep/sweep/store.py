@@ -37,9 +37,8 @@ from importlib.metadata import version
 from typing import TYPE_CHECKING
 
 from .._version import __version__
-from ..metrics import METRIC_UNITS
-from ..params import parameter_info
-from .spec import SECTIONS, Sweep, SweepError, sweep_from_dict
+from ..metrics import metric_columns, metric_of
+from .spec import PARAMETER_INFO, Sweep, SweepError, sweep_from_dict
 
 if TYPE_CHECKING:  # pandas and pyarrow are imported where a part is read or written, not at start-up
     import pandas as pd
@@ -51,14 +50,14 @@ REPORT_DIR = "_report"
 QUARANTINE = "_quarantine"
 FORMAT = "hpsweep-results/2"
 OWNED = (MANIFEST, LOCK, REPORT_DIR, QUARANTINE)  # names hpsweep manages besides the parts
-PARAMETER_UNITS = {section: parameter_info(cls) for section, cls in SECTIONS.items()}
-
-
 def column_units(sweep: Sweep) -> dict[str, str]:
-    units = {"point": "1", "seed": "1", **METRIC_UNITS, "status": ""}
-    for key in sweep.grid:
+    """SI unit of every column of the sweep's parts (a per-axle column has its key's or its metric's unit)."""
+    units = {"point": "1", "seed": "1"}
+    for column, key in sweep.column_keys.items():
         section, name = key.split(".", 1)
-        units[name] = PARAMETER_UNITS[section].get(name, {}).get("unit", "")
+        units[column] = PARAMETER_INFO[section][name]["unit"]
+    units.update({name: metric_of(name).unit for name in metric_columns(sweep.n_axles)})
+    units["status"] = ""
     return units
 
 

@@ -1,0 +1,181 @@
+"""The report section of a pitch-plane sweep (SPEC §5): the driver's seat, each axle, the 6 W speed, wheelbase filtering."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from ..engine import simulate, simulate_history  # noqa: E402
+from ..metrics import BY_NAME  # noqa: E402
+from ..params import PitchPlane  # noqa: E402
+from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
+from ..physics.psd import welch_psd  # noqa: E402
+from ..stats import mean_ci  # noqa: E402
+from ..sweep.spec import Sweep  # noqa: E402
+from ..vehicle import seat_acceleration  # noqa: E402
+from .tables import format_value  # noqa: E402
+
+SEAT_METRICS = ("ba_rms", "wk_rms", "vdv", "absorbed_power", "peak_accel", "pitch_rms")
+AXLE_METRICS = ("sws_rms", "dtd_rms", "sws_peak", "tyre_load_rms")
+PSD_SEEDS = 8  # trajectories averaged in each PSD of the wheelbase-filtering figure
+
+
+def _cell(r, name: str) -> str:
+    unit, scale, digits = BY_NAME[name.rsplit("_a", 1)[0] if name not in BY_NAME else name].display
+    if pd.isna(r[name]):
+        return "-"
+    ci = r[name + "_ci"]
+    return f"{r[name] * scale:.{digits}f}" + (f" ± {ci * scale:.{digits}f}" if pd.notna(ci) else "")
+
+
+def _header(name: str, axle: int | None = None) -> str:
+    m = BY_NAME[name]
+    unit = m.display[0]
+    return f"{m.label}{'' if axle is None else f' a{axle}'}" + (f" [{unit}]" if unit else "")
+
+
+def seat_layout(summary: pd.DataFrame, columns: list[str]) -> str:
+    from .build import markdown_table
+
+    header = ["point", *columns, *(_header(m) for m in SEAT_METRICS)]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(_cell(r, m) for m in SEAT_METRICS)]
+            for _, r in summary.iterrows()]
+    return markdown_table(header, rows)
+
+
+def axle_layout(summary: pd.DataFrame, columns: list[str], n_axles: int) -> str:
+    from .build import markdown_table
+
+    names = [(m, a) for m in AXLE_METRICS for a in range(1, n_axles + 1)]
+    header = ["point", *columns, *(_header(m, a) for m, a in names)]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(_cell(r, f"{m}_a{a}") for m, a in names)]
+            for _, r in summary.iterrows()]
+    return markdown_table(header, rows)
+
+
+def crossing_speed(speeds, values, limit: float) -> str:
+    """Speed [km/h] where ``values`` first reach ``limit``, linearly interpolated on the grid's speeds [m/s]."""
+    order = np.argsort(speeds)
+    v, y = np.asarray(speeds, float)[order], np.asarray(values, float)[order]
+    if not np.isfinite(y).all():
+        return "-"
+    if y[0] >= limit:
+        return f"< {v[0] * 3.6:.0f}"
+    above = np.nonzero(y >= limit)[0]
+    if above.size == 0:
+        return f"> {v[-1] * 3.6:.0f}"
+    i = above[0]
+    s = v[i - 1] + (limit - y[i - 1]) * (v[i] - v[i - 1]) / (y[i] - y[i - 1])
+    return f"{s * 3.6:.1f}"
+
+
+def quarter_car_power(sweep: Sweep) -> list[tuple[float, float]]:
+    """Absorbed power [W] (mean, 95 % CI) of the front axle's quarter car at every point, same seeds and road."""
+    out = []
+    for p in sweep.points:
+        df = simulate(p.model.axles[0], p.road, p.run)
+        out.append(mean_ci(df["absorbed_power"]))
+    return out
+
+
+def limit_layout(sweep: Sweep, summary: pd.DataFrame, quarter: list[tuple[float, float]]) -> str:
+    from .build import markdown_table
+
+    others = [c for c in sweep.swept_columns if c != "speed"]
+    table = summary.assign(qc=[q[0] for q in quarter])
+    groups = table.groupby(others, sort=False) if others else [((), table)]
+    rows = []
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        rows.append([*(format_value(c, v) for c, v in zip(others, key)),
+                     crossing_speed(g["speed"], g["absorbed_power"], ABSORBED_POWER_LIMIT),
+                     crossing_speed(g["speed"], g["qc"], ABSORBED_POWER_LIMIT)])
+    return markdown_table([*others, "vehicle, driver's seat [km/h]", "quarter car (axle 1) [km/h]"], rows)
+
+
+def plot_seat_psd(sweep: Sweep, path: Path) -> tuple[float, float]:
+    """Driver-seat acceleration PSD at a low and a high grid speed, beside the quarter car's body acceleration.
+
+    Uses the first configuration's road (the first value of every other swept key). Returns the two speeds [m/s].
+    """
+    first = sweep.points[0]
+    same = [p for p in sweep.points
+            if all(p.values[c] == first.values[c] for c in sweep.swept_columns if c != "speed")]
+    speeds = sorted({p.road.speed for p in same})
+    chosen = [speeds[min(1, len(speeds) - 1)], speeds[-1]]
+    fig, axes = plt.subplots(1, len(chosen), figsize=(11, 3.8), constrained_layout=True, squeeze=False)
+    for ax, speed in zip(axes[0], chosen):
+        p = next(q for q in same if q.road.speed == speed)
+        vehicle: PitchPlane = p.model
+        run = p.run
+        n0 = run.warmup_steps
+        seat = seat_acceleration(vehicle, p.road, run, range(PSD_SEEDS))[n0:]
+        nperseg = min(8192, seat.shape[0])
+        f, g = welch_psd(seat[:, 0], 1.0 / run.dt, nperseg)
+        g = np.mean([welch_psd(seat[:, k], 1.0 / run.dt, nperseg)[1] for k in range(PSD_SEEDS)], axis=0)
+        qc = []
+        for seed in range(PSD_SEEDS):
+            hist, _ = simulate_history(vehicle.axles[0], p.road, run, seed=seed)
+            qc.append(welch_psd(hist.a_s.to_numpy()[n0 + 1:], 1.0 / run.dt, nperseg)[1])
+        ax.loglog(f[1:], np.mean(qc, axis=0)[1:], color="0.6", lw=1, label="quarter car (axle 1), body")
+        ax.loglog(f[1:], g[1:], color="tab:blue", lw=1.2, label="vehicle, driver's seat")
+        # Heave notches of three equally spaced axles: the inputs cancel where e^{-j w tau} is a cube root of 1.
+        x = np.asarray(vehicle.axle_positions)
+        span = x[0] - x[-1]
+        if len(x) == 3 and np.isclose(x[0] - x[1], x[1] - x[2]) and span > 0:
+            for k in (1, 2, 4, 5):
+                fk = k * speed / (1.5 * span)
+                if fk < 20:
+                    ax.axvline(fk, color="tab:red", ls=":", lw=1)
+        ax.set_xlim(0.2, 50)
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("acceleration PSD [(m/s²)²/Hz]")
+        label = ", ".join(f"{c} {format_value(c, v)}" for c, v in p.values.items())
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(f"{sweep.title}: wheelbase filtering (dotted: heave notches k v / (1.5 span), k = 1, 2, 4, 5)",
+                 fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return chosen[0], chosen[1]
+
+
+def vehicle_section(sweep: Sweep, summary: pd.DataFrame, out: Path) -> list[str]:
+    """Markdown parts of the vehicle section; writes ``seat_psd.png`` into ``out``."""
+    columns = sweep.swept_columns
+    vehicle = sweep.points[0].model
+    parts = [f"## The vehicle at the driver's seat\n\n{vehicle.n_axles} axles at "
+             f"{', '.join(f'{x:+g}' for x in vehicle.axle_positions)} m from the CG (loads "
+             f"{', '.join(f'{w:,.0f}' for w in vehicle.loads)} N), body {vehicle.body_mass:g} kg, pitch inertia "
+             f"{vehicle.pitch_inertia:g} kg m², driver's seat at {vehicle.driver_position:+g} m. Metrics at the seat "
+             "(acceleration z̈ + x_d θ̈; mean ± 95 % CI, RMS pooled), and the body's pitch acceleration:\n",
+             seat_layout(summary, columns),
+             "Each axle (a1 = front; the unsuffixed columns of the tables above are the worst axle):\n",
+             axle_layout(summary, columns, vehicle.n_axles)]
+    if "speed" in columns and summary["speed"].nunique() > 1:
+        quarter = quarter_car_power(sweep)
+        parts += [f"Ride-limiting speed ({ABSORBED_POWER_LIMIT:g} W absorbed power), interpolated between the grid's "
+                  "speeds: at the vehicle's driver's seat and for the quarter car of axle 1 (its strut, wheel and load; "
+                  "same seeds and road). `hpsweep limit-speed` bisects it with a confidence interval.\n",
+                  limit_layout(sweep, summary, quarter)]
+        low, high = plot_seat_psd(sweep, out / "seat_psd.png")
+        span = vehicle.axle_positions[0] - vehicle.axle_positions[-1]
+        parts.append(
+            "**Wheelbase filtering.** Every axle rolls over the front axle's road, later by τ_i = (x_1 − x_i)/v. "
+            "The body's heave sees the sum of the axles' inputs, its pitch their moment; at a frequency where the "
+            "delayed inputs cancel, the road does not reach the body. For three equally spaced axles the heave "
+            f"input vanishes where e^(−jωτ) is a cube root of one, f = k v / (1.5 × {span:g} m), k = 1, 2, 4, 5, …, "
+            f"and the pitch input (front minus rear) where f = k v / {span:g} m. These notches move up with speed: "
+            f"at {low * 3.6:.0f} km/h they lie in the body modes' range and cut the seat's response there, at "
+            f"{high * 3.6:.0f} km/h they lie above it (the quarter car, with no wheelbase, has none). Driver's-seat "
+            f"PSD ({PSD_SEEDS} trajectories, Welch) at both speeds, beside the quarter car of axle 1:\n\n"
+            "![seat PSD](seat_psd.png)\n")
+    return parts
