@@ -126,17 +126,51 @@ def test_golden_hash_is_pinned_to_the_results_version():
         "hash here and regenerate the committed results (results/reproduce.sh)")
 
 
-def test_committed_results_match_a_fresh_run():
-    # The first chunk of the committed Table 1 results, recomputed now, bit for bit; and the committed
+GOLDEN_VEHICLE = {  # the same guard for the pitch-plane vehicle's kernel (SPEC §5)
+    6: "47cfe9d6756472ff6a39c7a896674191",
+}
+
+
+def golden_vehicle_frame() -> pd.DataFrame:
+    from hpsweep import Road, Run
+    from hpsweep.params import PitchPlane
+    from hpsweep.vehicle import run_vehicle
+
+    run = Run(seeds=20, duration=3.0, warmup=1.0)
+    frames = []
+    for i, (vehicle, road) in enumerate([
+        (PitchPlane(), Road(iso_class="E")),
+        (PitchPlane(body_mass=6000.0, pitch_inertia=9000.0, axle_positions=(1.9, -1.3),
+                    axle={"strut": "physical", "unsprung_mass": (500.0, 700.0)}), Road(iso_class="F", speed=15.0)),
+    ]):
+        out = run_vehicle(vehicle, road, run, 0, 20)
+        status = out.pop("status")
+        frames.append(pd.DataFrame(out).assign(case=i, status=status.astype(str)))
+    return pd.concat(frames, ignore_index=True)
+
+
+@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned hash is of the FMA build")
+def test_golden_vehicle_hash_is_pinned_to_the_results_version():
+    from hpsweep.engine import RESULTS_VERSION
+
+    digest = frame_digest(golden_vehicle_frame())
+    assert RESULTS_VERSION in GOLDEN_VEHICLE, f"RESULTS_VERSION {RESULTS_VERSION} has no vehicle hash; add {digest!r}"
+    assert digest == GOLDEN_VEHICLE[RESULTS_VERSION], (
+        f"the vehicle's numbers changed (hash {digest}) but RESULTS_VERSION is still {RESULTS_VERSION}: bump it")
+
+
+@pytest.mark.parametrize("name", ["pressure", "vehicle"])
+def test_committed_results_match_a_fresh_run(name):
+    # The first chunk of the committed Table 1 (and vehicle) results, recomputed now, bit for bit; and the committed
     # summary.csv is what the committed parts pool to.
     from hpsweep.stats import summarize
     from hpsweep.sweep import load_sweep
     from hpsweep.sweep.executors import compute_chunk
     from hpsweep.sweep.runner import tasks_for
 
-    folder = ROOT / "results" / "pressure"
+    folder = ROOT / "results" / name
     manifest = tomllib.loads(__import__("json").loads((folder / "_manifest.json").read_text())["sweep_toml"])
-    sweep = load_sweep(ROOT / "sweeps" / "pressure.toml")
+    sweep = load_sweep(ROOT / "sweeps" / f"{name}.toml")
     assert manifest["name"] == sweep.name
     task = next(tasks_for(sweep))
     _, fresh = compute_chunk(task)
@@ -169,5 +203,8 @@ def test_readme_key_table_lists_every_parameter_with_its_unit():
             if "." in key:
                 section, key = key.split(".", 1)
             listed.add(f"{section}.{key}")
+    from hpsweep.sweep.spec import PARAMETER_INFO  # the keys a sweep file takes: Model, PitchPlane, Road, Run
+
     fields = {f"{s}.{k}" for s, cls in (("model", Model), ("road", Road), ("run", Run)) for k in parameter_info(cls)}
+    fields |= {f"{s}.{k}" for s, info in PARAMETER_INFO.items() for k in info}
     assert listed == fields, (sorted(fields - listed), sorted(listed - fields))

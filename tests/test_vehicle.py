@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from hpsweep import Model, ParameterError, Road, Run, simulate
@@ -135,3 +136,136 @@ def test_driver_seat_comfort_and_shock_of_one_axle_at_the_cg_are_the_quarter_car
         np.testing.assert_allclose(one[name], quarter[name].to_numpy(), rtol=1e-12)
     off = run_vehicle(PitchPlane(), Road(), Run(seeds=16, duration=4.0, warmup=1.0, comfort=False), 0, 16)
     assert np.isnan(off["wk_rms"]).all() and (off["peak_accel"] > 0).all()
+
+
+# --- the vehicle in sweep files (SPEC §5, §3) --------------------------------------------------------------------
+
+VEHICLE_SWEEP = """
+name = "vsmall"
+[model]
+vehicle = "pitch_plane"
+body_mass = 9360.0
+axle_positions = [1.6, 0.0, -1.6]
+unsprung_mass = [615.0, 615.0, 700.0]
+[road]
+iso_class = "E"
+[run]
+duration = 3.0
+warmup = 1.0
+seeds = 40
+[grid]
+"road.speed" = [10.0, 15.0]
+"model.c_compression" = [2533.4, [2533.4, 2533.4, 3000.0]]
+"""
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "vehicle.toml"
+    path.write_text(text)
+    return path
+
+
+VEHICLE_BAD_INPUTS = [
+    # statics: loads that violate the sum or the moment name the key and what they must satisfy
+    ('axle_loads = [30000.0, 30000.0, 30000.0]', ["model.axle_loads", "sum to M g = 91821.6 N"]),
+    ('axle_loads = [35607.2, 30607.2, 25607.2]', ["model.axle_loads", "zero moment"]),
+    ('axle_loads = [45910.8, 45910.8]', ["model.axle_loads", "must list 3 loads"]),
+    ('axle_positions = [-1.6, 0.0, 1.6]', ["model.axle_positions", "front first"]),
+    ('axle_positions = [2.0, 1.6, 1.0]', ["model.axle_positions", "load > 0 at every axle"]),
+    ('axle_positions = [1.0, 0.5, 0.0, -0.5]', ["model.axle_positions", "1 to 3 positions"]),
+    ('tyre_stiffness = [6e5, 6e5]', ["model.tyre_stiffness", "list of 3"]),
+    ('sprung_mass = 3120.0', ["model.sprung_mass", "model.body_mass"]),
+    ('pitch_inertia = -1.0', ["model.pitch_inertia", "> 0"]),
+    ('charge_pressure = [7e6, 7e6, 9.5e6]', ["model.charge_pressure", "(0, p0)", "axle 3"]),
+    ('vehicle = "tank"', ["model.vehicle", "pitch_plane"]),
+]
+
+
+@pytest.mark.parametrize("line,words", VEHICLE_BAD_INPUTS, ids=[w[0] for w in VEHICLE_BAD_INPUTS])
+def test_bad_vehicle_input_exits_2_naming_the_key(tmp_path, line, words):
+    from typer.testing import CliRunner
+
+    from hpsweep.cli import app
+
+    key = line.split(" =")[0]
+    text = "\n".join(row for row in VEHICLE_SWEEP.splitlines() if not row.startswith(key + " ="))
+    path = _write(tmp_path, text.replace('vehicle = "pitch_plane"', 'vehicle = "pitch_plane"\n' + line)
+                  if key != "vehicle" else text.replace('vehicle = "pitch_plane"', line))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["grid", str(path), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    message = " ".join(result.stderr.split())
+    assert "Traceback" not in result.output and str(path) in message
+    for word in words:
+        assert word in message, (word, message)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text,words", [
+    ("[model]\nunsprung_mass = [615.0, 700.0]\n", ["model.unsprung_mass", 'vehicle = "pitch_plane"']),
+    ("[model]\nbody_mass = 9000.0\n", ["model.body_mass", 'only used with model.vehicle = "pitch_plane"']),
+    ('[model]\nvehicle = "pitch_plane"\n[road]\nobstacle = "step"\n', ["road.obstacle", "random road only"]),
+    ('[model]\nvehicle = "pitch_plane"\n[grid]\n"model.vehicle" = ["pitch_plane"]\n', ["model.vehicle", "cannot be swept"]),
+    ('[model]\nvehicle = "pitch_plane"\n[grid]\n"model.axle_positions" = [[1.6, -1.6], [1.6, 0.0, -1.6]]\n',
+     ["model.axle_positions", "same number of axles"]),
+])
+def test_vehicle_keys_out_of_place_exit_2(tmp_path, text, words):
+    from typer.testing import CliRunner
+
+    from hpsweep.cli import app
+
+    path = _write(tmp_path, text)
+    result = CliRunner().invoke(app, ["grid", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    message = " ".join(result.stderr.split())
+    for word in words:
+        assert word in message, (word, message)
+
+
+def test_vehicle_sweep_columns_units_and_determinism(tmp_path):
+    import pyarrow.parquet as pq
+
+    from hpsweep.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(_write(tmp_path, VEHICLE_SWEEP))
+    one = run_sweep(sweep, tmp_path / "w1", workers=1)
+    two = run_sweep(sweep, tmp_path / "w2", workers=2)
+    pd.testing.assert_frame_equal(one, two, check_exact=True)  # workers and chunks (2 seed chunks) change nothing
+    df = pd.read_parquet(tmp_path / "w1")
+    # A grid key with a per-axle value is one column per axle; a scalar value repeats on every axle.
+    assert list(df.columns[:5]) == ["point", "speed", "c_compression_a1", "c_compression_a2", "c_compression_a3"]
+    assert sorted(set(df.c_compression_a3)) == [2533.4, 3000.0] and set(df.c_compression_a1) == {2533.4}
+    for column in ("pitch_rms", "sws_rms_a1", "dtd_rms_a3", "sws_peak_a2", "tyre_load_rms_a1", "absorbed_power"):
+        assert df[column].notna().all(), column
+    # The unsuffixed stroke columns are the worst axle.
+    np.testing.assert_array_equal(df.sws_rms, df[["sws_rms_a1", "sws_rms_a2", "sws_rms_a3"]].max(axis=1))
+    schema = pq.read_schema(next((tmp_path / "w1").glob("part-*.parquet")))
+    assert schema.field("c_compression_a2").metadata[b"unit"] == b"N (s/m)^1.75"
+    assert schema.field("pitch_rms").metadata[b"unit"] == b"rad/s^2"
+    assert schema.field("sws_rms_a3").metadata[b"unit"] == b"m"
+    # Every row is what the Python API gives for that point and seed range, bit for bit.
+    p = sweep.points[3]
+    direct = run_vehicle(p.model, p.road, p.run, 0, 40)
+    rows = df[df.point == 3].sort_values("seed")
+    for name in ("ba_rms", "pitch_rms", "sws_rms_a3", "absorbed_power"):
+        np.testing.assert_array_equal(rows[name].to_numpy(), direct[name])
+    assert p.model.axle_value("c_compression", 2) == 3000.0 and p.model.axle_value("c_compression", 0) == 2533.4
+
+
+def test_limit_speed_of_a_vehicle_is_judged_at_the_drivers_seat(tmp_path):
+    from hpsweep.limit import Criterion, limit_study
+    from hpsweep.sweep import load_sweep
+
+    text = VEHICLE_SWEEP.replace('"model.c_compression" = [2533.4, [2533.4, 2533.4, 3000.0]]\n', "")
+    sweep = load_sweep(_write(tmp_path, text), seeds=16)
+    study = limit_study(sweep, Criterion("wk-rms", 1.0), speeds=(2.0, 30.0))
+    limits, evals = study.frames()
+    assert limits.status[0] == "found"
+    # Each evaluation is the vehicle's driver-seat W_k RMS at that speed (not a quarter car's), pooled over the seeds.
+    p = sweep.points[0]
+    for e in evals.itertuples():
+        seat = run_vehicle(p.model, p.road.replace(speed=e.speed), p.run, 0, 16)["wk_rms"]
+        assert e.estimate == pytest.approx(float(np.sqrt(np.mean(seat**2))), rel=1e-12)
+    lo = evals[evals.estimate < 1.0].speed.max()
+    hi = evals[evals.estimate > 1.0].speed.min()
+    assert lo < limits.limit_speed[0] < hi

@@ -135,6 +135,7 @@ def plot_seat_psd(sweep: Sweep, path: Path) -> tuple[float, float]:
                 if fk < 20:
                     ax.axvline(fk, color="tab:red", ls=":", lw=1)
         ax.set_xlim(0.2, 50)
+        ax.set_ylim(g.max() * 1e-7, g.max() * 5)
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("acceleration PSD [(m/s²)²/Hz]")
         label = ", ".join(f"{c} {format_value(c, v)}" for c, v in p.values.items())
