@@ -257,7 +257,8 @@ def spring(
             if model.spring != "hydropneumatic":
                 raise SweepError(f"{sweep_file}: model.spring = {model.spring!r}: 'hpsweep spring' characterises "
                                  "the hydropneumatic spring; use spring = \"hydropneumatic\"")
-            pressures = tuple(sweep.grid["model.charge_pressure"]) if "model.charge_pressure" in sweep.grid else None
+            swept = sweep.grid.get("model.charge_pressure")  # a vehicle's value may list one pressure per axle
+            pressures = tuple(sorted({p for v in swept for p in (v if isinstance(v, tuple) else (v,))})) if swept else None
         result = characterise(model, study, charge_pressures=study.charge_pressures or pressures)
         folder = out or Path("results") / (f"{name}-spring" if name else "spring")
         paths = write_tables(result, folder) + spring_figures(result, model, study, folder)

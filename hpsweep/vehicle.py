@@ -15,7 +15,7 @@ import numpy as np
 
 from .core import pitch_kernel as pk
 from .core.filters import comfort_filters
-from .core.kernel import group_keys
+from .core.kernel import STATUS_NAMES, group_keys
 from .core.noise import LANES, fill_normals, stream_keys
 from .errors import ParameterError
 from .metrics import COMFORT_METRICS, METRICS, reduce_metric
@@ -69,12 +69,14 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
 
 
 def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop_seed: int,
-                zero_delays: bool = False, record=None) -> dict[str, np.ndarray]:
+                zero_delays: bool = False, record=None, block: int = 8192) -> dict[str, np.ndarray]:
     """Simulate seeds ``first_seed .. stop_seed-1``: per-trajectory metric arrays and status.
 
-    ``zero_delays`` (a test hook) gives every axle the front axle's road. ``record(step, accel)``,
-    if given, receives each block's driver-seat acceleration [m/s²], ``accel[steps, lanes]``
-    (lanes = seeds in order, padded to a multiple of 16; only for runs of one lane group).
+    ``zero_delays`` (a test hook) gives every axle the front axle's road. ``record(step, accel, work)``,
+    if given, is called after each kernel call of ``block`` steps from ``step`` on, with the
+    driver-seat acceleration [m/s²] ``accel[steps, lanes]`` and the state ``work[N_PITCH_WORK, lanes]``
+    at its end (lanes = seeds in order, padded to 16; only for runs of one lane group). Results do
+    not depend on ``block``.
     """
     if road.deterministic_input:
         raise ParameterError("road.profile" if road.profile is not None else "road.obstacle",
@@ -131,7 +133,6 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
             spring, damper, _ = strut_force_curve(axles[a], under[a] - (zb + vehicle.axle_positions[a] * th), 0.0)
             work[0, g, pk.R_F + a] = spring - damper
     flat, hflat = work.reshape(-1), hist.reshape(-1)
-    block = 8192
     normals = np.empty(4 * (block // 4 + 2) * LANES)
     accel = np.empty(block * LANES)
     for step in range(0, run.n_steps, block):
@@ -139,7 +140,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
         pk.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals,
                                accel, run.comfort)
         if record is not None:
-            record(step, accel[:steps * LANES].reshape(steps, LANES))
+            record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0])
     rows = work.transpose(2, 0, 1, 3).reshape(pk.N_PITCH_WORK, n_groups * LANES)[:, :n_seeds]
     return reduce_vehicle_rows(rows, n_axles, run)
 
@@ -184,8 +185,46 @@ def seat_acceleration(vehicle: PitchPlane, road: Road, run: Run, seeds: range = 
     """Driver-seat acceleration histories [m/s²] of up to 16 seeds, ``float64[n_steps, len(seeds)]`` (warm-up included)."""
     out = np.empty((run.n_steps, LANES))
 
-    def keep(step, accel):
+    def keep(step, accel, work):
         out[step:step + accel.shape[0]] = accel
 
     run_vehicle(vehicle, road, run, seeds.start, seeds.stop, record=keep)
     return out[:, :len(seeds)]
+
+
+VEHICLE_TRACE_UNITS = {"t": "s", "z": "m", "theta": "rad", "z_r": "m", "a_seat": "m/s^2"}
+for _a in range(1, pk.MAX_AXLES + 1):
+    VEHICLE_TRACE_UNITS.update({f"z_u_a{_a}": "m", f"x_a{_a}": "m", f"strut_force_a{_a}": "N"})
+
+
+def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
+    """Time histories of trajectory ``seed`` (the same numbers as in the batch: the batch kernel, one step per call).
+
+    Returns ``(DataFrame indexed by t [s], status name)`` with the body heave ``z`` [m] and pitch
+    ``theta`` [rad, nose up], the front road ``z_r`` (random part) [m], the driver-seat
+    acceleration ``a_seat`` [m/s²] and per axle the wheel ``z_u_a1``, the strut deflection
+    ``x_a1 = z_u - (z + x_1 theta)`` [m] and the strut force on the body ``strut_force_a1`` [N]
+    (minus its static value), … (a1 = front), from t = dt on. About 10 µs per step.
+    """
+    import pandas as pd
+
+    n = vehicle.n_axles
+    out = np.full((run.n_steps + 1, 4 + 3 * n), np.nan)
+    x = np.asarray(vehicle.axle_positions)
+
+    def state(k, work, seat):
+        z, th = work[pk.R_Z, 0], work[pk.R_TH, 0]
+        zu = work[pk.R_ZU:pk.R_ZU + 2 * n:2, 0]
+        out[k, :4] = z, th, work[pk.R_ZR, 0], seat
+        out[k, 4:4 + n] = zu
+        out[k, 4 + n:4 + 2 * n] = zu - (z + x * th)
+        out[k, 4 + 2 * n:] = work[pk.R_F:pk.R_F + n, 0]
+
+    def keep(step, accel, work):
+        state(step + 1, work, accel[-1, 0])
+
+    result = run_vehicle(vehicle, road, run, seed, seed + 1, record=keep, block=1)
+    frame = pd.DataFrame(out, columns=["z", "theta", "z_r", "a_seat", *(f"z_u_a{a + 1}" for a in range(n)),
+                                       *(f"x_a{a + 1}" for a in range(n)), *(f"strut_force_a{a + 1}" for a in range(n))])
+    frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
+    return frame.iloc[1:], STATUS_NAMES[int(result["status"][0])]

@@ -28,9 +28,15 @@ seeds = 96
 """
 
 
-def test_dask_and_local_are_bit_identical(tmp_path):
+# The same, for the pitch-plane vehicle with a per-axle grid value (SPEC §5).
+VEHICLE_SWEEP = SWEEP.replace('name = "dasky"', 'name = "dasky"\n[model]\nvehicle = "pitch_plane"').replace(
+    '"model.charge_pressure" = [7.0e6, 4.0e6]', '"model.charge_pressure" = [7.0e6, [7.0e6, 6.0e6, 7.0e6]]')
+
+
+@pytest.mark.parametrize("text", [SWEEP, VEHICLE_SWEEP], ids=["quarter car", "pitch plane"])
+def test_dask_and_local_are_bit_identical(tmp_path, text):
     path = tmp_path / "s.toml"
-    path.write_text(SWEEP)
+    path.write_text(text)
     sweep = load_sweep(path)
     local = run_sweep(sweep, tmp_path / "local", workers=1)
     dask = run_sweep(sweep, tmp_path / "dask", workers=2, executor="dask")

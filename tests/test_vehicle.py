@@ -269,3 +269,35 @@ def test_limit_speed_of_a_vehicle_is_judged_at_the_drivers_seat(tmp_path):
     lo = evals[evals.estimate < 1.0].speed.max()
     hi = evals[evals.estimate > 1.0].speed.min()
     assert lo < limits.limit_speed[0] < hi
+
+
+def test_vehicle_history_is_the_batch_trajectory(tmp_path):
+    # The history runs the batch kernel one step per call: its seat acceleration is the batch's bit for bit, and
+    # the metrics recomputed from its columns are the batch's per-trajectory values (to summation rounding).
+    from hpsweep.vehicle import seat_acceleration, vehicle_history
+
+    vehicle = PitchPlane(axle={"strut": "physical", "unsprung_mass": (615.0, 615.0, 700.0)})
+    road, run = Road(iso_class="E", speed=15.0), Run(seeds=4, duration=4.0, warmup=1.0)
+    hist, status = vehicle_history(vehicle, road, run, seed=2)
+    assert status == "ok" and len(hist) == run.n_steps
+    np.testing.assert_array_equal(hist.a_seat.to_numpy(), seat_acceleration(vehicle, road, run, range(4))[:, 2])
+    batch = run_vehicle(vehicle, road, run, 0, 4)
+    sampled = hist.iloc[run.warmup_steps:]  # rows are t = dt .. T; the sampled steps end after the warm-up
+    assert float(np.sqrt(np.mean(sampled.a_seat**2))) == pytest.approx(batch["ba_rms"][2], rel=1e-12)
+    for a in (1, 2, 3):
+        x = sampled[f"x_a{a}"].to_numpy()
+        assert float(np.sqrt(np.mean(x**2))) == pytest.approx(batch[f"sws_rms_a{a}"][2], rel=1e-12)
+        assert float(np.abs(x).max()) == batch[f"sws_peak_a{a}"][2]
+    # The pitch is the difference of the front and rear body points over the wheelbase (rigid body).
+    front = hist.z_u_a1 - hist.x_a1
+    rear = hist.z_u_a3 - hist.x_a3
+    np.testing.assert_allclose((front - rear) / 3.2, hist.theta, atol=1e-12)
+    from typer.testing import CliRunner
+
+    from hpsweep.cli import app
+
+    sweep = _write(tmp_path, VEHICLE_SWEEP)
+    result = CliRunner().invoke(app, ["simulate", str(sweep), "--point", "1", "--seed", "3", "--out", str(tmp_path / "t")])
+    assert result.exit_code == 0, result.output
+    saved = pd.read_parquet(tmp_path / "t" / "vsmall-point1-seed3.parquet")
+    assert {"t", "a_seat", "theta", "x_a3", "strut_force_a1"} <= set(saved.columns)

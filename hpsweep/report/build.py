@@ -248,7 +248,17 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     if sweep.n_axles is not None:  # the pitch-plane vehicle: its own section instead of a quarter-car trajectory
         from .vehicle import vehicle_section
 
+        from ..vehicle import vehicle_history
+        from .trajectory import plot_vehicle_trajectory
+
         parts += vehicle_section(sweep, summary, out)
+        p = sweep.points[0]
+        hist, status = vehicle_history(p.model, p.road, p.run, seed=trajectory_seed)
+        label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
+        plot_vehicle_trajectory(hist, p.run.warmup, f"point 0 ({label}), seed {trajectory_seed} [{status}]",
+                                out / "trajectory.png")
+        parts.append(f"Representative trajectory (point 0, seed {trajectory_seed}): driver's seat, pitch, each strut, "
+                     "and the seat PSD.\n\n![trajectory](trajectory.png)\n")
         text = "\n".join(parts)
         (out / "report.md").write_text(text)
         return text

@@ -48,20 +48,61 @@ def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float =
     plt.close(fig)
 
 
+def plot_vehicle_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0) -> None:
+    """The pitch-plane vehicle's histories for a ``window`` after the warm-up, plus the driver-seat PSD."""
+    part = hist[(hist.index >= warmup) & (hist.index <= warmup + window)]
+    axles = [c for c in hist.columns if c.startswith("x_a")]
+    fig, axes = plt.subplots(5, 1, figsize=(9, 12), constrained_layout=True)
+    axes[0].plot(part.index, part.a_seat, lw=0.7)
+    axes[0].set_ylabel("driver-seat acceleration [m/s²]")
+    axes[1].plot(part.index, part.theta * 1e3, lw=0.7)
+    axes[1].set_ylabel("pitch θ [mrad]")
+    for column in axles:
+        axle = column.split("_")[-1]
+        axes[2].plot(part.index, part[column] * 1e3, lw=0.7, label=axle)
+        axes[3].plot(part.index, part[f"strut_force_{axle}"] * 1e-3, lw=0.7, label=axle)
+    axes[2].set_ylabel("strut deflection x [mm]")
+    axes[3].set_ylabel("strut force - static [kN]")
+    axes[2].legend(loc="upper right", fontsize=8, ncol=len(axles))
+    axes[3].set_xlabel("time [s]")
+    for ax in axes[:4]:
+        ax.grid(alpha=0.3)
+    after = hist[hist.index >= warmup]
+    dt = hist.index[1] - hist.index[0]
+    f, p = welch_psd(after.a_seat.to_numpy(), 1.0 / dt, nperseg=min(8192, len(after)))
+    axes[4].loglog(f[1:], p[1:], lw=0.8)
+    axes[4].set_xlim(0.1, 50)
+    axes[4].set_xlabel("frequency [Hz]")
+    axes[4].set_ylabel("seat PSD [(m/s²)²/Hz]")
+    axes[4].grid(alpha=0.3, which="both")
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write_trajectory(sweep, point: int, seed: int, folder: Path) -> tuple[Path, Path, str]:
     """Simulate one trajectory of a sweep; write its histories (Parquet) and figure (PNG)."""
+    from ..params import PitchPlane
+    from ..vehicle import VEHICLE_TRACE_UNITS, vehicle_history
+
     p = sweep.points[point]
-    hist, status = simulate_history(p.model, p.road, p.run, seed=seed)
+    vehicle = isinstance(p.model, PitchPlane)
+    if vehicle:
+        hist, status = vehicle_history(p.model, p.road, p.run, seed=seed)
+    else:
+        hist, status = simulate_history(p.model, p.road, p.run, seed=seed)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     stem = f"{sweep.name}-point{point}-seed{seed}"
     table = pa.Table.from_pandas(hist.reset_index(), preserve_index=False)
-    table = table.replace_schema_metadata({"units": str(TRACE_UNITS), "status": status})
+    units = {k: v for k, v in VEHICLE_TRACE_UNITS.items() if k in table.column_names} if vehicle else TRACE_UNITS
+    table = table.replace_schema_metadata({"units": str(units), "status": status})
     parquet = folder / f"{stem}.parquet"
     tmp = folder / f".{stem}.tmp"
     pq.write_table(table, tmp)
     tmp.replace(parquet)
     label = ", ".join(f"{k} = {v}" for k, v in p.values.items()) or "base configuration"
     png = folder / f"{stem}.png"
-    plot_trajectory(hist, p.run.warmup, f"{sweep.title}: point {point} ({label}), seed {seed} [{status}]", png)
+    plot = plot_vehicle_trajectory if vehicle else plot_trajectory
+    plot(hist, p.run.warmup, f"{sweep.title}: point {point} ({label}), seed {seed} [{status}]", png)
     return parquet, png, status
