@@ -18,7 +18,7 @@ from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine
 from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, fill_normals, stream_keys, trajectory_normals
-from .metrics import COMFORT_METRICS, QUARTER_CAR_METRICS, metric_columns, reduce_metric
+from .metrics import QUARTER_CAR_METRICS, metric_columns, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_time_step
 from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
 from .physics.road import road_update_coefficients
@@ -184,29 +184,13 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         kernel.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort,
                              tables, dets)
     rows = kernel.work_rows(work, n_seeds)
-    out = reduce_accumulators(rows, run)
+    accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
+    out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
     status = rows[kernel.W_STATUS].astype(np.int8)
     failed = status != kernel.OK
     for v in out.values():
         v[failed] = np.nan
     out["status"] = status
-    return out
-
-
-def reduce_accumulators(rows: np.ndarray, run: Run) -> dict[str, np.ndarray]:
-    """Per-trajectory metric values from the kernel's accumulator rows (reductions of :mod:`hpsweep.metrics`)."""
-    n = run.n_steps - run.warmup_steps
-    out = {}
-    for m in QUARTER_CAR_METRICS:
-        if m.reduce != "crest":
-            out[m.name] = reduce_metric(m, rows[m.row], n, run.dt)
-    for m in QUARTER_CAR_METRICS:
-        if m.reduce == "crest":
-            with np.errstate(invalid="ignore", divide="ignore"):
-                out[m.name] = rows[m.row] / out["wk_rms"]
-    if not run.comfort:
-        for name in COMFORT_METRICS:
-            out[name] = np.full_like(out["ba_rms"], np.nan)
     return out
 
 

@@ -134,3 +134,23 @@ def reduce_metric(metric: Metric, acc, n: int, dt: float):
     if metric.reduce == "vdv":
         return (acc * dt) ** 0.25
     raise ValueError(f"metric {metric.name}: reduce {metric.reduce!r} by hand")
+
+
+def reduce_accumulators(accumulators: dict, n: int, dt: float, comfort: bool = True) -> dict:
+    """Per-trajectory values of metric columns (``metric_of`` names) from their accumulators.
+
+    ``n`` sampled steps of ``dt`` [s]; the crest factor is reduced after ``wk_rms``; with
+    ``comfort`` off the comfort columns are NaN. Keeps the order of ``accumulators``.
+    """
+    out = {}
+    for name, acc in accumulators.items():
+        if metric_of(name).reduce != "crest":
+            out[name] = reduce_metric(metric_of(name), acc, n, dt)
+    for name, acc in accumulators.items():
+        if metric_of(name).reduce == "crest":
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out[name] = acc / out["wk_rms"]
+    if not comfort:
+        for name in COMFORT_METRICS:
+            out[name] = np.full_like(out[name], np.nan)
+    return {name: out[name] for name in accumulators}

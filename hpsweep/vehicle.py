@@ -18,7 +18,7 @@ from .core.filters import comfort_filters
 from .core.kernel import STATUS_NAMES, group_keys
 from .core.noise import LANES, fill_normals, stream_keys
 from .errors import ParameterError
-from .metrics import COMFORT_METRICS, METRICS, reduce_metric
+from .metrics import METRICS, metric_columns, reduce_accumulators
 from .params import PitchPlane, Road, Run, check_time_step, default_axle_loads  # noqa: F401 (re-exported)
 from .physics.road import road_update_coefficients
 from .physics.strut import strut_coefficients, strut_force_curve
@@ -150,24 +150,17 @@ def reduce_vehicle_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, n
 
     Per-axle metrics get one column per axle and the worst axle (the largest value) unsuffixed.
     """
-    n = run.n_steps - run.warmup_steps
-    out = {}
+    accumulators = {}
     for m in METRICS:
-        if m.reduce == "crest":
-            continue
         if m.per_axle:
-            per = [reduce_metric(m, rows[m.pitch_row + a], n, run.dt) for a in range(n_axles)]
-            out[m.name] = np.max(per, axis=0)
-            out.update({f"{m.name}_a{a + 1}": v for a, v in enumerate(per)})
+            accumulators.update({f"{m.name}_a{a + 1}": rows[m.pitch_row + a] for a in range(n_axles)})
         else:
-            out[m.name] = reduce_metric(m, rows[m.pitch_row], n, run.dt)
+            accumulators[m.name] = rows[m.pitch_row]
+    out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
     for m in METRICS:
-        if m.reduce == "crest":
-            with np.errstate(invalid="ignore", divide="ignore"):
-                out[m.name] = rows[m.pitch_row] / out["wk_rms"]
-    if not run.comfort:
-        for name in COMFORT_METRICS:
-            out[name] = np.full_like(out["ba_rms"], np.nan)
+        if m.per_axle:
+            out[m.name] = np.max([out[f"{m.name}_a{a + 1}"] for a in range(n_axles)], axis=0)
+    out = {name: out[name] for name in metric_columns(n_axles)}  # the Parquet column order
     status = rows[pk.R_STATUS].astype(np.int8)
     for v in out.values():
         v[status != pk.OK] = np.nan

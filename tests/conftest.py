@@ -18,3 +18,26 @@ def pooled_rms_and_se(values: np.ndarray) -> tuple[float, float]:
 @pytest.fixture
 def pooled():
     return pooled_rms_and_se
+
+
+@pytest.fixture
+def exits_2():
+    """``check(path, words, args=None)``: ``hpsweep grid PATH --out OUT`` exits 2 with one message that names the
+    file and contains every word, prints no traceback and writes nothing. Returns the message."""
+    from typer.testing import CliRunner
+
+    from hpsweep.cli import app
+
+    def check(path, words, args=None):
+        out = path.parent / "out"
+        result = CliRunner().invoke(app, args or ["grid", str(path), "--out", str(out)])
+        assert result.exit_code == 2, result.output
+        assert "Traceback" not in result.output
+        message = " ".join(result.stderr.split())
+        assert str(path) in message, message
+        for word in words:
+            assert word in message, (word, message)
+        assert not out.exists()
+        return message
+
+    return check

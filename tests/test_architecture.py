@@ -127,7 +127,7 @@ def test_golden_hash_is_pinned_to_the_results_version():
 
 
 GOLDEN_VEHICLE = {  # the same guard for the pitch-plane vehicle's kernel (SPEC §5)
-    6: "47cfe9d6756472ff6a39c7a896674191",
+    6: "085cf706b789fa3a6d8f32c0f2843524",  # columns in metric_columns order (values as first pinned)
 }
 
 

@@ -21,17 +21,10 @@ from typer.testing import CliRunner
 from hpsweep import read_results
 from hpsweep.cli import app
 from hpsweep.sweep import load_sweep, run_sweep
+from sample_sweeps import TWO_POINTS
 
 runner = CliRunner()
-SMALL = """
-name = "small"
-[run]
-duration = 2.0
-warmup = 1.0
-seeds = 64
-[grid]
-"model.charge_pressure" = [7.0e6, 4.0e6]
-"""
+SMALL = TWO_POINTS
 # About 8 s of work on this machine's 2 cores (2 points x 2048 seeds x 120 s): long enough to act on mid-run.
 LONG = SMALL.replace("duration = 2.0", "duration = 120.0").replace("seeds = 64", "seeds = 2048")
 

@@ -16,20 +16,10 @@ from typer.testing import CliRunner
 
 from hpsweep.cli import app
 from hpsweep.sweep import load_sweep, run_sweep
+from sample_sweeps import SMALL
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
-
-SMALL = """
-name = "small"
-[run]
-duration = 2.0
-warmup = 1.0
-seeds = 40
-[grid]
-"model.charge_pressure" = [7.0e6, 4.0e6]
-"road.iso_class" = ["C", "E"]
-"""
 
 
 def write(tmp_path, text, name="sweep.toml"):
@@ -68,17 +58,8 @@ BAD_INPUTS = [
 
 
 @pytest.mark.parametrize("text,words", BAD_INPUTS, ids=[w[0] for _, w in BAD_INPUTS])
-def test_bad_input_exits_2_with_one_clear_message(tmp_path, text, words):
-    path = write(tmp_path, text)
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["grid", str(path), "--out", str(out)])
-    assert result.exit_code == 2, result.output
-    assert "Traceback" not in result.output
-    message = " ".join(result.stderr.split())
-    assert str(path) in message
-    for word in words:
-        assert word in message, (word, message)
-    assert not out.exists()
+def test_bad_input_exits_2_with_one_clear_message(tmp_path, text, words, exits_2):
+    exits_2(write(tmp_path, text), words)
 
 
 def test_missing_file_and_bad_overrides(tmp_path):

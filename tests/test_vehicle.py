@@ -182,23 +182,11 @@ VEHICLE_BAD_INPUTS = [
 
 
 @pytest.mark.parametrize("line,words", VEHICLE_BAD_INPUTS, ids=[w[0] for w in VEHICLE_BAD_INPUTS])
-def test_bad_vehicle_input_exits_2_naming_the_key(tmp_path, line, words):
-    from typer.testing import CliRunner
-
-    from hpsweep.cli import app
-
+def test_bad_vehicle_input_exits_2_naming_the_key(tmp_path, line, words, exits_2):
     key = line.split(" =")[0]
     text = "\n".join(row for row in VEHICLE_SWEEP.splitlines() if not row.startswith(key + " ="))
-    path = _write(tmp_path, text.replace('vehicle = "pitch_plane"', 'vehicle = "pitch_plane"\n' + line)
-                  if key != "vehicle" else text.replace('vehicle = "pitch_plane"', line))
-    out = tmp_path / "out"
-    result = CliRunner().invoke(app, ["grid", str(path), "--out", str(out)])
-    assert result.exit_code == 2, result.output
-    message = " ".join(result.stderr.split())
-    assert "Traceback" not in result.output and str(path) in message
-    for word in words:
-        assert word in message, (word, message)
-    assert not out.exists()
+    exits_2(_write(tmp_path, text.replace('vehicle = "pitch_plane"', 'vehicle = "pitch_plane"\n' + line)
+                   if key != "vehicle" else text.replace('vehicle = "pitch_plane"', line)), words)
 
 
 @pytest.mark.parametrize("text,words", [
@@ -209,17 +197,8 @@ def test_bad_vehicle_input_exits_2_naming_the_key(tmp_path, line, words):
     ('[model]\nvehicle = "pitch_plane"\n[grid]\n"model.axle_positions" = [[1.6, -1.6], [1.6, 0.0, -1.6]]\n',
      ["model.axle_positions", "same number of axles"]),
 ])
-def test_vehicle_keys_out_of_place_exit_2(tmp_path, text, words):
-    from typer.testing import CliRunner
-
-    from hpsweep.cli import app
-
-    path = _write(tmp_path, text)
-    result = CliRunner().invoke(app, ["grid", str(path), "--out", str(tmp_path / "out")])
-    assert result.exit_code == 2, result.output
-    message = " ".join(result.stderr.split())
-    for word in words:
-        assert word in message, (word, message)
+def test_vehicle_keys_out_of_place_exit_2(tmp_path, text, words, exits_2):
+    exits_2(_write(tmp_path, text), words)
 
 
 def test_vehicle_sweep_columns_units_and_determinism(tmp_path):

@@ -23,6 +23,7 @@ import numpy as np
 
 from .._numba import jit
 from .filters import N_COEF, comfort_loop, shock_peak_loop
+from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 
@@ -84,46 +85,30 @@ def suspension_force(zs, vs, zu, vu, fp):
 
 
 @jit(inline="always")
+def _stage(zs, vs, zu, vu, a, dzs, dvs, dzu, dvu, zr, inv_ms, inv_mu, kt, floor, fp):
+    """RK4 stage at ``y + a k``: the rates there ``(ż_s, z̈_s, ż_u, z̈_u)``, and the collapse flag."""
+    zs_a, vs_a, zu_a, vu_a = zs + a * dzs, vs + a * dvs, zu + a * dzu, vu + a * dvu
+    f, collapsed = suspension_force(zs_a, vs_a, zu_a, vu_a, fp)
+    return vs_a, f * inv_ms, vu_a, (tyre_force_deviation(zu_a - zr, kt, floor) - f) * inv_mu, collapsed
+
+
+@jit(inline="always")
 def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
-    """One classical RK4 step of the four vehicle states (SPEC §1.5).
+    """One classical RK4 step of the four vehicle states (SPEC §1.5; :mod:`hpsweep.core.rk4`).
 
     ``f`` is the suspension force at the current state (FSAL), ``zr0, zrm,
     zr1`` the road at the stage times t, t+dt/2, t+dt. Returns the new state,
     the suspension force there, and whether any stage collapsed the gas.
     """
     h = 0.5 * dt
-    a1s = f * inv_ms
-    a1u = (tyre_force_deviation(zu - zr0, kt, floor) - f) * inv_mu
-
-    zs2 = zs + h * vs
-    vs2 = vs + h * a1s
-    zu2 = zu + h * vu
-    vu2 = vu + h * a1u
-    f2, c2 = suspension_force(zs2, vs2, zu2, vu2, fp)
-    a2s = f2 * inv_ms
-    a2u = (tyre_force_deviation(zu2 - zrm, kt, floor) - f2) * inv_mu
-
-    zs3 = zs + h * vs2
-    vs3 = vs + h * a2s
-    zu3 = zu + h * vu2
-    vu3 = vu + h * a2u
-    f3, c3 = suspension_force(zs3, vs3, zu3, vu3, fp)
-    a3s = f3 * inv_ms
-    a3u = (tyre_force_deviation(zu3 - zrm, kt, floor) - f3) * inv_mu
-
-    zs4 = zs + dt * vs3
-    vs4 = vs + dt * a3s
-    zu4 = zu + dt * vu3
-    vu4 = vu + dt * a3u
-    f4, c4 = suspension_force(zs4, vs4, zu4, vu4, fp)
-    a4s = f4 * inv_ms
-    a4u = (tyre_force_deviation(zu4 - zr1, kt, floor) - f4) * inv_mu
-
-    w = dt / 6.0
-    zs_n = zs + w * (vs + 2.0 * vs2 + 2.0 * vs3 + vs4)
-    vs_n = vs + w * (a1s + 2.0 * a2s + 2.0 * a3s + a4s)
-    zu_n = zu + w * (vu + 2.0 * vu2 + 2.0 * vu3 + vu4)
-    vu_n = vu + w * (a1u + 2.0 * a2u + 2.0 * a3u + a4u)
+    k1 = (vs, f * inv_ms, vu, (tyre_force_deviation(zu - zr0, kt, floor) - f) * inv_mu)
+    v2, a2s, u2, a2u, c2 = _stage(zs, vs, zu, vu, h, k1[0], k1[1], k1[2], k1[3], zrm, inv_ms, inv_mu, kt, floor, fp)
+    v3, a3s, u3, a3u, c3 = _stage(zs, vs, zu, vu, h, v2, a2s, u2, a2u, zrm, inv_ms, inv_mu, kt, floor, fp)
+    v4, a4s, u4, a4u, c4 = _stage(zs, vs, zu, vu, dt, v3, a3s, u3, a3u, zr1, inv_ms, inv_mu, kt, floor, fp)
+    zs_n = rk4_combine(zs, k1[0], v2, v3, v4, dt)
+    vs_n = rk4_combine(vs, k1[1], a2s, a3s, a4s, dt)
+    zu_n = rk4_combine(zu, k1[2], u2, u3, u4, dt)
+    vu_n = rk4_combine(vu, k1[3], a2u, a3u, a4u, dt)
     f_n, c5 = suspension_force(zs_n, vs_n, zu_n, vu_n, fp)
     return zs_n, vs_n, zu_n, vu_n, f_n, c2 | c3 | c4 | c5
 

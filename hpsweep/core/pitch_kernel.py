@@ -21,6 +21,7 @@ from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .kernel import N_SECTIONS, road_update
+from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 
 MAX_AXLES = 3  # = hpsweep.params.MAX_AXLES (a test checks)
@@ -85,6 +86,21 @@ def _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i, m0, 
 
 
 @jit(inline="always")
+def _stage(y, a, k, r0, r1, r2, geo, sp0, sp1, sp2):
+    """RK4 stage at ``y + a k`` (10 states): the rates there and whether a strut collapsed."""
+    x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2 = geo
+    z, vz, th, vth = y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3]
+    zu0, vu0, zu1, vu1, zu2, vu2 = (y[4] + a * k[4], y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7],
+                                    y[8] + a * k[8], y[9] + a * k[9])
+    f0, c0 = _axle_force(z, vz, th, vth, zu0, vu0, x0, sp0)
+    f1, c1 = _axle_force(z, vz, th, vth, zu1, vu1, x1, sp1)
+    f2, c2 = _axle_force(z, vz, th, vth, zu2, vu2, x2, sp2)
+    az, ath, au0, au1, au2 = _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i,
+                                    m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+    return (vz, az, vth, ath, vu0, au0, vu1, au1, vu2, au2), c0 | c1 | c2
+
+
+@jit(inline="always")
 def _slots(position, n_hist):
     """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""
     i0 = int(math.floor(position))
@@ -108,7 +124,6 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
     n_blocks = (first_normal + n_steps - 1) // 4 + 1 - first_block
     offset = first_normal - 4 * first_block
     h = 0.5 * dt
-    w6 = dt / 6.0
     for g in range(n_groups):
         fill_normals(keys[g * 2 * LANES:(g + 1) * 2 * LANES], first_block, normals[: 4 * n_blocks * LANES])
         for p in range(n_points):
@@ -132,6 +147,7 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
             sr0, sr1, sr2 = -prm[b0_ + A_STOP_R], -prm[b1_ + A_STOP_R], -prm[b2_ + A_STOP_R]
             it0, it1, it2 = prm[b0_ + A_INV_TYRE], prm[b1_ + A_INV_TYRE], prm[b2_ + A_INV_TYRE]
             sp0, sp1, sp2 = _sp(prm, 0), _sp(prm, 1), _sp(prm, 2)
+            geo = (x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
             for k in range(first_step, stop):
                 sampled = k >= warmup_steps
                 xi = normals[(offset + k - first_step) * LANES:(offset + k - first_step + 1) * LANES]
@@ -169,50 +185,28 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     zu1, vu1 = lane[(R_ZU + 2) * LANES + l], lane[(R_ZU + 3) * LANES + l]
                     zu2, vu2 = lane[(R_ZU + 4) * LANES + l], lane[(R_ZU + 5) * LANES + l]
                     f0, f1, f2 = lane[R_F * LANES + l], lane[(R_F + 1) * LANES + l], lane[(R_F + 2) * LANES + l]
-                    # stage 1 (FSAL forces)
+                    # RK4 (hpsweep.core.rk4): stage 1 from the FSAL forces, stages 2-4 through _stage.
+                    y = (z, vz, th, vth, zu0, vu0, zu1, vu1, zu2, vu2)
                     az1, at1, au01, au11, au21 = _rates(f0, f1, f2, zu0, zu1, zu2, r00, r10, r20, x0, x1, x2, inv_m, inv_i,
                                                         m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
-                    # stage 2
-                    zs2, vzs2, ths2, vths2 = z + h * vz, vz + h * az1, th + h * vth, vth + h * at1
-                    zu02, vu02, zu12, vu12, zu22, vu22 = (zu0 + h * vu0, vu0 + h * au01, zu1 + h * vu1, vu1 + h * au11,
-                                                          zu2 + h * vu2, vu2 + h * au21)
-                    g0, c0 = _axle_force(zs2, vzs2, ths2, vths2, zu02, vu02, x0, sp0)
-                    g1, c1 = _axle_force(zs2, vzs2, ths2, vths2, zu12, vu12, x1, sp1)
-                    g2, c2 = _axle_force(zs2, vzs2, ths2, vths2, zu22, vu22, x2, sp2)
-                    az2, at2, au02, au12, au22 = _rates(g0, g1, g2, zu02, zu12, zu22, r01, r11, r21, x0, x1, x2, inv_m, inv_i,
-                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
-                    # stage 3
-                    zs3, vzs3, ths3, vths3 = z + h * vzs2, vz + h * az2, th + h * vths2, vth + h * at2
-                    zu03, vu03, zu13, vu13, zu23, vu23 = (zu0 + h * vu02, vu0 + h * au02, zu1 + h * vu12, vu1 + h * au12,
-                                                          zu2 + h * vu22, vu2 + h * au22)
-                    e0, c3 = _axle_force(zs3, vzs3, ths3, vths3, zu03, vu03, x0, sp0)
-                    e1, c4 = _axle_force(zs3, vzs3, ths3, vths3, zu13, vu13, x1, sp1)
-                    e2, c5 = _axle_force(zs3, vzs3, ths3, vths3, zu23, vu23, x2, sp2)
-                    az3, at3, au03, au13, au23 = _rates(e0, e1, e2, zu03, zu13, zu23, r01, r11, r21, x0, x1, x2, inv_m, inv_i,
-                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
-                    # stage 4
-                    zs4, vzs4, ths4, vths4 = z + dt * vzs3, vz + dt * az3, th + dt * vths3, vth + dt * at3
-                    zu04, vu04, zu14, vu14, zu24, vu24 = (zu0 + dt * vu03, vu0 + dt * au03, zu1 + dt * vu13, vu1 + dt * au13,
-                                                          zu2 + dt * vu23, vu2 + dt * au23)
-                    q0, c6 = _axle_force(zs4, vzs4, ths4, vths4, zu04, vu04, x0, sp0)
-                    q1, c7 = _axle_force(zs4, vzs4, ths4, vths4, zu14, vu14, x1, sp1)
-                    q2, c8 = _axle_force(zs4, vzs4, ths4, vths4, zu24, vu24, x2, sp2)
-                    az4, at4, au04, au14, au24 = _rates(q0, q1, q2, zu04, zu14, zu24, r02, r12, r22, x0, x1, x2, inv_m, inv_i,
-                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
-                    zn = z + w6 * (vz + 2.0 * vzs2 + 2.0 * vzs3 + vzs4)
-                    vzn = vz + w6 * (az1 + 2.0 * az2 + 2.0 * az3 + az4)
-                    thn = th + w6 * (vth + 2.0 * vths2 + 2.0 * vths3 + vths4)
-                    vthn = vth + w6 * (at1 + 2.0 * at2 + 2.0 * at3 + at4)
-                    zu0n = zu0 + w6 * (vu0 + 2.0 * vu02 + 2.0 * vu03 + vu04)
-                    vu0n = vu0 + w6 * (au01 + 2.0 * au02 + 2.0 * au03 + au04)
-                    zu1n = zu1 + w6 * (vu1 + 2.0 * vu12 + 2.0 * vu13 + vu14)
-                    vu1n = vu1 + w6 * (au11 + 2.0 * au12 + 2.0 * au13 + au14)
-                    zu2n = zu2 + w6 * (vu2 + 2.0 * vu22 + 2.0 * vu23 + vu24)
-                    vu2n = vu2 + w6 * (au21 + 2.0 * au22 + 2.0 * au23 + au24)
+                    rate1 = (vz, az1, vth, at1, vu0, au01, vu1, au11, vu2, au21)
+                    rate2, c0 = _stage(y, h, rate1, r01, r11, r21, geo, sp0, sp1, sp2)
+                    rate3, c1 = _stage(y, h, rate2, r01, r11, r21, geo, sp0, sp1, sp2)
+                    rate4, c2 = _stage(y, dt, rate3, r02, r12, r22, geo, sp0, sp1, sp2)
+                    zn = rk4_combine(z, rate1[0], rate2[0], rate3[0], rate4[0], dt)
+                    vzn = rk4_combine(vz, rate1[1], rate2[1], rate3[1], rate4[1], dt)
+                    thn = rk4_combine(th, rate1[2], rate2[2], rate3[2], rate4[2], dt)
+                    vthn = rk4_combine(vth, rate1[3], rate2[3], rate3[3], rate4[3], dt)
+                    zu0n = rk4_combine(zu0, rate1[4], rate2[4], rate3[4], rate4[4], dt)
+                    vu0n = rk4_combine(vu0, rate1[5], rate2[5], rate3[5], rate4[5], dt)
+                    zu1n = rk4_combine(zu1, rate1[6], rate2[6], rate3[6], rate4[6], dt)
+                    vu1n = rk4_combine(vu1, rate1[7], rate2[7], rate3[7], rate4[7], dt)
+                    zu2n = rk4_combine(zu2, rate1[8], rate2[8], rate3[8], rate4[8], dt)
+                    vu2n = rk4_combine(vu2, rate1[9], rate2[9], rate3[9], rate4[9], dt)
                     n0, c9 = _axle_force(zn, vzn, thn, vthn, zu0n, vu0n, x0, sp0)
                     n1, c10 = _axle_force(zn, vzn, thn, vthn, zu1n, vu1n, x1, sp1)
                     n2, c11 = _axle_force(zn, vzn, thn, vthn, zu2n, vu2n, x2, sp2)
-                    collapsed = c0 | c1 | c2 | c3 | c4 | c5 | c6 | c7 | c8 | c9 | c10 | c11
+                    collapsed = c0 | c1 | c2 | c9 | c10 | c11
                     st = lane[R_STATUS * LANES + l]
                     st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
                     finite = abs(zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2) < np.inf

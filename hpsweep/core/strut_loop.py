@@ -14,7 +14,7 @@ so ``dh/dt = Q / (A2 + V2 p_g'(h) / beta)``. The rod force is ``A1 p1``. As
 (eqs. 6 and 13) with ``h = a x``. ``K`` is the compression law for ``Q > 0``
 and the rebound law for ``Q < 0``.
 
-Classical RK4 with a fixed step; the valve law has an infinite slope at
+Classical RK4 with a fixed step (:mod:`hpsweep.core.rk4`); the valve law has an infinite slope at
 ``Q = 0`` (flow reversal), where an explicit step chatters by a few pascals,
 far below the megapascal pressures of the loop.
 """
@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 from .._numba import jit
+from .rk4 import rk4_combine
 
 L_A1, L_A2, L_P0, L_H0, L_R, L_K_COM, L_K_REB, L_BETA, L_V1, L_V2, L_X, L_OMEGA = range(12)
 N_LOOP_PARAM = 12
@@ -42,6 +43,12 @@ def _rates(t, p1, h, prm):
     q = math.copysign((abs(dp) / k) ** INV_EXPONENT, dp)
     dpg_dh = r * pg / (h0 * u)
     return beta / prm[L_V1] * (a1 * xdot - q), q / (a2 + prm[L_V2] * dpg_dh / beta)
+
+
+@jit(inline="always")
+def _stage(t, p1, h, a, dp, dh, prm):
+    """RK4 stage: the rates at ``t + a``, ``y + a k``."""
+    return _rates(t + a, p1 + a * dp, h + a * dh, prm)
 
 
 @jit
@@ -63,11 +70,11 @@ def compressible_loop(prm, dt, n_steps, every, out):
     row = 1
     for k in range(1, n_steps + 1):
         d1p, d1h = _rates(t, p1, h, prm)
-        d2p, d2h = _rates(t + 0.5 * dt, p1 + 0.5 * dt * d1p, h + 0.5 * dt * d1h, prm)
-        d3p, d3h = _rates(t + 0.5 * dt, p1 + 0.5 * dt * d2p, h + 0.5 * dt * d2h, prm)
-        d4p, d4h = _rates(t + dt, p1 + dt * d3p, h + dt * d3h, prm)
-        p1 += dt / 6.0 * (d1p + 2.0 * d2p + 2.0 * d3p + d4p)
-        h += dt / 6.0 * (d1h + 2.0 * d2h + 2.0 * d3h + d4h)
+        d2p, d2h = _stage(t, p1, h, 0.5 * dt, d1p, d1h, prm)
+        d3p, d3h = _stage(t, p1, h, 0.5 * dt, d2p, d2h, prm)
+        d4p, d4h = _stage(t, p1, h, dt, d3p, d3h, prm)
+        p1 = rk4_combine(p1, d1p, d2p, d3p, d4p, dt)
+        h = rk4_combine(h, d1h, d2h, d3h, d4h, dt)
         t = k * dt
         if not (h < prm[L_H0]) or not math.isfinite(p1):
             return row

@@ -19,6 +19,19 @@ TRACE_UNITS = {"t": "s", "z_s": "m", "z_u": "m", "z_r": "m", "x": "m", "v": "m/s
                "v_s": "m/s", "v_u": "m/s"}
 
 
+def _psd_panel(ax, hist, column: str, warmup: float, ylabel: str, title: str) -> None:
+    """Welch PSD of ``hist[column]`` after the warm-up [s], on log axes."""
+    after = hist[hist.index >= warmup]
+    dt = hist.index[1] - hist.index[0]
+    f, p = welch_psd(after[column].to_numpy(), 1.0 / dt, nperseg=min(8192, len(after)))
+    ax.loglog(f[1:], p[1:], lw=0.8)
+    ax.set_xlim(0.1, 50)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, loc="left", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+
+
 def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0) -> None:
     """Figures 9-12 of the paper for a ``window`` after the warm-up, plus the BA PSD."""
     part = hist[(hist.index >= warmup) & (hist.index <= warmup + window)]
@@ -34,15 +47,7 @@ def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float =
     axes[2].axhline(-100, color="r", ls="--", lw=0.8, label="±100 mm design stroke")
     axes[2].legend(loc="upper right", fontsize=8)
     axes[3].set_xlabel("time [s]")
-    after = hist[hist.index >= warmup]
-    dt = hist.index[1] - hist.index[0]
-    f, p = welch_psd(after.a_s.to_numpy(), 1.0 / dt, nperseg=min(8192, len(after)))
-    axes[4].loglog(f[1:], p[1:], lw=0.8)
-    axes[4].set_xlim(0.1, 50)
-    axes[4].set_xlabel("frequency [Hz]")
-    axes[4].set_ylabel("BA PSD [(m/s²)²/Hz]")
-    axes[4].set_title("body-acceleration PSD (Welch, Hann)", loc="left", fontsize=9)
-    axes[4].grid(alpha=0.3, which="both")
+    _psd_panel(axes[4], hist, "a_s", warmup, "BA PSD [(m/s²)²/Hz]", "body-acceleration PSD (Welch, Hann)")
     fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -67,14 +72,7 @@ def plot_vehicle_trajectory(hist, warmup: float, title: str, path: Path, window:
     axes[3].set_xlabel("time [s]")
     for ax in axes[:4]:
         ax.grid(alpha=0.3)
-    after = hist[hist.index >= warmup]
-    dt = hist.index[1] - hist.index[0]
-    f, p = welch_psd(after.a_seat.to_numpy(), 1.0 / dt, nperseg=min(8192, len(after)))
-    axes[4].loglog(f[1:], p[1:], lw=0.8)
-    axes[4].set_xlim(0.1, 50)
-    axes[4].set_xlabel("frequency [Hz]")
-    axes[4].set_ylabel("seat PSD [(m/s²)²/Hz]")
-    axes[4].grid(alpha=0.3, which="both")
+    _psd_panel(axes[4], hist, "a_seat", warmup, "seat PSD [(m/s²)²/Hz]", "driver-seat acceleration PSD (Welch, Hann)")
     fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
