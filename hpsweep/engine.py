@@ -22,7 +22,7 @@ from .metrics import QUARTER_CAR_METRICS, metric_columns, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_time_step
 from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
 from .physics.road import road_update_coefficients
-from .physics.strut import N_STRUT_COEFFICIENTS, strut_coefficients
+from .physics.strut import strut_coefficients
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
     import pandas as pd
@@ -32,29 +32,19 @@ BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on
 
 
 def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) -> np.ndarray:
-    """Unit-free parameter vector of one point for the kernel."""
-    prm = np.zeros(kernel.N_PARAM)
-    prm[kernel.P_INV_MS] = 1.0 / model.sprung_mass
-    prm[kernel.P_INV_MU] = 1.0 / model.unsprung_mass
-    prm[kernel.P_KT] = model.tyre_stiffness
-    prm[kernel.P_TYRE_FLOOR] = -model.tyre_static_load if model.strut == "physical" else -np.inf
-    prm[kernel.P_INV_TYRE_STATIC] = 1.0 / model.tyre_static_load
-    prm[kernel.P_STRUT:kernel.P_STRUT + N_STRUT_COEFFICIENTS] = strut_coefficients(model)
-    prm[kernel.P_STROKE] = model.stroke_limit
-    prm[kernel.P_LIFT] = model.tyre_static_load / model.tyre_stiffness
-    prm[kernel.P_TOP] = model.top_out_deflection
+    """Unit-free parameter vector of one point for the kernel (slots: :data:`hpsweep.core.kernel.PARAMS`)."""
     physical = model.strut == "physical"
-    prm[kernel.P_STOP_C] = model.bump_stop_travel if physical else np.inf
-    prm[kernel.P_STOP_R] = model.rebound_stop_travel if physical else np.inf
-    sigma = road.sigma
-    prm[kernel.P_PHI], prm[kernel.P_Q] = road_update_coefficients(sigma, road.f0, dt)
-    prm[kernel.P_SIGMA] = sigma
-    prm[kernel.P_SPEED] = road.speed
-    # No deterministic road: both tables are the two zeros at the start of the tables array (see road_tables).
-    prm[kernel.P_PROF_BASE] = prm[kernel.P_OBS_BASE] = 0.0
-    prm[kernel.P_PROF_N] = prm[kernel.P_OBS_N] = 2.0
-    prm[kernel.P_FILTERS:] = comfort_filters(dt, shock_cutoff).reshape(-1)
-    return prm
+    phi, q = road_update_coefficients(road.sigma, road.f0, dt)
+    return kernel.PARAMS.new(
+        inv_ms=1.0 / model.sprung_mass, inv_mu=1.0 / model.unsprung_mass, kt=model.tyre_stiffness,
+        tyre_floor=-model.tyre_static_load if physical else -np.inf, inv_tyre_static=1.0 / model.tyre_static_load,
+        strut=strut_coefficients(model), stroke=model.stroke_limit, lift=model.tyre_static_load / model.tyre_stiffness,
+        top=model.top_out_deflection, stop_c=model.bump_stop_travel if physical else np.inf,
+        stop_r=model.rebound_stop_travel if physical else np.inf, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
+        # No deterministic road: both tables are the two zeros at the start of the tables array (see road_tables).
+        prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0,
+        filters=comfort_filters(dt, shock_cutoff).reshape(-1),
+    )
 
 
 @functools.lru_cache(maxsize=8)

@@ -33,39 +33,27 @@ def equilibrium_pose(vehicle: PitchPlane, road_heights: np.ndarray) -> tuple[np.
 
 
 def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
-    """Unit-free parameter vector of one vehicle point (layout: :mod:`hpsweep.core.pitch_kernel`)."""
-    prm = np.zeros(pk.N_PITCH_PARAM)
-    prm[pk.Q_INV_M] = 1.0 / vehicle.body_mass
-    prm[pk.Q_INV_I] = 1.0 / vehicle.pitch_inertia
-    prm[pk.Q_DRIVER] = vehicle.driver_position
-    sigma = road.sigma
-    prm[pk.Q_PHI], prm[pk.Q_Q] = road_update_coefficients(sigma, road.f0, run.dt)
-    prm[pk.Q_SIGMA] = sigma
-    prm[pk.Q_FILTERS:] = comfort_filters(run.dt, run.shock_cutoff).reshape(-1)
+    """Unit-free parameter vector of one vehicle point (slots: :data:`hpsweep.core.pitch_kernel.PITCH_PARAMS`)."""
+    phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
     delays = vehicle.delays(road.speed) / run.dt
     axles = vehicle.axles
+    blocks = []
     for a in range(pk.MAX_AXLES):
-        s = pk.Q_AXLE + a * pk.AXLE_SIZE
         if a >= len(axles):  # an unused axle: no forces, so it stays at rest
-            prm[s + pk.A_INV_MU] = prm[s + pk.A_STROKE] = 1.0
-            prm[s + pk.A_LIFT] = prm[s + pk.A_STOP_C] = prm[s + pk.A_STOP_R] = math.inf
-            prm[s + pk.A_TOP] = -math.inf
+            blocks.append(pk.AXLE.new(inv_mu=1.0, stroke=1.0, lift=math.inf, stop_c=math.inf, stop_r=math.inf,
+                                      top=-math.inf))
             continue
         m = axles[a]
         physical = m.strut == "physical"
-        prm[s + pk.A_X] = vehicle.axle_positions[a]
-        prm[s + pk.A_INV_MU] = 1.0 / m.unsprung_mass
-        prm[s + pk.A_KT] = m.tyre_stiffness
-        prm[s + pk.A_FLOOR] = -m.tyre_static_load if physical else -math.inf
-        prm[s + pk.A_LIFT] = m.tyre_static_load / m.tyre_stiffness
-        prm[s + pk.A_DELAY] = delays[a]
-        prm[s + pk.A_STROKE] = m.stroke_limit
-        prm[s + pk.A_TOP] = m.top_out_deflection
-        prm[s + pk.A_STOP_C] = m.bump_stop_travel if physical else math.inf
-        prm[s + pk.A_STOP_R] = m.rebound_stop_travel if physical else math.inf
-        prm[s + pk.A_INV_TYRE] = 1.0 / m.tyre_static_load
-        prm[s + pk.A_STRUT:s + pk.A_STRUT + pk.NS] = strut_coefficients(m)
-    return prm
+        blocks.append(pk.AXLE.new(
+            x=vehicle.axle_positions[a], inv_mu=1.0 / m.unsprung_mass, kt=m.tyre_stiffness,
+            floor=-m.tyre_static_load if physical else -math.inf, lift=m.tyre_static_load / m.tyre_stiffness,
+            delay=delays[a], stroke=m.stroke_limit, top=m.top_out_deflection,
+            stop_c=m.bump_stop_travel if physical else math.inf, stop_r=m.rebound_stop_travel if physical else math.inf,
+            inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m)))
+    return pk.PITCH_PARAMS.new(inv_m=1.0 / vehicle.body_mass, inv_i=1.0 / vehicle.pitch_inertia,
+                               driver=vehicle.driver_position, phi=phi, q=q, sigma=road.sigma,
+                               axles=np.concatenate(blocks), filters=comfort_filters(run.dt, run.shock_cutoff).reshape(-1))
 
 
 def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop_seed: int,

@@ -208,3 +208,28 @@ def test_readme_key_table_lists_every_parameter_with_its_unit():
     fields = {f"{s}.{k}" for s, cls in (("model", Model), ("road", Road), ("run", Run)) for k in parameter_info(cls)}
     fields |= {f"{s}.{k}" for s, info in PARAMETER_INFO.items() for k in info}
     assert listed == fields, (sorted(fields - listed), sorted(listed - fields))
+
+
+def test_kernel_layouts_are_contiguous_and_pack_by_name():
+    # Every slot of each layout starts where the previous one ends, and the sizes add up to the vector's length:
+    # no two names share an index (a hand-numbered layout could silently alias two rows).
+    from hpsweep.core import kernel, pitch_kernel
+    from hpsweep.core.layout import Layout
+    from hpsweep.params import MAX_AXLES
+
+    for layout in (kernel.PARAMS, kernel.WORK, pitch_kernel.AXLE, pitch_kernel.PITCH_PARAMS, pitch_kernel.PITCH_WORK):
+        at = 0
+        for name in layout.names():
+            span = layout.span(name)
+            assert span.start == at == getattr(layout, name)
+            at = span.stop
+        assert at == layout.size
+    assert kernel.N_WORK == kernel.WORK.size and pitch_kernel.N_PITCH_PARAM == pitch_kernel.PITCH_PARAMS.size
+    assert pitch_kernel.MAX_AXLES == MAX_AXLES  # the parameter layer's limit is what the kernel has written out
+    small = Layout(a=1, b=3, c=1)
+    v = small.new(b=[1.0, 2.0, 3.0], c=7.0)
+    assert v.tolist() == [0.0, 1.0, 2.0, 3.0, 7.0]
+    with pytest.raises(ValueError, match="slot 'b' holds 3 values"):
+        small.new(b=[1.0, 2.0])
+    with pytest.raises(AttributeError):
+        small.d

@@ -23,48 +23,67 @@ import numpy as np
 
 from .._numba import jit
 from .filters import N_COEF, comfort_loop, shock_peak_loop
+from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 
 # --- parameter vector of one point ------------------------------------------------
-P_INV_MS = 0  # 1/m_s [1/kg]
-P_INV_MU = 1  # 1/m_u [1/kg]
-P_KT = 2  # tyre stiffness [N/m]
-P_TYRE_FLOOR = 3  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (SPEC §4.3)
-P_INV_TYRE_STATIC = 4  # 1 / static tyre force [1/N] (dynamic load coefficient)
-P_STRUT = 5  # the strut coefficients of hpsweep.physics.strut, N_STRUT_COEFFICIENTS of them, in its order
-P_C_REB, P_C_COM, P_K_LIN, P_C_LIN = (P_STRUT + STRUT_COEFFICIENTS.index(n) for n in ("c_reb", "c_com", "k_lin", "c_lin"))
-P_STROKE = P_STRUT + N_STRUT_COEFFICIENTS  # stroke limit [m]
-P_LIFT = P_STROKE + 1  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
-P_TOP = P_LIFT + 1  # top-out deflection x_top for the top_out metric [m] (for every strut kind; -inf: none)
-P_STOP_C = P_TOP + 1  # bump-stop travel for the stop_contact metric [m] (inf: no stops)
-P_STOP_R = P_STOP_C + 1  # rebound-stop travel [m] (inf: no stops)
-P_PHI = P_STOP_R + 1  # road decay per step [-]
-P_Q = P_PHI + 1  # road innovation scale per step [m]
-P_SIGMA = P_Q + 1  # road standard deviation [m]
-# Deterministic road (SPEC §6): two tables in the flat ``tables`` array, read by linear interpolation
-# (table_value): the profile at the lane's offset + v t, and the obstacle at v t (the same for every lane).
-P_SPEED = P_SIGMA + 1  # v [m/s]
-P_PROF_BASE, P_PROF_N, P_PROF_S0, P_PROF_INV_DS = range(P_SPEED + 1, P_SPEED + 5)  # [-], [-], [m], [1/m]
-P_OBS_BASE, P_OBS_N, P_OBS_S0, P_OBS_INV_DS = range(P_PROF_INV_DS + 1, P_PROF_INV_DS + 5)
-P_FILTERS = P_OBS_INV_DS + 1  # filter sections, N_COEF coefficients each (core.filters): W_k, absorbed power, shock
 N_WK_SECTIONS = 4  # ISO 2631-1 W_k (input m/s², output m/s²)
 N_AP_SECTIONS = 2  # vertical absorbed power (input m/s², unit conversion folded in; output sqrt(W))
 N_SHOCK_SECTIONS = 1  # low-pass of peak_accel at run.shock_cutoff (input and output m/s²)
 N_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS + N_SHOCK_SECTIONS
-N_PARAM = P_FILTERS + N_SECTIONS * N_COEF
+PARAMS = Layout(
+    inv_ms=1,  # 1/m_s [1/kg]
+    inv_mu=1,  # 1/m_u [1/kg]
+    kt=1,  # tyre stiffness [N/m]
+    tyre_floor=1,  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (SPEC §4.3)
+    inv_tyre_static=1,  # 1 / static tyre force [1/N] (dynamic load coefficient)
+    strut=N_STRUT_COEFFICIENTS,  # the strut coefficients of hpsweep.physics.strut, in its order
+    stroke=1,  # stroke limit [m]
+    lift=1,  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
+    top=1,  # top-out deflection x_top for the top_out metric [m] (for every strut kind; -inf: none)
+    stop_c=1,  # bump-stop travel for the stop_contact metric [m] (inf: no stops)
+    stop_r=1,  # rebound-stop travel [m] (inf: no stops)
+    phi=1,  # road decay per step [-]
+    q=1,  # road innovation scale per step [m]
+    sigma=1,  # road standard deviation [m]
+    # Deterministic road (SPEC §6): two tables in the flat ``tables`` array, read by linear interpolation
+    # (table_value): the profile at the lane's offset + v t, and the obstacle at v t (the same for every lane).
+    speed=1,  # v [m/s]
+    prof_base=1, prof_n=1, prof_s0=1, prof_inv_ds=1,  # table start and length [-], first distance [m], 1/ds [1/m]
+    obs_base=1, obs_n=1, obs_s0=1, obs_inv_ds=1,
+    filters=N_SECTIONS * N_COEF,  # filter sections, N_COEF coefficients each (core.filters): W_k, absorbed power, shock
+)
+P_INV_MS, P_INV_MU, P_KT = PARAMS.inv_ms, PARAMS.inv_mu, PARAMS.kt
+P_TYRE_FLOOR, P_INV_TYRE_STATIC = PARAMS.tyre_floor, PARAMS.inv_tyre_static
+P_STRUT = PARAMS.strut
+P_C_REB, P_C_COM, P_K_LIN, P_C_LIN = (P_STRUT + STRUT_COEFFICIENTS.index(n) for n in ("c_reb", "c_com", "k_lin", "c_lin"))
+P_STROKE, P_LIFT, P_TOP, P_STOP_C, P_STOP_R = PARAMS.stroke, PARAMS.lift, PARAMS.top, PARAMS.stop_c, PARAMS.stop_r
+P_PHI, P_Q, P_SIGMA, P_SPEED = PARAMS.phi, PARAMS.q, PARAMS.sigma, PARAMS.speed
+P_PROF_BASE, P_PROF_N, P_PROF_S0, P_PROF_INV_DS = PARAMS.prof_base, PARAMS.prof_n, PARAMS.prof_s0, PARAMS.prof_inv_ds
+P_OBS_BASE, P_OBS_N, P_OBS_S0, P_OBS_INV_DS = PARAMS.obs_base, PARAMS.obs_n, PARAMS.obs_s0, PARAMS.obs_inv_ds
+P_FILTERS = PARAMS.filters
+N_PARAM = PARAMS.size
 
 # --- rows of the work array: state, accumulators, status --------------------------
-W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = range(6)  # z_s, ż_s, z_u, ż_u, z_r, suspension force (FSAL)
-W_FILT = 6  # two states per comfort filter section
-W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = range(W_FILT + 2 * N_SECTIONS, W_FILT + 2 * N_SECTIONS + 6)
-W_STOP, W_TOP, W_TYRE2 = range(W_LIFT + 1, W_LIFT + 4)  # samples on a stop, in top-out; sum of (tyre dev / static)²
-W_WK2, W_WK4, W_WKPEAK, W_AP2 = range(W_TYRE2 + 1, W_TYRE2 + 5)  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
-W_SHOCKPEAK = W_AP2 + 1  # max |low-passed body acceleration|
-W_OFFSET, W_DET = W_SHOCKPEAK + 1, W_SHOCKPEAK + 2  # the lane's start distance on the profile [m]; deterministic road now [m]
-W_STATUS = W_DET + 1  # status code as a float
-N_WORK = W_STATUS + 1
+WORK = Layout(
+    zs=1, vs=1, zu=1, vu=1, zr=1, f=1,  # z_s, ż_s, z_u, ż_u, z_r, suspension force (FSAL)
+    filt=2 * N_SECTIONS,  # two states per filter section
+    ba2=1, x2=1, dtd2=1, peak=1, exceed=1, lift=1,  # sums of a_s², x², dtd²; max |x|; samples |x| > stroke, airborne
+    stop=1, top=1, tyre2=1,  # samples on a stop, in top-out; sum of (tyre dev / static)²
+    wk2=1, wk4=1, wkpeak=1, ap2=1,  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
+    shockpeak=1,  # max |low-passed body acceleration|
+    offset=1, det=1,  # the lane's start distance on the profile [m]; deterministic road now [m]
+    status=1,  # status code as a float
+)
+W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = WORK.zs, WORK.vs, WORK.zu, WORK.vu, WORK.zr, WORK.f
+W_FILT = WORK.filt
+W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = WORK.ba2, WORK.x2, WORK.dtd2, WORK.peak, WORK.exceed, WORK.lift
+W_STOP, W_TOP, W_TYRE2 = WORK.stop, WORK.top, WORK.tyre2
+W_WK2, W_WK4, W_WKPEAK, W_AP2, W_SHOCKPEAK = WORK.wk2, WORK.wk4, WORK.wkpeak, WORK.ap2, WORK.shockpeak
+W_OFFSET, W_DET, W_STATUS = WORK.offset, WORK.det, WORK.status
+N_WORK = WORK.size
 # LANES (trajectories per group) is a compile-time constant so row offsets are known to LLVM.
 SUB_STEPS = 64  # steps of noise generated at a time: 64 x 16 lanes x 8 B = 8 KiB, in L1
 NORMALS_SCRATCH = (SUB_STEPS // 4 + 2) * 4 * LANES  # the sub-block may straddle block boundaries

@@ -21,6 +21,7 @@ from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .kernel import N_SECTIONS, road_update
+from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 
@@ -28,34 +29,53 @@ MAX_AXLES = 3  # = hpsweep.params.MAX_AXLES (a test checks)
 NS = N_STRUT_COEFFICIENTS
 
 # --- parameters of one point --------------------------------------------------------------------------------
-Q_INV_M, Q_INV_I, Q_DRIVER, Q_PHI, Q_Q, Q_SIGMA = range(6)
-Q_AXLE = 6  # the axles' blocks of AXLE_SIZE values, front first
-# Offsets inside an axle's block: position x [m], 1/m_u, K_t, tyre floor [N] (-inf: the tyre can pull),
-# lift-off tyre deflection [m], road delay [steps], then for the metrics only the design stroke, x_top and the
-# bump- and rebound-stop travel [m] and 1 / static tyre force [1/N]; then the strut coefficients (physics.strut).
-A_X, A_INV_MU, A_KT, A_FLOOR, A_LIFT, A_DELAY, A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = range(12)
-AXLE_SIZE = A_STRUT + NS
-Q_FILTERS = Q_AXLE + MAX_AXLES * AXLE_SIZE  # the quarter car's filter sections (W_k, absorbed power, shock)
-N_PITCH_PARAM = Q_FILTERS + N_SECTIONS * N_COEF
+AXLE = Layout(  # one axle's block
+    x=1,  # position from the CG [m], forward positive
+    inv_mu=1, kt=1,  # 1/m_u [1/kg], K_t [N/m]
+    floor=1,  # lowest tyre force deviation [N] (-inf: the tyre can pull)
+    lift=1,  # tyre deflection at lift-off [m]
+    delay=1,  # road delay behind the front axle [steps]
+    stroke=1, top=1, stop_c=1, stop_r=1,  # for the metrics only: design stroke, x_top, stop travels [m]
+    inv_tyre=1,  # 1 / static tyre force [1/N]
+    strut=NS,  # the strut coefficients of hpsweep.physics.strut
+)
+A_X, A_INV_MU, A_KT, A_FLOOR, A_LIFT, A_DELAY = AXLE.x, AXLE.inv_mu, AXLE.kt, AXLE.floor, AXLE.lift, AXLE.delay
+A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = (AXLE.stroke, AXLE.top, AXLE.stop_c, AXLE.stop_r,
+                                                            AXLE.inv_tyre, AXLE.strut)
+AXLE_SIZE = AXLE.size
+PITCH_PARAMS = Layout(
+    inv_m=1, inv_i=1,  # 1/M [1/kg], 1/I [1/(kg m²)]
+    driver=1,  # driver's seat position [m]
+    phi=1, q=1, sigma=1,  # the front road's recursion (as the quarter car's)
+    axles=MAX_AXLES * AXLE_SIZE,  # the axles' blocks, front first
+    filters=N_SECTIONS * N_COEF,  # the quarter car's filter sections (W_k, absorbed power, shock)
+)
+Q_INV_M, Q_INV_I, Q_DRIVER = PITCH_PARAMS.inv_m, PITCH_PARAMS.inv_i, PITCH_PARAMS.driver
+Q_PHI, Q_Q, Q_SIGMA = PITCH_PARAMS.phi, PITCH_PARAMS.q, PITCH_PARAMS.sigma
+Q_AXLE, Q_FILTERS = PITCH_PARAMS.axles, PITCH_PARAMS.filters
+N_PITCH_PARAM = PITCH_PARAMS.size
 
 # --- rows of the work array ---------------------------------------------------------------------------------
-R_Z, R_VZ, R_TH, R_VTH = range(4)
-R_ZU = 4  # z_u, ż_u of axle a at R_ZU + 2a, R_ZU + 2a + 1
-R_F = R_ZU + 2 * MAX_AXLES  # FSAL strut force of each axle
-R_ZR = R_F + MAX_AXLES  # front road (random part)
-R_BA2, R_PITCH2 = R_ZR + 1, R_ZR + 2  # sums of driver-seat acceleration², pitch acceleration²
-R_X2 = R_PITCH2 + 1  # per axle: sum x², sum dtd², max |x|, samples |x| > stroke, samples airborne
-R_DTD2 = R_X2 + MAX_AXLES
-R_PEAK = R_DTD2 + MAX_AXLES
-R_EXCEED = R_PEAK + MAX_AXLES
-R_LIFT = R_EXCEED + MAX_AXLES
-R_STOP = R_LIFT + MAX_AXLES  # per axle: samples on an end stop, samples in top-out, sum of (tyre dev / static)²
-R_TOP = R_STOP + MAX_AXLES
-R_TYRE2 = R_TOP + MAX_AXLES
-R_FILT = R_TYRE2 + MAX_AXLES  # two states per filter section
-R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK = range(R_FILT + 2 * N_SECTIONS, R_FILT + 2 * N_SECTIONS + 5)
-R_STATUS = R_SHOCKPEAK + 1
-N_PITCH_WORK = R_STATUS + 1
+PITCH_WORK = Layout(
+    z=1, vz=1, th=1, vth=1,  # heave, pitch and their rates
+    zu=2 * MAX_AXLES,  # z_u, ż_u of axle a at zu + 2a, zu + 2a + 1
+    f=MAX_AXLES,  # FSAL strut force of each axle
+    zr=1,  # front road (random part)
+    ba2=1, pitch2=1,  # sums of driver-seat acceleration², pitch acceleration²
+    # per axle: sum x², sum dtd², max |x|, samples |x| > stroke, airborne, on a stop, in top-out, sum (tyre dev/static)²
+    x2=MAX_AXLES, dtd2=MAX_AXLES, peak=MAX_AXLES, exceed=MAX_AXLES, lift=MAX_AXLES, stop=MAX_AXLES, top=MAX_AXLES,
+    tyre2=MAX_AXLES,
+    filt=2 * N_SECTIONS,  # two states per filter section
+    wk2=1, wk4=1, wkpeak=1, ap2=1, shockpeak=1,  # at the driver's seat, as the quarter car's
+    status=1,
+)
+W = PITCH_WORK
+R_Z, R_VZ, R_TH, R_VTH, R_ZU, R_F, R_ZR = W.z, W.vz, W.th, W.vth, W.zu, W.f, W.zr
+R_BA2, R_PITCH2, R_X2, R_DTD2, R_PEAK, R_EXCEED, R_LIFT = W.ba2, W.pitch2, W.x2, W.dtd2, W.peak, W.exceed, W.lift
+R_STOP, R_TOP, R_TYRE2, R_FILT = W.stop, W.top, W.tyre2, W.filt
+R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK, R_STATUS = W.wk2, W.wk4, W.wkpeak, W.ap2, W.shockpeak, W.status
+N_PITCH_WORK = W.size
+del W
 PRE_ROAD_BLOCK = 2**60  # noise block index of the front road before t = 0 (far from any run's steps)
 OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
 
