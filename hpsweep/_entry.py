@@ -19,11 +19,39 @@ def _quiet_exit(signum, frame):
 
 
 def main(argv: list[str] | None = None):
+    """Run the CLI. As the console script (``argv`` None) it ends with ``os._exit``: see :func:`_fast_exit`."""
     signal.signal(signal.SIGINT, _quiet_exit)
     signal.signal(signal.SIGTERM, _quiet_exit)
     from .cli import main as cli_main
 
-    cli_main(sys.argv[1:] if argv is None else argv)
+    if argv is not None:  # called from Python: a normal SystemExit
+        cli_main(argv)
+        return
+    try:
+        cli_main(sys.argv[1:])
+    except SystemExit as e:
+        _fast_exit(e.code)
+    _fast_exit(0)
+
+
+def _fast_exit(code) -> None:
+    """Exit without the interpreter's teardown.
+
+    Finalising numba, llvmlite, pandas and pyarrow takes about 0.2 s of every command and does
+    nothing a finished command needs: its parts are closed and fsynced, its workers joined, its Dask
+    cluster closed. Only standard output and error are flushed.
+    """
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        sys.stderr.write(f"{code}\n")
+        code = 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing left to say
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from .metrics import METRICS, metric_of
+
+if TYPE_CHECKING:  # pandas is imported where a table is made
+    import pandas as pd
 
 Z95 = 1.959963984540054
 
@@ -39,6 +43,8 @@ def mean_ci(values) -> tuple[float, float]:
 
 def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """One row per group: counts by status, pooled RMS ± CI, mean fractions."""
+    import pandas as pd
+
     rows = []
     # Every metric of the registry (NaN where the frame lacks it), then a vehicle's pitch and per-axle columns.
     extra = [c for c in frame.columns if metric_of(c) is not None and c not in {m.name for m in METRICS}]

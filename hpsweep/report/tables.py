@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
-import pandas as pd
+from typing import TYPE_CHECKING
+
 from rich.table import Table
 
 from ..stats import summarize
 
+if TYPE_CHECKING:  # pandas is imported where a table is made, not when the CLI starts
+    import pandas as pd
+
 
 def _fmt(value, ci, scale=1.0, digits=3):
+    import pandas as pd
+
     if pd.isna(value):
         return "-"
     return f"{value * scale:.{digits}f} ± {ci * scale:.{digits}f}" if pd.notna(ci) else f"{value * scale:.{digits}f}"
@@ -30,6 +36,8 @@ SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedanc
 
 def summary_table(frame: pd.DataFrame, columns: list[str], title: str = "") -> Table:
     """Pooled RMS ± 95 % CI per grid point, in the paper's units."""
+    import pandas as pd
+
     table = Table(title=title, title_justify="left")
     table.add_column("point", justify="right")
     for c in columns:

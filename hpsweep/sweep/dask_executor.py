@@ -24,10 +24,13 @@ import threading
 from collections.abc import Iterator
 from urllib.parse import urlsplit
 
-import pandas as pd
+from typing import TYPE_CHECKING
 
-from .executors import Task, compute_chunk
+from .executors import Task, chunk_frame, compute_chunk_result
 from .spec import SweepError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 INSTALL_HINT = "pip install 'hpsweep[dask]'"
 CONNECT_TIMEOUT = 10.0  # [s] Dask handshake
@@ -125,10 +128,12 @@ class DaskSession:
         from dask.distributed import as_completed
 
         # pure=False: each submission is computed; retries cover workers that die mid-task.
-        futures = [self.client.submit(compute_chunk, t, pure=False, retries=3) for t in tasks]
+        futures = [self.client.submit(compute_chunk_result, t, pure=False, retries=3) for t in tasks]
+        task_of = {future.key: t for future, t in zip(futures, tasks)}
         try:
             for future in as_completed(futures):
-                yield future.result()
+                chunk_id, result = future.result()
+                yield chunk_id, chunk_frame(task_of[future.key], result)
                 future.release()
         finally:
             for future in futures:

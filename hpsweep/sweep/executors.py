@@ -48,16 +48,32 @@ class Task:
         return len(self.point_index) * (self.stop_seed - self.first_seed)
 
 
-def compute_chunk(task: Task) -> tuple[str, pd.DataFrame]:
-    """Simulate one chunk and return its tidy rows (one per trajectory)."""
-    result = run_batch(list(zip(task.models, task.roads)), task.run, task.first_seed, task.stop_seed)
+def compute_chunk_result(task: Task) -> tuple[str, dict]:
+    """Simulate one chunk: ``(chunk id, the run_batch arrays)``. What workers run: numpy only, no pandas."""
+    return task.chunk_id, run_batch(list(zip(task.models, task.roads)), task.run, task.first_seed, task.stop_seed)
+
+
+def chunk_frame(task: Task, result: dict) -> pd.DataFrame:
+    """A chunk's tidy rows (one per trajectory) from its :func:`compute_chunk_result` arrays (in the parent)."""
     frame = batch_frame(result, task.first_seed, task.point_index)
     frame["status"] = frame["status"].astype(str)
     n_seeds = task.stop_seed - task.first_seed
     for j, column in enumerate(task.columns):
         values = [v[column] for v in task.point_values]
         frame.insert(1 + j, column, np.repeat(np.asarray(values, dtype=object if isinstance(values[0], str) else float), n_seeds))
-    return task.chunk_id, frame
+    return frame
+
+
+def compute_chunk(task: Task) -> tuple[str, pd.DataFrame]:
+    """Simulate one chunk and return its tidy rows (one per trajectory)."""
+    chunk_id, result = compute_chunk_result(task)
+    return chunk_id, chunk_frame(task, result)
+
+
+def _import_tables() -> None:
+    """pandas and pyarrow, which the parent needs to write parts: imported while the workers compute."""
+    import pandas  # noqa: F401
+    import pyarrow.parquet  # noqa: F401
 
 
 def warm_up() -> None:
@@ -119,24 +135,27 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
     first = next(tasks, None)
     if first is None:  # a complete results folder: nothing to compile
         return
-    warm_up()
-    import pandas  # noqa: F401 - imported once here, before forking, not once per worker
-
+    warm_up()  # the kernel is loaded once, before forking: workers never load or compile it again
     if workers <= 1:
         yield compute_chunk(first)
         for task in tasks:
             yield compute_chunk(task)
         return
+    # Workers return arrays and never import pandas; the parent builds and writes the parts, and imports
+    # pandas and pyarrow after the fork, while the workers compute their first chunks.
     pool = worker_pool(workers, lock_fd)
     try:
         window = 4 * workers
-        pending = {pool.submit(compute_chunk, first)}
-        pending |= {pool.submit(compute_chunk, t) for t in itertools.islice(tasks, window - 1)}
+        pending = {pool.submit(compute_chunk_result, first): first}
+        pending.update({pool.submit(compute_chunk_result, t): t for t in itertools.islice(tasks, window - 1)})
+        _import_tables()
         while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
-                yield future.result()
-            pending |= {pool.submit(compute_chunk, t) for t in itertools.islice(tasks, window - len(pending))}
+                task = pending.pop(future)
+                chunk_id, result = future.result()
+                yield chunk_id, chunk_frame(task, result)
+            pending.update({pool.submit(compute_chunk_result, t): t for t in itertools.islice(tasks, window - len(pending))})
     except BaseException:
         stop_pool(pool)
         raise

@@ -69,11 +69,13 @@ def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | Non
                 results = session.run(list(tasks))
             else:
                 results = run_local(tasks, workers, lock_fd=store.lock_fd)
+            written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
             for chunk_id, frame in results:
                 store.write_part(chunk_id, frame, sweep)
+                written[chunk_id] = frame if columns is None else frame[list(dict.fromkeys(["point", "seed", *columns]))]
                 if on_chunk:
                     on_chunk(len(frame))
-            return store.read(sweep, columns)
+            return store.read(sweep, columns, scan=scan, written=written)
     finally:
         if session is not None:
             session.close()

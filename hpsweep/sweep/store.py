@@ -340,16 +340,23 @@ class ResultStore:
         }
         return pa.schema(fields, metadata=meta)
 
-    def read(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None) -> pd.DataFrame:
-        """The verified parts as one table (``columns`` only, if given), sorted by point and seed."""
+    def read(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None,
+             written: dict | None = None) -> pd.DataFrame:
+        """The verified parts as one table (``columns`` only, if given), sorted by point and seed.
+
+        ``written`` (chunk id -> frame) are parts this process has just written and still holds: they
+        are taken from memory, the other parts of ``scan`` read from disk.
+        """
         import pandas as pd
 
+        written = written or {}
         scan = scan or self.scan(sweep, quarantine=False)
-        if not scan.parts:
+        if not scan.parts and not written:
             return pd.DataFrame()
         if columns is not None:
             columns = list(dict.fromkeys(["point", "seed", *columns]))
-        frames = [pd.read_parquet(p, columns=columns) for _, p in sorted(scan.parts.items())]
+        frames = [pd.read_parquet(p, columns=columns) for i, p in sorted(scan.parts.items()) if i not in written]
+        frames += [f if columns is None else f[columns] for f in written.values()]
         frame = pd.concat(frames, ignore_index=True)
         frame = frame.sort_values(["point", "seed"], kind="stable").reset_index(drop=True)
         if frame.duplicated(["point", "seed"]).any():  # impossible for verified parts of one plan
