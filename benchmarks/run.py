@@ -220,7 +220,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small workloads (smoke test)")
     ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks.json"))
+    ap.add_argument("--table", action="store_true", help="print the README's Markdown table from --out, run nothing")
     args = ap.parse_args(argv)
+    if args.table:
+        print(markdown_table(json.loads(Path(args.out).read_text())))
+        return
     q = args.quick
     res: dict = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                              "python": platform.python_version(), "platform": platform.platform()},
@@ -337,6 +341,17 @@ def main(argv=None):
     out.write_text(json.dumps(res, indent=2))
     chart(res, out.with_suffix(".png"))
     print_table(res)
+
+
+def markdown_table(res) -> str:
+    """The README's table of contenders (``python -m benchmarks.run --table``), from a run's JSON."""
+    lines = ["| contender | M trajectory-steps/s | simulated s per wall s | kernel ÷ this | adjacent kernel ÷ this |",
+             "|---|---|---|---|---|"]
+    for k, v in res["contenders"].items():
+        adj = f"{v['adjacent_engine_over_this']:.3g}" if "adjacent_engine_over_this" in v else ""
+        lines.append(f"| {k} | {v['traj_steps_per_s'] / 1e6:.3g} | {v['sim_s_per_wall_s']:,.0f} | "
+                     f"{v['engine_over_this']:.3g} | {adj} |")
+    return "\n".join(lines)
 
 
 def print_table(res):
