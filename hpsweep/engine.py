@@ -6,9 +6,7 @@ is what the sweep engine calls for one chunk (several points, a range of seeds).
 
 from __future__ import annotations
 
-import functools
 import math
-import os
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -20,8 +18,8 @@ from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.en
 from .core.noise import FIRST_STEP_NORMAL, fill_normals, stream_keys, trajectory_normals
 from .metrics import QUARTER_CAR_METRICS, metric_columns, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_time_step
-from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
 from .physics.road import road_update_coefficients
+from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.strut import strut_coefficients
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
@@ -41,85 +39,10 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) 
         strut=strut_coefficients(model), stroke=model.stroke_limit, lift=model.tyre_static_load / model.tyre_stiffness,
         top=model.top_out_deflection, stop_c=model.bump_stop_travel if physical else np.inf,
         stop_r=model.rebound_stop_travel if physical else np.inf, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
-        # No deterministic road: both tables are the two zeros at the start of the tables array (see road_tables).
+        # No deterministic road: both tables are the two zeros at the start of the tables array (pack_tables).
         prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0,
         filters=comfort_filters(dt, shock_cutoff).reshape(-1),
     )
-
-
-@functools.lru_cache(maxsize=8)
-def _profile(path: str, mtime_ns: int) -> Profile:
-    return read_profile(path)
-
-
-def load_profile(path: str) -> Profile:
-    """The profile at ``path``, read once per process (and again if the file changes)."""
-    return _profile(path, os.stat(path).st_mtime_ns)
-
-
-def obstacle_start(road: Road, run: Run) -> float:
-    """Distance [m] at which the obstacle starts: ``road.obstacle_position``, else 1 m after the warm-up ends."""
-    return road.obstacle_position if road.obstacle_position is not None else road.speed * run.warmup + 1.0
-
-
-def road_tables(road: Road, run: Run) -> tuple[tuple[np.ndarray, float, float], tuple[np.ndarray, float, float]] | None:
-    """The deterministic road of SPEC §6 as ``((profile, s0, 1/ds), (obstacle, s0, 1/ds))`` tables, or None.
-
-    Each table is uniform and enveloped over ``road.contact_length``. The profile table starts
-    at the profile's first sample (distance 0 of its own axis); the obstacle table covers the
-    obstacle with a margin and holds its end values beyond (0 before, 0 or the step height after).
-    The obstacle grid resolves both a quarter of a time step's travel and 1/200 of the obstacle.
-    """
-    if not road.deterministic_input:
-        return None
-    zero = (np.zeros(2), 0.0, 0.0)
-    prof = zero
-    if road.profile is not None:
-        p = load_profile(road.profile)
-        prof = (enveloped(p.elevation, p.spacing, road.contact_length), 0.0, 1.0 / p.spacing)
-    obs = zero
-    if road.obstacle is not None:
-        extent = {"half_round": 2.0 * road.obstacle_height, "cosine_bump": road.obstacle_length, "step": 0.0}[road.obstacle]
-        ds = min(0.25 * road.speed * run.dt, max(extent, road.obstacle_height) / 200.0)
-        if road.contact_length > 0:
-            ds = min(ds, road.contact_length / 20.0)
-        start = obstacle_start(road, run)
-        margin = 0.5 * road.contact_length + 4.0 * ds
-        s = (start - margin) + ds * np.arange(int(math.ceil((extent + 2.0 * margin) / ds)) + 1)
-        z = obstacle_elevation(s - start, road.obstacle, road.obstacle_height, road.obstacle_length)
-        obs = (enveloped(z, ds, road.contact_length), float(s[0]), 1.0 / ds)
-    return prof, obs
-
-
-def pack_tables(params: np.ndarray, points: Sequence[tuple[Model, Road]], run: Run) -> np.ndarray:
-    """The flat ``tables`` array of a batch; writes each point's table indices into ``params``."""
-    chunks, size = [np.zeros(2)], 2
-    for prm, (_, road) in zip(params, points):
-        tables = road_tables(road, run)
-        if tables is None:
-            continue
-        for (table, s0, inv_ds), (base, n, first, inv) in zip(tables, (
-                (kernel.P_PROF_BASE, kernel.P_PROF_N, kernel.P_PROF_S0, kernel.P_PROF_INV_DS),
-                (kernel.P_OBS_BASE, kernel.P_OBS_N, kernel.P_OBS_S0, kernel.P_OBS_INV_DS))):
-            prm[base], prm[n], prm[first], prm[inv] = size, table.size, s0, inv_ds
-            chunks.append(table)
-            size += table.size
-    return np.concatenate(chunks)
-
-
-def profile_offsets(road: Road, run: Run, uniform: np.ndarray) -> np.ndarray:
-    """Start distance [m] of each trajectory on the profile: fixed, or ``uniform`` (per seed) over the usable length."""
-    if road.profile is None:
-        return np.zeros_like(uniform)
-    if road.profile_offset != "random":
-        return np.full_like(uniform, float(road.profile_offset))
-    free = load_profile(road.profile).length - profile_needed(road, run)
-    return uniform * free
-
-
-def profile_needed(road: Road, run: Run) -> float:
-    """Profile length [m] a trajectory drives over: ``v T`` plus the tyre's contact length."""
-    return road.speed * run.duration + road.contact_length
 
 
 def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first_seed: int, stop_seed: int,
@@ -153,7 +76,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
     work[:, :, kernel.W_ZR, :] = zr0
     # Normal 1 of each stream, as a uniform, places the trajectory on a measured profile (the same at every point).
-    uniform = 0.5 * _erfc(-z0[:, kernel.LANES:2 * kernel.LANES] / math.sqrt(2.0))
+    uniform = uniform_of(z0[:, kernel.LANES:2 * kernel.LANES])
     det0 = np.zeros(1)
     for p, (_, road) in enumerate(points):
         offsets = profile_offsets(road, run, uniform)
@@ -225,9 +148,6 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
     return batch_frame(result, seeds.start).drop(columns="point")
 
 
-_erfc = np.vectorize(math.erfc, otypes=[float])
-
-
 def equilibrium_state(road_height: float) -> np.ndarray:
     """``(z_s, ż_s, z_u, ż_u)`` at rest in static equilibrium over the road height [m] (SPEC §1.5)."""
     return np.array([road_height, 0.0, road_height, 0.0])
@@ -254,7 +174,7 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
     xi = trajectory_normals(run.seed, seed, run.n_steps, start=FIRST_STEP_NORMAL)
     kernel.road_recursion(z, xi, prm[kernel.P_PHI], prm[kernel.P_Q])
     if road.deterministic_input:
-        offset = float(profile_offsets(road, run, np.array([0.5 * _erfc(-first[1] / math.sqrt(2.0))]))[0])
+        offset = float(profile_offsets(road, run, uniform_of(np.array([first[1]])))[0])
         det = np.empty(run.n_steps + 1)
         kernel.deterministic_road_series(tables, prm, offset, run.dt, det)
         z = z + det

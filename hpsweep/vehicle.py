@@ -17,10 +17,10 @@ from .core import pitch_kernel as pk
 from .core.filters import comfort_filters
 from .core.kernel import STATUS_NAMES, group_keys
 from .core.noise import LANES, fill_normals, stream_keys
-from .errors import ParameterError
 from .metrics import METRICS, metric_columns, reduce_accumulators
 from .params import PitchPlane, Road, Run, check_time_step, default_axle_loads  # noqa: F401 (re-exported)
 from .physics.road import road_update_coefficients
+from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.strut import strut_coefficients, strut_force_curve
 
 
@@ -52,7 +52,7 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
             stop_c=m.bump_stop_travel if physical else math.inf, stop_r=m.rebound_stop_travel if physical else math.inf,
             inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m)))
     return pk.PITCH_PARAMS.new(inv_m=1.0 / vehicle.body_mass, inv_i=1.0 / vehicle.pitch_inertia,
-                               driver=vehicle.driver_position, phi=phi, q=q, sigma=road.sigma,
+                               driver=vehicle.driver_position, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
                                axles=np.concatenate(blocks), filters=comfort_filters(run.dt, run.shock_cutoff).reshape(-1))
 
 
@@ -60,18 +60,16 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
                 zero_delays: bool = False, record=None, block: int = 8192) -> dict[str, np.ndarray]:
     """Simulate seeds ``first_seed .. stop_seed-1``: per-trajectory metric arrays and status.
 
-    ``zero_delays`` (a test hook) gives every axle the front axle's road. ``record(step, accel, work)``,
+    ``zero_delays`` (a test hook) gives every axle the front axle's road. ``record(step, accel, work, ring)``,
     if given, is called after each kernel call of ``block`` steps from ``step`` on, with the
-    driver-seat acceleration [m/s²] ``accel[steps, lanes]`` and the state ``work[N_PITCH_WORK, lanes]``
-    at its end (lanes = seeds in order, padded to 16; only for runs of one lane group). Results do
+    driver-seat acceleration [m/s²] ``accel[steps, lanes]``, the state ``work[N_PITCH_WORK, lanes]``
+    and the front road's ring buffer ``ring[n_hist, lanes]`` at its end (lanes = seeds in order, padded to 16; only for runs of one lane group). Results do
     not depend on ``block``.
     """
-    if road.deterministic_input:
-        raise ParameterError("road.profile" if road.profile is not None else "road.obstacle",
-                             road.profile if road.profile is not None else road.obstacle,
-                             'the pitch-plane vehicle takes the random road only (so far)')
     check_time_step(vehicle, run.dt)
     prm = pack_vehicle(vehicle, road, run)
+    tables = pack_tables(prm[None, :], [(vehicle, road)], run, pk.PITCH_PARAMS)
+    span = vehicle.axle_positions[0] - vehicle.axle_positions[-1]
     axles = vehicle.axles
     n_axles = len(axles)
     if zero_delays:
@@ -106,6 +104,10 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
             z = phi * z + q * pre[j - 1]
             hist[0, g, (-j) % n_hist] = z
         work[0, g, pk.R_ZR] = front
+        if road.deterministic_input:  # SPEC §6 under the front axle; its rear axle starts at the profile offset
+            offsets = profile_offsets(road, run, uniform_of(z0[LANES:2 * LANES]), span) + span
+            work[0, g, pk.R_OFFSET] = offsets
+            pk.add_front_road_history(hist[0, g].reshape(-1), tables, prm, offsets, run.dt, n_pre, n_hist)
         # Equilibrium over the initial road heights (SPEC §5): wheels on their roads, body fitted to them.
         under = np.empty((n_axles, LANES))
         for a in range(n_axles):
@@ -126,9 +128,9 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     for step in range(0, run.n_steps, block):
         steps = min(block, run.n_steps - step)
         pk.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals,
-                               accel, run.comfort)
+                               accel, run.comfort, tables)
         if record is not None:
-            record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0])
+            record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0], hist[0, 0])
     rows = work.transpose(2, 0, 1, 3).reshape(pk.N_PITCH_WORK, n_groups * LANES)[:, :n_seeds]
     return reduce_vehicle_rows(rows, n_axles, run)
 
@@ -166,46 +168,50 @@ def seat_acceleration(vehicle: PitchPlane, road: Road, run: Run, seeds: range = 
     """Driver-seat acceleration histories [m/s²] of up to 16 seeds, ``float64[n_steps, len(seeds)]`` (warm-up included)."""
     out = np.empty((run.n_steps, LANES))
 
-    def keep(step, accel, work):
+    def keep(step, accel, work, ring):
         out[step:step + accel.shape[0]] = accel
 
     run_vehicle(vehicle, road, run, seeds.start, seeds.stop, record=keep)
     return out[:, :len(seeds)]
 
 
-VEHICLE_TRACE_UNITS = {"t": "s", "z": "m", "theta": "rad", "z_r": "m", "a_seat": "m/s^2"}
+VEHICLE_TRACE_UNITS = {"t": "s", "z": "m", "theta": "rad", "a_seat": "m/s^2"}
 for _a in range(1, pk.MAX_AXLES + 1):
-    VEHICLE_TRACE_UNITS.update({f"z_u_a{_a}": "m", f"x_a{_a}": "m", f"strut_force_a{_a}": "N"})
+    VEHICLE_TRACE_UNITS.update({f"z_r_a{_a}": "m", f"z_u_a{_a}": "m", f"x_a{_a}": "m", f"strut_force_a{_a}": "N"})
 
 
 def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
     """Time histories of trajectory ``seed`` (the same numbers as in the batch: the batch kernel, one step per call).
 
     Returns ``(DataFrame indexed by t [s], status name)`` with the body heave ``z`` [m] and pitch
-    ``theta`` [rad, nose up], the front road ``z_r`` (random part) [m], the driver-seat
-    acceleration ``a_seat`` [m/s²] and per axle the wheel ``z_u_a1``, the strut deflection
-    ``x_a1 = z_u - (z + x_1 theta)`` [m] and the strut force on the body ``strut_force_a1`` [N]
-    (minus its static value), … (a1 = front), from t = dt on. About 10 µs per step.
+    ``theta`` [rad, nose up], the driver-seat acceleration ``a_seat`` [m/s²] and per axle the road
+    under the wheel ``z_r_a1`` (random and deterministic, as the kernel reads it), the wheel ``z_u_a1``,
+    the strut deflection ``x_a1 = z_u - (z + x_1 theta)`` [m] and the strut force on the body
+    ``strut_force_a1`` [N] (minus its static value), … (a1 = front), from t = dt on. About 10 µs per step.
     """
     import pandas as pd
 
     n = vehicle.n_axles
-    out = np.full((run.n_steps + 1, 4 + 3 * n), np.nan)
+    out = np.full((run.n_steps + 1, 3 + 4 * n), np.nan)
     x = np.asarray(vehicle.axle_positions)
+    delays = vehicle.delays(road.speed) / run.dt  # [steps], as pack_vehicle computes them
 
-    def state(k, work, seat):
+    def keep(step, accel, work, ring):
+        k = step + 1
         z, th = work[pk.R_Z, 0], work[pk.R_TH, 0]
         zu = work[pk.R_ZU:pk.R_ZU + 2 * n:2, 0]
-        out[k, :4] = z, th, work[pk.R_ZR, 0], seat
-        out[k, 4:4 + n] = zu
-        out[k, 4 + n:4 + 2 * n] = zu - (z + x * th)
-        out[k, 4 + 2 * n:] = work[pk.R_F:pk.R_F + n, 0]
-
-    def keep(step, accel, work):
-        state(step + 1, work, accel[-1, 0])
+        out[k, :3] = z, th, accel[-1, 0]
+        for a in range(n):  # the kernel's linear interpolation of the ring at step k - D_a
+            pos = k - delays[a]
+            i0 = math.floor(pos)
+            w = pos - i0
+            out[k, 3 + a] = ring[i0 % ring.shape[0], 0] * (1.0 - w) + ring[(i0 + 1) % ring.shape[0], 0] * w
+        out[k, 3 + n:3 + 2 * n] = zu
+        out[k, 3 + 2 * n:3 + 3 * n] = zu - (z + x * th)
+        out[k, 3 + 3 * n:] = work[pk.R_F:pk.R_F + n, 0]
 
     result = run_vehicle(vehicle, road, run, seed, seed + 1, record=keep, block=1)
-    frame = pd.DataFrame(out, columns=["z", "theta", "z_r", "a_seat", *(f"z_u_a{a + 1}" for a in range(n)),
-                                       *(f"x_a{a + 1}" for a in range(n)), *(f"strut_force_a{a + 1}" for a in range(n))])
+    columns = ["z", "theta", "a_seat", *(f"{c}_a{a + 1}" for c in ("z_r", "z_u", "x", "strut_force") for a in range(n))]
+    frame = pd.DataFrame(out, columns=columns)
     frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
     return frame.iloc[1:], STATUS_NAMES[int(result["status"][0])]

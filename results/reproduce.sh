@@ -4,7 +4,7 @@
 # strut on rough roads (results/rough) and the ride-limiting speeds (results/speed-limit, results/speed-limit-wk,
 # results/rough-limit), the shock curve (results/shock, results/shock-limit) and a synthetic road's ISO 8608 fit
 # (results/road), and the three-axle vehicle at the driver's seat (results/vehicle, results/vehicle-limit,
-# results/vehicle-limit-wk). About 3 minutes on 2 cores.
+# results/vehicle-limit-wk, results/vehicle-shock-limit). About 3 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 for sweep in pressure damping speed rough shock vehicle; do
@@ -18,4 +18,5 @@ hpsweep limit-speed sweeps/rough.toml --criterion absorbed-power=6 --speeds 2 40
 hpsweep limit-speed sweeps/shock.toml --criterion peak-accel=24.5 --speeds 0.5 6 --out results/shock-limit
 hpsweep limit-speed sweeps/vehicle.toml --criterion absorbed-power=6 --speeds 2 40
 hpsweep limit-speed sweeps/vehicle.toml --criterion wk-rms=1 --speeds 2 40 --out results/vehicle-limit-wk
+hpsweep limit-speed sweeps/vehicle-shock.toml --criterion peak-accel=24.5 --speeds 0.5 6 --out results/vehicle-shock-limit
 hpsweep road --iso-class D --length 2000 --out results/road

@@ -19,7 +19,7 @@ LAYERS = {
     "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0,
     "hpsweep.core": 1, "hpsweep.physics": 1,
     "hpsweep.params": 2, "hpsweep.metrics": 2, "hpsweep.reference": 2,
-    "hpsweep.stats": 3, "hpsweep.engine": 3, "hpsweep.vehicle": 3,
+    "hpsweep.stats": 3, "hpsweep.road_input": 3, "hpsweep.engine": 3, "hpsweep.vehicle": 3,
     "hpsweep.sweep": 4, "hpsweep.spring": 4, "hpsweep.limit": 4,
     "hpsweep.report": 5,
     "hpsweep.cli": 6, "hpsweep.__main__": 6, "hpsweep": 6,  # the package itself is the public facade

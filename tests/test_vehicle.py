@@ -192,7 +192,6 @@ def test_bad_vehicle_input_exits_2_naming_the_key(tmp_path, line, words, exits_2
 @pytest.mark.parametrize("text,words", [
     ("[model]\nunsprung_mass = [615.0, 700.0]\n", ["model.unsprung_mass", 'vehicle = "pitch_plane"']),
     ("[model]\nbody_mass = 9000.0\n", ["model.body_mass", 'only used with model.vehicle = "pitch_plane"']),
-    ('[model]\nvehicle = "pitch_plane"\n[road]\nobstacle = "step"\n', ["road.obstacle", "random road only"]),
     ('[model]\nvehicle = "pitch_plane"\n[grid]\n"model.vehicle" = ["pitch_plane"]\n', ["model.vehicle", "cannot be swept"]),
     ('[model]\nvehicle = "pitch_plane"\n[grid]\n"model.axle_positions" = [[1.6, -1.6], [1.6, 0.0, -1.6]]\n',
      ["model.axle_positions", "same number of axles"]),
@@ -279,4 +278,70 @@ def test_vehicle_history_is_the_batch_trajectory(tmp_path):
     result = CliRunner().invoke(app, ["simulate", str(sweep), "--point", "1", "--seed", "3", "--out", str(tmp_path / "t")])
     assert result.exit_code == 0, result.output
     saved = pd.read_parquet(tmp_path / "t" / "vsmall-point1-seed3.parquet")
-    assert {"t", "a_seat", "theta", "x_a3", "strut_force_a1"} <= set(saved.columns)
+    assert {"t", "a_seat", "theta", "z_r_a2", "x_a3", "strut_force_a1"} <= set(saved.columns)
+
+
+# --- measured profiles and obstacles under the vehicle (SPEC §6) -------------------------------------------------
+
+
+def _profile_file(tmp_path, length=400.0, spacing=0.05, seed=3):
+    rng = np.random.default_rng(seed)
+    x = np.arange(0.0, length, spacing)
+    z = np.cumsum(rng.standard_normal(x.size)) * 2e-3
+    z -= np.convolve(z, np.ones(401) / 401, mode="same")  # keep it a road: no drift
+    path = tmp_path / "profile.csv"
+    pd.DataFrame({"distance": x, "elevation": z}).to_csv(path, index=False)
+    return str(path)
+
+
+@pytest.mark.parametrize("road_kind", ["obstacle", "profile"])
+def test_one_axle_at_the_cg_is_the_quarter_car_on_a_deterministic_road(tmp_path, road_kind):
+    # The front road in the ring buffer is the quarter car's random + deterministic road, step for step:
+    # every column, the shock column included, equals the quarter car's.
+    if road_kind == "obstacle":
+        road = Road(iso_class="D", obstacle="half_round", obstacle_height=0.08, speed=5.0)
+    else:
+        road = Road(iso_class=None, profile=_profile_file(tmp_path), speed=10.0, contact_length=0.3)
+    run = Run(seeds=20, duration=8.0, warmup=2.0)
+    one = run_vehicle(PitchPlane(body_mass=3120.0, axle_positions=(0.0,), driver_position=0.0), road, run, 0, 20)
+    quarter = simulate(Model(), road, run)
+    for name in ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "peak_accel", "wk_rms", "tyre_load_rms"):
+        np.testing.assert_allclose(one[name], quarter[name].to_numpy(), rtol=1e-12, err_msg=name)
+
+
+def test_the_rear_axles_meet_the_obstacle_later_by_their_delay():
+    # Three axles over a step without random road: the road under axle i reaches half the step tau_i = (x_1 - x_i)/v
+    # after the front's (the front's road is sampled every dt, each axle's read from it by linear interpolation,
+    # so the crossings agree to a step), and each wheel climbs once its road has.
+    from hpsweep.vehicle import vehicle_history
+
+    vehicle = PitchPlane(axle_positions=(1.6, 0.0, -1.6), driver_position=1.2)
+    road = Road(iso_class=None, obstacle="step", obstacle_height=0.05, obstacle_position=3.0, speed=4.0)
+    hist, status = vehicle_history(vehicle, road, Run(seeds=1, duration=12.0, warmup=0.5), seed=0)
+    assert status == "ok"
+    t = hist.index.to_numpy()
+    crossed = [t[np.argmax(hist[f"z_r_a{a}"].to_numpy() > 0.025)] for a in (1, 2, 3)]
+    assert crossed[0] == pytest.approx(3.0 / 4.0, abs=1e-3)  # the front reaches the step at 3 m / 4 m/s
+    for a, tau in ((1, 1.6 / 4.0), (2, 3.2 / 4.0)):
+        assert crossed[a] - crossed[0] == pytest.approx(tau, abs=1.5e-3), (a, crossed)
+        climbed = t[np.argmax(hist[f"z_u_a{a + 1}"].to_numpy() > 0.025)]
+        assert crossed[a] < climbed < crossed[a] + 0.1
+    # Before the front's step the body is at rest; 10 s after the last wheel climbed it, the heave has settled
+    # 50 mm up (the pitch still rocks by ~0.01 rad: the |v|^1.75 damper has no damping left at small speeds).
+    assert np.abs(hist.theta.to_numpy()[t < 0.74]).max() < 1e-12
+    assert hist.z.iloc[-1] == pytest.approx(0.05, abs=3e-3)
+
+
+def test_a_vehicle_sweep_on_a_measured_profile(tmp_path, exits_2):
+    # The profile must be long enough for the run plus the front-to-rear distance (9.5 s x 4 m/s = 38 m would fit the
+    # quarter car on this 40 m profile, + 3.2 m does not); the sweep then runs and
+    # its seeds start at different offsets (different rows).
+    from hpsweep.sweep import load_sweep, run_sweep
+
+    profile = _profile_file(tmp_path, length=40.0)
+    text = (f'name = "vprof"\n[model]\nvehicle = "pitch_plane"\n[road]\nprofile = "{profile}"\nspeed = 4.0\n'
+            '[run]\nduration = 9.5\nwarmup = 1.0\nseeds = 4\n')
+    exits_2(_write(tmp_path, text), ["road.profile", "front to rear axle 3.2 m"])
+    path = _write(tmp_path, text.replace("duration = 9.5", "duration = 5.0"))
+    frame = run_sweep(load_sweep(path), tmp_path / "o", workers=1)
+    assert len(frame) == 4 and frame.status.eq("ok").all() and frame.ba_rms.nunique() == 4

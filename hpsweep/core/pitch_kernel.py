@@ -20,7 +20,7 @@ import numpy as np
 from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
-from .kernel import N_SECTIONS, road_update
+from .kernel import N_SECTIONS, road_update, table_value
 from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -47,12 +47,18 @@ PITCH_PARAMS = Layout(
     inv_m=1, inv_i=1,  # 1/M [1/kg], 1/I [1/(kg m²)]
     driver=1,  # driver's seat position [m]
     phi=1, q=1, sigma=1,  # the front road's recursion (as the quarter car's)
+    # Deterministic road under the front axle (SPEC §6), the quarter car's tables (core.kernel.table_value):
+    speed=1, prof_base=1, prof_n=1, prof_s0=1, prof_inv_ds=1, obs_base=1, obs_n=1, obs_s0=1, obs_inv_ds=1,
     axles=MAX_AXLES * AXLE_SIZE,  # the axles' blocks, front first
     filters=N_SECTIONS * N_COEF,  # the quarter car's filter sections (W_k, absorbed power, shock)
 )
 Q_INV_M, Q_INV_I, Q_DRIVER = PITCH_PARAMS.inv_m, PITCH_PARAMS.inv_i, PITCH_PARAMS.driver
 Q_PHI, Q_Q, Q_SIGMA = PITCH_PARAMS.phi, PITCH_PARAMS.q, PITCH_PARAMS.sigma
-Q_AXLE, Q_FILTERS = PITCH_PARAMS.axles, PITCH_PARAMS.filters
+Q_AXLE, Q_FILTERS, Q_SPEED = PITCH_PARAMS.axles, PITCH_PARAMS.filters, PITCH_PARAMS.speed
+Q_PROF_BASE, Q_PROF_N, Q_PROF_S0, Q_PROF_INV_DS = (PITCH_PARAMS.prof_base, PITCH_PARAMS.prof_n, PITCH_PARAMS.prof_s0,
+                                                   PITCH_PARAMS.prof_inv_ds)
+Q_OBS_BASE, Q_OBS_N, Q_OBS_S0, Q_OBS_INV_DS = (PITCH_PARAMS.obs_base, PITCH_PARAMS.obs_n, PITCH_PARAMS.obs_s0,
+                                               PITCH_PARAMS.obs_inv_ds)
 N_PITCH_PARAM = PITCH_PARAMS.size
 
 # --- rows of the work array ---------------------------------------------------------------------------------
@@ -61,6 +67,7 @@ PITCH_WORK = Layout(
     zu=2 * MAX_AXLES,  # z_u, ż_u of axle a at zu + 2a, zu + 2a + 1
     f=MAX_AXLES,  # FSAL strut force of each axle
     zr=1,  # front road (random part)
+    offset=1,  # the front axle's distance on the measured profile at t = 0 [m]
     ba2=1, pitch2=1,  # sums of driver-seat acceleration², pitch acceleration²
     # per axle: sum x², sum dtd², max |x|, samples |x| > stroke, airborne, on a stop, in top-out, sum (tyre dev/static)²
     x2=MAX_AXLES, dtd2=MAX_AXLES, peak=MAX_AXLES, exceed=MAX_AXLES, lift=MAX_AXLES, stop=MAX_AXLES, top=MAX_AXLES,
@@ -70,7 +77,7 @@ PITCH_WORK = Layout(
     status=1,
 )
 W = PITCH_WORK
-R_Z, R_VZ, R_TH, R_VTH, R_ZU, R_F, R_ZR = W.z, W.vz, W.th, W.vth, W.zu, W.f, W.zr
+R_Z, R_VZ, R_TH, R_VTH, R_ZU, R_F, R_ZR, R_OFFSET = W.z, W.vz, W.th, W.vth, W.zu, W.f, W.zr, W.offset
 R_BA2, R_PITCH2, R_X2, R_DTD2, R_PEAK, R_EXCEED, R_LIFT = W.ba2, W.pitch2, W.x2, W.dtd2, W.peak, W.exceed, W.lift
 R_STOP, R_TOP, R_TYRE2, R_FILT = W.stop, W.top, W.tyre2, W.filt
 R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK, R_STATUS = W.wk2, W.wk4, W.wkpeak, W.ap2, W.shockpeak, W.status
@@ -120,6 +127,23 @@ def _stage(y, a, k, r0, r1, r2, geo, sp0, sp1, sp2):
     return (vz, az, vth, ath, vu0, au0, vu1, au1, vu2, au2), c0 | c1 | c2
 
 
+@jit
+def add_front_road_history(ring, tables, prm, offsets, dt, n_pre, n_hist):
+    """Add the deterministic road under the front axle at ``t = -j dt``, ``j = 0 .. n_pre``, to the ring buffer
+    ``ring[n_hist * LANES]`` (slot ``-j mod n_hist``) of one lane group; ``offsets[LANES]``: the front's profile
+    distance at t = 0 [m]. The same arithmetic as the kernel's ring writes (SPEC §6)."""
+    v = prm[Q_SPEED]
+    prof_base, prof_n, prof_s0, prof_inv = int(prm[Q_PROF_BASE]), prm[Q_PROF_N], prm[Q_PROF_S0], prm[Q_PROF_INV_DS]
+    obs_base, obs_n, obs_s0, obs_inv = int(prm[Q_OBS_BASE]), prm[Q_OBS_N], prm[Q_OBS_S0], prm[Q_OBS_INV_DS]
+    for j in range(n_pre + 1):
+        s = v * (-j * dt)
+        obstacle = table_value(tables, obs_base, obs_n, obs_s0, obs_inv, s)
+        slot = ((-j) % n_hist) * LANES
+        for l in range(LANES):
+            profile = table_value(tables, prof_base, prof_n, prof_s0, prof_inv, offsets[l] + s)
+            ring[slot + l] = ring[slot + l] + (profile + obstacle)
+
+
 @jit(inline="always")
 def _slots(position, n_hist):
     """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""
@@ -128,11 +152,13 @@ def _slots(position, n_hist):
 
 
 @jit
-def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort):
+def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort,
+                        tables):
     """Advance every trajectory of a pitch-plane batch by ``n_steps``, in place.
 
     work : float64[P * G * N_PITCH_WORK * LANES]; hist : float64[P * G * n_hist * LANES], the ring
-    buffer of the front road (slot ``k mod n_hist`` holds step ``k``); params : float64[P, N_PITCH_PARAM];
+    buffer of the front road, random plus deterministic part (slot ``k mod n_hist`` holds step ``k``);
+    tables : the deterministic roads' tables (:func:`hpsweep.road_input.pack_tables`); params : float64[P, N_PITCH_PARAM];
     keys : as :func:`hpsweep.core.kernel.advance_block`; normals : scratch float64[4 * (n_steps // 4 + 2) * LANES];
     accel : scratch float64[n_steps * LANES] for the driver-seat acceleration; comfort : run the W_k / AP filters.
     """
@@ -154,6 +180,10 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
             ring = hist[hb: hb + n_hist * LANES]
             inv_m, inv_i, xd = prm[Q_INV_M], prm[Q_INV_I], prm[Q_DRIVER]
             phi, q = prm[Q_PHI], prm[Q_Q]
+            v = prm[Q_SPEED]
+            prof_base, prof_n, prof_s0, prof_inv = int(prm[Q_PROF_BASE]), prm[Q_PROF_N], prm[Q_PROF_S0], prm[Q_PROF_INV_DS]
+            obs_base, obs_n, obs_s0, obs_inv = int(prm[Q_OBS_BASE]), prm[Q_OBS_N], prm[Q_OBS_S0], prm[Q_OBS_INV_DS]
+            deterministic = prof_n > 2.0 or obs_n > 2.0
             b0_, b1_, b2_ = Q_AXLE, Q_AXLE + AXLE_SIZE, Q_AXLE + 2 * AXLE_SIZE
             x0, x1, x2 = prm[b0_ + A_X], prm[b1_ + A_X], prm[b2_ + A_X]
             m0, m1, m2 = prm[b0_ + A_INV_MU], prm[b1_ + A_INV_MU], prm[b2_ + A_INV_MU]
@@ -182,11 +212,19 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                 a21, b21, w21 = _slots(k + 0.5 - d2, n_hist)
                 a22, b22, w22 = _slots(k + 1.0 - d2, n_hist)
                 new = (k + 1) % n_hist
-                for l in range(LANES):
-                    zr0 = lane[R_ZR * LANES + l]
-                    zr1 = road_update(zr0, xi[l], phi, q)
-                    ring[new * LANES + l] = zr1
-                    lane[R_ZR * LANES + l] = zr1
+                if deterministic:  # the front axle's profile and obstacle at the step end, added in the ring
+                    s1 = v * ((k + 1) * dt)
+                    obstacle = table_value(tables, obs_base, obs_n, obs_s0, obs_inv, s1)
+                    for l in range(LANES):
+                        zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
+                        lane[R_ZR * LANES + l] = zr1
+                        profile = table_value(tables, prof_base, prof_n, prof_s0, prof_inv, lane[R_OFFSET * LANES + l] + s1)
+                        ring[new * LANES + l] = zr1 + (profile + obstacle)
+                else:
+                    for l in range(LANES):
+                        zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
+                        ring[new * LANES + l] = zr1
+                        lane[R_ZR * LANES + l] = zr1
                 # Roads under each wheel (front: the same arithmetic as the quarter car's 0.5 (z0 + z1)).
                 for l in range(LANES):
                     r00 = ring[a00 + l] * (1.0 - w00) + ring[b00 + l] * w00

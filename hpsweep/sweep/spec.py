@@ -483,10 +483,6 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                     objs[section] = PitchPlane.from_keys(kwargs)
                 else:
                     objs[section] = cls(**kwargs)
-                if section == "road" and pitch_plane and objs["road"].deterministic_input:
-                    raise ParameterError("road.profile" if objs["road"].profile is not None else "road.obstacle",
-                                         objs["road"].profile or objs["road"].obstacle,
-                                         'the pitch-plane vehicle takes the random road only (so far)')
                 if section == "run":
                     check_time_step(objs["model"], objs["run"].dt, shock_cutoff=objs["run"].shock_cutoff)
             except ParameterError as e:
@@ -554,11 +550,14 @@ def _check_profiles(file: str, points) -> dict:
                 raise SweepError(f"{file}: road.profile: {e}") from None
             hashes[road.profile] = read[road.profile].sha256
         profile = read[road.profile]
-        needed = road.speed * run.duration + road.contact_length
+        model = p.model
+        span = model.axle_positions[0] - model.axle_positions[-1] if isinstance(model, PitchPlane) else 0.0
+        needed = road.speed * run.duration + road.contact_length + span
         start = 0.0 if road.profile_offset == "random" else float(road.profile_offset)
         if start + needed > profile.length:
             where = f" [at grid point {p.index}]" if p.values else ""
+            axles = f" + front to rear axle {span:g} m" if span else ""
             raise SweepError(f"{file}: road.profile = {road.profile!r} is {profile.length:.1f} m long; the run needs "
                              f"{start + needed:.1f} m (offset {start:g} m + speed x duration {road.speed * run.duration:.1f} m "
-                             f"+ contact length {road.contact_length:g} m){where}")
+                             f"+ contact length {road.contact_length:g} m{axles}){where}")
     return hashes

@@ -1,0 +1,109 @@
+"""Deterministic road inputs of a batch (SPEC §6): profile and obstacle tables, per-seed profile offsets.
+
+Shared by the quarter car (:mod:`hpsweep.engine`) and the pitch-plane vehicle (:mod:`hpsweep.vehicle`):
+both kernels read the same two tables through :func:`hpsweep.core.kernel.table_value`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from collections.abc import Sequence
+
+import numpy as np
+
+from .core import kernel
+from .params import Road, Run
+from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
+
+
+@functools.lru_cache(maxsize=8)
+def _profile(path: str, mtime_ns: int) -> Profile:
+    return read_profile(path)
+
+
+def load_profile(path: str) -> Profile:
+    """The profile at ``path``, read once per process (and again if the file changes)."""
+    return _profile(path, os.stat(path).st_mtime_ns)
+
+
+def obstacle_start(road: Road, run: Run) -> float:
+    """Distance [m] at which the obstacle starts: ``road.obstacle_position``, else 1 m after the warm-up ends."""
+    return road.obstacle_position if road.obstacle_position is not None else road.speed * run.warmup + 1.0
+
+
+def road_tables(road: Road, run: Run) -> tuple[tuple[np.ndarray, float, float], tuple[np.ndarray, float, float]] | None:
+    """The deterministic road of SPEC §6 as ``((profile, s0, 1/ds), (obstacle, s0, 1/ds))`` tables, or None.
+
+    Each table is uniform and enveloped over ``road.contact_length``. The profile table starts
+    at the profile's first sample (distance 0 of its own axis); the obstacle table covers the
+    obstacle with a margin and holds its end values beyond (0 before, 0 or the step height after).
+    The obstacle grid resolves both a quarter of a time step's travel and 1/200 of the obstacle.
+    """
+    if not road.deterministic_input:
+        return None
+    zero = (np.zeros(2), 0.0, 0.0)
+    prof = zero
+    if road.profile is not None:
+        p = load_profile(road.profile)
+        prof = (enveloped(p.elevation, p.spacing, road.contact_length), 0.0, 1.0 / p.spacing)
+    obs = zero
+    if road.obstacle is not None:
+        extent = {"half_round": 2.0 * road.obstacle_height, "cosine_bump": road.obstacle_length, "step": 0.0}[road.obstacle]
+        ds = min(0.25 * road.speed * run.dt, max(extent, road.obstacle_height) / 200.0)
+        if road.contact_length > 0:
+            ds = min(ds, road.contact_length / 20.0)
+        start = obstacle_start(road, run)
+        margin = 0.5 * road.contact_length + 4.0 * ds
+        s = (start - margin) + ds * np.arange(int(math.ceil((extent + 2.0 * margin) / ds)) + 1)
+        z = obstacle_elevation(s - start, road.obstacle, road.obstacle_height, road.obstacle_length)
+        obs = (enveloped(z, ds, road.contact_length), float(s[0]), 1.0 / ds)
+    return prof, obs
+
+
+def pack_tables(params: np.ndarray, points: Sequence, run: Run, layout=kernel.PARAMS) -> np.ndarray:
+    """The flat ``tables`` array of a batch; writes each point's table slots into its row of ``params``.
+
+    ``layout`` is the kernel's parameter layout, with the slots ``prof_base, prof_n, prof_s0,
+    prof_inv_ds`` and ``obs_*`` (:data:`hpsweep.core.kernel.PARAMS`, ``pitch_kernel.PITCH_PARAMS``).
+    A point without a deterministic road keeps both tables at the two zeros the array starts with.
+    """
+    chunks, size = [np.zeros(2)], 2
+    for prm, (_, road) in zip(params, points):
+        layout.pack(prm, prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0)
+        tables = road_tables(road, run)
+        if tables is None:
+            continue
+        for (table, s0, inv_ds), kind in zip(tables, ("prof", "obs")):
+            layout.pack(prm, **{f"{kind}_base": size, f"{kind}_n": table.size, f"{kind}_s0": s0, f"{kind}_inv_ds": inv_ds})
+            chunks.append(table)
+            size += table.size
+    return np.concatenate(chunks)
+
+
+def profile_offsets(road: Road, run: Run, uniform: np.ndarray, wheelbase: float = 0.0) -> np.ndarray:
+    """Start distance [m] of each trajectory on the profile: fixed, or ``uniform`` (per seed) over the usable length.
+
+    For a vehicle it is where its rear axle starts; the front axle is ``wheelbase`` [m] ahead.
+    """
+    if road.profile is None:
+        return np.zeros_like(uniform)
+    if road.profile_offset != "random":
+        return np.full_like(uniform, float(road.profile_offset))
+    free = load_profile(road.profile).length - profile_needed(road, run, wheelbase)
+    return uniform * free
+
+
+def profile_needed(road: Road, run: Run, wheelbase: float = 0.0) -> float:
+    """Profile length [m] a trajectory drives over: ``v T`` plus the tyre's contact length (plus a vehicle's
+    ``wheelbase`` [m], front to rear axle)."""
+    return road.speed * run.duration + road.contact_length + wheelbase
+
+
+def uniform_of(normal: np.ndarray) -> np.ndarray:
+    """Uniforms on (0, 1) from standard normals (their CDF): a trajectory's profile offset from normal 1 of its stream."""
+    return 0.5 * _erfc(-np.asarray(normal) / math.sqrt(2.0))
+
+
+_erfc = np.vectorize(math.erfc, otypes=[float])
