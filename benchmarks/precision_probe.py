@@ -34,49 +34,35 @@ from hpsweep._numba import jit
 from hpsweep.physics.road import road_update_coefficients
 
 
-@intrinsic
-def _exponent_f32(typingctx, x):
-    """``float32(e)`` with ``x = w 2**e``, ``w`` in [1, 2): integer work in 32-bit lanes (no widening to int64)."""
-    if x != types.float32:
-        return None
+def _float32_intrinsic(build, doc: str):
+    """A float32 -> float32 intrinsic; ``build(builder, x, i32)`` emits its body on the LLVM value ``x``.
 
-    def codegen(context, builder, signature, args):
-        i32 = ir.IntType(32)
-        bits = builder.bitcast(args[0], i32)
-        e = builder.sub(builder.lshr(bits, ir.Constant(i32, 23)), ir.Constant(i32, 127))
-        return builder.sitofp(e, ir.FloatType())
+    The integer work stays in 32-bit lanes: numba's own integer arithmetic would widen to int64,
+    which makes LLVM size the vectors for 64-bit elements."""
 
-    return types.float32(types.float32), codegen
+    def typer(typingctx, x):
+        if x != types.float32:
+            return None
 
+        def codegen(context, builder, signature, args):
+            return build(builder, args[0], ir.IntType(32))
 
-@intrinsic
-def _mantissa_f32(typingctx, x):
-    """``w`` in [1, 2) with ``x = w 2**e`` (``x`` positive, normal)."""
-    if x != types.float32:
-        return None
+        return types.float32(types.float32), codegen
 
-    def codegen(context, builder, signature, args):
-        i32 = ir.IntType(32)
-        bits = builder.bitcast(args[0], i32)
-        w = builder.or_(builder.and_(bits, ir.Constant(i32, 0x007FFFFF)), ir.Constant(i32, 0x3F800000))
-        return builder.bitcast(w, ir.FloatType())
-
-    return types.float32(types.float32), codegen
+    typer.__doc__ = doc
+    return intrinsic(typer)
 
 
-@intrinsic
-def _pow2_f32(typingctx, k):
-    """``2**k`` for an integral float32 ``k`` in [-126, 127], through the exponent field in 32-bit lanes."""
-    if k != types.float32:
-        return None
-
-    def codegen(context, builder, signature, args):
-        i32 = ir.IntType(32)
-        ki = builder.fptosi(args[0], i32)
-        bits = builder.shl(builder.add(ki, ir.Constant(i32, 127)), ir.Constant(i32, 23))
-        return builder.bitcast(bits, ir.FloatType())
-
-    return types.float32(types.float32), codegen
+# float32(e) and w with x = w 2**e, w in [1, 2) (x positive, normal); 2**k for an integral k in [-126, 127].
+_exponent_f32 = _float32_intrinsic(
+    lambda b, x, i32: b.sitofp(b.sub(b.lshr(b.bitcast(x, i32), ir.Constant(i32, 23)), ir.Constant(i32, 127)),
+                               ir.FloatType()), "exponent")
+_mantissa_f32 = _float32_intrinsic(
+    lambda b, x, i32: b.bitcast(b.or_(b.and_(b.bitcast(x, i32), ir.Constant(i32, 0x007FFFFF)), ir.Constant(i32, 0x3F800000)),
+                                ir.FloatType()), "mantissa")
+_pow2_f32 = _float32_intrinsic(
+    lambda b, k, i32: b.bitcast(b.shl(b.add(b.fptosi(k, i32), ir.Constant(i32, 127)), ir.Constant(i32, 23)),
+                                ir.FloatType()), "power of two")
 
 
 def make_kernel(dtype, lanes: int):

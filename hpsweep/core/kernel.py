@@ -97,6 +97,23 @@ N_TRACE = len(TRACE_CHANNELS)
 
 
 @jit(inline="always")
+def settle_status(st, collapsed, total):
+    """A lane's status after a step, and whether it is still alive: ``BOTTOMED_OUT`` when a strut collapsed,
+    ``NON_FINITE`` when ``total`` (the sum of the new states) is not finite; a failed status stays."""
+    st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
+    st = float(NON_FINITE) if (not abs(total) < np.inf and st == OK) else st
+    return st, st == OK
+
+
+@jit(inline="always")
+def store_states(lane, row, l, values, alive):
+    """Write the tuple ``values`` to rows ``row, row + 1, ...`` of lane ``l``. A failed lane (not ``alive``) is
+    frozen at zero: no NaN or denormal traffic in it."""
+    for i in range(len(values)):
+        lane[(row + i) * LANES + l] = values[i] if alive else 0.0
+
+
+@jit(inline="always")
 def suspension_force(zs, vs, zu, vu, fp):
     """Suspension force on the body ``F = F_gas - W + F_stop - F_d`` (SPEC §1.3, §4) and the collapse flag."""
     spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
@@ -233,12 +250,10 @@ def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps
                 lane[W_F * LANES + l], tot0, 0.5 * (tot0 + tot1), tot1,
                 dt, inv_ms, inv_mu, kt, floor, fp,
             )
-            st = lane[W_STATUS * LANES + l]
-            st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
-            finite = abs(zs + vs + zu + vu + f) < np.inf
-            st = float(NON_FINITE) if (not finite and st == OK) else st
-            alive = st == OK
-            # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane.
+            st, alive = settle_status(lane[W_STATUS * LANES + l], collapsed, zs + vs + zu + vu + f)
+            # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane. Written out here: with
+            # store_states this loop compiled differently and moved the last bit of BA and SWS in 10 of the
+            # golden test's 60 trajectories (the pitch-plane kernel's numbers did not move).
             lane[W_ZS * LANES + l] = zs if alive else 0.0
             lane[W_VS * LANES + l] = vs if alive else 0.0
             lane[W_ZU * LANES + l] = zu if alive else 0.0

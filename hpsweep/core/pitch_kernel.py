@@ -20,7 +20,7 @@ import numpy as np
 from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
-from .kernel import N_SECTIONS, road_update, table_value
+from .kernel import N_SECTIONS, road_update, settle_status, store_states, table_value
 from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -265,24 +265,9 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     n1, c10 = _axle_force(zn, vzn, thn, vthn, zu1n, vu1n, x1, sp1)
                     n2, c11 = _axle_force(zn, vzn, thn, vthn, zu2n, vu2n, x2, sp2)
                     collapsed = c0 | c1 | c2 | c9 | c10 | c11
-                    st = lane[R_STATUS * LANES + l]
-                    st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
-                    finite = abs(zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2) < np.inf
-                    st = float(NON_FINITE) if (not finite and st == OK) else st
-                    alive = st == OK
-                    lane[R_Z * LANES + l] = zn if alive else 0.0
-                    lane[R_VZ * LANES + l] = vzn if alive else 0.0
-                    lane[R_TH * LANES + l] = thn if alive else 0.0
-                    lane[R_VTH * LANES + l] = vthn if alive else 0.0
-                    lane[(R_ZU + 0) * LANES + l] = zu0n if alive else 0.0
-                    lane[(R_ZU + 1) * LANES + l] = vu0n if alive else 0.0
-                    lane[(R_ZU + 2) * LANES + l] = zu1n if alive else 0.0
-                    lane[(R_ZU + 3) * LANES + l] = vu1n if alive else 0.0
-                    lane[(R_ZU + 4) * LANES + l] = zu2n if alive else 0.0
-                    lane[(R_ZU + 5) * LANES + l] = vu2n if alive else 0.0
-                    lane[R_F * LANES + l] = n0 if alive else 0.0
-                    lane[(R_F + 1) * LANES + l] = n1 if alive else 0.0
-                    lane[(R_F + 2) * LANES + l] = n2 if alive else 0.0
+                    st, alive = settle_status(lane[R_STATUS * LANES + l], collapsed,
+                                              zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2)
+                    store_states(lane, R_Z, l, (zn, vzn, thn, vthn, zu0n, vu0n, zu1n, vu1n, zu2n, vu2n, n0, n1, n2), alive)
                     lane[R_STATUS * LANES + l] = st
                     use = alive and sampled
                     az = (n0 + n1 + n2) * inv_m
