@@ -345,3 +345,19 @@ def test_a_vehicle_sweep_on_a_measured_profile(tmp_path, exits_2):
     path = _write(tmp_path, text.replace("duration = 9.5", "duration = 5.0"))
     frame = run_sweep(load_sweep(path), tmp_path / "o", workers=1)
     assert len(frame) == 4 and frame.status.eq("ok").all() and frame.ba_rms.nunique() == 4
+
+
+def test_strut_kinds_and_springs_per_axle():
+    # Each axle takes its own strut kind and spring law (SPEC §4 per axle): on class F the physical struts reach
+    # their stops and the tyres leave the ground; the paper strut (no stops, a tyre that can pull) never reports a
+    # stop; the linear spring has no top-out. The per-axle Models carry exactly what was asked.
+    vehicle = PitchPlane(axle={"strut": ("physical", "paper", "physical"),
+                               "spring": ("hydropneumatic", "hydropneumatic", "linear"),
+                               "linear_damping": (None, None, 8000.0)})
+    kinds = [(m.strut, m.spring) for m in vehicle.axles]
+    assert kinds == [("physical", "hydropneumatic"), ("paper", "hydropneumatic"), ("physical", "linear")]
+    out = run_vehicle(vehicle, Road(iso_class="F", speed=15.0), Run(seeds=16, duration=10.0, warmup=2.0), 0, 16)
+    assert (out["status"] == 0).all()
+    assert np.nanmean(out["stop_contact_a1"]) > 0 and (out["stop_contact_a2"] == 0).all()
+    assert (out["top_out_a3"] == 0).all()  # the linear spring has no x_top (-inf)
+    assert np.nanmean(out["lift_off_a1"]) > 0
