@@ -72,18 +72,44 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
+_DEFERRED: list[int] = []  # a first interrupt that arrived inside a native callback, raised at the next safe point
+
+
+def _in_native_callback(frame) -> bool:
+    """Whether Python runs inside llvmlite (numba compiling or writing its cache): a ctypes callback may be on the
+    stack, and an exception raised there is printed with a traceback and swallowed by ctypes."""
+    while frame is not None:
+        if frame.f_globals.get("__name__", "").startswith("llvmlite"):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _interruptible() -> None:
-    """First SIGINT/SIGTERM raises :class:`Interrupted` in the main thread; a second one exits at once."""
+    """First SIGINT/SIGTERM raises :class:`Interrupted` in the main thread; a second one exits at once.
+
+    One that arrives while numba compiles is kept and raised by :func:`_check_interrupted` at the next
+    chunk (or when the command's work returns).
+    """
     count = [0]
 
     def handler(signum, frame):
         count[0] += 1
         if count[0] > 1:
             os._exit(128 + signum)
+        if _in_native_callback(frame):
+            _DEFERRED.append(signum)
+            return
         raise Interrupted(signum)
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+
+
+def _check_interrupted() -> None:
+    """Raise a deferred interrupt (see :func:`_interruptible`)."""
+    if _DEFERRED:
+        raise Interrupted(_DEFERRED[0])
 
 
 def _exit_interrupted(signum: int, message: str):
@@ -153,12 +179,14 @@ def grid(
                             transient=False)
 
         def on_start(total, done):
+            _check_interrupted()
             state.update(total=total, done=done)
             state["task"] = progress.add_task(sweep.name, total=total, completed=done)
             progress.start()
 
         def on_chunk(n):
             state["done"] += n
+            _check_interrupted()
             progress.advance(state["task"], n)
 
         started = time.perf_counter()
@@ -166,6 +194,7 @@ def grid(
             frame = run_sweep(sweep, out, workers=_workers(workers), executor=executor, scheduler=scheduler, force=force,
                               wait=wait, on_start=on_start, on_chunk=on_chunk, on_warning=_warn,
                               columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
+            _check_interrupted()
         finally:
             progress.stop()
     except Interrupted as e:
@@ -314,6 +343,7 @@ def limit_speed(
         for w in sweep.warnings:
             _warn(w)
         study = limit_study(sweep, crit, speeds, tolerance, _workers(workers) or default_workers())
+        _check_interrupted()
     except (SweepError, ParameterError, CriterionError) as e:
         _fail(str(e))
     except Interrupted as e:

@@ -367,3 +367,35 @@ def test_ctrl_c_while_starting_prints_no_traceback(tmp_path, delay):
         _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted" in err
+
+
+def test_an_interrupt_inside_a_native_callback_is_deferred_not_lost():
+    # SIGINT while numba compiles or writes its cache lands in a ctypes callback from llvmlite; an exception raised
+    # there is printed with a traceback and swallowed (the run then went on to the end with status 0). The handler
+    # keeps it instead, and the next safe point (a finished chunk, the end of the work) raises it.
+    import signal as sig
+
+    from hpsweep import cli
+
+    old = {s: sig.getsignal(s) for s in (sig.SIGINT, sig.SIGTERM)}
+    try:
+        cli._interruptible()
+        handler = sig.getsignal(sig.SIGINT)
+        scope = {"__name__": "llvmlite.binding.executionengine", "sys": sys}
+        exec("def callback():\n    return sys._getframe()\n", scope)
+        handler(sig.SIGINT, scope["callback"]())  # as if delivered inside llvmlite: returns, keeps the signal
+        assert cli._DEFERRED == [sig.SIGINT]
+        with pytest.raises(cli.Interrupted):
+            cli._check_interrupted()
+    finally:
+        cli._DEFERRED.clear()
+        for s, h in old.items():
+            sig.signal(s, h)
+    # Outside llvmlite the first interrupt raises at once.
+    try:
+        cli._interruptible()
+        with pytest.raises(cli.Interrupted):
+            sig.getsignal(sig.SIGINT)(sig.SIGINT, sys._getframe())
+    finally:
+        for s, h in old.items():
+            sig.signal(s, h)
