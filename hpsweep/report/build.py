@@ -235,6 +235,9 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts.append(paper_layout(summary, *paper))
         if paper[0] == "Table 1":
             parts.append(linear_reference_layout(sweep, summary))
+    if sweep.n_axles is not None:
+        parts.append("The vehicle in bounce and pitch (SPEC §5): BA and the comfort columns are taken at the driver's "
+                     "seat, SWS, DTD and the stroke columns are the worst axle; each axle is in the section below.\n")
     parts.append("All grid points:\n\n" + generic_layout(summary, columns))
     parts.append("Status and stroke use:\n\n" + status_layout(summary, columns))
     if summary["wk_rms"].notna().any():
