@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import functools
 import json
 import os
 import platform
@@ -61,7 +62,9 @@ def column_units(sweep: Sweep) -> dict[str, str]:
     return units
 
 
+@functools.lru_cache(maxsize=1)
 def versions() -> dict[str, str]:
+    """The versions written into every part's metadata (read once: ``importlib.metadata`` scans sys.path)."""
     return {"hpsweep": __version__, **{name: version(name) for name in ("numba", "numpy", "pyarrow")},
             "python": platform.python_version()}
 
