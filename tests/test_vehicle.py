@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from hpsweep import Model, ParameterError, Road, Run, simulate
 from hpsweep.physics.gas_spring import GRAVITY
@@ -361,3 +363,18 @@ def test_strut_kinds_and_springs_per_axle():
     assert np.nanmean(out["stop_contact_a1"]) > 0 and (out["stop_contact_a2"] == 0).all()
     assert (out["top_out_a3"] == 0).all()  # the linear spring has no x_top (-inf)
     assert np.nanmean(out["lift_off_a1"]) > 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(500.0, 5e4), st.lists(st.floats(-4.0, 4.0), min_size=2, max_size=3, unique=True))
+def test_default_loads_satisfy_the_statics_for_any_layout(mass, positions):
+    # Sum M g and zero moment about the CG to rounding, for any axle layout (the least-squares construction must not
+    # trade one condition against the other); two axles: the lever rule, W_1 = M g (-x_2) / (x_1 - x_2).
+    x = np.array(sorted(positions, reverse=True))
+    assume(x[0] - x[-1] > 0.1)
+    loads = default_axle_loads(mass, x)
+    total = mass * GRAVITY
+    assert loads.sum() == pytest.approx(total, rel=1e-12)
+    assert abs(loads @ x) <= 1e-10 * total * np.abs(x).max()
+    if x.size == 2:
+        assert loads[0] == pytest.approx(total * -x[1] / (x[0] - x[1]), rel=1e-10, abs=1e-9 * total)
