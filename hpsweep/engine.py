@@ -6,7 +6,6 @@ is what the sweep engine calls for one chunk (several points, a range of seeds).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 

@@ -9,7 +9,6 @@ the store and ``limit-speed`` treat the vehicle like the quarter car.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 

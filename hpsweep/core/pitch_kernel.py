@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
