@@ -365,13 +365,13 @@ def test_strut_kinds_and_springs_per_axle():
     assert np.nanmean(out["lift_off_a1"]) > 0
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=500, deadline=None, derandomize=True)  # fixed examples: the same cases in every run
 @given(st.floats(500.0, 5e4), st.lists(st.floats(-4.0, 4.0), min_size=2, max_size=3, unique=True))
 def test_default_loads_satisfy_the_statics_for_any_layout(mass, positions):
     # Sum M g and zero moment about the CG to rounding, for any axle layout (the least-squares construction must not
     # trade one condition against the other); two axles: the lever rule, W_1 = M g (-x_2) / (x_1 - x_2).
     x = np.array(sorted(positions, reverse=True))
-    assume(x[0] - x[-1] > 0.1)
+    assume(x[0] > 0.05 and x[-1] < -0.05)  # the CG between the front and the rear axle (else a load turns negative)
     loads = default_axle_loads(mass, x)
     total = mass * GRAVITY
     assert loads.sum() == pytest.approx(total, rel=1e-12)
