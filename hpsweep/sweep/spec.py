@@ -87,11 +87,18 @@ def _check_model_value(file: str, key: str, name: str, value, kind: str, pitch_p
     return _check_type(file, key, value, kind)
 
 
-def axle_columns(name: str, value, n_axles: int | None) -> dict:
-    """Parquet columns of a swept value: ``{name: value}``, or ``name_a1 .. name_aN`` when the key lists axles."""
-    if n_axles is None:
-        return {name: value}
-    if name in VEHICLE_INFO and FIELD_TYPES["model"][name] != "float_list":
+def _lists_axles(key: str, values) -> bool:
+    """Whether grid key ``key`` with ``values`` gives one column per axle: a [model] key with a per-axle value, or
+    a key whose values are lists by nature (``axle_positions``, ``axle_loads``)."""
+    section, name = key.split(".", 1)
+    return section == "model" and (any(isinstance(v, tuple) for v in values) or FIELD_TYPES["model"][name] == "float_list")
+
+
+def axle_columns(key: str, values, value, n_axles: int | None) -> dict:
+    """Parquet columns of ``value``, one of grid key ``key``'s ``values``: ``{name: value}``, or ``name_a1 ..
+    name_aN`` (a scalar repeated on every axle) when the key lists axles."""
+    name = key.split(".", 1)[1]
+    if n_axles is None or not _lists_axles(key, values):
         return {name: value}
     return {f"{name}_a{a + 1}": (value[a] if isinstance(value, tuple) else value) for a in range(n_axles)}
 
@@ -211,10 +218,7 @@ class Sweep:
         """``{swept column: its grid key}``, in grid order."""
         columns = {}
         for key, values in self.grid.items():
-            section, name = key.split(".", 1)
-            listed = section == "model" and (any(isinstance(v, tuple) for v in values)
-                                             or FIELD_TYPES["model"][name] == "float_list")
-            columns.update(dict.fromkeys(axle_columns(name, values[0], self.n_axles if listed else None), key))
+            columns.update(dict.fromkeys(axle_columns(key, values, values[0], self.n_axles), key))
         return columns
 
     def resolved(self) -> dict:
@@ -503,9 +507,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                              "depend on it")
         values = {}
         for k, v in chosen.items():
-            section, name_ = k.split(".", 1)
-            listed = any(isinstance(u, tuple) for u in grid[k]) or FIELD_TYPES["model"].get(name_) == "float_list"
-            values.update(axle_columns(name_, v, n_axles if listed and section == "model" else None))
+            values.update(axle_columns(k, grid[k], v, n_axles))
         points.append(Point(index, values, objs["model"], objs["road"], objs["run"]))
     profiles = _check_profiles(file, points)
     warnings = ()
