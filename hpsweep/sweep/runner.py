@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 from .executors import Task, default_workers, run_local
 from .spec import Sweep, SweepError
-from .store import ResultStore
+from .store import ResultStore, with_keys
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -70,9 +70,10 @@ def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | Non
             else:
                 results = run_local(tasks, workers, lock_fd=store.lock_fd)
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
+            keep = with_keys(columns)
             for chunk_id, frame in results:
                 store.write_part(chunk_id, frame, sweep)
-                written[chunk_id] = frame if columns is None else frame[list(dict.fromkeys(["point", "seed", *columns]))]
+                written[chunk_id] = frame if keep is None else frame[keep]
                 if on_chunk:
                     on_chunk(len(frame))
             return store.read(sweep, columns, scan=scan, written=written)

@@ -62,6 +62,11 @@ def column_units(sweep: Sweep) -> dict[str, str]:
     return units
 
 
+def with_keys(columns: list[str] | None) -> list[str] | None:
+    """``columns`` with the row keys ``point`` and ``seed`` first (None: every column)."""
+    return None if columns is None else list(dict.fromkeys(["point", "seed", *columns]))
+
+
 @functools.lru_cache(maxsize=1)
 def versions() -> dict[str, str]:
     """The versions written into every part's metadata (read once: ``importlib.metadata`` scans sys.path)."""
@@ -356,8 +361,7 @@ class ResultStore:
         scan = scan or self.scan(sweep, quarantine=False)
         if not scan.parts and not written:
             return pd.DataFrame()
-        if columns is not None:
-            columns = list(dict.fromkeys(["point", "seed", *columns]))
+        columns = with_keys(columns)
         frames = [pd.read_parquet(p, columns=columns) for i, p in sorted(scan.parts.items()) if i not in written]
         frames += [f if columns is None else f[columns] for f in written.values()]
         frame = pd.concat(frames, ignore_index=True)
