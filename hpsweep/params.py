@@ -8,6 +8,7 @@ parameter, its value and what is allowed; the sweep layer adds the file.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -344,7 +345,7 @@ class PitchPlane:
     def n_axles(self) -> int:
         return len(self.axle_positions)
 
-    @property
+    @functools.cached_property  # computed once (a frozen dataclass: cached_property bypasses __setattr__)
     def loads(self) -> np.ndarray:
         """Static axle loads W_i [N]."""
         return (np.asarray(self.axle_loads, dtype=float) if self.axle_loads is not None
@@ -355,9 +356,9 @@ class PitchPlane:
         v = dict(self.axle).get(key, Model.__dataclass_fields__[key].default)
         return v[axle] if isinstance(v, tuple) else v
 
-    @property
+    @functools.cached_property
     def axles(self) -> tuple[Model, ...]:
-        """The strut and wheel of each axle as a quarter-car Model carrying that axle's load."""
+        """The strut and wheel of each axle as a quarter-car Model carrying that axle's load (validated once)."""
         out = []
         for i, w in enumerate(self.loads):
             kwargs = {k: (v[i] if isinstance(v, tuple) else v) for k, v in self.axle}
