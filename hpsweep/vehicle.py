@@ -31,10 +31,24 @@ def equilibrium_pose(vehicle: PitchPlane, road_heights: np.ndarray) -> tuple[np.
     return sol[0], sol[1]
 
 
+def delay_steps(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
+    """Each axle's road delay behind the front axle in steps, ``tau_i / dt`` (SPEC §5)."""
+    return vehicle.delays(road.speed) / run.dt
+
+
+def ring_at(ring: np.ndarray, position: float):
+    """The front road of ``ring[n_hist, ...]`` (slot ``k mod n_hist`` holds step ``k``) at fractional step
+    ``position``, interpolated linearly with the kernel's arithmetic."""
+    i0 = math.floor(position)
+    w = position - i0
+    n = ring.shape[0]
+    return ring[i0 % n] * (1.0 - w) + ring[(i0 + 1) % n] * w
+
+
 def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     """Unit-free parameter vector of one vehicle point (slots: :data:`hpsweep.core.pitch_kernel.PITCH_PARAMS`)."""
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
-    delays = vehicle.delays(road.speed) / run.dt
+    delays = delay_steps(vehicle, road, run)
     axles = vehicle.axles
     blocks = []
     for a in range(pk.MAX_AXLES):
@@ -62,8 +76,8 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     ``zero_delays`` (a test hook) gives every axle the front axle's road. ``record(step, accel, work, ring)``,
     if given, is called after each kernel call of ``block`` steps from ``step`` on, with the
     driver-seat acceleration [m/s²] ``accel[steps, lanes]``, the state ``work[N_PITCH_WORK, lanes]``
-    and the front road's ring buffer ``ring[n_hist, lanes]`` at its end (lanes = seeds in order, padded to 16; only for runs of one lane group). Results do
-    not depend on ``block``.
+    and the front road's ring buffer ``ring[n_hist, lanes]`` at its end (lanes = seeds in order, padded
+    to 16; only for runs of one lane group). Results do not depend on ``block``.
     """
     check_time_step(vehicle, run.dt)
     prm = pack_vehicle(vehicle, road, run)
@@ -110,10 +124,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
         # Equilibrium over the initial road heights (SPEC §5): wheels on their roads, body fitted to them.
         under = np.empty((n_axles, LANES))
         for a in range(n_axles):
-            pos = -delays[a]
-            i0 = math.floor(pos)
-            w = pos - i0
-            under[a] = hist[0, g, i0 % n_hist] * (1 - w) + hist[0, g, (i0 + 1) % n_hist] * w
+            under[a] = ring_at(hist[0, g], -delays[a])
             work[0, g, pk.R_ZU + 2 * a] = under[a]
         zb, th = equilibrium_pose(vehicle, under)
         work[0, g, pk.R_Z], work[0, g, pk.R_TH] = zb, th
@@ -193,18 +204,15 @@ def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
     n = vehicle.n_axles
     out = np.full((run.n_steps + 1, 3 + 4 * n), np.nan)
     x = np.asarray(vehicle.axle_positions)
-    delays = vehicle.delays(road.speed) / run.dt  # [steps], as pack_vehicle computes them
+    delays = delay_steps(vehicle, road, run)
 
     def keep(step, accel, work, ring):
         k = step + 1
         z, th = work[pk.R_Z, 0], work[pk.R_TH, 0]
         zu = work[pk.R_ZU:pk.R_ZU + 2 * n:2, 0]
         out[k, :3] = z, th, accel[-1, 0]
-        for a in range(n):  # the kernel's linear interpolation of the ring at step k - D_a
-            pos = k - delays[a]
-            i0 = math.floor(pos)
-            w = pos - i0
-            out[k, 3 + a] = ring[i0 % ring.shape[0], 0] * (1.0 - w) + ring[(i0 + 1) % ring.shape[0], 0] * w
+        for a in range(n):  # the road under axle a: the ring at step k - D_a
+            out[k, 3 + a] = ring_at(ring[:, 0], k - delays[a])
         out[k, 3 + n:3 + 2 * n] = zu
         out[k, 3 + 2 * n:3 + 3 * n] = zu - (z + x * th)
         out[k, 3 + 3 * n:] = work[pk.R_F:pk.R_F + n, 0]
