@@ -16,7 +16,7 @@ from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.store import REPORT_DIR, ResultStore  # noqa: E402
-from ..metrics import BY_NAME  # noqa: E402
+from ..metrics import BY_NAME, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
 from .tables import failure_lines, format_value  # noqa: E402
@@ -134,8 +134,9 @@ def generic_layout(summary: pd.DataFrame, columns: list[str]) -> str:
 STROKE_METRICS = ("stroke_exceedance", "lift_off", "stop_contact", "top_out", "sws_peak", "tyre_load_rms")
 
 
-def _mean_cell(r, name: str) -> str:
-    unit, scale, digits = BY_NAME[name].display
+def metric_cell(r, name: str) -> str:
+    """``value ± CI`` of metric column ``name`` (per-axle columns included) in summary row ``r``, in its display unit."""
+    unit, scale, digits = metric_of(name).display
     if pd.isna(r[name]):
         return "-"
     ci = r[name + "_ci"]
@@ -148,7 +149,7 @@ def status_layout(summary: pd.DataFrame, columns: list[str]) -> str:
               *(f"{BY_NAME[m].label}" + (f" [{BY_NAME[m].display[0]}]" if BY_NAME[m].display[0] not in ("", "%") else "")
                 for m in STROKE_METRICS)]
     rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), str(int(r["n"])), str(int(r["ok"])),
-             str(int(r["bottomed_out"])), str(int(r["non_finite"])), *(_mean_cell(r, m) for m in STROKE_METRICS)]
+             str(int(r["bottomed_out"])), str(int(r["non_finite"])), *(metric_cell(r, m) for m in STROKE_METRICS)]
             for _, r in summary.iterrows()]
     return markdown_table(header, rows)
 

@@ -26,14 +26,6 @@ AXLE_METRICS = ("sws_rms", "dtd_rms", "sws_peak", "tyre_load_rms")
 PSD_SEEDS = 8  # trajectories averaged in each PSD of the wheelbase-filtering figure
 
 
-def _cell(r, name: str) -> str:
-    unit, scale, digits = BY_NAME[name.rsplit("_a", 1)[0] if name not in BY_NAME else name].display
-    if pd.isna(r[name]):
-        return "-"
-    ci = r[name + "_ci"]
-    return f"{r[name] * scale:.{digits}f}" + (f" ± {ci * scale:.{digits}f}" if pd.notna(ci) else "")
-
-
 def _header(name: str, axle: int | None = None) -> str:
     m = BY_NAME[name]
     unit = m.display[0]
@@ -41,20 +33,21 @@ def _header(name: str, axle: int | None = None) -> str:
 
 
 def seat_layout(summary: pd.DataFrame, columns: list[str]) -> str:
-    from .build import markdown_table
+    from .build import markdown_table, metric_cell
 
     header = ["point", *columns, *(_header(m) for m in SEAT_METRICS)]
-    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(_cell(r, m) for m in SEAT_METRICS)]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(metric_cell(r, m) for m in SEAT_METRICS)]
             for _, r in summary.iterrows()]
     return markdown_table(header, rows)
 
 
 def axle_layout(summary: pd.DataFrame, columns: list[str], n_axles: int) -> str:
-    from .build import markdown_table
+    from .build import markdown_table, metric_cell
 
     names = [(m, a) for m in AXLE_METRICS for a in range(1, n_axles + 1)]
     header = ["point", *columns, *(_header(m, a) for m, a in names)]
-    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(_cell(r, f"{m}_a{a}") for m, a in names)]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns),
+             *(metric_cell(r, f"{m}_a{a}") for m, a in names)]
             for _, r in summary.iterrows()]
     return markdown_table(header, rows)
 
