@@ -65,6 +65,8 @@ P_PROF_BASE, P_PROF_N, P_PROF_S0, P_PROF_INV_DS = PARAMS.prof_base, PARAMS.prof_
 P_OBS_BASE, P_OBS_N, P_OBS_S0, P_OBS_INV_DS = PARAMS.obs_base, PARAMS.obs_n, PARAMS.obs_s0, PARAMS.obs_inv_ds
 P_FILTERS = PARAMS.filters
 N_PARAM = PARAMS.size
+assert (P_PROF_N, P_PROF_S0, P_PROF_INV_DS, P_OBS_BASE, P_OBS_N, P_OBS_S0, P_OBS_INV_DS) == tuple(
+    range(P_PROF_BASE + 1, P_PROF_BASE + 8)), "deterministic_lanes reads the table slots in this order"
 
 # --- rows of the work array: state, accumulators, status --------------------------
 WORK = Layout(
@@ -290,21 +292,27 @@ def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps
 
 
 @jit(inline="always")
-def _fill_deterministic(dets, lane, prm, tables, first_step, n_steps, dt):
-    """The deterministic road at the step ends of a sub-block, ``dets[n_steps, LANES]`` (SPEC §6).
+def deterministic_lanes(out, at, tables, prm, first_slot, offsets, offsets_at, s):
+    """The deterministic road of SPEC §6 for every lane of a group: the profile at ``offsets[offsets_at + l] + s``
+    plus the obstacle at ``s`` [m], into ``out[at + l]``. ``first_slot`` is the parameter slot ``prof_base`` of the
+    kernel's layout, followed by ``prof_n, prof_s0, prof_inv_ds, obs_base, obs_n, obs_s0, obs_inv_ds``
+    (:data:`PARAMS`, ``pitch_kernel.PITCH_PARAMS``). Both kernels call it outside their RK4 loops: table lookups
+    are gathers, which would keep LLVM from vectorising those loops."""
+    f = first_slot
+    obstacle = table_value(tables, int(prm[f + 4]), prm[f + 5], prm[f + 6], prm[f + 7], s)  # the same for every lane
+    for l in range(LANES):
+        profile = table_value(tables, int(prm[f]), prm[f + 1], prm[f + 2], prm[f + 3], offsets[offsets_at + l] + s)
+        out[at + l] = profile + obstacle
 
-    A loop of its own: its table lookups are gathers, which would keep LLVM from vectorising
-    the RK4 loop if they were in it; the RK4 loop then reads ``dets`` like the noise.
-    """
+
+@jit(inline="always")
+def _fill_deterministic(dets, lane, prm, tables, first_step, n_steps, dt):
+    """The deterministic road at the step ends of a sub-block, ``dets[n_steps, LANES]`` (SPEC §6), read by the
+    RK4 loop like the noise."""
     v = prm[P_SPEED]
-    prof_base, prof_n, prof_s0, prof_inv = int(prm[P_PROF_BASE]), prm[P_PROF_N], prm[P_PROF_S0], prm[P_PROF_INV_DS]
-    obs_base, obs_n, obs_s0, obs_inv = int(prm[P_OBS_BASE]), prm[P_OBS_N], prm[P_OBS_S0], prm[P_OBS_INV_DS]
     for k in range(n_steps):
         s1 = v * ((first_step + k + 1) * dt)  # distance travelled at the step end
-        obstacle = table_value(tables, obs_base, obs_n, obs_s0, obs_inv, s1)  # the same for every lane
-        for l in range(LANES):
-            profile = table_value(tables, prof_base, prof_n, prof_s0, prof_inv, lane[W_OFFSET * LANES + l] + s1)
-            dets[k * LANES + l] = profile + obstacle
+        deterministic_lanes(dets, k * LANES, tables, prm, P_PROF_BASE, lane, W_OFFSET * LANES, s1)
 
 
 @jit

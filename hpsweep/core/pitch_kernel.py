@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._numba import jit
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
-from .kernel import N_SECTIONS, road_update, settle_status, store_states, table_value
+from .kernel import N_SECTIONS, deterministic_lanes, road_update, settle_status, store_states
 from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -57,6 +59,8 @@ Q_PROF_BASE, Q_PROF_N, Q_PROF_S0, Q_PROF_INV_DS = (PITCH_PARAMS.prof_base, PITCH
                                                    PITCH_PARAMS.prof_inv_ds)
 Q_OBS_BASE, Q_OBS_N, Q_OBS_S0, Q_OBS_INV_DS = (PITCH_PARAMS.obs_base, PITCH_PARAMS.obs_n, PITCH_PARAMS.obs_s0,
                                                PITCH_PARAMS.obs_inv_ds)
+assert (Q_PROF_N, Q_PROF_S0, Q_PROF_INV_DS, Q_OBS_BASE, Q_OBS_N, Q_OBS_S0, Q_OBS_INV_DS) == tuple(
+    range(Q_PROF_BASE + 1, Q_PROF_BASE + 8)), "deterministic_lanes reads the table slots in this order"
 N_PITCH_PARAM = PITCH_PARAMS.size
 
 # --- rows of the work array ---------------------------------------------------------------------------------
@@ -131,15 +135,12 @@ def add_front_road_history(ring, tables, prm, offsets, dt, n_pre, n_hist):
     ``ring[n_hist * LANES]`` (slot ``-j mod n_hist``) of one lane group; ``offsets[LANES]``: the front's profile
     distance at t = 0 [m]. The same arithmetic as the kernel's ring writes (SPEC §6)."""
     v = prm[Q_SPEED]
-    prof_base, prof_n, prof_s0, prof_inv = int(prm[Q_PROF_BASE]), prm[Q_PROF_N], prm[Q_PROF_S0], prm[Q_PROF_INV_DS]
-    obs_base, obs_n, obs_s0, obs_inv = int(prm[Q_OBS_BASE]), prm[Q_OBS_N], prm[Q_OBS_S0], prm[Q_OBS_INV_DS]
+    det = np.empty(LANES)
     for j in range(n_pre + 1):
-        s = v * (-j * dt)
-        obstacle = table_value(tables, obs_base, obs_n, obs_s0, obs_inv, s)
+        deterministic_lanes(det, 0, tables, prm, Q_PROF_BASE, offsets, 0, v * (-j * dt))
         slot = ((-j) % n_hist) * LANES
         for l in range(LANES):
-            profile = table_value(tables, prof_base, prof_n, prof_s0, prof_inv, offsets[l] + s)
-            ring[slot + l] = ring[slot + l] + (profile + obstacle)
+            ring[slot + l] = ring[slot + l] + det[l]
 
 
 @jit(inline="always")
@@ -179,9 +180,7 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
             inv_m, inv_i, xd = prm[Q_INV_M], prm[Q_INV_I], prm[Q_DRIVER]
             phi, q = prm[Q_PHI], prm[Q_Q]
             v = prm[Q_SPEED]
-            prof_base, prof_n, prof_s0, prof_inv = int(prm[Q_PROF_BASE]), prm[Q_PROF_N], prm[Q_PROF_S0], prm[Q_PROF_INV_DS]
-            obs_base, obs_n, obs_s0, obs_inv = int(prm[Q_OBS_BASE]), prm[Q_OBS_N], prm[Q_OBS_S0], prm[Q_OBS_INV_DS]
-            deterministic = prof_n > 2.0 or obs_n > 2.0
+            deterministic = prm[Q_PROF_N] > 2.0 or prm[Q_OBS_N] > 2.0
             b0_, b1_, b2_ = Q_AXLE, Q_AXLE + AXLE_SIZE, Q_AXLE + 2 * AXLE_SIZE
             x0, x1, x2 = prm[b0_ + A_X], prm[b1_ + A_X], prm[b2_ + A_X]
             m0, m1, m2 = prm[b0_ + A_INV_MU], prm[b1_ + A_INV_MU], prm[b2_ + A_INV_MU]
@@ -211,13 +210,12 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                 a22, b22, w22 = _slots(k + 1.0 - d2, n_hist)
                 new = (k + 1) % n_hist
                 if deterministic:  # the front axle's profile and obstacle at the step end, added in the ring
-                    s1 = v * ((k + 1) * dt)
-                    obstacle = table_value(tables, obs_base, obs_n, obs_s0, obs_inv, s1)
+                    deterministic_lanes(ring, new * LANES, tables, prm, Q_PROF_BASE, lane, R_OFFSET * LANES,
+                                        v * ((k + 1) * dt))
                     for l in range(LANES):
                         zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
                         lane[R_ZR * LANES + l] = zr1
-                        profile = table_value(tables, prof_base, prof_n, prof_s0, prof_inv, lane[R_OFFSET * LANES + l] + s1)
-                        ring[new * LANES + l] = zr1 + (profile + obstacle)
+                        ring[new * LANES + l] = zr1 + ring[new * LANES + l]
                 else:
                     for l in range(LANES):
                         zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
