@@ -110,8 +110,8 @@ def plot_seat_psd(sweep: Sweep, path: Path) -> tuple[float, float]:
         n0 = run.warmup_steps
         seat = seat_acceleration(vehicle, p.road, run, range(PSD_SEEDS))[n0:]
         nperseg = min(8192, seat.shape[0])
-        f, g = welch_psd(seat[:, 0], 1.0 / run.dt, nperseg)
-        g = np.mean([welch_psd(seat[:, k], 1.0 / run.dt, nperseg)[1] for k in range(PSD_SEEDS)], axis=0)
+        psds = [welch_psd(seat[:, k], 1.0 / run.dt, nperseg) for k in range(PSD_SEEDS)]
+        f, g = psds[0][0], np.mean([p for _, p in psds], axis=0)
         qc = []
         for seed in range(PSD_SEEDS):
             hist, _ = simulate_history(vehicle.axles[0], p.road, run, seed=seed)
