@@ -101,7 +101,7 @@ def plot_seat_psd(sweep: Sweep, path: Path) -> tuple[float, float]:
     same = [p for p in sweep.points
             if all(p.values[c] == first.values[c] for c in sweep.swept_columns if c != "speed")]
     speeds = sorted({p.road.speed for p in same})
-    chosen = [speeds[min(1, len(speeds) - 1)], speeds[-1]]
+    chosen = [speeds[1] if len(speeds) > 2 else speeds[0], speeds[-1]]  # the second lowest (of 3 or more), the highest
     fig, axes = plt.subplots(1, len(chosen), figsize=(11, 3.8), constrained_layout=True, squeeze=False)
     for ax, speed in zip(axes[0], chosen):
         p = next(q for q in same if q.road.speed == speed)
