@@ -23,14 +23,32 @@
   overrides: ``auto`` (default), ``512``, ``256`` (LLVM's own choice on such a
   host). An explicit ``NUMBA_CPU_FEATURES`` always wins. Numba keys its cache
   on the CPU features, so each width has its own cache entry.
+- **Interleave.** LLVM's cost model runs the big lane loops one vector at a
+  time (interleave count 1): a 16-lane group is two zmm iterations, each a
+  ~730-instruction dependent chain (four force evaluations per step, each a
+  log, an exp and two square roots), longer than the out-of-order window, so
+  the two chains barely overlap. Compiling with LLVM's
+  ``-force-vector-interleave=2`` puts both vectors of a group side by side,
+  instruction by instruction (+20 % on the quarter car, +8-13 % with comfort
+  filters and on the vehicle, Intel Xeon, measured in one process each); 4
+  spills registers and is slower. The option is global in LLVM, so it is set
+  only while numba compiles one of this package's functions (the
+  :class:`KernelCompiler` pipeline) and restored afterwards: user code jitted in
+  the same process keeps LLVM's own choice. Interleaving changes the order in
+  which independent lanes are computed, never the operations of a lane, so the
+  results are bit-identical (``tests/test_vector_width.py``).
+  ``HPSWEEP_INTERLEAVE=N`` overrides (``1``: LLVM's choice); numba's cache does
+  not key on it, so compare with ``HPSWEEP_NUMBA_CACHE=0``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 
 import numba
+from numba.core.compiler import Compiler
 
 # HPSWEEP_NUMBA_CACHE=0 compiles afresh (needed for inspect_asm()/inspect_llvm()).
 _FASTMATH = {"contract"} if os.environ.get("HPSWEEP_FMA", "1") == "1" else False
@@ -66,7 +84,51 @@ def _choose_vector_width() -> int:
 VECTOR_WIDTH = _choose_vector_width()
 """SIMD width in bits the kernels are compiled for (512, 256 or 128)."""
 
-OPTIONS = dict(cache=_CACHE, nogil=True, error_model="numpy", fastmath=_FASTMATH)
+
+def _interleave_count() -> int:
+    wanted = os.environ.get("HPSWEEP_INTERLEAVE", "2").strip()
+    if not wanted.isdigit() or not 1 <= int(wanted) <= 8:
+        raise ValueError(f"HPSWEEP_INTERLEAVE = {wanted!r}: must be an integer from 1 to 8")
+    return int(wanted)
+
+
+INTERLEAVE = _interleave_count()
+"""Vectors of one lane loop that LLVM computes side by side (its ``-force-vector-interleave``)."""
+_forcing = 0  # depth of nested compilations (a kernel compiles the jitted functions it calls)
+
+
+@contextlib.contextmanager
+def _forced_interleave():
+    """LLVM's ``-force-vector-interleave`` at :data:`INTERLEAVE` for the duration (numba compiles under a
+    global lock, so no other compilation sees it); back to LLVM's cost model (0) afterwards."""
+    global _forcing
+    import llvmlite.binding as llvm
+
+    if _forcing == 0 and INTERLEAVE > 1:
+        llvm.set_option("hpsweep", f"-force-vector-interleave={INTERLEAVE}")
+    _forcing += 1
+    try:
+        yield
+    finally:
+        _forcing -= 1
+        if _forcing == 0 and INTERLEAVE > 1:
+            llvm.set_option("hpsweep", "-force-vector-interleave=0")
+
+
+class KernelCompiler(Compiler):
+    """Numba's standard pipeline, run with this package's LLVM options (:func:`_forced_interleave`): the LLVM
+    module is optimised while the pipeline runs, so the option covers the function and everything inlined."""
+
+    def compile_extra(self, func):
+        with _forced_interleave():
+            return super().compile_extra(func)
+
+    def compile_ir(self, func_ir, lifted=(), lifted_from=None):
+        with _forced_interleave():
+            return super().compile_ir(func_ir, lifted, lifted_from)
+
+
+OPTIONS = dict(cache=_CACHE, nogil=True, error_model="numpy", fastmath=_FASTMATH, pipeline_class=KernelCompiler)
 
 jit = functools.partial(numba.njit, **OPTIONS)
 """Decorator for every jitted function of the package (``@jit`` or ``@jit()``)."""
