@@ -102,8 +102,8 @@ N_TRACE = len(TRACE_CHANNELS)
 def settle_status(st, collapsed, total):
     """A lane's status after a step, and whether it is still alive: ``BOTTOMED_OUT`` when a strut collapsed,
     ``NON_FINITE`` when ``total`` (the sum of the new states) is not finite; a failed status stays."""
-    st = float(BOTTOMED_OUT) if (collapsed and st == OK) else st
-    st = float(NON_FINITE) if (not abs(total) < np.inf and st == OK) else st
+    st = float(BOTTOMED_OUT) if (collapsed & (st == OK)) else st
+    st = float(NON_FINITE) if ((not abs(total) < np.inf) & (st == OK)) else st
     return st, st == OK
 
 
@@ -264,7 +264,7 @@ def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps
             lane[W_ZR * LANES + l] = zr1
             lane[W_DET * LANES + l] = det1
             lane[W_STATUS * LANES + l] = st
-            use = alive and sampled
+            use = alive & sampled
             a_s = f * inv_ms
             accel[k * LANES + l] = a_s if alive else 0.0
             x = zu - zs
@@ -277,15 +277,15 @@ def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps
             i = W_DTD2 * LANES + l
             lane[i] = lane[i] + (d * d if use else 0.0)
             i = W_PEAK * LANES + l
-            lane[i] = ax if (use and ax > lane[i]) else lane[i]
+            lane[i] = max(lane[i], ax if use else 0.0)  # ax >= 0 and the peak starts at 0
             i = W_EXCEED * LANES + l
-            lane[i] = lane[i] + (1.0 if (use and ax > stroke) else 0.0)
+            lane[i] = lane[i] + (1.0 if (use & (ax > stroke)) else 0.0)
             i = W_LIFT * LANES + l
-            lane[i] = lane[i] + (1.0 if (use and d > lift) else 0.0)
+            lane[i] = lane[i] + (1.0 if (use & (d > lift)) else 0.0)
             i = W_STOP * LANES + l
-            lane[i] = lane[i] + (1.0 if (use and (x > stop_c or x < stop_r)) else 0.0)
+            lane[i] = lane[i] + (1.0 if (use & ((x > stop_c) | (x < stop_r))) else 0.0)
             i = W_TOP * LANES + l
-            lane[i] = lane[i] + (1.0 if (use and x < x_top) else 0.0)
+            lane[i] = lane[i] + (1.0 if (use & (x < x_top)) else 0.0)
             load = tyre_force_deviation(d, kt, floor) * inv_tyre
             i = W_TYRE2 * LANES + l
             lane[i] = lane[i] + (load * load if use else 0.0)
