@@ -132,3 +132,28 @@ OPTIONS = dict(cache=_CACHE, nogil=True, error_model="numpy", fastmath=_FASTMATH
 
 jit = functools.partial(numba.njit, **OPTIONS)
 """Decorator for every jitted function of the package (``@jit`` or ``@jit()``)."""
+
+
+def load_target_without_blas() -> None:
+    """Load numba's CPU target now, telling it that there is no BLAS: for the command-line process only.
+
+    On its first compilation or cache load numba imports its array-math registry, which probes
+    for BLAS by importing ``scipy.linalg`` (0.10-0.17 s here, a quarter of the time to the first
+    kernel step). No kernel of this package uses BLAS (no ``np.dot``, ``@`` or ``np.linalg`` in
+    jitted code), so the ``hpsweep`` command hides ``scipy.linalg`` during that one import and
+    restores it at once: scipy itself stays importable, only numba's jitted linear algebra is
+    unavailable in this process (and its forked workers). Library users, whose own jitted code may
+    need BLAS, never go through here.
+    """
+    import sys
+
+    from numba.core.registry import cpu_target
+
+    hide = "scipy.linalg" not in sys.modules
+    if hide:
+        sys.modules["scipy.linalg"] = None  # import fails with ImportError: numba's probe says "no BLAS"
+    try:
+        cpu_target.target_context.refresh()
+    finally:
+        if hide:
+            del sys.modules["scipy.linalg"]
