@@ -232,9 +232,10 @@ def main(argv=None):
     with open("/proc/cpuinfo") as f:
         names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
     res["machine"]["cpu"] = names[0] if names else res["machine"]["cpu"]
-    from hpsweep._numba import VECTOR_WIDTH
+    from hpsweep._numba import INTERLEAVE, VECTOR_WIDTH
 
     res["machine"]["vector_width_bits"] = VECTOR_WIDTH
+    res["machine"]["interleave"] = INTERLEAVE  # vectors of a lane loop side by side (hpsweep._numba)
     res["machine"]["clock_hz"] = cpu_clock_hz()
     C = res["contenders"]
     start_cpu = cpu_times()
@@ -356,7 +357,8 @@ def markdown_table(res) -> str:
 
 def print_table(res):
     m = res["machine"]
-    print(f"\nmachine: {m['cpu']}, {m['cores']} cores, {m.get('vector_width_bits')}-bit vectors, "
+    print(f"\nmachine: {m['cpu']}, {m['cores']} cores, {m.get('vector_width_bits')}-bit vectors "
+          f"x {m.get('interleave', 1)} side by side, "
           f"CPU steal during the run: {100 * m.get('steal_fraction', float('nan')):.1f} %")
     if m.get("cycles_per_traj_step"):
         print(f"kernel: {m['cycles_per_traj_step']:.0f} cycles per trajectory-step, {m['cycles_per_vector_step']:.0f} "
