@@ -94,37 +94,41 @@ def _interleave_count() -> int:
 
 INTERLEAVE = _interleave_count()
 """Vectors of one lane loop that LLVM computes side by side (its ``-force-vector-interleave``)."""
-_forcing = 0  # depth of nested compilations (a kernel compiles the jitted functions it calls)
+_interleave_stack: list[int] = []  # nested compilations (a kernel compiles the jitted functions it calls)
+
+
+def _set_interleave(count: int) -> None:
+    import llvmlite.binding as llvm
+
+    llvm.set_option("hpsweep", f"-force-vector-interleave={count}")  # 0: LLVM's cost model decides
 
 
 @contextlib.contextmanager
-def _forced_interleave():
-    """LLVM's ``-force-vector-interleave`` at :data:`INTERLEAVE` for the duration (numba compiles under a
-    global lock, so no other compilation sees it); back to LLVM's cost model (0) afterwards."""
-    global _forcing
-    import llvmlite.binding as llvm
-
-    if _forcing == 0 and INTERLEAVE > 1:
-        llvm.set_option("hpsweep", f"-force-vector-interleave={INTERLEAVE}")
-    _forcing += 1
+def _forced_interleave(count: int):
+    """LLVM's ``-force-vector-interleave`` at ``count`` for the duration (numba compiles under a global
+    lock, so no other compilation sees it); the enclosing value, or LLVM's cost model (0), afterwards."""
+    _interleave_stack.append(count)
+    _set_interleave(count)
     try:
         yield
     finally:
-        _forcing -= 1
-        if _forcing == 0 and INTERLEAVE > 1:
-            llvm.set_option("hpsweep", "-force-vector-interleave=0")
+        _interleave_stack.pop()
+        _set_interleave(_interleave_stack[-1] if _interleave_stack else 0)
 
 
 class KernelCompiler(Compiler):
-    """Numba's standard pipeline, run with this package's LLVM options (:func:`_forced_interleave`): the LLVM
-    module is optimised while the pipeline runs, so the option covers the function and everything inlined."""
+    """Numba's standard pipeline, run with this package's LLVM options (:func:`_forced_interleave` at
+    :attr:`interleave`): the LLVM module is optimised while the pipeline runs, so the option covers the
+    function and everything inlined into it."""
+
+    interleave = INTERLEAVE
 
     def compile_extra(self, func):
-        with _forced_interleave():
+        with _forced_interleave(self.interleave):
             return super().compile_extra(func)
 
     def compile_ir(self, func_ir, lifted=(), lifted_from=None):
-        with _forced_interleave():
+        with _forced_interleave(self.interleave):
             return super().compile_ir(func_ir, lifted, lifted_from)
 
 

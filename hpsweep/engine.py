@@ -88,13 +88,15 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     # Start at the static equilibrium over the initial road height (SPEC §1.5): z_s = z_u = z_r(0).
     work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
     flat = work.reshape(-1)
-    scratch = np.empty(kernel.NORMALS_SCRATCH)
+    scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
     accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
-    dets = np.empty(kernel.SUB_STEPS * kernel.LANES)
+    dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
+    single = run.precision == "float32"
+    scratch32 = np.zeros(kernel.SCRATCH_F32 if single else 1, dtype=np.float32)
     for step in range(0, run.n_steps, block_steps):
         steps = min(block_steps, run.n_steps - step)
         kernel.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort,
-                             tables, dets)
+                             tables, dets, single, scratch32)
     rows = kernel.work_rows(work, n_seeds)
     accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
     out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)

@@ -464,6 +464,9 @@ class Road:
         return dataclasses.replace(self, **changes)
 
 
+PRECISIONS = ("float64", "float32")  # run.precision: the quarter car's integration (hpsweep.core.kernel)
+
+
 @dataclass(frozen=True)
 class Run:
     """Numerics and Monte Carlo size of a run (SPEC §1.5, §3.4)."""
@@ -475,6 +478,8 @@ class Run:
     seed: int = _param(2026, "1", "master seed; not sweepable")
     comfort: bool = _param(True, "", "W_k / VDV / crest factor / absorbed power columns (false: NaN, ~5 % faster)")
     shock_cutoff: float = _param(30.0, "Hz", "low-pass corner of peak_accel (2nd-order Butterworth)")
+    precision: str = _param("float64", "", '"float64" or "float32" (quarter car only: about twice the speed, '
+                            "metrics within 1e-5; README)")
 
     _section = "run"
 
@@ -498,6 +503,8 @@ class Run:
             if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
                 raise ParameterError(f"run.{name}", value, f"must be a whole number of steps dt = {self.dt!r} s")
         _positive(self, "shock_cutoff")
+        if self.precision not in PRECISIONS:
+            raise ParameterError("run.precision", self.precision, f"must be one of {', '.join(map(repr, PRECISIONS))}")
         if self.warmup >= self.duration:
             raise ParameterError("run.warmup", self.warmup, f"must be shorter than run.duration = {self.duration!r} s")
         if self.n_steps > 2**31:

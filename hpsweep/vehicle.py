@@ -17,7 +17,7 @@ from .core.filters import comfort_filters
 from .core.kernel import STATUS_NAMES, group_keys
 from .core.noise import LANES, fill_normals, stream_keys
 from .metrics import METRICS, metric_columns, reduce_accumulators
-from .params import PitchPlane, Road, Run, check_time_step, default_axle_loads  # noqa: F401 (re-exported)
+from .params import ParameterError, PitchPlane, Road, Run, check_time_step, default_axle_loads  # noqa: F401 (re-exported)
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.strut import strut_coefficients, strut_force_curve
@@ -79,6 +79,8 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     and the front road's ring buffer ``ring[n_hist, lanes]`` at its end (lanes = seeds in order, padded
     to 16; only for runs of one lane group). Results do not depend on ``block``.
     """
+    if run.precision != "float64":
+        raise ParameterError("run.precision", run.precision, "the pitch-plane vehicle integrates in float64 only")
     check_time_step(vehicle, run.dt)
     prm = pack_vehicle(vehicle, road, run)
     tables = pack_tables(prm[None, :], [(vehicle, road)], run, pk.PITCH_PARAMS)

@@ -95,10 +95,10 @@ GOLDEN = {
 }
 
 
-def golden_frame() -> pd.DataFrame:
+def golden_frame(precision: str = "float64") -> pd.DataFrame:
     from hpsweep import Model, Road, Run, simulate
 
-    run = Run(seeds=20, duration=3.0, warmup=1.0)
+    run = Run(seeds=20, duration=3.0, warmup=1.0, precision=precision)
     frames = []
     for i, (model, road) in enumerate([
         (Model(charge_pressure=3e6), Road(iso_class="E")),
@@ -124,6 +124,21 @@ def test_golden_hash_is_pinned_to_the_results_version():
     assert digest == GOLDEN[RESULTS_VERSION], (
         f"the numbers changed (hash {digest}) but RESULTS_VERSION is still {RESULTS_VERSION}: bump it, add the new "
         "hash here and regenerate the committed results (results/reproduce.sh)")
+
+
+GOLDEN_F32 = {  # the same guard for run.precision = "float32" (values as first pinned)
+    6: "06a088fb80a95839e9b1e14d2af817c3",
+}
+
+
+@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned hash is of the FMA build")
+def test_float32_golden_hash_is_pinned_to_the_results_version():
+    from hpsweep.engine import RESULTS_VERSION
+
+    digest = frame_digest(golden_frame("float32"))
+    assert RESULTS_VERSION in GOLDEN_F32, f"RESULTS_VERSION {RESULTS_VERSION} has no float32 hash; add {digest!r}"
+    assert digest == GOLDEN_F32[RESULTS_VERSION], (
+        f"the float32 numbers changed (hash {digest}) but RESULTS_VERSION is still {RESULTS_VERSION}: bump it")
 
 
 GOLDEN_VEHICLE = {  # the same guard for the pitch-plane vehicle's kernel (SPEC §5)

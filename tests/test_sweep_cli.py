@@ -52,6 +52,9 @@ BAD_INPUTS = [
     ("[run]\nseeds = 0\n", ["run.seeds", "from 1"]),
     ("[run]\nseeds = 2.5\n", ["run.seeds", "integer"]),
     ("[grid]\n\"run.seeds\" = [1, 2]\n", ["run.seeds", "cannot be swept"]),
+    ("[run]\nprecision = \"float16\"\n", ["run.precision", "'float16'", "'float32'"]),
+    ("[grid]\n\"run.precision\" = [\"float32\"]\n", ["run.precision", "cannot be swept"]),
+    ("[model]\nvehicle = \"pitch_plane\"\n[run]\nprecision = \"float32\"\n", ["run.precision", "pitch-plane", "float64 only"]),
     ("[model]\nspring = \"linear\"\n", ["model.linear_damping", "required"]),
     ("colour = \"red\"\n", ["colour", "unknown"]),
 ]

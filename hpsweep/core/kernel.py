@@ -24,9 +24,9 @@ import numpy as np
 from .._numba import jit
 from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .layout import Layout
-from .rk4 import rk4_combine
+from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
-from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
+from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, STRUT_LAWS_F32, strut_forces, tyre_force_deviation
 
 # --- parameter vector of one point ------------------------------------------------
 N_WK_SECTIONS = 4  # ISO 2631-1 W_k (input m/s², output m/s²)
@@ -98,13 +98,58 @@ TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "
 N_TRACE = len(TRACE_CHANNELS)
 
 
-@jit(inline="always")
-def settle_status(st, collapsed, total):
-    """A lane's status after a step, and whether it is still alive: ``BOTTOMED_OUT`` when a strut collapsed,
-    ``NON_FINITE`` when ``total`` (the sum of the new states) is not finite; a failed status stays."""
-    st = float(BOTTOMED_OUT) if (collapsed & (st == OK)) else st
-    st = float(NON_FINITE) if ((not abs(total) < np.inf) & (st == OK)) else st
-    return st, st == OK
+def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine):
+    """:func:`settle_status`, :func:`suspension_force` and :func:`rk4_step` in the float type ``ftype``, from that
+    type's strut laws (:func:`hpsweep.physics.strut.strut_laws`) and RK4 update (one source for both precisions)."""
+    half, inf = ftype(0.5), ftype(np.inf)
+    ok, bottomed_out, non_finite = ftype(OK), ftype(BOTTOMED_OUT), ftype(NON_FINITE)
+
+    @jit(inline="always")
+    def settle_status(st, collapsed, total):
+        """A lane's status after a step, and whether it is still alive: ``BOTTOMED_OUT`` when a strut collapsed,
+        ``NON_FINITE`` when ``total`` (the sum of the new states) is not finite; a failed status stays."""
+        st = bottomed_out if (collapsed & (st == ok)) else st
+        st = non_finite if ((not abs(total) < inf) & (st == ok)) else st
+        return st, st == ok
+
+    @jit(inline="always")
+    def suspension_force(zs, vs, zu, vu, fp):
+        """Suspension force on the body ``F = F_gas - W + F_stop - F_d`` (SPEC §1.3, §4) and the collapse flag."""
+        spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
+        return spring - damper, collapsed
+
+    @jit(inline="always")
+    def _stage(zs, vs, zu, vu, a, dzs, dvs, dzu, dvu, zr, inv_ms, inv_mu, kt, floor, fp):
+        """RK4 stage at ``y + a k``: the rates there ``(ż_s, z̈_s, ż_u, z̈_u)``, and the collapse flag."""
+        zs_a, vs_a, zu_a, vu_a = zs + a * dzs, vs + a * dvs, zu + a * dzu, vu + a * dvu
+        f, collapsed = suspension_force(zs_a, vs_a, zu_a, vu_a, fp)
+        return vs_a, f * inv_ms, vu_a, (tyre_force_deviation(zu_a - zr, kt, floor) - f) * inv_mu, collapsed
+
+    @jit(inline="always")
+    def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
+        """One classical RK4 step of the four vehicle states (SPEC §1.5; :mod:`hpsweep.core.rk4`).
+
+        ``f`` is the suspension force at the current state (FSAL), ``zr0, zrm,
+        zr1`` the road at the stage times t, t+dt/2, t+dt. Returns the new state,
+        the suspension force there, and whether any stage collapsed the gas.
+        """
+        h = half * dt
+        k1 = (vs, f * inv_ms, vu, (tyre_force_deviation(zu - zr0, kt, floor) - f) * inv_mu)
+        v2, a2s, u2, a2u, c2 = _stage(zs, vs, zu, vu, h, k1[0], k1[1], k1[2], k1[3], zrm, inv_ms, inv_mu, kt, floor, fp)
+        v3, a3s, u3, a3u, c3 = _stage(zs, vs, zu, vu, h, v2, a2s, u2, a2u, zrm, inv_ms, inv_mu, kt, floor, fp)
+        v4, a4s, u4, a4u, c4 = _stage(zs, vs, zu, vu, dt, v3, a3s, u3, a3u, zr1, inv_ms, inv_mu, kt, floor, fp)
+        zs_n = rk4_combine(zs, k1[0], v2, v3, v4, dt)
+        vs_n = rk4_combine(vs, k1[1], a2s, a3s, a4s, dt)
+        zu_n = rk4_combine(zu, k1[2], u2, u3, u4, dt)
+        vu_n = rk4_combine(vu, k1[3], a2u, a3u, a4u, dt)
+        f_n, c5 = suspension_force(zs_n, vs_n, zu_n, vu_n, fp)
+        return zs_n, vs_n, zu_n, vu_n, f_n, c2 | c3 | c4 | c5
+
+    return settle_status, suspension_force, rk4_step
+
+
+settle_status, suspension_force, rk4_step = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine)
+_STEPPERS_F32 = _steppers(np.float32, STRUT_LAWS_F32[3], STRUT_LAWS_F32[4], rk4_combine_f32)
 
 
 @jit(inline="always")
@@ -113,42 +158,6 @@ def store_states(lane, row, l, values, alive):
     frozen at zero: no NaN or denormal traffic in it."""
     for i in range(len(values)):
         lane[(row + i) * LANES + l] = values[i] if alive else 0.0
-
-
-@jit(inline="always")
-def suspension_force(zs, vs, zu, vu, fp):
-    """Suspension force on the body ``F = F_gas - W + F_stop - F_d`` (SPEC §1.3, §4) and the collapse flag."""
-    spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
-    return spring - damper, collapsed
-
-
-@jit(inline="always")
-def _stage(zs, vs, zu, vu, a, dzs, dvs, dzu, dvu, zr, inv_ms, inv_mu, kt, floor, fp):
-    """RK4 stage at ``y + a k``: the rates there ``(ż_s, z̈_s, ż_u, z̈_u)``, and the collapse flag."""
-    zs_a, vs_a, zu_a, vu_a = zs + a * dzs, vs + a * dvs, zu + a * dzu, vu + a * dvu
-    f, collapsed = suspension_force(zs_a, vs_a, zu_a, vu_a, fp)
-    return vs_a, f * inv_ms, vu_a, (tyre_force_deviation(zu_a - zr, kt, floor) - f) * inv_mu, collapsed
-
-
-@jit(inline="always")
-def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
-    """One classical RK4 step of the four vehicle states (SPEC §1.5; :mod:`hpsweep.core.rk4`).
-
-    ``f`` is the suspension force at the current state (FSAL), ``zr0, zrm,
-    zr1`` the road at the stage times t, t+dt/2, t+dt. Returns the new state,
-    the suspension force there, and whether any stage collapsed the gas.
-    """
-    h = 0.5 * dt
-    k1 = (vs, f * inv_ms, vu, (tyre_force_deviation(zu - zr0, kt, floor) - f) * inv_mu)
-    v2, a2s, u2, a2u, c2 = _stage(zs, vs, zu, vu, h, k1[0], k1[1], k1[2], k1[3], zrm, inv_ms, inv_mu, kt, floor, fp)
-    v3, a3s, u3, a3u, c3 = _stage(zs, vs, zu, vu, h, v2, a2s, u2, a2u, zrm, inv_ms, inv_mu, kt, floor, fp)
-    v4, a4s, u4, a4u, c4 = _stage(zs, vs, zu, vu, dt, v3, a3s, u3, a3u, zr1, inv_ms, inv_mu, kt, floor, fp)
-    zs_n = rk4_combine(zs, k1[0], v2, v3, v4, dt)
-    vs_n = rk4_combine(vs, k1[1], a2s, a3s, a4s, dt)
-    zu_n = rk4_combine(zu, k1[2], u2, u3, u4, dt)
-    vu_n = rk4_combine(vu, k1[3], a2u, a3u, a4u, dt)
-    f_n, c5 = suspension_force(zs_n, vs_n, zu_n, vu_n, fp)
-    return zs_n, vs_n, zu_n, vu_n, f_n, c2 | c3 | c4 | c5
 
 
 def new_work(n_points: int, n_groups: int) -> np.ndarray:
@@ -207,88 +216,157 @@ def road_recursion(z, xi, phi, q):
         z[k + 1] = road_update(z[k], xi[k], phi, q)
 
 
-@jit(inline="always")
-def _force_params(prm):
-    s = P_STRUT
-    return (prm[s], prm[s + 1], prm[s + 2], prm[s + 3], prm[s + 4], prm[s + 5], prm[s + 6], prm[s + 7], prm[s + 8],
-            prm[s + 9], prm[s + 10], prm[s + 11], prm[s + 12])
+def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES):
+    """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
+    step functions (:func:`_steppers`): one source for both precisions. Its ``lane`` block (``[N_WORK, lanes]``),
+    noise, deterministic road and ``accel`` (``[n_steps, lanes]``) are ``ftype`` arrays; the parameters are
+    read from the float64 ``prm`` and rounded once."""
+    zero, half, one = ftype(0.0), ftype(0.5), ftype(1.0)
+
+    @jit(inline="always")
+    def force_params(prm):
+        s = P_STRUT
+        return (ftype(prm[s]), ftype(prm[s + 1]), ftype(prm[s + 2]), ftype(prm[s + 3]), ftype(prm[s + 4]),
+                ftype(prm[s + 5]), ftype(prm[s + 6]), ftype(prm[s + 7]), ftype(prm[s + 8]), ftype(prm[s + 9]),
+                ftype(prm[s + 10]), ftype(prm[s + 11]), ftype(prm[s + 12]))
+
+    @jit(inline="always")
+    def advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
+        """Advance the ``lanes`` trajectories of one group of one point by ``n_steps``.
+
+        ``lane`` is the group's ``[N_WORK, LANES]`` block of the work array,
+        ``xi`` the ``[n_steps, LANES]`` road innovations and ``accel`` receives
+        the body acceleration at each step end (input of :func:`_comfort_group`),
+        all flat. Every index below is a non-negative constant offset plus a loop
+        counter, so numba emits no wraparound select and LLVM sees plain affine
+        addresses.
+        """
+        inv_ms = ftype(prm[P_INV_MS])
+        inv_mu = ftype(prm[P_INV_MU])
+        kt = ftype(prm[P_KT])
+        floor = ftype(prm[P_TYRE_FLOOR])
+        inv_tyre = ftype(prm[P_INV_TYRE_STATIC])
+        fp = force_params(prm)
+        stroke = ftype(prm[P_STROKE])
+        lift = ftype(prm[P_LIFT])
+        x_top = ftype(prm[P_TOP])
+        stop_c = ftype(prm[P_STOP_C])
+        stop_r = -ftype(prm[P_STOP_R])
+        phi = ftype(prm[P_PHI])
+        q = ftype(prm[P_Q])
+        dt = ftype(dt)
+        for k in range(n_steps):
+            sampled = first_step + k >= warmup_steps
+            for l in range(lanes):
+                zr0 = lane[W_ZR * lanes + l]
+                zr1 = road_update(zr0, xi[k * lanes + l], phi, q)
+                det1 = dets[k * lanes + l]
+                tot0 = zr0 + lane[W_DET * lanes + l]  # random + deterministic road, at the step start and end
+                tot1 = zr1 + det1
+                zs, vs, zu, vu, f, collapsed = rk4_step(
+                    lane[W_ZS * lanes + l], lane[W_VS * lanes + l],
+                    lane[W_ZU * lanes + l], lane[W_VU * lanes + l],
+                    lane[W_F * lanes + l], tot0, half * (tot0 + tot1), tot1,
+                    dt, inv_ms, inv_mu, kt, floor, fp,
+                )
+                st, alive = settle_status(lane[W_STATUS * lanes + l], collapsed, zs + vs + zu + vu + f)
+                # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane. Written out here: with
+                # store_states this loop compiled differently and moved the last bit of BA and SWS in 10 of the
+                # golden test's 60 trajectories (the pitch-plane kernel's numbers did not move).
+                lane[W_ZS * lanes + l] = zs if alive else zero
+                lane[W_VS * lanes + l] = vs if alive else zero
+                lane[W_ZU * lanes + l] = zu if alive else zero
+                lane[W_VU * lanes + l] = vu if alive else zero
+                lane[W_F * lanes + l] = f if alive else zero
+                lane[W_ZR * lanes + l] = zr1
+                lane[W_DET * lanes + l] = det1
+                lane[W_STATUS * lanes + l] = st
+                use = alive & sampled
+                a_s = f * inv_ms
+                accel[k * lanes + l] = a_s if alive else zero
+                x = zu - zs
+                d = zu - tot1
+                ax = abs(x)
+                i = W_BA2 * lanes + l
+                lane[i] = lane[i] + (a_s * a_s if use else zero)
+                i = W_X2 * lanes + l
+                lane[i] = lane[i] + (x * x if use else zero)
+                i = W_DTD2 * lanes + l
+                lane[i] = lane[i] + (d * d if use else zero)
+                i = W_PEAK * lanes + l
+                lane[i] = max(lane[i], ax if use else zero)  # ax >= 0 and the peak starts at 0
+                i = W_EXCEED * lanes + l
+                lane[i] = lane[i] + (one if (use & (ax > stroke)) else zero)
+                i = W_LIFT * lanes + l
+                lane[i] = lane[i] + (one if (use & (d > lift)) else zero)
+                i = W_STOP * lanes + l
+                lane[i] = lane[i] + (one if (use & ((x > stop_c) | (x < stop_r))) else zero)
+                i = W_TOP * lanes + l
+                lane[i] = lane[i] + (one if (use & (x < x_top)) else zero)
+                load = tyre_force_deviation(d, kt, floor) * inv_tyre
+                i = W_TYRE2 * lanes + l
+                lane[i] = lane[i] + (load * load if use else zero)
+
+    return advance_group, force_params
+
+
+_advance_group, _force_params = _lane_loop(np.float64, settle_status, rk4_step, tyre_force_deviation)
+PAIR = 2 * LANES  # float32 lanes per lane-loop iteration: two groups side by side, two zmm vectors of 16
+_advance_pair_f32, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[2], STRUT_LAWS_F32[4], PAIR)
+# Rows the float32 lane loop carries between sub-blocks (stored exactly in the float64 work array), and its
+# partial sums over one sub-block (added to the float64 accumulators after it; W_PEAK is a maximum).
+_STATE_ROWS = (W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F, W_DET, W_STATUS)
+_SUM_ROWS = (W_BA2, W_X2, W_DTD2, W_EXCEED, W_LIFT, W_STOP, W_TOP, W_TYRE2)
+SCRATCH_F32 = (N_WORK + 3 * SUB_STEPS) * PAIR  # float32 scratch of advance_block: a lane block, xi, dets, accel
+
+
+@jit  # compiled on its own: inlined, LLVM sees that its four arrays are views of one scratch and does not vectorise
+def _pair_lane_loop(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt):
+    _advance_pair_f32(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt)
 
 
 @jit(inline="always")
-def _advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
-    """Advance the ``LANES`` trajectories of one group of one point by ``n_steps``.
-
-    ``lane`` is the group's ``[N_WORK, LANES]`` block of the work array,
-    ``xi`` the ``[n_steps, LANES]`` road innovations and ``accel`` receives
-    the body acceleration at each step end (input of :func:`_comfort_group`),
-    all flat. Every index below is a non-negative constant offset plus a loop
-    counter, so numba emits no wraparound select and LLVM sees plain affine
-    addresses.
-    """
-    inv_ms = prm[P_INV_MS]
-    inv_mu = prm[P_INV_MU]
-    kt = prm[P_KT]
-    floor = prm[P_TYRE_FLOOR]
-    inv_tyre = prm[P_INV_TYRE_STATIC]
-    fp = _force_params(prm)
-    stroke = prm[P_STROKE]
-    lift = prm[P_LIFT]
-    x_top = prm[P_TOP]
-    stop_c = prm[P_STOP_C]
-    stop_r = -prm[P_STOP_R]
-    phi = prm[P_PHI]
-    q = prm[P_Q]
-    for k in range(n_steps):
-        sampled = first_step + k >= warmup_steps
+def _pair_rows(out, a, b, n_rows):
+    """Rows ``[n_rows, LANES]`` of two groups side by side in float32: ``out[n_rows, PAIR]``."""
+    for r in range(n_rows):
         for l in range(LANES):
-            zr0 = lane[W_ZR * LANES + l]
-            zr1 = road_update(zr0, xi[k * LANES + l], phi, q)
-            det1 = dets[k * LANES + l]
-            tot0 = zr0 + lane[W_DET * LANES + l]  # random + deterministic road, at the step start and end
-            tot1 = zr1 + det1
-            zs, vs, zu, vu, f, collapsed = rk4_step(
-                lane[W_ZS * LANES + l], lane[W_VS * LANES + l],
-                lane[W_ZU * LANES + l], lane[W_VU * LANES + l],
-                lane[W_F * LANES + l], tot0, 0.5 * (tot0 + tot1), tot1,
-                dt, inv_ms, inv_mu, kt, floor, fp,
-            )
-            st, alive = settle_status(lane[W_STATUS * LANES + l], collapsed, zs + vs + zu + vu + f)
-            # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane. Written out here: with
-            # store_states this loop compiled differently and moved the last bit of BA and SWS in 10 of the
-            # golden test's 60 trajectories (the pitch-plane kernel's numbers did not move).
-            lane[W_ZS * LANES + l] = zs if alive else 0.0
-            lane[W_VS * LANES + l] = vs if alive else 0.0
-            lane[W_ZU * LANES + l] = zu if alive else 0.0
-            lane[W_VU * LANES + l] = vu if alive else 0.0
-            lane[W_F * LANES + l] = f if alive else 0.0
-            lane[W_ZR * LANES + l] = zr1
-            lane[W_DET * LANES + l] = det1
-            lane[W_STATUS * LANES + l] = st
-            use = alive & sampled
-            a_s = f * inv_ms
-            accel[k * LANES + l] = a_s if alive else 0.0
-            x = zu - zs
-            d = zu - tot1
-            ax = abs(x)
-            i = W_BA2 * LANES + l
-            lane[i] = lane[i] + (a_s * a_s if use else 0.0)
-            i = W_X2 * LANES + l
-            lane[i] = lane[i] + (x * x if use else 0.0)
-            i = W_DTD2 * LANES + l
-            lane[i] = lane[i] + (d * d if use else 0.0)
-            i = W_PEAK * LANES + l
-            lane[i] = max(lane[i], ax if use else 0.0)  # ax >= 0 and the peak starts at 0
-            i = W_EXCEED * LANES + l
-            lane[i] = lane[i] + (1.0 if (use & (ax > stroke)) else 0.0)
-            i = W_LIFT * LANES + l
-            lane[i] = lane[i] + (1.0 if (use & (d > lift)) else 0.0)
-            i = W_STOP * LANES + l
-            lane[i] = lane[i] + (1.0 if (use & ((x > stop_c) | (x < stop_r))) else 0.0)
-            i = W_TOP * LANES + l
-            lane[i] = lane[i] + (1.0 if (use & (x < x_top)) else 0.0)
-            load = tyre_force_deviation(d, kt, floor) * inv_tyre
-            i = W_TYRE2 * LANES + l
-            lane[i] = lane[i] + (load * load if use else 0.0)
+            out[r * PAIR + l] = np.float32(a[r * LANES + l])
+            out[r * PAIR + LANES + l] = np.float32(b[r * LANES + l])
+
+
+@jit(inline="always")
+def _load_pair(lane32, lane_a, lane_b):
+    """The two groups' states into the float32 block, their partial sums and peak zeroed."""
+    for r in _STATE_ROWS:
+        for l in range(LANES):
+            lane32[r * PAIR + l] = np.float32(lane_a[r * LANES + l])
+            lane32[r * PAIR + LANES + l] = np.float32(lane_b[r * LANES + l])
+    for r in _SUM_ROWS + (W_PEAK,):
+        for l in range(PAIR):
+            lane32[r * PAIR + l] = np.float32(0.0)
+
+
+@jit(inline="always")
+def _store_half(lane32, lane, half):
+    """Half ``half`` (0 or 1) of the float32 block back into its group: states (exactly), sums added, peak."""
+    c = half * LANES
+    for r in _STATE_ROWS:
+        for l in range(LANES):
+            lane[r * LANES + l] = np.float64(lane32[r * PAIR + c + l])
+    for r in _SUM_ROWS:
+        for l in range(LANES):
+            lane[r * LANES + l] += np.float64(lane32[r * PAIR + c + l])
+    for l in range(LANES):
+        i = W_PEAK * LANES + l
+        lane[i] = max(lane[i], np.float64(lane32[W_PEAK * PAIR + c + l]))
+
+
+@jit(inline="always")
+def _half_rows(out, pair, half, n_rows):
+    """Half ``half`` of rows ``pair[n_rows, PAIR]`` as float64 ``out[n_rows, LANES]``."""
+    for r in range(n_rows):
+        for l in range(LANES):
+            out[r * LANES + l] = np.float64(pair[r * PAIR + half * LANES + l])
 
 
 @jit(inline="always")
@@ -315,8 +393,45 @@ def _fill_deterministic(dets, lane, prm, tables, first_step, n_steps, dt):
         deterministic_lanes(dets, k * LANES, tables, prm, P_PROF_BASE, lane, W_OFFSET * LANES, s1)
 
 
+@jit(inline="always")
+def _sub_block_noise(keys, g, k, count, normals):
+    """The innovations of steps ``k .. k + count - 1`` of group ``g``, ``[count, LANES]`` flat: a view of
+    ``normals`` (``NORMALS_SCRATCH``), where they are generated."""
+    first_normal = FIRST_STEP_NORMAL + k
+    first_block = first_normal // 4
+    n_blocks = (first_normal + count - 1) // 4 + 1 - first_block
+    fill_normals(keys[g * 2 * LANES : (g + 1) * 2 * LANES], first_block, normals[: 4 * n_blocks * LANES])
+    offset = first_normal - 4 * first_block
+    return normals[offset * LANES : (offset + count) * LANES]
+
+
+@jit(inline="always")
+def _group_block(work, p, g, n_groups):
+    """The ``[N_WORK, LANES]`` block of group ``g`` of point ``p`` in the flat work array."""
+    b0 = (p * n_groups + g) * (N_WORK * LANES)
+    return work[b0 : b0 + N_WORK * LANES]
+
+
+@jit(inline="always")
+def _deterministic_or_zero(det, lane, prm, tables, first_step, n_steps, dt):
+    """``det[n_steps, LANES]``: the deterministic road of the sub-block (SPEC §6), or zeros without one."""
+    if prm[P_PROF_N] > 2.0 or prm[P_OBS_N] > 2.0:
+        _fill_deterministic(det, lane, prm, tables, first_step, n_steps, dt)
+    else:
+        det[:] = 0.0
+
+
+@jit(inline="always")
+def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
+    """The filters over a sub-block's body accelerations (float64 state and coefficients, ``acc`` of either type)."""
+    shock_peak_loop(lane, acc, prm, P_FILTERS, W_FILT, W_SHOCKPEAK, first_step, n_steps, warmup_steps)
+    if comfort:
+        comfort_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, first_step, n_steps, warmup_steps)
+
+
 @jit
-def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets):
+def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets,
+                  single, scratch32):
     """Advance every trajectory of a batch by ``n_steps`` steps, in place.
 
     Parameters
@@ -336,43 +451,80 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
     warmup_steps : a step with index ``< warmup_steps`` ends inside the
         warm-up and is not sampled
     dt : time step [s]
-    normals : float64[NORMALS_SCRATCH], scratch for one group's innovations
+    normals : float64[2 * NORMALS_SCRATCH], scratch for two groups' innovations
     accel : float64[SUB_STEPS * LANES], scratch for one group's body accelerations
     comfort : run the ISO 2631-1 W_k and absorbed-power filters (a second, short loop)
     tables : float64[...], the deterministic road tables of every point (``P_PROF_*``, ``P_OBS_*`` index them)
-    dets : float64[SUB_STEPS * LANES], scratch for one group's deterministic road at the step ends
+    dets : float64[2 * SUB_STEPS * LANES], scratch for two groups' deterministic road at the step ends
+    single : integrate in float32 (``run.precision = "float32"``, :func:`_advance_block_single`)
+    scratch32 : float32[SCRATCH_F32], scratch of the float32 path (unused otherwise)
 
     The innovations of ``SUB_STEPS`` steps of a group are generated once
     into the L1-resident scratch and then used by every point.
     """
     n_points = params.shape[0]
     n_groups = work.shape[0] // (n_points * N_WORK * LANES)
+    if single:
+        _advance_block_single(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort,
+                              tables, dets, scratch32, n_points, n_groups)
+        return
     stop = first_step + n_steps
     for g in range(n_groups):
-        group_keys = keys[g * 2 * LANES : (g + 1) * 2 * LANES]
         k = first_step
         while k < stop:
             count = min(SUB_STEPS, stop - k)
-            first_normal = FIRST_STEP_NORMAL + k
-            first_block = first_normal // 4
-            n_blocks = (first_normal + count - 1) // 4 + 1 - first_block
-            fill_normals(group_keys, first_block, normals[: 4 * n_blocks * LANES])
-            offset = first_normal - 4 * first_block
-            xi = normals[offset * LANES : (offset + count) * LANES]
+            xi = _sub_block_noise(keys, g, k, count, normals)
             for p in range(n_points):
-                b0 = (p * n_groups + g) * (N_WORK * LANES)
-                lane = work[b0 : b0 + N_WORK * LANES]
-                acc = accel[: count * LANES]
+                lane = _group_block(work, p, g, n_groups)
                 det = dets[: count * LANES]
-                if params[p, P_PROF_N] > 2.0 or params[p, P_OBS_N] > 2.0:
-                    _fill_deterministic(det, lane, params[p], tables, k, count, dt)
-                else:
-                    det[:] = 0.0
+                _deterministic_or_zero(det, lane, params[p], tables, k, count, dt)
+                acc = accel[: count * LANES]
                 _advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
-                shock_peak_loop(lane, acc, params[p], P_FILTERS, W_FILT, W_SHOCKPEAK, k, count, warmup_steps)
-                if comfort:
-                    comfort_loop(lane, acc, params[p], P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, k, count,
-                                 warmup_steps)
+                _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
+            k += count
+
+
+@jit(inline="always")
+def _advance_block_single(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
+                          dets, scratch32, n_points, n_groups):
+    """:func:`advance_block` in float32 (``run.precision = "float32"``), two groups at a time.
+
+    A group's 16 float32 lanes fill one zmm vector; a lane loop over two groups (:data:`PAIR`) gives
+    LLVM's interleave two independent vectors, as the float64 loop has. Per sub-block the two groups'
+    states go into a float32 block and back (exactly: they are float32 values), the innovations and the
+    deterministic road are rounded to float32, the sums of squares, counts and peak are accumulated in
+    float32 over at most ``SUB_STEPS`` steps and then added to the float64 accumulators, and the
+    filters run in float64 on the body accelerations, as in float64. Everything in the lane loop is
+    float32: one float64 value there would make LLVM size its vectors for float64. An odd last group
+    is paired with itself and stored once.
+    """
+    stop = first_step + n_steps
+    lane32 = scratch32[: N_WORK * PAIR]
+    xi32 = scratch32[N_WORK * PAIR : (N_WORK + SUB_STEPS) * PAIR]
+    dets32 = scratch32[(N_WORK + SUB_STEPS) * PAIR : (N_WORK + 2 * SUB_STEPS) * PAIR]
+    accel32 = scratch32[(N_WORK + 2 * SUB_STEPS) * PAIR : SCRATCH_F32]
+    for g0 in range(0, n_groups, 2):
+        g1 = min(g0 + 1, n_groups - 1)
+        k = first_step
+        while k < stop:
+            count = min(SUB_STEPS, stop - k)
+            xi_a = _sub_block_noise(keys, g0, k, count, normals[:NORMALS_SCRATCH])
+            xi_b = _sub_block_noise(keys, g1, k, count, normals[NORMALS_SCRATCH:])
+            _pair_rows(xi32, xi_a, xi_b, count)  # once for every point
+            for p in range(n_points):
+                lane_a, lane_b = _group_block(work, p, g0, n_groups), _group_block(work, p, g1, n_groups)
+                det_a, det_b = dets[: count * LANES], dets[SUB_STEPS * LANES : (SUB_STEPS + count) * LANES]
+                _deterministic_or_zero(det_a, lane_a, params[p], tables, k, count, dt)
+                _deterministic_or_zero(det_b, lane_b, params[p], tables, k, count, dt)
+                _pair_rows(dets32, det_a, det_b, count)
+                _load_pair(lane32, lane_a, lane_b)
+                _pair_lane_loop(lane32, xi32, dets32, accel32, params[p], k, count, warmup_steps, dt)
+                acc = accel[: count * LANES]
+                for half in range(2 if g1 > g0 else 1):
+                    lane = lane_a if half == 0 else lane_b
+                    _store_half(lane32, lane, half)
+                    _half_rows(acc, accel32, half, count)
+                    _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
             k += count
 
 

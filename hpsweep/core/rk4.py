@@ -11,13 +11,25 @@ place where the RK4 weights are applied. A kernel's own "stage" function compute
 
 from __future__ import annotations
 
+import numpy as np
+
 from .._numba import jit
 
 NODES = (0.0, 0.5, 0.5, 1.0)  # c_i: stage times as fractions of dt
 WEIGHTS = (1.0 / 6.0, 2.0 / 6.0, 2.0 / 6.0, 1.0 / 6.0)  # b_i, applied as dt/6 (k1 + 2 k2 + 2 k3 + k4)
 
 
-@jit(inline="always")
-def rk4_combine(y, k1, k2, k3, k4, dt):
-    """``y + dt/6 (k1 + 2 k2 + 2 k3 + k4)``: the RK4 update of one state."""
-    return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+def rk4_combine_for(ftype):
+    """:func:`rk4_combine` in the float type ``ftype`` (its constants typed ``ftype``)."""
+    two, six = ftype(2.0), ftype(6.0)
+
+    @jit(inline="always")
+    def rk4_combine(y, k1, k2, k3, k4, dt):
+        """``y + dt/6 (k1 + 2 k2 + 2 k3 + k4)``: the RK4 update of one state."""
+        return y + dt / six * (k1 + two * k2 + two * k3 + k4)
+
+    return rk4_combine
+
+
+rk4_combine = rk4_combine_for(np.float64)
+rk4_combine_f32 = rk4_combine_for(np.float32)

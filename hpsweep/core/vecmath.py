@@ -7,12 +7,21 @@ contains one is not SIMD-vectorised. The functions below use only
 LLVM vectorises, plus bit casts between float64 and int64 (register moves) to
 read and write exponent fields. The results are within a few ulp of libm and
 identical in SIMD and scalar code.
+
+The ``*_f32`` functions are the float32 versions (``run.precision =
+"float32"``): the same algorithms with float32 coefficients (fdlibm's
+``e_logf.c``; a degree-7 Taylor polynomial for the exp), a few float32 ulp.
+Their exponent-field work is written as LLVM intrinsics on 32-bit integers:
+numba's own integer arithmetic widens to int64, and one 64-bit value in a
+loop makes LLVM size its vectors for 64-bit elements (8 lanes per zmm instead
+of 16).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
@@ -130,3 +139,82 @@ def pow_1_75(x):
     """``x**1.75`` for ``x >= 0``, as ``x * sqrt(x) * sqrt(sqrt(x))`` (<= 2 ulp)."""
     r = math.sqrt(x)
     return x * r * math.sqrt(r)
+
+
+# --- float32 --------------------------------------------------------------------------------------------------
+def _float32_intrinsic(build, doc: str):
+    """A float32 -> float32 intrinsic; ``build(builder, x, i32)`` emits its body on the LLVM value ``x``."""
+
+    def typer(typingctx, x):
+        if x != types.float32:
+            return None
+
+        def codegen(context, builder, signature, args):
+            return build(builder, args[0], ir.IntType(32))
+
+        return types.float32(types.float32), codegen
+
+    typer.__doc__ = doc
+    return intrinsic(typer)
+
+
+exponent_f32 = _float32_intrinsic(
+    lambda b, x, i32: b.sitofp(b.sub(b.lshr(b.bitcast(x, i32), ir.Constant(i32, 23)), ir.Constant(i32, 127)),
+                               ir.FloatType()),
+    "The unbiased exponent ``e`` of a positive normal float32 ``x = w 2**e``, as a float32.")
+mantissa_f32 = _float32_intrinsic(
+    lambda b, x, i32: b.bitcast(b.or_(b.and_(b.bitcast(x, i32), ir.Constant(i32, 0x007FFFFF)),
+                                      ir.Constant(i32, 0x3F800000)), ir.FloatType()),
+    "The significand ``w`` in [1, 2) of a positive normal float32 ``x = w 2**e``.")
+pow2_f32 = _float32_intrinsic(
+    lambda b, k, i32: b.bitcast(b.shl(b.add(b.fptosi(k, i32), ir.Constant(i32, 127)), ir.Constant(i32, 23)),
+                                ir.FloatType()),
+    "``2**k`` for an integral float32 ``k`` in [-126, 127].")
+
+_F32 = np.float32
+_ZERO_F, _HALF_F, _ONE_F, _TWO_F = _F32(0.0), _F32(0.5), _F32(1.0), _F32(2.0)
+_SQRT_TWO_F = _F32(1.4142135)
+_LN2_HI_F, _LN2_LO_F, _INV_LN2_F = _F32(6.9313812256e-01), _F32(9.0580006145e-06), _F32(1.4426950)
+# fdlibm e_logf.c: log(1+f) = f - hfsq + t (hfsq + R(t²)), degree 4 in t² (error < 2**-34 on this interval).
+_LG1_F, _LG2_F, _LG3_F, _LG4_F = _F32(0.66666662693), _F32(0.40000972152), _F32(0.28498786688), _F32(0.24279078841)
+_TINY_F = _F32(1.1754944e-38)  # smallest normal float32
+_EXP_BOUND_F = _F32(110.0)  # beyond: exp over- or underflows in float32 anyway
+_E2, _E3, _E4, _E5, _E6, _E7 = (_F32(1.0 / math.factorial(n)) for n in range(2, 8))
+
+
+@jit(inline="always")
+def log_positive_f32(x):
+    """Natural logarithm of a positive float32 ``x`` (a few ulp): :func:`log_positive` in float32."""
+    x = max(x, _TINY_F)
+    m = exponent_f32(x)
+    w = mantissa_f32(x)
+    high = w > _SQRT_TWO_F
+    w = w * _HALF_F if high else w
+    m = m + _ONE_F if high else m
+    f = w - _ONE_F
+    t = f / (_TWO_F + f)
+    z = t * t
+    r = z * (_LG1_F + z * (_LG2_F + z * (_LG3_F + z * _LG4_F)))
+    hfsq = _HALF_F * f * f
+    return m * _LN2_HI_F - ((hfsq - (t * (hfsq + r) + m * _LN2_LO_F)) - f)
+
+
+@jit(inline="always")
+def exp_bounded_f32(y):
+    """``exp(y)`` of a float32 (a few ulp; over- and underflows like float32): :func:`exp_bounded` in float32.
+
+    Cody-Waite reduction, a degree-7 Taylor polynomial (truncation < 6e-9 for ``|f| <= ln2/2``), ``2**k``
+    as two powers of two (``k`` up to ±159 stays representable, so the product over- or underflows correctly).
+    """
+    y = min(max(y, -_EXP_BOUND_F), _EXP_BOUND_F)
+    k = np.floor(y * _INV_LN2_F + _HALF_F)  # np.floor keeps float32 (math.floor would go through int64)
+    f = (y - k * _LN2_HI_F) - k * _LN2_LO_F
+    p = ((((((_E7 * f + _E6) * f + _E5) * f + _E4) * f + _E3) * f + _E2) * f + _ONE_F) * f + _ONE_F
+    k1 = np.floor(k * _HALF_F)
+    return p * pow2_f32(k1) * pow2_f32(k - k1)
+
+
+@jit(inline="always")
+def pow_positive_f32(x, e):
+    """``x**e`` for a positive normal float32 ``x``: :func:`pow_positive` in float32."""
+    return exp_bounded_f32(e * log_positive_f32(x))

@@ -21,68 +21,83 @@ import math
 import numpy as np
 
 from .._numba import jit
-from ..core.vecmath import pow_1_75, pow_positive
+from ..core.vecmath import pow_1_75, pow_positive, pow_positive_f32
 
 STRUT_COEFFICIENTS = ("w", "alpha", "neg_r", "u_top", "x_top", "k_oil", "k_stop", "s_c", "s_r",
                       "c_reb", "c_com", "k_lin", "c_lin")  # the order of ``sp``
 N_STRUT_COEFFICIENTS = len(STRUT_COEFFICIENTS)
 
 
-@jit(inline="always")
-def gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil):
-    """``F_gas(x) - W`` [N]: eq. (6) (SPEC §1.1) with the top-out of SPEC §4.1.
+def strut_laws(ftype, pow_positive, pow_1_75):
+    """The force laws below in the float type ``ftype`` (``np.float64`` or ``np.float32``), one source for both.
 
-    ``u = 1 - a x / H0`` is the relative gas volume. Beyond the top-out point
-    (``u > u_top``, ``x < x_top``) the gas stays at its charge state and the oil
-    column decompresses with stiffness ``k_oil``; the rod force never pulls
-    (``F_gas >= 0``). Returns ``(deviation, collapsed)``; on collapse
-    (``u <= 0``) the gas is evaluated at ``u = 1`` to stay finite and the caller
-    stops the trajectory.
+    Every constant is an ``ftype`` scalar (numba freezes closure constants with their type), so float32
+    arguments give float32 arithmetic throughout; ``pow_positive`` and ``pow_1_75`` are that type's
+    :mod:`hpsweep.core.vecmath` functions. Returns ``(gas_force_deviation, stop_force, blasius_damper_force,
+    strut_forces, tyre_force_deviation)``.
     """
-    u = 1.0 - alpha * x
-    collapsed = u <= 0.0
-    u = 1.0 if collapsed else u
-    gas = w * (pow_positive(min(u, u_top), neg_r) - 1.0) + k_oil * min(0.0, x - x_top)
-    return max(gas, -w), collapsed
+    zero, one = ftype(0.0), ftype(1.0)
+
+    @jit(inline="always")
+    def gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil):
+        """``F_gas(x) - W`` [N]: eq. (6) (SPEC §1.1) with the top-out of SPEC §4.1.
+
+        ``u = 1 - a x / H0`` is the relative gas volume. Beyond the top-out point
+        (``u > u_top``, ``x < x_top``) the gas stays at its charge state and the oil
+        column decompresses with stiffness ``k_oil``; the rod force never pulls
+        (``F_gas >= 0``). Returns ``(deviation, collapsed)``; on collapse
+        (``u <= 0``) the gas is evaluated at ``u = 1`` to stay finite and the caller
+        stops the trajectory.
+        """
+        u = one - alpha * x
+        collapsed = u <= zero
+        u = one if collapsed else u
+        gas = w * (pow_positive(min(u, u_top), neg_r) - one) + k_oil * min(zero, x - x_top)
+        return max(gas, -w), collapsed
+
+    @jit(inline="always")
+    def stop_force(x, k_stop, s_c, s_r):
+        """Elastomer end stops ``k_stop (max(0, x - s_c) + min(0, x + s_r))`` [N] (SPEC §4.2), up on the body."""
+        return k_stop * (max(zero, x - s_c) + min(zero, x + s_r))
+
+    @jit(inline="always")
+    def blasius_damper_force(v, c_reb, c_com):
+        """``F_d = +C_reb v^1.75`` (v >= 0, rebound), ``-C_com |v|^1.75`` (compression) [N] (SPEC §1.2)."""
+        coefficient = c_reb if v >= zero else -c_com
+        return coefficient * pow_1_75(abs(v))
+
+    @jit(inline="always")
+    def strut_forces(x, v, sp):
+        """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s].
+
+        The spring part is ``F_gas - W + F_stop + K_lin x`` (one of gas and linear
+        spring has zero coefficients), the damper part ``F_d + C_lin v``; the
+        suspension force on the body is ``spring - damper`` (SPEC §1.3). Returns
+        ``(spring, damper, collapsed)``.
+        """
+        w, alpha, neg_r, u_top, x_top, k_oil, k_stop, s_c, s_r, c_reb, c_com, k_lin, c_lin = sp
+        gas, collapsed = gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil)
+        spring = gas + stop_force(x, k_stop, s_c, s_r) + k_lin * x
+        damper = blasius_damper_force(v, c_reb, c_com) + c_lin * v
+        return spring, damper, collapsed
+
+    @jit(inline="always")
+    def tyre_force_deviation(d, kt, floor):
+        """Tyre force on the wheel minus its static value [N]: ``max(-K_t d, floor)``, ``d = z_u - z_r``.
+
+        ``floor = -(m_s + m_u) g`` for a tyre that can leave the ground (SPEC §4.3: it
+        pushes, never pulls), ``-inf`` for the paper's linear tyre.
+        """
+        return max(-kt * d, floor)
+
+    return gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation
 
 
-@jit(inline="always")
-def stop_force(x, k_stop, s_c, s_r):
-    """Elastomer end stops ``k_stop (max(0, x - s_c) + min(0, x + s_r))`` [N] (SPEC §4.2), up on the body."""
-    return k_stop * (max(0.0, x - s_c) + min(0.0, x + s_r))
-
-
-@jit(inline="always")
-def blasius_damper_force(v, c_reb, c_com):
-    """``F_d = +C_reb v^1.75`` (v >= 0, rebound), ``-C_com |v|^1.75`` (compression) [N] (SPEC §1.2)."""
-    coefficient = c_reb if v >= 0.0 else -c_com
-    return coefficient * pow_1_75(abs(v))
-
-
-@jit(inline="always")
-def strut_forces(x, v, sp):
-    """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s].
-
-    The spring part is ``F_gas - W + F_stop + K_lin x`` (one of gas and linear
-    spring has zero coefficients), the damper part ``F_d + C_lin v``; the
-    suspension force on the body is ``spring - damper`` (SPEC §1.3). Returns
-    ``(spring, damper, collapsed)``.
-    """
-    w, alpha, neg_r, u_top, x_top, k_oil, k_stop, s_c, s_r, c_reb, c_com, k_lin, c_lin = sp
-    gas, collapsed = gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil)
-    spring = gas + stop_force(x, k_stop, s_c, s_r) + k_lin * x
-    damper = blasius_damper_force(v, c_reb, c_com) + c_lin * v
-    return spring, damper, collapsed
-
-
-@jit(inline="always")
-def tyre_force_deviation(d, kt, floor):
-    """Tyre force on the wheel minus its static value [N]: ``max(-K_t d, floor)``, ``d = z_u - z_r``.
-
-    ``floor = -(m_s + m_u) g`` for a tyre that can leave the ground (SPEC §4.3: it
-    pushes, never pulls), ``-inf`` for the paper's linear tyre.
-    """
-    return max(-kt * d, floor)
+# float64, the default precision: the names every caller imports.
+gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation = strut_laws(
+    np.float64, pow_positive, pow_1_75)
+STRUT_LAWS_F32 = strut_laws(np.float32, pow_positive_f32, pow_1_75)
+"""The same laws in float32 (``run.precision = "float32"``), in the order :func:`strut_laws` returns them."""
 
 
 @jit

@@ -32,6 +32,7 @@ GEOMETRY_KEYS = ("oil_density", "oil_viscosity", "compression", "rebound", "tube
 REYNOLDS_CHECK_SPEEDS = (0.3, 1.0)
 NOT_SWEEPABLE = {"run.seeds": "the number of trajectories is one per sweep", "run.seed": "the master seed is one per sweep",
                  "run.comfort": "the metric set is one per sweep",
+                 "run.precision": "the precision is one per sweep (compare two sweeps)",
                  "model.vehicle": "the vehicle model (and with it the metric columns) is one per sweep"}
 POINTS_PER_CHUNK = 8  # grid points per chunk; they share their seeds' road noise (common random numbers)
 SEEDS_PER_CHUNK = 32  # seeds per chunk: 2 kernel lane groups, ~0.1-1 s of work at 120 s
@@ -422,6 +423,9 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         raise SweepError(f"{file}: model.vehicle = {vehicle!r}: must be 'quarter_car' or 'pitch_plane'")
     if vehicle == "quarter_car":
         sections["model"].pop("vehicle", None)  # the default: the quarter car's sweep hash stays what it was
+    if pitch_plane and sections["run"].get("precision", "float64") != "float64":
+        raise SweepError(f"{file}: run.precision = {sections['run']['precision']!r}: the pitch-plane vehicle "
+                         "(model.vehicle = 'pitch_plane') integrates in float64 only; leave run.precision out")
     overrides = {"seeds": seeds, "duration": duration, "warmup": warmup, "dt": dt}
     for key, value in overrides.items():
         if value is not None:
