@@ -31,6 +31,7 @@ from . import peers
 ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3
 MODEL, ROAD = Model(), Road()
+F32 = "hpsweep kernel float32 (1 core, 1 point x 256 seeds)"  # run.precision = "float32"
 
 
 def cpu_times() -> list[int]:
@@ -57,10 +58,11 @@ def rate(n_traj, n_steps, seconds):
             "wall_s": seconds, "trajectories": n_traj, "steps": n_steps}
 
 
-def engine(n_points, n_seeds, n_steps, comfort=False):
+def engine(n_points, n_seeds, n_steps, comfort=False, precision="float64"):
     """The engine's batch on one core. ``comfort=False`` is the like-for-like work of the peers
-    (quarter car + road noise + the paper's metrics); True adds the ISO 2631 / absorbed-power filters."""
-    run = Run(dt=DT, duration=n_steps * DT, warmup=DT, seeds=n_seeds, comfort=comfort)
+    (quarter car + road noise + the paper's metrics); True adds the ISO 2631 / absorbed-power filters.
+    ``precision="float32"`` is ``run.precision`` (float32 integration, float64 accumulators)."""
+    run = Run(dt=DT, duration=n_steps * DT, warmup=DT, seeds=n_seeds, comfort=comfort, precision=precision)
     points = [(MODEL.replace(charge_pressure=7e6 - 1e5 * i), ROAD) for i in range(n_points)]
     return lambda: run_batch(points, run, 0, n_seeds)
 
@@ -246,6 +248,9 @@ def main(argv=None):
     C["hpsweep kernel (1 core, 1 point x 256 seeds)"] = rate(256, n, timed(engine(1, 256, n), 7))
     C["hpsweep kernel (1 core, 7 points x 256 seeds, shared noise)"] = rate(7 * 256, n // 4, timed(engine(7, 256, n // 4), 2))
     C["hpsweep kernel + comfort filters (1 core, 1 point x 256 seeds)"] = rate(256, n, timed(engine(1, 256, n, True), 3))
+    C[F32] = rate(256, n, timed(engine(1, 256, n, precision="float32"), 7))
+    C["hpsweep kernel float32 + comfort filters (1 core, 1 point x 256 seeds)"] = rate(
+        256, n, timed(engine(1, 256, n, True, "float32"), 3))
     base = C["hpsweep kernel (1 core, 1 point x 256 seeds)"]["traj_steps_per_s"]
     if res["machine"]["clock_hz"]:
         lanes = VECTOR_WIDTH // 64
@@ -282,21 +287,24 @@ def main(argv=None):
     n = 1_000 if q else 5_000
     # This machine shares its cores (measured speeds drift by +-20 % over minutes), so each peer's
     # ratio is also taken against a kernel measurement made right before it ("adjacent").
-    adjacent = {}
+    adjacent, adjacent32 = {}, {}
     kernel_now = engine(1, 256, 2_000 if q else 10_000)
+    kernel32_now = engine(1, 256, 2_000 if q else 10_000, precision="float32")
 
-    def base_now():
-        return rate(256, 2_000 if q else 10_000, timed(kernel_now, 5))["traj_steps_per_s"]
+    def base_now(name):
+        """The float64 and float32 kernels measured right before the peer ``name``."""
+        adjacent[name] = rate(256, 2_000 if q else 10_000, timed(kernel_now, 5))["traj_steps_per_s"]
+        adjacent32[name] = rate(256, 2_000 if q else 10_000, timed(kernel32_now, 5))["traj_steps_per_s"]
 
-    adjacent["numba, per trajectory (libm pow, RNG in loop)"] = base_now()
+    base_now("numba, per trajectory (libm pow, RNG in loop)")
     C["numba, per trajectory (libm pow, RNG in loop)"] = rate(64, n, timed(lambda: peers.numba_naive(MODEL, ROAD, DT, n, 64, 1)))
     print("numpy vectorised RK4 ...", flush=True)
     n = 200 if q else 1_000
-    adjacent["numpy RK4 vectorised over 256 trajectories"] = base_now()
+    base_now("numpy RK4 vectorised over 256 trajectories")
     C["numpy RK4 vectorised over 256 trajectories"] = rate(256, n, timed(lambda: peers.numpy_rk4(MODEL, ROAD, DT, n, 256, 1)))
     print("scipy solve_ivp ...", flush=True)
     n = 200 if q else 1_000
-    adjacent["scipy solve_ivp per trajectory (RK45, max_step=dt)"] = base_now()
+    base_now("scipy solve_ivp per trajectory (RK45, max_step=dt)")
     C["scipy solve_ivp per trajectory (RK45, max_step=dt)"] = rate(1, n, timed(lambda: peers.scipy_trajectory(MODEL, ROAD, DT, n, 1)))
     try:
         import jax  # noqa: F401
@@ -308,19 +316,23 @@ def main(argv=None):
         t0 = time.perf_counter()
         fn(key).block_until_ready()
         jax_compile = time.perf_counter() - t0
-        adjacent["JAX (float64, lax.scan, 256 trajectories)"] = base_now()
+        base_now("JAX (float64, lax.scan, 256 trajectories)")
         C["JAX (float64, lax.scan, 256 trajectories)"] = rate(256, n, timed(lambda: fn(key).block_until_ready(), 2))
         C["JAX (float64, lax.scan, 256 trajectories)"]["compile_s"] = jax_compile
     except ImportError:
         print("JAX not installed: skipped (pip install '.[bench]')", flush=True)
         res["skipped"] = {"JAX": "not installed; pip install '.[bench]'"}
 
+    base32 = C[F32]["traj_steps_per_s"]
     for v in C.values():
         v["engine_over_this"] = base / v["traj_steps_per_s"]
+        v["engine_f32_over_this"] = base32 / v["traj_steps_per_s"]
     for k, kernel_rate in adjacent.items():
         if k in C:
             C[k]["adjacent_kernel_traj_steps_per_s"] = kernel_rate
             C[k]["adjacent_engine_over_this"] = kernel_rate / C[k]["traj_steps_per_s"]
+            C[k]["adjacent_f32_kernel_traj_steps_per_s"] = adjacent32[k]
+            C[k]["adjacent_f32_engine_over_this"] = adjacent32[k] / C[k]["traj_steps_per_s"]
 
     print("compile times ...", flush=True)
     res["compile"] = compile_times()
@@ -346,12 +358,15 @@ def main(argv=None):
 
 def markdown_table(res) -> str:
     """The README's table of contenders (``python -m benchmarks.run --table``), from a run's JSON."""
-    lines = ["| contender | M trajectory-steps/s | simulated s per wall s | kernel ÷ this | adjacent kernel ÷ this |",
-             "|---|---|---|---|---|"]
+    lines = ["| contender | M trajectory-steps/s | simulated s per wall s | kernel ÷ this | adjacent kernel ÷ this "
+             "| float32 kernel ÷ this | adjacent float32 kernel ÷ this |",
+             "|---|---|---|---|---|---|---|"]
     for k, v in res["contenders"].items():
         adj = f"{v['adjacent_engine_over_this']:.3g}" if "adjacent_engine_over_this" in v else ""
+        adj32 = f"{v['adjacent_f32_engine_over_this']:.3g}" if "adjacent_f32_engine_over_this" in v else ""
+        f32 = f"{v['engine_f32_over_this']:.3g}" if "engine_f32_over_this" in v else ""
         lines.append(f"| {k} | {v['traj_steps_per_s'] / 1e6:.3g} | {v['sim_s_per_wall_s']:,.0f} | "
-                     f"{v['engine_over_this']:.3g} | {adj} |")
+                     f"{v['engine_over_this']:.3g} | {adj} | {f32} | {adj32} |")
     return "\n".join(lines)
 
 
@@ -363,10 +378,13 @@ def print_table(res):
     if m.get("cycles_per_traj_step"):
         print(f"kernel: {m['cycles_per_traj_step']:.0f} cycles per trajectory-step, {m['cycles_per_vector_step']:.0f} "
               f"per {m['vector_width_bits'] // 64}-lane vector step at {m['clock_hz'] / 1e9:.2f} GHz")
-    print(f"{'contender':72s} {'Mtraj-steps/s':>14s} {'sim s / wall s':>15s} {'engine ×':>9s} {'adjacent ×':>11s}")
+    print(f"{'contender':72s} {'Mtraj-steps/s':>14s} {'sim s / wall s':>15s} {'engine ×':>9s} {'adjacent ×':>11s} "
+          f"{'f32 ×':>7s} {'adj. f32 ×':>11s}")
     for k, v in res["contenders"].items():
         adj = f"{v['adjacent_engine_over_this']:11.1f}" if "adjacent_engine_over_this" in v else " " * 11
-        print(f"{k:72s} {v['traj_steps_per_s'] / 1e6:14.3f} {v['sim_s_per_wall_s']:15.0f} {v['engine_over_this']:9.1f} {adj}")
+        adj32 = f"{v['adjacent_f32_engine_over_this']:11.1f}" if "adjacent_f32_engine_over_this" in v else " " * 11
+        print(f"{k:72s} {v['traj_steps_per_s'] / 1e6:14.3f} {v['sim_s_per_wall_s']:15.0f} {v['engine_over_this']:9.1f} "
+              f"{adj} {v.get('engine_f32_over_this', float('nan')):7.1f} {adj32}")
     print(f"compile: cold {res['compile']['cold_s']:.1f} s, cached {res['compile']['cached_s']:.2f} s")
     print("batch ladder (Mtraj-steps/s):", {k: round(v / 1e6, 1) for k, v in res["batch_ladder"].items()})
     print("grid ladder, 64 seeds (Mtraj-steps/s):", {k: round(v / 1e6, 1) for k, v in res["grid_ladder"].items()})

@@ -91,12 +91,12 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
     accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
     dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
-    single = run.precision == "float32"
-    scratch32 = np.zeros(kernel.SCRATCH_F32 if single else 1, dtype=np.float32)
+    single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
+    advance = kernel.advance_block_f32 if single else kernel.advance_block
     for step in range(0, run.n_steps, block_steps):
         steps = min(block_steps, run.n_steps - step)
-        kernel.advance_block(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort,
-                             tables, dets, single, scratch32)
+        advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,
+                *single)
     rows = kernel.work_rows(work, n_seeds)
     accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
     out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)

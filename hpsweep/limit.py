@@ -156,7 +156,8 @@ def limit_speeds(configurations, criterion: Criterion, low: float, high: float,
         return [_run_configuration(j) for j in jobs]
     from .sweep.executors import stop_pool, warm_up, worker_pool
 
-    warm_up()
+    for precision in sorted({run.precision for _, _, run in configurations}):
+        warm_up(precision)
     pool = worker_pool(workers)
     try:
         if len(jobs) >= workers:

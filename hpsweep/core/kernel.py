@@ -413,9 +413,15 @@ def _group_block(work, p, g, n_groups):
 
 
 @jit(inline="always")
+def _has_deterministic_road(prm):
+    """Whether the point has a measured profile or an obstacle (its tables are more than the two zeros)."""
+    return prm[P_PROF_N] > 2.0 or prm[P_OBS_N] > 2.0
+
+
+@jit(inline="always")
 def _deterministic_or_zero(det, lane, prm, tables, first_step, n_steps, dt):
     """``det[n_steps, LANES]``: the deterministic road of the sub-block (SPEC §6), or zeros without one."""
-    if prm[P_PROF_N] > 2.0 or prm[P_OBS_N] > 2.0:
+    if _has_deterministic_road(prm):
         _fill_deterministic(det, lane, prm, tables, first_step, n_steps, dt)
     else:
         det[:] = 0.0
@@ -430,8 +436,7 @@ def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
 
 
 @jit
-def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets,
-                  single, scratch32):
+def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets):
     """Advance every trajectory of a batch by ``n_steps`` steps, in place.
 
     Parameters
@@ -451,23 +456,18 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
     warmup_steps : a step with index ``< warmup_steps`` ends inside the
         warm-up and is not sampled
     dt : time step [s]
-    normals : float64[2 * NORMALS_SCRATCH], scratch for two groups' innovations
+    normals : float64[NORMALS_SCRATCH], scratch for one group's innovations (two groups' in :func:`advance_block_f32`)
     accel : float64[SUB_STEPS * LANES], scratch for one group's body accelerations
     comfort : run the ISO 2631-1 W_k and absorbed-power filters (a second, short loop)
     tables : float64[...], the deterministic road tables of every point (``P_PROF_*``, ``P_OBS_*`` index them)
-    dets : float64[2 * SUB_STEPS * LANES], scratch for two groups' deterministic road at the step ends
-    single : integrate in float32 (``run.precision = "float32"``, :func:`_advance_block_single`)
-    scratch32 : float32[SCRATCH_F32], scratch of the float32 path (unused otherwise)
+    dets : float64[SUB_STEPS * LANES], scratch for one group's deterministic road at the step ends (two groups'
+        in :func:`advance_block_f32`)
 
     The innovations of ``SUB_STEPS`` steps of a group are generated once
     into the L1-resident scratch and then used by every point.
     """
     n_points = params.shape[0]
     n_groups = work.shape[0] // (n_points * N_WORK * LANES)
-    if single:
-        _advance_block_single(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort,
-                              tables, dets, scratch32, n_points, n_groups)
-        return
     stop = first_step + n_steps
     for g in range(n_groups):
         k = first_step
@@ -484,10 +484,12 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
             k += count
 
 
-@jit(inline="always")
-def _advance_block_single(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
-                          dets, scratch32, n_points, n_groups):
-    """:func:`advance_block` in float32 (``run.precision = "float32"``), two groups at a time.
+@jit
+def advance_block_f32(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets,
+                      scratch32):
+    """:func:`advance_block` in float32 (``run.precision = "float32"``), two groups at a time; ``scratch32`` is
+    ``float32[SCRATCH_F32]``, the other arguments are :func:`advance_block`'s. A separate entry point, so that
+    a float64 run neither compiles nor loads it.
 
     A group's 16 float32 lanes fill one zmm vector; a lane loop over two groups (:data:`PAIR`) gives
     LLVM's interleave two independent vectors, as the float64 loop has. Per sub-block the two groups'
@@ -498,6 +500,8 @@ def _advance_block_single(work, params, keys, first_step, n_steps, warmup_steps,
     float32: one float64 value there would make LLVM size its vectors for float64. An odd last group
     is paired with itself and stored once.
     """
+    n_points = params.shape[0]
+    n_groups = work.shape[0] // (n_points * N_WORK * LANES)
     stop = first_step + n_steps
     lane32 = scratch32[: N_WORK * PAIR]
     xi32 = scratch32[N_WORK * PAIR : (N_WORK + SUB_STEPS) * PAIR]
@@ -513,10 +517,13 @@ def _advance_block_single(work, params, keys, first_step, n_steps, warmup_steps,
             _pair_rows(xi32, xi_a, xi_b, count)  # once for every point
             for p in range(n_points):
                 lane_a, lane_b = _group_block(work, p, g0, n_groups), _group_block(work, p, g1, n_groups)
-                det_a, det_b = dets[: count * LANES], dets[SUB_STEPS * LANES : (SUB_STEPS + count) * LANES]
-                _deterministic_or_zero(det_a, lane_a, params[p], tables, k, count, dt)
-                _deterministic_or_zero(det_b, lane_b, params[p], tables, k, count, dt)
-                _pair_rows(dets32, det_a, det_b, count)
+                if _has_deterministic_road(params[p]):
+                    det_a, det_b = dets[: count * LANES], dets[SUB_STEPS * LANES : (SUB_STEPS + count) * LANES]
+                    _fill_deterministic(det_a, lane_a, params[p], tables, k, count, dt)
+                    _fill_deterministic(det_b, lane_b, params[p], tables, k, count, dt)
+                    _pair_rows(dets32, det_a, det_b, count)
+                else:
+                    dets32[: count * PAIR] = np.float32(0.0)
                 _load_pair(lane32, lane_a, lane_b)
                 _pair_lane_loop(lane32, xi32, dets32, accel32, params[p], k, count, warmup_steps, dt)
                 acc = accel[: count * LANES]

@@ -76,9 +76,9 @@ def _import_tables() -> None:
     import pyarrow.parquet  # noqa: F401
 
 
-def warm_up() -> None:
-    """Compile (or load from cache) the kernel once, before worker processes fork."""
-    run_batch([(Model(), Road())], Run(dt=1e-3, duration=0.002, warmup=0.001, seeds=1), 0, 1)
+def warm_up(precision: str = "float64") -> None:
+    """Compile (or load from cache) the kernel of ``precision`` once, before worker processes fork."""
+    run_batch([(Model(), Road())], Run(dt=1e-3, duration=0.002, warmup=0.001, seeds=1, precision=precision), 0, 1)
 
 
 def default_workers() -> int:
@@ -135,7 +135,7 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
     first = next(tasks, None)
     if first is None:  # a complete results folder: nothing to compile
         return
-    warm_up()  # the kernel is loaded once, before forking: workers never load or compile it again
+    warm_up(first.run.precision)  # the kernel is loaded once, before forking: workers never load or compile it again
     if workers <= 1:
         yield compute_chunk(first)
         for task in tasks:
