@@ -6,7 +6,8 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from hpsweep.core.vecmath import exp_bounded, log_positive, pow_1_75, pow_positive
+from hpsweep.core.vecmath import (exp_bounded, exp_bounded_f32, log_positive, log_positive_f32, pow_1_75, pow_positive,
+                                  pow_positive_f32)
 
 
 @settings(max_examples=300, deadline=None)
@@ -55,3 +56,58 @@ def test_exact_at_one():
     assert pow_positive(1.0, -1.4) == 1.0
     assert pow_1_75(0.0) == 0.0
     assert np.isfinite(pow_positive(1e-9, -1.4))
+
+
+# --- float32 (run.precision = "float32") -----------------------------------------------------------------------
+EPS32 = float(np.finfo(np.float32).eps)  # 1.19e-7
+
+
+def _f32(fn, *columns):
+    """``fn`` over float32 arrays, one call per element (the functions are scalar jitted code)."""
+    return np.array([fn(*(np.float32(c[i]) for c in columns)) for i in range(len(columns[0]))])
+
+
+def test_float32_functions_compute_in_float32():
+    # Typed float32 -> float32 (numba boxes the result as a Python float): no float64 constant promoted them.
+    from numba import types
+
+    for fn, args in ((log_positive_f32, (2.0,)), (exp_bounded_f32, (2.0,)), (pow_positive_f32, (2.0, -1.4))):
+        fn(*map(np.float32, args))
+        assert all(sig.return_type == types.float32 for sig in fn.nopython_signatures), fn
+
+
+def test_log_positive_f32_matches_libm():
+    # fdlibm's e_logf polynomial after an exact exponent split: within 2 float32 ulp of max(1, |log x|),
+    # against float64 libm on the float32 inputs (measured: 0.64 ulp over 1e-37 .. 1e38).
+    x = np.geomspace(1.2e-38, 3e38, 20001).astype(np.float32)
+    got = _f32(log_positive_f32, x)
+    exact = np.log(x.astype(float))
+    assert np.all(np.abs(got - exact) <= 2 * EPS32 * np.maximum(1.0, np.abs(exact)))
+
+
+def test_exp_bounded_f32_matches_libm_and_clamps():
+    # Cody-Waite + degree-7 Taylor (truncation < 6e-9): within 2 float32 ulp (measured 0.77) on [-87, 88].
+    y = np.linspace(-87.0, 88.0, 20001).astype(np.float32)
+    got = _f32(exp_bounded_f32, y)
+    assert np.all(np.abs(got / np.exp(y.astype(float)) - 1.0) <= 2 * EPS32)
+    # Outside it is clamped (documented): finite and positive, never 0 or inf.
+    assert exp_bounded_f32(np.float32(100.0)) == exp_bounded_f32(np.float32(88.0))
+    assert exp_bounded_f32(np.float32(-100.0)) == exp_bounded_f32(np.float32(-87.0)) > 0.0
+
+
+def test_pow_positive_f32_matches_libm():
+    # As in float64: the log's error is multiplied by |e log x| in the exponent.
+    rng = np.random.default_rng(7)
+    x = np.exp(rng.uniform(-20.0, 20.0, 5000)).astype(np.float32)
+    e = rng.uniform(-2.0, 2.0, 5000).astype(np.float32)
+    got = _f32(pow_positive_f32, x, e)
+    exact = x.astype(float) ** e.astype(float)
+    bound = (1.0 + np.abs(e * np.log(x.astype(float)))) * 2 * EPS32 + 2 * EPS32
+    assert np.all(np.abs(got / exact - 1.0) <= bound)
+
+
+def test_float32_exact_at_one():
+    # The float32 strut's static equilibrium: u**-r == 1 exactly at u = 1.
+    assert log_positive_f32(np.float32(1.0)) == 0.0
+    assert exp_bounded_f32(np.float32(0.0)) == 1.0
+    assert pow_positive_f32(np.float32(1.0), np.float32(-1.4)) == 1.0

@@ -178,7 +178,7 @@ _LN2_HI_F, _LN2_LO_F, _INV_LN2_F = _F32(6.9313812256e-01), _F32(9.0580006145e-06
 # fdlibm e_logf.c: log(1+f) = f - hfsq + t (hfsq + R(t²)), degree 4 in t² (error < 2**-34 on this interval).
 _LG1_F, _LG2_F, _LG3_F, _LG4_F = _F32(0.66666662693), _F32(0.40000972152), _F32(0.28498786688), _F32(0.24279078841)
 _TINY_F = _F32(1.1754944e-38)  # smallest normal float32
-_EXP_BOUND_F = _F32(110.0)  # beyond: exp over- or underflows in float32 anyway
+_EXP_LOW_F, _EXP_HIGH_F = _F32(-87.0), _F32(88.0)  # y is clamped here: 2**k stays a normal float32
 _E2, _E3, _E4, _E5, _E6, _E7 = (_F32(1.0 / math.factorial(n)) for n in range(2, 8))
 
 
@@ -201,17 +201,18 @@ def log_positive_f32(x):
 
 @jit(inline="always")
 def exp_bounded_f32(y):
-    """``exp(y)`` of a float32 (a few ulp; over- and underflows like float32): :func:`exp_bounded` in float32.
+    """``exp(y)`` of a float32 for ``-87 <= y <= 88`` (a few ulp): :func:`exp_bounded` in float32.
 
-    Cody-Waite reduction, a degree-7 Taylor polynomial (truncation < 6e-9 for ``|f| <= ln2/2``), ``2**k``
-    as two powers of two (``k`` up to ±159 stays representable, so the product over- or underflows correctly).
+    Cody-Waite reduction, a degree-7 Taylor polynomial (truncation < 6e-9 for ``|f| <= ln2/2``) and ``2**k``
+    written into the exponent field. Outside that range ``y`` is clamped (results between 1.6e-38 and
+    1.7e38, never 0 or inf): one power of two instead of float64's two, 5-8 % of the float32 kernel, and
+    the float32 gas law stays far inside (``|y| = r |ln u| < 5`` for any strut that has not collapsed).
     """
-    y = min(max(y, -_EXP_BOUND_F), _EXP_BOUND_F)
+    y = min(max(y, _EXP_LOW_F), _EXP_HIGH_F)
     k = np.floor(y * _INV_LN2_F + _HALF_F)  # np.floor keeps float32 (math.floor would go through int64)
     f = (y - k * _LN2_HI_F) - k * _LN2_LO_F
     p = ((((((_E7 * f + _E6) * f + _E5) * f + _E4) * f + _E3) * f + _E2) * f + _ONE_F) * f + _ONE_F
-    k1 = np.floor(k * _HALF_F)
-    return p * pow2_f32(k1) * pow2_f32(k - k1)
+    return p * pow2_f32(k)
 
 
 @jit(inline="always")
