@@ -228,6 +228,10 @@ def main(argv=None):
         print(markdown_table(json.loads(Path(args.out).read_text())))
         return
     q = args.quick
+    # Whole-process timings assume Python's bytecode cache, as after a regular `pip install`. An editable
+    # install under PYTHONDONTWRITEBYTECODE=1 (this machine's environment) never writes it, so each start
+    # would compile hpsweep's sources (~50 ms): write it once, explicitly.
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "hpsweep")], check=True)
     res: dict = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                              "python": platform.python_version(), "platform": platform.platform()},
                  "contenders": {}}
