@@ -249,12 +249,20 @@ def main(argv=None):
     print("hpsweep kernel, 1 core ...", flush=True)
     n = 2_000 if q else 20_000
     # Best of 7: on a shared machine the minimum is the least disturbed measurement.
-    C["hpsweep kernel (1 core, 1 point x 256 seeds)"] = rate(256, n, timed(engine(1, 256, n), 7))
-    C["hpsweep kernel (1 core, 7 points x 256 seeds, shared noise)"] = rate(7 * 256, n // 4, timed(engine(7, 256, n // 4), 2))
-    C["hpsweep kernel + comfort filters (1 core, 1 point x 256 seeds)"] = rate(256, n, timed(engine(1, 256, n, True), 3))
-    C[F32] = rate(256, n, timed(engine(1, 256, n, precision="float32"), 7))
-    C["hpsweep kernel float32 + comfort filters (1 core, 1 point x 256 seeds)"] = rate(
-        256, n, timed(engine(1, 256, n, True, "float32"), 3))
+    kernel_lines = {  # name: (trajectories, steps, workload, repeats)
+        "hpsweep kernel (1 core, 1 point x 256 seeds)": (256, n, engine(1, 256, n), 7),
+        "hpsweep kernel (1 core, 7 points x 256 seeds, shared noise)": (7 * 256, n // 4, engine(7, 256, n // 4), 2),
+        "hpsweep kernel + comfort filters (1 core, 1 point x 256 seeds)": (256, n, engine(1, 256, n, True), 3),
+        F32: (256, n, engine(1, 256, n, precision="float32"), 7),
+        "hpsweep kernel float32 + comfort filters (1 core, 1 point x 256 seeds)": (
+            256, n, engine(1, 256, n, True, "float32"), 3),
+    }
+    best = dict.fromkeys(kernel_lines, float("inf"))
+    for _ in range(2):  # two passes over all lines, best of both: a disturbance of a few seconds cannot set one
+        for name, (trajectories, steps, workload, repeats) in kernel_lines.items():
+            best[name] = min(best[name], timed(workload, repeats))
+    for name, (trajectories, steps, _, _) in kernel_lines.items():
+        C[name] = rate(trajectories, steps, best[name])
     base = C["hpsweep kernel (1 core, 1 point x 256 seeds)"]["traj_steps_per_s"]
     if res["machine"]["clock_hz"]:
         lanes = VECTOR_WIDTH // 64
