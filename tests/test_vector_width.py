@@ -1,4 +1,4 @@
-"""Results do not depend on the SIMD width or the interleave count the kernels were compiled for (hpsweep._numba)."""
+"""hpsweep._numba: results do not depend on the SIMD width or the interleave count; the command's numba start-up."""
 
 import os
 import subprocess
@@ -42,3 +42,20 @@ def test_results_are_bit_identical_across_interleave_counts():
     assert (side_by_side[1], one_at_a_time[1]) == (2, 1)
     # Interleaving reorders independent lanes, never the operations within one: the same bits.
     assert side_by_side[2] == one_at_a_time[2]
+
+
+def test_the_command_loads_numba_without_its_blas_probe_and_scipy_still_works():
+    # hpsweep._entry hides scipy.linalg while numba loads its CPU target (start-up, issue 13): afterwards numba
+    # reports no BLAS, the kernel still runs, and scipy.linalg imports normally.
+    script = """
+import sys
+from hpsweep._numba import load_target_without_blas
+load_target_without_blas()
+import numba.np.arraymath as arraymath
+from hpsweep import Model, Road, Run, simulate
+ok = (simulate(Model(), Road(), Run(seeds=16, duration=1.0, warmup=0.5)).status == "ok").all()
+import scipy.linalg
+print(arraymath._HAVE_BLAS, bool(ok), scipy.linalg.cholesky([[4.0]])[0][0])
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600, check=True)
+    assert out.stdout.split() == ["False", "True", "2.0"]
