@@ -119,8 +119,11 @@ def test_the_store_records_the_precision_and_refuses_to_mix_them(tmp_path):
     f64.write_text(text)
     f32.write_text(text + 'precision = "float32"\n')
     out, runner = tmp_path / "out", CliRunner()
-    assert runner.invoke(app, ["grid", str(f32), "--out", str(out), "--workers", "1"]).exit_code == 0
+    result = runner.invoke(app, ["grid", str(f32), "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0 and "float32" in result.stdout  # the summary's title says so
     assert json.loads((out / "_manifest.json").read_text())["precision"] == "float32"
+    assert runner.invoke(app, ["report", str(out)]).exit_code == 0
+    assert "Integrated in **float32**" in (out / "_report" / "report.md").read_text()
     part = next(p for p in out.rglob("*.parquet"))
     assert json.loads(pq.read_schema(part).metadata[b"hpsweep"])["precision"] == "float32"
     result = runner.invoke(app, ["grid", str(f64), "--out", str(out), "--workers", "1"])  # float64 into float32 results
