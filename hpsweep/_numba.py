@@ -94,7 +94,7 @@ def _interleave_count() -> int:
 
 INTERLEAVE = _interleave_count()
 """Vectors of one lane loop that LLVM computes side by side (its ``-force-vector-interleave``)."""
-_interleave_stack: list[int] = []  # nested compilations (a kernel compiles the jitted functions it calls)
+_compiling = 0  # depth of nested compilations (a kernel compiles the jitted functions it calls)
 
 
 def _set_interleave(count: int) -> None:
@@ -104,31 +104,31 @@ def _set_interleave(count: int) -> None:
 
 
 @contextlib.contextmanager
-def _forced_interleave(count: int):
-    """LLVM's ``-force-vector-interleave`` at ``count`` for the duration (numba compiles under a global
-    lock, so no other compilation sees it); the enclosing value, or LLVM's cost model (0), afterwards."""
-    _interleave_stack.append(count)
-    _set_interleave(count)
+def _forced_interleave():
+    """LLVM's ``-force-vector-interleave`` at :data:`INTERLEAVE` for the duration (numba compiles under a
+    global lock, so no other compilation sees it); LLVM's cost model (0) again once the outermost ends."""
+    global _compiling
+    if _compiling == 0:
+        _set_interleave(INTERLEAVE)
+    _compiling += 1
     try:
         yield
     finally:
-        _interleave_stack.pop()
-        _set_interleave(_interleave_stack[-1] if _interleave_stack else 0)
+        _compiling -= 1
+        if _compiling == 0:
+            _set_interleave(0)
 
 
 class KernelCompiler(Compiler):
-    """Numba's standard pipeline, run with this package's LLVM options (:func:`_forced_interleave` at
-    :attr:`interleave`): the LLVM module is optimised while the pipeline runs, so the option covers the
-    function and everything inlined into it."""
-
-    interleave = INTERLEAVE
+    """Numba's standard pipeline, run with this package's LLVM options (:func:`_forced_interleave`): the LLVM
+    module is optimised while the pipeline runs, so the option covers the function and everything inlined."""
 
     def compile_extra(self, func):
-        with _forced_interleave(self.interleave):
+        with _forced_interleave():
             return super().compile_extra(func)
 
     def compile_ir(self, func_ir, lifted=(), lifted_from=None):
-        with _forced_interleave(self.interleave):
+        with _forced_interleave():
             return super().compile_ir(func_ir, lifted, lifted_from)
 
 

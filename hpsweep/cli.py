@@ -207,8 +207,7 @@ def grid(
     except Exception as e:  # a failure while running, not bad input
         _fail(f"{type(e).__name__}: {e}", 1)
     elapsed = time.perf_counter() - started
-    precision = sweep.points[0].run.precision if sweep.points else "float64"
-    in_float32 = ", float32" if precision == "float32" else ""  # float64, the default, goes unsaid
+    in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
     out_console.print(summary_table(frame, sweep.swept_columns, title=f"{sweep.title} ({len(frame)} trajectories"
                                     f"{in_float32}, {elapsed:.1f} s) -> {target}"))
     lines, all_failed = failure_lines(frame, sweep.swept_columns)

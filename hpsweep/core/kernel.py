@@ -232,11 +232,11 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES
 
     @jit(inline="always")
     def advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
-        """Advance the ``lanes`` trajectories of one group of one point by ``n_steps``.
+        """Advance the ``lanes`` trajectories of one point by ``n_steps``.
 
-        ``lane`` is the group's ``[N_WORK, LANES]`` block of the work array,
-        ``xi`` the ``[n_steps, LANES]`` road innovations and ``accel`` receives
-        the body acceleration at each step end (input of :func:`_comfort_group`),
+        ``lane`` is their ``[N_WORK, lanes]`` block (a group of the work array, or the float32 block of two),
+        ``xi`` the ``[n_steps, lanes]`` road innovations and ``accel`` receives
+        the body acceleration at each step end (input of :func:`_filter_group`),
         all flat. Every index below is a non-negative constant offset plus a loop
         counter, so numba emits no wraparound select and LLVM sees plain affine
         addresses.
@@ -429,7 +429,7 @@ def _deterministic_or_zero(det, lane, prm, tables, first_step, n_steps, dt):
 
 @jit(inline="always")
 def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
-    """The filters over a sub-block's body accelerations (float64 state and coefficients, ``acc`` of either type)."""
+    """The filters over a sub-block's float64 body accelerations ``acc[n_steps, LANES]`` (both precisions)."""
     shock_peak_loop(lane, acc, prm, P_FILTERS, W_FILT, W_SHOCKPEAK, first_step, n_steps, warmup_steps)
     if comfort:
         comfort_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, first_step, n_steps, warmup_steps)

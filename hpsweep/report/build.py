@@ -224,7 +224,7 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     paper = published_table(sweep)
     parts = [f"# {sweep.title}\n", f"Results folder `{directory}`: {len(frame)} trajectories "
              f"({sweep.seeds} seeds x {len(sweep.points)} points; sweep hash `{sweep.hash}`).\n"]
-    if sweep.points and sweep.points[0].run.precision == "float32":
+    if sweep.precision == "float32":
         parts.append("Integrated in **float32** (`run.precision`; float64 accumulators, the same normals as float64: "
                      "pooled metrics agree with a float64 run to about 1e-6 relative).\n")
     if len(frame) < sweep.trajectories:

@@ -275,6 +275,11 @@ class Sweep:
     def trajectories(self) -> int:
         return len(self.points) * self.seeds
 
+    @property
+    def precision(self) -> str:
+        """The float type the trajectories are integrated in (``run.precision``, not sweepable: one per sweep)."""
+        return self.points[0].run.precision if self.points else "float64"
+
 
 def _with_geometry(model_kwargs: dict, geometry: DampingGeometry | None) -> dict:
     """``[model]`` values with C_com, C_reb from the orifice geometry (eq. 13, this piston area), if any."""

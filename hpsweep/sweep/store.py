@@ -67,11 +67,6 @@ def with_keys(columns: list[str] | None) -> list[str] | None:
     return None if columns is None else list(dict.fromkeys(["point", "seed", *columns]))
 
 
-def sweep_precision(sweep: Sweep) -> str:
-    """The floating-point precision the sweep's trajectories were integrated in (``run.precision``, one per sweep)."""
-    return sweep.points[0].run.precision if sweep.points else "float64"
-
-
 @functools.lru_cache(maxsize=1)
 def versions() -> dict[str, str]:
     """The versions written into every part's metadata (read once: ``importlib.metadata`` scans sys.path)."""
@@ -240,7 +235,7 @@ class ResultStore:
             "sweep_toml": sweep.resolved_toml(),
             "source": sweep.path,
             "chunk_plan": sweep.plan.rule(),
-            "precision": sweep_precision(sweep),
+            "precision": sweep.precision,
             "units": column_units(sweep),
             "versions": versions(),
         }
@@ -350,7 +345,7 @@ class ResultStore:
             fields.append(pa.field(name, typ, metadata={"unit": units.get(name, "")}))
         meta = {
             "hpsweep": json.dumps({"units": units, "sweep_hash": sweep.hash, "chunk_id": chunk_id,
-                                   "precision": sweep_precision(sweep), "sweep_toml": sweep.resolved_toml(),
+                                   "precision": sweep.precision, "sweep_toml": sweep.resolved_toml(),
                                    "versions": versions()}),
         }
         return pa.schema(fields, metadata=meta)
