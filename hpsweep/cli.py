@@ -164,7 +164,8 @@ def grid(
     """
     _interruptible()
     from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table
-    from .sweep import load_sweep, run_sweep
+    from .stats import point_summaries
+    from .sweep import compute_sweep, load_sweep
 
     state = {"done": 0, "total": 0}
     progress = None
@@ -191,7 +192,7 @@ def grid(
 
         started = time.perf_counter()
         try:
-            frame = run_sweep(sweep, out, workers=_workers(workers), executor=executor, scheduler=scheduler, force=force,
+            rows = compute_sweep(sweep, out, workers=_workers(workers), executor=executor, scheduler=scheduler, force=force,
                               wait=wait, on_start=on_start, on_chunk=on_chunk, on_warning=_warn,
                               columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
             _check_interrupted()
@@ -208,9 +209,11 @@ def grid(
         _fail(f"{type(e).__name__}: {e}", 1)
     elapsed = time.perf_counter() - started
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
-    out_console.print(summary_table(frame, sweep.swept_columns, title=f"{sweep.title} ({len(frame)} trajectories"
+    summaries = point_summaries(rows, sweep.swept_columns)
+    n_rows = len(rows["point"]) if rows else 0
+    out_console.print(summary_table(summaries, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
                                     f"{in_float32}, {elapsed:.1f} s) -> {target}"))
-    lines, all_failed = failure_lines(frame, sweep.swept_columns)
+    lines, all_failed = failure_lines(summaries, sweep.swept_columns)
     for line in lines:
         _warn(line)
     if all_failed:

@@ -108,19 +108,30 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     return out
 
 
-def batch_frame(result: dict[str, np.ndarray], first_seed: int, point_index: Sequence[int] | None = None) -> pd.DataFrame:
-    """Flatten a :func:`run_batch` result into one row per trajectory."""
-    import pandas as pd
-
+def batch_columns(result: dict[str, np.ndarray], first_seed: int, point_index: Sequence[int] | None = None
+                  ) -> dict[str, np.ndarray]:
+    """Flatten a :func:`run_batch` result into columns of one row per trajectory (numpy; ``status`` as names)."""
     n_points, n_seeds = result["status"].shape
     points = np.arange(n_points) if point_index is None else np.asarray(point_index)
-    frame = pd.DataFrame({
+    columns = {
         "point": np.repeat(points, n_seeds).astype(np.int64),
         "seed": np.tile(np.arange(first_seed, first_seed + n_seeds), n_points).astype(np.int64),
-    })
+    }
     n_axles = sum(1 for name in result if name.startswith("sws_rms_a")) or None  # a vehicle's per-axle columns
     for name in metric_columns(n_axles):
-        frame[name] = result[name].reshape(-1)
+        columns[name] = result[name].reshape(-1)
+    columns["status"] = _STATUS_ARRAY[result["status"].reshape(-1)]
+    return columns
+
+
+_STATUS_ARRAY = np.array(STATUS_NAMES, dtype=object)
+
+
+def batch_frame(result: dict[str, np.ndarray], first_seed: int, point_index: Sequence[int] | None = None) -> pd.DataFrame:
+    """:func:`batch_columns` as a DataFrame, ``status`` categorical."""
+    import pandas as pd
+
+    frame = pd.DataFrame(batch_columns(result, first_seed, point_index))
     frame["status"] = pd.Categorical.from_codes(result["status"].reshape(-1).astype(np.int64), categories=list(STATUS_NAMES))
     return frame
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -41,23 +42,46 @@ def mean_ci(values) -> tuple[float, float]:
     return float(v.mean()), float(Z95 * v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
 
 
+STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts each status (SPEC §1.5)
+
+
+def summary_row(group: Mapping[str, np.ndarray]) -> dict:
+    """The summary of one group of trajectories (column name -> values): counts by status, pooled RMS ± CI of
+    every metric of the registry (NaN where the group lacks it), mean ± CI of fractions and peaks."""
+    names = {m.name for m in METRICS}
+    extra = [c for c in group if metric_of(c) is not None and c not in names]  # a vehicle's pitch, per-axle columns
+    metrics = [(m.name, m) for m in METRICS if m.row is not None or m.name in group] + [(c, metric_of(c)) for c in extra]
+    status = np.asarray(group["status"]).astype(str)
+    row = {"n": len(status), **{name: int((status == name).sum()) for name in STATUS_COUNTS}}
+    for name, m in metrics:
+        pool = pooled_rms if m.pooling == "rms" else mean_ci
+        row[name], row[name + "_ci"] = pool(group[name]) if name in group else (float("nan"), float("nan"))
+    return row
+
+
 def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """One row per group: counts by status, pooled RMS ± CI, mean fractions."""
+    """One row per group (``by`` columns, in order of appearance): :func:`summary_row` of each."""
     import pandas as pd
 
-    rows = []
-    # Every metric of the registry (NaN where the frame lacks it), then a vehicle's pitch and per-axle columns.
-    extra = [c for c in frame.columns if metric_of(c) is not None and c not in {m.name for m in METRICS}]
-    metrics = [(m.name, m) for m in METRICS if m.row is not None or m.name in frame] + [(c, metric_of(c)) for c in extra]
     groups = frame.groupby(by, sort=False, dropna=False) if by else [((), frame)]
+    rows = []
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
-        row = dict(zip(by, key))
-        status = g["status"].astype(str)
-        row.update(n=len(g), ok=int((status == "ok").sum()), bottomed_out=int((status == "bottomed_out").sum()),
-                   non_finite=int((status == "non_finite").sum()))
-        for name, m in metrics:
-            pool = pooled_rms if m.pooling == "rms" else mean_ci
-            row[name], row[name + "_ci"] = pool(g[name]) if name in g else (float("nan"), float("nan"))
-        rows.append(row)
+        rows.append({**dict(zip(by, key)), **summary_row({c: g[c].to_numpy() for c in g.columns})})
     return pd.DataFrame(rows)
+
+
+def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str]) -> list[dict]:
+    """:func:`summary_row` of each grid point of ``rows`` (numpy columns sorted by point, as
+    :func:`hpsweep.sweep.compute_sweep` returns them), with ``point`` and its swept ``columns``: no pandas."""
+    if not rows or not len(rows["point"]):
+        return []
+    point = rows["point"]
+    starts = np.flatnonzero(np.r_[True, point[1:] != point[:-1]])
+    stops = np.r_[starts[1:], len(point)]
+    out = []
+    for a, b in zip(starts.tolist(), stops.tolist()):
+        key = {"point": int(point[a]), **{c: rows[c][a].item() if hasattr(rows[c][a], "item") else rows[c][a]
+                                          for c in columns}}
+        out.append({**key, **summary_row({c: v[a:b] for c, v in rows.items()})})
+    return out

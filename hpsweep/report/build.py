@@ -231,7 +231,7 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts.append(f"**Incomplete**: {len(frame)} of {sweep.trajectories} trajectories are finished.\n")
     parts.append("Pooled RMS over trajectories, ± the half-width of the 95 % confidence interval "
                  "(delta method on the per-trajectory mean squares). Failed trajectories are excluded and counted below.\n")
-    failures, _ = failure_lines(frame, columns)
+    failures, _ = failure_lines(summary.to_dict("records"), columns)
     if failures:
         parts.append("**Failed trajectories** (their metrics are NaN; pooled values describe the survivors):\n\n"
                      + "\n".join(f"- {line}" for line in failures) + "\n")

@@ -2,22 +2,21 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import math
 
 from rich.table import Table
 
-from ..stats import summarize
-
-if TYPE_CHECKING:  # pandas is imported where a table is made, not when the CLI starts
-    import pandas as pd
+from ..stats import STATUS_COUNTS
 
 
 def _fmt(value, ci, scale=1.0, digits=3):
-    import pandas as pd
-
-    if pd.isna(value):
+    if math.isnan(value):
         return "-"
-    return f"{value * scale:.{digits}f} ± {ci * scale:.{digits}f}" if pd.notna(ci) else f"{value * scale:.{digits}f}"
+    return f"{value * scale:.{digits}f} ± {ci * scale:.{digits}f}" if not math.isnan(ci) else f"{value * scale:.{digits}f}"
+
+
+def _percent(fraction) -> str:
+    return "-" if math.isnan(fraction) else f"{fraction:.2%}"
 
 
 def format_value(column: str, value) -> str:
@@ -34,51 +33,43 @@ SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedanc
                    "top_out", "status")
 
 
-def summary_table(frame: pd.DataFrame, columns: list[str], title: str = "") -> Table:
-    """Pooled RMS ± 95 % CI per grid point, in the paper's units."""
-    import pandas as pd
-
+def summary_table(summaries: list[dict], columns: list[str], title: str = "") -> Table:
+    """Pooled RMS ± 95 % CI per grid point, in the paper's units, from :func:`hpsweep.stats.point_summaries`."""
     table = Table(title=title, title_justify="left")
     table.add_column("point", justify="right")
     for c in columns:
         table.add_column(c, justify="right")
     for label in ("ok", "BA [m/s²]", "SWS [mm]", "DTD [mm]", "|x|>stroke", "on a stop"):
         table.add_column(label, justify="right")
-    if frame.empty:
-        return table
-    summary = summarize(frame, ["point", *columns])
-    for _, r in summary.iterrows():
+    for r in summaries:
         table.add_row(
             str(int(r["point"])), *[format_value(c, r[c]) for c in columns], f"{int(r['ok'])}/{int(r['n'])}",
-            _fmt(r.ba_rms, r.ba_rms_ci), _fmt(r.sws_rms, r.sws_rms_ci, 1e3, 2), _fmt(r.dtd_rms, r.dtd_rms_ci, 1e3, 2),
-            f"{r.stroke_exceedance:.2%}" if pd.notna(r.stroke_exceedance) else "-",
-            f"{r.stop_contact:.2%}" if pd.notna(r.stop_contact) else "-",
+            _fmt(r["ba_rms"], r["ba_rms_ci"]), _fmt(r["sws_rms"], r["sws_rms_ci"], 1e3, 2),
+            _fmt(r["dtd_rms"], r["dtd_rms_ci"], 1e3, 2), _percent(r["stroke_exceedance"]), _percent(r["stop_contact"]),
         )
     return table
 
 
-def failure_lines(frame: pd.DataFrame, columns: list[str]) -> tuple[list[str], int]:
-    """``(warnings, points where every trajectory failed)`` for the per-point summary.
+def failure_lines(summaries: list[dict], columns: list[str]) -> tuple[list[str], int]:
+    """``(warnings, points where every trajectory failed)`` from per-point summary rows (their status counts).
 
     Failed trajectories (``status`` other than ``ok``) have NaN metrics and are left out of
     the pooled values, which then describe the survivors only: that must be said, per point.
     """
-    if frame.empty:
-        return [], 0
     lines, all_failed = [], 0
-    for key, g in frame.groupby(["point", *columns], sort=True, dropna=False):
-        key = key if isinstance(key, tuple) else (key,)
-        status = g["status"].astype(str)
-        failed = status[status != "ok"]
-        if failed.empty:
+    for r in summaries:
+        n, failed = int(r["n"]), int(r["n"]) - int(r["ok"])
+        if not failed:
             continue
-        kinds = ", ".join(f"{n} {kind}" for kind, n in failed.value_counts().items())
-        where = f"point {int(key[0])}" + (" (" + ", ".join(f"{c} = {format_value(c, v)}" for c, v in zip(columns, key[1:])) + ")"
-                                           if columns else "")
-        if len(failed) == len(g):
+        counts = sorted(((int(r[kind]), kind) for kind in STATUS_COUNTS if kind != "ok" and r[kind]),
+                        key=lambda c: -c[0])  # most frequent first (stable: STATUS_COUNTS order on a tie)
+        kinds = ", ".join(f"{count} {kind}" for count, kind in counts)
+        where = f"point {int(r['point'])}" + (" (" + ", ".join(f"{c} = {format_value(c, r[c])}" for c in columns) + ")"
+                                               if columns else "")
+        if failed == n:
             all_failed += 1
-            lines.append(f"{where}: all {len(g)} trajectories failed ({kinds}); it has no metrics")
+            lines.append(f"{where}: all {n} trajectories failed ({kinds}); it has no metrics")
         else:
-            lines.append(f"{where}: {len(failed)} of {len(g)} trajectories failed ({kinds}); its pooled values "
-                         f"describe the {len(g) - len(failed)} survivors only")
+            lines.append(f"{where}: {failed} of {n} trajectories failed ({kinds}); its pooled values "
+                         f"describe the {n - failed} survivors only")
     return lines, all_failed

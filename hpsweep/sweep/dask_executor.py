@@ -24,13 +24,8 @@ import threading
 from collections.abc import Iterator
 from urllib.parse import urlsplit
 
-from typing import TYPE_CHECKING
-
-from .executors import Task, chunk_frame, compute_chunk_result
+from .executors import Task, chunk_columns, compute_chunk_result
 from .spec import SweepError
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 INSTALL_HINT = "pip install 'hpsweep[dask]'"
 CONNECT_TIMEOUT = 10.0  # [s] Dask handshake
@@ -124,7 +119,7 @@ class DaskSession:
         what = f"{type(error).__name__}: {error}" if error else f"no Dask handshake within {CONNECT_TIMEOUT:g} s"
         raise SweepError(f"--scheduler {scheduler}: not a Dask scheduler, or not answering ({what})")
 
-    def run(self, tasks: list[Task]) -> Iterator[tuple[str, pd.DataFrame]]:
+    def run(self, tasks: list[Task]) -> Iterator[tuple[str, dict]]:
         from dask.distributed import as_completed
 
         # pure=False: each submission is computed; retries cover workers that die mid-task.
@@ -133,7 +128,7 @@ class DaskSession:
         try:
             for future in as_completed(futures):
                 chunk_id, result = future.result()
-                yield chunk_id, chunk_frame(task_of[future.key], result)
+                yield chunk_id, chunk_columns(task_of[future.key], result)
                 future.release()
         finally:
             for future in futures:

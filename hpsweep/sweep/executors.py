@@ -1,6 +1,6 @@
-"""Executors: where chunks run. Each yields ``(chunk_id, frame)`` as chunks finish.
+"""Executors: where chunks run. Each yields ``(chunk_id, columns)`` as chunks finish.
 
-A chunk's frame depends only on the chunk (its points, its seeds, the master
+A chunk's rows (:func:`chunk_columns`) depend only on the chunk (its points, its seeds, the master
 seed), never on which worker ran it or when, so every executor gives
 bit-identical results.
 """
@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..engine import batch_frame, run_batch
+from ..engine import batch_columns, run_batch
 from ..params import Model, Road, Run
 
 if TYPE_CHECKING:
@@ -53,26 +53,29 @@ def compute_chunk_result(task: Task) -> tuple[str, dict]:
     return task.chunk_id, run_batch(list(zip(task.models, task.roads)), task.run, task.first_seed, task.stop_seed)
 
 
-def chunk_frame(task: Task, result: dict) -> pd.DataFrame:
-    """A chunk's tidy rows (one per trajectory) from its :func:`compute_chunk_result` arrays (in the parent)."""
-    frame = batch_frame(result, task.first_seed, task.point_index)
-    frame["status"] = frame["status"].astype(str)
+def chunk_columns(task: Task, result: dict) -> dict[str, np.ndarray]:
+    """A chunk's rows (one per trajectory) from its :func:`compute_chunk_result` arrays, as the columns of its part:
+    ``point``, the swept columns, ``seed``, the metrics, ``status`` (numpy only: the parent builds them)."""
+    batch = batch_columns(result, task.first_seed, task.point_index)
     n_seeds = task.stop_seed - task.first_seed
-    for j, column in enumerate(task.columns):
+    columns = {"point": batch.pop("point")}
+    for column in task.columns:
         values = [v[column] for v in task.point_values]
-        frame.insert(1 + j, column, np.repeat(np.asarray(values, dtype=object if isinstance(values[0], str) else float), n_seeds))
-    return frame
+        columns[column] = np.repeat(np.asarray(values, dtype=object if isinstance(values[0], str) else float), n_seeds)
+    columns.update(batch)
+    return columns
 
 
 def compute_chunk(task: Task) -> tuple[str, pd.DataFrame]:
-    """Simulate one chunk and return its tidy rows (one per trajectory)."""
+    """Simulate one chunk and return its tidy rows (one per trajectory) as a DataFrame."""
+    import pandas as pd
+
     chunk_id, result = compute_chunk_result(task)
-    return chunk_id, chunk_frame(task, result)
+    return chunk_id, pd.DataFrame(chunk_columns(task, result))
 
 
 def _import_tables() -> None:
-    """pandas and pyarrow, which the parent needs to write parts: imported while the workers compute."""
-    import pandas  # noqa: F401
+    """pyarrow, which the parent needs to write parts: imported while the workers compute (pandas is not needed)."""
     import pyarrow.parquet  # noqa: F401
 
 
@@ -125,7 +128,7 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
             process.join(timeout=2.0)
 
 
-def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -> Iterator[tuple[str, pd.DataFrame]]:
+def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -> Iterator[tuple[str, dict]]:
     """Run chunks on ``workers`` processes (in this process when ``workers == 1``).
 
     Tasks are submitted a few per worker at a time, so a plan of any size needs
@@ -137,12 +140,12 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
         return
     warm_up(first.run.precision)  # the kernel is loaded once, before forking: workers never load or compile it again
     if workers <= 1:
-        yield compute_chunk(first)
-        for task in tasks:
-            yield compute_chunk(task)
+        for task in itertools.chain([first], tasks):
+            chunk_id, result = compute_chunk_result(task)
+            yield chunk_id, chunk_columns(task, result)
         return
-    # Workers return arrays and never import pandas; the parent builds and writes the parts, and imports
-    # pandas and pyarrow after the fork, while the workers compute their first chunks.
+    # Workers return arrays; the parent builds and writes the parts, and imports pyarrow after the fork,
+    # while the workers compute their first chunks. Neither imports pandas.
     pool = worker_pool(workers, lock_fd)
     try:
         window = 4 * workers
@@ -154,7 +157,7 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
             for future in finished:
                 task = pending.pop(future)
                 chunk_id, result = future.result()
-                yield chunk_id, chunk_frame(task, result)
+                yield chunk_id, chunk_columns(task, result)
             pending.update({pool.submit(compute_chunk_result, t): t for t in itertools.islice(tasks, window - len(pending))})
     except BaseException:
         stop_pool(pool)

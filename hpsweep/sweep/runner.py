@@ -6,6 +6,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from .executors import Task, default_workers, run_local
 from .spec import Sweep, SweepError
 from .store import ResultStore, with_keys
@@ -25,12 +27,24 @@ def tasks_for(sweep: Sweep, skip: set[str] | dict = frozenset()) -> Iterator[Tas
                    tuple(p.road for p in pts), pts[0].run, chunk.first_seed, chunk.stop_seed, columns)
 
 
-def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | None = None, executor: str = "local",
-              scheduler: str | None = None, force: bool = False, wait: bool = False,
-              on_start: Callable[[int, int], None] | None = None,
-              on_chunk: Callable[[int], None] | None = None,
-              on_warning: Callable[[str], None] | None = None, columns: list[str] | None = None) -> pd.DataFrame:
-    """Compute every missing chunk of ``sweep`` into ``out`` and return all its rows.
+def run_sweep(sweep: Sweep, out: str | Path | None = None, **options) -> pd.DataFrame:
+    """Compute every missing chunk of ``sweep`` into ``out`` and return all its rows as a DataFrame.
+
+    Takes the options of :func:`compute_sweep`, which returns the same rows as numpy columns.
+    """
+    import pandas as pd
+
+    return pd.DataFrame(compute_sweep(sweep, out, **options))
+
+
+def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | None = None, executor: str = "local",
+                  scheduler: str | None = None, force: bool = False, wait: bool = False,
+                  on_start: Callable[[int, int], None] | None = None,
+                  on_chunk: Callable[[int], None] | None = None,
+                  on_warning: Callable[[str], None] | None = None,
+                  columns: list[str] | None = None) -> dict[str, np.ndarray]:
+    """Compute every missing chunk of ``sweep`` into ``out`` and return all its rows (column -> numpy array,
+    sorted by point and seed; empty when nothing is finished). Imports no pandas.
 
     ``on_start(total, already_done)`` and ``on_chunk(trajectories)`` report
     progress in trajectories, ``on_warning(message)`` what the folder held that
@@ -71,12 +85,12 @@ def run_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | Non
                 results = run_local(tasks, workers, lock_fd=store.lock_fd)
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
             keep = with_keys(columns)
-            for chunk_id, frame in results:
-                store.write_part(chunk_id, frame, sweep)
-                written[chunk_id] = frame if keep is None else frame[keep]
+            for chunk_id, rows in results:
+                store.write_part(chunk_id, rows, sweep)
+                written[chunk_id] = rows if keep is None else {c: rows[c] for c in keep}
                 if on_chunk:
-                    on_chunk(len(frame))
-            return store.read(sweep, columns, scan=scan, written=written)
+                    on_chunk(len(rows["point"]))
+            return store.read_columns(sweep, columns, scan=scan, written=written)
     finally:
         if session is not None:
             session.close()

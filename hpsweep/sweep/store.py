@@ -37,6 +37,8 @@ from pathlib import Path
 from importlib.metadata import version
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from .._version import __version__
 from ..metrics import metric_columns, metric_of
 from .spec import PARAMETER_INFO, Sweep, SweepError, sweep_from_dict
@@ -310,11 +312,11 @@ class ResultStore:
                        "this folder would read them too; hpsweep.read_results(DIR) reads only the verified parts")
         return out
 
-    def write_part(self, chunk_id: str, frame: pd.DataFrame, sweep: Sweep) -> None:
-        import pyarrow as pa
+    def write_part(self, chunk_id: str, columns: dict[str, np.ndarray], sweep: Sweep) -> None:
+        """Write one chunk's rows (column name -> numpy array, in the part's column order) atomically."""
         import pyarrow.parquet as pq
 
-        table = pa.Table.from_pandas(frame, schema=self.schema(sweep, frame, chunk_id), preserve_index=False)
+        table = self.part_table(chunk_id, columns, sweep)
         tmp = self.dir / f".part-{chunk_id}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
         try:
             with open(tmp, "wb") as f:
@@ -329,48 +331,58 @@ class ResultStore:
                 raise SweepError(f"{self.dir}: no space left to write the results") from None
             raise
 
-    def schema(self, sweep: Sweep, frame: pd.DataFrame, chunk_id: str = "") -> pa.Schema:
-        import pandas as pd
+    def part_table(self, chunk_id: str, columns: dict[str, np.ndarray], sweep: Sweep) -> pa.Table:
+        """The Arrow table of one part: the columns, each field with its unit, the sweep in the footer."""
         import pyarrow as pa
 
+        from .arrow import arrow_type, to_arrow
+
         units = column_units(sweep)
-        fields = []
-        for name in frame.columns:
-            if name == "status" or frame[name].dtype == object or pd.api.types.is_string_dtype(frame[name]):
-                typ = pa.string()
-            elif pd.api.types.is_integer_dtype(frame[name]):
-                typ = pa.int64()
-            else:
-                typ = pa.float64()
-            fields.append(pa.field(name, typ, metadata={"unit": units.get(name, "")}))
+        fields = [pa.field(name, arrow_type(np.asarray(v)), metadata={"unit": units.get(name, "")})
+                  for name, v in columns.items()]
         meta = {
             "hpsweep": json.dumps({"units": units, "sweep_hash": sweep.hash, "chunk_id": chunk_id,
                                    "precision": sweep.precision, "sweep_toml": sweep.resolved_toml(),
                                    "versions": versions()}),
         }
-        return pa.schema(fields, metadata=meta)
+        return pa.Table.from_arrays([to_arrow(v) for v in columns.values()], schema=pa.schema(fields, metadata=meta))
 
-    def read(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None,
-             written: dict | None = None) -> pd.DataFrame:
-        """The verified parts as one table (``columns`` only, if given), sorted by point and seed.
+    def read_columns(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None,
+                     written: dict | None = None) -> dict[str, np.ndarray]:
+        """The verified parts as numpy columns (``columns`` only, if given), sorted by point and seed.
 
-        ``written`` (chunk id -> frame) are parts this process has just written and still holds: they
-        are taken from memory, the other parts of ``scan`` read from disk.
+        ``written`` (chunk id -> columns) are parts this process has just written and still holds: they
+        are taken from memory, the other parts of ``scan`` read from disk (with pyarrow alone: no pandas).
         """
-        import pandas as pd
+        import pyarrow.parquet as pq
+
+        from .arrow import to_numpy
 
         written = written or {}
         scan = scan or self.scan(sweep, quarantine=False)
-        if not scan.parts and not written:
-            return pd.DataFrame()
         columns = with_keys(columns)
-        frames = [pd.read_parquet(p, columns=columns) for i, p in sorted(scan.parts.items()) if i not in written]
-        frames += [f if columns is None else f[columns] for f in written.values()]
-        frame = pd.concat(frames, ignore_index=True)
-        frame = frame.sort_values(["point", "seed"], kind="stable").reset_index(drop=True)
-        if frame.duplicated(["point", "seed"]).any():  # impossible for verified parts of one plan
+        parts = []
+        for chunk_id, path in sorted(scan.parts.items()):
+            if chunk_id not in written:
+                table = pq.ParquetFile(path).read(columns=columns)
+                parts.append({name: to_numpy(table.column(name)) for name in columns or table.column_names})
+        parts += [part if columns is None else {c: part[c] for c in columns} for part in written.values()]
+        if not parts:
+            return {}
+        rows = {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
+        order = np.lexsort((rows["seed"], rows["point"]))
+        rows = {name: values[order] for name, values in rows.items()}
+        point, seed = rows["point"], rows["seed"]
+        if np.any((point[1:] == point[:-1]) & (seed[1:] == seed[:-1])):  # impossible for verified parts of one plan
             raise SweepError(f"{self.dir}: duplicate (point, seed) rows in verified parts")
-        return frame
+        return rows
+
+    def read(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None,
+             written: dict | None = None) -> pd.DataFrame:
+        """:meth:`read_columns` as one table (a DataFrame; empty when nothing is finished)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.read_columns(sweep, columns, scan, written))
 
     @staticmethod
     def _atomic_write(path: Path, data: bytes) -> None:
