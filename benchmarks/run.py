@@ -218,6 +218,35 @@ def grid_one_point(workers: int, seeds: int = 2048, duration: float = 60.0) -> d
     return {"wall_s": best, "traj_steps_per_s": steps / best, "sim_s_per_wall_s": steps * DT / best, "workers": workers}
 
 
+def kernel_process_scaling(seeds: int = 2048, duration: float = 60.0, chunk: int = 32, repeats: int = 3) -> dict:
+    """The kernel alone (no start-up, no parts) on 1 process against 2 forked ones: the most that 2 workers can
+    give this machine. The chunks of :func:`grid_one_point`, alternated 1 / 2 processes, best of ``repeats``."""
+    run = Run(dt=DT, duration=duration, warmup=1.0, seeds=seeds)
+
+    def chunks(first, stop):
+        for s in range(first, stop, chunk):
+            run_batch([(MODEL, ROAD)], run, s, min(s + chunk, stop))
+
+    chunks(0, 1)  # warm-up (the kernel is loaded before forking, as the CLI does)
+    one = two = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        chunks(0, seeds)
+        one = min(one, time.perf_counter() - t)
+        t = time.perf_counter()
+        half = seeds // 2 // chunk * chunk
+        pid = os.fork()
+        if pid == 0:
+            try:
+                chunks(half, seeds)
+            finally:
+                os._exit(0)
+        chunks(0, half)
+        os.waitpid(pid, 0)
+        two = min(two, time.perf_counter() - t)
+    return {"one_process_s": one, "two_processes_s": two, "ratio": one / two}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small workloads (smoke test)")
@@ -290,6 +319,11 @@ def main(argv=None):
     for w in (1, 2):
         C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"] = grid_one_point(
             w, 256 if q else 2048, 10.0 if q else 60.0)
+    print("the kernel alone on 1 and 2 processes (what 2 workers can give at most) ...", flush=True)
+    scaling = kernel_process_scaling(256 if q else 2048, 10.0 if q else 60.0)
+    whole = [C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"]["wall_s"]
+             for w in (1, 2)]
+    res["two_workers"] = {"kernel_only": scaling, "whole_process_ratio": whole[0] / whole[1]}
     print("start-up: time to the first kernel step, and a ladder of run sizes ...", flush=True)
     res["start_up"] = time_to_first_step(2 if q else 5)
     res["run_size_ladder"] = run_size_ladder([(16, 10.0), (128, 30.0)] if q else
@@ -404,6 +438,11 @@ def print_table(res):
         if "in_process_s" in v:
             print(f"{k}: {v['wall_s']:.1f} s end to end, {v['in_process_s']:.1f} s inside the CLI "
                   f"({v['in_process_traj_steps_per_s'] / 1e6:.1f} M traj-steps/s)")
+    if "two_workers" in res:
+        w = res["two_workers"]
+        print(f"2 workers against 1, one point x 2048 x 60 s: whole process {w['whole_process_ratio']:.2f}x; the kernel "
+              f"alone on 2 processes {w['kernel_only']['ratio']:.2f}x ({w['kernel_only']['one_process_s']:.2f} s / "
+              f"{w['kernel_only']['two_processes_s']:.2f} s)")
     s = res["start_up"]
     print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s whole process")
     print("run-size ladder, whole process, 2 workers:",

@@ -399,3 +399,67 @@ def test_an_interrupt_inside_a_native_callback_is_deferred_not_lost():
     finally:
         for s, h in old.items():
             sig.signal(s, h)
+
+
+# --- parts written and read without pandas -------------------------------------------------------------------
+
+
+def test_arrow_columns_round_trip_like_pyarrows_own_conversion():
+    # The hand-built buffers must give what pyarrow's own numpy conversion gives (the reference), NaN as null
+    # (Table.from_pandas semantics), on sliced and multi-chunk columns too.
+    import numpy as np
+    import pyarrow as pa
+
+    from hpsweep.sweep.arrow import to_arrow, to_numpy
+
+    rng = np.random.default_rng(7)
+    floats = rng.normal(size=300)
+    floats[[0, 5, 17, 299]] = np.nan
+    ints = rng.integers(-2**40, 2**40, size=300)
+    strings = np.array(rng.choice(["ok", "bottomed_out", "non_finite", "Ü-road", ""], size=300), dtype=object)
+    for values in (floats, ints, strings):
+        built = to_arrow(values)
+        assert built.equals(pa.array(values, from_pandas=True)), values.dtype
+        for column in (built, built.slice(3, 250), pa.chunked_array([built.slice(0, 7), built.slice(7)])):
+            back = to_numpy(column)
+            expected = np.asarray(column.to_numpy(zero_copy_only=False) if isinstance(column, pa.Array)
+                                  else column.to_numpy())
+            if values is floats:
+                np.testing.assert_array_equal(back, expected)  # NaN where null, bit for bit elsewhere
+            else:
+                assert back.dtype == values.dtype and list(back) == list(expected)
+    assert to_arrow(floats).null_count == 4
+
+
+def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
+    # `hpsweep grid` (fresh, 1 and 2 workers, and resumed with parts on disk) never imports pandas; its parts are
+    # the rows that the pandas API returns, bit for bit.
+    import numpy as np
+
+    from hpsweep.stats import point_summaries, summarize
+
+    path = write(tmp_path, SMALL)
+    probe = ("import sys; from hpsweep._entry import main\n"
+             "try: main(sys.argv[1:])\nexcept SystemExit as e: assert not e.code, e.code\n"
+             "print('pandas' in sys.modules)")
+    for args in (["--workers", "1"], ["--workers", "2", "--force"]):
+        run = subprocess.run([sys.executable, "-c", probe, "grid", str(path), "--out", str(tmp_path / "o"), *args],
+                             capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0 and run.stdout.strip().splitlines()[-1] == "False", run.stderr
+    part = sorted((tmp_path / "o").glob("part-*.parquet"))[0]
+    part.unlink()  # resumed: one part is recomputed, the other read back from disk
+    run = subprocess.run([sys.executable, "-c", probe, "grid", str(path), "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0 and run.stdout.strip().splitlines()[-1] == "False", run.stderr
+    api = run_sweep(load_sweep(path), tmp_path / "api", workers=1)
+    disk = pd.read_parquet(tmp_path / "o").sort_values(["point", "seed"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(disk, api, check_exact=True)
+    # The grid's numpy summary is the pandas one (the same summary_row per point).
+    from hpsweep.sweep import compute_sweep
+
+    rows = compute_sweep(load_sweep(path), tmp_path / "o")
+    for mine, theirs in zip(point_summaries(rows, ["charge_pressure"]),
+                            summarize(api, ["point", "charge_pressure"]).to_dict("records"), strict=True):
+        assert mine.keys() == theirs.keys()
+        np.testing.assert_array_equal(np.array(list(mine.values()), dtype=float),
+                                      np.array(list(theirs.values()), dtype=float))
