@@ -81,7 +81,6 @@ def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str]) -> list[
     stops = np.r_[starts[1:], len(point)]
     out = []
     for a, b in zip(starts.tolist(), stops.tolist()):
-        key = {"point": int(point[a]), **{c: rows[c][a].item() if hasattr(rows[c][a], "item") else rows[c][a]
-                                          for c in columns}}
+        key = {"point": int(point[a]), **{c: rows[c][a] for c in columns}}  # a point's swept values: its first row's
         out.append({**key, **summary_row({c: v[a:b] for c, v in rows.items()})})
     return out
