@@ -22,9 +22,9 @@ def main(argv: list[str] | None = None):
     """Run the CLI. As the console script (``argv`` None) it ends with ``os._exit``: see :func:`_fast_exit`."""
     signal.signal(signal.SIGINT, _quiet_exit)
     signal.signal(signal.SIGTERM, _quiet_exit)
-    from ._numba import load_target_without_blas
+    from . import _numba
 
-    load_target_without_blas()  # the first kernel step 0.1 s sooner
+    _numba.HIDE_BLAS = True  # when numba loads, its BLAS probe is skipped: the first kernel step 0.1 s sooner
     from .cli import main as cli_main
 
     if argv is not None:  # called from Python: a normal SystemExit

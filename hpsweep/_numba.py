@@ -39,18 +39,24 @@
   results are bit-identical (``tests/test_vector_width.py``).
   ``HPSWEEP_INTERLEAVE=N`` overrides (``1``: LLVM's choice); numba's cache does
   not key on it, so compare with ``HPSWEEP_NUMBA_CACHE=0``.
+- **numba is imported when first needed.** ``jit`` and ``intrinsic`` return
+  :class:`Lazy` stand-ins, so importing hpsweep (and ``hpsweep grid`` running
+  kernels from the native cache, :mod:`hpsweep.core.native`) never imports
+  numba (0.3 s with its CPU target). The first call of any stand-in imports
+  numba, makes every stand-in's real dispatcher (the same options, so numba's
+  cache entries are the same) and swaps the real objects into every module's
+  globals, tuples there and closure cells, which is where numba looks for the
+  functions a kernel calls; a stand-in numba meets elsewhere is typed as its
+  dispatcher. Once numba is loaded, ``jit`` returns real dispatchers directly.
 """
 
 from __future__ import annotations
 
 import contextlib
-import functools
 import os
+import sys
 
-import numba
-from numba.core.compiler import Compiler
-
-# HPSWEEP_NUMBA_CACHE=0 compiles afresh (needed for inspect_asm()/inspect_llvm()).
+# HPSWEEP_NUMBA_CACHE=0 compiles afresh (needed for inspect_asm()/inspect_llvm()); it also bypasses the native cache.
 _FASTMATH = {"contract"} if os.environ.get("HPSWEEP_FMA", "1") == "1" else False
 _CACHE = os.environ.get("HPSWEEP_NUMBA_CACHE", "1") != "0"
 
@@ -61,28 +67,26 @@ def _host_features() -> str:
     return llvm.get_host_cpu_features().flatten()
 
 
-def _choose_vector_width() -> int:
-    """Decide the SIMD width once, before anything is compiled; returns it in bits (informational)."""
+def _choose_cpu_features() -> tuple[str, int]:
+    """The target features the kernels compile for, and the SIMD width in bits (decided once, before numba loads)."""
     wanted = os.environ.get("HPSWEEP_VECTOR_WIDTH", "auto").strip().lower()
     if wanted not in ("auto", "512", "256"):
         raise ValueError(f"HPSWEEP_VECTOR_WIDTH = {wanted!r}: must be auto, 512 or 256")
-    if numba.config.CPU_FEATURES is not None:  # NUMBA_CPU_FEATURES given: the user decides
-        features = numba.config.CPU_FEATURES
-    else:
+    features = os.environ.get("NUMBA_CPU_FEATURES") or None  # given: the user decides
+    if features is None:
         features = _host_features()
         if "+avx512f" in features.split(",") and wanted in ("auto", "512"):
             features = features + ",-prefer-256-bit"
-            numba.config.CPU_FEATURES = features  # read lazily when the CPU target is first used
     flags = features.split(",")
     if "+avx512f" in flags and "-prefer-256-bit" in flags:
-        return 512
+        return features, 512
     if "+avx" in flags or "+avx2" in flags:
-        return 256
-    return 128
+        return features, 256
+    return features, 128
 
 
-VECTOR_WIDTH = _choose_vector_width()
-"""SIMD width in bits the kernels are compiled for (512, 256 or 128)."""
+CPU_FEATURES, VECTOR_WIDTH = _choose_cpu_features()
+"""Target features the kernels are compiled for, and their SIMD width in bits (512, 256 or 128)."""
 
 
 def _interleave_count() -> int:
@@ -104,7 +108,7 @@ def _set_interleave(count: int) -> None:
 
 
 @contextlib.contextmanager
-def _forced_interleave():
+def forced_interleave():
     """LLVM's ``-force-vector-interleave`` at :data:`INTERLEAVE` for the duration (numba compiles under a
     global lock, so no other compilation sees it); LLVM's cost model (0) again once the outermost ends."""
     global _compiling
@@ -119,23 +123,155 @@ def _forced_interleave():
             _set_interleave(0)
 
 
-class KernelCompiler(Compiler):
-    """Numba's standard pipeline, run with this package's LLVM options (:func:`_forced_interleave`): the LLVM
-    module is optimised while the pipeline runs, so the option covers the function and everything inlined."""
-
-    def compile_extra(self, func):
-        with _forced_interleave():
-            return super().compile_extra(func)
-
-    def compile_ir(self, func_ir, lifted=(), lifted_from=None):
-        with _forced_interleave():
-            return super().compile_ir(func_ir, lifted, lifted_from)
+# --- numba, loaded on first use ----------------------------------------------------------------------------------
+HIDE_BLAS = False  # set by the command-line entry point: numba's BLAS probe is skipped (load_target_without_blas)
+_numba = None
+KernelCompiler = None  # numba's standard pipeline under forced_interleave (made when numba is loaded)
 
 
-OPTIONS = dict(cache=_CACHE, nogil=True, error_model="numpy", fastmath=_FASTMATH, pipeline_class=KernelCompiler)
+def _configure_numba():
+    """Import numba and set it up for this package: the CPU features (before its CPU target first loads),
+    the kernel pipeline."""
+    global KernelCompiler
+    import numba
 
-jit = functools.partial(numba.njit, **OPTIONS)
-"""Decorator for every jitted function of the package (``@jit`` or ``@jit()``)."""
+    if KernelCompiler is not None:
+        return numba
+    from numba.core.compiler import Compiler
+
+    if numba.config.CPU_FEATURES is None:  # read lazily when the CPU target is first used
+        numba.config.CPU_FEATURES = CPU_FEATURES
+
+    class _KernelCompiler(Compiler):
+        """Numba's standard pipeline, run with this package's LLVM options (:func:`forced_interleave`): the LLVM
+        module is optimised while the pipeline runs, so the option covers the function and everything inlined."""
+
+        def compile_extra(self, func):
+            with forced_interleave():
+                return super().compile_extra(func)
+
+        def compile_ir(self, func_ir, lifted=(), lifted_from=None):
+            with forced_interleave():
+                return super().compile_ir(func_ir, lifted, lifted_from)
+
+    _KernelCompiler.__name__ = _KernelCompiler.__qualname__ = "KernelCompiler"
+    KernelCompiler = _KernelCompiler
+    return numba
+
+
+def load_numba():
+    """numba, configured (:func:`_configure_numba`), with every stand-in of the package made real (once)."""
+    global _numba
+    if _numba is not None:
+        return _numba
+    numba = _configure_numba()
+    if HIDE_BLAS:
+        load_target_without_blas()
+    _numba = numba
+    _register_lazy_typeof(numba)
+    _materialize()
+    return numba
+
+
+def options() -> dict:
+    """The numba options of every jitted function of the package (loads numba)."""
+    load_numba()
+    return dict(cache=_CACHE, nogil=True, error_model="numpy", fastmath=_FASTMATH, pipeline_class=KernelCompiler)
+
+
+class Lazy:
+    """A jitted function (or intrinsic) of the package before numba is loaded; the real one once it is."""
+
+    def __init__(self, make, wrapped):
+        self._make, self._real, self.__wrapped__ = make, None, wrapped
+        self.__name__ = getattr(wrapped, "__name__", "lazy")
+        self.__qualname__ = getattr(wrapped, "__qualname__", self.__name__)
+        self.__doc__, self.__module__ = getattr(wrapped, "__doc__", None), getattr(wrapped, "__module__", None)
+
+    @property
+    def real(self):
+        if self._real is None:
+            load_numba()
+        return self._real
+
+    def __call__(self, *args, **kwargs):
+        return self.real(*args, **kwargs)
+
+    def __getattr__(self, name):  # py_func, signatures, inspect_asm, ...: the real dispatcher's
+        if name.startswith("__") or name in ("_make", "_real"):
+            raise AttributeError(name)
+        return getattr(self.real, name)
+
+    def __repr__(self) -> str:
+        return f"<hpsweep lazy {self.__qualname__}{' (loaded)' if self._real is not None else ''}>"
+
+
+_LAZY: list[Lazy] = []
+
+
+def jit(fn=None, **overrides):
+    """Decorator for every jitted function of the package (``@jit`` or ``@jit(inline="always")``)."""
+
+    def decorate(f):
+        if _numba is not None:
+            return _numba.njit(**{**options(), **overrides})(f)
+        lazy = Lazy(lambda numba: numba.njit(**{**options(), **overrides})(f), f)
+        _LAZY.append(lazy)
+        return lazy
+
+    return decorate(fn) if fn is not None else decorate
+
+
+def intrinsic(typer):
+    """``numba.extending.intrinsic``, made when numba is loaded (the typer imports ``numba.core.types`` itself)."""
+    if _numba is not None:
+        from numba.extending import intrinsic as make
+
+        return make(typer)
+    lazy = Lazy(lambda numba: __import__("numba.extending", fromlist=["intrinsic"]).intrinsic(typer), typer)
+    _LAZY.append(lazy)
+    return lazy
+
+
+def _swap(value):
+    if isinstance(value, Lazy):
+        return value._real
+    if type(value) is tuple and any(isinstance(v, Lazy) for v in value):
+        return tuple(_swap(v) for v in value)
+    return value
+
+
+def _materialize() -> None:
+    """Make every stand-in's real object, then put the real ones where numba will look for them."""
+    for lazy in _LAZY:
+        if lazy._real is None:
+            lazy._real = lazy._make(_numba)
+    for module in list(sys.modules.values()):
+        namespace = getattr(module, "__dict__", None)
+        if not isinstance(namespace, dict):
+            continue
+        for name, value in list(namespace.items()):
+            if isinstance(value, (Lazy, tuple)):
+                swapped = _swap(value)
+                if swapped is not value:
+                    namespace[name] = swapped
+    for lazy in _LAZY:
+        for cell in getattr(lazy.__wrapped__, "__closure__", None) or ():
+            try:
+                value = cell.cell_contents
+            except ValueError:  # an empty cell
+                continue
+            swapped = _swap(value)
+            if swapped is not value:
+                cell.cell_contents = swapped
+
+
+def _register_lazy_typeof(numba) -> None:
+    from numba.core.typing.typeof import typeof_impl
+
+    @typeof_impl.register(Lazy)
+    def _typeof_lazy(value, c):  # a stand-in held somewhere _materialize does not look: typed as the real one
+        return numba.typeof(value.real)
 
 
 def load_target_without_blas() -> None:
@@ -149,8 +285,7 @@ def load_target_without_blas() -> None:
     unavailable in this process (and its forked workers). Library users, whose own jitted code may
     need BLAS, never go through here.
     """
-    import sys
-
+    _configure_numba()
     from numba.core.registry import cpu_target
 
     hide = "scipy.linalg" not in sys.modules

@@ -23,10 +23,8 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba.core import types
-from numba.extending import intrinsic
 
-from .._numba import jit
+from .._numba import intrinsic, jit
 
 _SQRT_TWO = 1.4142135623730951
 _LN2_HI = 6.93147180369123816490e-01  # ln 2 split for Cody-Waite reduction
@@ -50,6 +48,8 @@ _TINY = 2.2250738585072014e-308  # smallest normal double
 @intrinsic
 def float_bits(typingctx, x):
     """The IEEE-754 bit pattern of a float64 as an int64 (a free register bitcast)."""
+    from numba.core import types
+
     if x != types.float64:
         return None
 
@@ -62,6 +62,8 @@ def float_bits(typingctx, x):
 @intrinsic
 def bits_float(typingctx, i):
     """The float64 whose IEEE-754 bit pattern is the int64 ``i``."""
+    from numba.core import types
+
     if i != types.int64:
         return None
 
@@ -146,6 +148,8 @@ def _float32_intrinsic(build, doc: str):
     """A float32 -> float32 intrinsic; ``build(builder, x, i32)`` emits its body on the LLVM value ``x``."""
 
     def typer(typingctx, x):
+        from numba.core import types
+
         if x != types.float32:
             return None
 

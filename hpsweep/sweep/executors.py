@@ -80,8 +80,15 @@ def _import_tables() -> None:
 
 
 def warm_up(precision: str = "float64") -> None:
-    """Compile (or load from cache) the kernel of ``precision`` once, before worker processes fork."""
+    """Load the kernels of ``precision`` once, before worker processes fork: from the native cache if it has them
+    (numba is then never imported), else compiled or loaded from numba's cache and written to the native cache."""
+    from ..core import native
+
+    if native.load(precision) is not None:
+        return
     run_batch([(Model(), Road())], Run(dt=1e-3, duration=0.002, warmup=0.001, seeds=1, precision=precision), 0, 1)
+    if native.save(precision) is not None:
+        native.load(precision)
 
 
 def default_workers() -> int:

@@ -1,0 +1,254 @@
+"""The native cache: the quarter-car kernels as machine code, run without importing numba.
+
+Importing numba and loading its CPU target takes 0.3 s, most of a short run's start-up and
+the serial part that keeps 2 workers from a 2x speed-up (issue 13). So after a run has
+compiled (or loaded from numba's cache) the kernels a grid run calls, :func:`save` wraps each
+in a numba ``cfunc`` of plain pointers and sizes (:data:`ENTRIES`), links them into one
+module and writes its object code, for this CPU, to the native cache. A later process loads
+that object with llvmlite's MCJIT alone (:func:`load`, 0.03 s) and calls the kernels through
+ctypes: the same machine code numba produced from the same LLVM module, so the results are
+bit-identical to the jitted path (the golden test runs both).
+
+The cache is keyed on everything that changes the code: the source of every hpsweep module,
+the numba and llvmlite versions, the CPU and target features, and this package's compile
+options (interleave, FMA). A file that does not match is never used. ``HPSWEEP_NATIVE=0``
+(or ``HPSWEEP_NUMBA_CACHE=0``) turns the native cache off; it is Linux/ELF only (elsewhere
+numba runs the kernels as before). External symbols of the object (numba's helpers, used only
+on error paths, the C library, the Python C API) are resolved explicitly; one that cannot be
+found means the cache is not used.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import hashlib
+import importlib.util
+import json
+import os
+import struct
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import _numba
+
+# An entry's arguments: arrays ("f64[1]": float64, 1-D; "f64[2]"; "u64[1]"; "f32[1]") passed as a pointer and their
+# shape, scalars ("i64", "f64", "bool") as they are. The kernel's jitted signature is the same list of types.
+ENTRIES = {
+    "float64": {
+        "advance_block": ("f64[1]", "f64[2]", "u64[1]", "i64", "i64", "i64", "f64", "f64[1]", "f64[1]", "bool",
+                          "f64[1]", "f64[1]"),
+        "fill_normals": ("u64[1]", "i64", "f64[1]"),
+        "deterministic_road_series": ("f64[1]", "f64[1]", "f64", "f64", "f64[1]"),
+    },
+}
+ENTRIES["float32"] = {**ENTRIES["float64"], "advance_block_f32": (*ENTRIES["float64"]["advance_block"], "f32[1]")}
+del ENTRIES["float32"]["advance_block"]
+
+_DTYPES = {"f64": np.float64, "f32": np.float32, "u64": np.uint64}
+_SCALARS = {"i64": ctypes.c_int64, "f64": ctypes.c_double, "bool": ctypes.c_bool}
+FORMAT = 1
+
+
+def enabled() -> bool:
+    return (os.environ.get("HPSWEEP_NATIVE", "1") != "0" and _numba._CACHE and sys.platform.startswith("linux")
+            and sys.byteorder == "little")
+
+
+def parse_kind(kind: str) -> tuple[str, int]:
+    """``"f64[2]"`` -> ``("f64", 2)``; a scalar -> ``(kind, 0)``."""
+    if kind.endswith("]"):
+        name, ndim = kind[:-1].split("[")
+        return name, int(ndim)
+    return kind, 0
+
+
+def c_argtypes(kinds) -> list:
+    out = []
+    for kind in kinds:
+        name, ndim = parse_kind(kind)
+        out += [ctypes.c_void_p] + [ctypes.c_int64] * ndim if ndim else [_SCALARS[name]]
+    return out
+
+
+# --- where and under which key ------------------------------------------------------------------------------------
+def _package_root() -> Path:
+    return Path(__file__).resolve().parents[1]
+
+
+def cache_key(precision: str) -> str:
+    """A digest of everything the machine code depends on (sources, versions, CPU, options)."""
+    import llvmlite
+    import llvmlite.binding as llvm
+    from importlib.metadata import version
+
+    h = hashlib.sha256()
+    for path in sorted(_package_root().rglob("*.py")):
+        h.update(str(path.relative_to(_package_root())).encode() + b"\0" + path.read_bytes() + b"\0")
+    for part in (precision, version("numba"), llvmlite.__version__, llvm.get_host_cpu_name(), _numba.CPU_FEATURES,
+                 str(_numba.INTERLEAVE), str(_numba._FASTMATH), sys.version, str(FORMAT)):
+        h.update(part.encode() + b"\0")
+    return h.hexdigest()[:24]
+
+
+def cache_dir() -> Path:
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    return Path(given) / "hpsweep-native" if given else _package_root() / "core" / "__pycache__"
+
+
+def cache_path(precision: str) -> Path:
+    return cache_dir() / f"hpsweep-native-{precision}-{cache_key(precision)}.bin"
+
+
+# --- the object file ----------------------------------------------------------------------------------------------
+def undefined_symbols(elf: bytes) -> list[str]:
+    """Names of the undefined symbols of an ELF64 little-endian relocatable object (``nm -u``)."""
+    if elf[:4] != b"\x7fELF" or elf[4] != 2 or elf[5] != 1:
+        raise ValueError("not an ELF64 little-endian object")
+    shoff, = struct.unpack_from("<Q", elf, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", elf, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", elf, shoff + i * shentsize) for i in range(shnum)]
+    names = []
+    for _, sh_type, _, _, offset, size, link, _, _, entsize in sections:
+        if sh_type != 2:  # SHT_SYMTAB
+            continue
+        strtab = sections[link]
+        for k in range(size // entsize):
+            st_name, _, _, st_shndx, _, _ = struct.unpack_from("<IBBHQQ", elf, offset + k * entsize)
+            if st_shndx == 0 and st_name:
+                start = strtab[4] + st_name
+                names.append(elf[start:elf.index(b"\0", start)].decode())
+    return sorted(set(names))
+
+
+def write_bundle(path: Path, precision: str, symbols: dict[str, str], obj: bytes) -> None:
+    """The object and what it holds (entry -> symbol, its undefined symbols), written atomically."""
+    header = json.dumps({"format": FORMAT, "precision": precision, "key": path.stem.rsplit("-", 1)[-1],
+                         "entries": symbols, "undefined": undefined_symbols(obj), "size": len(obj)}).encode()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(struct.pack("<Q", len(header)) + header + obj)
+    os.replace(tmp, path)
+
+
+# --- loading without numba ----------------------------------------------------------------------------------------
+def _numba_helpers() -> dict[str, int]:
+    """Addresses of numba's C helpers (numba_* and NRT_*), from its two extension modules, loaded by path:
+    importing them as ``numba.*`` would import numba itself."""
+    spec = importlib.util.find_spec("numba")
+    if spec is None or not spec.submodule_search_locations:
+        return {}
+    root = spec.submodule_search_locations[0]
+    out = {}
+    for prefix, pattern in (("numba_", "_helperlib*.so"), ("NRT_", os.path.join("core", "runtime", "_nrt_python*.so"))):
+        name = "numba." + Path(pattern).name.split("*")[0] if prefix == "numba_" else "numba.core.runtime._nrt_python"
+        module = sys.modules.get(name)
+        if module is None:
+            paths = glob.glob(os.path.join(root, pattern))
+            if not paths:
+                return {}
+            file_spec = importlib.util.spec_from_file_location(name, paths[0])
+            module = importlib.util.module_from_spec(file_spec)
+            file_spec.loader.exec_module(module)
+        out.update({prefix + key: address for key, address in module.c_helpers.items()})
+    return out
+
+
+class NativeKernels:
+    """The entries of one precision, callable with numpy arrays (checked: dtype, dimensions, C order)."""
+
+    def __init__(self, engine, addresses: dict[str, int], precision: str):
+        self._engine = engine  # keeps the machine code mapped
+        self.precision = precision
+        for name, kinds in ENTRIES[precision].items():
+            function = ctypes.CFUNCTYPE(None, *c_argtypes(kinds))(addresses[name])
+            setattr(self, name, _caller(name, kinds, function))
+
+
+def _caller(name: str, kinds, function):
+    plan = [parse_kind(k) for k in kinds]
+
+    def call(*args):
+        if len(args) != len(plan):
+            raise TypeError(f"{name}() takes {len(plan)} arguments ({len(args)} given)")
+        flat = []
+        for value, (kind, ndim) in zip(args, plan):
+            if ndim:
+                if (not isinstance(value, np.ndarray) or value.dtype != _DTYPES[kind] or value.ndim != ndim
+                        or not value.flags.c_contiguous or not value.flags.writeable):
+                    raise TypeError(f"{name}(): expected a writeable C-contiguous {kind}[{ndim}] array")
+                flat += [value.ctypes.data, *value.shape]
+            else:
+                flat.append(value)
+        function(*flat)
+
+    call.__name__ = name
+    return call
+
+
+_loaded: dict[str, NativeKernels | None] = {}
+
+
+def load(precision: str) -> NativeKernels | None:
+    """The native kernels of ``precision`` from the cache, or None (no usable file: numba runs them)."""
+    if precision in _loaded:
+        return _loaded[precision]
+    kernels = None
+    if enabled() and precision in ENTRIES:
+        try:
+            kernels = _load(cache_path(precision), precision)
+        except (OSError, ValueError, KeyError, AttributeError):  # no file, a stale or foreign one, a symbol not found
+            kernels = None
+    if kernels is not None:
+        _loaded[precision] = kernels
+    return kernels
+
+
+def _load(path: Path, precision: str) -> NativeKernels | None:
+    data = path.read_bytes()
+    (n,) = struct.unpack_from("<Q", data, 0)
+    header = json.loads(data[8:8 + n])
+    obj = data[8 + n:]
+    if (header.get("format") != FORMAT or header.get("precision") != precision or header.get("size") != len(obj)
+            or set(header.get("entries", {})) != set(ENTRIES[precision])):
+        return None
+    import llvmlite.binding as llvm
+
+    llvm.initialize_native_target()
+    llvm.initialize_native_asmprinter()
+    helpers = _numba_helpers()
+    process = ctypes.CDLL(None)
+    for symbol in header["undefined"]:
+        address = helpers.get(symbol)
+        if address is None:
+            address = ctypes.cast(getattr(process, symbol), ctypes.c_void_p).value  # AttributeError: not found
+        llvm.add_symbol(symbol, address)
+    machine = llvm.Target.from_default_triple().create_target_machine(
+        cpu=llvm.get_host_cpu_name(), features=_numba.CPU_FEATURES, opt=3, jit=True)
+    engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), machine)
+    engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
+    engine.finalize_object()
+    addresses = {name: engine.get_function_address(symbol) for name, symbol in header["entries"].items()}
+    if not all(addresses.values()):
+        return None
+    return NativeKernels(engine, addresses, precision)
+
+
+def save(precision: str) -> Path | None:
+    """Compile the native entries of ``precision`` (numba, from its cache where it can) into the cache; the path,
+    or None where the cache is off or its folder cannot be written."""
+    if not enabled() or precision not in ENTRIES:
+        return None
+    from .native_build import build_object
+
+    path = cache_path(precision)
+    if path.exists():
+        return path
+    symbols, obj = build_object(precision)
+    try:
+        write_bundle(path, precision, symbols, obj)
+    except OSError:  # a read-only install: numba keeps running the kernels
+        return None
+    return path
