@@ -165,12 +165,37 @@ def load_numba():
     if _numba is not None:
         return _numba
     numba = _configure_numba()
+    if _numba is not None:  # importing numba ran _NumbaImportHook, which got here first
+        return _numba
     if HIDE_BLAS:
         load_target_without_blas()
     _numba = numba
     _register_lazy_typeof(numba)
     _materialize()
     return numba
+
+
+class _NumbaImportHook:
+    """Makes the stand-ins real as soon as anyone finishes importing numba: user code jitted after that sees
+    numba's dispatchers, never a stand-in (numba inlines ``inline="always"`` callees by looking at them)."""
+
+    def find_spec(self, name, path, target=None):
+        if name != "numba":
+            return None
+        sys.meta_path.remove(self)
+        import importlib.util
+
+        spec = importlib.util.find_spec("numba")
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            return spec
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            run(module)
+            load_numba()
+
+        spec.loader.exec_module = exec_module
+        return spec
 
 
 def options() -> dict:
@@ -296,3 +321,9 @@ def load_target_without_blas() -> None:
     finally:
         if hide:
             del sys.modules["scipy.linalg"]
+
+
+if "numba" in sys.modules:  # imported before hpsweep: nothing to save, and user code may already be compiling
+    load_numba()
+else:
+    sys.meta_path.insert(0, _NumbaImportHook())

@@ -20,6 +20,7 @@ found means the cache is not used.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import glob
 import hashlib
@@ -82,12 +83,14 @@ def cache_key(precision: str) -> str:
     """A digest of everything the machine code depends on (sources, versions, CPU, options)."""
     import llvmlite
     import llvmlite.binding as llvm
-    from importlib.metadata import version
 
     h = hashlib.sha256()
     for path in sorted(_package_root().rglob("*.py")):
         h.update(str(path.relative_to(_package_root())).encode() + b"\0" + path.read_bytes() + b"\0")
-    for part in (precision, version("numba"), llvmlite.__version__, llvm.get_host_cpu_name(), _numba.CPU_FEATURES,
+    spec = importlib.util.find_spec("numba")  # its version file, read (importlib.metadata takes 10 ms)
+    numba_version = Path(spec.origin).with_name("_version.py").read_bytes() if spec and spec.origin else b"none"
+    h.update(numba_version + b"\0")
+    for part in (precision, llvmlite.__version__, llvm.get_host_cpu_name(), _numba.CPU_FEATURES,
                  str(_numba.INTERLEAVE), str(_numba._FASTMATH), sys.version, str(FORMAT)):
         h.update(part.encode() + b"\0")
     return h.hexdigest()[:24]
@@ -199,7 +202,7 @@ def load(precision: str) -> NativeKernels | None:
     if enabled() and precision in ENTRIES:
         try:
             kernels = _load(cache_path(precision), precision)
-        except (OSError, ValueError, KeyError, AttributeError):  # no file, a stale or foreign one, a symbol not found
+        except (OSError, ValueError, KeyError, AttributeError, struct.error):  # no file, a bad one, a symbol not found
             kernels = None
     if kernels is not None:
         _loaded[precision] = kernels
@@ -251,4 +254,8 @@ def save(precision: str) -> Path | None:
         write_bundle(path, precision, symbols, obj)
     except OSError:  # a read-only install: numba keeps running the kernels
         return None
+    for old in path.parent.glob(f"hpsweep-native-{precision}-*.bin"):  # bundles of earlier sources: never used again
+        if old != path:
+            with contextlib.suppress(OSError):
+                old.unlink()
     return path

@@ -1,0 +1,115 @@
+"""The native cache (hpsweep.core.native): numba's machine code without numba, bit for bit; numba loaded lazily."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from hpsweep.core import native
+
+pytestmark = pytest.mark.skipif(not native.enabled(), reason="the native cache is Linux/ELF only (or turned off)")
+
+# Paper and physical struts, a measured profile with an obstacle (the deterministic road entry), comfort filters on,
+# both precisions: a hash of every returned array.
+SCRIPT = """
+import hashlib, sys
+from pathlib import Path
+from hpsweep.engine import run_batch
+from hpsweep.params import Model, Road, Run
+profile = Path(sys.argv[1])
+points = [(Model(charge_pressure=3e6), Road(iso_class="E")), (Model(strut="physical"), Road()),
+          (Model(strut="physical"), Road(profile=str(profile), obstacle="step", obstacle_height=0.1))]
+digest = hashlib.sha256()
+for precision in ("float64", "float32"):
+    run = Run(dt=1e-3, duration=6.0, warmup=1.0, seeds=40, comfort=True, precision=precision)
+    result = run_batch(points, run, 3, 43)
+    for name in sorted(result):
+        digest.update(name.encode() + result[name].tobytes())
+from hpsweep.core import native
+print(digest.hexdigest(), native.load("float64") is not None, "numba" in sys.modules)
+"""
+
+
+@pytest.fixture(scope="module")
+def profile(tmp_path_factory):
+    import numpy as np
+
+    path = tmp_path_factory.mktemp("road") / "track.csv"
+    x = np.arange(0.0, 400.0, 0.05)
+    np.savetxt(path, np.c_[x, 0.02 * np.sin(x / 3.0) + 0.01 * np.sin(x * 1.7)], delimiter=",",
+               header="distance,elevation", comments="")
+    return path
+
+
+def run_script(profile, **env):
+    out = subprocess.run([sys.executable, "-c", SCRIPT, str(profile)], env={**os.environ, **env}, capture_output=True,
+                         text=True, timeout=600, check=True)
+    digest, loaded, numba_imported = out.stdout.split()
+    return digest, loaded == "True", numba_imported == "True"
+
+
+def test_native_kernels_are_numbas_bit_for_bit_and_need_no_numba(profile):
+    from hpsweep.sweep.executors import warm_up
+
+    for precision in ("float64", "float32"):
+        warm_up(precision)  # builds the native cache where it is missing
+    assert native.cache_path("float64").exists() and native.cache_path("float32").exists()
+    jitted = run_script(profile, HPSWEEP_NATIVE="0")
+    loaded = run_script(profile)
+    assert jitted[1:] == (False, True)  # numba ran the kernels
+    assert loaded[1:] == (True, False)  # the native cache ran them: numba was never imported
+    assert loaded[0] == jitted[0]  # the same machine code: the same bits
+
+
+def test_a_damaged_or_foreign_cache_file_is_never_used(tmp_path, profile):
+    # A truncated file, garbage, or the header of another precision: load() says None and numba runs the kernels.
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    reference = run_script(profile, HPSWEEP_NATIVE="0", **env)[0]
+    subprocess.run([sys.executable, "-c", "from hpsweep.sweep.executors import warm_up; warm_up()"],
+                   env={**os.environ, **env}, check=True, timeout=600)
+    path = next((tmp_path / "cache" / "hpsweep-native").glob("hpsweep-native-float64-*.bin"))
+    good = path.read_bytes()
+    other = next((tmp_path / "cache" / "hpsweep-native").glob("hpsweep-native-float32-*.bin"), None)
+    damaged = [good[:len(good) // 2], b"\0" * 64, b"not a bundle"] + ([other.read_bytes()] if other else [])
+    for data in damaged:
+        path.write_bytes(data)
+        digest, loaded, _ = run_script(profile, **env)
+        assert not loaded and digest == reference
+    shutil.rmtree(tmp_path / "cache")
+
+
+def test_undefined_symbols_are_what_nm_lists(tmp_path):
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("binutils' nm is not installed")
+    from hpsweep.core.native_build import build_object
+
+    _, obj = build_object("float64")
+    (tmp_path / "k.o").write_bytes(obj)
+    listed = subprocess.run([nm, "-u", str(tmp_path / "k.o")], capture_output=True, text=True, check=True).stdout
+    assert native.undefined_symbols(obj) == sorted({line.split()[-1] for line in listed.splitlines() if line.strip()})
+
+
+def test_importing_hpsweep_does_not_import_numba_and_user_code_sees_real_dispatchers():
+    # The stand-ins (hpsweep._numba.Lazy) become numba's dispatchers as soon as numba is imported (by anyone, before
+    # or after hpsweep), so a user's jitted function calling one (inlined: inline="always") compiles as before.
+    script = """
+import math, sys
+first = sys.argv[1]
+if first == "numba":
+    import numba
+import hpsweep.cli, hpsweep.engine, hpsweep.sweep.runner, hpsweep.report.tables
+from hpsweep.core.vecmath import log_positive
+before = "numba" in sys.modules
+import numba
+@numba.njit
+def mine(x):
+    return log_positive(x)
+print(before, abs(mine(3.7) - math.log(3.7)) < 1e-15, type(log_positive).__name__)
+"""
+    for first, imported in (("hpsweep", "False"), ("numba", "True")):
+        out = subprocess.run([sys.executable, "-c", script, first], capture_output=True, text=True, timeout=600,
+                             check=True)
+        assert out.stdout.split() == [imported, "True", "CPUDispatcher"]
