@@ -153,18 +153,28 @@ FIRST_STEP = textwrap.dedent("""
     import sys, time
     t0 = time.perf_counter()
     import hpsweep.core.kernel as kernel
-    original, seen = kernel.advance_block, {}
-    def probe(*a, **k):
-        out = original(*a, **k)
-        seen.setdefault("t", time.perf_counter())  # the cached kernel is loaded and has taken its first steps
-        return out
-    kernel.advance_block = probe
+    import hpsweep.core.native as native
+    seen = {}
+    def probe(advance):
+        def first_steps(*a, **k):
+            out = advance(*a, **k)
+            seen.setdefault("t", time.perf_counter())  # the kernel is loaded and has taken its first steps
+            return out
+        return first_steps
+    kernel.advance_block = probe(kernel.advance_block)  # numba's kernel, and the native cache's
+    load = native.load
+    def load_probed(precision):
+        kernels = load(precision)
+        if kernels is not None and not hasattr(kernels, "probed"):
+            kernels.advance_block, kernels.probed = probe(kernels.advance_block), True
+        return kernels
+    native.load = load_probed
     from hpsweep._entry import main
     try:
         main(["grid", sys.argv[1], "--out", sys.argv[2], "--force", "--workers", "1"])
     except SystemExit:
         pass
-    print(seen["t"] - t0)
+    print(seen["t"] - t0, "numba" in sys.modules)
 """)
 
 
@@ -179,9 +189,10 @@ def time_to_first_step(repeat: int = 5) -> dict:
             proc = subprocess.run([sys.executable, "-c", FIRST_STEP, str(sweep), f"{tmp}/out"], capture_output=True,
                                   text=True, cwd=ROOT, check=True)
             whole = time.perf_counter() - t
-            times.append((float(proc.stdout.strip().splitlines()[-1]), whole))
+            first, numba_imported = proc.stdout.strip().splitlines()[-1].split()
+            times.append((float(first), whole, numba_imported == "True"))
     best = min(times[1:])
-    return {"first_step_s": best[0], "process_s": best[1]}
+    return {"first_step_s": best[0], "process_s": best[1], "numba_imported": best[2]}
 
 
 def run_size_ladder(sizes, workers: int = 2) -> dict:
@@ -444,7 +455,8 @@ def print_table(res):
               f"alone on 2 processes {w['kernel_only']['ratio']:.2f}x ({w['kernel_only']['one_process_s']:.2f} s / "
               f"{w['kernel_only']['two_processes_s']:.2f} s)")
     s = res["start_up"]
-    print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s whole process")
+    print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s "
+          f"whole process ({'numba imported' if s.get('numba_imported') else 'kernels from the native cache, no numba'})")
     print("run-size ladder, whole process, 2 workers:",
           {k: f"{v['wall_s']:.2f} s ({v['traj_steps_per_s'] / 1e6:.1f} M/s)" for k, v in res["run_size_ladder"].items()})
     m = res["million"]
