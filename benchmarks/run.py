@@ -213,23 +213,28 @@ def run_size_ladder(sizes, workers: int = 2) -> dict:
     return out
 
 
-def grid_one_point(workers: int, seeds: int = 2048, duration: float = 60.0) -> dict:
-    """`hpsweep grid`, one point x ``seeds`` x ``duration``, whole process (issue 13's scaling case)."""
+def grid_one_point(seeds: int = 2048, duration: float = 60.0, rounds: int = 5) -> dict[int, dict]:
+    """`hpsweep grid`, one point x ``seeds`` x ``duration``, whole process, on 1 and on 2 workers (issue 13's scaling
+    case): the two alternate for ``rounds`` rounds and each keeps its best, so a disturbance of the shared VM
+    cannot set one side alone."""
+    best = {1: float("inf"), 2: float("inf")}
     with tempfile.TemporaryDirectory() as tmp:
         sweep = Path(tmp) / "one.toml"
         sweep.write_text(f'name = "one"\n[run]\nduration = {duration}\nwarmup = 1.0\nseeds = {seeds}\n')
-        cmd = [sys.executable, "-m", "hpsweep", "grid", str(sweep), "--workers", str(workers), "--force"]
+        cmd = [sys.executable, "-m", "hpsweep", "grid", str(sweep), "--force"]
         subprocess.run(cmd + ["--out", f"{tmp}/warm", "--seeds", "32"], check=True, capture_output=True, cwd=ROOT)
-        best = float("inf")
-        for _ in range(2):
-            t = time.perf_counter()
-            subprocess.run(cmd + ["--out", f"{tmp}/o"], check=True, capture_output=True, cwd=ROOT)
-            best = min(best, time.perf_counter() - t)
+        for _ in range(rounds):
+            for workers in (1, 2):
+                t = time.perf_counter()
+                subprocess.run(cmd + ["--workers", str(workers), "--out", f"{tmp}/o"], check=True, capture_output=True,
+                               cwd=ROOT)
+                best[workers] = min(best[workers], time.perf_counter() - t)
     steps = seeds * round(duration / DT)
-    return {"wall_s": best, "traj_steps_per_s": steps / best, "sim_s_per_wall_s": steps * DT / best, "workers": workers}
+    return {w: {"wall_s": t, "traj_steps_per_s": steps / t, "sim_s_per_wall_s": steps * DT / t, "workers": w}
+            for w, t in best.items()}
 
 
-def kernel_process_scaling(seeds: int = 2048, duration: float = 60.0, chunk: int = 32, repeats: int = 3) -> dict:
+def kernel_process_scaling(seeds: int = 2048, duration: float = 60.0, chunk: int = 32, repeats: int = 5) -> dict:
     """The kernel alone (no start-up, no parts) on 1 process against 2 forked ones: the most that 2 workers can
     give this machine. The chunks of :func:`grid_one_point`, alternated 1 / 2 processes, best of ``repeats``."""
     run = Run(dt=DT, duration=duration, warmup=1.0, seeds=seeds)
@@ -327,9 +332,8 @@ def main(argv=None):
             w, 128 if q else 2048, 30.0 if q else 120.0, sweeps=("damping",), warm=False, comfort=False)
 
     print("hpsweep grid, one point x 2048 seeds x 60 s, 1 and 2 workers, whole process ...", flush=True)
-    for w in (1, 2):
-        C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"] = grid_one_point(
-            w, 256 if q else 2048, 10.0 if q else 60.0)
+    for w, line in grid_one_point(256 if q else 2048, 10.0 if q else 60.0, 2 if q else 5).items():
+        C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"] = line
     print("the kernel alone on 1 and 2 processes (what 2 workers can give at most) ...", flush=True)
     scaling = kernel_process_scaling(256 if q else 2048, 10.0 if q else 60.0)
     whole = [C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"]["wall_s"]

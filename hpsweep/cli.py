@@ -175,9 +175,11 @@ def grid(
         target = out or Path("results") / sweep.name
         for w in sweep.warnings:
             _warn(w)
+        # The bar redraws 4 times a second on a terminal and not at all into a file or pipe (its final state is
+        # printed at the end): the parent shares the cores with the workers, and each redraw costs them.
         progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                             TextColumn("trajectories"), _RateColumn(), TimeRemainingColumn(), console=err_console,
-                            transient=False)
+                            transient=False, refresh_per_second=4, auto_refresh=err_console.is_terminal)
 
         def on_start(total, done):
             _check_interrupted()
