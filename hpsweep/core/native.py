@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import glob
 import hashlib
 import importlib.util
@@ -79,6 +80,7 @@ def _package_root() -> Path:
     return Path(__file__).resolve().parents[1]
 
 
+@functools.lru_cache(maxsize=None)
 def cache_key(precision: str) -> str:
     """A digest of everything the machine code depends on (sources, versions, CPU, options)."""
     import llvmlite
@@ -145,8 +147,8 @@ def _numba_helpers() -> dict[str, int]:
         return {}
     root = spec.submodule_search_locations[0]
     out = {}
-    for prefix, pattern in (("numba_", "_helperlib*.so"), ("NRT_", os.path.join("core", "runtime", "_nrt_python*.so"))):
-        name = "numba." + Path(pattern).name.split("*")[0] if prefix == "numba_" else "numba.core.runtime._nrt_python"
+    for prefix, name, pattern in (("numba_", "numba._helperlib", "_helperlib*.so"),
+                                  ("NRT_", "numba.core.runtime._nrt_python", os.path.join("core", "runtime", "_nrt_python*.so"))):
         module = sys.modules.get(name)
         if module is None:
             paths = glob.glob(os.path.join(root, pattern))
@@ -195,7 +197,8 @@ _loaded: dict[str, NativeKernels | None] = {}
 
 
 def load(precision: str) -> NativeKernels | None:
-    """The native kernels of ``precision`` from the cache, or None (no usable file: numba runs them)."""
+    """The native kernels of ``precision`` from the cache, or None (no usable file: numba runs them). Decided once
+    per process (each chunk asks), until :func:`save` writes the file."""
     if precision in _loaded:
         return _loaded[precision]
     kernels = None
@@ -204,8 +207,7 @@ def load(precision: str) -> NativeKernels | None:
             kernels = _load(cache_path(precision), precision)
         except (OSError, ValueError, KeyError, AttributeError, struct.error):  # no file, a bad one, a symbol not found
             kernels = None
-    if kernels is not None:
-        _loaded[precision] = kernels
+    _loaded[precision] = kernels
     return kernels
 
 
@@ -247,6 +249,7 @@ def save(precision: str) -> Path | None:
     from .native_build import build_object
 
     path = cache_path(precision)
+    _loaded.pop(precision, None)  # the next load() looks again
     if path.exists():
         return path
     symbols, obj = build_object(precision)
