@@ -55,6 +55,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import threading
 
 # HPSWEEP_NUMBA_CACHE=0 compiles afresh (needed for inspect_asm()/inspect_llvm()); it also bypasses the native cache.
 _FASTMATH = {"contract"} if os.environ.get("HPSWEEP_FMA", "1") == "1" else False
@@ -126,6 +127,7 @@ def forced_interleave():
 # --- numba, loaded on first use ----------------------------------------------------------------------------------
 HIDE_BLAS = False  # set by the command-line entry point: numba's BLAS probe is skipped (load_target_without_blas)
 _numba = None
+_LOADING = threading.RLock()
 KernelCompiler = None  # numba's standard pipeline under forced_interleave (made when numba is loaded)
 
 
@@ -160,19 +162,23 @@ def _configure_numba():
 
 
 def load_numba():
-    """numba, configured (:func:`_configure_numba`), with every stand-in of the package made real (once)."""
+    """numba, configured (:func:`_configure_numba`), with every stand-in of the package made real (once; threads
+    that ask at the same time, e.g. Dask's, wait for the first)."""
     global _numba
     if _numba is not None:
         return _numba
-    numba = _configure_numba()
-    if _numba is not None:  # importing numba ran _NumbaImportHook, which got here first
-        return _numba
-    if HIDE_BLAS:
-        load_target_without_blas()
-    _numba = numba
-    _register_lazy_typeof(numba)
-    _materialize()
-    return numba
+    with _LOADING:
+        if _numba is not None:
+            return _numba
+        numba = _configure_numba()
+        if _numba is not None:  # importing numba ran _NumbaImportHook, which got here first (same thread: re-entrant)
+            return _numba
+        if HIDE_BLAS:
+            load_target_without_blas()
+        _register_lazy_typeof(numba)
+        _materialize(numba)
+        _numba = numba  # last: another thread seeing it set finds every stand-in real
+    return _numba
 
 
 class _NumbaImportHook:
@@ -199,8 +205,8 @@ class _NumbaImportHook:
 
 
 def options() -> dict:
-    """The numba options of every jitted function of the package (loads numba)."""
-    load_numba()
+    """The numba options of every jitted function of the package (imports and configures numba)."""
+    _configure_numba()
     return dict(cache=_CACHE, nogil=True, error_model="numpy", fastmath=_FASTMATH, pipeline_class=KernelCompiler)
 
 
@@ -216,7 +222,10 @@ class Lazy:
     @property
     def real(self):
         if self._real is None:
-            load_numba()
+            numba = load_numba()
+            with _LOADING:
+                if self._real is None:  # made while numba was loading: after the sweep of _materialize
+                    self._real = self._make(numba)
         return self._real
 
     def __call__(self, *args, **kwargs):
@@ -266,11 +275,11 @@ def _swap(value):
     return value
 
 
-def _materialize() -> None:
+def _materialize(numba) -> None:
     """Make every stand-in's real object, then put the real ones where numba will look for them."""
     for lazy in _LAZY:
         if lazy._real is None:
-            lazy._real = lazy._make(_numba)
+            lazy._real = lazy._make(numba)
     for module in list(sys.modules.values()):
         namespace = getattr(module, "__dict__", None)
         if not isinstance(namespace, dict):

@@ -113,3 +113,26 @@ print(before, abs(mine(3.7) - math.log(3.7)) < 1e-15, type(log_positive).__name_
         out = subprocess.run([sys.executable, "-c", script, first], capture_output=True, text=True, timeout=600,
                              check=True)
         assert out.stdout.split() == [imported, "True", "CPUDispatcher"]
+
+
+def test_threads_that_load_numba_together_share_one_set_of_dispatchers():
+    # Dask's threads may call the first kernels at the same moment: numba loads once, every stand-in gets one real
+    # dispatcher, and the results are those of a single thread.
+    script = """
+import sys, threading
+from hpsweep.core import kernel
+from hpsweep.engine import run_batch
+from hpsweep.params import Model, Road, Run
+stand_in = [kernel.advance_block]  # in a list: module globals holding stand-ins are swapped for the real ones
+out, barrier = {}, threading.Barrier(4)
+def work(i):
+    barrier.wait()
+    out[i] = run_batch([(Model(), Road())], Run(dt=1e-3, duration=2.0, warmup=0.5, seeds=16), 0, 16)["ba_rms"].tobytes()
+threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+[t.start() for t in threads]
+[t.join() for t in threads]
+print(len(set(out.values())), len(out), stand_in[0].real is kernel.advance_block)
+"""
+    out = subprocess.run([sys.executable, "-c", script], env={**os.environ, "HPSWEEP_NATIVE": "0"}, capture_output=True,
+                         text=True, timeout=600, check=True)
+    assert out.stdout.split() == ["1", "4", "True"]
