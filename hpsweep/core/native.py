@@ -217,7 +217,7 @@ def _load(path: Path, precision: str) -> NativeKernels | None:
     header = json.loads(data[8:8 + n])
     obj = data[8 + n:]
     if (header.get("format") != FORMAT or header.get("precision") != precision or header.get("size") != len(obj)
-            or set(header.get("entries", {})) != set(ENTRIES[precision])):
+            or header.get("key") != cache_key(precision) or set(header.get("entries", {})) != set(ENTRIES[precision])):
         return None
     import llvmlite.binding as llvm
 
@@ -225,7 +225,9 @@ def _load(path: Path, precision: str) -> NativeKernels | None:
     llvm.initialize_native_asmprinter()
     helpers = _numba_helpers()
     process = ctypes.CDLL(None)
-    for symbol in header["undefined"]:
+    # Every external symbol, read from the object itself: MCJIT silently applies no relocation at all when one is
+    # missing, and each call would then jump to address 0.
+    for symbol in undefined_symbols(obj):
         address = helpers.get(symbol)
         if address is None:
             address = ctypes.cast(getattr(process, symbol), ctypes.c_void_p).value  # AttributeError: not found
