@@ -136,3 +136,16 @@ print(len(set(out.values())), len(out), stand_in[0].real is kernel.advance_block
     out = subprocess.run([sys.executable, "-c", script], env={**os.environ, "HPSWEEP_NATIVE": "0"}, capture_output=True,
                          text=True, timeout=600, check=True)
     assert out.stdout.split() == ["1", "4", "True"]
+
+
+def test_a_cache_folder_that_cannot_be_written_leaves_numba_running_the_kernels(tmp_path):
+    # A read-only install (here: the cache folder under a plain file) cannot hold the native cache: the run still
+    # succeeds, quietly, with numba's kernels.
+    (tmp_path / "file").write_text("")
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('name = "ro"\n[run]\nduration = 2.0\nwarmup = 0.5\nseeds = 16\n')
+    out = subprocess.run([sys.executable, "-m", "hpsweep", "grid", str(sweep), "--out", str(tmp_path / "o")],
+                         env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "file" / "cache")}, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr
+    assert len(list((tmp_path / "o").glob("part-*.parquet"))) == 1
