@@ -213,43 +213,18 @@ def run_size_ladder(sizes, workers: int = 2) -> dict:
     return out
 
 
-def grid_one_point(seeds: int = 2048, duration: float = 60.0, rounds: int = 5) -> dict[int, dict]:
-    """`hpsweep grid`, one point x ``seeds`` x ``duration``, whole process, on 1 and on 2 workers (issue 13's scaling
-    case): the two alternate for ``rounds`` rounds and each keeps its best, so a disturbance of the shared VM
-    cannot set one side alone."""
-    best = {1: float("inf"), 2: float("inf")}
-    with tempfile.TemporaryDirectory() as tmp:
-        sweep = Path(tmp) / "one.toml"
-        sweep.write_text(f'name = "one"\n[run]\nduration = {duration}\nwarmup = 1.0\nseeds = {seeds}\n')
-        cmd = [sys.executable, "-m", "hpsweep", "grid", str(sweep), "--force"]
-        subprocess.run(cmd + ["--out", f"{tmp}/warm", "--seeds", "32"], check=True, capture_output=True, cwd=ROOT)
-        for _ in range(rounds):
-            for workers in (1, 2):
-                t = time.perf_counter()
-                subprocess.run(cmd + ["--workers", str(workers), "--out", f"{tmp}/o"], check=True, capture_output=True,
-                               cwd=ROOT)
-                best[workers] = min(best[workers], time.perf_counter() - t)
-    steps = seeds * round(duration / DT)
-    return {w: {"wall_s": t, "traj_steps_per_s": steps / t, "sim_s_per_wall_s": steps * DT / t, "workers": w}
-            for w, t in best.items()}
-
-
-def kernel_process_scaling(seeds: int = 2048, duration: float = 60.0, chunk: int = 32, repeats: int = 5) -> dict:
-    """The kernel alone (no start-up, no parts) on 1 process against 2 forked ones: the most that 2 workers can
-    give this machine. The chunks of :func:`grid_one_point`, alternated 1 / 2 processes, best of ``repeats``."""
+def two_workers(seeds: int = 2048, duration: float = 60.0, rounds: int = 5, chunk: int = 32) -> tuple[dict, dict]:
+    """Issue 13's scaling case, one point x ``seeds`` x ``duration``: ``hpsweep grid`` whole process on 1 and on 2
+    workers, and the kernel alone (the same chunks, no start-up, no parts) on 1 process and on 2 forked ones, the
+    most 2 workers can give this machine. Each round runs all four, so the two ratios see the same moments of the
+    shared VM; each measurement keeps its best over ``rounds``. Returns (grid lines by workers, kernel scaling)."""
     run = Run(dt=DT, duration=duration, warmup=1.0, seeds=seeds)
 
     def chunks(first, stop):
         for s in range(first, stop, chunk):
             run_batch([(MODEL, ROAD)], run, s, min(s + chunk, stop))
 
-    chunks(0, 1)  # warm-up (the kernel is loaded before forking, as the CLI does)
-    one = two = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        chunks(0, seeds)
-        one = min(one, time.perf_counter() - t)
-        t = time.perf_counter()
+    def kernel_on_two():
         half = seeds // 2 // chunk * chunk
         pid = os.fork()
         if pid == 0:
@@ -259,8 +234,31 @@ def kernel_process_scaling(seeds: int = 2048, duration: float = 60.0, chunk: int
                 os._exit(0)
         chunks(0, half)
         os.waitpid(pid, 0)
-        two = min(two, time.perf_counter() - t)
-    return {"one_process_s": one, "two_processes_s": two, "ratio": one / two}
+
+    best = dict.fromkeys(("grid 1", "grid 2", "kernel 1", "kernel 2"), float("inf"))
+    chunks(0, 1)  # warm-up (the kernel is loaded before forking, as the CLI does)
+    with tempfile.TemporaryDirectory() as tmp:
+        sweep = Path(tmp) / "one.toml"
+        sweep.write_text(f'name = "one"\n[run]\nduration = {duration}\nwarmup = 1.0\nseeds = {seeds}\n')
+        cmd = [sys.executable, "-m", "hpsweep", "grid", str(sweep), "--force"]
+        subprocess.run(cmd + ["--out", f"{tmp}/warm", "--seeds", "32"], check=True, capture_output=True, cwd=ROOT)
+        steps = {
+            "kernel 1": lambda: chunks(0, seeds),
+            "kernel 2": kernel_on_two,
+            **{f"grid {w}": (lambda w=w: subprocess.run(cmd + ["--workers", str(w), "--out", f"{tmp}/o"], check=True,
+                                                         capture_output=True, cwd=ROOT)) for w in (1, 2)},
+        }
+        for _ in range(rounds):
+            for name, step in steps.items():
+                t = time.perf_counter()
+                step()
+                best[name] = min(best[name], time.perf_counter() - t)
+    n = seeds * round(duration / DT)
+    grid = {w: {"wall_s": best[f"grid {w}"], "traj_steps_per_s": n / best[f"grid {w}"],
+                "sim_s_per_wall_s": n * DT / best[f"grid {w}"], "workers": w} for w in (1, 2)}
+    scaling = {"one_process_s": best["kernel 1"], "two_processes_s": best["kernel 2"],
+               "ratio": best["kernel 1"] / best["kernel 2"]}
+    return grid, scaling
 
 
 def main(argv=None):
@@ -331,14 +329,12 @@ def main(argv=None):
         C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, Table 2 x 2048 seeds, no comfort, end to end)"] = grid_end_to_end(
             w, 128 if q else 2048, 30.0 if q else 120.0, sweeps=("damping",), warm=False, comfort=False)
 
-    print("hpsweep grid, one point x 2048 seeds x 60 s, 1 and 2 workers, whole process ...", flush=True)
-    for w, line in grid_one_point(256 if q else 2048, 10.0 if q else 60.0, 2 if q else 5).items():
+    print("one point x 2048 seeds x 60 s: hpsweep grid on 1 and 2 workers, and the kernel alone on 1 and 2 processes ...",
+          flush=True)
+    grid, scaling = two_workers(256 if q else 2048, 10.0 if q else 60.0, 2 if q else 5)
+    for w, line in grid.items():
         C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"] = line
-    print("the kernel alone on 1 and 2 processes (what 2 workers can give at most) ...", flush=True)
-    scaling = kernel_process_scaling(256 if q else 2048, 10.0 if q else 60.0)
-    whole = [C[f"hpsweep grid ({w} worker{'s' if w > 1 else ''}, 1 point x 2048 seeds x 60 s, whole process)"]["wall_s"]
-             for w in (1, 2)]
-    res["two_workers"] = {"kernel_only": scaling, "whole_process_ratio": whole[0] / whole[1]}
+    res["two_workers"] = {"kernel_only": scaling, "whole_process_ratio": grid[1]["wall_s"] / grid[2]["wall_s"]}
     print("start-up: time to the first kernel step, and a ladder of run sizes ...", flush=True)
     res["start_up"] = time_to_first_step(2 if q else 5)
     res["run_size_ladder"] = run_size_ladder([(16, 10.0), (128, 30.0)] if q else
