@@ -254,7 +254,10 @@ def save(precision: str) -> Path | None:
     _loaded.pop(precision, None)  # the next load() looks again
     if path.exists():
         return path
-    symbols, obj = build_object(precision)
+    try:
+        symbols, obj = build_object(precision)
+    except Exception:  # noqa: BLE001 - numba internals moved (native_build says which): numba keeps running the kernels
+        return None
     try:
         write_bundle(path, precision, symbols, obj)
     except OSError:  # a read-only install: numba keeps running the kernels

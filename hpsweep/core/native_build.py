@@ -4,6 +4,11 @@ Each entry becomes a numba ``cfunc`` taking pointers and sizes; its body rebuild
 with ``carray`` and calls the jitted kernel, whose compiled module is linked in. The cfunc
 modules are linked into one LLVM module (the kernels they share, merged) and emitted as an
 object with numba's own target machine: the code numba would run itself.
+
+This uses three numba internals (``CFunc._library``, a library's ``_final_module``, its
+codegen's ``_tm``); :func:`hpsweep.core.native.save` treats any failure here as "no native
+cache" (numba keeps running the kernels), and ``tests/test_native.py`` fails if the cache is
+not written.
 """
 
 from __future__ import annotations
@@ -17,7 +22,9 @@ _KERNELS = {"advance_block": kernel, "advance_block_f32": kernel, "fill_normals"
 
 
 def _cfunc(name: str, kinds):
-    numba = _numba.load_numba()
+    """A numba cfunc of pointers, sizes and scalars (``kinds``) whose body calls the jitted ``name`` on ``carray``
+    views: generated source, since a cfunc needs a Python function of fixed arity."""
+    _numba.load_numba()
     from numba import carray, cfunc, types
 
     scalar = {"i64": types.int64, "f64": types.float64, "bool": types.boolean}
