@@ -14,7 +14,7 @@ import numpy as np
 from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine.RESULTS_VERSION)
 from .core import kernel, native
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
-from .core.noise import FIRST_STEP_NORMAL, fill_normals, stream_keys, trajectory_normals
+from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
 from .metrics import QUARTER_CAR_METRICS, metric_columns, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_time_step
 from .physics.road import road_update_coefficients
@@ -59,10 +59,9 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         from .vehicle import run_vehicle_batch
 
         return run_vehicle_batch(points, run, first_seed, stop_seed)
-    # The kernels from the native cache where it has them (no numba import), else numba's: the same machine code.
-    compiled = native.load(run.precision)
-    fill = compiled.fill_normals if compiled else fill_normals
-    road_series = compiled.deterministic_road_series if compiled else kernel.deterministic_road_series
+    # The kernels from the native cache where it has them (no numba import), else numba's (the kernel module's
+    # functions of the same names): the same machine code.
+    kernels = native.load(run.precision) or kernel
     params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff) for m, r in points])
     tables = pack_tables(params, points, run)
     n_points, n_seeds = len(points), stop_seed - first_seed
@@ -74,7 +73,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     keys = kernel.group_keys(keys)
     z0 = np.empty((n_groups, 4 * kernel.LANES))
     for g in range(n_groups):
-        fill(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
+        kernels.fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
     work = kernel.new_work(n_points, n_groups)
     zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
     work[:, :, kernel.W_ZR, :] = zr0
@@ -87,7 +86,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         if road.deterministic_input:
             for g in range(n_groups):
                 for l in range(kernel.LANES):
-                    road_series(tables, params[p], offsets[g, l], run.dt, det0)
+                    kernels.deterministic_road_series(tables, params[p], offsets[g, l], run.dt, det0)
                     work[p, g, kernel.W_DET, l] = det0[0]
     # Start at the static equilibrium over the initial road height (SPEC §1.5): z_s = z_u = z_r(0).
     work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
@@ -96,10 +95,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
     dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
     single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
-    if compiled:
-        advance = compiled.advance_block_f32 if single else compiled.advance_block
-    else:
-        advance = kernel.advance_block_f32 if single else kernel.advance_block
+    advance = kernels.advance_block_f32 if single else kernels.advance_block
     for step in range(0, run.n_steps, block_steps):
         steps = min(block_steps, run.n_steps - step)
         advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,

@@ -129,9 +129,10 @@ def undefined_symbols(elf: bytes) -> list[str]:
 
 
 def write_bundle(path: Path, precision: str, symbols: dict[str, str], obj: bytes) -> None:
-    """The object and what it holds (entry -> symbol, its undefined symbols), written atomically."""
+    """The object and what it holds (entry -> symbol), written atomically; the loader reads its undefined symbols
+    from the object itself."""
     header = json.dumps({"format": FORMAT, "precision": precision, "key": path.stem.rsplit("-", 1)[-1],
-                         "entries": symbols, "undefined": undefined_symbols(obj), "size": len(obj)}).encode()
+                         "entries": symbols, "size": len(obj)}).encode()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(struct.pack("<Q", len(header)) + header + obj)
