@@ -44,6 +44,12 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) 
     )
 
 
+def kernel_bundle(model: Model | PitchPlane, run: Run) -> str:
+    """The native cache's bundle (:mod:`hpsweep.core.native`) whose kernels a run of ``model`` calls: the pitch-plane
+    vehicle's, or the quarter car's in ``run.precision``."""
+    return "pitch_plane" if isinstance(model, PitchPlane) else run.precision
+
+
 def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first_seed: int, stop_seed: int,
               block_steps: int = BLOCK_STEPS) -> dict[str, np.ndarray]:
     """Simulate seeds ``first_seed .. stop_seed-1`` at every point; arrays shaped ``[P, S]``.

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .engine import run_batch
+from .engine import kernel_bundle, run_batch
 from .metrics import CRITERIA
 from .params import Model, Road, Run
 from .stats import mean_ci, pooled_rms
@@ -156,8 +156,8 @@ def limit_speeds(configurations, criterion: Criterion, low: float, high: float,
         return [_run_configuration(j) for j in jobs]
     from .sweep.executors import stop_pool, warm_up, worker_pool
 
-    for precision in sorted({run.precision for _, _, run in configurations}):
-        warm_up(precision)
+    for bundle in sorted({kernel_bundle(m, run) for m, _, run in configurations}):
+        warm_up(bundle)
     pool = worker_pool(workers)
     try:
         if len(jobs) >= workers:

@@ -12,23 +12,30 @@ from hpsweep.core import native
 pytestmark = pytest.mark.skipif(not native.enabled(), reason="the native cache is Linux/ELF only (or turned off)")
 
 # Paper and physical struts, a measured profile with an obstacle (the deterministic road entry), comfort filters on,
-# both precisions: a hash of every returned array.
+# both precisions, and the pitch-plane vehicle (its own bundle) on the same roads: a hash of every returned array.
 SCRIPT = """
 import hashlib, sys
 from pathlib import Path
 from hpsweep.engine import run_batch
-from hpsweep.params import Model, Road, Run
+from hpsweep.params import Model, PitchPlane, Road, Run
 profile = Path(sys.argv[1])
 points = [(Model(charge_pressure=3e6), Road(iso_class="E")), (Model(strut="physical"), Road()),
           (Model(strut="physical"), Road(profile=str(profile), obstacle="step", obstacle_height=0.1))]
+vehicles = [(PitchPlane(), Road(iso_class="E")),
+            (PitchPlane(axle_positions=(1.2, -1.2), axle=(("strut", ("physical", "paper")),)),
+             Road(profile=str(profile), obstacle="step", obstacle_height=0.1))]
 digest = hashlib.sha256()
 for precision in ("float64", "float32"):
     run = Run(dt=1e-3, duration=6.0, warmup=1.0, seeds=40, comfort=True, precision=precision)
     result = run_batch(points, run, 3, 43)
     for name in sorted(result):
         digest.update(name.encode() + result[name].tobytes())
+for vehicle in vehicles:
+    result = run_batch([vehicle], Run(dt=1e-3, duration=4.0, warmup=1.0, seeds=20, comfort=True), 3, 23)
+    for name in sorted(result):
+        digest.update(name.encode() + result[name].tobytes())
 from hpsweep.core import native
-print(digest.hexdigest(), native.load("float64") is not None, "numba" in sys.modules)
+print(digest.hexdigest(), all(native.load(b) is not None for b in native.ENTRIES), "numba" in sys.modules)
 """
 
 
@@ -53,9 +60,9 @@ def run_script(profile, **env):
 def test_native_kernels_are_numbas_bit_for_bit_and_need_no_numba(profile):
     from hpsweep.sweep.executors import warm_up
 
-    for precision in ("float64", "float32"):
-        warm_up(precision)  # builds the native cache where it is missing
-    assert native.cache_path("float64").exists() and native.cache_path("float32").exists()
+    for bundle in native.ENTRIES:
+        warm_up(bundle)  # builds the native cache where it is missing
+    assert all(native.cache_path(bundle).exists() for bundle in native.ENTRIES)
     jitted = run_script(profile, HPSWEEP_NATIVE="0")
     loaded = run_script(profile)
     assert jitted[1:] == (False, True)  # numba ran the kernels
@@ -64,7 +71,7 @@ def test_native_kernels_are_numbas_bit_for_bit_and_need_no_numba(profile):
 
 
 def test_a_damaged_or_foreign_cache_file_is_never_used(tmp_path, profile):
-    # A truncated file, garbage, or the header of another precision: load() says None and numba runs the kernels.
+    # A truncated file, garbage, or the header of another bundle: load() says None and numba runs the kernels.
     env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     reference = run_script(profile, HPSWEEP_NATIVE="0", **env)[0]
     subprocess.run([sys.executable, "-c", "from hpsweep.sweep.executors import warm_up; warm_up()"],
@@ -149,3 +156,42 @@ def test_a_cache_folder_that_cannot_be_written_leaves_numba_running_the_kernels(
                          text=True, timeout=600)
     assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr
     assert len(list((tmp_path / "o").glob("part-*.parquet"))) == 1
+
+
+WORKERS_PROBE = """
+import os, sys
+from hpsweep.sweep import executors
+from hpsweep._entry import main
+compute = executors.compute_chunk_result
+def probed(task):  # runs in the forked workers: did this process import numba?
+    with open(sys.argv[1], "a") as f:
+        f.write(f"{os.getpid()} {'numba' in sys.modules}\\n")
+    return compute(task)
+probed.__module__, probed.__qualname__ = compute.__module__, compute.__qualname__  # pickled by name
+executors.compute_chunk_result = probed
+try:
+    main(sys.argv[2:])
+except SystemExit as e:
+    assert not e.code, e.code
+print("numba" in sys.modules)
+"""
+
+
+@pytest.mark.parametrize("model", ["", 'vehicle = "pitch_plane"\nstrut = "physical"\n'], ids=["quarter_car", "pitch_plane"])
+def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
+    # Issue 13: 2 workers never pay the import or the compilation twice. Once the native cache holds a sweep's kernels
+    # (the first run writes them), neither the parent nor any worker imports numba, for the quarter car and for the
+    # vehicle (its own bundle).
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'name = "w"\n[model]\n{model}[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 128\n'
+                     '[grid]\n"road.speed" = [5.0, 10.0]\n')
+    seen = tmp_path / "seen.txt"
+    for attempt in ("writes the cache", "from the cache"):
+        seen.write_text("")
+        out = subprocess.run([sys.executable, "-c", WORKERS_PROBE, str(seen), "grid", str(sweep), "--out",
+                              str(tmp_path / "o"), "--workers", "2", "--force"],
+                             capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr
+    workers = dict(line.split() for line in seen.read_text().splitlines())  # pid -> numba imported (chunks: 8)
+    assert workers and set(workers.values()) == {"False"}, workers
+    assert out.stdout.split()[-1] == "False"

@@ -36,7 +36,8 @@ import numpy as np
 
 from .. import _numba
 
-# An entry's arguments: arrays ("f64[1]": float64, 1-D; "f64[2]"; "u64[1]"; "f32[1]") passed as a pointer and their
+# A bundle (one cache file) per kind of run: the quarter car in "float64" or "float32", or the "pitch_plane" vehicle;
+# each holds the entries its runs call. An entry's arguments: arrays ("f64[1]": float64, 1-D; "f64[2]"; "u64[1]"; "f32[1]") passed as a pointer and their
 # shape, scalars ("i64", "f64", "bool") as they are. The kernel's jitted signature is the same list of types.
 ENTRIES = {
     "float64": {
@@ -45,13 +46,20 @@ ENTRIES = {
         "fill_normals": ("u64[1]", "i64", "f64[1]"),
         "deterministic_road_series": ("f64[1]", "f64[1]", "f64", "f64", "f64[1]"),
     },
+    "pitch_plane": {  # the bounce-and-pitch vehicle (float64 only)
+        "advance_pitch_block": ("f64[1]", "f64[1]", "f64[2]", "u64[1]", "i64", "i64", "i64", "f64", "i64", "f64[1]",
+                                "f64[1]", "bool", "f64[1]"),
+        "fill_normals": ("u64[1]", "i64", "f64[1]"),
+        "add_front_road_history": ("f64[1]", "f64[1]", "f64[1]", "f64[1]", "f64", "i64", "i64"),
+        "start_strut_forces": ("f64[1]", "f64[1]", "f64[1]"),
+    },
 }
 ENTRIES["float32"] = {**ENTRIES["float64"], "advance_block_f32": (*ENTRIES["float64"]["advance_block"], "f32[1]")}
 del ENTRIES["float32"]["advance_block"]
 
 _DTYPES = {"f64": np.float64, "f32": np.float32, "u64": np.uint64}
 _SCALARS = {"i64": ctypes.c_int64, "f64": ctypes.c_double, "bool": ctypes.c_bool}
-FORMAT = 1
+FORMAT = 2
 
 
 def enabled() -> bool:
@@ -81,7 +89,7 @@ def _package_root() -> Path:
 
 
 @functools.lru_cache(maxsize=None)
-def cache_key(precision: str) -> str:
+def cache_key(bundle: str) -> str:
     """A digest of everything the machine code depends on (sources, versions, CPU, options)."""
     import llvmlite
     import llvmlite.binding as llvm
@@ -92,7 +100,7 @@ def cache_key(precision: str) -> str:
     spec = importlib.util.find_spec("numba")  # its version file, read (importlib.metadata takes 10 ms)
     numba_version = Path(spec.origin).with_name("_version.py").read_bytes() if spec and spec.origin else b"none"
     h.update(numba_version + b"\0")
-    for part in (precision, llvmlite.__version__, llvm.get_host_cpu_name(), _numba.CPU_FEATURES,
+    for part in (bundle, llvmlite.__version__, llvm.get_host_cpu_name(), _numba.CPU_FEATURES,
                  str(_numba.INTERLEAVE), str(_numba._FASTMATH), sys.version, str(FORMAT)):
         h.update(part.encode() + b"\0")
     return h.hexdigest()[:24]
@@ -103,8 +111,8 @@ def cache_dir() -> Path:
     return Path(given) / "hpsweep-native" if given else _package_root() / "core" / "__pycache__"
 
 
-def cache_path(precision: str) -> Path:
-    return cache_dir() / f"hpsweep-native-{precision}-{cache_key(precision)}.bin"
+def cache_path(bundle: str) -> Path:
+    return cache_dir() / f"hpsweep-native-{bundle}-{cache_key(bundle)}.bin"
 
 
 # --- the object file ----------------------------------------------------------------------------------------------
@@ -128,10 +136,10 @@ def undefined_symbols(elf: bytes) -> list[str]:
     return sorted(set(names))
 
 
-def write_bundle(path: Path, precision: str, symbols: dict[str, str], obj: bytes) -> None:
+def write_bundle(path: Path, bundle: str, symbols: dict[str, str], obj: bytes) -> None:
     """The object and what it holds (entry -> symbol), written atomically; the loader reads its undefined symbols
     from the object itself."""
-    header = json.dumps({"format": FORMAT, "precision": precision, "key": path.stem.rsplit("-", 1)[-1],
+    header = json.dumps({"format": FORMAT, "bundle": bundle, "key": path.stem.rsplit("-", 1)[-1],
                          "entries": symbols, "size": len(obj)}).encode()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -163,12 +171,12 @@ def _numba_helpers() -> dict[str, int]:
 
 
 class NativeKernels:
-    """The entries of one precision, callable with numpy arrays (checked: dtype, dimensions, C order)."""
+    """The entries of one bundle, callable with numpy arrays (checked: dtype, dimensions, C order)."""
 
-    def __init__(self, engine, addresses: dict[str, int], precision: str):
+    def __init__(self, engine, addresses: dict[str, int], bundle: str):
         self._engine = engine  # keeps the machine code mapped
-        self.precision = precision
-        for name, kinds in ENTRIES[precision].items():
+        self.bundle = bundle
+        for name, kinds in ENTRIES[bundle].items():
             function = ctypes.CFUNCTYPE(None, *c_argtypes(kinds))(addresses[name])
             setattr(self, name, _caller(name, kinds, function))
 
@@ -197,28 +205,28 @@ def _caller(name: str, kinds, function):
 _loaded: dict[str, NativeKernels | None] = {}
 
 
-def load(precision: str) -> NativeKernels | None:
-    """The native kernels of ``precision`` from the cache, or None (no usable file: numba runs them). Decided once
+def load(bundle: str) -> NativeKernels | None:
+    """The native kernels of ``bundle`` from the cache, or None (no usable file: numba runs them). Decided once
     per process (each chunk asks), until :func:`save` writes the file."""
-    if precision in _loaded:
-        return _loaded[precision]
+    if bundle in _loaded:
+        return _loaded[bundle]
     kernels = None
-    if enabled() and precision in ENTRIES:
+    if enabled() and bundle in ENTRIES:
         try:
-            kernels = _load(cache_path(precision), precision)
+            kernels = _load(cache_path(bundle), bundle)
         except (OSError, ValueError, KeyError, AttributeError, struct.error):  # no file, a bad one, a symbol not found
             kernels = None
-    _loaded[precision] = kernels
+    _loaded[bundle] = kernels
     return kernels
 
 
-def _load(path: Path, precision: str) -> NativeKernels | None:
+def _load(path: Path, bundle: str) -> NativeKernels | None:
     data = path.read_bytes()
     (n,) = struct.unpack_from("<Q", data, 0)
     header = json.loads(data[8:8 + n])
     obj = data[8 + n:]
-    if (header.get("format") != FORMAT or header.get("precision") != precision or header.get("size") != len(obj)
-            or header.get("key") != cache_key(precision) or set(header.get("entries", {})) != set(ENTRIES[precision])):
+    if (header.get("format") != FORMAT or header.get("bundle") != bundle or header.get("size") != len(obj)
+            or header.get("key") != cache_key(bundle) or set(header.get("entries", {})) != set(ENTRIES[bundle])):
         return None
     import llvmlite.binding as llvm
 
@@ -241,29 +249,29 @@ def _load(path: Path, precision: str) -> NativeKernels | None:
     addresses = {name: engine.get_function_address(symbol) for name, symbol in header["entries"].items()}
     if not all(addresses.values()):
         return None
-    return NativeKernels(engine, addresses, precision)
+    return NativeKernels(engine, addresses, bundle)
 
 
-def save(precision: str) -> Path | None:
-    """Compile the native entries of ``precision`` (numba, from its cache where it can) into the cache; the path,
+def save(bundle: str) -> Path | None:
+    """Compile the native entries of ``bundle`` (numba, from its cache where it can) into the cache; the path,
     or None where the cache is off or its folder cannot be written."""
-    if not enabled() or precision not in ENTRIES:
+    if not enabled() or bundle not in ENTRIES:
         return None
     from .native_build import build_object
 
-    path = cache_path(precision)
-    _loaded.pop(precision, None)  # the next load() looks again
+    path = cache_path(bundle)
+    _loaded.pop(bundle, None)  # the next load() looks again
     if path.exists():
         return path
     try:
-        symbols, obj = build_object(precision)
+        symbols, obj = build_object(bundle)
     except Exception:  # noqa: BLE001 - numba internals moved (native_build says which): numba keeps running the kernels
         return None
     try:
-        write_bundle(path, precision, symbols, obj)
+        write_bundle(path, bundle, symbols, obj)
     except OSError:  # a read-only install: numba keeps running the kernels
         return None
-    for old in path.parent.glob(f"hpsweep-native-{precision}-*.bin"):  # bundles of earlier sources: never used again
+    for old in path.parent.glob(f"hpsweep-native-{bundle}-*.bin"):  # bundles of earlier sources: never used again
         if old != path:
             with contextlib.suppress(OSError):
                 old.unlink()

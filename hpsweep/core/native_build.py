@@ -14,11 +14,12 @@ not written.
 from __future__ import annotations
 
 from .. import _numba
-from . import kernel, noise
+from . import kernel, noise, pitch_kernel
 from .native import ENTRIES, parse_kind
 
 _KERNELS = {"advance_block": kernel, "advance_block_f32": kernel, "fill_normals": noise,
-            "deterministic_road_series": kernel}
+            "deterministic_road_series": kernel, "advance_pitch_block": pitch_kernel,
+            "add_front_road_history": pitch_kernel, "start_strut_forces": pitch_kernel}
 
 
 def _cfunc(name: str, kinds):
@@ -48,9 +49,9 @@ def _cfunc(name: str, kinds):
     return cfunc(types.void(*c_types), **options)(namespace[f"entry_{name}"])
 
 
-def build_object(precision: str) -> tuple[dict[str, str], bytes]:
-    """``(entry -> symbol, object code)`` of every entry of ``precision``."""
-    functions = {name: _cfunc(name, kinds) for name, kinds in ENTRIES[precision].items()}
+def build_object(bundle: str) -> tuple[dict[str, str], bytes]:
+    """``(entry -> symbol, object code)`` of every entry of ``bundle``."""
+    functions = {name: _cfunc(name, kinds) for name, kinds in ENTRIES[bundle].items()}
     libraries = [f._library for f in functions.values()]
     module = libraries[0]._final_module.clone()
     for library in libraries[1:]:

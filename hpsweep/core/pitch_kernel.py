@@ -143,6 +143,18 @@ def add_front_road_history(ring, tables, prm, offsets, dt, n_pre, n_hist):
             ring[slot + l] = ring[slot + l] + det[l]
 
 
+@jit
+def start_strut_forces(prm, deflection, out):
+    """The FSAL strut forces at rest: ``out[a * LANES + l]`` = spring minus damper part of
+    :func:`hpsweep.physics.strut.strut_forces` at ``deflection[a * LANES + l]`` [m] and zero velocity, with axle
+    ``a``'s coefficients from ``prm``, for the ``deflection.size // LANES`` axles given."""
+    for a in range(deflection.size // LANES):
+        sp = _sp(prm, a)
+        for l in range(LANES):
+            spring, damper, _ = strut_forces(deflection[a * LANES + l], 0.0, sp)
+            out[a * LANES + l] = spring - damper
+
+
 @jit(inline="always")
 def _slots(position, n_hist):
     """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""

@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..engine import batch_columns, run_batch
-from ..params import Model, Road, Run
+from ..engine import batch_columns, kernel_bundle, run_batch
+from ..params import Model, PitchPlane, Road, Run
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -79,16 +79,21 @@ def _import_tables() -> None:
     import pyarrow.parquet  # noqa: F401
 
 
-def warm_up(precision: str = "float64") -> None:
-    """Load the kernels of ``precision`` once, before worker processes fork: from the native cache if it has them
-    (numba is then never imported), else compiled or loaded from numba's cache and written to the native cache."""
+def warm_up(bundle: str = "float64") -> None:
+    """Load the kernels of ``bundle`` (:func:`hpsweep.engine.kernel_bundle`) once, before worker processes fork: from
+    the native cache if it has them (numba is then never imported), else compiled or loaded from numba's cache and
+    written to the native cache."""
     from ..core import native
 
-    if native.load(precision) is not None:
+    if native.load(bundle) is not None:
         return
-    run_batch([(Model(), Road())], Run(dt=1e-3, duration=0.002, warmup=0.001, seeds=1, precision=precision), 0, 1)
-    if native.save(precision) is not None:
-        native.load(precision)
+    if bundle == "pitch_plane":
+        point, precision = (PitchPlane(), Road()), "float64"
+    else:
+        point, precision = (Model(), Road()), bundle
+    run_batch([point], Run(dt=1e-3, duration=0.002, warmup=0.001, seeds=1, precision=precision), 0, 1)
+    if native.save(bundle) is not None:
+        native.load(bundle)
 
 
 def default_workers() -> int:
@@ -145,7 +150,7 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
     first = next(tasks, None)
     if first is None:  # a complete results folder: nothing to compile
         return
-    warm_up(first.run.precision)  # the kernel is loaded once, before forking: workers never load or compile it again
+    warm_up(kernel_bundle(first.models[0], first.run))  # the kernels are loaded once, before forking: workers never load or compile it again
     if workers <= 1:
         for task in itertools.chain([first], tasks):
             chunk_id, result = compute_chunk_result(task)
