@@ -161,12 +161,16 @@ FIRST_STEP = textwrap.dedent("""
             seen.setdefault("t", time.perf_counter())  # the kernel is loaded and has taken its first steps
             return out
         return first_steps
-    kernel.advance_block = probe(kernel.advance_block)  # numba's kernel, and the native cache's
+    import hpsweep.core.pitch_kernel as pitch_kernel
+    kernel.advance_block = probe(kernel.advance_block)  # numba's kernels, and the native cache's
+    pitch_kernel.advance_pitch_block = probe(pitch_kernel.advance_pitch_block)
     load = native.load
-    def load_probed(precision):
-        kernels = load(precision)
+    def load_probed(bundle):
+        kernels = load(bundle)
         if kernels is not None and not hasattr(kernels, "probed"):
-            kernels.advance_block, kernels.probed = probe(kernels.advance_block), True
+            name = "advance_pitch_block" if bundle == "pitch_plane" else "advance_block"
+            setattr(kernels, name, probe(getattr(kernels, name)))
+            kernels.probed = True
         return kernels
     native.load = load_probed
     from hpsweep._entry import main
@@ -178,21 +182,38 @@ FIRST_STEP = textwrap.dedent("""
 """)
 
 
+TINY_SWEEPS = {
+    "quarter car": "",
+    "pitch plane": '[model]\nvehicle = "pitch_plane"\n',
+}
+
+
 def time_to_first_step(repeat: int = 5) -> dict:
-    """Seconds from interpreter start-up done to the first kernel step of `hpsweep grid` (warm cache), best of N."""
+    """Seconds from interpreter start-up done to the first kernel step of `hpsweep grid` (warm cache), best of N, and
+    the whole process of that tiny run: for the quarter car (top level) and the pitch-plane vehicle (``vehicle``)."""
+    out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        sweep = Path(tmp) / "tiny.toml"
-        sweep.write_text('name = "tiny"\n[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 16\n')
-        times = []
-        for _ in range(repeat + 1):  # the first fills the caches
-            t = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-c", FIRST_STEP, str(sweep), f"{tmp}/out"], capture_output=True,
-                                  text=True, cwd=ROOT, check=True)
-            whole = time.perf_counter() - t
-            first, numba_imported = proc.stdout.strip().splitlines()[-1].split()
-            times.append((float(first), whole, numba_imported == "True"))
-    best = min(times[1:])
-    return {"first_step_s": best[0], "process_s": best[1], "numba_imported": best[2]}
+        for kind, model in TINY_SWEEPS.items():
+            sweep = Path(tmp) / "tiny.toml"
+            sweep.write_text(f'name = "tiny"\n{model}[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 16\n')
+            # Fill the caches with a plain run: the probe's wrapped kernels cannot be built into the native cache.
+            subprocess.run([sys.executable, "-m", "hpsweep", "grid", str(sweep), "--out", f"{tmp}/out", "--force"],
+                           capture_output=True, cwd=ROOT, check=True)
+            times = []
+            for _ in range(repeat):
+                t = time.perf_counter()
+                proc = subprocess.run([sys.executable, "-c", FIRST_STEP, str(sweep), f"{tmp}/out"], capture_output=True,
+                                      text=True, cwd=ROOT, check=True)
+                whole = time.perf_counter() - t
+                first, numba_imported = proc.stdout.strip().splitlines()[-1].split()
+                times.append((float(first), whole, numba_imported == "True"))
+            best = min(times)
+            result = {"first_step_s": best[0], "process_s": best[1], "numba_imported": best[2]}
+            if kind == "quarter car":
+                out.update(result)
+            else:
+                out["vehicle"] = result
+    return out
 
 
 def run_size_ladder(sizes, workers: int = 2) -> dict:
@@ -457,6 +478,10 @@ def print_table(res):
     s = res["start_up"]
     print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s "
           f"whole process ({'numba imported' if s.get('numba_imported') else 'kernels from the native cache, no numba'})")
+    if "vehicle" in s:
+        v = s["vehicle"]
+        print(f"start-up, pitch-plane vehicle: first kernel step {v['first_step_s']:.2f} s, tiny run {v['process_s']:.2f} s "
+              f"({'numba imported' if v['numba_imported'] else 'no numba'})")
     print("run-size ladder, whole process, 2 workers:",
           {k: f"{v['wall_s']:.2f} s ({v['traj_steps_per_s'] / 1e6:.1f} M/s)" for k, v in res["run_size_ladder"].items()})
     m = res["million"]

@@ -205,7 +205,7 @@ def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
     ``theta`` [rad, nose up], the driver-seat acceleration ``a_seat`` [m/s²] and per axle the road
     under the wheel ``z_r_a1`` (random and deterministic, as the kernel reads it), the wheel ``z_u_a1``,
     the strut deflection ``x_a1 = z_u - (z + x_1 theta)`` [m] and the strut force on the body
-    ``strut_force_a1`` [N] (minus its static value), … (a1 = front), from t = dt on. About 10 µs per step.
+    ``strut_force_a1`` [N] (minus its static value), … (a1 = front), from t = dt on. 10-25 µs per step (a kernel call each).
     """
     import pandas as pd
 

@@ -195,3 +195,30 @@ def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
     workers = dict(line.split() for line in seen.read_text().splitlines())  # pid -> numba imported (chunks: 8)
     assert workers and set(workers.values()) == {"False"}, workers
     assert out.stdout.split()[-1] == "False"
+
+
+def test_native_callers_refuse_arrays_the_kernel_cannot_take():
+    # The ctypes caller passes raw pointers: a wrong dtype or rank, a strided view or a read-only array would be
+    # read or written wrongly, so each is a TypeError before the call; an empty array is fine.
+    import numpy as np
+
+    from hpsweep.sweep.executors import warm_up
+
+    warm_up("float64")
+    kernels = native.load("float64")
+    assert kernels is not None
+    from hpsweep.core import noise
+
+    keys = noise.stream_keys(7, 0, 16).reshape(-1).copy()
+    out, expected = np.zeros(4 * 16), np.zeros(4 * 16)
+    kernels.fill_normals(keys, 0, out)  # the good call: numba's result, bit for bit
+    noise.fill_normals(keys, 0, expected)
+    assert np.isfinite(out).all() and out.tobytes() == expected.tobytes()
+    kernels.fill_normals(keys, 0, np.zeros(0))
+    read_only = np.zeros(4 * 16)
+    read_only.flags.writeable = False
+    for bad in (np.zeros(4 * 16, dtype=np.float32), np.zeros((4, 16)), np.zeros(8 * 16)[::2], read_only, [0.0] * 64):
+        with pytest.raises(TypeError, match="fill_normals"):
+            kernels.fill_normals(keys, 0, bad)
+    with pytest.raises(TypeError, match="3 arguments"):
+        kernels.fill_normals(keys, 0)

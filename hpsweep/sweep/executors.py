@@ -150,7 +150,7 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
     first = next(tasks, None)
     if first is None:  # a complete results folder: nothing to compile
         return
-    warm_up(kernel_bundle(first.models[0], first.run))  # the kernels are loaded once, before forking: workers never load or compile it again
+    warm_up(kernel_bundle(first.models[0], first.run))  # loaded once, before forking: workers never load or compile them
     if workers <= 1:
         for task in itertools.chain([first], tasks):
             chunk_id, result = compute_chunk_result(task)
