@@ -1,10 +1,10 @@
-"""The native cache: the quarter-car kernels as machine code, run without importing numba.
+"""The native cache: the grid kernels (quarter car, pitch-plane vehicle) as machine code, run without numba.
 
 Importing numba and loading its CPU target takes 0.3 s, most of a short run's start-up and
 the serial part that keeps 2 workers from a 2x speed-up (issue 13). So after a run has
 compiled (or loaded from numba's cache) the kernels a grid run calls, :func:`save` wraps each
-in a numba ``cfunc`` of plain pointers and sizes (:data:`ENTRIES`), links them into one
-module and writes its object code, for this CPU, to the native cache. A later process loads
+in a numba ``cfunc`` of plain pointers and sizes (:data:`ENTRIES`, one bundle per kind of run),
+links them into one module and writes its object code, for this CPU, to the native cache. A later process loads
 that object with llvmlite's MCJIT alone (:func:`load`, 0.03 s) and calls the kernels through
 ctypes: the same machine code numba produced from the same LLVM module, so the results are
 bit-identical to the jitted path (the golden test runs both).
@@ -37,8 +37,9 @@ import numpy as np
 from .. import _numba
 
 # A bundle (one cache file) per kind of run: the quarter car in "float64" or "float32", or the "pitch_plane" vehicle;
-# each holds the entries its runs call. An entry's arguments: arrays ("f64[1]": float64, 1-D; "f64[2]"; "u64[1]"; "f32[1]") passed as a pointer and their
-# shape, scalars ("i64", "f64", "bool") as they are. The kernel's jitted signature is the same list of types.
+# each holds the entries its runs call. An entry's arguments: arrays ("f64[1]": float64, 1-D; "f64[2]"; "u64[1]";
+# "f32[1]") passed as a pointer and their shape, scalars ("i64", "f64", "bool") as they are. The kernel's jitted
+# signature is the same list of types.
 ENTRIES = {
     "float64": {
         "advance_block": ("f64[1]", "f64[2]", "u64[1]", "i64", "i64", "i64", "f64", "f64[1]", "f64[1]", "bool",
