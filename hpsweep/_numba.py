@@ -86,8 +86,39 @@ def _choose_cpu_features() -> tuple[str, int]:
     return features, 128
 
 
-CPU_FEATURES, VECTOR_WIDTH = _choose_cpu_features()
-"""Target features the kernels are compiled for, and their SIMD width in bits (512, 256 or 128)."""
+_cpu_choice = None
+
+
+def __getattr__(name: str):
+    """``CPU_FEATURES`` (the target features the kernels are compiled for) and ``VECTOR_WIDTH`` (their SIMD width
+    in bits: 512, 256 or 128), decided on first use: reading the host's features imports llvmlite.binding (40 ms),
+    which a run from the native cache does not need."""
+    global _cpu_choice
+    if name in ("CPU_FEATURES", "VECTOR_WIDTH"):
+        if _cpu_choice is None:
+            _cpu_choice = _choose_cpu_features()
+        return _cpu_choice[0] if name == "CPU_FEATURES" else _cpu_choice[1]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def cpu_fingerprint() -> str:
+    """What :data:`CPU_FEATURES` is decided from, without llvmlite: the overriding environment variables and the
+    processor's identity and flags (``/proc/cpuinfo``; elsewhere LLVM's view, through llvmlite). Equal fingerprints
+    mean the same features, so the native cache can key on it."""
+    env = "|".join(f"{k}={os.environ.get(k, '')}" for k in ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES",
+                                                           "HPSWEEP_VECTOR_WIDTH"))
+    try:
+        with open("/proc/cpuinfo") as f:
+            first = f.read().split("\n\n", 1)[0]
+    except OSError:
+        first = ""
+    keep = ("vendor_id", "cpu family", "model", "model name", "flags")
+    lines = [line for line in first.splitlines() if line.split(":", 1)[0].strip() in keep]
+    if len(lines) < len(keep):  # not Linux's format: ask LLVM
+        import llvmlite.binding as llvm
+
+        lines = [llvm.get_host_cpu_name(), _host_features()]
+    return env + "\n" + "\n".join(lines)
 
 
 def _interleave_count() -> int:
@@ -142,7 +173,7 @@ def _configure_numba():
     from numba.core.compiler import Compiler
 
     if numba.config.CPU_FEATURES is None:  # read lazily when the CPU target is first used
-        numba.config.CPU_FEATURES = CPU_FEATURES
+        numba.config.CPU_FEATURES = __getattr__("CPU_FEATURES")
 
     class _KernelCompiler(Compiler):
         """Numba's standard pipeline, run with this package's LLVM options (:func:`forced_interleave`): the LLVM

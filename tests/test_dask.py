@@ -48,7 +48,9 @@ def test_a_killed_worker_does_not_lose_the_sweep(tmp_path):
     from dask.distributed import Client, LocalCluster
 
     path = tmp_path / "s.toml"
-    path.write_text(SWEEP.replace("duration = 4.0", "duration = 20.0"))
+    # Chunks of ~0.4 s each (120 s, 4 points x 32 seeds), so the kill lands while one is computed: with the native
+    # cache a worker starts in milliseconds, and a shorter sweep could end between two polls.
+    path.write_text(SWEEP.replace("duration = 4.0", "duration = 120.0"))
     sweep = load_sweep(path)
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
     client = Client(cluster)
@@ -61,11 +63,11 @@ def test_a_killed_worker_does_not_lose_the_sweep(tmp_path):
             deadline = time.time() + 60
             while time.time() < deadline:
                 if any(client.processing().values()):
-                    time.sleep(0.3)
+                    time.sleep(0.05)
                     os.kill(pids[0], signal.SIGKILL)
                     killed.append(pids[0])
                     return
-                time.sleep(0.05)
+                time.sleep(0.005)
 
         threading.Thread(target=kill_one_worker_when_busy, daemon=True).start()
         result = run_sweep(sweep, tmp_path / "out", workers=2, executor="dask", scheduler=cluster.scheduler_address)

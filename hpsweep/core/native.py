@@ -5,13 +5,13 @@ the serial part that keeps 2 workers from a 2x speed-up (issue 13). So after a r
 compiled (or loaded from numba's cache) the kernels a grid run calls, :func:`save` wraps each
 in a numba ``cfunc`` of plain pointers and sizes (:data:`ENTRIES`, one bundle per kind of run),
 links them into one module and writes its object code, for this CPU, to the native cache. A later process loads
-that object with llvmlite's MCJIT alone (:func:`load`, 0.03 s) and calls the kernels through
-ctypes: the same machine code numba produced from the same LLVM module, so the results are
-bit-identical to the jitted path (the golden test runs both).
+that object with :mod:`hpsweep.core.elf` (:func:`load`, 10 ms; neither numba nor llvmlite is imported) and
+calls the kernels through ctypes: the same machine code numba produced from the same LLVM module, so the
+results are bit-identical to the jitted path (the golden test runs both).
 
 The cache is keyed on everything that changes the code: the source of every hpsweep module,
-the numba and llvmlite versions, the CPU and target features, and this package's compile
-options (interleave, FMA). A file that does not match is never used. ``HPSWEEP_NATIVE=0``
+the numba and llvmlite versions, the CPU (:func:`hpsweep._numba.cpu_fingerprint`: what the target features
+are decided from), and this package's compile options (interleave, FMA). A file that does not match is never used. ``HPSWEEP_NATIVE=0``
 (or ``HPSWEEP_NUMBA_CACHE=0``) turns the native cache off; it is Linux/ELF only (elsewhere
 numba runs the kernels as before). External symbols of the object (numba's helpers, used only
 on error paths, the C library, the Python C API) are resolved explicitly; one that cannot be
@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _numba
+from . import elf
 
 # A bundle (one cache file) per kind of run: the quarter car in "float64" or "float32", or the "pitch_plane" vehicle;
 # each holds the entries its runs call. An entry's arguments: arrays ("f64[1]": float64, 1-D; "f64[2]"; "u64[1]";
@@ -89,20 +90,22 @@ def _package_root() -> Path:
     return Path(__file__).resolve().parents[1]
 
 
+def _version_file(package: str) -> bytes:
+    """A package's ``_version.py``, read (importing numba or llvmlite.binding, or importlib.metadata, costs time)."""
+    spec = importlib.util.find_spec(package)
+    return Path(spec.origin).with_name("_version.py").read_bytes() if spec and spec.origin else b"none"
+
+
 @functools.lru_cache(maxsize=None)
 def cache_key(bundle: str) -> str:
     """A digest of everything the machine code depends on (sources, versions, CPU, options)."""
-    import llvmlite
-    import llvmlite.binding as llvm
-
     h = hashlib.sha256()
     for path in sorted(_package_root().rglob("*.py")):
         h.update(str(path.relative_to(_package_root())).encode() + b"\0" + path.read_bytes() + b"\0")
-    spec = importlib.util.find_spec("numba")  # its version file, read (importlib.metadata takes 10 ms)
-    numba_version = Path(spec.origin).with_name("_version.py").read_bytes() if spec and spec.origin else b"none"
-    h.update(numba_version + b"\0")
-    for part in (bundle, llvmlite.__version__, llvm.get_host_cpu_name(), _numba.CPU_FEATURES,
-                 str(_numba.INTERLEAVE), str(_numba._FASTMATH), sys.version, str(FORMAT)):
+    for package in ("numba", "llvmlite"):
+        h.update(_version_file(package) + b"\0")
+    for part in (bundle, _numba.cpu_fingerprint(), str(_numba.INTERLEAVE), str(_numba._FASTMATH), sys.version,
+                 str(FORMAT)):
         h.update(part.encode() + b"\0")
     return h.hexdigest()[:24]
 
@@ -117,24 +120,7 @@ def cache_path(bundle: str) -> Path:
 
 
 # --- the object file ----------------------------------------------------------------------------------------------
-def undefined_symbols(elf: bytes) -> list[str]:
-    """Names of the undefined symbols of an ELF64 little-endian relocatable object (``nm -u``)."""
-    if elf[:4] != b"\x7fELF" or elf[4] != 2 or elf[5] != 1:
-        raise ValueError("not an ELF64 little-endian object")
-    shoff, = struct.unpack_from("<Q", elf, 0x28)
-    shentsize, shnum = struct.unpack_from("<HH", elf, 0x3A)
-    sections = [struct.unpack_from("<IIQQQQIIQQ", elf, shoff + i * shentsize) for i in range(shnum)]
-    names = []
-    for _, sh_type, _, _, offset, size, link, _, _, entsize in sections:
-        if sh_type != 2:  # SHT_SYMTAB
-            continue
-        strtab = sections[link]
-        for k in range(size // entsize):
-            st_name, _, _, st_shndx, _, _ = struct.unpack_from("<IBBHQQ", elf, offset + k * entsize)
-            if st_shndx == 0 and st_name:
-                start = strtab[4] + st_name
-                names.append(elf[start:elf.index(b"\0", start)].decode())
-    return sorted(set(names))
+undefined_symbols = elf.undefined_symbols
 
 
 def write_bundle(path: Path, bundle: str, symbols: dict[str, str], obj: bytes) -> None:
@@ -174,8 +160,8 @@ def _numba_helpers() -> dict[str, int]:
 class NativeKernels:
     """The entries of one bundle, callable with numpy arrays (checked: dtype, dimensions, C order)."""
 
-    def __init__(self, engine, addresses: dict[str, int], bundle: str):
-        self._engine = engine  # keeps the machine code mapped
+    def __init__(self, loaded: elf.LoadedObject, addresses: dict[str, int], bundle: str):
+        self._loaded = loaded  # keeps the machine code mapped
         self.bundle = bundle
         for name, kinds in ENTRIES[bundle].items():
             function = ctypes.CFUNCTYPE(None, *c_argtypes(kinds))(addresses[name])
@@ -228,7 +214,7 @@ def load(bundle: str) -> NativeKernels | None:
     if enabled() and bundle in ENTRIES:
         try:
             kernels = _load(cache_path(bundle), bundle)
-        except (OSError, ValueError, KeyError, AttributeError, struct.error):  # no file, a bad one, a symbol not found
+        except (OSError, ValueError, KeyError, struct.error):  # no file, a bad one (elf.ObjectError), a symbol not found
             kernels = None
     _loaded[bundle] = kernels
     return kernels
@@ -242,28 +228,23 @@ def _load(path: Path, bundle: str) -> NativeKernels | None:
     if (header.get("format") != FORMAT or header.get("bundle") != bundle or header.get("size") != len(obj)
             or header.get("key") != cache_key(bundle) or set(header.get("entries", {})) != set(ENTRIES[bundle])):
         return None
-    import llvmlite.binding as llvm
-
-    llvm.initialize_native_target()
-    llvm.initialize_native_asmprinter()
     helpers = _numba_helpers()
     process = ctypes.CDLL(None)
-    # Every external symbol, read from the object itself: MCJIT silently applies no relocation at all when one is
-    # missing, and each call would then jump to address 0.
-    for symbol in undefined_symbols(obj):
+
+    def resolve(symbol: str) -> int:  # numba's C helpers, else the C library and the Python C API of this process
         address = helpers.get(symbol)
         if address is None:
-            address = ctypes.cast(getattr(process, symbol), ctypes.c_void_p).value  # AttributeError: not found
-        llvm.add_symbol(symbol, address)
-    machine = llvm.Target.from_default_triple().create_target_machine(
-        cpu=llvm.get_host_cpu_name(), features=_numba.CPU_FEATURES, opt=3, jit=True)
-    engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), machine)
-    engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
-    engine.finalize_object()
-    addresses = {name: engine.get_function_address(symbol) for name, symbol in header["entries"].items()}
+            try:
+                address = ctypes.cast(getattr(process, symbol), ctypes.c_void_p).value
+            except AttributeError:
+                raise KeyError(symbol) from None
+        return address
+
+    loaded = elf.load_object(obj, resolve)
+    addresses = {name: loaded.addresses.get(symbol) for name, symbol in header["entries"].items()}
     if not all(addresses.values()):
         return None
-    return NativeKernels(engine, addresses, bundle)
+    return NativeKernels(loaded, addresses, bundle)
 
 
 def save(bundle: str) -> Path | None:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from llvmlite import ir
 
 from .._numba import intrinsic, jit
 
@@ -54,6 +53,8 @@ def float_bits(typingctx, x):
         return None
 
     def codegen(context, builder, signature, args):
+        from llvmlite import ir
+
         return builder.bitcast(args[0], ir.IntType(64))
 
     return types.int64(types.float64), codegen
@@ -68,6 +69,8 @@ def bits_float(typingctx, i):
         return None
 
     def codegen(context, builder, signature, args):
+        from llvmlite import ir
+
         return builder.bitcast(args[0], ir.DoubleType())
 
     return types.float64(types.int64), codegen
@@ -145,7 +148,8 @@ def pow_1_75(x):
 
 # --- float32 --------------------------------------------------------------------------------------------------
 def _float32_intrinsic(build, doc: str):
-    """A float32 -> float32 intrinsic; ``build(builder, x, i32)`` emits its body on the LLVM value ``x``."""
+    """A float32 -> float32 intrinsic; ``build(builder, x, ir, i32)`` emits its body on the LLVM value ``x``
+    (``ir``: llvmlite.ir, imported only when numba compiles)."""
 
     def typer(typingctx, x):
         from numba.core import types
@@ -154,7 +158,9 @@ def _float32_intrinsic(build, doc: str):
             return None
 
         def codegen(context, builder, signature, args):
-            return build(builder, args[0], ir.IntType(32))
+            from llvmlite import ir
+
+            return build(builder, args[0], ir, ir.IntType(32))
 
         return types.float32(types.float32), codegen
 
@@ -163,15 +169,15 @@ def _float32_intrinsic(build, doc: str):
 
 
 exponent_f32 = _float32_intrinsic(
-    lambda b, x, i32: b.sitofp(b.sub(b.lshr(b.bitcast(x, i32), ir.Constant(i32, 23)), ir.Constant(i32, 127)),
+    lambda b, x, ir, i32: b.sitofp(b.sub(b.lshr(b.bitcast(x, i32), ir.Constant(i32, 23)), ir.Constant(i32, 127)),
                                ir.FloatType()),
     "The unbiased exponent ``e`` of a positive normal float32 ``x = w 2**e``, as a float32.")
 mantissa_f32 = _float32_intrinsic(
-    lambda b, x, i32: b.bitcast(b.or_(b.and_(b.bitcast(x, i32), ir.Constant(i32, 0x007FFFFF)),
+    lambda b, x, ir, i32: b.bitcast(b.or_(b.and_(b.bitcast(x, i32), ir.Constant(i32, 0x007FFFFF)),
                                       ir.Constant(i32, 0x3F800000)), ir.FloatType()),
     "The significand ``w`` in [1, 2) of a positive normal float32 ``x = w 2**e``.")
 pow2_f32 = _float32_intrinsic(
-    lambda b, k, i32: b.bitcast(b.shl(b.add(b.fptosi(k, i32), ir.Constant(i32, 127)), ir.Constant(i32, 23)),
+    lambda b, k, ir, i32: b.bitcast(b.shl(b.add(b.fptosi(k, i32), ir.Constant(i32, 127)), ir.Constant(i32, 23)),
                                 ir.FloatType()),
     "``2**k`` for an integral float32 ``k`` in [-126, 127].")
 
