@@ -22,6 +22,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 
 from hpsweep import Model, Road, Run
 from hpsweep.engine import run_batch
@@ -256,7 +257,7 @@ def two_workers(seeds: int = 2048, duration: float = 60.0, rounds: int = 5, chun
         chunks(0, half)
         os.waitpid(pid, 0)
 
-    best = dict.fromkeys(("grid 1", "grid 2", "kernel 1", "kernel 2"), float("inf"))
+    times = {name: [] for name in ("grid 1", "grid 2", "kernel 1", "kernel 2")}
     chunks(0, 1)  # warm-up (the kernel is loaded before forking, as the CLI does)
     with tempfile.TemporaryDirectory() as tmp:
         sweep = Path(tmp) / "one.toml"
@@ -273,12 +274,17 @@ def two_workers(seeds: int = 2048, duration: float = 60.0, rounds: int = 5, chun
             for name, step in steps.items():
                 t = time.perf_counter()
                 step()
-                best[name] = min(best[name], time.perf_counter() - t)
+                times[name].append(time.perf_counter() - t)
+    best = {name: min(v) for name, v in times.items()}
     n = seeds * round(duration / DT)
     grid = {w: {"wall_s": best[f"grid {w}"], "traj_steps_per_s": n / best[f"grid {w}"],
                 "sim_s_per_wall_s": n * DT / best[f"grid {w}"], "workers": w} for w in (1, 2)}
+    # Each round's own ratios too: a slow phase of the VM that hits one measurement of a round shows there, and
+    # their median does not follow it.
+    per_round = {kind: [a / b for a, b in zip(times[f"{kind} 1"], times[f"{kind} 2"])] for kind in ("grid", "kernel")}
     scaling = {"one_process_s": best["kernel 1"], "two_processes_s": best["kernel 2"],
-               "ratio": best["kernel 1"] / best["kernel 2"]}
+               "ratio": best["kernel 1"] / best["kernel 2"], "per_round_ratios": per_round,
+               "median_round_ratio": {k: float(np.median(v)) for k, v in per_round.items()}, "times_s": times}
     return grid, scaling
 
 
@@ -475,6 +481,12 @@ def print_table(res):
         print(f"2 workers against 1, one point x 2048 x 60 s: whole process {w['whole_process_ratio']:.2f}x; the kernel "
               f"alone on 2 processes {w['kernel_only']['ratio']:.2f}x ({w['kernel_only']['one_process_s']:.2f} s / "
               f"{w['kernel_only']['two_processes_s']:.2f} s)")
+        if "per_round_ratios" in w["kernel_only"]:
+            rounds = w["kernel_only"]["per_round_ratios"]
+            median = w["kernel_only"]["median_round_ratio"]
+            print("  per round (1 worker / 2 workers in the same round): whole process "
+                  f"{', '.join(f'{r:.2f}' for r in rounds['grid'])} (median {median['grid']:.2f}x); kernel alone "
+                  f"{', '.join(f'{r:.2f}' for r in rounds['kernel'])} (median {median['kernel']:.2f}x)")
     s = res["start_up"]
     print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s "
           f"whole process ({'numba imported' if s.get('numba_imported') else 'kernels from the native cache, no numba'})")
