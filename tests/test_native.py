@@ -163,10 +163,12 @@ import os, sys
 from hpsweep.sweep import executors
 from hpsweep._entry import main
 compute = executors.compute_chunk_result
-def probed(task):  # runs in the forked workers: did this process import numba?
+def probed(task):  # runs in the forked workers: did this process import numba, or anything the parent had not?
+    before = set(sys.modules)
+    result = compute(task)
     with open(sys.argv[1], "a") as f:
-        f.write(f"{os.getpid()} {'numba' in sys.modules}\\n")
-    return compute(task)
+        f.write(f"{os.getpid()} {'numba' in sys.modules} {','.join(sorted(set(sys.modules) - before)) or '-'}\\n")
+    return result
 probed.__module__, probed.__qualname__ = compute.__module__, compute.__qualname__  # pickled by name
 executors.compute_chunk_result = probed
 try:
@@ -181,7 +183,7 @@ print("numba" in sys.modules)
 def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
     # Issue 13: 2 workers never pay the import or the compilation twice. Once the native cache holds a sweep's kernels
     # (the first run writes them), neither the parent nor any worker imports numba, for the quarter car and for the
-    # vehicle (its own bundle).
+    # vehicle (its own bundle), and a worker's chunks import nothing: the parent's warm-up did, before the fork.
     sweep = tmp_path / "s.toml"
     sweep.write_text(f'name = "w"\n[model]\n{model}[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 128\n'
                      '[grid]\n"road.speed" = [5.0, 10.0]\n')
@@ -192,8 +194,9 @@ def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
                               str(tmp_path / "o"), "--workers", "2", "--force"],
                              capture_output=True, text=True, timeout=600)
         assert out.returncode == 0, out.stderr
-    workers = dict(line.split() for line in seen.read_text().splitlines())  # pid -> numba imported (chunks: 8)
-    assert workers and set(workers.values()) == {"False"}, workers
+    chunks = [line.split() for line in seen.read_text().splitlines()]  # pid, numba imported, modules imported
+    assert chunks and {numba for _, numba, _ in chunks} == {"False"}, chunks
+    assert {imported for _, _, imported in chunks} == {"-"}, chunks
     assert out.stdout.split()[-1] == "False"
 
 

@@ -82,17 +82,17 @@ def _import_tables() -> None:
 def warm_up(bundle: str = "float64") -> None:
     """Load the kernels of ``bundle`` (:func:`hpsweep.engine.kernel_bundle`) once, before worker processes fork: from
     the native cache if it has them (numba is then never imported), else compiled or loaded from numba's cache and
-    written to the native cache."""
+    written to the native cache. A tiny run goes through them either way, so what a chunk imports on its first call
+    (numpy.random for the seeds' keys, the vehicle's module) is imported here, once, not in every worker."""
     from ..core import native
 
-    if native.load(bundle) is not None:
-        return
+    cached = native.load(bundle) is not None
     if bundle == "pitch_plane":
         point, precision = (PitchPlane(), Road()), "float64"
     else:
         point, precision = (Model(), Road()), bundle
     run_batch([point], Run(dt=1e-3, duration=0.002, warmup=0.001, seeds=1, precision=precision), 0, 1)
-    if native.save(bundle) is not None:
+    if not cached and native.save(bundle) is not None:
         native.load(bundle)
 
 
