@@ -170,15 +170,15 @@ def _float32_intrinsic(build, doc: str):
 
 exponent_f32 = _float32_intrinsic(
     lambda b, x, ir, i32: b.sitofp(b.sub(b.lshr(b.bitcast(x, i32), ir.Constant(i32, 23)), ir.Constant(i32, 127)),
-                               ir.FloatType()),
+                                   ir.FloatType()),
     "The unbiased exponent ``e`` of a positive normal float32 ``x = w 2**e``, as a float32.")
 mantissa_f32 = _float32_intrinsic(
     lambda b, x, ir, i32: b.bitcast(b.or_(b.and_(b.bitcast(x, i32), ir.Constant(i32, 0x007FFFFF)),
-                                      ir.Constant(i32, 0x3F800000)), ir.FloatType()),
+                                          ir.Constant(i32, 0x3F800000)), ir.FloatType()),
     "The significand ``w`` in [1, 2) of a positive normal float32 ``x = w 2**e``.")
 pow2_f32 = _float32_intrinsic(
     lambda b, k, ir, i32: b.bitcast(b.shl(b.add(b.fptosi(k, i32), ir.Constant(i32, 127)), ir.Constant(i32, 23)),
-                                ir.FloatType()),
+                                    ir.FloatType()),
     "``2**k`` for an integral float32 ``k`` in [-126, 127].")
 
 _F32 = np.float32
