@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 
+from .core import native
 from .core import pitch_kernel as pk
 from .core.filters import comfort_filters
 from .core.kernel import STATUS_NAMES, group_keys
-from .core import native
 from .core.noise import LANES, stream_keys
 from .metrics import METRICS, metric_columns, reduce_accumulators
 from .params import ParameterError, PitchPlane, Road, Run, check_time_step, default_axle_loads  # noqa: F401 (re-exported)
@@ -145,8 +145,8 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     accel = np.empty(block * LANES)
     for step in range(0, run.n_steps, block):
         steps = min(block, run.n_steps - step)
-        kernels.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals,
-                               accel, run.comfort, tables)
+        kernels.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist,
+                                    normals, accel, run.comfort, tables)
         if record is not None:
             record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0], hist[0, 0])
     rows = work.transpose(2, 0, 1, 3).reshape(pk.N_PITCH_WORK, n_groups * LANES)[:, :n_seeds]
@@ -205,7 +205,8 @@ def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
     ``theta`` [rad, nose up], the driver-seat acceleration ``a_seat`` [m/s²] and per axle the road
     under the wheel ``z_r_a1`` (random and deterministic, as the kernel reads it), the wheel ``z_u_a1``,
     the strut deflection ``x_a1 = z_u - (z + x_1 theta)`` [m] and the strut force on the body
-    ``strut_force_a1`` [N] (minus its static value), … (a1 = front), from t = dt on. 10-25 µs per step (a kernel call each).
+    ``strut_force_a1`` [N] (minus its static value), … (a1 = front), from t = dt on. 10-25 µs per step (a kernel
+    call each).
     """
     import pandas as pd
 

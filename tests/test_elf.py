@@ -52,13 +52,16 @@ def emit(code_model: str = "large") -> bytes:
 
 
 def libm(name: str) -> int:
+    """The address of a C math library function (KeyError for anything else: an unknown symbol)."""
+    if name != "cos":
+        raise KeyError(name)
     return ctypes.cast(getattr(ctypes.CDLL(ctypes.util.find_library("m")), name), ctypes.c_void_p).value
 
 
 def test_a_loaded_object_runs_with_its_constants_calls_and_common_data():
     obj = emit()
     assert elf.undefined_symbols(obj) == ["cos"]
-    loaded = elf.load_object(obj, lambda name: libm(name) if name == "cos" else (_ for _ in ()).throw(KeyError(name)))
+    loaded = elf.load_object(obj, libm)
     probe = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_int64, ctypes.c_double)(loaded.addresses["probe"])
     for calls, (i, x) in enumerate([(2, 0.5), (0, -1.25), (3, 3.0)], start=1):
         # the table entry plus cos(x), times the call count (the COMMON counter starts at 0), times 2 (scale)
