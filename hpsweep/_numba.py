@@ -102,11 +102,13 @@ def __getattr__(name: str):
 
 
 def cpu_fingerprint() -> str:
-    """What :data:`CPU_FEATURES` is decided from, without llvmlite: the overriding environment variables and the
-    processor's identity and flags (``/proc/cpuinfo``; elsewhere LLVM's view, through llvmlite). Equal fingerprints
-    mean the same features, so the native cache can key on it."""
-    env = "|".join(f"{k}={os.environ.get(k, '')}" for k in ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES",
-                                                           "HPSWEEP_VECTOR_WIDTH"))
+    """What :data:`CPU_FEATURES` and numba's code generation are decided from, without llvmlite: the environment
+    (``HPSWEEP_VECTOR_WIDTH`` and every ``NUMBA_*`` setting but the cache folder: ``NUMBA_CPU_NAME``,
+    ``NUMBA_CPU_FEATURES``, ``NUMBA_OPT``, ...) and the processor's identity and flags (``/proc/cpuinfo``; elsewhere
+    LLVM's view, through llvmlite). Equal fingerprints mean the same features, so the native cache can key on it."""
+    settings = sorted((k, v) for k, v in os.environ.items()
+                      if (k.startswith("NUMBA_") and k != "NUMBA_CACHE_DIR") or k == "HPSWEEP_VECTOR_WIDTH")
+    env = "|".join(f"{k}={v}" for k, v in settings)
     try:
         with open("/proc/cpuinfo") as f:
             first = f.read().split("\n\n", 1)[0]
