@@ -165,7 +165,9 @@ class NativeKernels:
         self.bundle = bundle
         for name, kinds in ENTRIES[bundle].items():
             function = ctypes.CFUNCTYPE(None, *c_argtypes(kinds))(addresses[name])
-            setattr(self, name, _caller(name, kinds, function))
+            caller = _caller(name, kinds, function)
+            caller.machine_code = loaded  # a caller kept beyond this object keeps the code mapped
+            setattr(self, name, caller)
 
 
 def _address(value: np.ndarray) -> int:
