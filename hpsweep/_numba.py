@@ -53,6 +53,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
 import threading
@@ -68,8 +69,9 @@ def _host_features() -> str:
     return llvm.get_host_cpu_features().flatten()
 
 
+@functools.lru_cache(maxsize=1)
 def _choose_cpu_features() -> tuple[str, int]:
-    """The target features the kernels compile for, and the SIMD width in bits (decided once, before numba loads)."""
+    """The target features the kernels compile for, and the SIMD width in bits (decided once, on first use)."""
     wanted = os.environ.get("HPSWEEP_VECTOR_WIDTH", "auto").strip().lower()
     if wanted not in ("auto", "512", "256"):
         raise ValueError(f"HPSWEEP_VECTOR_WIDTH = {wanted!r}: must be auto, 512 or 256")
@@ -86,18 +88,12 @@ def _choose_cpu_features() -> tuple[str, int]:
     return features, 128
 
 
-_cpu_choice = None
-
-
 def __getattr__(name: str):
     """``CPU_FEATURES`` (the target features the kernels are compiled for) and ``VECTOR_WIDTH`` (their SIMD width
     in bits: 512, 256 or 128), decided on first use: reading the host's features imports llvmlite.binding (40 ms),
     which a run from the native cache does not need."""
-    global _cpu_choice
     if name in ("CPU_FEATURES", "VECTOR_WIDTH"):
-        if _cpu_choice is None:
-            _cpu_choice = _choose_cpu_features()
-        return _cpu_choice[0] if name == "CPU_FEATURES" else _cpu_choice[1]
+        return _choose_cpu_features()[0 if name == "CPU_FEATURES" else 1]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

@@ -91,12 +91,13 @@ def test_undefined_symbols_are_what_nm_lists(tmp_path):
     nm = shutil.which("nm")
     if nm is None:
         pytest.skip("binutils' nm is not installed")
+    from hpsweep.core import elf
     from hpsweep.core.native_build import build_object
 
     _, obj = build_object("float64")
     (tmp_path / "k.o").write_bytes(obj)
     listed = subprocess.run([nm, "-u", str(tmp_path / "k.o")], capture_output=True, text=True, check=True).stdout
-    assert native.undefined_symbols(obj) == sorted({line.split()[-1] for line in listed.splitlines() if line.strip()})
+    assert elf.undefined_symbols(obj) == sorted({line.split()[-1] for line in listed.splitlines() if line.strip()})
 
 
 def test_importing_hpsweep_does_not_import_numba_and_user_code_sees_real_dispatchers():

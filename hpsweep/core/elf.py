@@ -27,9 +27,9 @@ SHT_RELA, SHT_NOBITS, SHT_SYMTAB = 4, 8, 2
 SHF_WRITE, SHF_ALLOC, SHF_TLS = 0x1, 0x2, 0x400
 SHN_UNDEF, SHN_ABS, SHN_COMMON = 0, 0xFFF1, 0xFFF2
 X86_64_UNWIND = 0x70000001  # .eh_frame: not loaded
-# x86-64 relocation types: (name, width in bytes, PC-relative, signed).
-RELOCATIONS = {1: ("R_X86_64_64", 8, False, False), 2: ("R_X86_64_PC32", 4, True, True),
-               4: ("R_X86_64_PLT32", 4, True, True), 24: ("R_X86_64_PC64", 8, True, True)}
+# x86-64 relocation types: (name, the field's struct format, PC-relative). S + A (- P) must fit the field.
+RELOCATIONS = {1: ("R_X86_64_64", "<Q", False), 2: ("R_X86_64_PC32", "<i", True), 4: ("R_X86_64_PLT32", "<i", True),
+               24: ("R_X86_64_PC64", "<q", True)}
 _PAGE = mmap.PAGESIZE
 
 
@@ -109,7 +109,9 @@ def _aligned(offset: int, align: int) -> int:
     return -(-offset // align) * align
 
 
-def _address_of(buffer: mmap.mmap) -> int:
+def buffer_address(buffer) -> int:
+    """The address of a writeable, C-contiguous, non-empty buffer (an mmap, a numpy array): the buffer protocol
+    checks the first two (TypeError), ValueError for an empty one."""
     return ctypes.addressof(ctypes.c_char.from_buffer(buffer))
 
 
@@ -138,8 +140,8 @@ def load_object(elf: bytes, resolve: Callable[[str], int]) -> LoadedObject:
                      prot=mmap.PROT_READ | mmap.PROT_WRITE)
     data = (mmap.mmap(-1, _aligned(data_size, _PAGE), flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS,
                       prot=mmap.PROT_READ | mmap.PROT_WRITE) if data_size else None)  # zero-filled
-    base = _address_of(code)
-    data_base = _address_of(data) if data is not None else 0
+    base = buffer_address(code)
+    data_base = buffer_address(data) if data is not None else 0
     for s in loaded:
         code[place[s.index]:place[s.index] + s.size] = elf[s.offset:s.offset + s.size]
 
@@ -163,13 +165,13 @@ def load_object(elf: bytes, resolve: Callable[[str], int]) -> LoadedObject:
             kind = RELOCATIONS.get(r_info & 0xFFFFFFFF)
             if kind is None:
                 raise ObjectError(f"relocation type {r_info & 0xFFFFFFFF} not supported")
-            _, width, pc_relative, signed = kind
+            name, field, pc_relative = kind
             where = place[rela.info] + r_offset
             value = address(r_info >> 32) + r_addend - ((base + where) if pc_relative else 0)
-            if width == 4 and not -2**31 <= value < 2**31:
-                raise ObjectError("a 32-bit relocation out of range")
-            fmt = {(8, False): "<Q", (8, True): "<q", (4, True): "<i"}[(width, signed)]
-            struct.pack_into(fmt, code, where, value % 2**64 if fmt == "<Q" else value)
+            try:
+                struct.pack_into(field, code, where, value)
+            except struct.error:
+                raise ObjectError(f"{name} out of range") from None
     addresses = {sym.name: address(k) for k, sym in enumerate(symbol_list)
                  if sym.name and sym.section not in (SHN_UNDEF, SHN_COMMON, SHN_ABS) and sym.section in place}
     libc = ctypes.CDLL(None, use_errno=True)

@@ -96,12 +96,19 @@ def _version_file(package: str) -> bytes:
     return Path(spec.origin).with_name("_version.py").read_bytes() if spec and spec.origin else b"none"
 
 
-@functools.lru_cache(maxsize=None)
-def cache_key(bundle: str) -> str:
-    """A digest of everything the machine code depends on (sources, versions, CPU, options)."""
+@functools.lru_cache(maxsize=1)
+def _sources_digest() -> bytes:
+    """The digest of every source file of the package (read once per process, whatever the bundles asked for)."""
     h = hashlib.sha256()
     for path in sorted(_package_root().rglob("*.py")):
         h.update(str(path.relative_to(_package_root())).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.digest()
+
+
+@functools.lru_cache(maxsize=None)
+def cache_key(bundle: str) -> str:
+    """A digest of everything the machine code depends on (sources, versions, CPU, options)."""
+    h = hashlib.sha256(_sources_digest())
     for package in ("numba", "llvmlite"):
         h.update(_version_file(package) + b"\0")
     for part in (bundle, _numba.cpu_fingerprint(), str(_numba.INTERLEAVE), str(_numba._FASTMATH), sys.version,
@@ -120,9 +127,6 @@ def cache_path(bundle: str) -> Path:
 
 
 # --- the object file ----------------------------------------------------------------------------------------------
-undefined_symbols = elf.undefined_symbols
-
-
 def write_bundle(path: Path, bundle: str, symbols: dict[str, str], obj: bytes) -> None:
     """The object and what it holds (entry -> symbol), written atomically; the loader reads its undefined symbols
     from the object itself."""
@@ -161,25 +165,24 @@ class NativeKernels:
     """The entries of one bundle, callable with numpy arrays (checked: dtype, dimensions, C order)."""
 
     def __init__(self, loaded: elf.LoadedObject, addresses: dict[str, int], bundle: str):
-        self._loaded = loaded  # keeps the machine code mapped
         self.bundle = bundle
         for name, kinds in ENTRIES[bundle].items():
             function = ctypes.CFUNCTYPE(None, *c_argtypes(kinds))(addresses[name])
-            caller = _caller(name, kinds, function)
-            caller.machine_code = loaded  # a caller kept beyond this object keeps the code mapped
-            setattr(self, name, caller)
+            setattr(self, name, _caller(name, kinds, function, loaded))
 
 
 def _address(value: np.ndarray) -> int:
     """The data pointer of a writeable C-contiguous array (the buffer protocol checks both; 4x faster than
     ``value.ctypes.data``, which counts where a trace calls the kernel once per step)."""
     try:
-        return ctypes.addressof(ctypes.c_char.from_buffer(value))
+        return elf.buffer_address(value)
     except ValueError:  # an empty buffer: no element is read or written
         return value.ctypes.data
 
 
-def _caller(name: str, kinds, function):
+def _caller(name: str, kinds, function, loaded: elf.LoadedObject):
+    """The numpy-checking caller of one entry; it holds ``loaded``, so the machine code stays mapped while any
+    caller lives."""
     plan = [(_DTYPES[kind], ndim) if ndim else None for kind, ndim in map(parse_kind, kinds)]
 
     def call(*args):
@@ -201,6 +204,7 @@ def _caller(name: str, kinds, function):
         function(*flat)
 
     call.__name__ = name
+    call.machine_code = loaded
     return call
 
 
