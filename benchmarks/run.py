@@ -288,6 +288,19 @@ def two_workers(seeds: int = 2048, duration: float = 60.0, rounds: int = 5, chun
     return grid, scaling
 
 
+def two_worker_ceiling(one_worker_s: float, serial_s: float, kernel_ratio: float) -> dict:
+    """Amdahl's bound on the whole-process 2-worker ratio, from this run's own measurements: a 1-worker run of
+    ``one_worker_s`` [s] whose first ``serial_s`` [s] (interpreter, imports, sweep, kernel load: the time to the
+    first kernel step, which 2 workers cannot share) stay serial, and whose rest, part writes included, is
+    assumed to scale perfectly (``perfect_second_core``) or as the bare kernel did on 2 processes in the same run
+    (``kernel_scaling``, the median of its rounds). Both are upper bounds: the parent's writes, the pool and the
+    last chunk's tail are taken as free."""
+    parallel_s = one_worker_s - serial_s
+    return {"serial_s": serial_s, "one_worker_s": one_worker_s, "kernel_ratio": kernel_ratio,
+            "perfect_second_core": one_worker_s / (serial_s + parallel_s / 2),
+            "kernel_scaling": one_worker_s / (serial_s + parallel_s / kernel_ratio)}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small workloads (smoke test)")
@@ -364,6 +377,8 @@ def main(argv=None):
     res["two_workers"] = {"kernel_only": scaling, "whole_process_ratio": grid[1]["wall_s"] / grid[2]["wall_s"]}
     print("start-up: time to the first kernel step, and a ladder of run sizes ...", flush=True)
     res["start_up"] = time_to_first_step(2 if q else 5)
+    res["two_workers"]["ceiling"] = two_worker_ceiling(grid[1]["wall_s"], res["start_up"]["first_step_s"],
+                                                       scaling["median_round_ratio"]["kernel"])
     res["run_size_ladder"] = run_size_ladder([(16, 10.0), (128, 30.0)] if q else
                                              [(16, 10.0), (128, 30.0), (512, 60.0), (2048, 120.0)])
 
@@ -487,6 +502,11 @@ def print_table(res):
             print("  per round (1 worker / 2 workers in the same round): whole process "
                   f"{', '.join(f'{r:.2f}' for r in rounds['grid'])} (median {median['grid']:.2f}x); kernel alone "
                   f"{', '.join(f'{r:.2f}' for r in rounds['kernel'])} (median {median['kernel']:.2f}x)")
+        if "ceiling" in w:
+            c = w["ceiling"]
+            print(f"  Amdahl's bound with {c['serial_s']:.2f} s serial before the first kernel step: "
+                  f"{c['perfect_second_core']:.2f}x with a perfect second core, {c['kernel_scaling']:.2f}x at the "
+                  f"kernel's own 2-process scaling ({c['kernel_ratio']:.2f}x)")
     s = res["start_up"]
     print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s "
           f"whole process ({'numba imported' if s.get('numba_imported') else 'kernels from the native cache, no numba'})")

@@ -433,8 +433,8 @@ def test_arrow_columns_round_trip_like_pyarrows_own_conversion():
 
 def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
     # `hpsweep grid` (fresh, 1 and 2 workers, and resumed with parts on disk) never imports pandas, and once the
-    # native cache holds the kernels (the first run writes it) not numba either; its parts are the rows that the
-    # pandas API returns, bit for bit.
+    # native cache holds the kernels (the first run writes it) not numba either; on 1 worker not multiprocessing
+    # (nothing forks); its parts are the rows that the pandas API returns, bit for bit.
     from hpsweep.core import native
 
     import numpy as np
@@ -444,19 +444,20 @@ def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
     path = write(tmp_path, SMALL)
     probe = ("import sys; from hpsweep._entry import main\n"
              "try: main(sys.argv[1:])\nexcept SystemExit as e: assert not e.code, e.code\n"
-             "print('pandas' in sys.modules, 'numba' in sys.modules)")
+             "print('pandas' in sys.modules, 'numba' in sys.modules, 'multiprocessing' in sys.modules)")
     numba_free = "False" if native.enabled() else "True"
     for k, args in enumerate((["--workers", "1"], ["--workers", "2", "--force"])):
         run = subprocess.run([sys.executable, "-c", probe, "grid", str(path), "--out", str(tmp_path / "o"), *args],
                              capture_output=True, text=True, timeout=300)
         assert run.returncode == 0, run.stderr
-        pandas_imported, numba_imported = run.stdout.strip().splitlines()[-1].split()
+        pandas_imported, numba_imported, forked = run.stdout.strip().splitlines()[-1].split()
         assert pandas_imported == "False" and (k == 0 or numba_imported == numba_free)
+        assert forked == ("False" if k == 0 else "True")
     part = sorted((tmp_path / "o").glob("part-*.parquet"))[0]
     part.unlink()  # resumed: one part is recomputed, the other read back from disk
     run = subprocess.run([sys.executable, "-c", probe, "grid", str(path), "--out", str(tmp_path / "o")],
                          capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0 and run.stdout.strip().splitlines()[-1].split() == ["False", numba_free], run.stderr
+    assert run.returncode == 0 and run.stdout.strip().splitlines()[-1].split()[:2] == ["False", numba_free], run.stderr
     api = run_sweep(load_sweep(path), tmp_path / "api", workers=1)
     disk = pd.read_parquet(tmp_path / "o").sort_values(["point", "seed"]).reset_index(drop=True)
     pd.testing.assert_frame_equal(disk, api, check_exact=True)

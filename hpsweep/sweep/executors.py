@@ -10,12 +10,10 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import itertools
-import multiprocessing
 import os
 import signal
 import sys
 from collections.abc import Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
 from typing import TYPE_CHECKING
@@ -26,6 +24,8 @@ from ..engine import batch_columns, kernel_bundle, run_batch
 from ..params import Model, PitchPlane, Road, Run
 
 if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+
     import pandas as pd
 
 
@@ -124,6 +124,10 @@ def _worker_init(lock_fd: int | None) -> None:
 
 
 def worker_pool(workers: int, lock_fd: int | None = None) -> ProcessPoolExecutor:
+    # multiprocessing and the pool are imported here, by the runs that fork: a 1-worker run never needs them.
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     return ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init, initargs=(lock_fd,))
 
@@ -158,6 +162,8 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
         return
     # Workers return arrays; the parent builds and writes the parts, and imports pyarrow after the fork,
     # while the workers compute their first chunks. Neither imports pandas.
+    from concurrent.futures import FIRST_COMPLETED, wait
+
     pool = worker_pool(workers, lock_fd)
     try:
         window = 4 * workers
