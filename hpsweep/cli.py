@@ -6,23 +6,23 @@ Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while run
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import sys
 import time
 from pathlib import Path
-from typing import Optional, Tuple
+from typing import TYPE_CHECKING, Optional, Tuple
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeRemainingColumn
-from rich.table import Table
-from rich.text import Text
 
 from ._version import __version__
 from .errors import ParameterError
 from .sweep.spec import SweepError
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.progress import Progress
 
 
 def _version(value: bool):
@@ -46,18 +46,30 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
     """Monte Carlo ride-quality sweeps of a quarter car with a hydropneumatic spring on ISO 8608 roads."""
 
 
-# Tables are wider than 80 columns: keep them unwrapped when output goes to a file or pipe.
-out_console = Console(width=None if sys.stdout.isatty() else 160)
-err_console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
+@functools.cache
+def _console(stderr: bool = False) -> Console:
+    """The rich console of stdout (or stderr), made when first used: rich's import (~0.03 s) then falls after a
+    run's workers have forked, beside them, instead of before. Tables are wider than 80 columns: they stay
+    unwrapped when the output goes to a file or pipe."""
+    from rich.console import Console
+
+    return Console(stderr=stderr, width=None if (sys.stderr if stderr else sys.stdout).isatty() else 160)
+
+
+def escape(text: str) -> str:
+    """``text`` with rich's markup escaped (its brackets print as written)."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(text)
 
 
 def _fail(message: str, code: int = 2):
-    err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    _console(stderr=True).print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
 
 
 def _warn(message: str):
-    err_console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    _console(stderr=True).print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
 
 
 class Interrupted(BaseException):
@@ -117,7 +129,7 @@ def _exit_interrupted(signum: int, message: str):
 
     A further interrupt while this line is printed exits at once (the handler counts).
     """
-    err_console.print(f"[bold yellow]interrupted ({signal.Signals(signum).name}):[/] {escape(message)}",
+    _console(stderr=True).print(f"[bold yellow]interrupted ({signal.Signals(signum).name}):[/] {escape(message)}",
                       highlight=False, soft_wrap=True)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -133,10 +145,22 @@ def _workers(workers: Optional[int]) -> Optional[int]:
     return workers
 
 
-class _RateColumn(ProgressColumn):
-    def render(self, task) -> Text:
-        speed = task.finished_speed or task.speed
-        return Text(f"{speed:,.0f} traj/s" if speed else "- traj/s", style="progress.data.speed")
+def _progress_bar() -> Progress:
+    """The grid's progress bar on stderr. It redraws 4 times a second on a terminal and not at all into a file or
+    pipe (its final state is printed at the end): the parent shares the cores with the workers, and each redraw
+    costs them."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeRemainingColumn
+    from rich.text import Text
+
+    class RateColumn(ProgressColumn):
+        def render(self, task) -> Text:
+            speed = task.finished_speed or task.speed
+            return Text(f"{speed:,.0f} traj/s" if speed else "- traj/s", style="progress.data.speed")
+
+    console = _console(stderr=True)
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("trajectories"),
+                    RateColumn(), TimeRemainingColumn(), console=console, transient=False, refresh_per_second=4,
+                    auto_refresh=console.is_terminal)
 
 
 SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
@@ -175,15 +199,12 @@ def grid(
         target = out or Path("results") / sweep.name
         for w in sweep.warnings:
             _warn(w)
-        # The bar redraws 4 times a second on a terminal and not at all into a file or pipe (its final state is
-        # printed at the end): the parent shares the cores with the workers, and each redraw costs them.
-        progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("trajectories"), _RateColumn(), TimeRemainingColumn(), console=err_console,
-                            transient=False, refresh_per_second=4, auto_refresh=err_console.is_terminal)
 
-        def on_start(total, done):
+        def on_start(total, done):  # when the chunks start (compute_sweep): the workers may be computing already
+            nonlocal progress
             _check_interrupted()
             state.update(total=total, done=done)
+            progress = _progress_bar()
             state["task"] = progress.add_task(sweep.name, total=total, completed=done)
             progress.start()
 
@@ -199,7 +220,8 @@ def grid(
                               columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
             _check_interrupted()
         finally:
-            progress.stop()
+            if progress is not None:
+                progress.stop()
     except Interrupted as e:
         if progress is not None:
             progress.stop()
@@ -213,7 +235,7 @@ def grid(
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
     summaries = point_summaries(rows, sweep.swept_columns)
     n_rows = len(rows["point"]) if rows else 0
-    out_console.print(summary_table(summaries, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
+    _console().print(summary_table(summaries, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
                                     f"{in_float32}, {elapsed:.1f} s) -> {target}"))
     lines, all_failed = failure_lines(summaries, sweep.swept_columns)
     for line in lines:
@@ -236,7 +258,7 @@ def report(
         _fail(str(e))
     except Exception as e:  # a failure while reading or plotting, not bad input
         _fail(f"{type(e).__name__}: {e}", 1)
-    out_console.print(text, highlight=False, markup=False)
+    _console().print(text, highlight=False, markup=False)
 
 
 @app.command()
@@ -263,7 +285,7 @@ def simulate(
         parquet, png, status = write_trajectory(sweep, point, seed, folder)
     except (SweepError, ParameterError) as e:
         _fail(str(e))
-    out_console.print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
+    _console().print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
 
 
 @app.command()
@@ -305,6 +327,8 @@ def spring(
         _fail("interrupted; nothing more was written", 130)
     except Exception as e:  # a failure while running, not bad input
         _fail(f"{type(e).__name__}: {e}", 1)
+    from rich.table import Table
+
     table = Table(title=f"Energy dissipated per cycle, X = {study.amplitude * 1e3:g} mm, "
                         f"{model.charge_pressure / 1e6:g} MPa -> {folder}")
     for column in ("f [Hz]", "peak speed [m/s]", "incompressible [J]", "closed form [J]", "compressible [J]",
@@ -316,8 +340,8 @@ def spring(
         table.add_row(f"{f:g}", f"{inc['peak_velocity']:.3f}", f"{inc['energy_per_cycle']:.2f}",
                       f"{inc['closed_form_damper']:.2f}", f"{comp['energy_per_cycle']:.2f}",
                       f"{inc['min_force'] / 1e3:.1f} .. {inc['peak_force'] / 1e3:.1f}")
-    out_console.print(table)
-    out_console.print("\n".join(f"  {p}" for p in paths), highlight=False)
+    _console().print(table)
+    _console().print("\n".join(f"  {p}" for p in paths), highlight=False)
 
 
 @app.command("limit-speed")
@@ -368,6 +392,8 @@ def limit_speed(
         plot_limit_curve(limits, numeric[0], crit, folder / "limit_curve.png")
     kind = "Shock-limiting" if crit.name == "peak-accel" else "Ride-limiting"
     sample = f"{study.seeds} seeds, CRN" if study.seeds > 1 else "deterministic road, 1 trajectory"
+    from rich.table import Table
+
     table = Table(title=escape(f"{kind} speed, {crit.name} = {crit.value:g} {crit.unit} ({sample}) -> {folder}"))
     for c in [*study.labels[0].keys(), "limit [km/h]", "95 % CI [km/h]", "evaluations"]:
         table.add_column(escape(c), justify="right")
@@ -380,7 +406,7 @@ def limit_speed(
         else:
             speed, ci = f"> {study.high * 3.6:.1f}", "-"
         table.add_row(*[str(v) for v in label.values()], speed, ci, str(row.evaluations))
-    out_console.print(table)
+    _console().print(table)
 
 
 @app.command()
@@ -421,7 +447,7 @@ def road(
         _fail(str(e))
     except OSError as e:
         _fail(f"{e.filename or ''}: {e.strerror or e}")
-    out_console.print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
+    _console().print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
                       f"spatial PSD: Welch (Hann, 50 % overlap), fitted over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
                       f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
                       f"figure: {figure}", highlight=False, markup=False)

@@ -167,8 +167,9 @@ compute = executors.compute_chunk_result
 def probed(task):  # runs in the forked workers: did this process import numba, or anything the parent had not?
     before = set(sys.modules)
     result = compute(task)
+    imported = ','.join(sorted(set(sys.modules) - before)) or '-'
     with open(sys.argv[1], "a") as f:
-        f.write(f"{os.getpid()} {'numba' in sys.modules} {','.join(sorted(set(sys.modules) - before)) or '-'}\\n")
+        f.write(f"{os.getpid()} {'numba' in sys.modules} {imported} {'rich' in sys.modules}\\n")
     return result
 probed.__module__, probed.__qualname__ = compute.__module__, compute.__qualname__  # pickled by name
 executors.compute_chunk_result = probed
@@ -185,6 +186,7 @@ def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
     # Issue 13: 2 workers never pay the import or the compilation twice. Once the native cache holds a sweep's kernels
     # (the first run writes them), neither the parent nor any worker imports numba, for the quarter car and for the
     # vehicle (its own bundle), and a worker's chunks import nothing: the parent's warm-up did, before the fork.
+    # The parent forks before it imports rich (its progress bar): no worker holds it.
     sweep = tmp_path / "s.toml"
     sweep.write_text(f'name = "w"\n[model]\n{model}[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 128\n'
                      '[grid]\n"road.speed" = [5.0, 10.0]\n')
@@ -195,9 +197,10 @@ def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
                               str(tmp_path / "o"), "--workers", "2", "--force"],
                              capture_output=True, text=True, timeout=600)
         assert out.returncode == 0, out.stderr
-    chunks = [line.split() for line in seen.read_text().splitlines()]  # pid, numba imported, modules imported
-    assert chunks and {numba for _, numba, _ in chunks} == {"False"}, chunks
-    assert {imported for _, _, imported in chunks} == {"-"}, chunks
+    chunks = [line.split() for line in seen.read_text().splitlines()]  # pid, numba?, modules imported, rich?
+    assert chunks and {numba for _, numba, _, _ in chunks} == {"False"}, chunks
+    assert {imported for _, _, imported, _ in chunks} == {"-"}, chunks
+    assert {rich for _, _, _, rich in chunks} == {"False"}, chunks
     assert out.stdout.split()[-1] == "False"
 
 
@@ -226,3 +229,29 @@ def test_native_callers_refuse_arrays_the_kernel_cannot_take():
             kernels.fill_normals(keys, 0, bad)
     with pytest.raises(TypeError, match="3 arguments"):
         kernels.fill_normals(keys, 0)
+
+
+ON_START_PROBE = """
+import multiprocessing, sys
+from hpsweep.sweep import compute_sweep, load_sweep
+seen = []
+compute_sweep(load_sweep(sys.argv[1]), sys.argv[2], workers=2, force=True,
+              on_start=lambda total, done: seen.append(("numba" in sys.modules, len(multiprocessing.active_children()))))
+print(*seen[0], len(seen))
+"""
+
+
+def test_a_run_starts_its_progress_after_the_fork_or_before_numba(tmp_path):
+    # on_start (the CLI's progress bar, and rich's import) comes when the chunks start. From the native cache that is
+    # after the workers have forked, so nothing it imports is paid before them; when numba must load (or compile) the
+    # kernels, it comes before that wait, so the bar shows it. Called once either way.
+    from hpsweep.sweep.executors import warm_up
+
+    warm_up("float64")  # the native cache holds the kernels
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('name = "s"\n[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 64\n')
+    for env, expected in (({}, "False 2 1"), ({"HPSWEEP_NATIVE": "0"}, "False 0 1")):
+        out = subprocess.run([sys.executable, "-c", ON_START_PROBE, str(sweep), str(tmp_path / "o")], capture_output=True,
+                             text=True, env={**os.environ, **env}, timeout=600)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.split()[-3:] == expected.split(), (env, out.stdout)

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
-
-from rich.table import Table
+from typing import TYPE_CHECKING
 
 from ..stats import STATUS_COUNTS
+
+if TYPE_CHECKING:  # rich is imported when a table is made: after a run's workers have forked, not before
+    from rich.table import Table
 
 
 def _fmt(value, ci, scale=1.0, digits=3):
@@ -35,6 +37,8 @@ SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedanc
 
 def summary_table(summaries: list[dict], columns: list[str], title: str = "") -> Table:
     """Pooled RMS ± 95 % CI per grid point, in the paper's units, from :func:`hpsweep.stats.point_summaries`."""
+    from rich.table import Table
+
     table = Table(title=title, title_justify="left")
     table.add_column("point", justify="right")
     for c in columns:

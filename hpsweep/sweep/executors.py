@@ -13,7 +13,7 @@ import itertools
 import os
 import signal
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 from typing import TYPE_CHECKING
@@ -79,14 +79,17 @@ def _import_tables() -> None:
     import pyarrow.parquet  # noqa: F401
 
 
-def warm_up(bundle: str = "float64") -> None:
+def warm_up(bundle: str = "float64", on_slow: Callable[[], None] | None = None) -> None:
     """Load the kernels of ``bundle`` (:func:`hpsweep.engine.kernel_bundle`) once, before worker processes fork: from
     the native cache if it has them (numba is then never imported), else compiled or loaded from numba's cache and
-    written to the native cache. A tiny run goes through them either way, so what a chunk imports on its first call
+    written to the native cache, after calling ``on_slow()`` (numba's import and load take about a second, a
+    compile tens of seconds). A tiny run goes through them either way, so what a chunk imports on its first call
     (numpy.random for the seeds' keys, the vehicle's module) is imported here, once, not in every worker."""
     from ..core import native
 
     cached = native.load(bundle) is not None
+    if not cached and on_slow is not None:
+        on_slow()
     if bundle == "pitch_plane":
         point, precision = (PitchPlane(), Road()), "float64"
     else:
@@ -144,18 +147,32 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
             process.join(timeout=2.0)
 
 
-def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -> Iterator[tuple[str, dict]]:
+def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None,
+              on_start: Callable[[], None] | None = None) -> Iterator[tuple[str, dict]]:
     """Run chunks on ``workers`` processes (in this process when ``workers == 1``).
 
     Tasks are submitted a few per worker at a time, so a plan of any size needs
     little memory; on any exception (an interrupt included) the workers are ended.
+    ``on_start()`` is called once, when the chunks start: after the workers have
+    forked, so that what it imports (a progress display) runs beside them, not
+    before them; or, when numba must load or compile the kernels, before that wait.
     """
+    started = []
+
+    def start() -> None:
+        if on_start is not None and not started:
+            started.append(True)
+            on_start()
+
     tasks = iter(tasks)
     first = next(tasks, None)
     if first is None:  # a complete results folder: nothing to compile
+        start()
         return
-    warm_up(kernel_bundle(first.models[0], first.run))  # loaded once, before forking: workers never load or compile them
+    # Loaded once, before forking: workers never load or compile them.
+    warm_up(kernel_bundle(first.models[0], first.run), on_slow=start)
     if workers <= 1:
+        start()
         for task in itertools.chain([first], tasks):
             chunk_id, result = compute_chunk_result(task)
             yield chunk_id, chunk_columns(task, result)
@@ -169,6 +186,7 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None) -
         window = 4 * workers
         pending = {pool.submit(compute_chunk_result, first): first}
         pending.update({pool.submit(compute_chunk_result, t): t for t in itertools.islice(tasks, window - 1)})
+        start()
         _import_tables()
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)

@@ -46,8 +46,8 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
     """Compute every missing chunk of ``sweep`` into ``out`` and return all its rows (column -> numpy array,
     sorted by point and seed; empty when nothing is finished). Imports no pandas.
 
-    ``on_start(total, already_done)`` and ``on_chunk(trajectories)`` report
-    progress in trajectories, ``on_warning(message)`` what the folder held that
+    ``on_start(total, already_done)`` (once, when the chunks start) and
+    ``on_chunk(trajectories)`` report progress in trajectories, ``on_warning(message)`` what the folder held that
     does not count. A re-run into the same folder computes only the chunks
     without a verified part; a different sweep there is refused unless ``force``;
     a folder another run is writing is refused unless ``wait``.
@@ -76,13 +76,16 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
                 warn(message)
             done = scan.parts
             missing = sweep.trajectories - sum(sweep.plan.chunk(i).trajectories for i in done)
-            if on_start:
-                on_start(sweep.trajectories, sweep.trajectories - missing)
+            def start() -> None:
+                if on_start:
+                    on_start(sweep.trajectories, sweep.trajectories - missing)
+
             tasks = tasks_for(sweep, skip=done)
             if session is not None:
+                start()
                 results = session.run(list(tasks))
-            else:
-                results = run_local(tasks, workers, lock_fd=store.lock_fd)
+            else:  # calls start() when the chunks start: a progress display's imports run beside the workers
+                results = run_local(tasks, workers, lock_fd=store.lock_fd, on_start=start)
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
             keep = with_keys(columns)
             for chunk_id, rows in results:
