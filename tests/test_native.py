@@ -169,7 +169,8 @@ def probed(task):  # runs in the forked workers: did this process import numba, 
     result = compute(task)
     imported = ','.join(sorted(set(sys.modules) - before)) or '-'
     with open(sys.argv[1], "a") as f:
-        f.write(f"{os.getpid()} {'numba' in sys.modules} {imported} {'rich' in sys.modules}\\n")
+        parents = ','.join(m for m in ("rich", "pyarrow", "importlib.metadata") if m in sys.modules) or '-'
+        f.write(f"{os.getpid()} {'numba' in sys.modules} {imported} {parents}\\n")
     return result
 probed.__module__, probed.__qualname__ = compute.__module__, compute.__qualname__  # pickled by name
 executors.compute_chunk_result = probed
@@ -186,7 +187,8 @@ def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
     # Issue 13: 2 workers never pay the import or the compilation twice. Once the native cache holds a sweep's kernels
     # (the first run writes them), neither the parent nor any worker imports numba, for the quarter car and for the
     # vehicle (its own bundle), and a worker's chunks import nothing: the parent's warm-up did, before the fork.
-    # The parent forks before it imports rich (its progress bar): no worker holds it.
+    # The parent forks before it imports what only it needs (rich for its progress bar, pyarrow for the parts,
+    # importlib.metadata for the versions in their footers): no worker holds them.
     sweep = tmp_path / "s.toml"
     sweep.write_text(f'name = "w"\n[model]\n{model}[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 128\n'
                      '[grid]\n"road.speed" = [5.0, 10.0]\n')
@@ -197,10 +199,10 @@ def test_two_workers_from_a_warm_cache_never_import_numba(tmp_path, model):
                               str(tmp_path / "o"), "--workers", "2", "--force"],
                              capture_output=True, text=True, timeout=600)
         assert out.returncode == 0, out.stderr
-    chunks = [line.split() for line in seen.read_text().splitlines()]  # pid, numba?, modules imported, rich?
+    chunks = [line.split() for line in seen.read_text().splitlines()]  # pid, numba?, modules imported, the parent's
     assert chunks and {numba for _, numba, _, _ in chunks} == {"False"}, chunks
     assert {imported for _, _, imported, _ in chunks} == {"-"}, chunks
-    assert {rich for _, _, _, rich in chunks} == {"False"}, chunks
+    assert {parents for _, _, _, parents in chunks} == {"-"}, chunks
     assert out.stdout.split()[-1] == "False"
 
 

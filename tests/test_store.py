@@ -163,6 +163,29 @@ def test_a_deleted_or_corrupt_manifest_is_recovered(finished):
     assert len(read_results(out)) == 128
 
 
+def test_the_manifest_comes_before_the_first_part_and_with_the_lock_let_go(tmp_path):
+    # prepare() only decides; the manifest is written just before the first part (a run's workers need not wait for
+    # it), so no part is ever on disk without it, and a run that writes no part still leaves it when it lets go.
+    from hpsweep.sweep.executors import compute_chunk_result, chunk_columns
+    from hpsweep.sweep.runner import tasks_for
+    from hpsweep.sweep.store import MANIFEST, ResultStore
+
+    sweep = load_sweep(write(tmp_path, SMALL))
+    store = ResultStore(tmp_path / "o")
+    with store.locked():
+        store.prepare(sweep)
+        assert not (store.dir / MANIFEST).exists()
+        task = next(tasks_for(sweep))
+        store.write_part(task.chunk_id, chunk_columns(task, compute_chunk_result(task)[1]), sweep)
+        assert json.loads((store.dir / MANIFEST).read_text())["sweep_hash"] == sweep.hash
+    (store.dir / MANIFEST).unlink()
+    with store.locked():
+        store.prepare(sweep)  # rebuilt from the part; nothing written while the lock is held
+        assert not (store.dir / MANIFEST).exists()
+    assert json.loads((store.dir / MANIFEST).read_text())["sweep_hash"] == sweep.hash
+    assert len(store.read_columns(sweep)["point"]) == task.trajectories  # the part counts
+
+
 def test_a_folder_of_foreign_files_is_never_deleted(tmp_path):
     out = tmp_path / "mine"
     out.mkdir()

@@ -34,7 +34,6 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from importlib.metadata import version
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -71,7 +70,10 @@ def with_keys(columns: list[str] | None) -> list[str] | None:
 
 @functools.lru_cache(maxsize=1)
 def versions() -> dict[str, str]:
-    """The versions written into every part's metadata (read once: ``importlib.metadata`` scans sys.path)."""
+    """The versions written into the manifest and every part's metadata (read once: ``importlib.metadata`` scans
+    sys.path; imported here, ~10 ms, by the first write, which in a run on several workers follows their fork)."""
+    from importlib.metadata import version
+
     return {"hpsweep": __version__, **{name: version(name) for name in ("numba", "numpy", "pyarrow")},
             "python": platform.python_version()}
 
@@ -104,6 +106,7 @@ class ResultStore:
     def __init__(self, directory: str | Path):
         self.dir = Path(directory)
         self._lock_fd: int | None = None
+        self._manifest_due: Sweep | None = None  # prepare()'s manifest, written before the first part
 
     # --- the lock ----------------------------------------------------------------------
     @contextlib.contextmanager
@@ -126,6 +129,7 @@ class ResultStore:
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
             self._lock_fd = fd
             yield self
+            self._write_due_manifest()  # a run that wrote no part (nothing was missing) still leaves its manifest
         finally:
             self._lock_fd = None
             os.close(fd)  # releases the flock
@@ -156,7 +160,8 @@ class ResultStore:
         Returns warnings for the user. A folder of another sweep is refused unless ``force``;
         a missing or corrupt manifest is rebuilt from the parts when they are this sweep's,
         and ``force`` resets such a folder whatever it held. Files that hpsweep did not
-        write are never deleted.
+        write are never deleted. A new manifest is written just before the first part (or
+        when the lock is let go): a run's workers need not wait for it.
         """
         warnings = []
         manifest, problem = self._try_manifest()
@@ -179,7 +184,7 @@ class ResultStore:
             self.clear()
         self._remove_temporaries()
         if force or manifest is None or held != sweep.hash:
-            self._write_manifest(sweep)
+            self._manifest_due = sweep
         return warnings
 
     def _entries(self) -> list[Path]:
@@ -226,6 +231,11 @@ class ResultStore:
         for stale in self.dir.glob(".*.tmp"):
             with contextlib.suppress(FileNotFoundError):
                 stale.unlink()
+
+    def _write_due_manifest(self) -> None:
+        if self._manifest_due is not None:
+            self._write_manifest(self._manifest_due)
+            self._manifest_due = None
 
     def _write_manifest(self, sweep: Sweep) -> None:
         manifest = {
@@ -316,6 +326,7 @@ class ResultStore:
         """Write one chunk's rows (column name -> numpy array, in the part's column order) atomically."""
         import pyarrow.parquet as pq
 
+        self._write_due_manifest()  # no part without its manifest
         table = self.part_table(chunk_id, columns, sweep)
         tmp = self.dir / f".part-{chunk_id}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
         try:
