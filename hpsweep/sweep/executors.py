@@ -157,12 +157,11 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None,
     forked, so that what it imports (a progress display) runs beside them, not
     before them; or, when numba must load or compile the kernels, before that wait.
     """
-    started = []
-
-    def start() -> None:
-        if on_start is not None and not started:
-            started.append(True)
-            on_start()
+    def start() -> None:  # the first call calls on_start, later ones nothing
+        nonlocal on_start
+        callback, on_start = on_start, None
+        if callback is not None:
+            callback()
 
     tasks = iter(tasks)
     first = next(tasks, None)

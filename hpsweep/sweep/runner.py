@@ -76,6 +76,7 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
                 warn(message)
             done = scan.parts
             missing = sweep.trajectories - sum(sweep.plan.chunk(i).trajectories for i in done)
+
             def start() -> None:
                 if on_start:
                     on_start(sweep.trajectories, sweep.trajectories - missing)
