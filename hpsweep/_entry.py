@@ -1,8 +1,8 @@
 """Console-script entry point: interrupts are handled before the heavy imports start.
 
-``hpsweep`` imports numba, pandas and pyarrow (about a second); a Ctrl-C in that
-time must not print an import traceback, so this leaf module installs quiet
-handlers first and only then imports the CLI.
+``hpsweep`` imports numba and its CLI libraries before any command runs; a Ctrl-C
+in that time must not print an import traceback, so this leaf module installs
+quiet handlers first and only then imports the CLI.
 """
 
 from __future__ import annotations
@@ -22,9 +22,6 @@ def main(argv: list[str] | None = None):
     """Run the CLI. As the console script (``argv`` None) it ends with ``os._exit``: see :func:`_fast_exit`."""
     signal.signal(signal.SIGINT, _quiet_exit)
     signal.signal(signal.SIGTERM, _quiet_exit)
-    from . import _numba
-
-    _numba.HIDE_BLAS = True  # when numba loads, its BLAS probe is skipped: the first kernel step 0.1 s sooner
     from .cli import main as cli_main
 
     if argv is not None:  # called from Python: a normal SystemExit
@@ -40,7 +37,7 @@ def main(argv: list[str] | None = None):
 def _fast_exit(code) -> None:
     """Exit without the interpreter's teardown.
 
-    Finalising numba, llvmlite, pandas and pyarrow takes about 0.2 s of every command and does
+    Finalising numba, llvmlite, pandas and pyarrow takes a noticeable part of a short command and does
     nothing a finished command needs: its parts are closed and fsynced, its workers joined, its Dask
     cluster closed. Only standard output and error are flushed.
     """

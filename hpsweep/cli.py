@@ -6,18 +6,20 @@ Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while run
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import signal
 import sys
 import time
 from pathlib import Path
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Optional, Tuple
 
 import typer
 
 from ._version import __version__
-from .errors import ParameterError
+from .errors import InputError, ParameterError
 from .sweep.spec import SweepError
 
 if TYPE_CHECKING:
@@ -73,7 +75,7 @@ def _warn(message: str):
 
 
 class Interrupted(BaseException):
-    """SIGINT or SIGTERM arrived; carries the signal number.
+    """SIGINT or SIGTERM arrived and a safe point acts on it; carries the signal number.
 
     A BaseException, like KeyboardInterrupt, so that no ``except Exception`` on the way (ours or a
     library's) can swallow it or report it as a failure.
@@ -84,65 +86,72 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
-_DEFERRED: list[int] = []  # a first interrupt that arrived inside a native callback, raised at the next safe point
+class _Stop:
+    """What the signal handler knows of the running command.
+
+    While nothing of this run is saved, a SIGINT/SIGTERM ends the process at once, with one line: there is nothing
+    to lose (a numba compile, an import, a first chunk in flight). Once the command keeps something (``keeping``),
+    the first signal only sets ``signum``, which the command checks at safe points (:func:`_check_interrupted`:
+    after each chunk, when the work returns) and then stops cleanly. A second signal exits at once.
+    """
+
+    signum: int | None = None
+    keeping = False
+    nothing_saved = "nothing was written"  # the line for an exit at once
 
 
-def _in_native_callback(frame) -> bool:
-    """Whether Python runs inside llvmlite (numba compiling or writing its cache): a ctypes callback may be on the
-    stack, and an exception raised there is printed with a traceback and swallowed by ctypes."""
-    while frame is not None:
-        if frame.f_globals.get("__name__", "").startswith("llvmlite"):
-            return True
-        frame = frame.f_back
-    return False
+_STOP = _Stop()
+
+
+def _handle_signal(signum, frame):
+    if _STOP.signum is None and _STOP.keeping:
+        _STOP.signum = signum
+        return
+    sys.stderr.write(f"interrupted ({signal.Signals(signum).name}): "
+                     f"{_STOP.nothing_saved if _STOP.signum is None else 'stopped at once'}\n")
+    sys.stderr.flush()
+    os._exit(128 + signum)
 
 
 def _interruptible() -> None:
-    """First SIGINT/SIGTERM raises :class:`Interrupted` in the main thread; a second one exits at once.
-
-    One that arrives while numba compiles is kept and raised by :func:`_check_interrupted` at the next
-    chunk (or when the command's work returns).
-    """
-    count = [0]
-
-    def handler(signum, frame):
-        count[0] += 1
-        if count[0] > 1:
-            os._exit(128 + signum)
-        if _in_native_callback(frame):
-            _DEFERRED.append(signum)
-            return
-        raise Interrupted(signum)
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    """Install :func:`_handle_signal` for SIGINT and SIGTERM (see :class:`_Stop`)."""
+    _STOP.signum, _STOP.keeping, _STOP.nothing_saved = None, False, _Stop.nothing_saved
+    signal.signal(signal.SIGINT, _handle_signal)
+    signal.signal(signal.SIGTERM, _handle_signal)
 
 
 def _check_interrupted() -> None:
-    """Raise a deferred interrupt (see :func:`_interruptible`)."""
-    if _DEFERRED:
-        raise Interrupted(_DEFERRED[0])
+    """A safe point: raise :class:`Interrupted` if a signal is waiting."""
+    if _STOP.signum is not None:
+        raise Interrupted(_STOP.signum)
 
 
 def _exit_interrupted(signum: int, message: str):
-    """One line on stderr, then leave without running exit handlers (no pool may hold the exit up).
-
-    A further interrupt while this line is printed exits at once (the handler counts).
-    """
-    _console(stderr=True).print(f"[bold yellow]interrupted ({signal.Signals(signum).name}):[/] {escape(message)}",
-                      highlight=False, soft_wrap=True)
+    """One line on stderr, then leave without running exit handlers (no pool may hold the exit up)."""
+    sys.stderr.write(f"interrupted ({signal.Signals(signum).name}): {message}\n")
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(128 + signum)
 
 
-def _workers(workers: Optional[int]) -> Optional[int]:
-    """``--workers``, the same in every command: N >= 1 processes, 0 or absent = all CPU cores."""
-    if workers is None or workers == 0:
-        return None
-    if workers < 0:
-        raise SweepError(f"--workers = {workers}: must be >= 1 (or 0 for all CPU cores)")
-    return workers
+@contextlib.contextmanager
+def _reported(interrupted: Callable[[], str] = lambda: "nothing was written", os_error: int = 1):
+    """The one mapping of a command's failures to exit codes: bad input 2 (its message), a signal 128 + N (one line:
+    ``interrupted()`` says what is kept), anything else 1 (a failure while running; ``os_error`` for an OSError,
+    2 where the command only reads the user's files)."""
+    try:
+        yield
+        _check_interrupted()
+    except typer.Exit:  # the command's own exit
+        raise
+    except Interrupted as e:
+        _exit_interrupted(e.signum, interrupted())
+    except InputError as e:
+        _fail(str(e))
+    except OSError as e:
+        _fail(f"{e.filename}: {e.strerror or e}" if e.filename else f"{type(e).__name__}: {e}", os_error)
+    except Exception as e:  # a failure while running, not bad input
+        _fail(f"{type(e).__name__}: {e}", 1)
 
 
 def _progress_bar() -> Progress:
@@ -164,6 +173,7 @@ def _progress_bar() -> Progress:
 
 
 SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
+COMPILING = "compiling the kernels for this CPU (the first run only; numba keeps them in its cache) ..."
 
 
 @app.command()
@@ -191,46 +201,47 @@ def grid(
     from .stats import point_summaries
     from .sweep import compute_sweep, load_sweep
 
-    state = {"done": 0, "total": 0}
+    state = {"done": 0, "total": 0, "target": out}
     progress = None
-    target = out
+
+    def kept() -> str:
+        if not state["total"]:
+            return "nothing was written"
+        return (f"{state['done']} of {state['total']} trajectories are saved in {state['target']}; "
+                "run the same command again to compute the rest")
+
+    def on_start(total, done):  # when the work starts (compute_sweep)
+        nonlocal progress
+        state.update(total=total, done=done)
+        if done:
+            _STOP.nothing_saved = kept()
+        progress = _progress_bar()
+        state["task"] = progress.add_task(sweep.name, total=total, completed=done)
+        progress.start()
+
+    def on_compile():  # numba is compiling (a timer thread calls this): say so, it takes a while
+        _console(stderr=True).print(COMPILING, highlight=False, markup=False)
+
+    def on_chunk(n):
+        state["done"] += n
+        _STOP.keeping = True  # a part is saved: from now on a first signal stops at the next safe point
+        _check_interrupted()
+        progress.advance(state["task"], n)
+
+    started = time.perf_counter()
     try:
-        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, dt=dt)
-        target = out or Path("results") / sweep.name
-        for w in sweep.warnings:
-            _warn(w)
-
-        def on_start(total, done):  # when the chunks start (compute_sweep): the workers may be computing already
-            nonlocal progress
-            _check_interrupted()
-            state.update(total=total, done=done)
-            progress = _progress_bar()
-            state["task"] = progress.add_task(sweep.name, total=total, completed=done)
-            progress.start()
-
-        def on_chunk(n):
-            state["done"] += n
-            _check_interrupted()
-            progress.advance(state["task"], n)
-
-        started = time.perf_counter()
-        try:
-            rows = compute_sweep(sweep, out, workers=_workers(workers), executor=executor, scheduler=scheduler, force=force,
-                              wait=wait, on_start=on_start, on_chunk=on_chunk, on_warning=_warn,
-                              columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
-            _check_interrupted()
-        finally:
-            if progress is not None:
-                progress.stop()
-    except Interrupted as e:
+        with _reported(kept):
+            sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, dt=dt)
+            state["target"] = out or Path("results") / sweep.name
+            for w in sweep.warnings:
+                _warn(w)
+            rows = compute_sweep(sweep, out, workers=workers, executor=executor, scheduler=scheduler, force=force,
+                                 wait=wait, on_start=on_start, on_chunk=on_chunk, on_compile=on_compile,
+                                 on_warning=_warn, columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
+    finally:
         if progress is not None:
             progress.stop()
-        kept = f"{state['done']} of {state['total']} trajectories are saved in {target}" if state["total"] else "nothing was written"
-        _exit_interrupted(e.signum, f"{kept}; run the same command again to compute the rest")
-    except (SweepError, ParameterError) as e:
-        _fail(str(e))
-    except Exception as e:  # a failure while running, not bad input
-        _fail(f"{type(e).__name__}: {e}", 1)
+    target = state["target"]
     elapsed = time.perf_counter() - started
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
     summaries = point_summaries(rows, sweep.swept_columns)
@@ -252,12 +263,8 @@ def report(
     DIR/_report/report.md with figures."""
     from .report.build import build_report
 
-    try:
+    with _reported():
         text = build_report(results_dir, on_warning=_warn)
-    except (SweepError, ParameterError) as e:
-        _fail(str(e))
-    except Exception as e:  # a failure while reading or plotting, not bad input
-        _fail(f"{type(e).__name__}: {e}", 1)
     _console().print(text, highlight=False, markup=False)
 
 
@@ -275,7 +282,7 @@ def simulate(
     from .report.trajectory import write_trajectory
     from .sweep import load_sweep
 
-    try:
+    with _reported():
         sweep = load_sweep(sweep_file, duration=duration, warmup=warmup, dt=dt)
         if not 0 <= point < len(sweep.points):
             raise SweepError(f"--point = {point}: must be in 0..{len(sweep.points) - 1} for {sweep_file}")
@@ -283,8 +290,6 @@ def simulate(
             raise SweepError(f"--seed = {seed}: must be in 0..{sweep.seeds - 1} (run.seeds = {sweep.seeds})")
         folder = out or Path("results") / sweep.name / "_trajectories"
         parquet, png, status = write_trajectory(sweep, point, seed, folder)
-    except (SweepError, ParameterError) as e:
-        _fail(str(e))
     _console().print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
 
 
@@ -303,7 +308,7 @@ def spring(
     from .spring import SpringStudy, characterise, write_tables
     from .sweep import load_sweep
 
-    try:
+    with _reported():
         if sweep_file is None:
             model, study, pressures, name = Model(), SpringStudy(), None, None
         else:
@@ -316,17 +321,12 @@ def spring(
                                  "the hydropneumatic spring; use spring = \"hydropneumatic\"")
             swept = sweep.grid.get("model.charge_pressure")  # a vehicle's value may list one pressure per axle
             pressures = tuple(sorted({p for v in swept for p in (v if isinstance(v, tuple) else (v,))})) if swept else None
-        result = characterise(model, study, charge_pressures=study.charge_pressures or pressures)
+        try:
+            result = characterise(model, study, charge_pressures=study.charge_pressures or pressures)
+        except ParameterError as e:  # a value valid alone but not with this spring (e.g. stroke beyond collapse)
+            raise SweepError(f"{sweep_file}: {e}" if sweep_file else str(e)) from None
         folder = out or Path("results") / (f"{name}-spring" if name else "spring")
         paths = write_tables(result, folder) + spring_figures(result, model, study, folder)
-    except SweepError as e:
-        _fail(str(e))
-    except ParameterError as e:  # a value valid alone but not with this spring (e.g. stroke beyond collapse)
-        _fail(f"{sweep_file}: {e}" if sweep_file else str(e))
-    except KeyboardInterrupt:
-        _fail("interrupted; nothing more was written", 130)
-    except Exception as e:  # a failure while running, not bad input
-        _fail(f"{type(e).__name__}: {e}", 1)
     from rich.table import Table
 
     table = Table(title=f"Energy dissipated per cycle, X = {study.amplitude * 1e3:g} mm, "
@@ -362,24 +362,16 @@ def limit_speed(
     """Ride-limiting speed: for each configuration, the speed at which the criterion is reached
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
     _interruptible()
-    from .limit import Criterion, CriterionError, limit_study, write_limit_tables
+    from .limit import Criterion, limit_study, write_limit_tables
     from .report.figures import plot_limit_curve, plot_limits
     from .sweep import load_sweep
-    from .sweep.executors import default_workers
 
-    try:
+    with _reported():
         crit = Criterion.parse(criterion)
         sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup)
         for w in sweep.warnings:
             _warn(w)
-        study = limit_study(sweep, crit, speeds, tolerance, _workers(workers) or default_workers())
-        _check_interrupted()
-    except (SweepError, ParameterError, CriterionError) as e:
-        _fail(str(e))
-    except Interrupted as e:
-        _exit_interrupted(e.signum, "nothing was written")
-    except Exception as e:  # a failure while running, not bad input
-        _fail(f"{type(e).__name__}: {e}", 1)
+        study = limit_study(sweep, crit, speeds, tolerance, workers)
     for w in study.warnings:
         _warn(w)
     if study.failure_warning():
@@ -422,10 +414,10 @@ def road(
 ):
     """Characterise a road profile: length, spacing, spatial PSD (Welch), the fitted ISO 8608 G_d(n0) and
     waviness w, and its class; writes the PSD figure with the A-H class bands."""
-    from .physics.profile import CLASS_LETTERS, ProfileError, fit_iso_8608, read_profile, synthetic_profile
+    from .physics.profile import CLASS_LETTERS, fit_iso_8608, read_profile, synthetic_profile
     from .report.figures import plot_road_fit
 
-    try:
+    with _reported(os_error=2):  # it reads the user's file and writes a figure
         if (profile is None) == (iso_class is None):
             raise SweepError("give a PROFILE file or --iso-class (A..H), one of the two")
         if iso_class is not None:
@@ -443,10 +435,6 @@ def road(
         folder.mkdir(parents=True, exist_ok=True)
         figure = folder / f"{Path(name).stem if profile else f'synthetic-{iso_class}'}_psd.png".replace(" ", "_")
         plot_road_fit(fit, figure, f"{name}: ISO 8608 fit over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m")
-    except (SweepError, ProfileError) as e:
-        _fail(str(e))
-    except OSError as e:
-        _fail(f"{e.filename or ''}: {e.strerror or e}")
     _console().print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
                       f"spatial PSD: Welch (Hann, 50 % overlap), fitted over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
                       f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
@@ -459,9 +447,7 @@ def main(argv: list[str] | None = None):
         app(args=argv, prog_name="hpsweep")
     except SystemExit as e:
         raise SystemExit(e.code)
-    except Interrupted as e:
-        _exit_interrupted(e.signum, "stopped")
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # a command without its own handler (report, simulate, spring, road)
         _exit_interrupted(signal.SIGINT, "stopped")
 
 

@@ -6,13 +6,14 @@ is what the sweep engine calls for one chunk (several points, a range of seeds).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine.RESULTS_VERSION)
-from .core import kernel, native
+from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
 from .metrics import QUARTER_CAR_METRICS, metric_columns, reduce_accumulators
@@ -44,10 +45,25 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) 
     )
 
 
-def kernel_bundle(model: Model | PitchPlane, run: Run) -> str:
-    """The native cache's bundle (:mod:`hpsweep.core.native`) whose kernels a run of ``model`` calls: the pitch-plane
-    vehicle's, or the quarter car's in ``run.precision``."""
-    return "pitch_plane" if isinstance(model, PitchPlane) else run.precision
+def warm_up(model: Model | PitchPlane, road: Road, run: Run, on_slow: Callable[[], None] | None = None,
+            slow_after: float = 1.0) -> None:
+    """Compile the kernels a run of ``(model, road)`` calls, or load them from numba's cache, with a two-step run in
+    this process: before worker processes fork, so that every worker inherits them and none compiles again.
+
+    ``on_slow()`` is called (from a timer thread) when this takes longer than ``slow_after`` [s]: numba is
+    compiling, which takes tens of seconds on the first run on a CPU; loading from its cache takes well under.
+    """
+    import threading
+
+    timer = threading.Timer(slow_after, on_slow) if on_slow is not None else None
+    if timer is not None:
+        timer.daemon = True
+        timer.start()
+    try:
+        run_batch([(model, road)], replace(run, duration=2 * run.dt, warmup=run.dt, seeds=1), 0, 1)
+    finally:
+        if timer is not None:
+            timer.cancel()
 
 
 def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first_seed: int, stop_seed: int,
@@ -65,9 +81,6 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         from .vehicle import run_vehicle_batch
 
         return run_vehicle_batch(points, run, first_seed, stop_seed)
-    # The kernels from the native cache where it has them (no numba import), else numba's (the kernel module's
-    # functions of the same names): the same machine code.
-    kernels = native.load(run.precision) or kernel
     params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff) for m, r in points])
     tables = pack_tables(params, points, run)
     n_points, n_seeds = len(points), stop_seed - first_seed
@@ -79,7 +92,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     keys = kernel.group_keys(keys)
     z0 = np.empty((n_groups, 4 * kernel.LANES))
     for g in range(n_groups):
-        kernels.fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
+        kernel.fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
     work = kernel.new_work(n_points, n_groups)
     zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
     work[:, :, kernel.W_ZR, :] = zr0
@@ -92,7 +105,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         if road.deterministic_input:
             for g in range(n_groups):
                 for l in range(kernel.LANES):
-                    kernels.deterministic_road_series(tables, params[p], offsets[g, l], run.dt, det0)
+                    kernel.deterministic_road_series(tables, params[p], offsets[g, l], run.dt, det0)
                     work[p, g, kernel.W_DET, l] = det0[0]
     # Start at the static equilibrium over the initial road height (SPEC §1.5): z_s = z_u = z_r(0).
     work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
@@ -101,7 +114,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
     dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
     single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
-    advance = kernels.advance_block_f32 if single else kernels.advance_block
+    advance = kernel.advance_block_f32 if single else kernel.advance_block
     for step in range(0, run.n_steps, block_steps):
         steps = min(block_steps, run.n_steps - step)
         advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,

@@ -10,7 +10,12 @@ def is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
-class ParameterError(ValueError):
+class InputError(ValueError):
+    """Bad input from the user (a sweep file, a profile, a command-line value): the command exits 2 with its message.
+    Every error of that kind in the package derives from it."""
+
+
+class ParameterError(InputError):
     """A parameter value that the model cannot accept; names the parameter, its value and what is allowed."""
 
     def __init__(self, key: str, value, allowed: str):

@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .engine import kernel_bundle, run_batch
+from .engine import run_batch, warm_up
+from .errors import InputError
 from .metrics import CRITERIA
 from .params import Model, Road, Run
 from .stats import mean_ci, pooled_rms
@@ -31,7 +32,7 @@ DEFAULT_SPEEDS = (1.0, 40.0)  # [m/s] search range when the sweep does not sweep
 DEFAULT_TOLERANCE = 0.05  # [m/s] final bracket width
 
 
-class CriterionError(ValueError):
+class CriterionError(InputError):
     """A malformed --criterion; the message is complete."""
 
 
@@ -154,10 +155,10 @@ def limit_speeds(configurations, criterion: Criterion, low: float, high: float,
     jobs = [(m, r, run, criterion, low, high, tolerance) for m, r, run in configurations]
     if workers <= 1:
         return [_run_configuration(j) for j in jobs]
-    from .sweep.executors import stop_pool, warm_up, worker_pool
+    from .sweep.executors import stop_pool, worker_pool
 
-    for bundle in sorted({kernel_bundle(m, run) for m, _, run in configurations}):
-        warm_up(bundle)
+    for model, road, run in configurations:  # compiled here, before forking (each kind once: the rest hit the cache)
+        warm_up(model, road, run)
     pool = worker_pool(workers)
     try:
         if len(jobs) >= workers:
@@ -221,12 +222,16 @@ def configurations_of(sweep) -> tuple[list[dict], list[tuple[Model, Road, Run]]]
 
 
 def limit_study(sweep, criterion: Criterion, speeds: tuple[float, float] | None = None,
-                tolerance: float = DEFAULT_TOLERANCE, workers: int = 1) -> LimitStudy:
-    """:func:`limit_speed` for every configuration of ``sweep`` (a :class:`hpsweep.sweep.Sweep`).
+                tolerance: float = DEFAULT_TOLERANCE, workers: int | None = 1) -> LimitStudy:
+    """:func:`limit_speed` for every configuration of ``sweep`` (a :class:`hpsweep.sweep.Sweep`), on ``workers``
+    processes (0 or None: one per CPU core).
 
     The search range is ``speeds`` [m/s], else the grid's ``road.speed`` range, else
     :data:`DEFAULT_SPEEDS`. Raises :class:`CriterionError` for an impossible request.
     """
+    from .sweep.executors import resolve_workers
+
+    workers = resolve_workers(workers)
     swept = sweep.grid.get("road.speed")
     low, high = speeds if speeds else ((min(swept), max(swept)) if swept else DEFAULT_SPEEDS)
     if not (0 < low < high and math.isfinite(high)):

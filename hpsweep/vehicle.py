@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 
-from .core import native
 from .core import pitch_kernel as pk
 from .core.filters import comfort_filters
 from .core.kernel import STATUS_NAMES, group_keys
@@ -105,17 +104,15 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     hist = np.zeros((1, n_groups, n_hist, LANES))
     phi, q, sigma = prm[pk.Q_PHI], prm[pk.Q_Q], prm[pk.Q_SIGMA]
     pre_blocks = -(-n_pre // 4)
-    # The native cache's kernels where it has them (no numba import), else numba's: the same machine code.
-    kernels = native.load("pitch_plane") or pk
     forces = np.empty(n_axles * LANES)
     for g in range(n_groups):
         gk = keys[g * 2 * LANES:(g + 1) * 2 * LANES]
         z0 = np.empty(4 * LANES)
-        kernels.fill_normals(gk, 0, z0)
+        pk.fill_normals(gk, 0, z0)
         front = sigma * z0[:LANES]
         # The front road before t = 0, backwards from z_r(0): the stationary OU process is time-reversible.
         pre = np.empty(4 * pre_blocks * LANES)
-        kernels.fill_normals(gk, pk.PRE_ROAD_BLOCK, pre)
+        pk.fill_normals(gk, pk.PRE_ROAD_BLOCK, pre)
         pre = pre.reshape(-1, LANES)
         z = front.copy()
         hist[0, g, 0] = z
@@ -126,7 +123,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
         if road.deterministic_input:  # SPEC §6 under the front axle; its rear axle starts at the profile offset
             offsets = profile_offsets(road, run, uniform_of(z0[LANES:2 * LANES]), span) + span
             work[0, g, pk.R_OFFSET] = offsets
-            kernels.add_front_road_history(hist[0, g].reshape(-1), tables, prm, offsets, run.dt, n_pre, n_hist)
+            pk.add_front_road_history(hist[0, g].reshape(-1), tables, prm, offsets, run.dt, n_pre, n_hist)
         # Equilibrium over the initial road heights (SPEC §5): wheels on their roads, body fitted to them.
         under = np.empty((n_axles, LANES))
         for a in range(n_axles):
@@ -138,14 +135,14 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
         deflection = np.empty((n_axles, LANES))
         for a in range(n_axles):
             deflection[a] = under[a] - (zb + vehicle.axle_positions[a] * th)
-        kernels.start_strut_forces(prm, deflection.reshape(-1), forces)
+        pk.start_strut_forces(prm, deflection.reshape(-1), forces)
         work[0, g, pk.R_F:pk.R_F + n_axles] = forces.reshape(n_axles, LANES)
     flat, hflat = work.reshape(-1), hist.reshape(-1)
     normals = np.empty(4 * (block // 4 + 2) * LANES)
     accel = np.empty(block * LANES)
     for step in range(0, run.n_steps, block):
         steps = min(block, run.n_steps - step)
-        kernels.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist,
+        pk.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist,
                                     normals, accel, run.comfort, tables)
         if record is not None:
             record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0], hist[0, 0])

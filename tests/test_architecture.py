@@ -1,6 +1,7 @@
 """Layers import only downward (ast-based), and numbers cannot change without a RESULTS_VERSION bump."""
 
 import ast
+import contextlib
 import hashlib
 import os
 import tomllib
@@ -14,15 +15,17 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "hpsweep"
 
 # Layer of each module (by dotted-name prefix, longest match wins): a module may import its own
-# layer and the layers below, never above.
+# layer and the layers below, never above. The jitted elementary functions (vecmath) sit below both the
+# published equations (physics) and the kernels (core), so that physics never imports core.
 LAYERS = {
-    "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0,
-    "hpsweep.core": 1, "hpsweep.physics": 1,
-    "hpsweep.params": 2, "hpsweep.metrics": 2, "hpsweep.reference": 2,
-    "hpsweep.stats": 3, "hpsweep.road_input": 3, "hpsweep.engine": 3, "hpsweep.vehicle": 3,
-    "hpsweep.sweep": 4, "hpsweep.spring": 4, "hpsweep.limit": 4,
-    "hpsweep.report": 5,
-    "hpsweep.cli": 6, "hpsweep.__main__": 6, "hpsweep": 6,  # the package itself is the public facade
+    "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0,
+    "hpsweep.physics": 1,
+    "hpsweep.core": 2,
+    "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3,
+    "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4,
+    "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5,
+    "hpsweep.report": 6,
+    "hpsweep.cli": 7, "hpsweep._entry": 7, "hpsweep.__main__": 7, "hpsweep": 7,  # the package itself: the facade
 }
 
 
@@ -75,24 +78,108 @@ def test_layers_import_only_downward():
     assert not violations, "\n".join(violations)
 
 
-def test_the_contract_checker_sees_an_upward_import(tmp_path):
-    # The checker itself must be able to fail: a physics module importing the engine is flagged.
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the hpsweep modules it imports (anywhere in the file; a package's ``__init__`` counts as the package)."""
+    graph = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = module_name(path)
+        graph[name] = {t for t, _ in imports_of(path) if t != name}
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), i.e. every import cycle."""
+    index, low, stack, on_stack, cycles, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph.get(v, ()):
+            if w not in graph:
+                continue
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def test_no_import_cycles():
+    # Imports inside functions count too: a cycle of deferred imports is still two modules that need each other.
+    # The package facade (hpsweep/__init__) imports its public names lazily and is imported by every submodule's
+    # parent chain, so it is left out.
+    graph = {m: {t for t in targets if t != "hpsweep"} for m, targets in import_graph().items() if m != "hpsweep"}
+    assert import_cycles(graph) == []
+
+
+def test_physics_never_imports_the_kernels():
+    graph = import_graph()
+    offenders = {m: sorted(t for t in targets if t.startswith("hpsweep.core"))
+                 for m, targets in graph.items() if m.startswith("hpsweep.physics")}
+    assert not {m: t for m, t in offenders.items() if t}
+
+
+def test_the_contract_checker_sees_an_upward_import_and_a_cycle(tmp_path):
+    # The checkers themselves must be able to fail: a physics module importing the engine is flagged, and two
+    # modules importing each other are a cycle.
     fake = PACKAGE / "physics" / "_contract_probe.py"
     fake.write_text("from ..engine import simulate\n")
     try:
         assert any(layer(t) > layer(module_name(fake)) for t, _ in imports_of(fake))
     finally:
         fake.unlink()
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
 
 
 # --- golden regression --------------------------------------------------------------------------------------
-# A regression guard, not a correctness test: the hash of a tiny sweep's per-trajectory output, pinned per
-# RESULTS_VERSION. A change of numbers without a version bump fails here; a bump must add its hash (and
-# regenerate the committed results with results/reproduce.sh). Correctness is what the other tests check.
-GOLDEN = {
-    5: "d17a9182794b5de08c61df11464cfcae",
-    6: "453690f13be9495bef424713728e83ee",
+# A regression guard, not a correctness test: a tiny sweep's per-trajectory output, pinned per RESULTS_VERSION.
+# Results are bit-identical on one machine and may differ in the last bits between CPUs (libm, vector code paths).
+# So the hash is pinned per CPU (vendor, family, model and the kernels' vector width): on the CPU it was made on it
+# must match bit for bit. On every CPU the frame is also compared with the committed copy in tests/golden/ to a
+# relative 1e-9 (float64; 1e-5 for float32), far below any Monte Carlo error (a 64-seed CI is ~10 % wide), so a
+# change of numbers without a version bump fails on any x86-64 machine. A bump must add its hashes, rewrite the
+# golden frames (GOLDEN_WRITE=1 pytest tests/test_architecture.py) and regenerate the committed results
+# (results/reproduce.sh). Correctness is what the other tests check.
+GOLDEN_DIR = Path(__file__).parent / "golden"
+PINNED_CPU = "GenuineIntel family 6 model 167, 512-bit vectors"  # Intel Xeon (Sapphire Rapids flags, AVX-512)
+GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
+    5: {PINNED_CPU: "d17a9182794b5de08c61df11464cfcae"},
+    6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
 }
+GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}}  # run.precision = "float32"
+GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}}  # the pitch-plane kernel, metric_columns order
+RTOL = {"float64": 1e-9, "float32": 1e-5}
+
+
+def cpu_key() -> str:
+    """The CPU the kernels run on, as the golden hashes are keyed: vendor, family, model, vector width."""
+    from hpsweep._numba import VECTOR_WIDTH
+
+    fields = {}
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().split("\n\n", 1)[0].splitlines():
+            key, _, value = line.partition(":")
+            fields[key.strip()] = value.strip()
+    return (f"{fields.get('vendor_id', '?')} family {fields.get('cpu family', '?')} model {fields.get('model', '?')}, "
+            f"{VECTOR_WIDTH}-bit vectors")
 
 
 def golden_frame(precision: str = "float64") -> pd.DataFrame:
@@ -107,43 +194,6 @@ def golden_frame(precision: str = "float64") -> pd.DataFrame:
     ]):
         frames.append(simulate(model, road, run).assign(case=i))
     return pd.concat(frames, ignore_index=True)
-
-
-def frame_digest(frame: pd.DataFrame) -> str:
-    numeric = frame.drop(columns="status")
-    blob = np.ascontiguousarray(numeric.to_numpy(dtype=np.float64)).tobytes() + "|".join(frame.status.astype(str)).encode()
-    return hashlib.sha256(blob + ",".join(numeric.columns).encode()).hexdigest()[:32]
-
-
-@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned hash is of the FMA build")
-def test_golden_hash_is_pinned_to_the_results_version():
-    from hpsweep.engine import RESULTS_VERSION
-
-    digest = frame_digest(golden_frame())
-    assert RESULTS_VERSION in GOLDEN, f"RESULTS_VERSION {RESULTS_VERSION} has no golden hash; add {digest!r}"
-    assert digest == GOLDEN[RESULTS_VERSION], (
-        f"the numbers changed (hash {digest}) but RESULTS_VERSION is still {RESULTS_VERSION}: bump it, add the new "
-        "hash here and regenerate the committed results (results/reproduce.sh)")
-
-
-GOLDEN_F32 = {  # the same guard for run.precision = "float32" (values as first pinned)
-    6: "06a088fb80a95839e9b1e14d2af817c3",
-}
-
-
-@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned hash is of the FMA build")
-def test_float32_golden_hash_is_pinned_to_the_results_version():
-    from hpsweep.engine import RESULTS_VERSION
-
-    digest = frame_digest(golden_frame("float32"))
-    assert RESULTS_VERSION in GOLDEN_F32, f"RESULTS_VERSION {RESULTS_VERSION} has no float32 hash; add {digest!r}"
-    assert digest == GOLDEN_F32[RESULTS_VERSION], (
-        f"the float32 numbers changed (hash {digest}) but RESULTS_VERSION is still {RESULTS_VERSION}: bump it")
-
-
-GOLDEN_VEHICLE = {  # the same guard for the pitch-plane vehicle's kernel (SPEC §5)
-    6: "085cf706b789fa3a6d8f32c0f2843524",  # columns in metric_columns order (values as first pinned)
-}
 
 
 def golden_vehicle_frame() -> pd.DataFrame:
@@ -164,20 +214,52 @@ def golden_vehicle_frame() -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned hash is of the FMA build")
-def test_golden_vehicle_hash_is_pinned_to_the_results_version():
+def frame_digest(frame: pd.DataFrame) -> str:
+    numeric = frame.drop(columns="status")
+    blob = np.ascontiguousarray(numeric.to_numpy(dtype=np.float64)).tobytes() + "|".join(frame.status.astype(str)).encode()
+    return hashlib.sha256(blob + ",".join(numeric.columns).encode()).hexdigest()[:32]
+
+
+GOLDEN_CASES = {"float64": (lambda: golden_frame("float64"), GOLDEN, "float64"),
+                "float32": (lambda: golden_frame("float32"), GOLDEN_F32, "float32"),
+                "vehicle": (golden_vehicle_frame, GOLDEN_VEHICLE, "float64")}
+
+
+@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned numbers are of the FMA build")
+@pytest.mark.parametrize("case", list(GOLDEN_CASES))
+def test_golden_numbers_are_pinned_to_the_results_version(case):
     from hpsweep.engine import RESULTS_VERSION
 
-    digest = frame_digest(golden_vehicle_frame())
-    assert RESULTS_VERSION in GOLDEN_VEHICLE, f"RESULTS_VERSION {RESULTS_VERSION} has no vehicle hash; add {digest!r}"
-    assert digest == GOLDEN_VEHICLE[RESULTS_VERSION], (
-        f"the vehicle's numbers changed (hash {digest}) but RESULTS_VERSION is still {RESULTS_VERSION}: bump it")
+    make, hashes, precision = GOLDEN_CASES[case]
+    frame = make()
+    path = GOLDEN_DIR / f"v{RESULTS_VERSION}-{case}.parquet"
+    if os.environ.get("GOLDEN_WRITE") == "1":
+        frame.to_parquet(path)
+    assert path.exists(), f"RESULTS_VERSION {RESULTS_VERSION} has no golden frame {path.name}: GOLDEN_WRITE=1"
+    pinned = pd.read_parquet(path)
+    assert list(frame.columns) == list(pinned.columns) and (frame.status.astype(str) == pinned.status.astype(str)).all()
+    numeric = frame.drop(columns="status").to_numpy(float)
+    np.testing.assert_allclose(numeric, pinned.drop(columns="status").to_numpy(float), rtol=RTOL[precision], atol=0,
+                               err_msg=f"the numbers changed but RESULTS_VERSION is still {RESULTS_VERSION}: bump it")
+    digest = frame_digest(frame)
+    here = hashes.get(RESULTS_VERSION, {})
+    assert here, f"RESULTS_VERSION {RESULTS_VERSION} has no {case} hash; add {{{cpu_key()!r}: {digest!r}}}"
+    if cpu_key() in here:
+        assert digest == here[cpu_key()], (
+            f"the {case} numbers changed in the last bits on {cpu_key()} (hash {digest}) but RESULTS_VERSION is "
+            f"still {RESULTS_VERSION}: bump it")
+
+
+def test_the_cpu_key_names_this_processor():
+    key = cpu_key()
+    assert key.endswith("-bit vectors") and " family " in key and " model " in key
 
 
 @pytest.mark.parametrize("name", ["pressure", "vehicle"])
 def test_committed_results_match_a_fresh_run(name):
-    # The first chunk of the committed Table 1 (and vehicle) results, recomputed now, bit for bit; and the committed
-    # summary.csv is what the committed parts pool to.
+    # The first chunk of the committed Table 1 (and vehicle) results, recomputed now: bit for bit on the CPU they
+    # were made on, to 1e-9 relative elsewhere (see the golden frames above); and the committed summary.csv is
+    # what the committed parts pool to.
     from hpsweep.stats import summarize
     from hpsweep.sweep import load_sweep
     from hpsweep.sweep.executors import compute_chunk
@@ -190,8 +272,9 @@ def test_committed_results_match_a_fresh_run(name):
     task = next(tasks_for(sweep))
     _, fresh = compute_chunk(task)
     committed = pd.read_parquet(folder / f"part-{task.chunk_id}.parquet")
-    pd.testing.assert_frame_equal(fresh.reset_index(drop=True), committed.reset_index(drop=True), check_exact=True,
-                                  check_dtype=False, check_categorical=False)
+    exact = cpu_key() == PINNED_CPU
+    pd.testing.assert_frame_equal(fresh.reset_index(drop=True), committed.reset_index(drop=True), check_exact=exact,
+                                  rtol=RTOL["float64"], atol=0, check_dtype=False, check_categorical=False)
     every = pd.read_parquet(folder)
     summary = summarize(every, ["point", *sweep.swept_columns])
     saved = pd.read_csv(folder / "_report" / "summary.csv")

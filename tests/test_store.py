@@ -39,16 +39,17 @@ def cli(*args) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "hpsweep", *map(str, args)], capture_output=True, text=True, timeout=300)
 
 
-def start(*args) -> subprocess.Popen:
-    """The CLI in its own process group (cleaned up by the caller)."""
+def start(*args, env: dict | None = None) -> subprocess.Popen:
+    """The CLI in its own process group (cleaned up by the caller); ``env``: variables added to this one's."""
     return subprocess.Popen([sys.executable, "-m", "hpsweep", *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            env=None if env is None else {**os.environ, **env})
 
 
 @contextlib.contextmanager
-def process_group(*args):
+def process_group(*args, env: dict | None = None):
     """The CLI started in its own process group, which is SIGKILLed on the way out whatever happened."""
-    proc = start(*args)
+    proc = start(*args, env=env)
     try:
         yield proc
     finally:
@@ -392,10 +393,29 @@ def test_ctrl_c_while_starting_prints_no_traceback(tmp_path, delay):
     assert "Traceback" not in err and "interrupted" in err
 
 
-def test_an_interrupt_inside_a_native_callback_is_deferred_not_lost():
-    # SIGINT while numba compiles or writes its cache lands in a ctypes callback from llvmlite; an exception raised
-    # there is printed with a traceback and swallowed (the run then went on to the end with status 0). The handler
-    # keeps it instead, and the next safe point (a finished chunk, the end of the work) raises it.
+def test_ctrl_c_before_anything_is_saved_ends_the_run_at_once_even_in_a_cold_compile(tmp_path):
+    # Nothing to save yet (numba compiling the kernels from nothing, here in a cache folder of its own): one Ctrl-C
+    # ends the run within a second, with one line, exit 130, and nothing in the results folder but what a later run
+    # ignores or reuses.
+    path = write(tmp_path, LONG)
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+    with process_group("grid", path, "--out", tmp_path / "o", "--workers", "1", env=env) as proc:
+        deadline = time.time() + 60
+        while not (tmp_path / "o").exists() and time.time() < deadline:  # the folder is locked: work has started
+            time.sleep(0.05)
+        time.sleep(1.0)  # inside the compile (it takes tens of seconds)
+        sent = time.time()
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        ended = time.time() - sent
+    assert proc.returncode == 130, err
+    assert ended < 1.0, ended
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "interrupted (SIGINT): nothing was written"
+    assert not list((tmp_path / "o").glob("part-*.parquet"))
+
+
+def test_a_first_signal_after_a_saved_part_waits_for_a_safe_point():
+    # Once something is saved, the handler only records the signal; the run raises it at its next safe point.
     import signal as sig
 
     from hpsweep import cli
@@ -403,23 +423,14 @@ def test_an_interrupt_inside_a_native_callback_is_deferred_not_lost():
     old = {s: sig.getsignal(s) for s in (sig.SIGINT, sig.SIGTERM)}
     try:
         cli._interruptible()
-        handler = sig.getsignal(sig.SIGINT)
-        scope = {"__name__": "llvmlite.binding.executionengine", "sys": sys}
-        exec("def callback():\n    return sys._getframe()\n", scope)
-        handler(sig.SIGINT, scope["callback"]())  # as if delivered inside llvmlite: returns, keeps the signal
-        assert cli._DEFERRED == [sig.SIGINT]
-        with pytest.raises(cli.Interrupted):
+        cli._check_interrupted()  # nothing waiting: returns
+        cli._STOP.keeping = True
+        sig.getsignal(sig.SIGTERM)(sig.SIGTERM, None)  # returns: recorded, not acted on
+        with pytest.raises(cli.Interrupted) as e:
             cli._check_interrupted()
+        assert e.value.signum == sig.SIGTERM
     finally:
-        cli._DEFERRED.clear()
-        for s, h in old.items():
-            sig.signal(s, h)
-    # Outside llvmlite the first interrupt raises at once.
-    try:
-        cli._interruptible()
-        with pytest.raises(cli.Interrupted):
-            sig.getsignal(sig.SIGINT)(sig.SIGINT, sys._getframe())
-    finally:
+        cli._STOP.signum, cli._STOP.keeping = None, False
         for s, h in old.items():
             sig.signal(s, h)
 
@@ -455,11 +466,8 @@ def test_arrow_columns_round_trip_like_pyarrows_own_conversion():
 
 
 def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
-    # `hpsweep grid` (fresh, 1 and 2 workers, and resumed with parts on disk) never imports pandas, and once the
-    # native cache holds the kernels (the first run writes it) not numba either; on 1 worker not multiprocessing
-    # (nothing forks); its parts are the rows that the pandas API returns, bit for bit.
-    from hpsweep.core import native
-
+    # `hpsweep grid` (fresh, 1 and 2 workers, and resumed with parts on disk) never imports pandas; on 1 worker not
+    # multiprocessing (nothing forks); its parts are the rows that the pandas API returns, bit for bit.
     import numpy as np
 
     from hpsweep.stats import point_summaries, summarize
@@ -467,20 +475,19 @@ def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
     path = write(tmp_path, SMALL)
     probe = ("import sys; from hpsweep._entry import main\n"
              "try: main(sys.argv[1:])\nexcept SystemExit as e: assert not e.code, e.code\n"
-             "print('pandas' in sys.modules, 'numba' in sys.modules, 'multiprocessing' in sys.modules)")
-    numba_free = "False" if native.enabled() else "True"
+             "print('pandas' in sys.modules, 'multiprocessing' in sys.modules)")
     for k, args in enumerate((["--workers", "1"], ["--workers", "2", "--force"])):
         run = subprocess.run([sys.executable, "-c", probe, "grid", str(path), "--out", str(tmp_path / "o"), *args],
                              capture_output=True, text=True, timeout=300)
         assert run.returncode == 0, run.stderr
-        pandas_imported, numba_imported, forked = run.stdout.strip().splitlines()[-1].split()
-        assert pandas_imported == "False" and (k == 0 or numba_imported == numba_free)
+        pandas_imported, forked = run.stdout.strip().splitlines()[-1].split()
+        assert pandas_imported == "False"
         assert forked == ("False" if k == 0 else "True")
     part = sorted((tmp_path / "o").glob("part-*.parquet"))[0]
     part.unlink()  # resumed: one part is recomputed, the other read back from disk
     run = subprocess.run([sys.executable, "-c", probe, "grid", str(path), "--out", str(tmp_path / "o")],
                          capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0 and run.stdout.strip().splitlines()[-1].split()[:2] == ["False", numba_free], run.stderr
+    assert run.returncode == 0 and run.stdout.strip().splitlines()[-1].split()[0] == "False", run.stderr
     api = run_sweep(load_sweep(path), tmp_path / "api", workers=1)
     disk = pd.read_parquet(tmp_path / "o").sort_values(["point", "seed"]).reset_index(drop=True)
     pd.testing.assert_frame_equal(disk, api, check_exact=True)

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from hpsweep.core.vecmath import (exp_bounded, exp_bounded_f32, log_positive, log_positive_f32, pow_1_75, pow_positive,
+from hpsweep.vecmath import (exp_bounded, exp_bounded_f32, log_positive, log_positive_f32, pow_1_75, pow_positive,
                                   pow_positive_f32)
 
 

@@ -1,4 +1,4 @@
-"""hpsweep._numba: results do not depend on the SIMD width or the interleave count; the command's numba start-up."""
+"""hpsweep._numba: results do not depend on the SIMD width or the interleave count; its choices and fallback."""
 
 import os
 import subprocess
@@ -44,18 +44,34 @@ def test_results_are_bit_identical_across_interleave_counts():
     assert side_by_side[2] == one_at_a_time[2]
 
 
-def test_the_command_loads_numba_without_its_blas_probe_and_scipy_still_works():
-    # hpsweep._entry hides scipy.linalg while numba loads its CPU target (start-up, issue 13): afterwards numba
-    # reports no BLAS, the kernel still runs, and scipy.linalg imports normally.
+def test_without_numbas_compiler_class_the_kernels_compile_without_interleave_and_say_so_once():
+    # A numba release that moves numba.core.compiler.Compiler must not break hpsweep: one warning, no pipeline
+    # option, and the kernels run (here with the class removed before hpsweep is imported).
     script = """
-import sys
-from hpsweep._numba import load_target_without_blas
-load_target_without_blas()
-import numba.np.arraymath as arraymath
-from hpsweep import Model, Road, Run, simulate
-ok = (simulate(Model(), Road(), Run(seeds=16, duration=1.0, warmup=0.5)).status == "ok").all()
-import scipy.linalg
-print(arraymath._HAVE_BLAS, bool(ok), scipy.linalg.cholesky([[4.0]])[0][0])
+import warnings
+import numba.core.compiler as compiler
+del compiler.Compiler
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from hpsweep import _numba
+    from hpsweep import Model, Road, Run, simulate
+    ok = (simulate(Model(), Road(), Run(seeds=16, duration=0.5, warmup=0.25)).status == "ok").all()
+ours = [str(w.message) for w in caught if "interleave" in str(w.message)]
+print(len(ours), _numba.KernelCompiler is None, "pipeline_class" in _numba.options(), bool(ok))
 """
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600, check=True)
-    assert out.stdout.split() == ["False", "True", "2.0"]
+    env = {**os.environ, "HPSWEEP_NUMBA_CACHE": "0"}
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600, env=env, check=True)
+    assert out.stdout.split() == ["1", "True", "False", "True"], out.stderr
+
+
+def test_the_vector_width_choice():
+    from hpsweep._numba import choose_cpu_features
+
+    avx512 = "+avx,+avx2,+fma,+avx512f,+avx512dq"
+    assert choose_cpu_features(avx512, "auto", None) == (avx512 + ",-prefer-256-bit", 512)
+    assert choose_cpu_features(avx512, "256", None) == (avx512, 256)
+    assert choose_cpu_features("+avx,+avx2,+fma,-avx512f", "auto", None)[1] == 256
+    assert choose_cpu_features("+sse2,-avx", "auto", None)[1] == 128
+    assert choose_cpu_features(avx512, "auto", "+avx2") == ("+avx2", 256)  # NUMBA_CPU_FEATURES wins
+    with pytest.raises(ValueError, match="HPSWEEP_VECTOR_WIDTH"):
+        choose_cpu_features(avx512, "1024", None)

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from .._numba import jit
-from .vecmath import log_positive
+from ..vecmath import log_positive
 
 LANES = 16  # trajectories per group (the kernel's SIMD width); see core.kernel
 FIRST_STEP_NORMAL = 4  # index of the normal of step 0 in a trajectory's stream

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from .._numba import jit
 from .psd import welch_psd
 from .road import ISO_8608_ROUGHNESS, REFERENCE_WAVENUMBER
@@ -29,7 +29,7 @@ ISO_FIT_BAND = (0.011, 2.83)  # [cycles/m] ISO 8608's spatial frequency range of
 CLASS_LETTERS = "ABCDEFGH"
 
 
-class ProfileError(ValueError):
+class ProfileError(InputError):
     """A malformed profile file; the message names the file and the row."""
 
 

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .._numba import jit
-from ..core.vecmath import pow_1_75, pow_positive, pow_positive_f32
+from ..vecmath import pow_1_75, pow_positive, pow_positive_f32
 
 STRUT_COEFFICIENTS = ("w", "alpha", "neg_r", "u_top", "x_top", "k_oil", "k_stop", "s_c", "s_r",
                       "c_reb", "c_com", "k_lin", "c_lin")  # the order of ``sp``
@@ -33,7 +33,7 @@ def strut_laws(ftype, pow_positive, pow_1_75):
 
     Every constant is an ``ftype`` scalar (numba freezes closure constants with their type), so float32
     arguments give float32 arithmetic throughout; ``pow_positive`` and ``pow_1_75`` are that type's
-    :mod:`hpsweep.core.vecmath` functions. Returns ``(gas_force_deviation, stop_force, blasius_damper_force,
+    :mod:`hpsweep.vecmath` functions. Returns ``(gas_force_deviation, stop_force, blasius_damper_force,
     strut_forces, tyre_force_deviation)``.
     """
     zero, one = ftype(0.0), ftype(1.0)

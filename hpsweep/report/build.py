@@ -19,21 +19,11 @@ from ..sweep.store import REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
-from .tables import failure_lines, format_value  # noqa: E402
+from .tables import failure_lines, format_value, markdown_table, metric_cell  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
 PAPER_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the paper's Tables 1-2, in its order
 METRIC_LABELS = {m: (BY_NAME[m].label, *BY_NAME[m].display) for m in PAPER_METRICS}  # label, unit, scale, digits
-
-
-def markdown_table(header: list[str], rows: list[list[str]]) -> str:
-    """A Markdown table whose separator always has as many columns as its header."""
-    def escape(cell: str) -> str:  # a literal pipe (e.g. "|x|") would split the cell
-        return str(cell).replace("|", "\\|")
-
-    lines = ["| " + " | ".join(map(escape, header)) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(map(escape, row)) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
 
 
 def load_results(directory: str | Path) -> tuple[Sweep, pd.DataFrame, list[str]]:
@@ -132,16 +122,6 @@ def generic_layout(summary: pd.DataFrame, columns: list[str]) -> str:
 
 
 STROKE_METRICS = ("stroke_exceedance", "lift_off", "stop_contact", "top_out", "sws_peak", "tyre_load_rms")
-
-
-def metric_cell(r, name: str) -> str:
-    """``value ± CI`` of metric column ``name`` (per-axle columns included) in summary row ``r``, in its display unit."""
-    unit, scale, digits = metric_of(name).display
-    if pd.isna(r[name]):
-        return "-"
-    ci = r[name + "_ci"]
-    text = f"{r[name] * scale:.{digits}f}" + (f" ± {ci * scale:.{digits}f}" if pd.notna(ci) else "")
-    return text + (f" {unit}" if unit == "%" else "")
 
 
 def status_layout(summary: pd.DataFrame, columns: list[str]) -> str:

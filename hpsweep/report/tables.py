@@ -5,10 +5,16 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from ..metrics import metric_of
 from ..stats import STATUS_COUNTS
 
 if TYPE_CHECKING:  # rich is imported when a table is made: after a run's workers have forked, not before
     from rich.table import Table
+
+
+def _missing(value) -> bool:
+    """None or NaN (a summary cell without a value)."""
+    return value is None or value != value
 
 
 def _fmt(value, ci, scale=1.0, digits=3):
@@ -77,3 +83,23 @@ def failure_lines(summaries: list[dict], columns: list[str]) -> tuple[list[str],
             lines.append(f"{where}: {failed} of {n} trajectories failed ({kinds}); its pooled values "
                          f"describe the {n - failed} survivors only")
     return lines, all_failed
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table whose separator always has as many columns as its header."""
+    def escape(cell: str) -> str:  # a literal pipe (e.g. "|x|") would split the cell
+        return str(cell).replace("|", "\\|")
+
+    lines = ["| " + " | ".join(map(escape, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(escape, row)) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def metric_cell(r, name: str) -> str:
+    """``value ± CI`` of metric column ``name`` (per-axle columns included) in summary row ``r``, in its display unit."""
+    unit, scale, digits = metric_of(name).display
+    if _missing(r[name]):
+        return "-"
+    ci = r[name + "_ci"]
+    text = f"{r[name] * scale:.{digits}f}" + (f" ± {ci * scale:.{digits}f}" if not _missing(ci) else "")
+    return text + (f" {unit}" if unit == "%" else "")

@@ -19,7 +19,7 @@ from ..physics.psd import welch_psd  # noqa: E402
 from ..stats import mean_ci  # noqa: E402
 from ..sweep.spec import Sweep  # noqa: E402
 from ..vehicle import seat_acceleration  # noqa: E402
-from .tables import format_value  # noqa: E402
+from .tables import format_value, markdown_table, metric_cell  # noqa: E402
 
 SEAT_METRICS = ("ba_rms", "wk_rms", "vdv", "absorbed_power", "peak_accel", "pitch_rms")
 AXLE_METRICS = ("sws_rms", "dtd_rms", "sws_peak", "tyre_load_rms")
@@ -33,7 +33,6 @@ def _header(name: str, axle: int | None = None) -> str:
 
 
 def seat_layout(summary: pd.DataFrame, columns: list[str]) -> str:
-    from .build import markdown_table, metric_cell
 
     header = ["point", *columns, *(_header(m) for m in SEAT_METRICS)]
     rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(metric_cell(r, m) for m in SEAT_METRICS)]
@@ -42,7 +41,6 @@ def seat_layout(summary: pd.DataFrame, columns: list[str]) -> str:
 
 
 def axle_layout(summary: pd.DataFrame, columns: list[str], n_axles: int) -> str:
-    from .build import markdown_table, metric_cell
 
     names = [(m, a) for m in AXLE_METRICS for a in range(1, n_axles + 1)]
     header = ["point", *columns, *(_header(m, a) for m, a in names)]
@@ -78,7 +76,6 @@ def quarter_car_power(sweep: Sweep) -> list[tuple[float, float]]:
 
 
 def limit_layout(sweep: Sweep, summary: pd.DataFrame, quarter: list[tuple[float, float]]) -> str:
-    from .build import markdown_table
 
     others = [c for c in sweep.swept_columns if c != "speed"]
     table = summary.assign(qc=[q[0] for q in quarter])

@@ -20,8 +20,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..engine import batch_columns, kernel_bundle, run_batch
-from ..params import Model, PitchPlane, Road, Run
+from ..engine import batch_columns, run_batch, warm_up
+from ..params import Model, Road, Run
+from .spec import SweepError
 
 if TYPE_CHECKING:
     from concurrent.futures import ProcessPoolExecutor
@@ -74,33 +75,19 @@ def compute_chunk(task: Task) -> tuple[str, pd.DataFrame]:
     return chunk_id, pd.DataFrame(chunk_columns(task, result))
 
 
-def _import_tables() -> None:
-    """pyarrow, which the parent needs to write parts: imported while the workers compute (pandas is not needed)."""
-    import pyarrow.parquet  # noqa: F401
-
-
-def warm_up(bundle: str = "float64", on_slow: Callable[[], None] | None = None) -> None:
-    """Load the kernels of ``bundle`` (:func:`hpsweep.engine.kernel_bundle`) once, before worker processes fork: from
-    the native cache if it has them (numba is then never imported), else compiled or loaded from numba's cache and
-    written to the native cache, after calling ``on_slow()`` (numba's import and load take about a second, a
-    compile tens of seconds). A tiny run goes through them either way, so what a chunk imports on its first call
-    (numpy.random for the seeds' keys, the vehicle's module) is imported here, once, not in every worker."""
-    from ..core import native
-
-    cached = native.load(bundle) is not None
-    if not cached and on_slow is not None:
-        on_slow()
-    if bundle == "pitch_plane":
-        point, precision = (PitchPlane(), Road()), "float64"
-    else:
-        point, precision = (Model(), Road()), bundle
-    run_batch([point], Run(dt=1e-3, duration=0.002, warmup=0.001, seeds=1, precision=precision), 0, 1)
-    if not cached and native.save(bundle) is not None:
-        native.load(bundle)
-
-
 def default_workers() -> int:
+    """The CPU cores this process may run on."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def resolve_workers(workers: int | None) -> int:
+    """``--workers`` (and ``workers=`` of the Python API), the same in every command: N >= 1 processes, 0 or None
+    one per CPU core (:func:`default_workers`); anything else is bad input."""
+    if workers is None or workers == 0:
+        return default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise SweepError(f"--workers = {workers!r}: must be >= 1 (or 0 for all CPU cores)")
+    return workers
 
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
@@ -148,45 +135,34 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
 
 
 def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None,
-              on_start: Callable[[], None] | None = None) -> Iterator[tuple[str, dict]]:
+              on_start: Callable[[], None] | None = None,
+              on_compile: Callable[[], None] | None = None) -> Iterator[tuple[str, dict]]:
     """Run chunks on ``workers`` processes (in this process when ``workers == 1``).
 
     Tasks are submitted a few per worker at a time, so a plan of any size needs
     little memory; on any exception (an interrupt included) the workers are ended.
-    ``on_start()`` is called once, when the chunks start: after the workers have
-    forked, so that what it imports (a progress display) runs beside them, not
-    before them; or, when numba must load or compile the kernels, before that wait.
+    ``on_start()`` is called once, when the work starts; ``on_compile()`` if numba
+    is still compiling the kernels a second later (:func:`hpsweep.engine.warm_up`).
     """
-    def start() -> None:  # the first call calls on_start, later ones nothing
-        nonlocal on_start
-        callback, on_start = on_start, None
-        if callback is not None:
-            callback()
-
     tasks = iter(tasks)
     first = next(tasks, None)
+    if on_start is not None:
+        on_start()
     if first is None:  # a complete results folder: nothing to compile
-        start()
         return
-    # Loaded once, before forking: workers never load or compile them.
-    warm_up(kernel_bundle(first.models[0], first.run), on_slow=start)
+    # Compiled (or loaded from numba's cache) once, before forking: the workers inherit them.
+    warm_up(first.models[0], first.roads[0], first.run, on_slow=on_compile)
     if workers <= 1:
-        start()
         for task in itertools.chain([first], tasks):
             chunk_id, result = compute_chunk_result(task)
             yield chunk_id, chunk_columns(task, result)
         return
-    # Workers return arrays; the parent builds and writes the parts, and imports pyarrow after the fork,
-    # while the workers compute their first chunks. Neither imports pandas.
     from concurrent.futures import FIRST_COMPLETED, wait
 
     pool = worker_pool(workers, lock_fd)
     try:
         window = 4 * workers
-        pending = {pool.submit(compute_chunk_result, first): first}
-        pending.update({pool.submit(compute_chunk_result, t): t for t in itertools.islice(tasks, window - 1)})
-        start()
-        _import_tables()
+        pending = {pool.submit(compute_chunk_result, t): t for t in itertools.chain([first], itertools.islice(tasks, window - 1))}
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:

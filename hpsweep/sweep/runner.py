@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .executors import Task, default_workers, run_local
+from .executors import Task, resolve_workers, run_local
 from .spec import Sweep, SweepError
 from .store import ResultStore, with_keys
 
@@ -41,22 +41,22 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
                   scheduler: str | None = None, force: bool = False, wait: bool = False,
                   on_start: Callable[[int, int], None] | None = None,
                   on_chunk: Callable[[int], None] | None = None,
+                  on_compile: Callable[[], None] | None = None,
                   on_warning: Callable[[str], None] | None = None,
                   columns: list[str] | None = None) -> dict[str, np.ndarray]:
     """Compute every missing chunk of ``sweep`` into ``out`` and return all its rows (column -> numpy array,
     sorted by point and seed; empty when nothing is finished). Imports no pandas.
 
-    ``on_start(total, already_done)`` (once, when the chunks start) and
-    ``on_chunk(trajectories)`` report progress in trajectories, ``on_warning(message)`` what the folder held that
-    does not count. A re-run into the same folder computes only the chunks
+    ``workers``: processes (None or 0: one per CPU core). ``on_start(total, already_done)`` (once, when the work
+    starts) and ``on_chunk(trajectories)`` (after each part is written) report progress in trajectories,
+    ``on_compile()`` that numba is compiling the kernels (a first run on this CPU: tens of seconds; called from a
+    timer thread), ``on_warning(message)`` what the folder held that does not count. A re-run into the same folder computes only the chunks
     without a verified part; a different sweep there is refused unless ``force``;
     a folder another run is writing is refused unless ``wait``.
     ``columns`` limits the returned table (all columns by default).
     """
     out = Path(out) if out is not None else Path("results") / sweep.name
-    workers = workers or default_workers()
-    if workers < 1:
-        raise SweepError(f"--workers = {workers}: must be >= 1 (0: all CPU cores)")
+    workers = resolve_workers(workers)
     if executor not in ("local", "dask"):
         raise SweepError(f"--executor = {executor!r}: must be 'local' or 'dask'")
     warn = on_warning or (lambda message: None)
@@ -85,8 +85,8 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
             if session is not None:
                 start()
                 results = session.run(list(tasks))
-            else:  # calls start() when the chunks start: a progress display's imports run beside the workers
-                results = run_local(tasks, workers, lock_fd=store.lock_fd, on_start=start)
+            else:
+                results = run_local(tasks, workers, lock_fd=store.lock_fd, on_start=start, on_compile=on_compile)
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
             keep = with_keys(columns)
             for chunk_id, rows in results:

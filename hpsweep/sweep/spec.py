@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import RESULTS_VERSION
+from ..errors import InputError
 from ..params import (AXLE_KEYS, COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, PitchPlane, Road, Run, SpringStudy,
                       check_time_step, parameter_info)
 from ..physics.orifice import DampingGeometry, Orifice
@@ -38,7 +39,7 @@ POINTS_PER_CHUNK = 8  # grid points per chunk; they share their seeds' road nois
 SEEDS_PER_CHUNK = 32  # seeds per chunk: 2 kernel lane groups, ~0.1-1 s of work at 120 s
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """Bad sweep input; the message is complete and meant for the user."""
 
 

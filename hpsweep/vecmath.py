@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .._numba import intrinsic, jit
+from ._numba import intrinsic, jit
 
 _SQRT_TWO = 1.4142135623730951
 _LN2_HI = 6.93147180369123816490e-01  # ln 2 split for Cody-Waite reduction
@@ -44,36 +44,27 @@ _ONE_BITS = 0x3FF0000000000000  # bit pattern of 1.0: exponent field 1023
 _TINY = 2.2250738585072014e-308  # smallest normal double
 
 
-@intrinsic
-def float_bits(typingctx, x):
-    """The IEEE-754 bit pattern of a float64 as an int64 (a free register bitcast)."""
-    from numba.core import types
+def _bitcast(source: str, target: str, doc: str):
+    """An intrinsic that reinterprets a ``source`` scalar's bits as a ``target`` scalar (a free register move),
+    built with numba's own type-to-LLVM mapping."""
 
-    if x != types.float64:
-        return None
+    def typer(typingctx, x):
+        from numba.core import types
 
-    def codegen(context, builder, signature, args):
-        from llvmlite import ir
+        if x != getattr(types, source):
+            return None
 
-        return builder.bitcast(args[0], ir.IntType(64))
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], context.get_value_type(signature.return_type))
 
-    return types.int64(types.float64), codegen
+        return getattr(types, target)(getattr(types, source)), codegen
+
+    typer.__doc__ = doc
+    return intrinsic(typer)
 
 
-@intrinsic
-def bits_float(typingctx, i):
-    """The float64 whose IEEE-754 bit pattern is the int64 ``i``."""
-    from numba.core import types
-
-    if i != types.int64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        from llvmlite import ir
-
-        return builder.bitcast(args[0], ir.DoubleType())
-
-    return types.float64(types.int64), codegen
+float_bits = _bitcast("float64", "int64", "The IEEE-754 bit pattern of a float64 as an int64.")
+bits_float = _bitcast("int64", "float64", "The float64 whose IEEE-754 bit pattern is the int64 ``i``.")
 
 
 @jit(inline="always")
@@ -148,8 +139,8 @@ def pow_1_75(x):
 
 # --- float32 --------------------------------------------------------------------------------------------------
 def _float32_intrinsic(build, doc: str):
-    """A float32 -> float32 intrinsic; ``build(builder, x, ir, i32)`` emits its body on the LLVM value ``x``
-    (``ir``: llvmlite.ir, imported only when numba compiles)."""
+    """A float32 -> float32 intrinsic; ``build(builder, x, const, i32, f32)`` emits its body on the LLVM value ``x``
+    (``const(n)``: an int32 constant; ``i32``, ``f32``: the LLVM types, from numba's own mapping)."""
 
     def typer(typingctx, x):
         from numba.core import types
@@ -158,9 +149,11 @@ def _float32_intrinsic(build, doc: str):
             return None
 
         def codegen(context, builder, signature, args):
-            from llvmlite import ir
+            def const(n):
+                return context.get_constant(types.int32, n)
 
-            return build(builder, args[0], ir, ir.IntType(32))
+            return build(builder, args[0], const, context.get_value_type(types.int32),
+                         context.get_value_type(types.float32))
 
         return types.float32(types.float32), codegen
 
@@ -169,16 +162,13 @@ def _float32_intrinsic(build, doc: str):
 
 
 exponent_f32 = _float32_intrinsic(
-    lambda b, x, ir, i32: b.sitofp(b.sub(b.lshr(b.bitcast(x, i32), ir.Constant(i32, 23)), ir.Constant(i32, 127)),
-                                   ir.FloatType()),
+    lambda b, x, c, i32, f32: b.sitofp(b.sub(b.lshr(b.bitcast(x, i32), c(23)), c(127)), f32),
     "The unbiased exponent ``e`` of a positive normal float32 ``x = w 2**e``, as a float32.")
 mantissa_f32 = _float32_intrinsic(
-    lambda b, x, ir, i32: b.bitcast(b.or_(b.and_(b.bitcast(x, i32), ir.Constant(i32, 0x007FFFFF)),
-                                          ir.Constant(i32, 0x3F800000)), ir.FloatType()),
+    lambda b, x, c, i32, f32: b.bitcast(b.or_(b.and_(b.bitcast(x, i32), c(0x007FFFFF)), c(0x3F800000)), f32),
     "The significand ``w`` in [1, 2) of a positive normal float32 ``x = w 2**e``.")
 pow2_f32 = _float32_intrinsic(
-    lambda b, k, ir, i32: b.bitcast(b.shl(b.add(b.fptosi(k, i32), ir.Constant(i32, 127)), ir.Constant(i32, 23)),
-                                    ir.FloatType()),
+    lambda b, k, c, i32, f32: b.bitcast(b.shl(b.add(b.fptosi(k, i32), c(127)), c(23)), f32),
     "``2**k`` for an integral float32 ``k`` in [-126, 127].")
 
 _F32 = np.float32
