@@ -3,7 +3,7 @@
     python -m benchmarks.run            # ~8 minutes on 2 cores; writes results/benchmarks.{json,png}
     python -m benchmarks.run --quick    # smaller workloads, for a smoke test
 
-Every contender simulates the same HP quarter car (SPEC §1) at dt = 1 ms with road-noise
+Every contender simulates the same HP quarter car (docs/model.md §1) at dt = 1 ms with road-noise
 generation included; throughput is trajectory-steps per wall second after a warm-up call
 (compilation excluded, reported separately).
 """
@@ -71,7 +71,8 @@ def engine(n_points, n_seeds, n_steps, comfort=False, precision="float64"):
 def compile_times() -> dict:
     code = textwrap.dedent("""
         import time; t = time.perf_counter()
-        from hpsweep.sweep.executors import warm_up; warm_up()
+        from hpsweep import Model, Road, Run
+        from hpsweep.engine import warm_up; warm_up(Model(), Road(), Run())
         print(time.perf_counter() - t)
     """)
     out = {}
@@ -154,7 +155,7 @@ FIRST_STEP = textwrap.dedent("""
     import sys, time
     t0 = time.perf_counter()
     import hpsweep.core.kernel as kernel
-    import hpsweep.core.native as native
+    import hpsweep.core.pitch_kernel as pitch_kernel
     seen = {}
     def probe(advance):
         def first_steps(*a, **k):
@@ -162,18 +163,22 @@ FIRST_STEP = textwrap.dedent("""
             seen.setdefault("t", time.perf_counter())  # the kernel is loaded and has taken its first steps
             return out
         return first_steps
-    import hpsweep.core.pitch_kernel as pitch_kernel
-    kernel.advance_block = probe(kernel.advance_block)  # numba's kernels, and the native cache's
+    kernel.advance_block = probe(kernel.advance_block)
     pitch_kernel.advance_pitch_block = probe(pitch_kernel.advance_pitch_block)
-    load = native.load
-    def load_probed(bundle):
-        kernels = load(bundle)
-        if kernels is not None and not hasattr(kernels, "probed"):
-            name = "advance_pitch_block" if bundle == "pitch_plane" else "advance_block"
-            setattr(kernels, name, probe(getattr(kernels, name)))
-            kernels.probed = True
-        return kernels
-    native.load = load_probed
+    try:  # hpsweep before 0.4 ran the grid's kernels from a native cache of its own: probe those too
+        import hpsweep.core.native as native
+    except ImportError:
+        native = None
+    if native is not None:
+        load = native.load
+        def load_probed(bundle):
+            kernels = load(bundle)
+            if kernels is not None and not hasattr(kernels, "probed"):
+                name = "advance_pitch_block" if bundle == "pitch_plane" else "advance_block"
+                setattr(kernels, name, probe(getattr(kernels, name)))
+                kernels.probed = True
+            return kernels
+        native.load = load_probed
     from hpsweep._entry import main
     try:
         main(["grid", sys.argv[1], "--out", sys.argv[2], "--force", "--workers", "1"])
@@ -197,7 +202,7 @@ def time_to_first_step(repeat: int = 5) -> dict:
         for kind, model in TINY_SWEEPS.items():
             sweep = Path(tmp) / "tiny.toml"
             sweep.write_text(f'name = "tiny"\n{model}[run]\nduration = 1.0\nwarmup = 0.5\nseeds = 16\n')
-            # Fill the caches with a plain run: the probe's wrapped kernels cannot be built into the native cache.
+            # Fill numba's cache with a plain run first.
             subprocess.run([sys.executable, "-m", "hpsweep", "grid", str(sweep), "--out", f"{tmp}/out", "--force"],
                            capture_output=True, cwd=ROOT, check=True)
             times = []

@@ -117,14 +117,14 @@ def forced_interleave():
             llvm.set_option("hpsweep", "-force-vector-interleave=0")
 
 
-def _kernel_compiler():
-    """numba's standard pipeline under :func:`forced_interleave`, or None (with one warning) where this numba
-    has no ``Compiler`` class with the two entry points it overrides."""
-    try:
-        from numba.core.compiler import Compiler
-    except ImportError:
-        Compiler = None
-    if Compiler is None or not all(callable(getattr(Compiler, m, None)) for m in ("compile_extra", "compile_ir")):
+def _kernel_compiler(compiler=None):
+    """numba's standard pipeline under :func:`forced_interleave`, or None (with one warning) where this numba's
+    ``compiler`` module (``numba.core.compiler``) has no ``Compiler`` class with the two entry points it overrides."""
+    if compiler is None:
+        import numba.core.compiler as compiler
+    Compiler = getattr(compiler, "Compiler", None)
+    if not isinstance(Compiler, type) or not all(callable(getattr(Compiler, m, None))
+                                                 for m in ("compile_extra", "compile_ir")):
         _say_once(f"numba {numba.__version__} has no numba.core.compiler.Compiler pipeline to set the interleave in")
         return None
 

@@ -218,3 +218,14 @@ def test_reynolds_warning_reaches_the_user(tmp_path):
     result = runner.invoke(app, ["spring", str(path), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     assert "warning" in result.stderr and "Blasius range" in result.stderr
+
+
+def test_orifice_warnings_keep_the_deterministic_road_warning(tmp_path):
+    # Both remarks reach the user: the orifice check once replaced the tuple of warnings instead of adding to it.
+    path = tmp_path / "w.toml"
+    path.write_text('name = "w"\n[model.orifices]\ncompression = [{diameter = 8e-3, length = 4e-3, count = 8}]\n'
+                    'rebound = [{diameter = 8e-3, length = 4e-3, count = 8}]\n'
+                    '[road]\nobstacle = "half_round"\nspeed = 5.0\n[run]\nduration = 5.0\nwarmup = 1.0\nseeds = 64\n')
+    warnings = load_sweep(path).warnings
+    assert any("the road is deterministic" in w for w in warnings)
+    assert any("outside the Blasius range" in w for w in warnings)

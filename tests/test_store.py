@@ -164,6 +164,40 @@ def test_a_deleted_or_corrupt_manifest_is_recovered(finished):
     assert len(read_results(out)) == 128
 
 
+def test_a_lost_manifest_is_rebuilt_reading_each_footer_at_most_twice(tmp_path, monkeypatch):
+    # Rebuilding the manifest from the parts once read every footer again for each part (O(n²) reads).
+    from hpsweep.sweep import store as store_module
+
+    path = write(tmp_path, SMALL.replace("seeds = 64", "seeds = 256"))  # 8 parts
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, workers=1)
+    (out / "_manifest.json").unlink()
+    reads = []
+    real = store_module._part_meta
+    monkeypatch.setattr(store_module, "_part_meta", lambda p: reads.append(p) or real(p))
+    manifest = store_module.ResultStore(out).read_manifest()
+    assert manifest["sweep_hash"] == load_sweep(path).hash
+    n_parts = len(list(out.glob("part-*.parquet")))
+    assert n_parts == 8 and len(reads) <= 2 * n_parts, len(reads)
+
+
+def test_workers_are_checked_in_one_place_for_every_entry_point(tmp_path):
+    # The Python API refuses what the command line refuses (it once took workers=-1 for limit_study silently).
+    from hpsweep.limit import Criterion, limit_study
+    from hpsweep.sweep import SweepError
+    from hpsweep.sweep.executors import default_workers, resolve_workers
+
+    sweep = load_sweep(write(tmp_path, SMALL))
+    for bad in (-1, 1.5, True):
+        with pytest.raises(SweepError, match="--workers"):
+            resolve_workers(bad)
+        with pytest.raises(SweepError, match="--workers"):
+            limit_study(sweep, Criterion.parse("ba-rms=1"), workers=bad)
+        with pytest.raises(SweepError, match="--workers"):
+            run_sweep(sweep, tmp_path / "o", workers=bad)
+    assert resolve_workers(0) == resolve_workers(None) == default_workers() and resolve_workers(3) == 3
+
+
 def test_the_manifest_comes_before_the_first_part_and_with_the_lock_let_go(tmp_path):
     # prepare() only decides; the manifest is written just before the first part (a run's workers need not wait for
     # it), so no part is ever on disk without it, and a run that writes no part still leaves it when it lets go.

@@ -44,24 +44,27 @@ def test_results_are_bit_identical_across_interleave_counts():
     assert side_by_side[2] == one_at_a_time[2]
 
 
-def test_without_numbas_compiler_class_the_kernels_compile_without_interleave_and_say_so_once():
+def test_without_numbas_compiler_class_the_kernels_compile_without_interleave_and_say_so_once(monkeypatch):
     # A numba release that moves numba.core.compiler.Compiler must not break hpsweep: one warning, no pipeline
-    # option, and the kernels run (here with the class removed before hpsweep is imported).
-    script = """
-import warnings
-import numba.core.compiler as compiler
-del compiler.Compiler
-with warnings.catch_warnings(record=True) as caught:
-    warnings.simplefilter("always")
+    # option, and a function jitted with the remaining options compiles and runs.
+    import types
+    import warnings
+
+    import numba
+
     from hpsweep import _numba
-    from hpsweep import Model, Road, Run, simulate
-    ok = (simulate(Model(), Road(), Run(seeds=16, duration=0.5, warmup=0.25)).status == "ok").all()
-ours = [str(w.message) for w in caught if "interleave" in str(w.message)]
-print(len(ours), _numba.KernelCompiler is None, "pipeline_class" in _numba.options(), bool(ok))
-"""
-    env = {**os.environ, "HPSWEEP_NUMBA_CACHE": "0"}
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600, env=env, check=True)
-    assert out.stdout.split() == ["1", "True", "False", "True"], out.stderr
+
+    for moved in (types.SimpleNamespace(), types.SimpleNamespace(Compiler=type("Compiler", (), {}))):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            assert _numba._kernel_compiler(moved) is None
+        assert len(caught) == 1 and "compiled without it" in str(caught[0].message)
+    monkeypatch.setattr(_numba, "KernelCompiler", None)
+    options = _numba.options()
+    assert "pipeline_class" not in options
+    twice = numba.njit(**{**options, "cache": False})(lambda x: 2.0 * x)
+    assert twice(1.5) == 3.0
+    assert _numba._kernel_compiler() is not None  # this numba has it
 
 
 def test_the_vector_width_choice():

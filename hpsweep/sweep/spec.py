@@ -529,7 +529,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
     spring = _parse_spring(file, data.get("spring", {}))
     if geometry is not None:
         areas = sorted({p.model.piston_area for p in points})
-        warnings = tuple(f"{file}: model.orifices: {problem}" for a in areas
+        warnings += tuple(f"{file}: model.orifices: {problem}" for a in areas
                          for problem in geometry.blasius_range_problems(a, REYNOLDS_CHECK_SPEEDS))
     coarse = sorted({p.run.dt for p in points if p.run.comfort and p.run.dt > COMFORT_MAX_DT})
     if coarse:

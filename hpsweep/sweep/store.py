@@ -260,10 +260,11 @@ class ResultStore:
         manifest, problem = self._try_manifest()
         if manifest is not None:
             return manifest
-        for p in sorted(self.dir.glob("part-*.parquet")):
+        majority = self._hash_from_parts()  # once: each part's footer is read here and at most once below
+        for p in sorted(self.dir.glob("part-*.parquet")) if majority is not None else ():
             with contextlib.suppress(Exception):
                 meta = _part_meta(p)
-                if meta.get("sweep_hash") == self._hash_from_parts():
+                if meta.get("sweep_hash") == majority:
                     return {"format": FORMAT, "sweep_hash": meta["sweep_hash"], "sweep_toml": meta["sweep_toml"],
                             "name": tomllib.loads(meta["sweep_toml"]).get("name", "?"), "recovered": problem or "missing"}
         raise SweepError(f"{self.dir}: not an hpsweep results folder ({MANIFEST} "
