@@ -331,3 +331,14 @@ def test_kernel_layouts_are_contiguous_and_pack_by_name():
         small.new(b=[1.0, 2.0])
     with pytest.raises(AttributeError):
         small.d
+
+
+def test_kernel_lane_loops_combine_booleans_without_short_circuits():
+    # Inside the kernels' lane loops (`for l in range(...)`) a lane's conditions combine with & and | (one style in
+    # both kernels): `and` / `or` are short-circuits, i.e. branches that LLVM must turn back into selects to vectorise.
+    offenders = []
+    for name in ("kernel.py", "pitch_kernel.py"):
+        tree = ast.parse((PACKAGE / "core" / name).read_text())
+        for loop in (n for n in ast.walk(tree) if isinstance(n, ast.For) and getattr(n.target, "id", None) == "l"):
+            offenders += [f"{name}:{n.lineno}" for n in ast.walk(loop) if isinstance(n, ast.BoolOp)]
+    assert not offenders, offenders

@@ -275,9 +275,12 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     collapsed = c0 | c1 | c2 | c9 | c10 | c11
                     st, alive = settle_status(lane[R_STATUS * LANES + l], collapsed,
                                               zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2)
+                    # The metric updates are written out, as in the quarter car's lane loop, and combine booleans with
+                    # & and |: under FMA contraction the exact shape of these sums decides the last bits (a shared
+                    # helper for both kernels moved them by 1 ulp in a fifth of the golden trajectories).
                     store_states(lane, R_Z, l, (zn, vzn, thn, vthn, zu0n, vu0n, zu1n, vu1n, zu2n, vu2n, n0, n1, n2), alive)
                     lane[R_STATUS * LANES + l] = st
-                    use = alive and sampled
+                    use = alive & sampled
                     az = (n0 + n1 + n2) * inv_m
                     ath = (x0 * n0 + x1 * n1 + x2 * n2) * inv_i
                     ad = az + xd * ath  # driver's seat
@@ -297,23 +300,23 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
                     lane[(R_DTD2 + 1) * LANES + l] += t1 * t1 if use else 0.0
                     lane[(R_DTD2 + 2) * LANES + l] += t2 * t2 if use else 0.0
                     i = R_PEAK * LANES + l
-                    lane[i] = abs(s0) if (use and abs(s0) > lane[i]) else lane[i]
+                    lane[i] = abs(s0) if (use & (abs(s0) > lane[i])) else lane[i]
                     i = (R_PEAK + 1) * LANES + l
-                    lane[i] = abs(s1) if (use and abs(s1) > lane[i]) else lane[i]
+                    lane[i] = abs(s1) if (use & (abs(s1) > lane[i])) else lane[i]
                     i = (R_PEAK + 2) * LANES + l
-                    lane[i] = abs(s2) if (use and abs(s2) > lane[i]) else lane[i]
-                    lane[(R_EXCEED + 0) * LANES + l] += 1.0 if (use and abs(s0) > st0) else 0.0
-                    lane[(R_EXCEED + 1) * LANES + l] += 1.0 if (use and abs(s1) > st1) else 0.0
-                    lane[(R_EXCEED + 2) * LANES + l] += 1.0 if (use and abs(s2) > st2) else 0.0
-                    lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use and t0 > li0) else 0.0
-                    lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use and t1 > li1) else 0.0
-                    lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use and t2 > li2) else 0.0
-                    lane[(R_STOP + 0) * LANES + l] += 1.0 if (use and (s0 > sc0 or s0 < sr0)) else 0.0
-                    lane[(R_STOP + 1) * LANES + l] += 1.0 if (use and (s1 > sc1 or s1 < sr1)) else 0.0
-                    lane[(R_STOP + 2) * LANES + l] += 1.0 if (use and (s2 > sc2 or s2 < sr2)) else 0.0
-                    lane[(R_TOP + 0) * LANES + l] += 1.0 if (use and s0 < top0) else 0.0
-                    lane[(R_TOP + 1) * LANES + l] += 1.0 if (use and s1 < top1) else 0.0
-                    lane[(R_TOP + 2) * LANES + l] += 1.0 if (use and s2 < top2) else 0.0
+                    lane[i] = abs(s2) if (use & (abs(s2) > lane[i])) else lane[i]
+                    lane[(R_EXCEED + 0) * LANES + l] += 1.0 if (use & (abs(s0) > st0)) else 0.0
+                    lane[(R_EXCEED + 1) * LANES + l] += 1.0 if (use & (abs(s1) > st1)) else 0.0
+                    lane[(R_EXCEED + 2) * LANES + l] += 1.0 if (use & (abs(s2) > st2)) else 0.0
+                    lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use & (t0 > li0)) else 0.0
+                    lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use & (t1 > li1)) else 0.0
+                    lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use & (t2 > li2)) else 0.0
+                    lane[(R_STOP + 0) * LANES + l] += 1.0 if (use & ((s0 > sc0) | (s0 < sr0))) else 0.0
+                    lane[(R_STOP + 1) * LANES + l] += 1.0 if (use & ((s1 > sc1) | (s1 < sr1))) else 0.0
+                    lane[(R_STOP + 2) * LANES + l] += 1.0 if (use & ((s2 > sc2) | (s2 < sr2))) else 0.0
+                    lane[(R_TOP + 0) * LANES + l] += 1.0 if (use & (s0 < top0)) else 0.0
+                    lane[(R_TOP + 1) * LANES + l] += 1.0 if (use & (s1 < top1)) else 0.0
+                    lane[(R_TOP + 2) * LANES + l] += 1.0 if (use & (s2 < top2)) else 0.0
                     y0 = tyre_force_deviation(t0, k0, fl0) * it0
                     y1 = tyre_force_deviation(t1, k1, fl1) * it1
                     y2 = tyre_force_deviation(t2, k2, fl2) * it2
