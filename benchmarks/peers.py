@@ -1,6 +1,6 @@
 """The same quarter car written the ways users would otherwise write it (for the benchmark only).
 
-All implement SPEC §1: gas spring W/(1 - a x/H0)^r - W, asymmetric 1.75-power damper, tyre
+All implement docs/model.md §1: gas spring W/(1 - a x/H0)^r - W, asymmetric 1.75-power damper, tyre
 spring, ISO 8608 road by its exact update, RK4 at fixed dt (solve_ivp: its default RK45).
 """
 

@@ -1,4 +1,4 @@
-"""Command line (SPEC §3.2): a thin layer over :mod:`hpsweep.sweep`, :mod:`hpsweep.limit` and :mod:`hpsweep.report`.
+"""Command line (docs/model.md §3.2): a thin layer over :mod:`hpsweep.sweep`, :mod:`hpsweep.limit` and :mod:`hpsweep.report`.
 
 Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while running,
 130 / 143 interrupted by SIGINT / SIGTERM (a second interrupt exits at once).
@@ -178,7 +178,7 @@ COMPILING = "compiling the kernels for this CPU (the first run only; numba keeps
 
 @app.command()
 def grid(
-    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML, see SPEC §3.1 and the README).", **SWEEP_ARGUMENT),
+    sweep_file: Path = typer.Argument(..., help="Sweep file (TOML, see docs/model.md §3.1 and the README).", **SWEEP_ARGUMENT),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Results folder [default: results/<name>]."),
     seeds: Optional[int] = typer.Option(None, "--seeds", metavar="N", help="Override run.seeds: trajectories per grid point."),
     duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s], warm-up included."),
@@ -406,7 +406,7 @@ def road(
     profile: Optional[Path] = typer.Argument(None, metavar="PROFILE", help="Measured profile: CSV with header "
                                              "distance,elevation [m], or Parquet with those columns."),
     iso_class: Optional[str] = typer.Option(None, "--iso-class", metavar="A..H", help="Instead of a file: generate a "
-                                            "synthetic profile of this ISO 8608 class (SPEC §1.4 in distance) and classify it."),
+                                            "synthetic profile of this ISO 8608 class (docs/model.md §1.4 in distance) and classify it."),
     length: float = typer.Option(2000.0, "--length", metavar="M", help="Length of the synthetic profile [m]."),
     spacing: float = typer.Option(0.05, "--spacing", metavar="M", help="Sample spacing of the synthetic profile [m]."),
     seed: int = typer.Option(0, "--seed", help="Seed of the synthetic profile."),

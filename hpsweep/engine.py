@@ -77,7 +77,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     metrics are accumulated on the fly. Returns the metric columns (NaN where
     the status is not ok) and ``status`` (int8 codes of ``STATUS_NAMES``).
     """
-    if isinstance(points[0][0], PitchPlane):  # the bounce-and-pitch vehicle (SPEC §5): its own kernel
+    if isinstance(points[0][0], PitchPlane):  # the bounce-and-pitch vehicle (docs/model.md §5): its own kernel
         from .vehicle import run_vehicle_batch
 
         return run_vehicle_batch(points, run, first_seed, stop_seed)
@@ -107,7 +107,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
                 for l in range(kernel.LANES):
                     kernel.deterministic_road_series(tables, params[p], offsets[g, l], run.dt, det0)
                     work[p, g, kernel.W_DET, l] = det0[0]
-    # Start at the static equilibrium over the initial road height (SPEC §1.5): z_s = z_u = z_r(0).
+    # Start at the static equilibrium over the initial road height (docs/model.md §1.5): z_s = z_u = z_r(0).
     work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
     flat = work.reshape(-1)
     scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
@@ -183,7 +183,7 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
 
 
 def equilibrium_state(road_height: float) -> np.ndarray:
-    """``(z_s, ż_s, z_u, ż_u)`` at rest in static equilibrium over the road height [m] (SPEC §1.5)."""
+    """``(z_s, ż_s, z_u, ż_u)`` at rest in static equilibrium over the road height [m] (docs/model.md §1.5)."""
     return np.array([road_height, 0.0, road_height, 0.0])
 
 

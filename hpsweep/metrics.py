@@ -1,10 +1,10 @@
-"""The metric registry: one row per per-trajectory metric column (SPEC §1.5, §4).
+"""The metric registry: one row per per-trajectory metric column (docs/model.md §1.5, §4).
 
 Engine, store, report, limit-speed and CLI read this table; adding a metric is
 one row here plus its accumulator row in :mod:`hpsweep.core.kernel` (and in
 :mod:`hpsweep.core.pitch_kernel` for the pitch-plane vehicle).
 
-The pitch-plane vehicle (SPEC §5) has the same columns at the driver's seat,
+The pitch-plane vehicle (docs/model.md §5) has the same columns at the driver's seat,
 ``pitch_rms``, and for each ``per_axle`` metric one column per axle
 (``sws_rms_a1`` = front) plus the unsuffixed worst axle.
 
@@ -79,7 +79,7 @@ METRICS: tuple[Metric, ...] = (
            "RMS dynamic tyre force / static tyre force (dynamic load coefficient)", criterion="tyre-load",
            display=("", 1.0, 4), pitch_row=pk.R_TYRE2, per_axle=True),
     Metric("peak_accel", "m/s^2", "peak accel", kernel.W_SHOCKPEAK, "max", "mean",
-           "max |body acceleration| after a 2nd-order low-pass at run.shock_cutoff (obstacle shock, SPEC §6)",
+           "max |body acceleration| after a 2nd-order low-pass at run.shock_cutoff (obstacle shock, docs/model.md §6)",
            criterion="peak-accel", display=("m/s²", 1.0, 2), pitch_row=pk.R_SHOCKPEAK),
     Metric("wk_rms", "m/s^2", "W_k RMS", kernel.W_WK2, "rms", "rms", "ISO 2631-1 W_k-weighted RMS body acceleration",
            comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3), pitch_row=pk.R_WK2),

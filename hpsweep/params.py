@@ -37,14 +37,14 @@ def _non_negative(obj, *names):
 
 SPRING_LAWS = ("hydropneumatic", "linear")
 STRUT_KINDS = ("paper", "physical")
-# H_c: the gas column at charge (SPEC §1.1), chosen so that H0 = 0.180 m exactly at 7 MPa under the
+# H_c: the gas column at charge (docs/model.md §1.1), chosen so that H0 = 0.180 m exactly at 7 MPa under the
 # paper's 3120 kg on A1 = 0.003318 m² (H0 = H_c p_c / p0).
 DEFAULT_CHARGE_GAS_HEIGHT = 0.180 * gas_spring.static_pressure(3120.0, 0.003318) / 7.0e6
-RENAMED_KEYS = {  # old key -> the key that replaces it (SPEC §1.1)
+RENAMED_KEYS = {  # old key -> the key that replaces it (docs/model.md §1.1)
     "reference_charge_pressure": "charge_gas_height",
     "reference_gas_height": "charge_gas_height",
 }
-# Largest accepted omega * dt of the stiffest linearised mode (SPEC §1.5): about 12 steps per period.
+# Largest accepted omega * dt of the stiffest linearised mode (docs/model.md §1.5): about 12 steps per period.
 MAX_OMEGA_DT = 0.5
 # With comfort metrics on, a step beyond this [s] no longer resolves the W_k weighting: its 12.5 Hz
 # and 100 Hz corners are prewarped at most to 0.45 of the sampling rate (core.filters.discretise).
@@ -65,22 +65,22 @@ def parameter_info(cls) -> dict[str, dict]:
 
 @dataclass(frozen=True)
 class Model:
-    """Quarter car with a hydropneumatic strut (paper §4 data as defaults; SPEC §1, §4)."""
+    """Quarter car with a hydropneumatic strut (paper §4 data as defaults; docs/model.md §1, §4)."""
 
     # Which laws
     spring: str = _param("hydropneumatic", "", 'force law: "hydropneumatic" (eq. 6) or "linear" (eqs. 15-16)')
-    strut: str = _param("paper", "", '"paper" (SPEC §1) or "physical" (top-out, end stops, tyre lift-off; SPEC §4)')
+    strut: str = _param("paper", "", '"paper" (docs/model.md §1) or "physical" (top-out, end stops, tyre lift-off; docs/model.md §4)')
     # The quarter car's masses and tyre
     sprung_mass: float = _param(3120.0, "kg", "sprung mass m_s")
     unsprung_mass: float = _param(615.0, "kg", "unsprung mass m_u")
     tyre_stiffness: float = _param(600e3, "N/m", "tyre stiffness K_t")
-    # The gas spring (eq. 6, SPEC §1.1)
+    # The gas spring (eq. 6, docs/model.md §1.1)
     piston_area: float = _param(0.003318, "m^2", "main piston area A1")
     area_ratio: float = _param(0.5216, "1", "a = A1/A2")
     polytropic_exponent: float = _param(1.4, "1", "r, 1.0 (isothermal) to 2.0; not published")
     charge_gas_height: float = _param(DEFAULT_CHARGE_GAS_HEIGHT, "m", "H_c, gas column at charge (H0 = H_c p_c / p0)")
     charge_pressure: float = _param(7.0e6, "Pa", "charge pressure p_c, in (0, p0)")
-    # The Blasius damper (SPEC §1.2)
+    # The Blasius damper (docs/model.md §1.2)
     c_compression: float = _param(2533.4, "N (s/m)^1.75", "compression coefficient")
     c_rebound: float = _param(6781.6, "N (s/m)^1.75", "rebound coefficient")
     damping_scale: float = _param(1.0, "1", "multiplies both coefficients")
@@ -89,11 +89,11 @@ class Model:
     # The linear reference model (eqs. 15-16)
     linear_stiffness: float | None = _param(None, "N/m", 'K_s (spring = "linear"; default k_s of the gas spring)')
     linear_damping: float | None = _param(None, "N s/m", 'C_s (spring = "linear"; required there)')
-    # The design stroke, and the physical strut's limits (SPEC §4)
+    # The design stroke, and the physical strut's limits (docs/model.md §4)
     stroke_limit: float = _param(0.100, "m", "design stroke for stroke_exceedance")
     oil_bulk_modulus: float = _param(1.5e9, "Pa", "beta_e of the oil column at top-out (physical strut)")
     oil_volume: float = _param(1.5e-3, "m^3", "oil volume of the column at top-out (physical strut)")
-    # End stops (SPEC §4.2)
+    # End stops (docs/model.md §4.2)
     bump_stop_travel: float = _param(0.150, "m", "compression at which the bump stop engages (physical; < H0/a)")
     rebound_stop_travel: float = _param(0.150, "m", "extension at which the rebound stop engages (physical)")
     stop_stiffness: float = _param(2.0e6, "N/m", "end-stop stiffness (physical strut)")
@@ -149,7 +149,7 @@ class Model:
 
     @property
     def gas_height(self) -> float:
-        """H0 at the charge pressure and the static load [m] (SPEC §1.1)."""
+        """H0 at the charge pressure and the static load [m] (docs/model.md §1.1)."""
         return gas_spring.gas_height(self.charge_pressure, self.charge_gas_height, self.static_pressure)
 
     @property
@@ -159,14 +159,14 @@ class Model:
 
     @property
     def top_out_deflection(self) -> float:
-        """x_top = -(H_c - H0)/a: the floating piston reaches its stop (SPEC §4.1) [m]; -inf for the linear spring."""
+        """x_top = -(H_c - H0)/a: the floating piston reaches its stop (docs/model.md §4.1) [m]; -inf for the linear spring."""
         if self.spring == "linear":
             return -math.inf
         return gas_spring.top_out_deflection(self.charge_gas_height, self.gas_height, self.area_ratio)
 
     @property
     def oil_stiffness(self) -> float:
-        """Oil-column stiffness k_oil = beta_e A1² / V_oil [N/m] (SPEC §4.1)."""
+        """Oil-column stiffness k_oil = beta_e A1² / V_oil [N/m] (docs/model.md §4.1)."""
         return self.oil_bulk_modulus * self.piston_area**2 / self.oil_volume
 
     @property
@@ -195,7 +195,7 @@ class Model:
         return self.gas_stiffness if self.linear_stiffness is None else self.linear_stiffness
 
     def stiff_modes(self) -> dict[str, float]:
-        """Angular frequency [rad/s] of the stiffest mode of each linearised regime (SPEC §1.5).
+        """Angular frequency [rad/s] of the stiffest mode of each linearised regime (docs/model.md §1.5).
 
         Each regime replaces the strut by its tangent stiffness there: at equilibrium (gas or
         linear spring), and for the physical strut on each end stop (gas tangent at the stop
@@ -218,7 +218,7 @@ class Model:
                 for name, k in regimes.items()}
 
     def max_stable_dt(self) -> tuple[float, str, float]:
-        """``(largest accepted dt [s], stiffest mode's name, its omega [rad/s])``: omega dt <= 0.5 (SPEC §1.5)."""
+        """``(largest accepted dt [s], stiffest mode's name, its omega [rad/s])``: omega dt <= 0.5 (docs/model.md §1.5)."""
         name, omega = max(self.stiff_modes().items(), key=lambda item: item[1])
         return MAX_OMEGA_DT / omega, name, omega
 
@@ -235,7 +235,7 @@ def _two_mass_top_frequency(k_strut: float, k_tyre: float, m_s: float, m_u: floa
 
 
 def check_time_step(model: Model, dt: float, key: str = "run.dt", shock_cutoff: float | None = None) -> None:
-    """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (SPEC §1.5), or the
+    """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (docs/model.md §1.5), or the
     ``shock_cutoff`` [Hz] of peak_accel lies beyond what the sampling rate resolves."""
     limit, name, omega = model.max_stable_dt()
     if dt > limit:
@@ -256,7 +256,7 @@ AXLE_KEYS = tuple(f.name for f in dataclasses.fields(Model) if f.name != "sprung
 def default_axle_loads(body_mass: float, positions) -> np.ndarray:
     """Static axle loads [N] closest (least squares) to equal ones with ``sum = M g`` and zero moment about the CG.
 
-    body_mass [kg], positions [m] from the CG (SPEC §5); with two axles this is the lever rule.
+    body_mass [kg], positions [m] from the CG (docs/model.md §5); with two axles this is the lever rule.
     """
     x = np.asarray(positions, dtype=float)
     n = x.size
@@ -269,14 +269,14 @@ def default_axle_loads(body_mass: float, positions) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PitchPlane:
-    """A rigid body in bounce and pitch on ``len(axle_positions)`` struts (SPEC §5), one side of the vehicle.
+    """A rigid body in bounce and pitch on ``len(axle_positions)`` struts (docs/model.md §5), one side of the vehicle.
 
     ``axle`` holds the strut and wheel keys of :class:`Model` (all but ``sprung_mass``): one value for
     every axle, or a tuple of one per axle. Each axle is a quarter-car Model whose ``sprung_mass`` is
-    its static load over g, so ``p0,i = W_i / A1`` and ``H0,i = H_c p_c / p0,i`` (SPEC §1.1).
+    its static load over g, so ``p0,i = W_i / A1`` and ``H0,i = H_c p_c / p0,i`` (docs/model.md §1.1).
     """
 
-    vehicle: str = _param("pitch_plane", "", '"quarter_car" (the paper\'s, default) or "pitch_plane" (SPEC §5)')
+    vehicle: str = _param("pitch_plane", "", '"quarter_car" (the paper\'s, default) or "pitch_plane" (docs/model.md §5)')
     body_mass: float = _param(9360.0, "kg", "sprung mass M of the side modelled (pitch plane; replaces sprung_mass)")
     pitch_inertia: float = _param(2.4e4, "kg m^2", "pitch moment of inertia I about the CG (pitch plane)")
     axle_positions: tuple[float, ...] = _param((1.6, 0.0, -1.6), "m", "x_i from the CG, forward positive, front first",
@@ -385,14 +385,14 @@ class PitchPlane:
 
 @dataclass(frozen=True)
 class Road:
-    """ISO 8608 random road at a constant speed (SPEC §1.4)."""
+    """ISO 8608 random road at a constant speed (docs/model.md §1.4)."""
 
     iso_class: str | None = _param("D", "", "ISO 8608 class A..H (or road.roughness)")
     roughness: float | None = _param(None, "m^3", "G_d(n0), instead of iso_class")
     speed: float = _param(12.5, "m/s", "vehicle speed v (45 km/h)")
     cutoff_frequency: float | None = _param(0.125, "Hz", "f0 (or road.cutoff_wavenumber)")
     cutoff_wavenumber: float | None = _param(None, "cycles/m", "n00, f0 = n00 v: the same terrain at every speed")
-    # Deterministic inputs (SPEC §6), added to the random road (which they switch off unless it is given)
+    # Deterministic inputs (docs/model.md §6), added to the random road (which they switch off unless it is given)
     profile: str | None = _param(None, "", "measured profile: CSV distance,elevation [m] or Parquet; relative to the sweep file")
     profile_offset: str | float = _param("random", "m", '"random" (per seed, from its own stream) or a start distance',
                                          toml_type="offset")
@@ -435,7 +435,7 @@ class Road:
 
     @property
     def deterministic_input(self) -> bool:
-        """A measured profile or an obstacle is part of the road (SPEC §6)."""
+        """A measured profile or an obstacle is part of the road (docs/model.md §6)."""
         return self.profile is not None or self.obstacle is not None
 
     @property
@@ -469,7 +469,7 @@ PRECISIONS = ("float64", "float32")  # run.precision: the quarter car's integrat
 
 @dataclass(frozen=True)
 class Run:
-    """Numerics and Monte Carlo size of a run (SPEC §1.5, §3.4)."""
+    """Numerics and Monte Carlo size of a run (docs/model.md §1.5, §3.4)."""
 
     dt: float = _param(1e-3, "s", "RK4 time step; must divide duration and warm-up, omega dt <= 0.5")
     duration: float = _param(120.0, "s", "simulated time per trajectory, warm-up included")

@@ -1,4 +1,4 @@
-"""Published values of the reference paper (SPEC §2; paper Tables 1 and 2).
+"""Published values of the reference paper (docs/model.md §2; paper Tables 1 and 2).
 
 Class D road at 45 km/h. BA in m/s², SWS and DTD in mm as printed.
 """

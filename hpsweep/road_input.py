@@ -1,4 +1,4 @@
-"""Deterministic road inputs of a batch (SPEC §6): profile and obstacle tables, per-seed profile offsets.
+"""Deterministic road inputs of a batch (docs/model.md §6): profile and obstacle tables, per-seed profile offsets.
 
 Shared by the quarter car (:mod:`hpsweep.engine`) and the pitch-plane vehicle (:mod:`hpsweep.vehicle`):
 both kernels read the same two tables through :func:`hpsweep.core.kernel.table_value`.
@@ -34,7 +34,7 @@ def obstacle_start(road: Road, run: Run) -> float:
 
 
 def road_tables(road: Road, run: Run) -> tuple[tuple[np.ndarray, float, float], tuple[np.ndarray, float, float]] | None:
-    """The deterministic road of SPEC §6 as ``((profile, s0, 1/ds), (obstacle, s0, 1/ds))`` tables, or None.
+    """The deterministic road of docs/model.md §6 as ``((profile, s0, 1/ds), (obstacle, s0, 1/ds))`` tables, or None.
 
     Each table is uniform and enveloped over ``road.contact_length``. The profile table starts
     at the profile's first sample (distance 0 of its own axis); the obstacle table covers the

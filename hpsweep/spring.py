@@ -104,7 +104,7 @@ def loop_incompressible(model: Model, amplitude: float, frequency: float) -> pd.
 
 
 def strut_curves(model: Model, charge_pressures, deflection) -> pd.DataFrame:
-    """Static rod force of the paper's and the physical strut against deflection (SPEC §1.1, §4).
+    """Static rod force of the paper's and the physical strut against deflection (docs/model.md §1.1, §4).
 
     One row per (strut kind, charge pressure [Pa], deflection [m]) with ``force`` [N]
     (``W + F_gas - W + F_stop``, NaN beyond gas collapse), and the marks of the physical

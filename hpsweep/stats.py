@@ -1,4 +1,4 @@
-"""Aggregates over trajectories (SPEC §1.5): pooled RMS with a 95 % confidence interval."""
+"""Aggregates over trajectories (docs/model.md §1.5): pooled RMS with a 95 % confidence interval."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def mean_ci(values) -> tuple[float, float]:
     return float(v.mean()), float(Z95 * v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
 
 
-STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts each status (SPEC §1.5)
+STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts each status (docs/model.md §1.5)
 
 
 def summary_row(group: Mapping[str, np.ndarray]) -> dict:

@@ -1,4 +1,4 @@
-"""The bounce-and-pitch vehicle of SPEC §5: pack a :class:`hpsweep.params.PitchPlane`, drive its kernel, reduce.
+"""The bounce-and-pitch vehicle of docs/model.md §5: pack a :class:`hpsweep.params.PitchPlane`, drive its kernel, reduce.
 
 Each axle's strut and wheel is a :class:`hpsweep.params.Model` whose ``sprung_mass`` is the axle's
 static load over g, so ``p0,i = W_i / A1`` and ``H0,i = H_c p_c / p0,i`` follow from the quarter car's
@@ -32,7 +32,7 @@ def equilibrium_pose(vehicle: PitchPlane, road_heights: np.ndarray) -> tuple[np.
 
 
 def delay_steps(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
-    """Each axle's road delay behind the front axle in steps, ``tau_i / dt`` (SPEC §5)."""
+    """Each axle's road delay behind the front axle in steps, ``tau_i / dt`` (docs/model.md §5)."""
     return vehicle.delays(road.speed) / run.dt
 
 
@@ -120,11 +120,11 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
             z = phi * z + q * pre[j - 1]
             hist[0, g, (-j) % n_hist] = z
         work[0, g, pk.R_ZR] = front
-        if road.deterministic_input:  # SPEC §6 under the front axle; its rear axle starts at the profile offset
+        if road.deterministic_input:  # docs/model.md §6 under the front axle; its rear axle starts at the profile offset
             offsets = profile_offsets(road, run, uniform_of(z0[LANES:2 * LANES]), span) + span
             work[0, g, pk.R_OFFSET] = offsets
             pk.add_front_road_history(hist[0, g].reshape(-1), tables, prm, offsets, run.dt, n_pre, n_hist)
-        # Equilibrium over the initial road heights (SPEC §5): wheels on their roads, body fitted to them.
+        # Equilibrium over the initial road heights (docs/model.md §5): wheels on their roads, body fitted to them.
         under = np.empty((n_axles, LANES))
         for a in range(n_axles):
             under[a] = ring_at(hist[0, g], -delays[a])

@@ -28,7 +28,7 @@ seeds = 96
 """
 
 
-# The same, for the pitch-plane vehicle with a per-axle grid value (SPEC §5).
+# The same, for the pitch-plane vehicle with a per-axle grid value (docs/model.md §5).
 VEHICLE_SWEEP = SWEEP.replace('name = "dasky"', 'name = "dasky"\n[model]\nvehicle = "pitch_plane"').replace(
     '"model.charge_pressure" = [7.0e6, 4.0e6]', '"model.charge_pressure" = [7.0e6, [7.0e6, 6.0e6, 7.0e6]]')
 

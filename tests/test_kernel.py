@@ -1,4 +1,4 @@
-"""The integrator and the Monte Carlo engine against closed forms (SPEC §1.4-1.5, §3.4)."""
+"""The integrator and the Monte Carlo engine against closed forms (docs/model.md §1.4-1.5, §3.4)."""
 
 import math
 
@@ -30,7 +30,7 @@ def lyapunov_rms(model: Model, road: Road) -> dict[str, float]:
     ms, mu, kt = model.sprung_mass, model.unsprung_mass, model.tyre_stiffness
     ks, cs = model.effective_linear_stiffness, model.linear_damping
     lam = 2 * math.pi * road.f0
-    # X = (z_s, v_s, z_u, v_u, z_r); road: dz = -lam z dt + 2 pi n0 sqrt(G0 v / 2) dW (SPEC §1.4).
+    # X = (z_s, v_s, z_u, v_u, z_r); road: dz = -lam z dt + 2 pi n0 sqrt(G0 v / 2) dW (docs/model.md §1.4).
     a = np.array([
         [0, 1, 0, 0, 0],
         [-ks / ms, -cs / ms, ks / ms, cs / ms, 0],
@@ -79,7 +79,7 @@ def test_road_variance_and_psd():
     var = ends.var(ddof=1)
     assert abs(var - sigma**2) < 4 * sigma**2 * math.sqrt(2 / (ends.size - 1))
     # PSD: Welch estimate (Hann, 50 % overlap) averaged over 8 seeds against the one-sided G(f)
-    # of SPEC §1.4, in 0.5-20 Hz (>> f0, and << the 500 Hz Nyquist frequency where sampling aliases).
+    # of docs/model.md §1.4, in 0.5-20 Hz (>> f0, and << the 500 Hz Nyquist frequency where sampling aliases).
     fs, nperseg = 1 / run.dt, 8192
     psds = []
     for s in range(8):

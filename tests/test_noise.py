@@ -1,4 +1,4 @@
-"""The in-kernel road-noise streams: numpy's Philox bit for bit, Box-Muller normals (SPEC §3.4)."""
+"""The in-kernel road-noise streams: numpy's Philox bit for bit, Box-Muller normals (docs/model.md §3.4)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The published equations (SPEC §1.1-1.4) and the kernel's forces against them."""
+"""The published equations (docs/model.md §1.1-1.4) and the kernel's forces against them."""
 
 import numpy as np
 import pytest
@@ -20,7 +20,7 @@ PAPER = Model()
 
 
 def test_static_pressure_and_stiffness_match_spec():
-    # SPEC §1.1: p0 = 9.22 MPa (the paper prints 9.21), k_s ~ 124 kN/m at 7 MPa; rounding of the printed values.
+    # docs/model.md §1.1: p0 = 9.22 MPa (the paper prints 9.21), k_s ~ 124 kN/m at 7 MPa; rounding of the printed values.
     assert static_pressure(3120.0, 0.003318) == pytest.approx(9.22e6, abs=0.005e6)
     assert PAPER.gas_stiffness == pytest.approx(124e3, rel=0.005)
     f_body = np.sqrt(PAPER.gas_stiffness / PAPER.sprung_mass) / (2 * np.pi)
@@ -28,7 +28,7 @@ def test_static_pressure_and_stiffness_match_spec():
 
 
 def test_gas_height_is_isothermal_in_charge_pressure():
-    # SPEC §1.1: H_c is defined so that H0 = 0.180 m at 7 MPa under 3120 kg (one rounding of H_c p_c / p0 at most).
+    # docs/model.md §1.1: H_c is defined so that H0 = 0.180 m at 7 MPa under 3120 kg (one rounding of H_c p_c / p0 at most).
     assert PAPER.charge_gas_height == pytest.approx(0.23720, abs=5e-6)
     assert PAPER.gas_height == pytest.approx(0.180, rel=1e-15)
     p0 = static_pressure(3120.0, 0.003318)
@@ -40,7 +40,7 @@ def test_gas_height_is_isothermal_in_charge_pressure():
 @pytest.mark.parametrize("mass", [2000.0, 3120.0, 4500.0])
 def test_gas_height_falls_with_the_load_and_body_frequency_rises_as_sqrt_mass(mass):
     # Same accumulator (H_c, p_c), heavier body: p0 = m g / A1 grows, so H0 = H_c p_c / p0 ~ 1/m and
-    # k_s = m g r a / H0 ~ m²; the body frequency sqrt(k_s / m) ~ sqrt(m) (SPEC §1.1).
+    # k_s = m g r a / H0 ~ m²; the body frequency sqrt(k_s / m) ~ sqrt(m) (docs/model.md §1.1).
     ref = Model(charge_pressure=3e6)
     m = Model(charge_pressure=3e6, sprung_mass=mass)
     assert m.gas_height * mass == pytest.approx(ref.gas_height * 3120.0, rel=1e-14)
@@ -90,7 +90,7 @@ def test_damper_is_asymmetric_blasius():
 def test_iso_classes_and_road_sigma():
     assert ISO_8608_ROUGHNESS["D"] == pytest.approx(1024e-6)
     assert ISO_8608_ROUGHNESS["H"] == pytest.approx(262144e-6)
-    # SPEC §1.4: class D, 45 km/h, f0 = 0.125 Hz: sigma = 40.1 mm (printed to 0.1 mm).
+    # docs/model.md §1.4: class D, 45 km/h, f0 = 0.125 Hz: sigma = 40.1 mm (printed to 0.1 mm).
     assert road_sigma(1024e-6, 12.5, 0.125) == pytest.approx(0.0401, abs=0.00005)
     # The PSD integrates to the variance: int_0^inf G0 n0² v/(f²+f0²) df = pi G0 n0² v / (2 f0).
     from scipy.integrate import quad
@@ -105,7 +105,7 @@ def test_kernel_forces_match_the_equations():
     model = Model(charge_pressure=3e6)
     hist, status = simulate_history(model, Road(iso_class="E"), Run(duration=5.0, warmup=1.0), seed=1)
     assert status == "ok"
-    # Eq. (6) and SPEC §1.2 transcribed here with numpy's power, independently of hpsweep.physics.strut.
+    # Eq. (6) and docs/model.md §1.2 transcribed here with numpy's power, independently of hpsweep.physics.strut.
     u = 1.0 - model.area_ratio * hist.x.to_numpy() / model.gas_height
     gas = model.weight * u**-1.4 - model.weight
     np.testing.assert_allclose(hist.spring_force, gas, rtol=1e-13, atol=1e-13 * model.weight)

@@ -1,4 +1,4 @@
-"""Measured profiles, discrete obstacles and peak_accel (SPEC §6); `hpsweep road`."""
+"""Measured profiles, discrete obstacles and peak_accel (docs/model.md §6); `hpsweep road`."""
 
 import math
 import re
@@ -19,7 +19,7 @@ N0 = 0.1  # ISO 8608 reference wavenumber [cycles/m]
 def ar1_profile(g0: float, cutoff: float, spacing: float, length: float, seed: int):
     """Exact AR(1) sampling of dz = -2 pi n00 z ds + 2 pi n0 sqrt(G0 / 2) dW in distance (written here, not hpsweep's).
 
-    Its one-sided PSD is G0 n0² / (n² + n00²) [m³] (SPEC §1.4 with v = 1), i.e. ISO 8608's G0 (n/n0)^-2 for n >> n00.
+    Its one-sided PSD is G0 n0² / (n² + n00²) [m³] (docs/model.md §1.4 with v = 1), i.e. ISO 8608's G0 (n/n0)^-2 for n >> n00.
     """
     rng = np.random.default_rng(seed)
     count = int(round(length / spacing)) + 1

@@ -80,7 +80,7 @@ def test_damping_coefficient_reproduces_eq13_and_the_force_law():
     for stroke, c in (("compression", c_com), ("rebound", c_reb)):
         cd = geometry.flow_resistance(stroke)
         assert c == pytest.approx(0.1582 * a1**2.75 * 870.0 * (20e-6) ** 0.25 * cd, rel=1e-12)  # eq. (13) as printed
-    # Force law of SPEC §1.2: the rod force A1 * dp(Q = A1 |v|) is C |v|^1.75, with the sign of damper_force.
+    # Force law of docs/model.md §1.2: the rod force A1 * dp(Q = A1 |v|) is C |v|^1.75, with the sign of damper_force.
     for v in (0.01, 0.3, 1.7):
         for stroke, c, signed_v in (("compression", c_com, -v), ("rebound", c_reb, v)):
             rod_force = a1 * O.pressure_drop(a1 * v, geometry.flow_resistance(stroke), 870.0, 20e-6)

@@ -1,7 +1,7 @@
-"""Rough-terrain physics (SPEC §1.1, §1.5, §4): equilibrium start, the physical strut, the dt guard.
+"""Rough-terrain physics (docs/model.md §1.1, §1.5, §4): equilibrium start, the physical strut, the dt guard.
 
 The closed forms below (potentials, force at top-out) are written out here from the
-SPEC's equations, independently of :mod:`hpsweep.physics.strut`.
+the model's equations (docs/model.md), independently of :mod:`hpsweep.physics.strut`.
 """
 
 import math
@@ -40,7 +40,7 @@ def trace(model: Model, y0, road_height: float, dt: float, duration: float) -> n
                                    Model(spring="linear", linear_damping=8000.0, strut="physical")])
 @pytest.mark.parametrize("road_height", [0.37, -0.21])
 def test_frozen_road_stays_at_equilibrium(model, road_height):
-    # Zero innovations and any z_r(0): the vehicle starts at z_s = z_u = z_r(0) at rest (SPEC §1.5), where the
+    # Zero innovations and any z_r(0): the vehicle starts at z_s = z_u = z_r(0) at rest (docs/model.md §1.5), where the
     # suspension and tyre force deviations vanish, so nothing moves; the only error allowed is rounding of z_r(0).
     out = trace(model, equilibrium_state(road_height), road_height, 1e-3, 5.0)
     np.testing.assert_allclose(out[:, CHANNEL["z_s"]], road_height, rtol=0, atol=1e-15)
@@ -155,7 +155,7 @@ def test_force_law_is_continuous_at_top_out_and_stops(pressure):
     model = Model(strut="physical", charge_pressure=pressure)
     w = model.weight
     x_top, k_oil = model.top_out_deflection, model.oil_stiffness
-    # x_top from SPEC §4.1: -(H_c - H0)/a; -110 mm at 7 MPa, -208 mm at 5 MPa as the SPEC prints.
+    # x_top from docs/model.md §4.1: -(H_c - H0)/a; -110 mm at 7 MPa, -208 mm at 5 MPa as docs/model.md gives them.
     assert x_top == pytest.approx({7e6: -0.110, 5e6: -0.208}[pressure], abs=0.0005)
     f_top = w * (model.gas_height / model.charge_gas_height) ** model.polytropic_exponent
     eps = 1e-9

@@ -1,4 +1,4 @@
-"""Sweep files, the results store and `hpsweep grid` (SPEC §3)."""
+"""Sweep files, the results store and `hpsweep grid` (docs/model.md §3)."""
 
 import json
 import os

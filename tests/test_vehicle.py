@@ -1,4 +1,4 @@
-"""The bounce-and-pitch vehicle (SPEC §5, issue 15, work in progress): kernel and Python API against closed forms."""
+"""The bounce-and-pitch vehicle (docs/model.md §5): kernel and Python API against closed forms."""
 
 import math
 
@@ -21,7 +21,7 @@ def exact_pitch_plane(v: PitchPlane, road: Road) -> dict[str, float]:
     With Y_i = K_i + j w C_i and q = (Z, Theta, U_1..U_n): body, pitch and wheel equations
     -w² M Z = sum Y_i (U_i - Z - x_i Theta), -w² I Theta = sum x_i Y_i (...), -w² m_i U_i = -Y_i (...) - K_t (U_i - R_i),
     each axle's road R_i = exp(-j w tau_i) R_1 (tau_i = (x_1 - x_i)/v); mean squares integrate |H|² against the
-    one-sided road PSD G(f) = G0 n0² v / (f² + f0²) of SPEC §1.4 (trapezoid on 0..200 Hz, 40,000 points: < 1e-4).
+    one-sided road PSD G(f) = G0 n0² v / (f² + f0²) of docs/model.md §1.4 (trapezoid on 0..200 Hz, 40,000 points: < 1e-4).
     """
     x = np.asarray(v.axle_positions, dtype=float)
     n = x.size
@@ -114,7 +114,7 @@ def test_statics():
         PitchPlane(axle_loads=(30000.0, 30000.0, 30000.0))
     with pytest.raises(ParameterError, match="model.axle_loads.*zero moment"):
         PitchPlane(axle_loads=(35607.2, 30607.2, 25607.2))
-    # Each axle carries its load: p0,i = W_i / A1, so H0,i = H_c p_c / p0,i (SPEC §1.1, §5).
+    # Each axle carries its load: p0,i = W_i / A1, so H0,i = H_c p_c / p0,i (docs/model.md §1.1, §5).
     v = PitchPlane(axle_loads=(30607.2 * 0.9, 30607.2 * 1.2, 30607.2 * 0.9))
     assert v.axles[1].gas_height == pytest.approx(0.180 / 1.2, rel=1e-14)
 
@@ -140,7 +140,7 @@ def test_driver_seat_comfort_and_shock_of_one_axle_at_the_cg_are_the_quarter_car
     assert np.isnan(off["wk_rms"]).all() and (off["peak_accel"] > 0).all()
 
 
-# --- the vehicle in sweep files (SPEC §5, §3) --------------------------------------------------------------------
+# --- the vehicle in sweep files (docs/model.md §5, §3) --------------------------------------------------------------------
 
 VEHICLE_SWEEP = """
 name = "vsmall"
@@ -283,7 +283,7 @@ def test_vehicle_history_is_the_batch_trajectory(tmp_path):
     assert {"t", "a_seat", "theta", "z_r_a2", "x_a3", "strut_force_a1"} <= set(saved.columns)
 
 
-# --- measured profiles and obstacles under the vehicle (SPEC §6) -------------------------------------------------
+# --- measured profiles and obstacles under the vehicle (docs/model.md §6) -------------------------------------------------
 
 
 def _profile_file(tmp_path, length=400.0, spacing=0.05, seed=3):
@@ -350,7 +350,7 @@ def test_a_vehicle_sweep_on_a_measured_profile(tmp_path, exits_2):
 
 
 def test_strut_kinds_and_springs_per_axle():
-    # Each axle takes its own strut kind and spring law (SPEC §4 per axle): on class F the physical struts reach
+    # Each axle takes its own strut kind and spring law (docs/model.md §4 per axle): on class F the physical struts reach
     # their stops and the tyres leave the ground; the paper strut (no stops, a tyre that can pull) never reports a
     # stop; the linear spring has no top-out. The per-axle Models carry exactly what was asked.
     vehicle = PitchPlane(axle={"strut": ("physical", "paper", "physical"),

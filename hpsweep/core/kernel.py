@@ -1,4 +1,4 @@
-"""Fixed-step RK4 for the quarter car, batched across trajectories (SPEC §1.3, §1.5).
+"""Fixed-step RK4 for the quarter car, batched across trajectories (docs/model.md §1.3, §1.5).
 
 Layout
 ------
@@ -37,7 +37,7 @@ PARAMS = Layout(
     inv_ms=1,  # 1/m_s [1/kg]
     inv_mu=1,  # 1/m_u [1/kg]
     kt=1,  # tyre stiffness [N/m]
-    tyre_floor=1,  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (SPEC §4.3)
+    tyre_floor=1,  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (docs/model.md §4.3)
     inv_tyre_static=1,  # 1 / static tyre force [1/N] (dynamic load coefficient)
     strut=N_STRUT_COEFFICIENTS,  # the strut coefficients of hpsweep.physics.strut, in its order
     stroke=1,  # stroke limit [m]
@@ -48,7 +48,7 @@ PARAMS = Layout(
     phi=1,  # road decay per step [-]
     q=1,  # road innovation scale per step [m]
     sigma=1,  # road standard deviation [m]
-    # Deterministic road (SPEC §6): two tables in the flat ``tables`` array, read by linear interpolation
+    # Deterministic road (docs/model.md §6): two tables in the flat ``tables`` array, read by linear interpolation
     # (table_value): the profile at the lane's offset + v t, and the obstacle at v t (the same for every lane).
     speed=1,  # v [m/s]
     prof_base=1, prof_n=1, prof_s0=1, prof_inv_ds=1,  # table start and length [-], first distance [m], 1/ds [1/m]
@@ -114,7 +114,7 @@ def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine):
 
     @jit(inline="always")
     def suspension_force(zs, vs, zu, vu, fp):
-        """Suspension force on the body ``F = F_gas - W + F_stop - F_d`` (SPEC §1.3, §4) and the collapse flag."""
+        """Suspension force on the body ``F = F_gas - W + F_stop - F_d`` (docs/model.md §1.3, §4) and the collapse flag."""
         spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
         return spring - damper, collapsed
 
@@ -127,7 +127,7 @@ def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine):
 
     @jit(inline="always")
     def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
-        """One classical RK4 step of the four vehicle states (SPEC §1.5; :mod:`hpsweep.core.rk4`).
+        """One classical RK4 step of the four vehicle states (docs/model.md §1.5; :mod:`hpsweep.core.rk4`).
 
         ``f`` is the suspension force at the current state (FSAL), ``zr0, zrm,
         zr1`` the road at the stage times t, t+dt/2, t+dt. Returns the new state,
@@ -179,7 +179,7 @@ def group_keys(keys: np.ndarray) -> np.ndarray:
 
 @jit(inline="always")
 def road_update(z, xi, phi, q):
-    """Exact update of the road process over one step (SPEC §1.4)."""
+    """Exact update of the road process over one step (docs/model.md §1.4)."""
     return phi * z + q * xi
 
 
@@ -196,7 +196,7 @@ def table_value(tables, base, n, s0, inv_ds, s):
 
 @jit(inline="always")
 def deterministic_road(tables, prm, offset, t):
-    """Profile (at ``offset + v t``) plus obstacle (at ``v t``) [m] at time ``t`` [s] (SPEC §6)."""
+    """Profile (at ``offset + v t``) plus obstacle (at ``v t``) [m] at time ``t`` [s] (docs/model.md §6)."""
     s = prm[P_SPEED] * t
     profile = table_value(tables, int(prm[P_PROF_BASE]), prm[P_PROF_N], prm[P_PROF_S0], prm[P_PROF_INV_DS], offset + s)
     return profile + table_value(tables, int(prm[P_OBS_BASE]), prm[P_OBS_N], prm[P_OBS_S0], prm[P_OBS_INV_DS], s)
@@ -371,7 +371,7 @@ def _half_rows(out, pair, half, n_rows):
 
 @jit(inline="always")
 def deterministic_lanes(out, at, tables, prm, first_slot, offsets, offsets_at, s):
-    """The deterministic road of SPEC §6 for every lane of a group: the profile at ``offsets[offsets_at + l] + s``
+    """The deterministic road of docs/model.md §6 for every lane of a group: the profile at ``offsets[offsets_at + l] + s``
     plus the obstacle at ``s`` [m], into ``out[at + l]``. ``first_slot`` is the parameter slot ``prof_base`` of the
     kernel's layout, followed by ``prof_n, prof_s0, prof_inv_ds, obs_base, obs_n, obs_s0, obs_inv_ds``
     (:data:`PARAMS`, ``pitch_kernel.PITCH_PARAMS``). Both kernels call it outside their RK4 loops: table lookups
@@ -385,7 +385,7 @@ def deterministic_lanes(out, at, tables, prm, first_slot, offsets, offsets_at, s
 
 @jit(inline="always")
 def _fill_deterministic(dets, lane, prm, tables, first_step, n_steps, dt):
-    """The deterministic road at the step ends of a sub-block, ``dets[n_steps, LANES]`` (SPEC §6), read by the
+    """The deterministic road at the step ends of a sub-block, ``dets[n_steps, LANES]`` (docs/model.md §6), read by the
     RK4 loop like the noise."""
     v = prm[P_SPEED]
     for k in range(n_steps):
@@ -420,7 +420,7 @@ def _has_deterministic_road(prm):
 
 @jit(inline="always")
 def _deterministic_or_zero(det, lane, prm, tables, first_step, n_steps, dt):
-    """``det[n_steps, LANES]``: the deterministic road of the sub-block (SPEC §6), or zeros without one."""
+    """``det[n_steps, LANES]``: the deterministic road of the sub-block (docs/model.md §6), or zeros without one."""
     if _has_deterministic_road(prm):
         _fill_deterministic(det, lane, prm, tables, first_step, n_steps, dt)
     else:

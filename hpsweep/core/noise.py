@@ -1,4 +1,4 @@
-"""Road noise: one counter-based stream per trajectory, common to every grid point (SPEC §3.4).
+"""Road noise: one counter-based stream per trajectory, common to every grid point (docs/model.md §3.4).
 
 Trajectory (seed index) ``s`` under master seed ``seed`` draws the raw 64-bit
 stream of ``numpy.random.Philox(numpy.random.SeedSequence(seed, spawn_key=(s,)))``

@@ -1,4 +1,4 @@
-"""Fixed-step RK4 for the bounce-and-pitch vehicle (SPEC §5), batched across trajectories like the quarter car.
+"""Fixed-step RK4 for the bounce-and-pitch vehicle (docs/model.md §5), batched across trajectories like the quarter car.
 
 States per lane: body heave ``z`` and pitch ``th`` (nose up) with their rates, and per axle
 ``z_u, ż_u`` (up to :data:`MAX_AXLES`; an unused axle has zero coefficients and stays at rest).
@@ -47,7 +47,7 @@ PITCH_PARAMS = Layout(
     inv_m=1, inv_i=1,  # 1/M [1/kg], 1/I [1/(kg m²)]
     driver=1,  # driver's seat position [m]
     phi=1, q=1, sigma=1,  # the front road's recursion (as the quarter car's)
-    # Deterministic road under the front axle (SPEC §6), the quarter car's tables (core.kernel.table_value):
+    # Deterministic road under the front axle (docs/model.md §6), the quarter car's tables (core.kernel.table_value):
     speed=1, prof_base=1, prof_n=1, prof_s0=1, prof_inv_ds=1, obs_base=1, obs_n=1, obs_s0=1, obs_inv_ds=1,
     axles=MAX_AXLES * AXLE_SIZE,  # the axles' blocks, front first
     filters=N_SECTIONS * N_COEF,  # the quarter car's filter sections (W_k, absorbed power, shock)
@@ -133,7 +133,7 @@ def _stage(y, a, k, r0, r1, r2, geo, sp0, sp1, sp2):
 def add_front_road_history(ring, tables, prm, offsets, dt, n_pre, n_hist):
     """Add the deterministic road under the front axle at ``t = -j dt``, ``j = 0 .. n_pre``, to the ring buffer
     ``ring[n_hist * LANES]`` (slot ``-j mod n_hist``) of one lane group; ``offsets[LANES]``: the front's profile
-    distance at t = 0 [m]. The same arithmetic as the kernel's ring writes (SPEC §6)."""
+    distance at t = 0 [m]. The same arithmetic as the kernel's ring writes (docs/model.md §6)."""
     v = prm[Q_SPEED]
     det = np.empty(LANES)
     for j in range(n_pre + 1):

@@ -1,4 +1,4 @@
-"""Classical fixed-step RK4 (SPEC §1.5), shared by every integrator in hpsweep.
+"""Classical fixed-step RK4 (docs/model.md §1.5), shared by every integrator in hpsweep.
 
 The method as data: stage ``i`` evaluates the rates at ``y + NODES[i] dt k_{i-1}``
 (``NODES = (0, 1/2, 1/2, 1)``) and the step is ``y + dt (k1 + 2 k2 + 2 k3 + k4) / 6``

@@ -2,7 +2,7 @@
 
 Equation numbers refer to the reference paper, "Study on ride quality of a
 heavy-duty off-road vehicle with a nonlinear hydropneumatic spring" (see
-``shared/paper``), as corrected by ``SPEC.md`` §1. These are plain numpy
+the paper), as corrected by docs/model.md §1. These are plain numpy
 functions for users and tests; the kernel in ``hpsweep.core`` evaluates the
 same laws in its own vectorisable form, and the tests check the two agree.
 """

@@ -68,7 +68,7 @@ def absorbed_power_sections():
 
 
 def shock_lowpass_sections(cutoff_hz: float):
-    """Second-order Butterworth low-pass at ``cutoff_hz`` [Hz] for ``peak_accel`` (SPEC §6), prewarped at its corner.
+    """Second-order Butterworth low-pass at ``cutoff_hz`` [Hz] for ``peak_accel`` (docs/model.md §6), prewarped at its corner.
 
     Shock criteria for obstacle crossing (e.g. 2.5 g at the driver, NATO Reference Mobility Model practice) are
     read from the acceleration low-passed at about 30 Hz, which removes the structural ringing a rigid-body

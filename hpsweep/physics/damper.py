@@ -1,4 +1,4 @@
-"""Asymmetric Blasius (1.75-power) damper of the strut (paper §2.2, SPEC §1.2)."""
+"""Asymmetric Blasius (1.75-power) damper of the strut (paper §2.2, docs/model.md §1.2)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ BLASIUS_EXPONENT = 1.75
 
 
 def damper_force(velocity, c_compression, c_rebound):
-    """Damper force ``F_d`` (SPEC §1.2, eqs. 13 and 17-18 with the sign made explicit).
+    """Damper force ``F_d`` (docs/model.md §1.2, eqs. 13 and 17-18 with the sign made explicit).
 
     ``F_d = +C_reb v^1.75`` in rebound (``v >= 0``), ``-C_com |v|^1.75`` in
     compression. The suspension force on the body is ``F_gas - W - F_d``.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 GRAVITY = 9.81
-"""Gravitational acceleration [m/s²] (SPEC §1.1)."""
+"""Gravitational acceleration [m/s²] (docs/model.md §1.1)."""
 
 
 def static_pressure(sprung_mass, piston_area):
@@ -24,7 +24,7 @@ def static_pressure(sprung_mass, piston_area):
 
 
 def gas_height(charge_pressure, charge_gas_height, static_pressure):
-    """Static equilibrium reduced gas height ``H0 = H_c p_c / p0`` (SPEC §1.1).
+    """Static equilibrium reduced gas height ``H0 = H_c p_c / p0`` (docs/model.md §1.1).
 
     The accumulator is charged to ``p_c`` with its gas column at ``H_c`` (floating
     piston on its stop) and then loaded slowly (isothermally, ``p_c H_c = p0 H0``).
@@ -45,7 +45,7 @@ def gas_height(charge_pressure, charge_gas_height, static_pressure):
 
 
 def top_out_deflection(charge_gas_height, gas_height, area_ratio):
-    """Deflection ``x_top = -(H_c - H0)/a`` at which the gas is back at its charge height (SPEC §4.1) [m].
+    """Deflection ``x_top = -(H_c - H0)/a`` at which the gas is back at its charge height (docs/model.md §4.1) [m].
 
     Beyond it (``x < x_top``, more extension) the floating piston rests on its stop and the gas
     no longer acts on the rod: -110 mm at 7 MPa and -208 mm at 5 MPa for the paper's strut.
@@ -54,11 +54,11 @@ def top_out_deflection(charge_gas_height, gas_height, area_ratio):
 
 
 def gas_spring_force(deflection, weight, area_ratio, gas_height, polytropic_exponent):
-    """Gas-spring force ``F = W / (1 - a x / H0)^r`` (eq. 6, sign as in SPEC §1.1).
+    """Gas-spring force ``F = W / (1 - a x / H0)^r`` (eq. 6, sign as in docs/model.md §1.1).
 
     A numpy wrapper of :func:`hpsweep.physics.strut.gas_force_deviation`, the one
     implementation of the law (the kernels call it too), without the physical strut's
-    top-out (SPEC §4.1).
+    top-out (docs/model.md §4.1).
 
     Parameters
     ----------
@@ -89,7 +89,7 @@ def gas_spring_stiffness(deflection, weight, area_ratio, gas_height, polytropic_
 
 
 def linearised_stiffness(weight, area_ratio, gas_height, polytropic_exponent):
-    """Stiffness at static equilibrium ``k_s = W r a / H0`` (SPEC §1.1).
+    """Stiffness at static equilibrium ``k_s = W r a / H0`` (docs/model.md §1.1).
 
     About 124 kN/m at 7 MPa for the paper's data (body mode near 1 Hz).
     Returns k_s [N/m].

@@ -1,6 +1,6 @@
 """Linear reference quarter car (eqs. 15-16) and its exact stationary RMS.
 
-With the road of SPEC §1.4 as a fifth state, the linear model is the Itô system
+With the road of docs/model.md §1.4 as a fifth state, the linear model is the Itô system
 ``dX = A X dt + B dW`` in ``X = (z_s, ż_s, z_u, ż_u, z_r)``; its stationary
 covariance ``P`` solves the Lyapunov equation ``A P + P Aᵀ + B Bᵀ = 0``.
 """

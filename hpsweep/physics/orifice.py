@@ -1,4 +1,4 @@
-"""Blasius damping from orifice geometry (paper §2.2, eqs. 7-11 and 13; SPEC §1.2).
+"""Blasius damping from orifice geometry (paper §2.2, eqs. 7-11 and 13; docs/model.md §1.2).
 
 Turbulent flow through a restriction of length ``L``, diameter ``D`` and area
 ``A`` loses pressure with the Blasius friction factor ``0.3164 Re^-0.25``,
@@ -6,7 +6,7 @@ valid for ``Re`` from about 4e3 to 1e5 (smooth pipes). Substituting
 ``Re = (Q/A) D / nu`` makes the drop proportional to ``Q^1.75``; the geometry
 then enters only through the *flow resistance* ``R = L / (D^1.25 A^1.75)``
 [m^-3.75], and parallel orifices, long channels in series and the damper
-coefficient of SPEC §1.2 all follow from combining resistances.
+coefficient of docs/model.md §1.2 all follow from combining resistances.
 
 All functions take SI inputs and work on numpy arrays elementwise.
 """
@@ -92,7 +92,7 @@ def damping_coefficient(piston_area, density, viscosity, flow_resistance):
     """Damper coefficient from geometry, eq. (13) [N (s/m)^1.75].
 
     ``C = 0.1582 A1^2.75 ρ ν^0.25 C_d``: the force ``A1 Δp`` with ``Q = A1 ẋ``
-    is then ``C ẋ^1.75`` (SPEC §1.2).
+    is then ``C ẋ^1.75`` (docs/model.md §1.2).
 
     Parameters
     ----------

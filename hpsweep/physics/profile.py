@@ -1,4 +1,4 @@
-"""Deterministic road inputs (SPEC §6): measured profiles, discrete obstacles, tyre enveloping, ISO 8608 fits.
+"""Deterministic road inputs (docs/model.md §6): measured profiles, discrete obstacles, tyre enveloping, ISO 8608 fits.
 
 A measured profile is a table ``distance, elevation`` [m]. Obstacles are analytic
 shapes placed at a distance along the road. The tyre's enveloping is a moving
@@ -208,7 +208,7 @@ def synthetic_profile(iso_class: str, length: float, spacing: float = 0.05, seed
                       cutoff_wavenumber: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """A profile with ISO 8608 class ``iso_class``'s PSD (w = 2 above ``cutoff_wavenumber``), exact AR(1) in distance.
 
-    The spatial form of SPEC §1.4: ``G_d(n) = G0 n0² / (n² + n00²)``, variance ``pi G0 n0² / (2 n00)``.
+    The spatial form of docs/model.md §1.4: ``G_d(n) = G0 n0² / (n² + n00²)``, variance ``pi G0 n0² / (2 n00)``.
     """
     g0 = ISO_8608_ROUGHNESS[iso_class]
     sigma = math.sqrt(math.pi * g0 * REFERENCE_WAVENUMBER**2 / (2.0 * cutoff_wavenumber))

@@ -1,4 +1,4 @@
-"""Stochastic road of ISO 8608 as first-order filtered white noise (eq. 19, SPEC §1.4)."""
+"""Stochastic road of ISO 8608 as first-order filtered white noise (eq. 19, docs/model.md §1.4)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ ISO_8608_ROUGHNESS = {c: 16e-6 * 4.0**k for k, c in enumerate("ABCDEFGH")}
 
 
 def road_psd(frequency, roughness, speed, cutoff_frequency):
-    """One-sided elevation PSD in time frequency ``G(f) = G0 n0² v / (f² + f0²)`` (SPEC §1.4).
+    """One-sided elevation PSD in time frequency ``G(f) = G0 n0² v / (f² + f0²)`` (docs/model.md §1.4).
 
     Parameters
     ----------
@@ -40,7 +40,7 @@ def road_sigma(roughness, speed, cutoff_frequency):
 
 
 def road_update_coefficients(sigma, cutoff_frequency, dt):
-    """Exact discrete update ``z_{k+1} = phi z_k + q xi_k`` of the road process (SPEC §1.4).
+    """Exact discrete update ``z_{k+1} = phi z_k + q xi_k`` of the road process (docs/model.md §1.4).
 
     Parameters
     ----------

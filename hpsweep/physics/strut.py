@@ -1,7 +1,7 @@
 """The strut and tyre force laws as jitted scalar functions: one implementation for every caller.
 
 The batch kernel, the trace kernel and the spring study all evaluate these
-(SPEC §1.1-1.3 and §4); :func:`strut_force_curve` is the numpy entry point.
+(docs/model.md §1.1-1.3 and §4); :func:`strut_force_curve` is the numpy entry point.
 Each law is branch-free (selects, ``min``/``max``) so the kernel's lane loop
 stays SIMD-vectorised, and the paper's strut is the physical one with its
 limits moved to infinity: ``u_top = inf``, ``x_top = -inf``, ``k_oil = 0``,
@@ -40,7 +40,7 @@ def strut_laws(ftype, pow_positive, pow_1_75):
 
     @jit(inline="always")
     def gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil):
-        """``F_gas(x) - W`` [N]: eq. (6) (SPEC §1.1) with the top-out of SPEC §4.1.
+        """``F_gas(x) - W`` [N]: eq. (6) (docs/model.md §1.1) with the top-out of docs/model.md §4.1.
 
         ``u = 1 - a x / H0`` is the relative gas volume. Beyond the top-out point
         (``u > u_top``, ``x < x_top``) the gas stays at its charge state and the oil
@@ -57,12 +57,12 @@ def strut_laws(ftype, pow_positive, pow_1_75):
 
     @jit(inline="always")
     def stop_force(x, k_stop, s_c, s_r):
-        """Elastomer end stops ``k_stop (max(0, x - s_c) + min(0, x + s_r))`` [N] (SPEC §4.2), up on the body."""
+        """Elastomer end stops ``k_stop (max(0, x - s_c) + min(0, x + s_r))`` [N] (docs/model.md §4.2), up on the body."""
         return k_stop * (max(zero, x - s_c) + min(zero, x + s_r))
 
     @jit(inline="always")
     def blasius_damper_force(v, c_reb, c_com):
-        """``F_d = +C_reb v^1.75`` (v >= 0, rebound), ``-C_com |v|^1.75`` (compression) [N] (SPEC §1.2)."""
+        """``F_d = +C_reb v^1.75`` (v >= 0, rebound), ``-C_com |v|^1.75`` (compression) [N] (docs/model.md §1.2)."""
         coefficient = c_reb if v >= zero else -c_com
         return coefficient * pow_1_75(abs(v))
 
@@ -72,7 +72,7 @@ def strut_laws(ftype, pow_positive, pow_1_75):
 
         The spring part is ``F_gas - W + F_stop + K_lin x`` (one of gas and linear
         spring has zero coefficients), the damper part ``F_d + C_lin v``; the
-        suspension force on the body is ``spring - damper`` (SPEC §1.3). Returns
+        suspension force on the body is ``spring - damper`` (docs/model.md §1.3). Returns
         ``(spring, damper, collapsed)``.
         """
         w, alpha, neg_r, u_top, x_top, k_oil, k_stop, s_c, s_r, c_reb, c_com, k_lin, c_lin = sp
@@ -85,7 +85,7 @@ def strut_laws(ftype, pow_positive, pow_1_75):
     def tyre_force_deviation(d, kt, floor):
         """Tyre force on the wheel minus its static value [N]: ``max(-K_t d, floor)``, ``d = z_u - z_r``.
 
-        ``floor = -(m_s + m_u) g`` for a tyre that can leave the ground (SPEC §4.3: it
+        ``floor = -(m_s + m_u) g`` for a tyre that can leave the ground (docs/model.md §4.3: it
         pushes, never pulls), ``-inf`` for the paper's linear tyre.
         """
         return max(-kt * d, floor)

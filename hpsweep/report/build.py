@@ -46,7 +46,7 @@ def published_table(sweep: Sweep) -> tuple[str, str, dict] | None:
     """``(table name, swept column, values)`` when the sweep is one of the paper's tables.
 
     It is when the only swept key is the table's and every other parameter has
-    the paper's value (SPEC §2): class D, 45 km/h, f0 = 0.125 Hz, paper vehicle.
+    the paper's value (docs/model.md §2): class D, 45 km/h, f0 = 0.125 Hz, paper vehicle.
     """
     if len(sweep.grid) != 1:
         return None
@@ -95,7 +95,7 @@ LINEAR_REFERENCE_DAMPING = 8000.0  # [N s/m] a viscous damper of the same order 
 def linear_reference_layout(sweep: Sweep, summary: pd.DataFrame) -> str:
     """Exact stationary RMS of the linear quarter car with each point's gas stiffness, beside the nonlinear result.
 
-    For the road of SPEC §1.4 (road velocity white above f0) the linear model's SWS barely depends
+    For the road of docs/model.md §1.4 (road velocity white above f0) the linear model's SWS barely depends
     on K_s while BA grows with it: the paper's falling SWS cannot come from that road model.
     """
     header = ["point", *sweep.swept_columns, "k_s [kN/m]", "exact linear BA [m/s²]", "exact linear SWS [mm]",
@@ -220,7 +220,7 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         if paper[0] == "Table 1":
             parts.append(linear_reference_layout(sweep, summary))
     if sweep.n_axles is not None:
-        parts.append("The vehicle in bounce and pitch (SPEC §5): BA and the comfort columns are taken at the driver's "
+        parts.append("The vehicle in bounce and pitch (docs/model.md §5): BA and the comfort columns are taken at the driver's "
                      "seat, SWS, DTD and the stroke columns are the worst axle; each axle is in the section below.\n")
     parts.append("All grid points:\n\n" + generic_layout(summary, columns))
     parts.append("Status and stroke use:\n\n" + status_layout(summary, columns))

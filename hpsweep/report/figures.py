@@ -67,7 +67,7 @@ def spring_figures(result, model, study, out: Path) -> list[Path]:
     ax.axhline(w * 1e-3, color="0.6", lw=0.8)
     ax.set_xlabel("deflection x [mm] (compression +)")
     ax.set_ylabel("static rod force [kN]")
-    ax.set_title("Paper strut (dotted, eq. 6 everywhere) vs physical strut (SPEC §4: top-out, end stops)", fontsize=9)
+    ax.set_title("Paper strut (dotted, eq. 6 everywhere) vs physical strut (docs/model.md §4: top-out, end stops)", fontsize=9)
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     path = out / "strut_force_deflection.png"

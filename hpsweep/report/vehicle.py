@@ -1,4 +1,4 @@
-"""The report section of a pitch-plane sweep (SPEC §5): the driver's seat, each axle, the 6 W speed, wheelbase filtering."""
+"""The report section of a pitch-plane sweep (docs/model.md §5): the driver's seat, each axle, the 6 W speed, wheelbase filtering."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 ``hpsweep grid`` writes and reads its parts with pyarrow alone: ``pyarrow.array()``,
 ``Table.to_numpy()`` and ``pyarrow.parquet.read_table()`` each import pandas (0.3 s,
 more than the kernel's start-up), so the parts are built from and read into raw
-buffers here. Three column kinds exist in a part (SPEC §3.3): ``int64`` keys,
+buffers here. Three column kinds exist in a part (docs/model.md §3.3): ``int64`` keys,
 ``float64`` values (NaN stored as null, as ``Table.from_pandas`` does: a failed
 trajectory's metrics are missing values to every Parquet reader) and strings
 (status, string-valued swept keys).

@@ -1,4 +1,4 @@
-"""Sweep files (SPEC §3.1): parse, validate every key before any work, expand the grid.
+"""Sweep files (docs/model.md §3.1): parse, validate every key before any work, expand the grid.
 
 Every failure is a :class:`SweepError` whose message names the file, the key,
 the value and what is allowed; the CLI prints it and exits with status 2.
@@ -43,7 +43,7 @@ class SweepError(InputError):
     """Bad sweep input; the message is complete and meant for the user."""
 
 
-# The [model] keys of the pitch-plane vehicle (SPEC §5) besides the strut and wheel keys of Model.
+# The [model] keys of the pitch-plane vehicle (docs/model.md §5) besides the strut and wheel keys of Model.
 VEHICLE_INFO = {k: v for k, v in parameter_info(PitchPlane).items() if k != "axle"}
 PARAMETER_INFO = {name: {**parameter_info(cls), **(VEHICLE_INFO if name == "model" else {})}
                   for name, cls in SECTIONS.items()}
@@ -77,7 +77,7 @@ def _check_model_value(file: str, key: str, name: str, value, kind: str, pitch_p
     """A [model] value (``name``, given as ``key``): for the pitch-plane vehicle a strut or wheel key may list one
     value per axle (a tuple)."""
     if name in VEHICLE_INFO and name != "vehicle" and not pitch_plane:
-        raise SweepError(f'{file}: {key} = {value!r}: is only used with model.vehicle = "pitch_plane" (SPEC §5)')
+        raise SweepError(f'{file}: {key} = {value!r}: is only used with model.vehicle = "pitch_plane" (docs/model.md §5)')
     if isinstance(value, list) and kind != "float_list":
         if not pitch_plane:
             raise SweepError(f"{file}: {key} = {value!r}: a list (one value per axle) needs model.vehicle = "
@@ -416,7 +416,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         for key, value in table.items():
             if section == "model" and key in RENAMED_KEYS:
                 raise SweepError(f"{file}: model.{key} = {value!r}: this key was replaced by model.{RENAMED_KEYS[key]} "
-                                 "[m], the accumulator's gas height at its charge pressure (H0 = H_c p_c / p0, SPEC §1.1)")
+                                 "[m], the accumulator's gas height at its charge pressure (H0 = H_c p_c / p0, docs/model.md §1.1)")
             if key not in types:
                 raise SweepError(f"{file}: unknown key {section}.{key}{_did_you_mean(key, types)}; "
                                  f"allowed in [{section}]: {', '.join(types)}")
@@ -487,7 +487,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                 # Giving one of a pair of alternatives replaces the default of the other.
                 if "roughness" in kwargs and "iso_class" not in kwargs:
                     kwargs["iso_class"] = None
-                # A profile or an obstacle switches the random road off unless it is given too (SPEC §6).
+                # A profile or an obstacle switches the random road off unless it is given too (docs/model.md §6).
                 if ("profile" in kwargs or "obstacle" in kwargs) and "iso_class" not in kwargs and "roughness" not in kwargs:
                     kwargs["iso_class"] = None
                 if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:

@@ -1,4 +1,4 @@
-"""The results folder (SPEC §3.3): one Parquet part per finished chunk, a manifest, a lock.
+"""The results folder (docs/model.md §3.3): one Parquet part per finished chunk, a manifest, a lock.
 
 What counts is decided by the sweep's chunk plan, never by a file name alone: a part
 counts only when its name is a chunk of the plan and its footer says so (the chunk id,
