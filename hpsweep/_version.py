@@ -1,6 +1,6 @@
 """The package version, in a leaf module (the results store records it; ``hpsweep.__version__`` re-exports it)."""
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 RESULTS_VERSION = 6
 """Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.

@@ -176,7 +176,7 @@ SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
 COMPILING = "compiling the kernels for this CPU (the first run only; numba keeps them in its cache) ..."
 
 
-@app.command()
+@app.command(short_help="Run a sweep file: every grid point x every seed, into Parquet.")
 def grid(
     sweep_file: Path = typer.Argument(..., help="Sweep file (TOML, see docs/model.md §3.1 and the README).", **SWEEP_ARGUMENT),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Results folder [default: results/<name>]."),
@@ -255,7 +255,7 @@ def grid(
         _fail(f"every trajectory failed at {all_failed} grid point(s): no metric there (see the status column)", 1)
 
 
-@app.command()
+@app.command(short_help="Tables, figures and the paper's values for a results folder.")
 def report(
     results_dir: Path = typer.Argument(..., metavar="DIR", help="A results folder written by 'hpsweep grid'."),
 ):
@@ -268,7 +268,7 @@ def report(
     _console().print(text, highlight=False, markup=False)
 
 
-@app.command()
+@app.command(short_help="One trajectory's time histories and its figure.")
 def simulate(
     sweep_file: Path = typer.Argument(..., help="Sweep file (TOML).", **SWEEP_ARGUMENT),
     point: int = typer.Option(0, "--point", help="Grid point index (0-based, in grid order)."),
@@ -293,7 +293,7 @@ def simulate(
     _console().print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
 
 
-@app.command()
+@app.command(short_help="The spring itself: force, stiffness, load loops (Figs. 4-7).")
 def spring(
     sweep_file: Optional[Path] = typer.Argument(None, help="Sweep file whose [model] (and [spring]) to use "
                                                 "[default: the paper's spring].", **SWEEP_ARGUMENT),
@@ -344,7 +344,7 @@ def spring(
     _console().print("\n".join(f"  {p}" for p in paths), highlight=False)
 
 
-@app.command("limit-speed")
+@app.command("limit-speed", short_help="The speed at which a ride or shock criterion is reached.")
 def limit_speed(
     sweep_file: Path = typer.Argument(..., help="Sweep file; every grid configuration except road.speed gets a limit.",
                                       **SWEEP_ARGUMENT),
@@ -401,7 +401,7 @@ def limit_speed(
     _console().print(table)
 
 
-@app.command()
+@app.command(short_help="A road profile's PSD, ISO 8608 fit and class.")
 def road(
     profile: Optional[Path] = typer.Argument(None, metavar="PROFILE", help="Measured profile: CSV with header "
                                              "distance,elevation [m], or Parquet with those columns."),
