@@ -2,8 +2,10 @@
 
 Notebook use::
 
-    from hpsweep import Model, Road, Run, simulate
+    from hpsweep import Model, Road, Run, simulate, make_sweep, run_sweep, summarize
     df = simulate(Model(charge_pressure=5e6), Road(iso_class="D"), Run(seeds=64))
+    sweep = make_sweep("p", model={"charge_pressure": "5 MPa"}, grid={"road.speed": ["30 km/h", "50 km/h"]})
+    rows = run_sweep(sweep, "results/p")            # one row per trajectory, units in rows.attrs["units"]
 
 The names below are imported on first use (PEP 562), so ``import hpsweep`` and the
 command line start without loading numba, pandas or pyarrow before they are needed.
@@ -16,9 +18,12 @@ _LAZY = {
     "METRICS": "metrics",
     "Model": "params", "Road": "params", "Run": "params", "ParameterError": "errors",
     "read_results": "sweep.store",
+    "load_sweep": "sweep", "make_sweep": "sweep", "sweep_from_dict": "sweep", "run_sweep": "sweep",
+    "summarize": "stats", "limit_speed": "limit", "Criterion": "limit", "PitchPlane": "params",
 }
 
-__all__ = ["METRICS", "Model", "ParameterError", "Road", "Run", "read_results", "simulate", "simulate_history",
+__all__ = ["Criterion", "METRICS", "Model", "ParameterError", "PitchPlane", "Road", "Run", "limit_speed", "load_sweep",
+           "make_sweep", "read_results", "run_sweep", "simulate", "simulate_history", "summarize", "sweep_from_dict",
            "__version__"]
 
 

@@ -158,21 +158,27 @@ def _progress_bar() -> Progress:
     """The grid's progress bar on stderr. It redraws 4 times a second on a terminal and not at all into a file or
     pipe (its final state is printed at the end): the parent shares the cores with the workers, and each redraw
     costs them."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeRemainingColumn
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
     from rich.text import Text
 
     class RateColumn(ProgressColumn):
         def render(self, task) -> Text:
-            speed = task.finished_speed or task.speed
+            # rich's own estimate needs redraws; into a file or pipe there are none: the mean rate of this run then
+            done = task.completed - task.fields.get("resumed", 0)
+            speed = task.finished_speed or task.speed or (done / task.elapsed if task.elapsed and done > 0 else None)
             return Text(f"{speed:,.0f} traj/s" if speed else "- traj/s", style="progress.data.speed")
 
     console = _console(stderr=True)
     return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("trajectories"),
-                    RateColumn(), TimeRemainingColumn(), console=console, transient=False, refresh_per_second=4,
+                    RateColumn(), TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False, refresh_per_second=4,
                     auto_refresh=console.is_terminal)
 
 
 SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
+# From the metric registry (imported without numba: hpsweep.metrics reads the kernels' layouts only).
+CRITERION_HELP = ("The criterion, by its name or its column's: absorbed-power=W, wk-rms=M/S2, ba-rms=M/S2, sws-peak=M, "
+                  "tyre-load=DLC, peak-accel=M/S2 (a bare VALUE is SI; a unit may follow: sws-peak='100 mm').")
 COMPILING = "compiling the kernels for this CPU (the first run only; numba keeps them in its cache) ..."
 
 
@@ -216,7 +222,7 @@ def grid(
         if done:
             _STOP.nothing_saved = kept()
         progress = _progress_bar()
-        state["task"] = progress.add_task(sweep.name, total=total, completed=done)
+        state["task"] = progress.add_task(sweep.name, total=total, completed=done, resumed=done)
         progress.start()
 
     def on_compile():  # numba is compiling (a timer thread calls this): say so, it takes a while
@@ -257,15 +263,19 @@ def grid(
 
 @app.command(short_help="Tables, figures and the paper's values for a results folder.")
 def report(
-    results_dir: Path = typer.Argument(..., metavar="DIR", help="A results folder written by 'hpsweep grid'."),
+    results_dir: Path = typer.Argument(..., metavar="DIR", help="A folder written by hpsweep: a sweep's results, a "
+                                       "limit-speed study, a spring study or road figures."),
+    print_markdown: bool = typer.Option(False, "--print", help="Also print the Markdown to stdout."),
 ):
     """Pivot a results folder into the paper's tables (with the paper's values) and write
-    DIR/_report/report.md with figures."""
-    from .report.build import build_report
+    DIR/_report/report.md with figures; prints the path it wrote."""
+    from .report.build import build_report, report_path
 
     with _reported():
         text = build_report(results_dir, on_warning=_warn)
-    _console().print(text, highlight=False, markup=False)
+    if print_markdown:
+        _console().print(text, highlight=False, markup=False)
+    _console().print(f"report: {report_path(results_dir)}", highlight=False, markup=False)
 
 
 @app.command(short_help="One trajectory's time histories and its figure.")
@@ -348,8 +358,7 @@ def spring(
 def limit_speed(
     sweep_file: Path = typer.Argument(..., help="Sweep file; every grid configuration except road.speed gets a limit.",
                                       **SWEEP_ARGUMENT),
-    criterion: str = typer.Option(..., "--criterion", help="absorbed-power=W, wk-rms=M/S2, sws-peak=M, ba-rms=M/S2 or "
-                                  "tyre-load=DLC (SI units; e.g. absorbed-power=6)."),
+    criterion: str = typer.Option(..., "--criterion", metavar="NAME=VALUE", help=CRITERION_HELP),
     speeds: Optional[Tuple[float, float]] = typer.Option(None, "--speeds", help="Search range LO HI [m/s] "
                                                          "[default: the grid's road.speed range, else 1 40]."),
     tolerance: float = typer.Option(0.05, "--tolerance", help="Final bracket width [m/s]."),
@@ -421,6 +430,7 @@ def road(
         if (profile is None) == (iso_class is None):
             raise SweepError("give a PROFILE file or --iso-class (A..H), one of the two")
         if iso_class is not None:
+            iso_class = iso_class.upper()
             if iso_class not in CLASS_LETTERS:
                 raise SweepError(f"--iso-class = {iso_class!r}: must be one of {', '.join(CLASS_LETTERS)}")
             if not (length > 0 and 0 < spacing < length / 100):

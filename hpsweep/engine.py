@@ -16,7 +16,7 @@ from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine
 from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
-from .metrics import QUARTER_CAR_METRICS, metric_columns, reduce_accumulators
+from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_time_step
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
@@ -164,14 +164,15 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
 
     Parameters
     ----------
-    model, road, run : validated parameters (defaults: the paper's configuration)
+    model, road, run : validated parameters (defaults: the paper's configuration); ``model`` may be a
+        :class:`hpsweep.params.PitchPlane`, whose rows are taken at the driver's seat with per-axle columns
     seeds : trajectory indices (default ``range(run.seeds)``); results for a
         given index are bit-identical however the indices are grouped
 
     Returns
     -------
     DataFrame with ``seed``, the metric columns of :mod:`hpsweep.metrics` (SI units,
-    NaN unless ``status == "ok"``) and ``status``.
+    NaN unless ``status == "ok"``) and ``status``; ``frame.attrs["units"]`` gives each metric's unit.
     """
     model, road, run = model or Model(), road or Road(), run or Run()
     check_time_step(model, run.dt, shock_cutoff=run.shock_cutoff)
@@ -179,7 +180,9 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
     if seeds.step != 1:
         raise ValueError("seeds must be a contiguous range")
     result = run_batch([(model, road)], run, seeds.start, seeds.stop)
-    return batch_frame(result, seeds.start).drop(columns="point")
+    frame = batch_frame(result, seeds.start).drop(columns="point")
+    frame.attrs["units"] = {c: metric_of(c).unit for c in frame.columns if metric_of(c) is not None}
+    return frame
 
 
 def equilibrium_state(road_height: float) -> np.ndarray:

@@ -55,18 +55,33 @@ class Criterion:
 
     @classmethod
     def parse(cls, text: str) -> "Criterion":
-        """``"absorbed-power=6"``, ``"wk-rms=1.0"``, ``"sws-peak=0.1"`` (SI units: W, m/s², m)."""
+        """``"absorbed-power=6"``, ``"absorbed_power=6"`` (the column's name works too), ``"wk-rms=1.0"``,
+        ``"sws-peak=0.1"`` or ``"sws-peak=100 mm"``: a bare value is in the metric's SI unit (W, m/s², m)."""
         name, sep, value = text.partition("=")
-        allowed = ", ".join(f"{k}=VALUE [{m.unit}]" for k, m in CRITERIA.items())
-        if not sep or name.strip() not in CRITERIA:
-            raise CriterionError(f"--criterion = {text!r}: must be one of {allowed}")
+        key = CRITERION_NAMES.get(name.strip().lower())
+        if not sep or key is None:
+            raise CriterionError(f"--criterion = {text!r}: must be one of {criteria_help()}")
         try:
             v = float(value)
         except ValueError:
-            raise CriterionError(f"--criterion = {text!r}: {value!r} is not a number; allowed: {allowed}") from None
+            from .units import UnitError, to_si
+
+            try:
+                v = to_si(value, CRITERIA[key].unit)
+            except UnitError as e:
+                raise CriterionError(f"--criterion = {text!r}: {value.strip()!r} {e}; allowed: {criteria_help()}") from None
         if not (math.isfinite(v) and v > 0):
             raise CriterionError(f"--criterion = {text!r}: the value must be a finite number > 0")
-        return cls(name.strip(), v)
+        return cls(key, v)
+
+
+# A criterion by its short name (``absorbed-power``) or by its metric column's (``absorbed_power``).
+CRITERION_NAMES = {**{m.name: k for k, m in CRITERIA.items()}, **{k: k for k in CRITERIA}}
+
+
+def criteria_help() -> str:
+    """Every criterion with its unit, from the metric registry (for messages and ``--help``)."""
+    return ", ".join(f"{k}=VALUE [{CRITERIA[k].unit}]" for k in CRITERIA)
 
 
 @dataclass(frozen=True)
@@ -113,7 +128,24 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
 
 def limit_speed(model: Model, road: Road, run: Run, criterion: Criterion, low: float, high: float,
                 tolerance: float = DEFAULT_TOLERANCE, pool=None, parts: int = 1) -> LimitResult:
-    """Bracket and bisect the speed where the aggregated metric equals ``criterion.value``."""
+    """The ride- (or shock-) limiting speed of one configuration: where the aggregated metric reaches
+    ``criterion.value``.
+
+    Parameters
+    ----------
+    model, road, run : the configuration (``road.speed`` is replaced by each trial speed)
+    criterion : e.g. ``Criterion.parse("absorbed-power=6")`` (6 W)
+    low, high : the search range [m/s]
+    tolerance : final bracket width [m/s]
+    pool, parts : a process pool over which each evaluation's seeds are split (bit-identical either way)
+
+    Returns
+    -------
+    :class:`LimitResult`: ``status`` ``"found"``, ``"below"`` (exceeded at ``low`` already) or ``"above"`` (not
+    reached at ``high``), ``speed`` [m/s] and ``half_width`` [m/s] (95 % CI, the metric's CI through the local
+    slope), and every evaluation. The same seeds at every speed (common random numbers) make the metric a smooth
+    function of speed, which the bracketing and bisection follow.
+    """
     target = criterion.value
 
     def evaluate_at(speed):

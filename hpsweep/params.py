@@ -239,12 +239,38 @@ def check_time_step(model: Model, dt: float, key: str = "run.dt", shock_cutoff: 
     ``shock_cutoff`` [Hz] of peak_accel lies beyond what the sampling rate resolves."""
     limit, name, omega = model.max_stable_dt()
     if dt > limit:
+        cause = _stiffening_parameter(model, name, omega)
         raise ParameterError(key, dt, f"too coarse for the stiffest mode ({name}, omega = {omega:.1f} rad/s, "
                                       f"{omega / (2 * math.pi):.1f} Hz): omega dt = {omega * dt:.2f} > {MAX_OMEGA_DT}; "
-                                      f"the largest accepted dt is {limit:.4g} s")
+                                      f"the largest accepted dt is {limit:.4g} s" + (f"; {cause}" if cause else ""))
     if shock_cutoff is not None and shock_cutoff >= 0.45 / dt:
         raise ParameterError("run.shock_cutoff", shock_cutoff,
                              f"must be below 0.45 / dt = {0.45 / dt:g} Hz (the sampling rate resolves no more)")
+
+
+def _stiffening_parameter(model, mode: str, omega: float) -> str | None:
+    """Which non-default parameter makes ``mode`` (at ``omega`` [rad/s]) stiff: the one whose default value, the
+    others kept, lowers that mode's frequency most (by a third at least). For a vehicle, the stiffest axle's."""
+    if isinstance(model, PitchPlane):
+        model = max(model.axles, key=lambda m: m.max_stable_dt()[2])
+    defaults = Model()
+    best = None
+    for f in dataclasses.fields(Model):
+        value, default = getattr(model, f.name), getattr(defaults, f.name)
+        if value == default or not _is_number(value):
+            continue
+        try:
+            relaxed = dataclasses.replace(model, **{f.name: default}).stiff_modes().get(mode)
+        except (ParameterError, ValueError, ZeroDivisionError):
+            continue
+        if relaxed is not None and relaxed < omega / 1.5 and (best is None or relaxed < best[1]):
+            best = (f.name, relaxed, value, default)
+    if best is None:
+        return None
+    name, relaxed, value, default = best
+    unit = Model.__dataclass_fields__[name].metadata.get("unit", "")
+    return (f"model.{name} = {value!r} makes it stiff (at its default {default:g} {unit} the largest accepted dt "
+            f"would be {MAX_OMEGA_DT / relaxed:.4g} s)")
 
 
 VEHICLE_KINDS = ("quarter_car", "pitch_plane")
@@ -410,6 +436,8 @@ class Road:
         if self.iso_class is None and self.roughness is None and not self.deterministic_input:
             raise ParameterError("road.iso_class", None, "give road.iso_class (A..H), road.roughness (m³), "
                                  "road.profile or road.obstacle")
+        if isinstance(self.iso_class, str) and self.iso_class.upper() != self.iso_class:
+            object.__setattr__(self, "iso_class", self.iso_class.upper())  # classes in any case: "e" is E
         if self.iso_class is not None and self.iso_class not in road_physics.ISO_8608_ROUGHNESS:
             raise ParameterError("road.iso_class", self.iso_class, "must be one of the ISO 8608 classes A, B, C, D, E, F, G, H")
         if self.roughness is not None:
@@ -569,3 +597,21 @@ class SpringStudy:
                                  f"the range must contain 0: deflection_min = {self.deflection_min!r} < 0 < deflection_max")
         if not (isinstance(self.cycles, int) and not isinstance(self.cycles, bool) and 2 <= self.cycles <= 50):
             raise ParameterError("spring.cycles", self.cycles, "must be an integer from 2 to 50")
+
+
+def _document_fields(cls) -> None:
+    """Append every field of ``cls`` with its unit, default and meaning (the registry) to its docstring."""
+    lines = ["", "", "Fields (SI units; sweep-file keys of the same names)", "-" * 52]
+    for f in dataclasses.fields(cls):
+        if f.name.startswith("_") or "doc" not in f.metadata:
+            continue
+        unit = f.metadata.get("unit", "")
+        unit = f" [{unit}]" if unit not in ("", "1") else ""
+        default = f.default if f.default is not dataclasses.MISSING else "required"
+        lines.append(f"{f.name}{unit} = {default!r}")
+        lines.append(f"    {f.metadata['doc']}")
+    cls.__doc__ = (cls.__doc__ or cls.__name__).rstrip() + "\n".join(lines) + "\n"
+
+
+for _cls in (Model, Road, Run, PitchPlane):
+    _document_fields(_cls)

@@ -60,7 +60,19 @@ def summary_row(group: Mapping[str, np.ndarray]) -> dict:
 
 
 def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """One row per group (``by`` columns, in order of appearance): :func:`summary_row` of each."""
+    """Pooled values with 95 % confidence intervals, one row per group of trajectories.
+
+    Parameters
+    ----------
+    frame : one row per trajectory (:func:`hpsweep.simulate`, :func:`hpsweep.run_sweep`, :func:`hpsweep.read_results`)
+    by : the columns that name a group, e.g. ``["point", "charge_pressure"]`` (in order of appearance)
+
+    Returns
+    -------
+    DataFrame with the ``by`` columns, ``n`` and ``ok`` (trajectories, and those that finished), the counts per
+    status, and for every metric its pooled value (RMS metrics: ``sqrt`` of the mean of the per-trajectory mean
+    squares; fractions and peaks: the mean) with ``<metric>_ci``, the 95 % half-width, in the metric's SI unit.
+    """
     import pandas as pd
 
     groups = frame.groupby(by, sort=False, dropna=False) if by else [((), frame)]

@@ -15,7 +15,7 @@ from .. import reference  # noqa: E402
 from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
-from ..sweep.store import REPORT_DIR, ResultStore  # noqa: E402
+from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
@@ -184,7 +184,71 @@ def plot_metrics(summary: pd.DataFrame, columns: list[str], paper: tuple | None,
     plt.close(fig)
 
 
+PAPER_DIFFERENCE = (
+    "**Why these levels differ from the paper's.** The paper prints its road input (eq. 19) without the reference "
+    "wavenumber n0 and without saying which white-noise intensity it means; this study uses the ISO 8608-consistent "
+    "one-sided road PSD and tunes no factor to the paper's tables. The pooled values therefore lie 5-29 % above the "
+    "printed ones, while every trend (paired comparisons on common random numbers, far outside the confidence "
+    "intervals) is reproduced. The unpublished polytropic exponent (1.4 here) also sets the spring's stiffness. See "
+    "docs/validation.md in the hpsweep repository for the comparison in full.\n")
+
+
+def report_path(directory: str | Path) -> Path:
+    """Where :func:`build_report` writes the Markdown of ``directory``."""
+    return Path(directory) / REPORT_DIR / "report.md"
+
+
 def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=None) -> str:
+    """The report of any folder hpsweep writes: a sweep's results (:func:`sweep_report`), a ride- or
+    shock-limiting speed study (``limits.csv``), a spring study (``energy.parquet``) or road figures; written to
+    ``DIR/_report/report.md`` (:func:`report_path`), the Markdown returned."""
+    directory = Path(directory)
+    if directory.is_dir() and (directory / "limits.csv").is_file():
+        return _folder_report(directory, "Ride- or shock-limiting speeds", _limit_section(directory))
+    if directory.is_dir() and (directory / "energy.parquet").is_file():
+        return _folder_report(directory, "The spring itself", _spring_section(directory))
+    if directory.is_dir() and not (directory / MANIFEST).exists() and not any(directory.glob("part-*.parquet")) \
+            and any(directory.glob("*_psd.png")):
+        return _folder_report(directory, "Road profiles", "")
+    return sweep_report(directory, trajectory_seed, on_warning)
+
+
+def _folder_report(directory: Path, title: str, body: str) -> str:
+    """A report of a folder of tables and figures: ``body`` and every figure of the folder."""
+    figures = "\n".join(f"![{p.stem}](../{p.name})\n" for p in sorted(directory.glob("*.png")))
+    text = f"# {title}\n\nFolder `{directory}`.\n\n{body}\n{figures}"
+    out = directory / REPORT_DIR
+    out.mkdir(exist_ok=True)
+    report_path(directory).write_text(text)
+    return text
+
+
+def _limit_section(directory: Path) -> str:
+    limits = pd.read_csv(directory / "limits.csv")
+    fixed = {"configuration", "criterion", "criterion_value", "status", "limit_speed", "limit_speed_ci", "evaluations"}
+    labels = [c for c in limits.columns if c not in fixed]
+    rows = []
+    for r in limits.itertuples():
+        if r.status == "found":
+            speed = f"{r.limit_speed * 3.6:.2f} ± {r.limit_speed_ci * 3.6:.2f}" if r.limit_speed_ci == r.limit_speed_ci \
+                else f"{r.limit_speed * 3.6:.2f}"
+        else:
+            speed = {"below": "below the search range", "above": "above the search range"}.get(r.status, r.status)
+        rows.append([*(format_value(c, getattr(r, c)) for c in labels), f"{r.criterion} = {r.criterion_value:g}",
+                     speed, str(r.evaluations)])
+    return ("Limit speed of each configuration (bracketing and bisection on common random numbers; 95 % CI through "
+            "the local slope):\n\n" + markdown_table([*labels, "criterion (SI)", "limit [km/h]", "evaluations"], rows))
+
+
+def _spring_section(directory: Path) -> str:
+    energy = pd.read_parquet(directory / "energy.parquet")
+    rows = [[f"{r.frequency:g}", str(r.oil), f"{r.peak_velocity:.3f}", f"{r.energy_per_cycle:.2f}"]
+            for r in energy.itertuples()]
+    return ("Energy dissipated per cycle of the load loops:\n\n"
+            + markdown_table(["f [Hz]", "oil", "peak speed [m/s]", "energy per cycle [J]"], rows))
+
+
+def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=None) -> str:
     """Write ``DIR/_report/{report.md, summary.csv, metrics.png, trajectory.png}``; return the Markdown.
 
     The report lives under ``_report/`` because Parquet dataset discovery skips
@@ -216,6 +280,7 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts.append("**Failed trajectories** (their metrics are NaN; pooled values describe the survivors):\n\n"
                      + "\n".join(f"- {line}" for line in failures) + "\n")
     if paper is not None:
+        parts.append(PAPER_DIFFERENCE)
         parts.append(paper_layout(summary, *paper))
         if paper[0] == "Table 1":
             parts.append(linear_reference_layout(sweep, summary))

@@ -24,7 +24,7 @@ def _fmt(value, ci, scale=1.0, digits=3):
 
 
 def _percent(fraction) -> str:
-    return "-" if math.isnan(fraction) else f"{fraction:.2%}"
+    return "-" if math.isnan(fraction) else f"{fraction * 100:.2f}"
 
 
 def format_value(column: str, value) -> str:
@@ -44,12 +44,13 @@ SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedanc
 def summary_table(summaries: list[dict], columns: list[str], title: str = "") -> Table:
     """Pooled RMS ± 95 % CI per grid point, in the paper's units, from :func:`hpsweep.stats.point_summaries`."""
     from rich.table import Table
+    from rich.text import Text
 
-    table = Table(title=title, title_justify="left")
+    table = Table(title=Text(title), title_justify="left")  # a Text: the user's title is printed as written, no markup
     table.add_column("point", justify="right")
     for c in columns:
         table.add_column(c, justify="right")
-    for label in ("ok", "BA [m/s²]", "SWS [mm]", "DTD [mm]", "|x|>stroke", "on a stop"):
+    for label in ("ok", "BA [m/s²]", "SWS [mm]", "DTD [mm]", "|x| > stroke [%]", "on a stop [%]"):
         table.add_column(label, justify="right")
     for r in summaries:
         table.add_row(

@@ -4,9 +4,9 @@
 sweep file needs neither the kernel nor pandas.
 """
 
-from .spec import Sweep, SweepError, load_sweep
+from .spec import Sweep, SweepError, load_sweep, make_sweep, sweep_from_dict
 
-__all__ = ["Sweep", "SweepError", "compute_sweep", "load_sweep", "run_sweep"]
+__all__ = ["Sweep", "SweepError", "compute_sweep", "load_sweep", "make_sweep", "run_sweep", "sweep_from_dict"]
 
 
 def __getattr__(name: str):

@@ -30,11 +30,14 @@ def tasks_for(sweep: Sweep, skip: set[str] | dict = frozenset()) -> Iterator[Tas
 def run_sweep(sweep: Sweep, out: str | Path | None = None, **options) -> pd.DataFrame:
     """Compute every missing chunk of ``sweep`` into ``out`` and return all its rows as a DataFrame.
 
-    Takes the options of :func:`compute_sweep`, which returns the same rows as numpy columns.
+    Takes the options of :func:`compute_sweep`, which returns the same rows as numpy columns; the units of the
+    columns are in ``frame.attrs["units"]``.
     """
     import pandas as pd
 
-    return pd.DataFrame(compute_sweep(sweep, out, **options))
+    from .store import with_units
+
+    return with_units(pd.DataFrame(compute_sweep(sweep, out, **options)), sweep)
 
 
 def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | None = None, executor: str = "local",

@@ -55,7 +55,55 @@ def _did_you_mean(word: str, options) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+def _unit(key: str) -> str | None:
+    """The SI unit of sweep key ``key`` (``"road.speed"``, ``"grid.road.speed[0]"``, ``"model.unsprung_mass[1]"``)
+    from the parameter registry; None for keys without one (strings, counts)."""
+    parts = key.removeprefix("grid.").split("[", 1)[0].split(".")
+    if len(parts) != 2 or parts[0] not in PARAMETER_INFO or parts[1] not in PARAMETER_INFO[parts[0]]:
+        return None
+    return PARAMETER_INFO[parts[0]][parts[1]]["unit"] or None
+
+
+_EXAMPLES = {"m/s": "45 km/h", "Pa": "7 MPa", "m": "150 mm", "kg": "3.12 t", "N/m": "600 kN/m", "s": "1 ms",
+             "Hz": "30 Hz", "m^2": "33.18 cm^2", "m^3": "1.5 L", "cycles/m": "0.01 cycles/m", "N": "30 kN"}
+
+
+def _example(unit: str) -> str:
+    return _EXAMPLES.get(unit, f"1 {unit}")
+
+
+def _plausibility_warnings(file: str, data: dict) -> tuple[str, ...]:
+    """Remarks on bare numbers of ``data`` (the parsed TOML) far outside their key's physical range
+    (:data:`hpsweep.units.PLAUSIBLE`): the unit the user probably meant."""
+    from ..errors import is_number
+    from ..units import PLAUSIBLE, plausibility_warning
+
+    found = []
+    given = [(f"{section}.{k}", v) for section in SECTIONS for k, v in (data.get(section) or {}).items()
+             if isinstance(data.get(section), dict)]
+    grid = data.get("grid") if isinstance(data.get("grid"), dict) else {}
+    given += [(k, v) for k, values in grid.items() if isinstance(values, list) for v in values]
+    for key, value in given:
+        if key in PLAUSIBLE and is_number(value):
+            remark = plausibility_warning(key, float(value), _unit(key))
+            if remark and f"{file}: {remark}" not in found:
+                found.append(f"{file}: {remark}")
+    return tuple(found)
+
+
 def _check_type(file: str, key: str, value, kind: str):
+    """``value`` of ``key`` checked against ``kind`` (and converted): a number of a key with a unit may also be
+    given as a quantity string (``"45 km/h"``), which comes back in the key's SI unit."""
+    unit = _unit(key)
+    if isinstance(value, str) and unit and (kind == "float" or (kind == "offset" and value != "random")):
+        from ..units import UnitError, to_si
+
+        try:
+            return to_si(value, unit)
+        except UnitError as e:
+            raise SweepError(f"{file}: {key} = {value!r}: {e}") from None
+    if kind == "float_list" and isinstance(value, list) and unit:
+        return tuple(_check_type(file, f"{key}[{i}]", v, "float") for i, v in enumerate(value))
     ok = {
         "float": isinstance(value, (int, float)) and not isinstance(value, bool),
         "offset": value == "random" or (isinstance(value, (int, float)) and not isinstance(value, bool)),
@@ -65,11 +113,13 @@ def _check_type(file: str, key: str, value, kind: str):
         "float_list": isinstance(value, list) and bool(value),
     }[kind]
     if not ok:
-        want = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false",
+        want = {"float": "a number" + (f' [{unit}], or a quantity such as "{_example(unit)}"' if unit else ""), "int": "an integer", "str": "a string", "bool": "true or false",
                 "offset": '"random" or a number', "float_list": "a non-empty list of numbers"}[kind]
         raise SweepError(f"{file}: {key} = {value!r}: must be {want}")
     if kind == "float_list":
         return tuple(_check_type(file, f"{key}[{i}]", v, "float") for i, v in enumerate(value))
+    if key.removeprefix("grid.").split("[", 1)[0] == "road.iso_class":
+        return value.upper()  # ISO classes in any case; the resolved sweep (and its hash) has them upper case
     return float(value) if kind == "float" or (kind == "offset" and value != "random") else value
 
 
@@ -384,7 +434,20 @@ def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | 
     return sweep_from_dict(data, file, seeds=seeds, duration=duration, dt=dt, warmup=warmup)
 
 
+def make_sweep(name: str = "sweep", title: str | None = None, *, model: dict | None = None, road: dict | None = None,
+               run: dict | None = None, grid: dict | None = None, spring: dict | None = None) -> Sweep:
+    """A sweep from keywords, validated exactly as a sweep file with the same tables would be (and with the same
+    hash): ``make_sweep("p", model={"charge_pressure": "5 MPa"}, grid={"road.speed": ["30 km/h", "50 km/h"]})``.
+    Values are SI numbers or quantity strings; paths are relative to the current folder."""
+    data = {"name": name, **({"title": title} if title is not None else {})}
+    data.update({k: v for k, v in (("model", model), ("road", road), ("run", run), ("grid", grid), ("spring", spring))
+                 if v is not None})
+    return sweep_from_dict(data)
+
+
 def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=None, dt=None, warmup=None) -> Sweep:
+    """A sweep from the tables of a sweep file as a dict (what ``tomllib`` gives), validated as :func:`load_sweep`
+    validates a file; ``file`` names it in messages, and relative profile paths are taken from its folder."""
     for key in data:
         if key not in TOP_LEVEL:
             raise SweepError(f"{file}: unknown top-level key or section {key!r}{_did_you_mean(key, TOP_LEVEL)}; "
@@ -509,7 +572,9 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                     source = f"{e.key}" + (" (from the command line)" if e.key.split(".", 1)[1] in given_overrides else "")
                     raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed} [with {flags} given on the command "
                                      "line]") from None
-                raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")) from None
+                hints = "".join(f"; {h.removeprefix(f'{file}: ')}" for h in _plausibility_warnings(file, data))
+                raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")
+                                 + hints) from None
         n_axles = objs["model"].n_axles if pitch_plane else None
         if points and pitch_plane and n_axles != points[0].model.n_axles:
             raise SweepError(f"{file}: model.axle_positions: every grid point must have the same number of axles "
@@ -520,7 +585,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
             values.update(axle_columns(k, grid[k], v, n_axles))
         points.append(Point(index, values, objs["model"], objs["road"], objs["run"]))
     profiles = _check_profiles(file, points)
-    warnings = ()
+    warnings = _plausibility_warnings(file, data)
     if not any(p.road.random for p in points) and points[0].run.seeds != 1:
         warnings += (f"{file}: the road is deterministic (no random road, no random profile offset): one trajectory "
                      f"per point; run.seeds = {points[0].run.seeds} is not used",)

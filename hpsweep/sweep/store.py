@@ -51,7 +51,8 @@ LOCK = "_lock"
 REPORT_DIR = "_report"
 QUARANTINE = "_quarantine"
 FORMAT = "hpsweep-results/2"
-OWNED = (MANIFEST, LOCK, REPORT_DIR, QUARANTINE)  # names hpsweep manages besides the parts
+TRAJECTORIES = "_trajectories"  # `hpsweep simulate`'s histories of this sweep's trajectories
+OWNED = (MANIFEST, LOCK, REPORT_DIR, QUARANTINE, TRAJECTORIES)  # names hpsweep manages besides the parts
 def column_units(sweep: Sweep) -> dict[str, str]:
     """SI unit of every column of the sweep's parts (a per-axle column has its key's or its metric's unit)."""
     units = {"point": "1", "seed": "1"}
@@ -219,7 +220,7 @@ class ResultStore:
         """Remove everything hpsweep wrote here (parts, manifest, report, quarantine); nothing else."""
         for part in self.dir.glob("part-*.parquet"):
             part.unlink()
-        for name in (MANIFEST, REPORT_DIR, QUARANTINE):
+        for name in (MANIFEST, REPORT_DIR, QUARANTINE, TRAJECTORIES):
             target = self.dir / name
             if target.is_dir():
                 shutil.rmtree(target)
@@ -319,8 +320,11 @@ class ResultStore:
         if scan.ignored:
             names = ", ".join(p.name + ("/" if p.is_dir() else "") for p in scan.ignored[:5])
             more = f" and {len(scan.ignored) - 5} more" if len(scan.ignored) > 5 else ""
-            out.append(f"{self.dir}: ignoring {names}{more}: not a part of this sweep's plan. pandas.read_parquet of "
-                       "this folder would read them too; hpsweep.read_results(DIR) reads only the verified parts")
+            # pyarrow's dataset discovery (pandas.read_parquet of the folder) skips names starting with "_" or ".".
+            read_too = any(not p.name.startswith(("_", ".")) for p in scan.ignored)
+            out.append(f"{self.dir}: ignoring {names}{more}: not a part of this sweep's plan" + (
+                ". pandas.read_parquet of this folder would read them too; hpsweep.read_results(DIR) reads only the "
+                "verified parts" if read_too else ""))
         return out
 
     def write_part(self, chunk_id: str, columns: dict[str, np.ndarray], sweep: Sweep) -> None:
@@ -411,6 +415,16 @@ def read_results(directory: str | Path, columns: list[str] | None = None) -> pd.
 
     Unlike ``pandas.read_parquet(DIR)`` it reads only the parts of the folder's own chunk plan
     that verify (chunk id, sweep hash, row count), so stray or copied files are never counted.
+    ``frame.attrs["units"]`` maps each column to its unit (SI), ``attrs["sweep"]`` / ``["sweep_hash"]`` say whose.
     """
     store = ResultStore(directory)
-    return store.read(store.sweep(), columns)
+    sweep = store.sweep()
+    return with_units(store.read(sweep, columns), sweep)
+
+
+def with_units(frame: pd.DataFrame, sweep: Sweep) -> pd.DataFrame:
+    """``frame`` with the units of its columns (and whose rows they are) in ``frame.attrs``: pandas keeps no
+    Parquet field metadata."""
+    frame.attrs.update(units={c: u for c, u in column_units(sweep).items() if c in frame.columns}, sweep=sweep.name,
+                       sweep_hash=sweep.hash, title=sweep.title)
+    return frame

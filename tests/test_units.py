@@ -1,0 +1,203 @@
+"""The user's language: quantities with units in sweep files, plausibility warnings, messages that name the cause,
+one name per metric, one output layout, the notebook API."""
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from hpsweep.cli import app
+from hpsweep.sweep import load_sweep, make_sweep, run_sweep, sweep_from_dict
+
+runner = CliRunner()
+ROOT = Path(__file__).resolve().parents[1]
+
+SI = """name = "u"
+[model]
+charge_pressure = 5.0e6
+bump_stop_travel = 0.15
+[road]
+speed = 12.5
+[run]
+duration = 4.0
+warmup = 1.0
+seeds = 16
+[grid]
+"model.damping_scale" = [1.0, 2.0]
+"road.cutoff_wavenumber" = [0.01]
+"""
+WITH_UNITS = """name = "u"
+[model]
+charge_pressure = "5 MPa"
+bump_stop_travel = "150 mm"
+[road]
+speed = "45 km/h"
+[run]
+duration = "4 s"
+warmup = "1000 ms"
+seeds = 16
+[grid]
+"model.damping_scale" = [1, 2]
+"road.cutoff_wavenumber" = ["0.01 cycles/m"]
+"""
+
+
+def write(tmp_path, text, name="u.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_quantities_with_units_are_the_same_sweep_as_si_numbers(tmp_path):
+    # Converted values are rounded to 15 significant digits: "150 mm" is exactly 0.15, "45 km/h" exactly 12.5, so
+    # the sweep (and its hash, and so its results folder) is the one written in SI.
+    si, units = load_sweep(write(tmp_path, SI, "si.toml")), load_sweep(write(tmp_path, WITH_UNITS))
+    assert units.hash == si.hash
+    assert [p.model for p in units.points] == [p.model for p in si.points]
+    assert units.points[0].road.speed == 12.5 and units.points[0].model.bump_stop_travel == 0.15
+    assert units.points[0].run.warmup == 1.0
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("charge_pressure", '"7 kg"', ["model.charge_pressure", "kg", "a mass", "a pressure", "Pa"]),
+    ("bump_stop_travel", '"150 s"', ["model.bump_stop_travel", "a time", "a length"]),
+    ("charge_pressure", '"7 blorps"', ["model.charge_pressure", "neither a number nor"]),
+])
+def test_a_unit_of_the_wrong_dimension_is_bad_input_naming_the_key(tmp_path, exits_2, key, value, words):
+    text = WITH_UNITS.replace('charge_pressure = "5 MPa"', "").replace('bump_stop_travel = "150 mm"', "")
+    path = write(tmp_path, text.replace("[model]\n", f"[model]\n{key} = {value}\n"))
+    exits_2(path, words)
+
+
+def test_units_in_grid_values_and_their_dimension_checked_there(tmp_path, exits_2):
+    path = write(tmp_path, SI.replace('"model.damping_scale" = [1.0, 2.0]', '"road.speed" = ["30 km/h", "50 km/h"]')
+                 .replace("speed = 12.5\n", ""))
+    assert [p.road.speed for p in load_sweep(path).points] == [float(f"{30 / 3.6:.15g}"), float(f"{50 / 3.6:.15g}")]
+    bad = write(tmp_path, SI.replace('"model.damping_scale" = [1.0, 2.0]', '"road.speed" = ["30 km"]')
+                .replace("speed = 12.5\n", ""), "bad.toml")
+    exits_2(bad, ["grid.road.speed[0]", "a length", "a speed"])
+
+
+def test_a_bare_number_far_outside_its_range_gets_a_warning_naming_the_unit_meant(tmp_path):
+    sweep = load_sweep(write(tmp_path, SI.replace("speed = 12.5", "speed = 45")))
+    assert any('road.speed = 45 m/s (162 km/h)' in w and 'did you mean "45 km/h"' in w for w in sweep.warnings)
+    assert not load_sweep(write(tmp_path, SI, "fine.toml")).warnings
+
+
+def test_the_dt_guard_names_the_parameter_that_made_the_mode_stiff(tmp_path, exits_2):
+    # 7 Pa instead of 7 MPa: a gas column of a few micrometres, a mode at 2.5 kHz. The message names the cause and
+    # the unit the user probably meant, not only run.dt.
+    path = write(tmp_path, SI.replace("charge_pressure = 5.0e6", "charge_pressure = 7.0"))
+    message = exits_2(path, ["run.dt", "too coarse", "model.charge_pressure = 7.0 makes it stiff", 'did you mean "7 MPa"'])
+    assert "the largest accepted dt would be 0.01" in message
+
+
+def test_iso_classes_in_any_case(tmp_path):
+    lower = load_sweep(write(tmp_path, SI.replace("[road]\n", '[road]\niso_class = "e"\n')))
+    upper = load_sweep(write(tmp_path, SI.replace("[road]\n", '[road]\niso_class = "E"\n'), "upper.toml"))
+    assert lower.hash == upper.hash and lower.points[0].road.iso_class == "E"
+    from hpsweep import Road
+
+    assert Road(iso_class="e") == Road(iso_class="E")
+
+
+def test_a_sweep_from_a_dict_or_keywords_is_the_sweep_of_the_same_file(tmp_path):
+    import tomllib
+
+    path = write(tmp_path, WITH_UNITS)
+    from_file = load_sweep(path)
+    from_dict = sweep_from_dict(tomllib.loads(WITH_UNITS))
+    from_keywords = make_sweep("u", model={"charge_pressure": "5 MPa", "bump_stop_travel": "150 mm"},
+                               road={"speed": "45 km/h"}, run={"duration": "4 s", "warmup": "1000 ms", "seeds": 16},
+                               grid={"model.damping_scale": [1, 2], "road.cutoff_wavenumber": ["0.01 cycles/m"]})
+    assert from_file.hash == from_dict.hash == from_keywords.hash
+    assert from_keywords.points == from_file.points
+
+
+def test_read_results_carries_the_units_into_the_frame(tmp_path):
+    from hpsweep import read_results
+
+    sweep = load_sweep(write(tmp_path, SI))
+    run_sweep(sweep, tmp_path / "o", workers=1)
+    frame = read_results(tmp_path / "o")
+    assert frame.attrs["units"]["ba_rms"] == "m/s^2" and frame.attrs["units"]["sws_rms"] == "m"
+    assert frame.attrs["sweep_hash"] == sweep.hash
+
+
+def test_criteria_by_their_column_name_or_short_name_with_units():
+    from hpsweep.limit import Criterion, CriterionError
+    from hpsweep.metrics import CRITERIA
+
+    assert Criterion.parse("absorbed_power=6") == Criterion.parse("absorbed-power=6") == Criterion("absorbed-power", 6.0)
+    assert Criterion.parse("sws-peak=100 mm") == Criterion("sws-peak", 0.1)
+    assert Criterion.parse("tyre_load_rms=0.3").name == "tyre-load"
+    with pytest.raises(CriterionError, match="an acceleration"):
+        Criterion.parse("peak_accel=2 m")
+    # --help lists every criterion of the registry
+    from hpsweep.cli import CRITERION_HELP
+
+    assert all(f"{name}=" in CRITERION_HELP for name in CRITERIA)
+
+
+def test_hpsweep_writes_nothing_it_later_warns_about(tmp_path, monkeypatch):
+    # `simulate` writes into results/<name>/_trajectories; the next `grid` there neither warns about it nor, with
+    # --force, refuses the folder.
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, SI)
+    sim = runner.invoke(app, ["simulate", str(path), "--duration", "2", "--warmup", "1"])
+    assert sim.exit_code == 0, sim.output
+    assert (tmp_path / "results" / "u" / "_trajectories").is_dir()
+    for args in ([], ["--force"]):
+        result = runner.invoke(app, ["grid", str(path), "--workers", "1", *args])
+        assert result.exit_code == 0, result.output
+        assert "ignoring" not in result.stderr and "warning" not in result.stderr
+    assert len(pd.read_parquet(tmp_path / "results" / "u")) == 32
+
+
+def test_report_renders_a_limit_speed_folder_and_prints_its_path(tmp_path):
+    path = write(tmp_path, SI.replace("duration = 4.0", "duration = 3.0").replace("seeds = 16", "seeds = 16")
+                 .replace('"model.damping_scale" = [1.0, 2.0]\n', ""))
+    out = tmp_path / "lim"
+    result = runner.invoke(app, ["limit-speed", str(path), "--criterion", "ba_rms=1.5", "--speeds", "2", "30",
+                                 "--tolerance", "1", "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    report = runner.invoke(app, ["report", str(out)])
+    assert report.exit_code == 0, report.output
+    assert str(out / "_report" / "report.md") in report.stdout and "# " not in report.stdout
+    text = (out / "_report" / "report.md").read_text()
+    assert "limit [km/h]" in text and "ba-rms = 1.5" in text and "limit_speed.png" in text
+    printed = runner.invoke(app, ["report", str(out), "--print"])
+    assert "limit [km/h]" in printed.stdout
+
+
+def test_a_finished_run_into_a_pipe_prints_its_rate_and_time(tmp_path):
+    path = write(tmp_path, SI)
+    run = subprocess.run([sys.executable, "-m", "hpsweep", "grid", str(path), "--out", str(tmp_path / "o"),
+                          "--workers", "1"], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    bar = next(line for line in run.stderr.splitlines() if "trajectories" in line)
+    assert "32/32" in bar and "- traj/s" not in bar and "traj/s" in bar
+
+
+@pytest.mark.parametrize("script", ["table1.py", "limit_speed.py", "vehicle.py"])
+def test_the_examples_run(tmp_path, script):
+    # Each example at a small size (16 seeds x 6 s): it runs end to end and prints its table.
+    env = {**__import__("os").environ, "EXAMPLE_SEEDS": "16", "EXAMPLE_DURATION": "6"}
+    run = subprocess.run([sys.executable, str(ROOT / "examples" / script), str(tmp_path / "out")], capture_output=True,
+                         text=True, timeout=600, env=env, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    expected = {"table1.py": "charge_pressure", "limit_speed.py": "strut:", "vehicle.py": "driver's seat"}[script]
+    assert expected in run.stdout
+
+
+def test_the_example_sweep_file_with_units_runs(tmp_path):
+    result = runner.invoke(app, ["grid", str(ROOT / "examples" / "units.toml"), "--out", str(tmp_path / "o"),
+                                 "--seeds", "8", "--duration", "3", "--warmup", "1", "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    rows = pd.read_parquet(tmp_path / "o")
+    assert sorted(set(rows.speed.round(6))) == [round(30 / 3.6, 6), round(50 / 3.6, 6)]
+    assert sorted(set(rows.charge_pressure)) == [5e6, 7e6]
