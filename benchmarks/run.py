@@ -514,7 +514,7 @@ def print_table(res):
                   f"kernel's own 2-process scaling ({c['kernel_ratio']:.2f}x)")
     s = res["start_up"]
     print(f"start-up: first kernel step {s['first_step_s']:.2f} s after interpreter start, tiny run {s['process_s']:.2f} s "
-          f"whole process ({'numba imported' if s.get('numba_imported') else 'kernels from the native cache, no numba'})")
+          f"whole process")
     if "vehicle" in s:
         v = s["vehicle"]
         print(f"start-up, pitch-plane vehicle: first kernel step {v['first_step_s']:.2f} s, tiny run {v['process_s']:.2f} s "

@@ -48,8 +48,8 @@ def test_a_killed_worker_does_not_lose_the_sweep(tmp_path):
     from dask.distributed import Client, LocalCluster
 
     path = tmp_path / "s.toml"
-    # Chunks of ~0.4 s each (120 s, 4 points x 32 seeds), so the kill lands while one is computed: with the native
-    # cache a worker starts in milliseconds, and a shorter sweep could end between two polls.
+    # Chunks of ~0.4 s each (120 s, 4 points x 32 seeds), so the kill lands while one is computed: a shorter sweep
+    # could end between two polls.
     path.write_text(SWEEP.replace("duration = 4.0", "duration = 120.0"))
     sweep = load_sweep(path)
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
