@@ -281,12 +281,12 @@ def report(
 @app.command(short_help="One trajectory's time histories and its figure.")
 def simulate(
     sweep_file: Path = typer.Argument(..., help="Sweep file (TOML).", **SWEEP_ARGUMENT),
-    point: int = typer.Option(0, "--point", help="Grid point index (0-based, in grid order)."),
-    seed: int = typer.Option(0, "--seed", help="Trajectory (seed) index; same road as in 'grid'."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>/_trajectories]."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s]."),
-    warmup: Optional[float] = typer.Option(None, "--warmup", help="Override run.warmup [s]."),
-    dt: Optional[float] = typer.Option(None, "--dt", help="Override run.dt [s]."),
+    point: int = typer.Option(0, "--point", metavar="N", help="Grid point index (0-based, in grid order)."),
+    seed: int = typer.Option(0, "--seed", metavar="N", help="Trajectory (seed) index; same road as in 'grid'."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>/_trajectories]."),
+    duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s]."),
+    warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s]."),
+    dt: Optional[float] = typer.Option(None, "--dt", metavar="S", help="Override run.dt [s]."),
 ):
     """Write one trajectory's time histories (Parquet) and its figure (paper Figs. 9-12)."""
     from .report.trajectory import write_trajectory
@@ -307,7 +307,7 @@ def simulate(
 def spring(
     sweep_file: Optional[Path] = typer.Argument(None, help="Sweep file whose [model] (and [spring]) to use "
                                                 "[default: the paper's spring].", **SWEEP_ARGUMENT),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>-spring, "
+    out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>-spring, "
                                        "results/spring without a sweep file]."),
 ):
     """Characterise the spring itself (paper Figs. 4-7): force and stiffness against deflection
@@ -359,14 +359,14 @@ def limit_speed(
     sweep_file: Path = typer.Argument(..., help="Sweep file; every grid configuration except road.speed gets a limit.",
                                       **SWEEP_ARGUMENT),
     criterion: str = typer.Option(..., "--criterion", metavar="NAME=VALUE", help=CRITERION_HELP),
-    speeds: Optional[Tuple[float, float]] = typer.Option(None, "--speeds", help="Search range LO HI [m/s] "
+    speeds: Optional[Tuple[float, float]] = typer.Option(None, "--speeds", metavar="LO HI", help="Search range LO HI [m/s] "
                                                          "[default: the grid's road.speed range, else 1 40]."),
-    tolerance: float = typer.Option(0.05, "--tolerance", help="Final bracket width [m/s]."),
-    seeds: Optional[int] = typer.Option(None, "--seeds", help="Override run.seeds."),
-    duration: Optional[float] = typer.Option(None, "--duration", help="Override run.duration [s]."),
-    warmup: Optional[float] = typer.Option(None, "--warmup", help="Override run.warmup [s]."),
+    tolerance: float = typer.Option(0.05, "--tolerance", metavar="M/S", help="Final bracket width [m/s]."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", metavar="N", help="Override run.seeds."),
+    duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s]."),
+    warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s]."),
     workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Processes, one configuration each [default: 0 = all CPU cores]."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder [default: results/<name>-limit]."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>-limit]."),
 ):
     """Ride-limiting speed: for each configuration, the speed at which the criterion is reached
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
@@ -418,7 +418,7 @@ def road(
                                             "synthetic profile of this ISO 8608 class (docs/model.md §1.4 in distance) and classify it."),
     length: float = typer.Option(2000.0, "--length", metavar="M", help="Length of the synthetic profile [m]."),
     spacing: float = typer.Option(0.05, "--spacing", metavar="M", help="Sample spacing of the synthetic profile [m]."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the synthetic profile."),
+    seed: int = typer.Option(0, "--seed", metavar="N", help="Seed of the synthetic profile."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Folder for the figure [default: results/road]."),
 ):
     """Characterise a road profile: length, spacing, spatial PSD (Welch), the fitted ISO 8608 G_d(n0) and

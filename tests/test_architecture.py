@@ -21,7 +21,7 @@ LAYERS = {
     "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0,
     "hpsweep.physics": 1,
     "hpsweep.core": 2,
-    "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3,
+    "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3,
     "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4,
     "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5,
     "hpsweep.report": 6,
@@ -134,6 +134,15 @@ def test_physics_never_imports_the_kernels():
     offenders = {m: sorted(t for t in targets if t.startswith("hpsweep.core"))
                  for m, targets in graph.items() if m.startswith("hpsweep.physics")}
     assert not {m: t for m, t in offenders.items() if t}
+
+
+def test_every_module_has_its_layer():
+    # A new top-level module must be placed in LAYERS: falling through to the facade ("hpsweep", the top layer)
+    # would let it import anything and make every import of it look upward.
+    unplaced = [module_name(p) for p in PACKAGE.rglob("*.py")
+                if max((k for k in LAYERS if module_name(p) == k or module_name(p).startswith(k + ".")), key=len) == "hpsweep"
+                and module_name(p) != "hpsweep"]
+    assert not unplaced, unplaced
 
 
 def test_the_contract_checker_sees_an_upward_import_and_a_cycle(tmp_path):

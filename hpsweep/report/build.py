@@ -19,7 +19,7 @@ from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
-from .tables import failure_lines, format_value, markdown_table, metric_cell  # noqa: E402
+from .tables import column_label, failure_lines, format_value, markdown_table, metric_cell, value_label  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
 PAPER_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the paper's Tables 1-2, in its order
@@ -151,7 +151,7 @@ def plot_against_speed(summary: pd.DataFrame, columns: list[str], path: Path, ti
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
         g = g.sort_values("speed")
-        label = ", ".join(f"{c} {format_value(c, v)}" for c, v in zip(others, key)) or None
+        label = ", ".join(value_label(c, v) for c, v in zip(others, key)) or None
         for ax, (m, ylabel, scale) in zip(axes, panels):
             ax.errorbar(g["speed"] * 3.6, g[m] * scale, yerr=g[m + "_ci"] * scale, fmt="o-", ms=3, capsize=2, label=label)
             ax.set_xlabel("speed [km/h]")
@@ -165,7 +165,27 @@ def plot_against_speed(summary: pd.DataFrame, columns: list[str], path: Path, ti
 
 
 def plot_metrics(summary: pd.DataFrame, columns: list[str], paper: tuple | None, path: Path, title: str) -> None:
-    """Bars of BA, SWS, DTD per grid point with 95 % CI whiskers and the paper's values marked."""
+    """BA, SWS, DTD per grid point with 95 % CI whiskers and the paper's values marked: bars for a list of points,
+    lines over one swept key (one line per value of the other) for a two-key grid."""
+    numeric = [c for c in columns if pd.api.types.is_numeric_dtype(summary[c]) and summary[c].nunique() > 1]
+    if len(columns) == 2 and numeric:
+        x_key = max(numeric, key=lambda c: summary[c].nunique())
+        other = next(c for c in columns if c != x_key)
+        scale_x = 1e-6 if x_key.endswith("pressure") else (3.6 if x_key == "speed" else 1.0)  # column_label's units
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
+        for value, g in summary.groupby(other, sort=False):
+            g = g.sort_values(x_key)
+            for ax, (m, (label, unit, scale, _)) in zip(axes, METRIC_LABELS.items()):
+                ax.errorbar(g[x_key] * scale_x, g[m] * scale, yerr=g[m + "_ci"] * scale, fmt="o-", ms=3, capsize=2,
+                            label=value_label(other, value))
+                ax.set_xlabel(column_label(x_key))
+                ax.set_ylabel(f"{label} [{unit}]")
+                ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8, title="95 % CI")
+        fig.suptitle(title, fontsize=10)
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return
     labels = [", ".join(format_value(c, r[c]) for c in columns) or "base" for _, r in summary.iterrows()]
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
     x = np.arange(len(summary))
@@ -176,6 +196,7 @@ def plot_metrics(summary: pd.DataFrame, columns: list[str], paper: tuple | None,
             _, column, values = paper
             ax.plot(x, [values[v][i] for v in summary[column]], "rD", ms=7, label="paper")
         ax.set_xticks(x, labels, rotation=30 if len(x) > 4 else 0, ha="right" if len(x) > 4 else "center", fontsize=8)
+        ax.set_xlabel(", ".join(column_label(c) for c in columns) or "grid point")
         ax.set_ylabel(f"{label} [{unit}]")
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -317,7 +338,8 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     p = sweep.points[0]
     hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
     label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
-    plot_trajectory(hist, p.run.warmup, f"point 0 ({label}), seed {trajectory_seed} [{status}]", out / "trajectory.png")
+    plot_trajectory(hist, p.run.warmup, f"point 0 ({label}), seed {trajectory_seed} [{status}]", out / "trajectory.png",
+                    model=p.model)
     parts.append(f"Representative trajectory (point 0, seed {trajectory_seed}): paper Figures 9-12 and the "
                  f"body-acceleration PSD.\n\n![trajectory](trajectory.png)\n")
     text = "\n".join(parts)

@@ -103,12 +103,14 @@ def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion, path) -> N
     """Metric against speed for every configuration, criterion line, limits marked."""
     label_columns = [c for c in limits.columns if c not in ("configuration", "criterion", "criterion_value", "status",
                                                              "limit_speed", "limit_speed_ci", "evaluations")]
+    from .tables import value_label
+
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, row in limits.iterrows():
         e = evals[evals["configuration"] == row["configuration"]]
         color = colors[i % len(colors)]
-        name = ", ".join(f"{c} {row[c]}" for c in label_columns) or "configuration"
+        name = ", ".join(value_label(c, row[c]) for c in label_columns) or "configuration"
         ax.errorbar(e["speed"] * 3.6, e["estimate"], yerr=e["half_width"], fmt="o-", ms=3, color=color, label=name,
                     capsize=2, lw=1)
         if row["status"] == "found":
@@ -117,12 +119,24 @@ def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion, path) -> N
                        color=color, alpha=0.15)
     ax.axhline(criterion.value, color="k", ls="--", lw=1, label=f"criterion {criterion.name} = {criterion.value:g} {criterion.unit}")
     ax.set_xlabel("speed [km/h]")
-    ax.set_ylabel(f"{criterion.metric} [{criterion.unit}]")
+    from ..metrics import metric_of
+
+    ax.set_ylabel(f"{metric_of(criterion.metric).label} [{criterion.unit}]")
     ax.set_title("Ride-limiting speed (bisection with common random numbers; 95 % CI)", fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _si_unit(column: str) -> str:
+    """The SI unit of a swept column (a [model] or [road] key of the parameter registry), or "-"."""
+    from ..sweep.spec import PARAMETER_INFO
+
+    for info in PARAMETER_INFO.values():
+        if column in info:
+            return info[column]["unit"] if info[column]["unit"] not in ("", "1") else "-"
+    return "-"
 
 
 def plot_road_fit(fit, path, title: str) -> None:
@@ -140,7 +154,7 @@ def plot_road_fit(fit, path, title: str) -> None:
     for k, letter in enumerate(CLASS_LETTERS):
         upper = 32e-6 * 4.0**k  # band limits at the geometric mean between neighbouring classes
         ax.fill_between(lines, upper / 4 * (lines / REFERENCE_WAVENUMBER) ** -2, upper * (lines / REFERENCE_WAVENUMBER) ** -2,
-                        color=plt.cm.viridis(k / 7), alpha=0.12, lw=0)
+                        color=plt.cm.viridis(k / 7), alpha=0.3, lw=0)
         ax.text(lines[-1], ISO_8608_ROUGHNESS[letter] * (lines[-1] / REFERENCE_WAVENUMBER) ** -2, f" {letter}", fontsize=8,
                 va="center")
     ax.set_xlabel("spatial frequency n [cycles/m]")
@@ -154,16 +168,22 @@ def plot_road_fit(fit, path, title: str) -> None:
 
 def plot_limit_curve(limits: pd.DataFrame, column: str, criterion, path) -> None:
     """The limiting speed against one swept parameter (e.g. the shock curve: speed against obstacle height)."""
+    from .tables import column_label
+
     found = limits[limits["status"] == "found"]
     fig, ax = plt.subplots(figsize=(6, 4.2), constrained_layout=True)
-    ax.plot(found[column], found["limit_speed"] * 3.6, "o-", label=f"{criterion.name} = {criterion.value:g} {criterion.unit}")
+    scale = 1e-6 if column.endswith("pressure") else (3.6 if column == "speed" else 1.0)  # column_label's units
+    ci = found["limit_speed_ci"].fillna(0.0) * 3.6  # deterministic roads have no Monte Carlo interval
+    ax.errorbar(found[column] * scale, found["limit_speed"] * 3.6, yerr=ci, fmt="o-", capsize=3,
+                label=f"{criterion.name} = {criterion.value:g} {criterion.unit} (95 % CI)")
     above = limits[limits["status"] == "above"]
     if len(above):
-        ax.plot(above[column], np.zeros(len(above)), "^", color="0.5", label="not reached in the search range")
-    ax.set_xlabel(column)
+        ax.plot(above[column] * scale, np.zeros(len(above)), "^", color="0.5", label="not reached in the search range")
+    ax.set_xlabel(column_label(column) if column_label(column) != column.replace("_", " ") else
+                  f"{column.replace('_', ' ')} [{_si_unit(column)}]")
     ax.set_ylabel("limiting speed [km/h]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"Limiting speed against {column}", fontsize=10)
+    ax.set_title(f"Limiting speed against {column.replace('_', ' ')}", fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)

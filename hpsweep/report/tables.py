@@ -37,6 +37,24 @@ def format_value(column: str, value) -> str:
     return f"{value:g}"
 
 
+# Display units of swept columns (format_value's): the label names the unit its values are shown in.
+_DISPLAY_UNITS = {"speed": "km/h"}
+
+
+def column_label(column: str) -> str:
+    """A swept column in words, with the unit its values are shown in: ``charge_pressure`` -> ``charge pressure
+    [MPa]``, ``damping_scale`` -> ``damping scale [-]``."""
+    words = column.replace("_", " ")
+    unit = "MPa" if column.endswith("pressure") else _DISPLAY_UNITS.get(column)
+    return f"{words} [{unit}]" if unit else words
+
+
+def value_label(column: str, value) -> str:
+    """``column`` = ``value`` for a legend, in words and display units: ``charge pressure 7 MPa``,
+    ``damping scale 2``, ``speed 45 km/h``."""
+    return f"{column.replace('_', ' ')} {format_value(column, value)}"
+
+
 SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedance", "lift_off", "stop_contact",
                    "top_out", "status")
 

@@ -32,8 +32,9 @@ def _psd_panel(ax, hist, column: str, warmup: float, ylabel: str, title: str) ->
     ax.grid(alpha=0.3, which="both")
 
 
-def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0) -> None:
-    """Figures 9-12 of the paper for a ``window`` after the warm-up, plus the BA PSD."""
+def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0, model=None) -> None:
+    """Figures 9-12 of the paper for a ``window`` [s] after the warm-up [s], plus the BA PSD; with a physical strut's
+    ``model``, its end stops and top-out are marked on the deflection."""
     part = hist[(hist.index >= warmup) & (hist.index <= warmup + window)]
     fig, axes = plt.subplots(5, 1, figsize=(9, 12), constrained_layout=True)
     rows = [("a_u", 1.0, "unsprung acceleration [m/s²]", "Fig. 9"), ("a_s", 1.0, "sprung (body) acceleration [m/s²]", "Fig. 10"),
@@ -45,6 +46,11 @@ def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float =
         ax.grid(alpha=0.3)
     axes[2].axhline(100, color="r", ls="--", lw=0.8)
     axes[2].axhline(-100, color="r", ls="--", lw=0.8, label="±100 mm design stroke")
+    if model is not None and model.strut == "physical":
+        axes[2].axhline(model.bump_stop_travel * 1e3, color="k", lw=1.0, label="end stops")
+        axes[2].axhline(-model.rebound_stop_travel * 1e3, color="k", lw=1.0)
+        if model.spring == "hydropneumatic":
+            axes[2].axhline(model.top_out_deflection * 1e3, color="tab:purple", ls=":", lw=1.0, label="top-out")
     axes[2].legend(loc="upper right", fontsize=8)
     axes[3].set_xlabel("time [s]")
     _psd_panel(axes[4], hist, "a_s", warmup, "BA PSD [(m/s²)²/Hz]", "body-acceleration PSD (Welch, Hann)")
@@ -99,8 +105,13 @@ def write_trajectory(sweep, point: int, seed: int, folder: Path) -> tuple[Path, 
     tmp = folder / f".{stem}.tmp"
     pq.write_table(table, tmp)
     tmp.replace(parquet)
-    label = ", ".join(f"{k} = {v}" for k, v in p.values.items()) or "base configuration"
+    from .tables import format_value
+
+    label = ", ".join(f"{k.replace('_', ' ')} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
     png = folder / f"{stem}.png"
-    plot = plot_vehicle_trajectory if vehicle else plot_trajectory
-    plot(hist, p.run.warmup, f"{sweep.title}: point {point} ({label}), seed {seed} [{status}]", png)
+    title = f"{sweep.title}: point {point} ({label}), seed {seed} [{status}]"
+    if vehicle:
+        plot_vehicle_trajectory(hist, p.run.warmup, title, png)
+    else:
+        plot_trajectory(hist, p.run.warmup, title, png, model=p.model)
     return parquet, png, status
