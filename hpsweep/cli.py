@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Optional, Tuple
 import typer
 
 from ._version import __version__
-from .errors import InputError, ParameterError
+from .errors import InputError, ParameterError, RunError
 from .sweep.spec import SweepError
 
 if TYPE_CHECKING:
@@ -148,6 +148,8 @@ def _reported(interrupted: Callable[[], str] = lambda: "nothing was written", os
         _exit_interrupted(e.signum, interrupted())
     except InputError as e:
         _fail(str(e))
+    except RunError as e:  # a failure while running that says what happened and what to do
+        _fail(str(e), 1)
     except OSError as e:
         _fail(f"{e.filename}: {e.strerror or e}" if e.filename else f"{type(e).__name__}: {e}", os_error)
     except Exception as e:  # a failure while running, not bad input
@@ -173,6 +175,17 @@ def _progress_bar() -> Progress:
     return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("trajectories"),
                     RateColumn(), TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False, refresh_per_second=4,
                     auto_refresh=console.is_terminal)
+
+
+def _output_folder(folder: Path) -> Path:
+    """``--out`` of a command that writes a few files: a folder, created if needed; bad input otherwise."""
+    if folder.exists() and not folder.is_dir():
+        raise SweepError(f"{folder}: --out must be a folder, and this is a file")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise SweepError(f"{folder}: --out cannot be created ({e.strerror or e})") from None
+    return folder
 
 
 SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
@@ -298,7 +311,7 @@ def simulate(
             raise SweepError(f"--point = {point}: must be in 0..{len(sweep.points) - 1} for {sweep_file}")
         if not 0 <= seed < sweep.seeds:
             raise SweepError(f"--seed = {seed}: must be in 0..{sweep.seeds - 1} (run.seeds = {sweep.seeds})")
-        folder = out or Path("results") / sweep.name / "_trajectories"
+        folder = _output_folder(out or Path("results") / sweep.name / "_trajectories")
         parquet, png, status = write_trajectory(sweep, point, seed, folder)
     _console().print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
 
@@ -335,7 +348,7 @@ def spring(
             result = characterise(model, study, charge_pressures=study.charge_pressures or pressures)
         except ParameterError as e:  # a value valid alone but not with this spring (e.g. stroke beyond collapse)
             raise SweepError(f"{sweep_file}: {e}" if sweep_file else str(e)) from None
-        folder = out or Path("results") / (f"{name}-spring" if name else "spring")
+        folder = _output_folder(out or Path("results") / (f"{name}-spring" if name else "spring"))
         paths = write_tables(result, folder) + spring_figures(result, model, study, folder)
     from rich.table import Table
 
@@ -380,17 +393,18 @@ def limit_speed(
         sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup)
         for w in sweep.warnings:
             _warn(w)
+        folder = _output_folder(out or Path("results") / f"{sweep.name}-limit")  # before the work, not after it
         study = limit_study(sweep, crit, speeds, tolerance, workers)
     for w in study.warnings:
         _warn(w)
     if study.failure_warning():
         _warn(study.failure_warning())
-    folder = out or Path("results") / f"{sweep.name}-limit"
-    limits, evals = write_limit_tables(study, folder)
-    plot_limits(limits, evals, crit, folder / "limit_speed.png")
-    numeric = [c for c in study.labels[0] if isinstance(study.labels[0][c], float)]
-    if len(study.labels[0]) == 1 and numeric and len(limits) > 2:
-        plot_limit_curve(limits, numeric[0], crit, folder / "limit_curve.png")
+    with _reported():
+        limits, evals = write_limit_tables(study, folder)
+        plot_limits(limits, evals, crit, folder / "limit_speed.png")
+        numeric = [c for c in study.labels[0] if isinstance(study.labels[0][c], float)]
+        if len(study.labels[0]) == 1 and numeric and len(limits) > 2:
+            plot_limit_curve(limits, numeric[0], crit, folder / "limit_curve.png")
     kind = "Shock-limiting" if crit.name == "peak-accel" else "Ride-limiting"
     sample = f"{study.seeds} seeds, CRN" if study.seeds > 1 else "deterministic road, 1 trajectory"
     from rich.table import Table
@@ -441,7 +455,7 @@ def road(
             p = read_profile(profile)
             distance, elevation, name = p.distance, p.elevation, str(profile)
         fit = fit_iso_8608(distance, elevation)
-        folder = out or Path("results") / "road"
+        folder = _output_folder(out or Path("results") / "road")
         folder.mkdir(parents=True, exist_ok=True)
         figure = folder / f"{Path(name).stem if profile else f'synthetic-{iso_class}'}_psd.png".replace(" ", "_")
         plot_road_fit(fit, figure, f"{name}: ISO 8608 fit over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m")

@@ -15,6 +15,10 @@ class InputError(ValueError):
     Every error of that kind in the package derives from it."""
 
 
+class RunError(RuntimeError):
+    """A failure while running (exit 1), with a complete message: the file, what happened, what to do."""
+
+
 class ParameterError(InputError):
     """A parameter value that the model cannot accept; names the parameter, its value and what is allowed."""
 

@@ -30,6 +30,8 @@ from .stats import mean_ci, pooled_rms
 
 DEFAULT_SPEEDS = (1.0, 40.0)  # [m/s] search range when the sweep does not sweep road.speed
 DEFAULT_TOLERANCE = 0.05  # [m/s] final bracket width
+MIN_RELATIVE_TOLERANCE = 1e-9  # the smallest tolerance, relative to the top of the search range
+MAX_BISECTIONS = 60
 
 
 class CriterionError(InputError):
@@ -157,7 +159,9 @@ def limit_speed(model: Model, road: Road, run: Run, criterion: Criterion, low: f
         return LimitResult("below", math.nan, math.nan, tuple(evals))
     if not hi.estimate >= target:  # also NaN: nothing finished at the top speed
         return LimitResult("above", math.nan, math.nan, tuple(evals))
-    while hi.speed - lo.speed > tolerance:
+    for _ in range(MAX_BISECTIONS):  # a bound whatever the tolerance: 60 halvings reach any float's resolution
+        if not hi.speed - lo.speed > tolerance:
+            break
         mid = evaluate_at(0.5 * (lo.speed + hi.speed))
         evals.append(mid)
         if mid.estimate >= target:
@@ -268,8 +272,9 @@ def limit_study(sweep, criterion: Criterion, speeds: tuple[float, float] | None 
     low, high = speeds if speeds else ((min(swept), max(swept)) if swept else DEFAULT_SPEEDS)
     if not (0 < low < high and math.isfinite(high)):
         raise CriterionError(f"--speeds = {low!r} {high!r}: must satisfy 0 < LO < HI (m/s)")
-    if not tolerance > 0:
-        raise CriterionError(f"--tolerance = {tolerance!r}: must be > 0 (m/s)")
+    if not (tolerance >= MIN_RELATIVE_TOLERANCE * high and math.isfinite(tolerance)):
+        raise CriterionError(f"--tolerance = {tolerance!r}: must be at least {MIN_RELATIVE_TOLERANCE:g} x HI = "
+                             f"{MIN_RELATIVE_TOLERANCE * high:.3g} m/s (a bisection in floating point narrows no further)")
     if CRITERIA[criterion.name].comfort and not sweep.points[0].run.comfort:
         raise CriterionError(f"{sweep.path}: run.comfort = false: the criterion {criterion.name} needs the comfort metrics")
     labels, configurations = configurations_of(sweep)

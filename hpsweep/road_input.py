@@ -6,26 +6,49 @@ both kernels read the same two tables through :func:`hpsweep.core.kernel.table_v
 
 from __future__ import annotations
 
-import functools
 import math
-import os
 from collections.abc import Sequence
 
 import numpy as np
 
 from .core import kernel
+from .errors import RunError
 from .params import Road, Run
 from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
 
 
-@functools.lru_cache(maxsize=8)
-def _profile(path: str, mtime_ns: int) -> Profile:
-    return read_profile(path)
+_SNAPSHOTS: dict[str, Profile] = {}  # path -> the profile as validated: what every chunk of a run uses
+
+
+class ProfileChanged(RunError):
+    """A measured profile whose bytes are not those the sweep was validated with (a failure while running)."""
+
+
+def snapshot_profile(path: str, profile: Profile) -> None:
+    """Keep ``profile`` (read and hashed by the sweep's validation) as *the* profile at ``path`` for this process and
+    the workers it forks: a file replaced during a run is never read into part of it."""
+    _SNAPSHOTS[path] = profile
+
+
+def require_profile(path: str, sha256: str) -> None:
+    """Make sure this process runs on the profile with ``sha256``: from its snapshot, or (a Dask worker, a fresh
+    process) read once and checked; raises :class:`ProfileChanged` when the file's bytes differ."""
+    held = _SNAPSHOTS.get(path)
+    if held is not None and held.sha256 == sha256:
+        return
+    profile = read_profile(path)
+    if profile.sha256 != sha256:
+        raise ProfileChanged(f"{path}: road.profile changed since the sweep was validated (SHA-256 {profile.sha256[:12]}"
+                             f"… instead of {sha256[:12]}…): its chunks would mix two roads; restore the file, or run "
+                             "the sweep again with --force on the new one")
+    _SNAPSHOTS[path] = profile
 
 
 def load_profile(path: str) -> Profile:
-    """The profile at ``path``, read once per process (and again if the file changes)."""
-    return _profile(path, os.stat(path).st_mtime_ns)
+    """The profile at ``path``: its snapshot (:func:`snapshot_profile`) if this process has one, else read once."""
+    if path not in _SNAPSHOTS:
+        _SNAPSHOTS[path] = read_profile(path)
+    return _SNAPSHOTS[path]
 
 
 def obstacle_start(road: Road, run: Run) -> float:

@@ -128,6 +128,24 @@ def strut_curves(model: Model, charge_pressures, deflection) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True)
 
 
+MAX_LOOP_STEPS = 1e9  # integration steps of one compressible loop: beyond, the study is refused before it starts
+
+
+def _loop_substeps(frequency: float, bulk_modulus: float, cylinder_oil_volume: float,
+                   accumulator_oil_volume: float) -> int:
+    """RK4 steps per output sample of the compressible loop at ``frequency`` [Hz]: the step resolves the oil column."""
+    max_step = min(MAX_LOOP_STEP, LOOP_STEP_FACTOR * min(cylinder_oil_volume, accumulator_oil_volume) / bulk_modulus)
+    return max(1, math.ceil(1.0 / frequency / SAMPLES_PER_CYCLE / max_step))
+
+
+def compressible_loop_steps(frequency: float, bulk_modulus: float, cylinder_oil_volume: float,
+                            accumulator_oil_volume: float, cycles: int) -> float:
+    """Integration steps of :func:`loop_compressible` (as a float: it may be astronomically many)."""
+    period_steps = 1.0 / frequency / SAMPLES_PER_CYCLE / min(
+        MAX_LOOP_STEP, LOOP_STEP_FACTOR * min(cylinder_oil_volume, accumulator_oil_volume) / bulk_modulus)
+    return float(cycles) * SAMPLES_PER_CYCLE * max(1.0, math.ceil(period_steps))
+
+
 def loop_compressible(model: Model, amplitude: float, frequency: float, bulk_modulus: float,
                       cylinder_oil_volume: float, accumulator_oil_volume: float, cycles: int = 3) -> pd.DataFrame:
     """The last of ``cycles`` cycles of the strut with compressible oil (eq. 12; see :mod:`hpsweep.core.strut_loop`).
@@ -148,8 +166,7 @@ def loop_compressible(model: Model, amplitude: float, frequency: float, bulk_mod
     w = 2.0 * math.pi * frequency
     prm[strut_loop.L_X], prm[strut_loop.L_OMEGA] = amplitude, w
     period = 1.0 / frequency
-    max_step = min(MAX_LOOP_STEP, LOOP_STEP_FACTOR * min(cylinder_oil_volume, accumulator_oil_volume) / bulk_modulus)
-    every = max(1, math.ceil(period / SAMPLES_PER_CYCLE / max_step))
+    every = _loop_substeps(frequency, bulk_modulus, cylinder_oil_volume, accumulator_oil_volume)
     dt = period / (SAMPLES_PER_CYCLE * every)
     n_steps = cycles * SAMPLES_PER_CYCLE * every
     out = np.full((n_steps // every + 1, 3), np.nan)
@@ -170,6 +187,13 @@ class SpringCharacteristics:
 
 def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> SpringCharacteristics:
     """Compute Figs. 4-7 for ``model`` (its charge pressure is used for the loops)."""
+    for f in study.frequencies:  # every loop's length is known before any is integrated: refuse what cannot end
+        steps = compressible_loop_steps(f, study.bulk_modulus, study.cylinder_oil_volume, study.accumulator_oil_volume,
+                                        study.cycles)
+        if steps > MAX_LOOP_STEPS:
+            raise ParameterError("spring.frequencies", f, f"the compressible-oil loop at {f:g} Hz would take {steps:.3g} "
+                                 f"integration steps (at most {MAX_LOOP_STEPS:.0e}); use frequencies of at least "
+                                 f"{f * steps / MAX_LOOP_STEPS:.3g} Hz")
     pressures = charge_pressures or study.charge_pressures or (3.0e6, 5.0e6, 7.0e6)
     x = np.linspace(study.deflection_min, study.deflection_max, 601)
     curves = force_deflection(model, pressures, x)

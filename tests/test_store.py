@@ -226,9 +226,41 @@ def test_a_folder_of_foreign_files_is_never_deleted(tmp_path):
     out.mkdir()
     (out / "thesis.tex").write_text("precious")
     path = write(tmp_path, SMALL)
-    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--force"])
-    assert result.exit_code == 2 and "holds no hpsweep results" in result.stderr
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out)])
+    assert result.exit_code == 2 and "no hpsweep results" in result.stderr and "thesis.tex" in result.stderr
     assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]
+    # --force writes beside what it did not write, says so, and a second --force still keeps it.
+    for _ in range(2):
+        result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--force", "--workers", "1"])
+        assert result.exit_code == 0, result.output
+        assert "kept 1 it did not write: thesis.tex" in " ".join(result.stderr.split())
+        assert (out / "thesis.tex").read_text() == "precious"
+
+
+@pytest.mark.parametrize("names", [["part-0.parquet", "part-1.parquet", "part-2.parquet"],
+                                   ["part-00000-3f1c-c000.snappy.parquet", "_SUCCESS", ".part-00000.crc"]])
+def test_another_tools_parquet_parts_are_never_ours(tmp_path, names):
+    # pyarrow's write_dataset and Spark name their files part-*.parquet too: hpsweep tells its own by the footer.
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "f2"
+    out.mkdir()
+    for name in names:
+        if name.endswith(".parquet"):
+            pq.write_table(pa.table({"x": list(range(400))}), out / name)
+        else:
+            (out / name).write_text("")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    path = write(tmp_path, SMALL)
+    refused = runner.invoke(app, ["grid", str(path), "--out", str(out)])
+    assert refused.exit_code == 2 and "did not write" in refused.stderr
+    assert {p.name for p in out.iterdir()} == set(before)  # not even a lock
+    forced = runner.invoke(app, ["grid", str(path), "--out", str(out), "--force", "--workers", "1"])
+    assert forced.exit_code == 0, forced.output
+    assert {n: (out / n).read_bytes() for n in before} == before
+    assert f"kept {len(names)} it did not write" in " ".join(forced.stderr.split())
+    assert len(read_results(out)) == 128
 
 
 def test_the_manifest_stays_small_and_seeds_are_bounded(tmp_path):

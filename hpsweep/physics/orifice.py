@@ -68,6 +68,12 @@ def parallel_resistance(resistances):
     return float(np.sum(r ** (-1.0 / BLASIUS_EXPONENT)) ** -BLASIUS_EXPONENT)
 
 
+def identical_parallel_resistance(resistance: float, count: int) -> float:
+    """``count`` identical restrictions of ``resistance`` in parallel, eq. (10): ``R / n^1.75`` [m^-3.75], in
+    closed form (no list of ``count`` entries: any count fits in memory)."""
+    return float(resistance) / float(count) ** BLASIUS_EXPONENT
+
+
 def series_resistance(resistances):
     """Resistance of restrictions in series (eq. 11: the long channel after the valves) [m^-3.75].
 
@@ -132,7 +138,7 @@ class Orifice:
     @property
     def resistance(self) -> float:
         """Resistance of the ``count`` restrictions together [m^-3.75]."""
-        return parallel_resistance([flow_resistance(self.length, self.diameter, self.flow_area)] * self.count)
+        return identical_parallel_resistance(flow_resistance(self.length, self.diameter, self.flow_area), self.count)
 
 
 @dataclass(frozen=True)

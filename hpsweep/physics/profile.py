@@ -29,6 +29,9 @@ ISO_FIT_BAND = (0.011, 2.83)  # [cycles/m] ISO 8608's spatial frequency range of
 CLASS_LETTERS = "ABCDEFGH"
 
 
+MAX_PROFILE_SAMPLES = 5e7  # samples of a resampled profile (400 MB of float64): beyond, the file is refused
+
+
 class ProfileError(InputError):
     """A malformed profile file; the message names the file and the row."""
 
@@ -94,6 +97,11 @@ def read_profile(path: str | Path) -> Profile:
         raise ProfileError(f"{path}: row {i + 1}: distance {d[i]!r} does not increase (previous row: {d[i - 1]!r})")
     spacing = float(np.median(steps))
     if np.ptp(steps) > 1e-6 * spacing:  # resample onto a uniform grid at the median spacing
+        samples = (d[-1] - d[0]) / spacing
+        if samples > MAX_PROFILE_SAMPLES:
+            raise ProfileError(f"{path}: distances from {d[0]:g} to {d[-1]:g} m at the median spacing {spacing:g} m "
+                               f"would be {samples:.3g} samples (at most {MAX_PROFILE_SAMPLES:.0e}); the spacing is very "
+                               "uneven: resample the profile evenly")
         grid = d[0] + spacing * np.arange(int(math.floor((d[-1] - d[0]) / spacing)) + 1)
         z, d = np.interp(grid, d, z), grid
     return Profile(str(path), d, z, _file_hash(path))

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..engine import batch_columns, run_batch, warm_up
+from ..road_input import require_profile
 from ..params import Model, Road, Run
 from .spec import SweepError
 
@@ -43,6 +44,7 @@ class Task:
     first_seed: int
     stop_seed: int
     columns: tuple[str, ...]  # swept columns, in grid order
+    profiles: tuple[tuple[str, str], ...] = ()  # (path, SHA-256) of each measured profile the sweep was validated on
 
     @property
     def trajectories(self) -> int:
@@ -51,6 +53,8 @@ class Task:
 
 def compute_chunk_result(task: Task) -> tuple[str, dict]:
     """Simulate one chunk: ``(chunk id, the run_batch arrays)``. What workers run: numpy only, no pandas."""
+    for path, sha256 in task.profiles:  # the validated bytes: a forked worker has them, any other checks the file
+        require_profile(path, sha256)
     return task.chunk_id, run_batch(list(zip(task.models, task.roads)), task.run, task.first_seed, task.stop_seed)
 
 

@@ -19,12 +19,13 @@ if TYPE_CHECKING:
 def tasks_for(sweep: Sweep, skip: set[str] | dict = frozenset()) -> Iterator[Task]:
     """The tasks of every chunk not in ``skip``, lazily, in plan order."""
     columns = tuple(sweep.swept_columns)
+    profiles = tuple(sorted((sweep.profiles or {}).items()))
     for chunk in sweep.chunks():
         if chunk.id in skip:
             continue
         pts = [sweep.points[i] for i in chunk.points]
         yield Task(chunk.id, chunk.points, tuple(p.values for p in pts), tuple(p.model for p in pts),
-                   tuple(p.road for p in pts), pts[0].run, chunk.first_seed, chunk.stop_seed, columns)
+                   tuple(p.road for p in pts), pts[0].run, chunk.first_seed, chunk.stop_seed, columns, profiles)
 
 
 def run_sweep(sweep: Sweep, out: str | Path | None = None, **options) -> pd.DataFrame:
@@ -71,7 +72,7 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
         session = DaskSession(workers, scheduler, n_tasks=len(sweep.plan))
     store = ResultStore(out)
     try:
-        with store.locked(wait=wait):
+        with store.locked(wait=wait, force=force):
             for message in store.prepare(sweep, force=force):
                 warn(message)
             scan = store.scan(sweep)

@@ -625,6 +625,9 @@ def _check_profiles(file: str, points) -> dict:
                 read[road.profile] = read_profile(road.profile)
             except ProfileError as e:
                 raise SweepError(f"{file}: road.profile: {e}") from None
+            from ..road_input import snapshot_profile
+
+            snapshot_profile(road.profile, read[road.profile])  # these bytes, and no others, run
             hashes[road.profile] = read[road.profile].sha256
         profile = read[road.profile]
         model = p.model

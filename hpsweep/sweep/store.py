@@ -27,6 +27,7 @@ import fcntl
 import functools
 import json
 import os
+import re
 import platform
 import secrets
 import shutil
@@ -39,6 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._version import __version__
+from ..errors import RunError
 from ..metrics import metric_columns, metric_of
 from .spec import PARAMETER_INFO, Sweep, SweepError, sweep_from_dict
 
@@ -79,6 +81,14 @@ def versions() -> dict[str, str]:
             "python": platform.python_version()}
 
 
+# The temporary names this module writes (a part's or the manifest's, then renamed): only these are cleaned up.
+_OWN_TEMPORARY = re.compile(r"\.(part-[\w-]+|_manifest\.json)\.\d+\.[0-9a-f]{8}\.tmp")
+
+
+class RunFailure(RunError):
+    """A failure of the results store while running (exit 1): the message names the file and what to do."""
+
+
 def _part_name(chunk_id: str) -> str:
     return f"part-{chunk_id}.parquet"
 
@@ -111,11 +121,16 @@ class ResultStore:
 
     # --- the lock ----------------------------------------------------------------------
     @contextlib.contextmanager
-    def locked(self, wait: bool = False):
-        """Hold the folder's writer lock (created with the folder if needed) for the ``with`` block."""
-        if self.dir.is_dir() and self._entries() and not any(self._ours(p) for p in self._entries()):
-            raise SweepError(f"{self.dir}: --out is not empty and holds no hpsweep results ({MANIFEST} missing); "
-                             "choose an empty or new folder")
+    def locked(self, wait: bool = False, force: bool = False):
+        """Hold the folder's writer lock (created with the folder if needed) for the ``with`` block.
+
+        A folder that holds files hpsweep did not write and no hpsweep results is refused unless ``force``, which
+        writes beside those files and never touches them."""
+        entries = self._entries()
+        if entries and not force and not any(self._ours(p) for p in entries):
+            names = ", ".join(p.name + ("/" if p.is_dir() else "") for p in entries[:4]) + (" ..." if len(entries) > 4 else "")
+            raise SweepError(f"{self.dir}: --out holds files hpsweep did not write ({names}) and no hpsweep results; "
+                             "choose an empty or new folder, or pass --force to write beside them (they are kept)")
         self._make_folder()
         path = self.dir / LOCK
         fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
@@ -169,10 +184,6 @@ class ResultStore:
         held = manifest["sweep_hash"] if manifest else None
         if manifest is None:
             recovered = self._hash_from_parts()
-            foreign = [p for p in self._entries() if not self._ours(p)]
-            if recovered is None and foreign and not any(self._ours(p) for p in self._entries()):
-                raise SweepError(f"{self.dir}: --out is not empty and holds no hpsweep results ({MANIFEST} missing); "
-                                 "choose an empty or new folder")
             if problem:
                 warnings.append(f"{self.dir}: {problem}; " + ("rebuilt from the parts" if recovered == sweep.hash
                                                               else "replaced"))
@@ -183,6 +194,11 @@ class ResultStore:
                              f"{sweep.hash}); use --force to replace them or --out for another folder")
         if force:
             self.clear()
+            kept = self.foreign_files()
+            if kept:
+                names = ", ".join(p.name + ("/" if p.is_dir() else "") for p in kept[:5])
+                warnings.append(f"{self.dir}: --force removed hpsweep's own files only; kept {len(kept)} it did not "
+                                f"write: {names}" + (f" and {len(kept) - 5} more" if len(kept) > 5 else ""))
         self._remove_temporaries()
         if force or manifest is None or held != sweep.hash:
             self._manifest_due = sweep
@@ -192,8 +208,28 @@ class ResultStore:
         return [p for p in self.dir.iterdir() if not p.name.startswith(".")] if self.dir.is_dir() else []
 
     @staticmethod
-    def _ours(path: Path) -> bool:
-        return path.name in OWNED or (path.name.startswith("part-") and path.name.endswith(".parquet"))
+    def _named_part(path: Path) -> bool:
+        return path.name.startswith("part-") and path.name.endswith(".parquet")
+
+    @classmethod
+    def _ours(cls, path: Path) -> bool:
+        """Whether hpsweep wrote ``path``: one of the names it manages, or a part whose footer carries hpsweep's
+        metadata (another tool's ``part-0.parquet`` is not ours, whatever its name)."""
+        if path.name in OWNED:
+            return True
+        if not (cls._named_part(path) and path.is_file()):
+            return False
+        try:
+            _part_meta(path)
+        except Exception:  # unreadable, or no hpsweep footer
+            return False
+        return True
+
+    def foreign_files(self) -> list[Path]:
+        """What the folder holds that hpsweep did not write (hidden files included)."""
+        if not self.dir.is_dir():
+            return []
+        return sorted(p for p in self.dir.iterdir() if not self._ours(p) and not _OWN_TEMPORARY.match(p.name))
 
     def _try_manifest(self) -> tuple[dict | None, str | None]:
         path = self.dir / MANIFEST
@@ -217,9 +253,11 @@ class ResultStore:
         return max(counts, key=counts.get) if counts else None
 
     def clear(self) -> None:
-        """Remove everything hpsweep wrote here (parts, manifest, report, quarantine); nothing else."""
+        """Remove everything hpsweep wrote here (parts, manifest, report, quarantine, trajectories); nothing else:
+        a part counts as hpsweep's by its footer, not by its name."""
         for part in self.dir.glob("part-*.parquet"):
-            part.unlink()
+            if self._ours(part):
+                part.unlink()
         for name in (MANIFEST, REPORT_DIR, QUARANTINE, TRAJECTORIES):
             target = self.dir / name
             if target.is_dir():
@@ -230,8 +268,9 @@ class ResultStore:
     def _remove_temporaries(self) -> None:
         # Under the lock no one else writes here: any temporary file is a dead run's.
         for stale in self.dir.glob(".*.tmp"):
-            with contextlib.suppress(FileNotFoundError):
-                stale.unlink()
+            if _OWN_TEMPORARY.match(stale.name):  # another tool's temporary is not ours to remove
+                with contextlib.suppress(FileNotFoundError):
+                    stale.unlink()
 
     def _write_due_manifest(self) -> None:
         if self._manifest_due is not None:
@@ -283,7 +322,7 @@ class ResultStore:
         for path in sorted(self._entries()):
             if path.name in OWNED:
                 continue
-            chunk = plan.chunk(path.name[len("part-"):-len(".parquet")]) if self._ours(path) else None
+            chunk = plan.chunk(path.name[len("part-"):-len(".parquet")]) if self._named_part(path) else None
             if chunk is None or not path.is_file():
                 scan.ignored.append(path)
                 continue
@@ -304,9 +343,11 @@ class ResultStore:
 
         try:
             meta = _part_meta(path)
-            rows = pq.ParquetFile(path).metadata.num_rows
-        except Exception as e:  # truncated, not Parquet, unreadable
-            return f"unreadable ({type(e).__name__})"
+            part = pq.ParquetFile(path, page_checksum_verification=True)
+            rows = part.metadata.num_rows
+            part.read()  # every page's CRC (and its decompression) checked: a flipped byte is found here
+        except Exception as e:  # truncated, not Parquet, unreadable, a page that fails its checksum
+            return f"unreadable ({type(e).__name__}: {e})" if isinstance(e, OSError) else f"unreadable ({type(e).__name__})"
         if meta.get("sweep_hash") != sweep.hash:
             return f"written by another sweep (hash {meta.get('sweep_hash')})"
         if meta.get("chunk_id") != chunk.id:
@@ -336,7 +377,7 @@ class ResultStore:
         tmp = self.dir / f".part-{chunk_id}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
         try:
             with open(tmp, "wb") as f:
-                pq.write_table(table, f)
+                pq.write_table(table, f, write_page_checksum=True)  # every page carries its CRC: contents verified
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, self.dir / _part_name(chunk_id))
@@ -344,8 +385,10 @@ class ResultStore:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
             if e.errno in (errno.ENOSPC, errno.EDQUOT):
-                raise SweepError(f"{self.dir}: no space left to write the results") from None
-            raise
+                raise RunFailure(f"{self.dir}: no space left to write the results; the finished parts are kept: free "
+                                 "some space and run the same command again") from None
+            raise RunFailure(f"{tmp}: cannot write a part ({e.strerror or e}); the finished parts are kept: run the "
+                             "same command again") from None
 
     def part_table(self, chunk_id: str, columns: dict[str, np.ndarray], sweep: Sweep) -> pa.Table:
         """The Arrow table of one part: the columns, each field with its unit, the sweep in the footer."""
@@ -380,7 +423,11 @@ class ResultStore:
         parts = []
         for chunk_id, path in sorted(scan.parts.items()):
             if chunk_id not in written:
-                table = pq.ParquetFile(path).read(columns=columns)
+                try:
+                    table = pq.ParquetFile(path, page_checksum_verification=True).read(columns=columns)
+                except Exception as e:  # changed on disk since the scan verified it
+                    raise RunFailure(f"{path}: cannot be read ({type(e).__name__}: {e}); run 'hpsweep grid' with the "
+                                     "same sweep to quarantine and recompute it") from None
                 parts.append({name: to_numpy(table.column(name)) for name in columns or table.column_names})
         parts += [part if columns is None else {c: part[c] for c in columns} for part in written.values()]
         if not parts:

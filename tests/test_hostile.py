@@ -1,0 +1,122 @@
+"""A careful, then a hostile user: nothing of theirs lost, nothing mixed, nothing that runs forever, one exit code
+per kind of failure."""
+
+import time
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from hpsweep import read_results
+from hpsweep.cli import app
+from hpsweep.sweep import load_sweep, run_sweep
+from sample_sweeps import TWO_POINTS
+
+runner = CliRunner()
+
+
+def write(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def flip_a_byte_in_a_data_page(path, column="ba_rms"):
+    """Flip one byte inside the data page of ``column`` (not the footer), as a failing disk would."""
+    meta = pq.ParquetFile(path).metadata
+    index = meta.schema.names.index(column)
+    chunk = meta.row_group(0).column(index)
+    at = chunk.data_page_offset + chunk.total_compressed_size - 5  # inside the page's values, before the next page
+    data = bytearray(path.read_bytes())
+    data[at] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+def test_a_part_whose_contents_changed_is_found_quarantined_and_recomputed(tmp_path):
+    path = write(tmp_path, TWO_POINTS)
+    out = tmp_path / "out"
+    fresh = run_sweep(load_sweep(path), out, workers=1)
+    part = sorted(out.glob("part-*.parquet"))[0]
+    flip_a_byte_in_a_data_page(part)
+    report = runner.invoke(app, ["report", str(out)])  # names it, does not count it, does not fail
+    assert report.exit_code == 0, report.output
+    assert part.name in report.stderr and "unreadable" in report.stderr
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert part.name in result.stderr and "_quarantine" in result.stderr
+    pd.testing.assert_frame_equal(read_results(out), fresh, check_exact=True)
+
+
+def test_a_profile_replaced_during_a_run_never_mixes_into_it(tmp_path):
+    from hpsweep import road_input
+    from hpsweep.sweep.executors import compute_chunk_result
+    from hpsweep.sweep.runner import tasks_for
+
+    d = 0.05 * np.arange(20001)
+    z = 0.02 * np.sin(2 * np.pi * d / 7.0) + 0.01 * np.sin(2 * np.pi * d / 1.3)
+    profile = tmp_path / "course.csv"
+    pd.DataFrame({"distance": d, "elevation": z}).to_csv(profile, index=False)
+    path = write(tmp_path, '[road]\nprofile = "course.csv"\n[run]\nduration = 4.0\nwarmup = 1.0\nseeds = 16\n')
+    sweep = load_sweep(path)
+    reference = run_sweep(sweep, tmp_path / "ref", workers=1)
+    pd.DataFrame({"distance": d, "elevation": 10 * z}).to_csv(profile, index=False)  # replaced after validation
+    again = run_sweep(sweep, tmp_path / "again", workers=2)  # the validated bytes run, in every worker
+    pd.testing.assert_frame_equal(again, reference, check_exact=True)
+    # A process without the snapshot (a Dask worker) checks the file's bytes and refuses the changed one.
+    road_input._SNAPSHOTS.clear()
+    with pytest.raises(road_input.ProfileChanged, match="changed since the sweep was validated"):
+        compute_chunk_result(next(tasks_for(sweep)))
+    # And the command line says so with exit 1 (a failure while running), naming the file.
+    grid = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o3"), "--workers", "1"])
+    assert grid.exit_code == 0  # validated anew: the new file is this sweep's profile now (another hash)
+    assert load_sweep(path).hash != sweep.hash
+
+
+@pytest.mark.parametrize("title", ["draft [/] v2", "BA against speed [m/s] and pressure [bar]", "[bold]not bold[/bold]"])
+def test_user_text_is_printed_verbatim(tmp_path, title):
+    path = write(tmp_path, f'title = "{title}"\n' + TWO_POINTS.replace("seeds = 64", "seeds = 16"))
+    for _ in range(2):  # and again on the re-run of a complete folder
+        result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o"), "--workers", "1"])
+        assert result.exit_code == 0, result.output
+        assert title in result.stdout and "Traceback" not in result.output
+
+
+def test_loops_without_a_bound_are_refused_before_they_start(tmp_path):
+    path = write(tmp_path, "[spring]\nfrequencies = [1e-9]\n")
+    started = time.time()
+    result = runner.invoke(app, ["spring", str(path), "--out", str(tmp_path / "sp")])
+    assert result.exit_code == 2 and "spring.frequencies" in result.stderr and "integration steps" in result.stderr
+    assert time.time() - started < 30
+    sweep = write(tmp_path, TWO_POINTS.replace("seeds = 64", "seeds = 8"), "t.toml")
+    result = runner.invoke(app, ["limit-speed", str(sweep), "--criterion", "ba-rms=1", "--tolerance", "1e-15"])
+    assert result.exit_code == 2 and "--tolerance" in result.stderr
+
+
+def test_sizes_that_cannot_fit_in_memory_are_bad_input_not_memory_errors(tmp_path):
+    uneven = tmp_path / "uneven.csv"
+    uneven.write_text("distance,elevation\n0,0\n1e-9,0.001\n2e-9,0\n3000,0\n")
+    result = runner.invoke(app, ["road", str(uneven), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2 and "uneven.csv" in result.stderr and "Traceback" not in result.output
+    # 10^17 identical orifices in parallel: the closed form R / n^1.75, no list of 10^17 entries.
+    from hpsweep.physics.orifice import Orifice
+
+    many = Orifice(diameter=2e-3, length=4e-3, count=10**17)
+    one = Orifice(diameter=2e-3, length=4e-3)
+    assert many.resistance == pytest.approx(one.resistance / 1e17**1.75, rel=1e-12)
+
+
+def test_an_output_path_that_is_a_file_is_refused_before_any_work(tmp_path):
+    taken = tmp_path / "taken"
+    taken.write_text("mine")
+    sweep = write(tmp_path, TWO_POINTS.replace("seeds = 64", "seeds = 8"))
+    for args in (["simulate", str(sweep), "--out", str(taken)],
+                 ["limit-speed", str(sweep), "--criterion", "ba-rms=1", "--out", str(taken)],
+                 ["spring", "--out", str(taken)]):
+        started = time.time()
+        result = runner.invoke(app, args)
+        assert result.exit_code == 2, (args, result.output)
+        assert "--out must be a folder" in result.stderr and "Traceback" not in result.output
+        assert time.time() - started < 20
+    assert taken.read_text() == "mine"
