@@ -178,13 +178,15 @@ def _progress_bar() -> Progress:
 
 
 def _output_folder(folder: Path) -> Path:
-    """``--out`` of a command that writes a few files: a folder, created if needed; bad input otherwise."""
+    """``--out`` of a command that writes a few files, checked before any work: a folder, or a path where one can
+    be made (its writer creates it); bad input otherwise."""
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"{folder}: --out must be a folder, and this is a file")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise SweepError(f"{folder}: --out cannot be created ({e.strerror or e})") from None
+    for parent in folder.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise SweepError(f"{folder}: --out cannot be created: {parent} is a file")
+            break
     return folder
 
 

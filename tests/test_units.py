@@ -201,3 +201,22 @@ def test_the_example_sweep_file_with_units_runs(tmp_path):
     rows = pd.read_parquet(tmp_path / "o")
     assert sorted(set(rows.speed.round(6))) == [round(30 / 3.6, 6), round(50 / 3.6, 6)]
     assert sorted(set(rows.charge_pressure)) == [5e6, 7e6]
+
+
+def test_grid_says_when_it_is_compiling(tmp_path):
+    # A first run on a CPU (here: an empty numba cache folder) compiles for tens of seconds; the user is told.
+    import os
+    import signal
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    proc = subprocess.Popen([sys.executable, "-m", "hpsweep", "grid", str(write(tmp_path, SI)), "--out",
+                             str(tmp_path / "o"), "--workers", "1"], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            text=True, env=env, start_new_session=True)
+    try:
+        line = proc.stderr.readline()
+        while line and "compiling" not in line:
+            line = proc.stderr.readline()
+        assert "compiling the kernels for this CPU" in line
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
