@@ -426,6 +426,50 @@ def limit_speed(
     _console().print(table)
 
 
+@app.command(short_help="Pareto front, sensitivity or best setting of a design file.")
+def design(
+    design_file: Path = typer.Argument(..., metavar="DESIGN.toml", help="Design file: a sweep file without [grid], "
+                                       "plus [design] and [design.space] (docs/model.md §8)."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>]."),
+    workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Worker processes [default: 0 = all CPU cores]."),
+    force: bool = typer.Option(False, "--force", help="Discard what --out holds of another design and start again."),
+):
+    """Search a design space on common random numbers: NSGA-II fronts (pymoo), Sobol or Morris sensitivity (SALib),
+    or a Latin hypercube; the front is confirmed on fresh seeds. Resumable: the same command continues."""
+    _interruptible()
+    from .design import load_design, need_libraries, run_design
+
+    state = {"done": 0, "total": 0}
+
+    def kept() -> str:
+        return (f"{state['done']} evaluations are saved in {out or 'results/<name>'}; run the same command again to "
+                "continue" if state["done"] else "nothing was written")
+
+    def on_batch(done, total, computed):
+        state.update(done=done, total=total)
+        _STOP.keeping = True
+        _check_interrupted()
+        _console(stderr=True).print(f"{design_file.name}: {done}/{total} evaluations" + ("" if computed else " (kept)"),
+                                    highlight=False, markup=False)
+
+    def on_compile():
+        _console(stderr=True).print(COMPILING, highlight=False, markup=False)
+
+    with _reported(kept):
+        need_libraries()
+        spec = load_design(design_file)
+        for w in spec.sweep.warnings:
+            _warn(w)
+        out = out or Path("results") / spec.name
+        result = run_design(spec, out, workers=workers, force=force, on_batch=on_batch, on_compile=on_compile)
+    from .report.design import design_report, design_summary
+
+    with _reported():
+        design_report(out)
+    _console().print(design_summary(spec, result, out), highlight=False, markup=False)
+    _console().print(f"report: {out / '_report' / 'report.md'}", highlight=False, markup=False)
+
+
 @app.command(short_help="A road profile's PSD, ISO 8608 fit and class.")
 def road(
     profile: Optional[Path] = typer.Argument(None, metavar="PROFILE", help="Measured profile: CSV with header "

@@ -58,7 +58,7 @@ def _did_you_mean(word: str, options) -> str:
 def _unit(key: str) -> str | None:
     """The SI unit of sweep key ``key`` (``"road.speed"``, ``"grid.road.speed[0]"``, ``"model.unsprung_mass[1]"``)
     from the parameter registry; None for keys without one (strings, counts)."""
-    parts = key.removeprefix("grid.").split("[", 1)[0].split(".")
+    parts = key.removeprefix("grid.").removeprefix("design.space.").split("[", 1)[0].split(".")
     if len(parts) != 2 or parts[0] not in PARAMETER_INFO or parts[1] not in PARAMETER_INFO[parts[0]]:
         return None
     return PARAMETER_INFO[parts[0]][parts[1]]["unit"] or None
@@ -70,6 +70,11 @@ _EXAMPLES = {"m/s": "45 km/h", "Pa": "7 MPa", "m": "150 mm", "kg": "3.12 t", "N/
 
 def _example(unit: str) -> str:
     return _EXAMPLES.get(unit, f"1 {unit}")
+
+
+def parse_value(file: str, key: str, value, kind: str = "float"):
+    """A sweep-file value of ``key`` checked and converted as :func:`load_sweep` does (units included)."""
+    return _check_type(file, key, value, kind)
 
 
 def _plausibility_warnings(file: str, data: dict) -> tuple[str, ...]:

@@ -1,0 +1,157 @@
+"""A design folder (docs/model.md §8): the console summary, the conflict diagram, the parameters along the front,
+the sensitivity bar charts, and the Markdown report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from ..metrics import metric_of  # noqa: E402
+from .tables import column_label, format_value, markdown_table  # noqa: E402
+
+# The paper's own settings (Tables 1-2), marked on a conflict diagram when they lie in the design space.
+PAPER_SETTINGS = {"7 MPa, x1": {"charge_pressure": 7e6, "damping_scale": 1.0},
+                  "5 MPa, x1": {"charge_pressure": 5e6, "damping_scale": 1.0},
+                  "3 MPa, x1": {"charge_pressure": 3e6, "damping_scale": 1.0},
+                  "7 MPa, x2": {"charge_pressure": 7e6, "damping_scale": 2.0},
+                  "7 MPa, x4": {"charge_pressure": 7e6, "damping_scale": 4.0},
+                  "7 MPa, x6": {"charge_pressure": 7e6, "damping_scale": 6.0}}
+
+
+def _display(column: str) -> tuple[str, float]:
+    """Axis label and scale of a metric column in its display unit."""
+    if column == "limit_speed":
+        return "limit speed [km/h]", 3.6
+    m = metric_of(column)
+    unit, scale, _ = m.display
+    return (f"{m.label} [{unit}]" if unit else m.label), scale
+
+
+def design_summary(design, result, out) -> str:
+    """What the console prints after ``hpsweep design``."""
+    lines = [f"{design.title} ({design.method}, {len(result.evaluations)} evaluations) -> {out}"]
+    if result.front is not None and len(result.front):
+        cols = design.columns + [o.column for o in design.objectives]
+        lines.append(f"confirmed front ({len(result.front)} settings, {design.confirm_seeds} fresh seeds):")
+        for _, r in result.front.iterrows():
+            params = ", ".join(f"{c} {format_value(c, r[c])}" for c in design.columns)
+            objs = ", ".join(f"{o.column} {r[o.column]:.4g} ± {r[o.column + '_ci']:.2g}" for o in design.objectives)
+            lines.append(f"  {params}: {objs}")
+        del cols
+    if result.indices is not None and len(result.indices):
+        lines.append("sensitivity indices (written to indices.parquet):")
+        lines.append(result.indices.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    return "\n".join(lines)
+
+
+def design_report(directory: Path) -> str:
+    """``DIR/_report/report.md`` of a design folder with its figures; returns the Markdown."""
+    directory = Path(directory)
+    out = directory / "_report"
+    out.mkdir(exist_ok=True)
+    evaluations = pd.read_parquet(directory / "evaluations.parquet")
+    parts = [f"# Design `{directory.name}`\n", f"{len(evaluations)} evaluations, every candidate on the same seeds "
+             "(common random numbers).\n"]
+    front_path, indices_path = directory / "front.parquet", directory / "indices.parquet"
+    params = [c for c in evaluations.columns if not _is_result_column(c)]
+    if front_path.exists():
+        front = pd.read_parquet(front_path)
+        objectives = [c[: -len("_search")] for c in front.columns if c.endswith("_search")]
+        if len(objectives) >= 2 and len(front):
+            conflict_diagram(evaluations, front, objectives[:2], out / "conflict.png")
+            parts.append("Conflict diagram: every evaluation (grey, search seeds), the confirmed front (fresh seeds, "
+                         "95 % CI), the paper's settings where they lie in the space.\n\n![conflict](conflict.png)\n")
+        if len(front):
+            front_parameters(front, params, objectives[0], out / "front_parameters.png")
+            parts.append("The parameters along the front:\n\n![front parameters](front_parameters.png)\n")
+            header = [*params, *(f"{o} (confirmed)" for o in objectives), *(f"{o} (search)" for o in objectives)]
+            rows = [[format_value(c, r[c]) for c in params]
+                    + [f"{r[o]:.4g} ± {r[o + '_ci']:.2g}" for o in objectives] + [f"{r[o + '_search']:.4g}" for o in objectives]
+                    for _, r in front.iterrows()]
+            parts.append("Confirmed front (re-run on fresh seeds; the search values beside show how far confirmation "
+                         "moved them):\n\n" + markdown_table(header, rows))
+    if indices_path.exists():
+        indices = pd.read_parquet(indices_path)
+        if len(indices):
+            index_bars(indices, out / "indices.png")
+            parts.append("Sensitivity indices with their 95 % bootstrap CIs:\n\n![indices](indices.png)\n")
+            cols = [c for c in indices.columns]
+            parts.append(markdown_table(cols, [[f"{v:.3f}" if isinstance(v, float) else str(v) for v in r]
+                                               for r in indices.itertuples(index=False)]))
+    text = "\n".join(parts)
+    (out / "report.md").write_text(text)
+    return text
+
+
+def _is_result_column(column: str) -> bool:
+    return (metric_of(column) is not None or column.endswith(("_se", "_ci", "_search"))
+            or column in ("limit_speed", "limit_status", "ok", "n", "generation", "feasible"))
+
+
+def conflict_diagram(evaluations: pd.DataFrame, front: pd.DataFrame, objectives: list[str], path: Path) -> None:
+    (xlabel, sx), (ylabel, sy) = _display(objectives[0]), _display(objectives[1])
+    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    ax.plot(evaluations[objectives[0]] * sx, evaluations[objectives[1]] * sy, "o", color="0.75", ms=3,
+            label="evaluations (search seeds)")
+    f = front.sort_values(objectives[0])
+    ax.errorbar(f[objectives[0]] * sx, f[objectives[1]] * sy, xerr=f[objectives[0] + "_ci"] * sx,
+                yerr=f[objectives[1] + "_ci"] * sy, fmt="o-", color="tab:red", ms=4, capsize=2,
+                label="confirmed front (fresh seeds, 95 % CI)")
+    params = [c for c in evaluations.columns if not _is_result_column(c)]
+    for name, setting in PAPER_SETTINGS.items():  # the paper's settings, as the nearest evaluation in the space
+        keys = [k for k in setting if k in params]
+        if not keys:
+            continue
+        inside = all(evaluations[k].min() <= setting[k] <= evaluations[k].max() for k in keys)
+        if not inside:
+            continue
+        distance = sum(((evaluations[k] - setting[k]) / (evaluations[k].max() - evaluations[k].min())) ** 2 for k in keys)
+        nearest = evaluations.loc[distance.idxmin()]
+        ax.plot(nearest[objectives[0]] * sx, nearest[objectives[1]] * sy, "k*", ms=9)
+        ax.annotate(name, (nearest[objectives[0]] * sx, nearest[objectives[1]] * sy), fontsize=7,
+                    textcoords="offset points", xytext=(4, 4))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def front_parameters(front: pd.DataFrame, params: list[str], objective: str, path: Path) -> None:
+    label, scale = _display(objective)
+    fig, axes = plt.subplots(len(params), 1, figsize=(6, 2.2 * len(params)), constrained_layout=True, squeeze=False)
+    f = front.sort_values(objective)
+    for ax, p in zip(axes[:, 0], params):
+        s = 1e-6 if p.endswith("pressure") else (3.6 if p == "speed" else 1.0)
+        ax.plot(f[objective] * scale, f[p] * s, "o-")
+        ax.set_ylabel(column_label(p))
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel(label)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def index_bars(indices: pd.DataFrame, path: Path) -> None:
+    metrics = list(dict.fromkeys(indices["metric"]))
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(7, 2.0 * len(metrics)), constrained_layout=True, squeeze=False)
+    for ax, metric in zip(axes[:, 0], metrics):
+        g = indices[indices["metric"] == metric]
+        x = np.arange(len(g))
+        if "ST" in g:
+            ax.bar(x - 0.2, g["S1"], 0.4, yerr=g["S1_conf"], capsize=2, label="S1 (first order)")
+            ax.bar(x + 0.2, g["ST"], 0.4, yerr=g["ST_conf"], capsize=2, label="ST (total)")
+        else:
+            ax.bar(x, g["mu_star"], 0.5, yerr=g["mu_star_conf"], capsize=2, label="mu* (Morris)")
+        ax.set_xticks(x, [p.split(".", 1)[1].replace("_", " ") for p in g["parameter"]], fontsize=8)
+        ax.set_title(metric, loc="left", fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

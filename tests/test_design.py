@@ -1,0 +1,207 @@
+"""The design loop (docs/model.md §8) against the exact linear quarter car, its determinism, common random numbers,
+and every bad design file."""
+
+import itertools
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("pymoo")
+pytest.importorskip("SALib")
+
+from hpsweep.cli import app  # noqa: E402
+from hpsweep.design import Evaluator, load_design, non_dominated, run_design  # noqa: E402
+from hpsweep.params import Model, Road  # noqa: E402
+from hpsweep.physics.linear import stationary_rms  # noqa: E402
+
+runner = CliRunner()
+
+LINEAR = """name = "lin"
+[model]
+spring = "linear"
+[road]
+iso_class = "D"
+[run]
+duration = {duration}
+warmup = 2.0
+seeds = {seeds}
+[design]
+method = "{method}"
+objectives = {objectives}
+budget = {budget}
+population = {population}
+seed = 3
+confirm_seeds = {confirm}
+[design.space]
+"model.linear_stiffness" = {{low = "40 kN/m", high = "400 kN/m", log = true}}
+"model.linear_damping" = {{low = 2000.0, high = 30000.0, log = true}}
+"""
+
+
+def linear(tmp_path, name="lin.toml", method="nsga2", objectives='["ba_rms", "dtd_rms"]', budget=48, population=16,
+           seeds=32, confirm=256, duration=12.0, extra=""):
+    path = tmp_path / name
+    path.write_text(LINEAR.format(method=method, objectives=objectives, budget=budget, population=population,
+                                  seeds=seeds, confirm=confirm, duration=duration) + extra)
+    return path
+
+
+def exact(k, c):
+    m, r = Model(), Road()
+    return stationary_rms(m.sprung_mass, m.unsprung_mass, m.tyre_stiffness, k, c, r.G0, r.speed, r.f0)
+
+
+def test_an_nsga2_front_of_the_linear_quarter_car_lies_on_its_exact_front(tmp_path):
+    result = run_design(load_design(linear(tmp_path)), tmp_path / "out", workers=2)
+    front = result.front
+    assert len(front) >= 5
+    # Every confirmed point (256 fresh seeds x 10 s: its 95 % CI is ~1.2 % of BA and DTD) within 4 % of the exact
+    # stationary RMS (a Lyapunov solve) at its own parameters: ~6 CI half-widths, so a wrong estimator or a biased
+    # confirmation fails, Monte Carlo noise does not.
+    for _, r in front.iterrows():
+        truth = exact(r.linear_stiffness, r.linear_damping)
+        assert r.ba_rms == pytest.approx(truth["ba_rms"], rel=0.04)
+        assert r.dtd_rms == pytest.approx(truth["dtd_rms"], rel=0.04)
+        assert r.ba_rms_ci < 0.02 * r.ba_rms
+    # Its hypervolume (exact values at the front's parameters) against the exact front's over the same box, from a
+    # 60 x 60 log grid, both with the reference point at the grid's worst BA and DTD: 48 evaluations of NSGA-II cover
+    # most of it.
+    ks, cs = np.geomspace(40e3, 400e3, 60), np.geomspace(2000.0, 30000.0, 60)
+    grid = np.array([[exact(k, c)["ba_rms"], exact(k, c)["dtd_rms"]] for k, c in itertools.product(ks, cs)])
+    from pymoo.indicators.hv import HV
+
+    hv = HV(ref_point=grid.max(axis=0))
+    found = np.array([[exact(r.linear_stiffness, r.linear_damping)["ba_rms"],
+                       exact(r.linear_stiffness, r.linear_damping)["dtd_rms"]] for _, r in front.iterrows()])
+    assert hv(found) > 0.9 * hv(grid[non_dominated(grid)])
+
+
+def _quadrature_indices(f, n=10):
+    """First-order and total Sobol indices of ``f(u1, u2, u3)`` over the unit cube by Gauss-Legendre quadrature
+    (``n`` nodes per axis): S1_i = Var(E[Y | u_i]) / Var Y, ST_i = E[Var(Y | u_~i)] / Var Y."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    u, w = 0.5 * (x + 1.0), 0.5 * w
+    y = np.array([[[f(a, b, c) for c in u] for b in u] for a in u])
+    mean = np.einsum("i,j,k,ijk", w, w, w, y)
+    var = np.einsum("i,j,k,ijk", w, w, w, (y - mean) ** 2)
+    s1, st = [], []
+    for axis in range(3):
+        z = np.moveaxis(y, axis, 0)  # this parameter first
+        conditional = np.einsum("j,k,ijk->i", w, w, z)
+        s1.append(float(np.einsum("i,i", w, (conditional - mean) ** 2) / var))
+        inner_mean = np.einsum("i,ijk->jk", w, z)
+        inner_var = np.einsum("i,ijk->jk", w, (z - inner_mean[None]) ** 2)
+        st.append(float(np.einsum("j,k,jk", w, w, inner_var) / var))
+    return np.array(s1), np.array(st)
+
+
+def test_sobol_indices_agree_with_the_exact_rms_by_quadrature(tmp_path):
+    # Three parameters of the linear quarter car; the exact BA by a Lyapunov solve at each quadrature node gives the
+    # indices without Monte Carlo; the design's indices come from the simulated, pooled BA (64 seeds per candidate,
+    # whose own noise adds about 1 % of the variance), with SALib's bootstrap CIs.
+    extra = '"model.unsprung_mass" = [400.0, 900.0]\n'
+    path = linear(tmp_path, method="sobol", objectives="[]", budget=640, population=16, seeds=64, duration=12.0,
+                  extra=extra)
+    result = run_design(load_design(path), tmp_path / "out", workers=2)
+    ix = result.indices[result.indices.metric == "ba_rms"].set_index("parameter")
+
+    def f(u1, u2, u3):
+        k = math.exp(math.log(40e3) + u1 * math.log(10.0))
+        c = math.exp(math.log(2000.0) + u2 * math.log(15.0))
+        m = Model()
+        mu = 400.0 + 500.0 * u3
+        return stationary_rms(m.sprung_mass, mu, m.tyre_stiffness, k, c, Road().G0, Road().speed, Road().f0)["ba_rms"]
+
+    s1, st = _quadrature_indices(f)
+    keys = ["model.linear_stiffness", "model.linear_damping", "model.unsprung_mass"]
+    for i, key in enumerate(keys):
+        # within the bootstrap CI plus 0.05 (N = 128 Saltelli samples: the estimators' own spread)
+        assert abs(ix.loc[key, "S1"] - s1[i]) < ix.loc[key, "S1_conf"] + 0.05, (key, ix.loc[key, "S1"], s1[i])
+        assert abs(ix.loc[key, "ST"] - st[i]) < ix.loc[key, "ST_conf"] + 0.05, (key, ix.loc[key, "ST"], st[i])
+    assert st[0] > st[2] and ix.loc[keys[0], "ST"] > ix.loc[keys[2], "ST"]  # the stiffness matters most for BA
+
+
+def test_the_same_design_gives_the_same_front_with_1_or_2_workers_and_after_an_interruption(tmp_path):
+    path = linear(tmp_path, budget=24, population=8, seeds=16, confirm=32, duration=4.0)
+    design = load_design(path)
+    one = run_design(design, tmp_path / "one", workers=1)
+    two = run_design(design, tmp_path / "two", workers=2)
+    pd.testing.assert_frame_equal(one.evaluations, two.evaluations, check_exact=True)
+    pd.testing.assert_frame_equal(one.front, two.front, check_exact=True)
+    # An interrupted run: the last generation and the confirmation were never written. The same command again
+    # recomputes only those and gives the same result, bit for bit.
+    batches = sorted((tmp_path / "two" / "_batches").glob("batch-*.json"))
+    for stale in batches[-2:]:
+        stale.unlink()
+    (tmp_path / "two" / "front.parquet").unlink()
+    again = run_design(design, tmp_path / "two", workers=2)
+    pd.testing.assert_frame_equal(again.front, one.front, check_exact=True)
+    pd.testing.assert_frame_equal(again.evaluations, one.evaluations, check_exact=True)
+
+
+def test_common_random_numbers_pair_the_candidates(tmp_path):
+    design = load_design(linear(tmp_path, seeds=64, duration=12.0))
+    evaluate = Evaluator(design, workers=2)
+    u = np.array([[0.5, 0.5], [0.5, 0.5], [0.52, 0.5]])
+    same, twin, close = evaluate(u, seed=7, seeds=64)
+    assert same == twin  # identical parameters, identical seeds: identical metrics
+    # Close candidates on common seeds differ by far less than the same pair on independent seeds: the differences
+    # the optimiser compares are not noise. Replicates: 8 master seeds.
+    paired, independent = [], []
+    for s in range(8):
+        a, b = evaluate(u[[0, 2]], seed=100 + s, seeds=64)
+        (c,) = evaluate(u[[2]], seed=200 + s, seeds=64)
+        paired.append(b["ba_rms"] - a["ba_rms"])
+        independent.append(c["ba_rms"] - a["ba_rms"])
+    assert np.std(paired) < 0.2 * np.std(independent)
+
+
+@pytest.mark.parametrize("change, words", [
+    (('method = "nsga2"', 'method = "genetic"'), ["design.method", "genetic", "nsga2, sobol, morris, lhs"]),
+    (('objectives = ["ba_rms", "dtd_rms"]', 'objectives = ["ba_rms", "comfort"]'), ["design.objectives", "comfort"]),
+    (('high = "400 kN/m"', 'high = "4 kN/m"'), ["design.space.model.linear_stiffness", "low must be below high"]),
+    (('"model.linear_damping" = {low = 2000.0, high = 30000.0, log = true}',
+      '"model.linear_damping" = {low = -2000.0, high = 30000.0}'), ["design.space.model.linear_damping", "not allowed"]),
+    (('spring = "linear"', 'spring = "linear"\nlinear_damping = 5000.0'), ["model.linear_damping", "one place only"]),
+    (("budget = 48", "budget = 8"), ["design.budget", "population"]),
+    (('method = "nsga2"', 'method = "nsga2"\nconstraints = ["stroke <= 0.1"]'), ["design.constraints", "stroke"]),
+    (("[design]", '[grid]\n"road.speed" = [5.0, 10.0]\n[design]'), ["[grid] is not allowed"]),
+])
+def test_bad_design_files_exit_2_naming_the_key_before_any_run(tmp_path, change, words):
+    path = linear(tmp_path)
+    path.write_text(path.read_text().replace(*change))
+    result = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    message = " ".join(result.stderr.split())
+    assert str(path) in message and "Traceback" not in result.output
+    for word in words:
+        assert word in message, (word, message)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_charge_pressure_bound_at_or_above_p0_is_refused(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text('[run]\nseeds = 8\nduration = 2.0\nwarmup = 1.0\n[design]\nobjectives = ["ba_rms"]\nbudget = 8\n'
+                    'population = 4\n[design.space]\n"model.charge_pressure" = ["3 MPa", "10 MPa"]\n')
+    result = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "design.space.model.charge_pressure" in result.stderr
+    assert "not allowed" in " ".join(result.stderr.split())
+
+
+def test_the_design_command_writes_its_tables_and_report(tmp_path):
+    path = linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0)
+    result = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    evaluations = pd.read_parquet(tmp_path / "out" / "evaluations.parquet")
+    assert len(evaluations) == 16 and {"linear_stiffness", "linear_damping", "ba_rms", "ba_rms_se", "generation",
+                                       "feasible"} <= set(evaluations.columns)
+    front = pd.read_parquet(tmp_path / "out" / "front.parquet")
+    assert {"ba_rms_ci", "dtd_rms_ci", "ba_rms_search"} <= set(front.columns)
+    assert (tmp_path / "out" / "_report" / "conflict.png").stat().st_size > 0
+    report = runner.invoke(app, ["report", str(tmp_path / "out")])
+    assert report.exit_code == 0 and "report.md" in report.stdout
+    again = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1"])
+    assert again.exit_code == 0 and "(kept)" in again.stderr  # nothing recomputed
