@@ -516,6 +516,9 @@ def run_design(design: Design, out: str | Path | None = None, *, workers: int | 
         front = indices = None
         if design.method in ("nsga2", "lhs"):
             front = _confirm(design, evaluations, evaluator, seed, on_batch, store)
+            references = _paper_settings(design, evaluator, seed, store)
+            if references is not None:
+                _write_parquet(out / "paper_settings.parquet", references)
         else:
             indices = extra(evaluations)
         _write_parquet(out / "evaluations.parquet", evaluations)
@@ -626,6 +629,45 @@ def _sampled(design: Design, store: DesignStore, evaluate, on_batch):
         return pd.DataFrame(rows)
 
     return batches, indices
+
+
+# The paper's settings (Tables 1-2): charge pressure [Pa] and damping scale (both coefficients).
+PAPER_SETTINGS = (("7 MPa, x1", 7e6, 1.0), ("5 MPa, x1", 5e6, 1.0), ("3 MPa, x1", 3e6, 1.0), ("7 MPa, x2", 7e6, 2.0),
+                  ("7 MPa, x4", 7e6, 4.0), ("7 MPa, x6", 7e6, 6.0))
+
+
+def _paper_settings(design: Design, evaluator: Evaluator, seed: int, store: DesignStore):
+    """The paper's settings that lie in the design space, on the confirmation seeds (None if none does): where
+    Tables 1-2 sit against the front. A damping scale is both coefficient scales where the space has those."""
+    import pandas as pd
+
+    space = {p.column: p for p in design.space}
+    if "charge_pressure" not in space:
+        return None
+    rows, labels = [], []
+    for label, pressure, scale in PAPER_SETTINGS:
+        values = {"charge_pressure": pressure}
+        if "damping_scale" in space:
+            values["damping_scale"] = scale
+        elif "compression_scale" in space and "rebound_scale" in space:
+            values.update(compression_scale=scale, rebound_scale=scale)
+        elif scale != 1.0:
+            continue
+        if set(space) != set(values) or not all(space[k].low <= v <= space[k].high for k, v in values.items()):
+            continue
+        rows.append([space[p.column].unit_of(values[p.column]) for p in design.space])
+        labels.append(label)
+    if not rows:
+        return None
+    unit_rows = np.array(rows)
+    results, _ = store.batch(9998, unit_rows, lambda: evaluator(unit_rows, seed + 1, design.confirm_seeds))
+    records = []
+    for label, u, row in zip(labels, unit_rows, results):
+        rec = {"setting": label, **{p.column: p.value(float(x)) for p, x in zip(design.space, u)}}
+        for metric in POOLED:
+            rec[metric], rec[metric + "_ci"] = row.get(metric, float("nan")), row.get(metric + "_ci", float("nan"))
+        records.append(rec)
+    return pd.DataFrame(records)
 
 
 def _evaluations_frame(design: Design, batches):

@@ -15,13 +15,9 @@ import pandas as pd  # noqa: E402
 from ..metrics import metric_of  # noqa: E402
 from .tables import column_label, format_value, markdown_table  # noqa: E402
 
-# The paper's own settings (Tables 1-2), marked on a conflict diagram when they lie in the design space.
-PAPER_SETTINGS = {"7 MPa, x1": {"charge_pressure": 7e6, "damping_scale": 1.0},
-                  "5 MPa, x1": {"charge_pressure": 5e6, "damping_scale": 1.0},
-                  "3 MPa, x1": {"charge_pressure": 3e6, "damping_scale": 1.0},
-                  "7 MPa, x2": {"charge_pressure": 7e6, "damping_scale": 2.0},
-                  "7 MPa, x4": {"charge_pressure": 7e6, "damping_scale": 4.0},
-                  "7 MPa, x6": {"charge_pressure": 7e6, "damping_scale": 6.0}}
+
+
+HEADLINE_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "absorbed_power")
 
 
 def _display(column: str) -> tuple[str, float]:
@@ -45,8 +41,9 @@ def design_summary(design, result, out) -> str:
             lines.append(f"  {params}: {objs}")
         del cols
     if result.indices is not None and len(result.indices):
-        lines.append("sensitivity indices (written to indices.parquet):")
-        lines.append(result.indices.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        shown = result.indices[result.indices["metric"].isin(HEADLINE_METRICS)]
+        lines.append(f"sensitivity indices of {', '.join(HEADLINE_METRICS)} (every metric in indices.parquet):")
+        lines.append(shown.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     return "\n".join(lines)
 
 
@@ -63,10 +60,18 @@ def design_report(directory: Path) -> str:
     if front_path.exists():
         front = pd.read_parquet(front_path)
         objectives = [c[: -len("_search")] for c in front.columns if c.endswith("_search")]
+        papers = directory / "paper_settings.parquet"
+        paper = pd.read_parquet(papers) if papers.exists() else None
         if len(objectives) >= 2 and len(front):
-            conflict_diagram(evaluations, front, objectives[:2], out / "conflict.png")
+            conflict_diagram(evaluations, front, objectives[:2], out / "conflict.png", paper)
             parts.append("Conflict diagram: every evaluation (grey, search seeds), the confirmed front (fresh seeds, "
-                         "95 % CI), the paper's settings where they lie in the space.\n\n![conflict](conflict.png)\n")
+                         "95 % CI), the paper's settings where they lie in the space (the same fresh seeds)."
+                         "\n\n![conflict](conflict.png)\n")
+            if paper is not None and len(paper):
+                rows = [[r["setting"], *(f"{r[o]:.4g} ± {r[o + '_ci']:.2g}" for o in objectives[:2])]
+                        for _, r in paper.iterrows()]
+                parts.append("The paper's settings on the confirmation seeds:\n\n"
+                             + markdown_table(["setting", *objectives[:2]], rows))
         if len(front):
             front_parameters(front, params, objectives[0], out / "front_parameters.png")
             parts.append("The parameters along the front:\n\n![front parameters](front_parameters.png)\n")
@@ -94,7 +99,8 @@ def _is_result_column(column: str) -> bool:
             or column in ("limit_speed", "limit_status", "ok", "n", "generation", "feasible"))
 
 
-def conflict_diagram(evaluations: pd.DataFrame, front: pd.DataFrame, objectives: list[str], path: Path) -> None:
+def conflict_diagram(evaluations: pd.DataFrame, front: pd.DataFrame, objectives: list[str], path: Path,
+                     paper: pd.DataFrame | None = None) -> None:
     (xlabel, sx), (ylabel, sy) = _display(objectives[0]), _display(objectives[1])
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     ax.plot(evaluations[objectives[0]] * sx, evaluations[objectives[1]] * sy, "o", color="0.75", ms=3,
@@ -103,19 +109,12 @@ def conflict_diagram(evaluations: pd.DataFrame, front: pd.DataFrame, objectives:
     ax.errorbar(f[objectives[0]] * sx, f[objectives[1]] * sy, xerr=f[objectives[0] + "_ci"] * sx,
                 yerr=f[objectives[1] + "_ci"] * sy, fmt="o-", color="tab:red", ms=4, capsize=2,
                 label="confirmed front (fresh seeds, 95 % CI)")
-    params = [c for c in evaluations.columns if not _is_result_column(c)]
-    for name, setting in PAPER_SETTINGS.items():  # the paper's settings, as the nearest evaluation in the space
-        keys = [k for k in setting if k in params]
-        if not keys:
-            continue
-        inside = all(evaluations[k].min() <= setting[k] <= evaluations[k].max() for k in keys)
-        if not inside:
-            continue
-        distance = sum(((evaluations[k] - setting[k]) / (evaluations[k].max() - evaluations[k].min())) ** 2 for k in keys)
-        nearest = evaluations.loc[distance.idxmin()]
-        ax.plot(nearest[objectives[0]] * sx, nearest[objectives[1]] * sy, "k*", ms=9)
-        ax.annotate(name, (nearest[objectives[0]] * sx, nearest[objectives[1]] * sy), fontsize=7,
-                    textcoords="offset points", xytext=(4, 4))
+    if paper is not None and len(paper):  # the paper's settings, on the confirmation's fresh seeds
+        ax.errorbar(paper[objectives[0]] * sx, paper[objectives[1]] * sy, xerr=paper[objectives[0] + "_ci"] * sx,
+                    yerr=paper[objectives[1] + "_ci"] * sy, fmt="k*", ms=9, capsize=2, label="the paper's settings")
+        for _, r in paper.iterrows():
+            ax.annotate(r["setting"], (r[objectives[0]] * sx, r[objectives[1]] * sy), fontsize=7,
+                        textcoords="offset points", xytext=(5, 3))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
