@@ -506,7 +506,8 @@ def road(
         figure = folder / f"{Path(name).stem if profile else f'synthetic-{iso_class}'}_psd.png".replace(" ", "_")
         plot_road_fit(fit, figure, f"{name}: ISO 8608 fit over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m")
     _console().print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
-                      f"spatial PSD: Welch (Hann, 50 % overlap), fitted over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
+                      f"spatial PSD: Welch (Hann, 50 % overlap), averaged in {len(fit.band_centres)} third-octave bands and fitted "
+                      f"over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
                       f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
                       f"figure: {figure}", highlight=False, markup=False)
 

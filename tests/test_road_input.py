@@ -230,3 +230,41 @@ def test_a_changed_profile_is_not_resumed(tmp_path):
     write_csv(tmp_path / "p.csv", d, 1.5 * z)
     result = runner.invoke(app, ["grid", str(sweep), "--out", str(tmp_path / "o"), "--workers", "1"])
     assert result.exit_code == 2 and "different sweep" in result.stderr
+
+
+def _knee_profile(g0, knee, w_above, spacing, length, seed):
+    """A profile by spectral synthesis (random phases) whose one-sided PSD is ISO 8608's G0 (n/n0)^-2 up to the
+    ``knee`` [cycles/m] and falls as n^-w_above beyond it: G_d(n0) = G0 exactly."""
+    m = int(round(length / spacing))
+    n = np.fft.rfftfreq(m, spacing)
+    n_pos = np.maximum(n, n[1])  # the mean (n = 0) is set to zero below
+    g = np.where(n <= knee, g0 * (n_pos / N0) ** -2.0, g0 * (knee / N0) ** -2.0 * (n_pos / knee) ** -w_above)
+    g[0] = 0.0
+    rng = np.random.default_rng(seed)
+    # irfft of X_j = m A_j (a + i b), a, b ~ N(0, 1), has variance sum 4 A_j^2: A_j^2 = G_j dn / 4 gives sum G dn.
+    amplitude = np.sqrt(g * (n[1] - n[0]) / 4.0) * m
+    z = np.fft.irfft(amplitude * (rng.standard_normal(n.size) + 1j * rng.standard_normal(n.size)), m)
+    return spacing * np.arange(m), z
+
+
+def test_the_iso_fit_in_third_octave_bands_recovers_the_roughness_of_a_profile_with_a_knee():
+    # True G_d(n0) = 1.02e-3 m³, w = 2 below 0.5 cycles/m and 3.5 above. Fitted in third-octave bands (one weight per
+    # band, as ISO 8608 does) the line stays within 2 standard errors of its intercept (from the bands' own scatter
+    # about it, which the knee enlarges) of the truth; a fit over the linearly spaced Welch bins, most of them above
+    # the knee, misses by far more than that (shown too, so that the test tells the two apart).
+    from hpsweep.physics.profile import fit_iso_8608
+
+    d, z = _knee_profile(1.02e-3, 0.5, 3.5, 0.02, 20_000.0, seed=1)
+    fit = fit_iso_8608(d, z)
+    x, y = np.log(fit.band_centres / N0), np.log(fit.band_psd)
+    design = np.column_stack([np.ones_like(x), x])
+    coef, residual, *_ = np.linalg.lstsq(design, y, rcond=None)
+    se_intercept = math.sqrt(residual[0] / (x.size - 2) * np.linalg.inv(design.T @ design)[0, 0])
+    assert abs(math.log(fit.roughness / 1.02e-3)) < 2 * se_intercept
+    band = (fit.wavenumber >= fit.band[0]) & (fit.wavenumber <= fit.band[1])
+    slope, intercept = np.polyfit(np.log(fit.wavenumber[band] / N0), np.log(fit.psd[band]), 1)
+    assert abs(intercept - math.log(1.02e-3)) > 2 * se_intercept
+    # Without a knee the band fit is unbiased: G_d(n0) within 5 %, w within 0.05 (20 km of profile).
+    d, z = _knee_profile(1.02e-3, 100.0, 2.0, 0.02, 20_000.0, seed=2)
+    plain = fit_iso_8608(d, z)
+    assert plain.roughness == pytest.approx(1.02e-3, rel=0.05) and plain.waviness == pytest.approx(2.0, abs=0.05)

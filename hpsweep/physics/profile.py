@@ -181,6 +181,8 @@ class RoadFit:
     waviness: float  # fitted w [-]
     band: tuple[float, float]  # [cycles/m] band of the fit
     iso_class: str
+    band_centres: np.ndarray | None = None  # [cycles/m] the third-octave bands the line is fitted to
+    band_psd: np.ndarray | None = None  # [m³] the PSD averaged in each of them
 
 
 def iso_class_of(roughness: float) -> str:
@@ -191,11 +193,23 @@ def iso_class_of(roughness: float) -> str:
     return CLASS_LETTERS[-1]
 
 
+def third_octave_bands(lo: float, hi: float) -> np.ndarray:
+    """``[[lower edge, centre, upper edge], ...]`` [cycles/m] of the third-octave bands (centres ``n0 2^(k/3)``)
+    that lie wholly inside ``[lo, hi]``."""
+    k = np.arange(math.ceil(3 * math.log2(lo / REFERENCE_WAVENUMBER) + 0.5),
+                  math.floor(3 * math.log2(hi / REFERENCE_WAVENUMBER) - 0.5) + 1)
+    centres = REFERENCE_WAVENUMBER * 2.0 ** (k / 3.0)
+    return np.column_stack([centres * 2.0 ** (-1 / 6), centres, centres * 2.0 ** (1 / 6)])
+
+
 def fit_iso_8608(distance, elevation, segment_length: float = 200.0) -> RoadFit:
     """Welch PSD of a profile (Hann, 50 % overlap, segments of ``segment_length`` m) and its ISO 8608 fit.
 
-    The fit is least squares of ``log G`` on ``log n`` over the ISO band ∩ the resolved band
-    (above 2 cycles per segment, below a quarter of the sampling wavenumber).
+    As ISO 8608 does, the PSD is first averaged in third-octave bands (the mean of the Welch bins in each band: the
+    band's power over its width), and ``log G`` is fitted on ``log n`` by least squares over the band centres, one
+    equal weight per band, within the ISO band ∩ the resolved band (above 2 cycles per segment, below a quarter of
+    the sampling wavenumber). A linear-frequency fit would weight the short waves (most of the bins) and bend the
+    line towards them wherever the spectrum has a knee.
     """
     d, z = np.asarray(distance, dtype=float), np.asarray(elevation, dtype=float)
     spacing = float(d[1] - d[0])
@@ -203,13 +217,20 @@ def fit_iso_8608(distance, elevation, segment_length: float = 200.0) -> RoadFit:
     n, g = welch_psd(z - z.mean(), 1.0 / spacing, nperseg=nperseg)
     lo = max(ISO_FIT_BAND[0], 2.0 / (nperseg * spacing))
     hi = min(ISO_FIT_BAND[1], 0.25 / spacing)
-    band = (n >= lo) & (n <= hi) & (g > 0)
-    if band.sum() < 3:
+    centres, values = [], []
+    for lower, centre, upper in third_octave_bands(lo, hi) if hi > lo else ():
+        inside = (n >= lower) & (n < upper) & (g > 0)
+        if inside.any():
+            centres.append(centre)
+            values.append(float(g[inside].mean()))
+    if len(centres) < 3:
         raise ProfileError(f"profile of {d[-1] - d[0]:.1f} m at {spacing:g} m spacing resolves too little of the "
                            f"ISO 8608 band {ISO_FIT_BAND[0]}..{ISO_FIT_BAND[1]} cycles/m for a fit")
-    slope, intercept = np.polyfit(np.log(n[band] / REFERENCE_WAVENUMBER), np.log(g[band]), 1)
+    centres, values = np.array(centres), np.array(values)
+    slope, intercept = np.polyfit(np.log(centres / REFERENCE_WAVENUMBER), np.log(values), 1)
     roughness = float(math.exp(intercept))
-    return RoadFit(float(d[-1] - d[0]), spacing, n, g, roughness, float(-slope), (lo, hi), iso_class_of(roughness))
+    return RoadFit(float(d[-1] - d[0]), spacing, n, g, roughness, float(-slope), (lo, hi), iso_class_of(roughness),
+                   centres, values)
 
 
 def synthetic_profile(iso_class: str, length: float, spacing: float = 0.05, seed: int = 0,

@@ -147,6 +147,8 @@ def plot_road_fit(fit, path, title: str) -> None:
     n = fit.wavenumber[1:]
     fig, ax = plt.subplots(figsize=(7, 4.6), constrained_layout=True)
     ax.loglog(n, fit.psd[1:], lw=0.8, color="k", label="profile (Welch)")
+    if fit.band_centres is not None:
+        ax.loglog(fit.band_centres, fit.band_psd, "o", color="tab:red", ms=4, label="third-octave band averages")
     band = np.geomspace(*fit.band, 50)
     ax.loglog(band, fit.roughness * (band / REFERENCE_WAVENUMBER) ** -fit.waviness, "r-", lw=2,
               label=f"fit: G_d(n0) = {fit.roughness:.3g} m³, w = {fit.waviness:.2f} -> class {fit.iso_class}")
