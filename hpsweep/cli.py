@@ -191,6 +191,7 @@ def _output_folder(folder: Path) -> Path:
 
 
 SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
+SUMMARY_ROWS = 40  # grid points printed on the console; a longer summary is written to a file
 # From the metric registry (imported without numba: hpsweep.metrics reads the kernels' layouts only).
 CRITERION_HELP = ("The criterion, by its name or its column's: absorbed-power=W, wk-rms=M/S2, ba-rms=M/S2, sws-peak=M, "
                   "tyre-load=DLC, peak-accel=M/S2 (a bare VALUE is SI; a unit may follow: sws-peak='100 mm').")
@@ -218,7 +219,7 @@ def grid(
     are missing (e.g. after an interrupted run).
     """
     _interruptible()
-    from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table
+    from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table, write_summary_csv
     from .stats import point_summaries
     from .sweep import compute_sweep, load_sweep
 
@@ -267,11 +268,22 @@ def grid(
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
     summaries = point_summaries(rows, sweep.swept_columns)
     n_rows = len(rows["point"]) if rows else 0
-    _console().print(summary_table(summaries, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
+    shown = summaries
+    if len(summaries) > SUMMARY_ROWS:  # longer than a screen: the whole table goes to a file, the console gets its head
+        with _reported():
+            written = write_summary_csv(summaries, Path(target) / "_report" / "summary.csv")
+        shown = summaries[:SUMMARY_ROWS]
+    _console().print(summary_table(shown, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
                                     f"{in_float32}, {elapsed:.1f} s) -> {target}"))
+    if shown is not summaries:
+        _console().print(f"... and {len(summaries) - SUMMARY_ROWS} more grid points: every point is in {written}",
+                         highlight=False, markup=False)
     lines, all_failed = failure_lines(summaries, sweep.swept_columns)
-    for line in lines:
+    for line in lines[:SUMMARY_ROWS]:
         _warn(line)
+    if len(lines) > SUMMARY_ROWS:
+        _warn(f"... and {len(lines) - SUMMARY_ROWS} more grid points with failed trajectories (the status columns of "
+              "the summary)")
     if all_failed:
         _fail(f"every trajectory failed at {all_failed} grid point(s): no metric there (see the status column)", 1)
 

@@ -2,6 +2,8 @@
 one name per metric, one output layout, the notebook API."""
 
 import math
+
+import numpy as np
 import subprocess
 import sys
 from pathlib import Path
@@ -220,3 +222,29 @@ def test_grid_says_when_it_is_compiling(tmp_path):
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
+
+
+def test_simulate_takes_the_vehicle_and_returns_the_quarter_cars_kind_of_table():
+    from hpsweep import Model, PitchPlane, Road, Run, simulate
+    from hpsweep.vehicle import run_vehicle
+
+    run = Run(seeds=16, duration=2.0, warmup=1.0)
+    car, truck = simulate(Model(), Road(), run), simulate(PitchPlane(), Road(), run)
+    assert list(car.columns) == [c for c in truck.columns if c in car.columns]  # the seat's columns, in order
+    assert {"pitch_rms", "sws_rms_a1", "dtd_rms_a3"} <= set(truck.columns) and len(truck) == 16
+    assert str(truck.status.dtype) == str(car.status.dtype) == "category" and (truck.status == "ok").all()
+    arrays = run_vehicle(PitchPlane(), Road(), run, 0, 16)  # the low-level driver: the same numbers
+    np.testing.assert_array_equal(truck["ba_rms"].to_numpy(), arrays["ba_rms"])
+    assert truck.attrs["units"]["ba_rms"] == "m/s^2"
+
+
+def test_a_summary_longer_than_a_screen_goes_to_a_file(tmp_path):
+    grid = ", ".join(f"{1.0 + 0.02 * i:.2f}" for i in range(50))
+    path = write(tmp_path, SI.replace('"model.damping_scale" = [1.0, 2.0]', f'"model.damping_scale" = [{grid}]')
+                 .replace("seeds = 16", "seeds = 4").replace("duration = 4.0", "duration = 1.5").replace("warmup = 1.0", "warmup = 0.5"))
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o"), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "10 more grid points" in result.stdout and "summary.csv" in result.stdout
+    table = pd.read_csv(tmp_path / "o" / "_report" / "summary.csv")
+    assert len(table) == 50 and {"point", "damping_scale", "ba_rms", "ba_rms_ci"} <= set(table.columns)
+    assert sum(1 for line in result.stdout.splitlines() if line.startswith("│")) == 40

@@ -79,6 +79,24 @@ def summary_table(summaries: list[dict], columns: list[str], title: str = "") ->
     return table
 
 
+def write_summary_csv(summaries: list[dict], path) -> str:
+    """Every grid point's summary row (:func:`hpsweep.stats.point_summaries`) as CSV at ``path``, written whole and
+    renamed (the csv module: no pandas in ``hpsweep grid``); returns the path."""
+    import csv
+    import os
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(summaries[0]))
+        writer.writeheader()
+        writer.writerows(summaries)
+    os.replace(tmp, path)
+    return str(path)
+
+
 def failure_lines(summaries: list[dict], columns: list[str]) -> tuple[list[str], int]:
     """``(warnings, points where every trajectory failed)`` from per-point summary rows (their status counts).
 
