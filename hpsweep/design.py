@@ -32,6 +32,7 @@ from .limit import Criterion, CriterionError, limit_speeds
 from .metrics import METRICS, metric_of
 from .stats import Z95, summary_row
 from .sweep.executors import Task, resolve_workers, run_local
+from .sweep.store import atomic_write
 from .sweep.spec import NOT_SWEEPABLE, PARAMETER_INFO, SweepError, parse_value, sweep_from_dict
 
 METHODS = ("nsga2", "sobol", "morris", "lhs")
@@ -455,7 +456,7 @@ class DesignStore:
                         shutil.rmtree(target)
                     elif target.exists():
                         target.unlink()
-                _atomic_write(manifest, json.dumps({"format": "hpsweep-design/1", "design_hash": self.design.hash,
+                atomic_write(manifest, json.dumps({"format": "hpsweep-design/1", "design_hash": self.design.hash,
                                                     "name": self.design.name, "file": self.design.file}).encode())
             (self.dir / "_batches").mkdir(exist_ok=True)
             self.lock_fd = fd
@@ -477,17 +478,8 @@ class DesignStore:
         blob = {"design_hash": self.design.hash, "unit_rows": unit_rows.tolist(),
                 "rows": [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
                          for row in rows]}
-        _atomic_write(path, json.dumps(blob).encode())  # floats round-trip exactly through JSON's repr
+        atomic_write(path, json.dumps(blob).encode())  # floats round-trip exactly through JSON's repr
         return rows, True
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 # --- the methods --------------------------------------------------------------------------------------------------

@@ -85,6 +85,16 @@ def versions() -> dict[str, str]:
 _OWN_TEMPORARY = re.compile(r"\.(part-[\w-]+|_manifest\.json)\.\d+\.[0-9a-f]{8}\.tmp")
 
 
+def atomic_write(path: Path, data: bytes) -> None:
+    """``data`` into ``path`` whole or not at all: a temporary beside it, fsynced, then renamed over it."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
 class RunFailure(RunError):
     """A failure of the results store while running (exit 1): the message names the file and what to do."""
 
@@ -291,7 +301,7 @@ class ResultStore:
             "units": column_units(sweep),
             "versions": versions(),
         }
-        self._atomic_write(self.dir / MANIFEST, json.dumps(manifest, indent=2).encode())
+        atomic_write(self.dir / MANIFEST, json.dumps(manifest, indent=2).encode())
 
     def read_manifest(self) -> dict:
         """The manifest, rebuilt from the parts' footers if it is missing or corrupt (it is not written back)."""
@@ -446,16 +456,6 @@ class ResultStore:
         import pandas as pd
 
         return pd.DataFrame(self.read_columns(sweep, columns, scan, written))
-
-    @staticmethod
-    def _atomic_write(path: Path, data: bytes) -> None:
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-
 
 def read_results(directory: str | Path, columns: list[str] | None = None) -> pd.DataFrame:
     """All verified rows of a results folder, one per trajectory, whatever else the folder holds.
