@@ -4,7 +4,9 @@
 # strut on rough roads (results/rough) and the ride-limiting speeds (results/speed-limit, results/speed-limit-wk,
 # results/rough-limit), the shock curve (results/shock, results/shock-limit) and a synthetic road's ISO 8608 fit
 # (results/road), and the three-axle vehicle at the driver's seat (results/vehicle, results/vehicle-limit,
-# results/vehicle-limit-wk, results/vehicle-shock-limit). About 3 minutes on 2 cores.
+# results/vehicle-limit-wk, results/vehicle-shock-limit) with the sensitivity of its 6 W limit to the layout
+# (results/vehicle-sensitivity-limit, results/vehicle-two-axles-limit), and the design studies (results/design-paper,
+# results/design-terrain, results/sensitivity). About 8 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 for sweep in pressure damping speed rough shock vehicle; do
@@ -16,7 +18,12 @@ hpsweep limit-speed sweeps/speed.toml --criterion absorbed-power=6 --speeds 2 40
 hpsweep limit-speed sweeps/speed.toml --criterion wk-rms=1 --speeds 2 40 --out results/speed-limit-wk
 hpsweep limit-speed sweeps/rough.toml --criterion absorbed-power=6 --speeds 2 40 --out results/rough-limit
 hpsweep limit-speed sweeps/shock.toml --criterion peak-accel=24.5 --speeds 0.5 6 --out results/shock-limit
-hpsweep limit-speed sweeps/vehicle.toml --criterion absorbed-power=6 --speeds 2 40
-hpsweep limit-speed sweeps/vehicle.toml --criterion wk-rms=1 --speeds 2 40 --out results/vehicle-limit-wk
+hpsweep limit-speed sweeps/vehicle.toml --criterion absorbed-power=6          # over the grid's 10-120 km/h
+hpsweep limit-speed sweeps/vehicle.toml --criterion wk-rms=1 --out results/vehicle-limit-wk
+hpsweep limit-speed sweeps/vehicle-sensitivity.toml --criterion absorbed-power=6
+hpsweep limit-speed sweeps/vehicle-two-axles.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/vehicle-shock.toml --criterion peak-accel=24.5 --speeds 0.5 6 --out results/vehicle-shock-limit
 hpsweep road --iso-class D --length 2000 --out results/road
+for design in design-paper design-terrain sensitivity; do
+  hpsweep design "sweeps/$design.toml" --force
+done

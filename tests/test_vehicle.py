@@ -378,3 +378,23 @@ def test_default_loads_satisfy_the_statics_for_any_layout(mass, positions):
     assert abs(loads @ x) <= 1e-10 * total * np.abs(x).max()
     if x.size == 2:
         assert loads[0] == pytest.approx(total * -x[1] / (x[0] - x[1]), rel=1e-10, abs=1e-9 * total)
+
+
+def test_the_committed_vehicle_limits_lie_inside_the_swept_speed_range():
+    from hpsweep.sweep import load_sweep
+
+    # The headline of the vehicle study: its limit searches run over the grid's own speeds, so a limit found lies
+    # inside what was simulated, and the flagship study is on the physical strut.
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    sweep = load_sweep(root / "sweeps" / "vehicle.toml")
+    speeds = sweep.grid["road.speed"]
+    assert all(p.model.axles[0].strut == "physical" for p in sweep.points)
+    limits = pd.read_csv(root / "results" / "vehicle-limit" / "limits.csv")
+    found = limits[limits.status == "found"]
+    assert not found.empty and found.limit_speed.between(min(speeds), max(speeds)).all()
+    assert set(limits.status) <= {"found", "above"}  # none exceeds the criterion at the lowest speed
+    manifest = tomllib.loads(__import__("json").loads((root / "results" / "vehicle" / "_manifest.json").read_text())["sweep_toml"])
+    assert manifest["model"]["strut"] == "physical"

@@ -167,5 +167,10 @@ def vehicle_section(sweep: Sweep, summary: pd.DataFrame, out: Path) -> list[str]
             f"at {low * 3.6:.0f} km/h they lie in the body modes' range and cut the seat's response there, at "
             f"{high * 3.6:.0f} km/h they lie above it (the quarter car, with no wheelbase, has none). Driver's-seat "
             f"PSD ({PSD_SEEDS} trajectories, Welch) at both speeds, beside the quarter car of axle 1:\n\n"
-            "![seat PSD](seat_psd.png)\n")
+            "![seat PSD](seat_psd.png)\n\n"
+            "One perfectly coherent track overstates this filtering: every axle meets exactly the front axle's road, "
+            "so the notches are complete; a real vehicle's wheels run in slightly different ruts, its tyres envelop "
+            "and its speed varies, which fill them in. The limits above are the upper end of what the layout allows, "
+            "and they move with the driver's position, the pitch inertia and the strut law (docs/validation.md of the "
+            "hpsweep repository: the vehicle's sensitivity table).\n")
     return parts
