@@ -266,8 +266,12 @@ def test_another_tools_parquet_parts_are_never_ours(tmp_path, names):
 def test_the_manifest_stays_small_and_seeds_are_bounded(tmp_path):
     path = write(tmp_path, SMALL.replace("seeds = 64", "seeds = 16000000"))
     sweep = load_sweep(path)
-    assert len(sweep.plan) == 500000  # one group of both points x 500,000 blocks of 32 seeds
+    # Parts sized by work: 16 M seeds of a 2 s run (2 points x 2,000 steps a seed) would be 500,000 parts of 32
+    # seeds; the plan takes blocks of 156 x 32 = 4,992 seeds (about 2e7 trajectory-steps each): 3,206 parts.
+    assert sweep.plan.seeds_per_chunk == 4992 and len(sweep.plan) == 3206
     assert len(json.dumps(sweep.plan.rule())) < 200
+    small = load_sweep(write(tmp_path, SMALL, "small.toml"))
+    assert small.plan.seeds_per_chunk == 32 and len(small.plan) == 2  # a plan of few parts is as it always was
     for seeds in ("99999999999999999999", str(2**63 - 1), "16777217"):
         t = time.time()
         result = runner.invoke(app, ["grid", str(write(tmp_path, SMALL)), "--out", str(tmp_path / "o"), "--seeds", seeds])

@@ -37,6 +37,11 @@ NOT_SWEEPABLE = {"run.seeds": "the number of trajectories is one per sweep", "ru
                  "model.vehicle": "the vehicle model (and with it the metric columns) is one per sweep"}
 POINTS_PER_CHUNK = 8  # grid points per chunk; they share their seeds' road noise (common random numbers)
 SEEDS_PER_CHUNK = 32  # seeds per chunk: 2 kernel lane groups, ~0.1-1 s of work at 120 s
+# Plans of more than MANY_PARTS parts (many seeds of short runs) get seed blocks sized by work instead: a multiple of
+# SEEDS_PER_CHUNK holding about PART_STEPS trajectory-steps (about half a second of one core), so that the cost of a
+# run does not grow with its number of parts. Every plan of at most MANY_PARTS parts is what it always was.
+MANY_PARTS = 512
+PART_STEPS = 2e7
 
 
 class SweepError(InputError):
@@ -285,7 +290,7 @@ class Sweep:
             "title": self.title,
             **{s: self.sections[s] for s in SECTIONS},
             "grid": self.grid,
-            "chunking": {"points_per_chunk": POINTS_PER_CHUNK, "seeds_per_chunk": SEEDS_PER_CHUNK},
+            "chunking": {"points_per_chunk": POINTS_PER_CHUNK, "seeds_per_chunk": self.plan.seeds_per_chunk},
             "results_version": RESULTS_VERSION,
         }
         if self.orifices_table is not None:
@@ -321,7 +326,7 @@ class Sweep:
             groups.setdefault(p.run, []).append(p.index)
         point_groups = tuple(tuple(indices[i : i + POINTS_PER_CHUNK]) for indices in groups.values()
                              for i in range(0, len(indices), POINTS_PER_CHUNK))
-        return ChunkPlan(point_groups, self.seeds, SEEDS_PER_CHUNK)
+        return ChunkPlan(point_groups, self.seeds, seeds_per_chunk(point_groups, self.points, self.seeds))
 
     def chunks(self):
         """Every chunk of :attr:`plan`, in order (a generator: the plan is a rule, not a list)."""
@@ -335,6 +340,18 @@ class Sweep:
     def precision(self) -> str:
         """The float type the trajectories are integrated in (``run.precision``, not sweepable: one per sweep)."""
         return self.points[0].run.precision if self.points else "float64"
+
+
+def seeds_per_chunk(point_groups, points, seeds: int) -> int:
+    """Seeds per chunk of a plan (a rule of the sweep, part of its hash): :data:`SEEDS_PER_CHUNK`, or for a plan of
+    more than :data:`MANY_PARTS` parts the multiple of it whose chunks hold about :data:`PART_STEPS`
+    trajectory-steps (the costliest point group decides)."""
+    blocks = -(-seeds // SEEDS_PER_CHUNK)
+    if len(point_groups) * blocks <= MANY_PARTS:
+        return SEEDS_PER_CHUNK
+    steps = max(len(g) * points[g[0]].run.n_steps for g in point_groups)  # trajectory-steps of one seed of a chunk
+    k = max(1, int(PART_STEPS // (SEEDS_PER_CHUNK * steps)))
+    return SEEDS_PER_CHUNK * min(k, blocks)
 
 
 def _with_geometry(model_kwargs: dict, geometry: DampingGeometry | None) -> dict:
