@@ -250,6 +250,8 @@ def grid(
         _check_interrupted()
         progress.advance(state["task"], n)
 
+    if executor == "dask":  # a Dask cluster must be closed, not left behind: signals always wait for a safe point
+        _STOP.keeping = True
     started = time.perf_counter()
     try:
         with _reported(kept):
