@@ -39,7 +39,8 @@ METHODS = ("nsga2", "sobol", "morris", "lhs")
 DESIGN_KEYS = ("method", "objectives", "constraints", "budget", "population", "seed", "confirm_seeds", "speeds",
                "space")
 POOLED = tuple(m.name for m in METRICS)  # the pooled metrics every evaluation reports
-OWN = ("_design.json", "_lock", "_batches", "_report", "evaluations.parquet", "front.parquet", "indices.parquet")
+OWN = ("_design.json", "_lock", "_batches", "_report", "evaluations.parquet", "front.parquet", "indices.parquet",
+       "paper_settings.parquet")
 BATCH = 64  # candidates per stored batch of a sampling method (nsga2 stores one generation per batch)
 CHUNK_POINTS, CHUNK_SEEDS = 8, 32  # a task: up to 8 candidates x 32 seeds (the sweep engine's chunk)
 
@@ -310,6 +311,8 @@ def _parse_objectives(file: str, objectives, method: str) -> tuple[Objective, ..
                 criterion = Criterion.parse(limit.group(2))
             except CriterionError as e:
                 raise DesignError(f"{file}: design.objectives: {text!r}: {e}") from None
+            if any(o.criterion is not None for o in out):
+                raise DesignError(f"{file}: design.objectives: {text!r}: one limit_speed objective at most")
             out.append(Objective(text, "limit_speed", -1 if limit.group(1) else 1, criterion))
             continue
         sense, name = (-1, text[1:]) if text.startswith("-") else (1, text)

@@ -169,6 +169,8 @@ def test_common_random_numbers_pair_the_candidates(tmp_path):
     (("budget = 48", "budget = 8"), ["design.budget", "population"]),
     (('method = "nsga2"', 'method = "nsga2"\nconstraints = ["stroke <= 0.1"]'), ["design.constraints", "stroke"]),
     (("[design]", '[grid]\n"road.speed" = [5.0, 10.0]\n[design]'), ["[grid] is not allowed"]),
+    (('objectives = ["ba_rms", "dtd_rms"]', 'objectives = ["-limit_speed(ba-rms=1)", "limit_speed(wk-rms=1)"]'),
+     ["design.objectives", "one limit_speed objective at most"]),
 ])
 def test_bad_design_files_exit_2_naming_the_key_before_any_run(tmp_path, change, words):
     path = linear(tmp_path)
