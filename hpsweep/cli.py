@@ -446,6 +446,9 @@ def design(
                                        "plus [design] and [design.space] (docs/model.md §8)."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>]."),
     workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Worker processes [default: 0 = all CPU cores]."),
+    executor: str = typer.Option("local", "--executor", metavar="local|dask", help="'local' (process pool) or 'dask' (dask.distributed)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT", help="Dask scheduler address "
+                                            "[default: a LocalCluster of --workers processes]."),
     force: bool = typer.Option(False, "--force", help="Discard what --out holds of another design and start again."),
 ):
     """Search a design space on common random numbers: NSGA-II fronts (pymoo), Sobol or Morris sensitivity (SALib),
@@ -475,7 +478,10 @@ def design(
         for w in spec.sweep.warnings:
             _warn(w)
         out = out or Path("results") / spec.name
-        result = run_design(spec, out, workers=workers, force=force, on_batch=on_batch, on_compile=on_compile)
+        if executor == "dask":  # a Dask cluster must be closed: signals wait for a safe point
+            _STOP.keeping = True
+        result = run_design(spec, out, workers=workers, force=force, executor=executor, scheduler=scheduler,
+                            on_batch=on_batch, on_compile=on_compile)
     from .report.design import design_report, design_summary
 
     with _reported():

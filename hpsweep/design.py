@@ -356,9 +356,28 @@ class Evaluator:
     """Pooled metrics of candidates (rows of unit coordinates), each on the same seeds of one master seed."""
 
     def __init__(self, design: Design, workers: int | None = None, lock_fd: int | None = None,
-                 on_compile: Callable[[], None] | None = None):
+                 on_compile: Callable[[], None] | None = None, executor: str = "local", scheduler: str | None = None):
+        if executor not in ("local", "dask"):
+            raise DesignError(f"--executor = {executor!r}: must be 'local' or 'dask'")
         self.design, self.workers, self.lock_fd, self.on_compile = design, resolve_workers(workers), lock_fd, on_compile
+        self.executor, self.scheduler, self._session = executor, scheduler, None
         self._points: dict[tuple, object] = {}
+
+    def _run(self, tasks):
+        """The chunks' rows, on local workers or on a Dask cluster (one session for the whole design)."""
+        if self.executor == "local":
+            return run_local(tasks, self.workers, lock_fd=self.lock_fd, on_compile=self.on_compile)
+        if self._session is None:
+            from .sweep.dask_executor import DaskSession, check_dask
+
+            check_dask()
+            self._session = DaskSession(self.workers, self.scheduler)
+        return self._session.run(tasks)
+
+    def close(self) -> None:
+        if self._session is not None:
+            self._session.close()
+            self._session = None
 
     def point(self, values: dict):
         """The validated grid point of ``values`` (``{key: SI value}``) over the design's base tables."""
@@ -391,7 +410,7 @@ class Evaluator:
                                       run, first, min(first + CHUNK_SEEDS, seeds), columns,
                                       tuple(sorted((self.design.sweep.profiles or {}).items()))))
         collected: dict[int, list[dict]] = {i: [] for i in range(len(points))}
-        for _, rows in run_local(tasks, self.workers, lock_fd=self.lock_fd, on_compile=self.on_compile):
+        for _, rows in self._run(tasks):
             point = rows["point"]
             for i in np.unique(point):
                 mask = point == i
@@ -494,16 +513,19 @@ class DesignResult:
 
 
 def run_design(design: Design, out: str | Path | None = None, *, workers: int | None = None, force: bool = False,
+               executor: str = "local", scheduler: str | None = None,
                on_batch: Callable[[int, int, bool], None] | None = None,
                on_compile: Callable[[], None] | None = None) -> DesignResult:
     """Run ``design`` into ``out`` (default ``results/<name>``): evaluations, the confirmed front or the indices,
-    written as Parquet; resumable. ``on_batch(done, total, computed)`` reports progress in evaluations."""
+    written as Parquet; resumable. Candidates run on local workers or a Dask cluster (``executor``, ``scheduler``:
+    as ``hpsweep grid``), with the same results. ``on_batch(done, total, computed)`` reports progress."""
     need_libraries()
     out = Path(out) if out is not None else Path("results") / design.name
     workers = resolve_workers(workers)
     store = DesignStore(out, design)
-    with store.opened(force=force):
-        evaluator = Evaluator(design, workers, lock_fd=store.lock_fd, on_compile=on_compile)
+    with store.opened(force=force), contextlib.closing(
+            Evaluator(design, workers, lock_fd=store.lock_fd, on_compile=on_compile, executor=executor,
+                      scheduler=scheduler)) as evaluator:
         seed, seeds = design.sweep.seed, design.sweep.seeds
         method = {"nsga2": _nsga2, "lhs": _lhs, "sobol": _sampled, "morris": _sampled}[design.method]
         batches, extra = method(design, store, lambda rows: evaluator(rows, seed, seeds), on_batch)

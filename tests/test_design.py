@@ -207,3 +207,12 @@ def test_the_design_command_writes_its_tables_and_report(tmp_path):
     assert report.exit_code == 0 and "report.md" in report.stdout
     again = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1"])
     assert again.exit_code == 0 and "(kept)" in again.stderr  # nothing recomputed
+
+
+def test_a_design_on_dask_gives_the_local_result(tmp_path):
+    pytest.importorskip("dask.distributed")
+    design = load_design(linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0))
+    local = run_design(design, tmp_path / "local", workers=2)
+    dask = run_design(design, tmp_path / "dask", workers=2, executor="dask")
+    pd.testing.assert_frame_equal(dask.evaluations, local.evaluations, check_exact=True)
+    pd.testing.assert_frame_equal(dask.front, local.front, check_exact=True)
