@@ -216,3 +216,35 @@ def test_a_design_on_dask_gives_the_local_result(tmp_path):
     dask = run_design(design, tmp_path / "dask", workers=2, executor="dask")
     pd.testing.assert_frame_equal(dask.evaluations, local.evaluations, check_exact=True)
     pd.testing.assert_frame_equal(dask.front, local.front, check_exact=True)
+
+
+def test_ctrl_c_and_the_same_command_again_give_the_uninterrupted_front(tmp_path):
+    # A real interrupt: Ctrl-C once the first generation is saved; exit 130 with one line saying what is kept; the
+    # same command again continues and ends with the front of an uninterrupted run, bit for bit.
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = linear(tmp_path, budget=64, population=8, seeds=32, confirm=32, duration=8.0)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "hpsweep", "design", str(path), "--out", str(out), "--workers", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        # Two saved generations: the first one's progress call (which arms the safe-point path) has surely run.
+        while len(list((out / "_batches").glob("batch-*.json"))) < 2 and time.time() < deadline:
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        with __import__("contextlib").suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "run the same command again" in err
+    assert not (out / "front.parquet").exists()
+    again = runner.invoke(app, ["design", str(path), "--out", str(out), "--workers", "1"])
+    assert again.exit_code == 0, again.output
+    whole = run_design(load_design(path), tmp_path / "whole", workers=1)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "front.parquet"), whole.front, check_exact=True)
