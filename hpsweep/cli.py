@@ -192,6 +192,17 @@ def _output_folder(folder: Path) -> Path:
 
 SWEEP_ARGUMENT = dict(metavar="SWEEP.toml")
 SUMMARY_ROWS = 40  # grid points printed on the console; a longer summary is written to a file
+# The options that grid and design share (typer reads the defaults; one definition serves both).
+WORKERS_OPTION = typer.Option(None, "--workers", metavar="N", help="Worker processes [default: 0 = all CPU cores].")
+EXECUTOR_OPTION = typer.Option("local", "--executor", metavar="local|dask",
+                               help="'local' (process pool) or 'dask' (dask.distributed).")
+SCHEDULER_OPTION = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT",
+                                help="Dask scheduler address [default: a LocalCluster of --workers processes].")
+
+
+def _say_compiling() -> None:
+    """numba is compiling the kernels (a timer thread calls this during the warm-up): say so, it takes a while."""
+    _console(stderr=True).print(COMPILING, highlight=False, markup=False)
 # From the metric registry (imported without numba: hpsweep.metrics reads the kernels' layouts only).
 CRITERION_HELP = ("The criterion, by its name or its column's: absorbed-power=W, wk-rms=M/S2, ba-rms=M/S2, sws-peak=M, "
                   "tyre-load=DLC, peak-accel=M/S2 (a bare VALUE is SI; a unit may follow: sws-peak='100 mm').")
@@ -206,10 +217,9 @@ def grid(
     duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s], warm-up included."),
     warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s], not sampled."),
     dt: Optional[float] = typer.Option(None, "--dt", metavar="S", help="Override run.dt: the RK4 time step [s]."),
-    workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Worker processes [default: 0 = all CPU cores]."),
-    executor: str = typer.Option("local", "--executor", metavar="local|dask", help="'local' (process pool) or 'dask' (dask.distributed)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT", help="Dask scheduler address "
-                                            "[default: a LocalCluster of --workers processes]."),
+    workers: Optional[int] = WORKERS_OPTION,
+    executor: str = EXECUTOR_OPTION,
+    scheduler: Optional[str] = SCHEDULER_OPTION,
     force: bool = typer.Option(False, "--force", help="Discard the results already in --out (of this or a different sweep) and recompute."),
     wait: bool = typer.Option(False, "--wait", help="If another run is writing --out, wait for it instead of exiting."),
 ):
@@ -241,9 +251,6 @@ def grid(
         state["task"] = progress.add_task(sweep.name, total=total, completed=done, resumed=done)
         progress.start()
 
-    def on_compile():  # numba is compiling (a timer thread calls this): say so, it takes a while
-        _console(stderr=True).print(COMPILING, highlight=False, markup=False)
-
     def on_chunk(n):
         state["done"] += n
         _STOP.keeping = True  # a part is saved: from now on a first signal stops at the next safe point
@@ -260,7 +267,7 @@ def grid(
             for w in sweep.warnings:
                 _warn(w)
             rows = compute_sweep(sweep, out, workers=workers, executor=executor, scheduler=scheduler, force=force,
-                                 wait=wait, on_start=on_start, on_chunk=on_chunk, on_compile=on_compile,
+                                 wait=wait, on_start=on_start, on_chunk=on_chunk, on_compile=_say_compiling,
                                  on_warning=_warn, columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
     finally:
         if progress is not None:
@@ -445,10 +452,9 @@ def design(
     design_file: Path = typer.Argument(..., metavar="DESIGN.toml", help="Design file: a sweep file without [grid], "
                                        "plus [design] and [design.space] (docs/model.md §8)."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>]."),
-    workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Worker processes [default: 0 = all CPU cores]."),
-    executor: str = typer.Option("local", "--executor", metavar="local|dask", help="'local' (process pool) or 'dask' (dask.distributed)."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT", help="Dask scheduler address "
-                                            "[default: a LocalCluster of --workers processes]."),
+    workers: Optional[int] = WORKERS_OPTION,
+    executor: str = EXECUTOR_OPTION,
+    scheduler: Optional[str] = SCHEDULER_OPTION,
     force: bool = typer.Option(False, "--force", help="Discard what --out holds of another design and start again."),
 ):
     """Search a design space on common random numbers: NSGA-II fronts (pymoo), Sobol or Morris sensitivity (SALib),
@@ -469,9 +475,6 @@ def design(
         _console(stderr=True).print(f"{design_file.name}: {done}/{total} evaluations" + ("" if computed else " (kept)"),
                                     highlight=False, markup=False)
 
-    def on_compile():
-        _console(stderr=True).print(COMPILING, highlight=False, markup=False)
-
     with _reported(kept):
         need_libraries()
         spec = load_design(design_file)
@@ -481,7 +484,7 @@ def design(
         if executor == "dask":  # a Dask cluster must be closed: signals wait for a safe point
             _STOP.keeping = True
         result = run_design(spec, out, workers=workers, force=force, executor=executor, scheduler=scheduler,
-                            on_batch=on_batch, on_compile=on_compile)
+                            on_batch=on_batch, on_compile=_say_compiling)
     from .report.design import design_report, design_summary
 
     with _reported():
