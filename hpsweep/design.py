@@ -681,10 +681,24 @@ def _paper_settings(design: Design, evaluator: Evaluator, seed: int, store: Desi
     records = []
     for label, u, row in zip(labels, unit_rows, results):
         rec = {"setting": label, **{p.column: p.value(float(x)) for p, x in zip(design.space, u)}}
-        for metric in POOLED:
-            rec[metric], rec[metric + "_ci"] = row.get(metric, float("nan")), row.get(metric + "_ci", float("nan"))
+        rec.update({k: v for k, v in _metric_fields(row, "_ci").items() if k not in ("ok", "n")})
         records.append(rec)
     return pd.DataFrame(records)
+
+
+def _metric_fields(row: dict, spread: str) -> dict:
+    """The pooled metrics of a summary row (and the limit speed, if searched) with their spread beside each:
+    ``"_se"`` (standard error) for evaluations, ``"_ci"`` (95 % half-width) for confirmed settings."""
+    divisor = Z95 if spread == "_se" else 1.0
+    names = [*POOLED, *(("limit_speed",) if "limit_speed" in row else ())]
+    fields = {}
+    for name in names:
+        fields[name] = row.get(name, float("nan"))
+        fields[name + spread] = row.get(name + "_ci", float("nan")) / divisor
+    if "limit_speed" in row:
+        fields["limit_status"] = row["limit_status"]
+    fields["ok"], fields["n"] = row["ok"], row["n"]
+    return fields
 
 
 def _evaluations_frame(design: Design, batches):
@@ -694,14 +708,7 @@ def _evaluations_frame(design: Design, batches):
     for b, unit_rows, rows in batches:
         for u, row in zip(unit_rows, rows):
             rec = {p.column: p.value(float(x)) for p, x in zip(design.space, u)}
-            for metric in POOLED:
-                rec[metric] = row.get(metric, float("nan"))
-                rec[metric + "_se"] = row.get(metric + "_ci", float("nan")) / Z95
-            if "limit_speed" in row:
-                rec["limit_speed"] = row["limit_speed"]
-                rec["limit_speed_se"] = row["limit_speed_ci"] / Z95
-                rec["limit_status"] = row["limit_status"]
-            rec["ok"], rec["n"] = row["ok"], row["n"]
+            rec.update(_metric_fields(row, "_se"))
             rec["generation"] = b
             rec["feasible"] = all(c.violation(row[c.metric]) <= 0 for c in design.constraints)
             records.append(rec)
@@ -731,15 +738,9 @@ def _confirm(design: Design, evaluations, evaluator: Evaluator, seed: int, on_ba
     records = []
     for (_, searched), row in zip(chosen.iterrows(), rows):
         rec = {p.column: float(searched[p.column]) for p in design.space}
-        for metric in POOLED:
-            rec[metric] = row.get(metric, float("nan"))
-            rec[metric + "_ci"] = row.get(metric + "_ci", float("nan"))
-        if "limit_speed" in row:
-            rec["limit_speed"], rec["limit_speed_ci"] = row["limit_speed"], row["limit_speed_ci"]
-            rec["limit_status"] = row["limit_status"]
+        rec.update(_metric_fields(row, "_ci"))
         for o in design.objectives:  # how far confirmation moved each objective from its search value
             rec[o.column + "_search"] = float(searched[o.column])
-        rec["ok"], rec["n"] = row["ok"], row["n"]
         rec["feasible"] = all(c.violation(row[c.metric]) <= 0 for c in design.constraints)
         records.append(rec)
     if on_batch:

@@ -33,13 +33,11 @@ def design_summary(design, result, out) -> str:
     """What the console prints after ``hpsweep design``."""
     lines = [f"{design.title} ({design.method}, {len(result.evaluations)} evaluations) -> {out}"]
     if result.front is not None and len(result.front):
-        cols = design.columns + [o.column for o in design.objectives]
         lines.append(f"confirmed front ({len(result.front)} settings, {design.confirm_seeds} fresh seeds):")
         for _, r in result.front.iterrows():
             params = ", ".join(f"{c} {format_value(c, r[c])}" for c in design.columns)
             objs = ", ".join(f"{o.column} {r[o.column]:.4g} ± {r[o.column + '_ci']:.2g}" for o in design.objectives)
             lines.append(f"  {params}: {objs}")
-        del cols
     if result.indices is not None and len(result.indices):
         shown = result.indices[result.indices["metric"].isin(HEADLINE_METRICS)]
         lines.append(f"sensitivity indices of {', '.join(HEADLINE_METRICS)} (every metric in indices.parquet):")
