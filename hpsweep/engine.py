@@ -20,6 +20,7 @@ from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accu
 from .params import Model, PitchPlane, Road, Run, check_time_step
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
+from .physics.control import control_coefficients, initial_scale
 from .physics.strut import strut_coefficients
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
@@ -36,7 +37,7 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) 
     return kernel.PARAMS.new(
         inv_ms=1.0 / model.sprung_mass, inv_mu=1.0 / model.unsprung_mass, kt=model.tyre_stiffness,
         tyre_floor=-model.tyre_static_load if physical else -np.inf, inv_tyre_static=1.0 / model.tyre_static_load,
-        strut=strut_coefficients(model), stroke=model.stroke_limit, lift=model.tyre_static_load / model.tyre_stiffness,
+        strut=strut_coefficients(model), control=control_coefficients(model, dt), stroke=model.stroke_limit, lift=model.tyre_static_load / model.tyre_stiffness,
         top=model.top_out_deflection, stop_c=model.bump_stop_travel if physical else np.inf,
         stop_r=model.rebound_stop_travel if physical else np.inf, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
         # No deterministic road: both tables are the two zeros at the start of the tables array (pack_tables).
@@ -109,12 +110,18 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
                     work[p, g, kernel.W_DET, l] = det0[0]
     # Start at the static equilibrium over the initial road height (docs/model.md §1.5): z_s = z_u = z_r(0).
     work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
+    work[:, :, kernel.W_SCALE, :] = np.array([initial_scale(m) for m, _ in points])[:, None, None]
     flat = work.reshape(-1)
     scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
     accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
     dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
     single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
-    advance = kernel.advance_block_f32 if single else kernel.advance_block
+    # A batch with a controlled strut at any point runs the controlled kernel, its passive points included (the
+    # neutral controller gives them the passive kernel's numbers); a passive batch never compiles it.
+    controlled = any(m.control != "passive" for m, _ in points)
+    advance = {(False, False): kernel.advance_block, (False, True): kernel.advance_block_f32,
+               (True, False): kernel.advance_block_controlled,
+               (True, True): kernel.advance_block_f32_controlled}[controlled, bool(single)]
     for step in range(0, run.n_steps, block_steps):
         steps = min(block_steps, run.n_steps - step)
         advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,

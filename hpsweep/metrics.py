@@ -8,6 +8,9 @@ The pitch-plane vehicle (docs/model.md §5) has the same columns at the driver's
 ``pitch_rms``, and for each ``per_axle`` metric one column per axle
 (``sws_rms_a1`` = front) plus the unsuffixed worst axle.
 
+For the controlled strut's per-axle columns the unsuffixed one is the sum over the axles (powers), their
+mean (valve scale) or the worst axle (actuator force): the registry's ``axles``.
+
 Per-trajectory reductions of an accumulator ``acc`` over the ``n`` sampled steps:
 
 - ``rms``: ``sqrt(acc / n)`` (``acc`` a sum of squares)
@@ -46,12 +49,15 @@ class Metric:
     display: tuple[str, float, int] = ("", 1.0, 3)  # (unit printed, scale from SI, decimals)
     pitch_row: int | None = None  # ... of the pitch-plane vehicle's (per axle: the front axle's; axle a at + a)
     per_axle: bool = False  # the vehicle has one column per axle and reports the worst axle unsuffixed
+    axles: str = "max"  # the unsuffixed column of a per-axle metric: the worst ("max") axle, the "sum" or the "mean"
 
     def __post_init__(self):
         if self.reduce not in ("rms", "fraction", "mean", "max", "vdv", "crest"):
             raise ValueError(f"metric {self.name}: unknown reduction {self.reduce!r}")
         if self.pooling not in ("rms", "mean"):
             raise ValueError(f"metric {self.name}: unknown pooling {self.pooling!r}")
+        if self.axles not in ("max", "sum", "mean"):
+            raise ValueError(f"metric {self.name}: unknown axle summary {self.axles!r}")
 
 
 METRICS: tuple[Metric, ...] = (
@@ -90,6 +96,19 @@ METRICS: tuple[Metric, ...] = (
     Metric("absorbed_power", "W", "absorbed power", kernel.W_AP2, "mean", "mean",
            "vertical absorbed power (Pradko & Lee), mean over the sampled period", comfort=True,
            criterion="absorbed-power", display=("W", 1.0, 3), pitch_row=pk.R_AP2),
+    # The controlled strut (docs/model.md §7); a passive strut has s = 1 and no actuator.
+    Metric("valve_scale_mean", "1", "valve scale", kernel.W_SCALE_SUM, "mean", "mean",
+           "mean valve scale s on the damping coefficients (1 for a passive or active strut)", display=("", 1.0, 3),
+           pitch_row=pk.R_SCALE_SUM, per_axle=True, axles="mean"),
+    Metric("damper_power", "W", "damper power", kernel.W_DPOWER, "mean", "mean",
+           "mean power the damper dissipates, s F_d(v) v >= 0", display=("W", 1.0, 1), pitch_row=pk.R_DPOWER,
+           per_axle=True, axles="sum"),
+    Metric("actuator_power", "W", "actuator power", kernel.W_APOWER, "mean", "mean",
+           "mean mechanical power the actuator delivers, F_a (v_s - v_u) (0 unless control = \"active\")",
+           display=("W", 1.0, 1), pitch_row=pk.R_APOWER, per_axle=True, axles="sum"),
+    Metric("actuator_force_rms", "N", "actuator force", kernel.W_FORCE2, "rms", "rms",
+           "RMS actuator force F_a (0 unless control = \"active\")", display=("kN", 1e-3, 3), pitch_row=pk.R_FORCE2,
+           per_axle=True),
     Metric("pitch_rms", "rad/s^2", "pitch", None, "rms", "rms", "RMS pitch acceleration of the body (pitch-plane vehicle)",
            display=("rad/s²", 1.0, 3), pitch_row=pk.R_PITCH2),
 )

@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import ParameterError, is_number
 from .physics import gas_spring, road as road_physics
+from .physics.control import CONTROL_LAWS
 from .physics.profile import OBSTACLES
 
 _is_number = is_number
@@ -86,6 +87,15 @@ class Model:
     damping_scale: float = _param(1.0, "1", "multiplies both coefficients")
     compression_scale: float = _param(1.0, "1", "multiplies C_com only")
     rebound_scale: float = _param(1.0, "1", "multiplies C_reb only")
+    # The controlled strut (docs/model.md §7): a semi-active valve scaling the damper, or an active force
+    control: str = _param("passive", "", '"passive", "skyhook", "groundhook", "hybrid" (semi-active valve) or '
+                          '"active" (docs/model.md §7)')
+    control_gain: float = _param(20e3, "N s/m", "c of the demanded force F_dem = -alpha c v_body + (1 - alpha) c v_wheel")
+    hybrid_weight: float = _param(0.5, "1", 'alpha of "hybrid" and "active", 0 to 1 (skyhook is 1, groundhook 0)')
+    scale_min: float = _param(0.3, "1", "lowest valve scale on the damping coefficients (semi-active)")
+    scale_max: float = _param(6.0, "1", "highest valve scale (semi-active)")
+    valve_time_constant: float = _param(0.010, "s", "first-order lag of the valve or of the actuator force (0: ideal)")
+    actuator_force_limit: float | None = _param(None, "N", '|F_a| limit of "active" (default: none)')
     # The linear reference model (eqs. 15-16)
     linear_stiffness: float | None = _param(None, "N/m", 'K_s (spring = "linear"; default k_s of the gas spring)')
     linear_damping: float | None = _param(None, "N s/m", 'C_s (spring = "linear"; required there)')
@@ -110,6 +120,7 @@ class Model:
             "stroke_limit", "oil_bulk_modulus", "oil_volume", "bump_stop_travel", "rebound_stop_travel", "stop_stiffness",
         )
         _non_negative(self, "c_compression", "c_rebound", "damping_scale", "compression_scale", "rebound_scale")
+        self._check_control()
         r = self.polytropic_exponent
         if not (_is_number(r) and 1.0 <= r <= 2.0):
             raise ParameterError("model.polytropic_exponent", r, "must be between 1.0 (isothermal) and 2.0")
@@ -136,6 +147,25 @@ class Model:
                     "model.bump_stop_travel", self.bump_stop_travel,
                     f"must be < H0/a = {self.collapse_deflection:.4g} m (the gas collapses there) at charge pressure "
                     f"{pc / 1e6:g} MPa: the stop must engage first")
+
+    def _check_control(self):
+        if self.control not in CONTROL_LAWS:
+            raise ParameterError("model.control", self.control, f"must be one of {', '.join(map(repr, CONTROL_LAWS))}")
+        _non_negative(self, "control_gain", "valve_time_constant")
+        _positive(self, "scale_min", "scale_max")
+        w = self.hybrid_weight
+        if not (_is_number(w) and 0.0 <= w <= 1.0):
+            raise ParameterError("model.hybrid_weight", w, "must be from 0 (groundhook) to 1 (skyhook)")
+        if self.scale_min > self.scale_max:
+            raise ParameterError("model.scale_min", self.scale_min,
+                                 f"must be <= model.scale_max = {self.scale_max!r} (the valve's range)")
+        if self.actuator_force_limit is not None:
+            _positive(self, "actuator_force_limit")
+
+    @property
+    def controlled(self) -> bool:
+        """The strut has a controller (docs/model.md §7)."""
+        return self.control != "passive"
 
     @property
     def weight(self) -> float:
@@ -370,6 +400,11 @@ class PitchPlane:
     @property
     def n_axles(self) -> int:
         return len(self.axle_positions)
+
+    @property
+    def controlled(self) -> bool:
+        """Some axle's strut has a controller (docs/model.md §7)."""
+        return any(m.controlled for m in self.axles)
 
     @functools.cached_property  # computed once (a frozen dataclass: cached_property bypasses __setattr__)
     def loads(self) -> np.ndarray:

@@ -20,6 +20,7 @@ from .metrics import METRICS, metric_columns, reduce_accumulators
 from .params import ParameterError, PitchPlane, Road, Run, check_time_step, default_axle_loads  # noqa: F401 (re-exported)
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
+from .physics.control import NEUTRAL_CONTROL, control_coefficients, initial_scale
 from .physics.strut import strut_coefficients
 
 
@@ -54,7 +55,7 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     for a in range(pk.MAX_AXLES):
         if a >= len(axles):  # an unused axle: no forces, so it stays at rest
             blocks.append(pk.AXLE.new(inv_mu=1.0, stroke=1.0, lift=math.inf, stop_c=math.inf, stop_r=math.inf,
-                                      top=-math.inf))
+                                      top=-math.inf, control=NEUTRAL_CONTROL))
             continue
         m = axles[a]
         physical = m.strut == "physical"
@@ -63,7 +64,7 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
             floor=-m.tyre_static_load if physical else -math.inf, lift=m.tyre_static_load / m.tyre_stiffness,
             delay=delays[a], stroke=m.stroke_limit, top=m.top_out_deflection,
             stop_c=m.bump_stop_travel if physical else math.inf, stop_r=m.rebound_stop_travel if physical else math.inf,
-            inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m)))
+            inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m), control=control_coefficients(m, run.dt)))
     return pk.PITCH_PARAMS.new(inv_m=1.0 / vehicle.body_mass, inv_i=1.0 / vehicle.pitch_inertia,
                                driver=vehicle.driver_position, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
                                axles=np.concatenate(blocks), filters=comfort_filters(run.dt, run.shock_cutoff).reshape(-1))
@@ -137,13 +138,16 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
             deflection[a] = under[a] - (zb + vehicle.axle_positions[a] * th)
         pk.start_strut_forces(prm, deflection.reshape(-1), forces)
         work[0, g, pk.R_F:pk.R_F + n_axles] = forces.reshape(n_axles, LANES)
+        work[0, g, pk.R_SCALE:pk.R_SCALE + pk.MAX_AXLES] = 1.0
+        work[0, g, pk.R_SCALE:pk.R_SCALE + n_axles] = np.array([initial_scale(m) for m in axles])[:, None]
     flat, hflat = work.reshape(-1), hist.reshape(-1)
     normals = np.empty(4 * (block // 4 + 2) * LANES)
     accel = np.empty(block * LANES)
+    advance = pk.advance_pitch_block_controlled if vehicle.controlled else pk.advance_pitch_block
     for step in range(0, run.n_steps, block):
         steps = min(block, run.n_steps - step)
-        pk.advance_pitch_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist,
-                                    normals, accel, run.comfort, tables)
+        advance(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals, accel,
+                run.comfort, tables)
         if record is not None:
             record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0], hist[0, 0])
     rows = work.transpose(2, 0, 1, 3).reshape(pk.N_PITCH_WORK, n_groups * LANES)[:, :n_seeds]
@@ -153,7 +157,8 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
 def reduce_vehicle_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, np.ndarray]:
     """Metric columns from the pitch kernel's rows, with the registry's reductions (:mod:`hpsweep.metrics`).
 
-    Per-axle metrics get one column per axle and the worst axle (the largest value) unsuffixed.
+    Per-axle metrics get one column per axle and, unsuffixed, the worst axle (the largest value), or the sum or mean
+    over the axles (the registry's ``axles``).
     """
     accumulators = {}
     for m in METRICS:
@@ -164,7 +169,8 @@ def reduce_vehicle_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, n
     out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
     for m in METRICS:
         if m.per_axle:
-            out[m.name] = np.max([out[f"{m.name}_a{a + 1}"] for a in range(n_axles)], axis=0)
+            per_axle = [out[f"{m.name}_a{a + 1}"] for a in range(n_axles)]
+            out[m.name] = {"max": np.max, "sum": np.sum, "mean": np.mean}[m.axles](per_axle, axis=0)
     out = {name: out[name] for name in metric_columns(n_axles)}  # the Parquet column order
     status = rows[pk.R_STATUS].astype(np.int8)
     for v in out.values():

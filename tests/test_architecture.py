@@ -2,6 +2,7 @@
 
 import ast
 import contextlib
+import functools
 import hashlib
 import os
 import tomllib
@@ -172,9 +173,10 @@ PINNED_CPU = "GenuineIntel family 6 model 167, 512-bit vectors"  # Intel Xeon (S
 GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     5: {PINNED_CPU: "d17a9182794b5de08c61df11464cfcae"},
     6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
+    7: {PINNED_CPU: "472f3d3b68c585afb2cb7186e19822d4"},
 }
-GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}}  # run.precision = "float32"
-GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}}  # the pitch-plane kernel, metric_columns order
+GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "02eca5d42efb4efa2de6d37af57c4f3e"}}  # run.precision = "float32"
+GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "89b3b5adced969fdd70c04cd21bb2e28"}}  # the pitch-plane kernel
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
 
@@ -191,7 +193,9 @@ def cpu_key() -> str:
             f"{VECTOR_WIDTH}-bit vectors")
 
 
+@functools.cache
 def golden_frame(precision: str = "float64") -> pd.DataFrame:
+    """Cases 0-2 are passive (the v6 cases), 3-4 controlled (docs/model.md §7, since v7)."""
     from hpsweep import Model, Road, Run, simulate
 
     run = Run(seeds=20, duration=3.0, warmup=1.0, precision=precision)
@@ -200,12 +204,16 @@ def golden_frame(precision: str = "float64") -> pd.DataFrame:
         (Model(charge_pressure=3e6), Road(iso_class="E")),
         (Model(strut="physical"), Road(iso_class="F", speed=15.0)),
         (Model(spring="linear", linear_damping=8000.0), Road(cutoff_frequency=None, cutoff_wavenumber=0.01)),
+        (Model(strut="physical", control="hybrid", valve_time_constant=0.005), Road(iso_class="E")),
+        (Model(control="active", control_gain=1e4, actuator_force_limit=3e3), Road(iso_class="F", speed=15.0)),
     ]):
         frames.append(simulate(model, road, run).assign(case=i))
     return pd.concat(frames, ignore_index=True)
 
 
+@functools.cache
 def golden_vehicle_frame() -> pd.DataFrame:
+    """Cases 0-1 are passive (the v6 cases), 2 controlled (since v7)."""
     from hpsweep import Road, Run
     from hpsweep.params import PitchPlane
     from hpsweep.vehicle import run_vehicle
@@ -216,6 +224,7 @@ def golden_vehicle_frame() -> pd.DataFrame:
         (PitchPlane(), Road(iso_class="E")),
         (PitchPlane(body_mass=6000.0, pitch_inertia=9000.0, axle_positions=(1.9, -1.3),
                     axle={"strut": "physical", "unsprung_mass": (500.0, 700.0)}), Road(iso_class="F", speed=15.0)),
+        (PitchPlane(axle={"strut": "physical", "control": ("skyhook", "groundhook", "active")}), Road(iso_class="E")),
     ]):
         out = run_vehicle(vehicle, road, run, 0, 20)
         status = out.pop("status")
@@ -257,6 +266,21 @@ def test_golden_numbers_are_pinned_to_the_results_version(case):
         assert digest == here[cpu_key()], (
             f"the {case} numbers changed in the last bits on {cpu_key()} (hash {digest}) but RESULTS_VERSION is "
             f"still {RESULTS_VERSION}: bump it")
+
+
+@pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned numbers are of the FMA build")
+@pytest.mark.parametrize("case", list(GOLDEN_CASES))
+def test_the_v7_columns_left_every_v6_number_where_it_was(case):
+    # RESULTS_VERSION 7 added the controlled strut's columns and cases, and moved no earlier number: the v6 golden
+    # frame's columns and cases are the v7 kernels' output, bit for bit on the CPU they were made on.
+    make, _, precision = GOLDEN_CASES[case]
+    frame = make()
+    v6 = pd.read_parquet(GOLDEN_DIR / f"v6-{case}.parquet")
+    columns = [c for c in v6.columns if c != "status"]
+    now = frame[frame.case.isin(v6.case.unique())].reset_index(drop=True)
+    assert (now.status.astype(str) == v6.status.astype(str)).all()
+    rtol = 0.0 if cpu_key() == PINNED_CPU else RTOL[precision]
+    np.testing.assert_allclose(now[columns].to_numpy(float), v6[columns].to_numpy(float), rtol=rtol, atol=0)
 
 
 def test_the_cpu_key_names_this_processor():

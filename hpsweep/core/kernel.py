@@ -26,6 +26,7 @@ from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .layout import Layout
 from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
+from ..physics.control import CONTROL_LAWS_F32, N_CONTROL_COEFFICIENTS, controller_update
 from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, STRUT_LAWS_F32, strut_forces, tyre_force_deviation
 
 # --- parameter vector of one point ------------------------------------------------
@@ -40,6 +41,7 @@ PARAMS = Layout(
     tyre_floor=1,  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (docs/model.md §4.3)
     inv_tyre_static=1,  # 1 / static tyre force [1/N] (dynamic load coefficient)
     strut=N_STRUT_COEFFICIENTS,  # the strut coefficients of hpsweep.physics.strut, in its order
+    control=N_CONTROL_COEFFICIENTS,  # the controller's coefficients of hpsweep.physics.control, in its order
     stroke=1,  # stroke limit [m]
     lift=1,  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
     top=1,  # top-out deflection x_top for the top_out metric [m] (for every strut kind; -inf: none)
@@ -57,7 +59,7 @@ PARAMS = Layout(
 )
 P_INV_MS, P_INV_MU, P_KT = PARAMS.inv_ms, PARAMS.inv_mu, PARAMS.kt
 P_TYRE_FLOOR, P_INV_TYRE_STATIC = PARAMS.tyre_floor, PARAMS.inv_tyre_static
-P_STRUT = PARAMS.strut
+P_STRUT, P_CONTROL = PARAMS.strut, PARAMS.control
 P_C_REB, P_C_COM, P_K_LIN, P_C_LIN = (P_STRUT + STRUT_COEFFICIENTS.index(n) for n in ("c_reb", "c_com", "k_lin", "c_lin"))
 P_STROKE, P_LIFT, P_TOP, P_STOP_C, P_STOP_R = PARAMS.stroke, PARAMS.lift, PARAMS.top, PARAMS.stop_c, PARAMS.stop_r
 P_PHI, P_Q, P_SIGMA, P_SPEED = PARAMS.phi, PARAMS.q, PARAMS.sigma, PARAMS.speed
@@ -70,16 +72,21 @@ assert (P_PROF_N, P_PROF_S0, P_PROF_INV_DS, P_OBS_BASE, P_OBS_N, P_OBS_S0, P_OBS
 
 # --- rows of the work array: state, accumulators, status --------------------------
 WORK = Layout(
-    zs=1, vs=1, zu=1, vu=1, zr=1, f=1,  # z_s, ż_s, z_u, ż_u, z_r, suspension force (FSAL)
+    zs=1, vs=1, zu=1, vu=1, zr=1,  # z_s, ż_s, z_u, ż_u, z_r
+    f=1,  # FSAL: the suspension force (passive kernel), its spring part (controlled kernel) at the state [N]
+    damper=1, scale=1, force=1,  # controlled kernel: F_d(v) at the state [N]; valve scale s, actuator force F_a held
     filt=2 * N_SECTIONS,  # two states per filter section
     ba2=1, x2=1, dtd2=1, peak=1, exceed=1, lift=1,  # sums of a_s², x², dtd²; max |x|; samples |x| > stroke, airborne
     stop=1, top=1, tyre2=1,  # samples on a stop, in top-out; sum of (tyre dev / static)²
     wk2=1, wk4=1, wkpeak=1, ap2=1,  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
     shockpeak=1,  # max |low-passed body acceleration|
+    scale_sum=1, dpower=1, apower=1, force2=1,  # sums of s, s F_d(v) v, F_a v, F_a² (docs/model.md §7)
     offset=1, det=1,  # the lane's start distance on the profile [m]; deterministic road now [m]
     status=1,  # status code as a float
 )
 W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = WORK.zs, WORK.vs, WORK.zu, WORK.vu, WORK.zr, WORK.f
+W_DAMPER, W_SCALE, W_FORCE = WORK.damper, WORK.scale, WORK.force
+W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2 = WORK.scale_sum, WORK.dpower, WORK.apower, WORK.force2
 W_FILT = WORK.filt
 W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = WORK.ba2, WORK.x2, WORK.dtd2, WORK.peak, WORK.exceed, WORK.lift
 W_STOP, W_TOP, W_TYRE2 = WORK.stop, WORK.top, WORK.tyre2
@@ -94,13 +101,32 @@ STATUS_NAMES = ("ok", "bottomed_out", "non_finite")
 
 # --- trace channels --------------------------------------------------------------
 TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "damper_force", "tyre_force",
-                  "v_s", "v_u")
+                  "v_s", "v_u", "valve_scale", "actuator_force")
 N_TRACE = len(TRACE_CHANNELS)
 
 
-def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine):
-    """:func:`settle_status`, :func:`suspension_force` and :func:`rk4_step` in the float type ``ftype``, from that
-    type's strut laws (:func:`hpsweep.physics.strut.strut_laws`) and RK4 update (one source for both precisions)."""
+@jit(inline="always")
+def passive_force(spring, damper, scale, force):
+    """The passive suspension force on the body from the strut's spring and damper parts [N] (docs/model.md §1.3):
+    ``spring - damper`` (``scale`` and ``force`` are not used)."""
+    return spring - damper
+
+
+@jit(inline="always")
+def controlled_force(spring, damper, scale, force):
+    """The controlled suspension force on the body [N] (docs/model.md §7): ``spring - s damper + F_a`` with the valve
+    scale ``s`` [-] and the actuator force ``F_a`` [N] held over the step; with ``s = 1`` and ``F_a = 0`` it is
+    :func:`passive_force` bit for bit (``1 x`` and ``x + 0`` are exact)."""
+    return spring - scale * damper + force
+
+
+def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine, controlled=False):
+    """:func:`settle_status`, :func:`strut_force` and :func:`rk4_step` in the float type ``ftype``, from that
+    type's strut laws (:func:`hpsweep.physics.strut.strut_laws`) and RK4 update (one source for both precisions).
+
+    ``controlled`` (a compile-time constant) chooses the suspension force: ``F_gas - W + F_stop - F_d``
+    (passive) or ``F_gas - W + F_stop - s F_d + F_a`` with the valve scale ``s`` and the actuator force
+    ``F_a`` held over the step (docs/model.md §7); with ``s = 1``, ``F_a = 0`` both give the same bits."""
     half, inf = ftype(0.5), ftype(np.inf)
     ok, bottomed_out, non_finite = ftype(OK), ftype(BOTTOMED_OUT), ftype(NON_FINITE)
 
@@ -112,44 +138,53 @@ def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine):
         st = non_finite if ((not abs(total) < inf) & (st == ok)) else st
         return st, st == ok
 
-    @jit(inline="always")
-    def suspension_force(zs, vs, zu, vu, fp):
-        """Suspension force on the body ``F = F_gas - W + F_stop - F_d`` (docs/model.md §1.3, §4) and the collapse flag."""
-        spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
-        return spring - damper, collapsed
+    combine = controlled_force if controlled else passive_force
 
     @jit(inline="always")
-    def _stage(zs, vs, zu, vu, a, dzs, dvs, dzu, dvu, zr, inv_ms, inv_mu, kt, floor, fp):
+    def strut_force(zs, vs, zu, vu, scale, force, fp):
+        """Suspension force on the body (docs/model.md §1.3, §4, §7), its spring and damper parts and the collapse flag."""
+        spring, damper, collapsed = strut_forces(zu - zs, vs - vu, fp)
+        return combine(spring, damper, scale, force), spring, damper, collapsed
+
+    @jit(inline="always")
+    def _stage(zs, vs, zu, vu, a, dzs, dvs, dzu, dvu, zr, scale, force, inv_ms, inv_mu, kt, floor, fp):
         """RK4 stage at ``y + a k``: the rates there ``(ż_s, z̈_s, ż_u, z̈_u)``, and the collapse flag."""
         zs_a, vs_a, zu_a, vu_a = zs + a * dzs, vs + a * dvs, zu + a * dzu, vu + a * dvu
-        f, collapsed = suspension_force(zs_a, vs_a, zu_a, vu_a, fp)
+        f, _, _, collapsed = strut_force(zs_a, vs_a, zu_a, vu_a, scale, force, fp)
         return vs_a, f * inv_ms, vu_a, (tyre_force_deviation(zu_a - zr, kt, floor) - f) * inv_mu, collapsed
 
     @jit(inline="always")
-    def rk4_step(zs, vs, zu, vu, f, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
+    def rk4_step(zs, vs, zu, vu, f, scale, force, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
         """One classical RK4 step of the four vehicle states (docs/model.md §1.5; :mod:`hpsweep.core.rk4`).
 
-        ``f`` is the suspension force at the current state (FSAL), ``zr0, zrm,
-        zr1`` the road at the stage times t, t+dt/2, t+dt. Returns the new state,
-        the suspension force there, and whether any stage collapsed the gas.
+        ``f`` is the suspension force at the current state (FSAL), ``scale`` and ``force`` the valve scale
+        and actuator force held over the step (ignored by the passive kernel), ``zr0, zrm, zr1`` the road
+        at the stage times t, t+dt/2, t+dt. Returns the new state, the suspension force there with its
+        spring and damper parts, and whether any stage collapsed the gas.
         """
         h = half * dt
         k1 = (vs, f * inv_ms, vu, (tyre_force_deviation(zu - zr0, kt, floor) - f) * inv_mu)
-        v2, a2s, u2, a2u, c2 = _stage(zs, vs, zu, vu, h, k1[0], k1[1], k1[2], k1[3], zrm, inv_ms, inv_mu, kt, floor, fp)
-        v3, a3s, u3, a3u, c3 = _stage(zs, vs, zu, vu, h, v2, a2s, u2, a2u, zrm, inv_ms, inv_mu, kt, floor, fp)
-        v4, a4s, u4, a4u, c4 = _stage(zs, vs, zu, vu, dt, v3, a3s, u3, a3u, zr1, inv_ms, inv_mu, kt, floor, fp)
+        v2, a2s, u2, a2u, c2 = _stage(zs, vs, zu, vu, h, k1[0], k1[1], k1[2], k1[3], zrm, scale, force, inv_ms, inv_mu,
+                                      kt, floor, fp)
+        v3, a3s, u3, a3u, c3 = _stage(zs, vs, zu, vu, h, v2, a2s, u2, a2u, zrm, scale, force, inv_ms, inv_mu, kt, floor,
+                                      fp)
+        v4, a4s, u4, a4u, c4 = _stage(zs, vs, zu, vu, dt, v3, a3s, u3, a3u, zr1, scale, force, inv_ms, inv_mu, kt, floor,
+                                      fp)
         zs_n = rk4_combine(zs, k1[0], v2, v3, v4, dt)
         vs_n = rk4_combine(vs, k1[1], a2s, a3s, a4s, dt)
         zu_n = rk4_combine(zu, k1[2], u2, u3, u4, dt)
         vu_n = rk4_combine(vu, k1[3], a2u, a3u, a4u, dt)
-        f_n, c5 = suspension_force(zs_n, vs_n, zu_n, vu_n, fp)
-        return zs_n, vs_n, zu_n, vu_n, f_n, c2 | c3 | c4 | c5
+        f_n, spring_n, damper_n, c5 = strut_force(zs_n, vs_n, zu_n, vu_n, scale, force, fp)
+        return zs_n, vs_n, zu_n, vu_n, f_n, spring_n, damper_n, c2 | c3 | c4 | c5
 
-    return settle_status, suspension_force, rk4_step
+    return settle_status, strut_force, rk4_step
 
 
-settle_status, suspension_force, rk4_step = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine)
+settle_status, strut_force, rk4_step = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine)
+_, controlled_strut_force, controlled_rk4_step = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine,
+                                                           controlled=True)
 _STEPPERS_F32 = _steppers(np.float32, STRUT_LAWS_F32[3], STRUT_LAWS_F32[4], rk4_combine_f32)
+_CONTROLLED_STEPPERS_F32 = _steppers(np.float32, STRUT_LAWS_F32[3], STRUT_LAWS_F32[4], rk4_combine_f32, controlled=True)
 
 
 @jit(inline="always")
@@ -216,11 +251,12 @@ def road_recursion(z, xi, phi, q):
         z[k + 1] = road_update(z[k], xi[k], phi, q)
 
 
-def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES):
+def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
     """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
-    step functions (:func:`_steppers`): one source for both precisions. Its ``lane`` block (``[N_WORK, lanes]``),
-    noise, deterministic road and ``accel`` (``[n_steps, lanes]``) are ``ftype`` arrays; the parameters are
-    read from the float64 ``prm`` and rounded once."""
+    step functions (:func:`_steppers`): one source for both precisions and for the passive and the controlled
+    strut (``controlled``, a compile-time constant: the controller of :mod:`hpsweep.physics.control` runs at the
+    start of each step). Its ``lane`` block (``[N_WORK, lanes]``), noise, deterministic road and ``accel``
+    (``[n_steps, lanes]``) are ``ftype`` arrays; the parameters are read from the float64 ``prm`` and rounded once."""
     zero, half, one = ftype(0.0), ftype(0.5), ftype(1.0)
 
     @jit(inline="always")
@@ -229,6 +265,12 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES
         return (ftype(prm[s]), ftype(prm[s + 1]), ftype(prm[s + 2]), ftype(prm[s + 3]), ftype(prm[s + 4]),
                 ftype(prm[s + 5]), ftype(prm[s + 6]), ftype(prm[s + 7]), ftype(prm[s + 8]), ftype(prm[s + 9]),
                 ftype(prm[s + 10]), ftype(prm[s + 11]), ftype(prm[s + 12]))
+
+    @jit(inline="always")
+    def control_params(prm):
+        c = P_CONTROL
+        return (ftype(prm[c]), ftype(prm[c + 1]), ftype(prm[c + 2]), ftype(prm[c + 3]), ftype(prm[c + 4]),
+                ftype(prm[c + 5]), ftype(prm[c + 6]))
 
     @jit(inline="always")
     def advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
@@ -247,6 +289,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES
         floor = ftype(prm[P_TYRE_FLOOR])
         inv_tyre = ftype(prm[P_INV_TYRE_STATIC])
         fp = force_params(prm)
+        cp = control_params(prm)
         stroke = ftype(prm[P_STROKE])
         lift = ftype(prm[P_LIFT])
         x_top = ftype(prm[P_TOP])
@@ -263,10 +306,18 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES
                 det1 = dets[k * lanes + l]
                 tot0 = zr0 + lane[W_DET * lanes + l]  # random + deterministic road, at the step start and end
                 tot1 = zr1 + det1
-                zs, vs, zu, vu, f, collapsed = rk4_step(
-                    lane[W_ZS * lanes + l], lane[W_VS * lanes + l],
-                    lane[W_ZU * lanes + l], lane[W_VU * lanes + l],
-                    lane[W_F * lanes + l], tot0, half * (tot0 + tot1), tot1,
+                zs0, vs0 = lane[W_ZS * lanes + l], lane[W_VS * lanes + l]
+                zu0, vu0 = lane[W_ZU * lanes + l], lane[W_VU * lanes + l]
+                if controlled:  # the controller reads the state at the step start; s and F_a are held over the step
+                    spring0, damper0 = lane[W_F * lanes + l], lane[W_DAMPER * lanes + l]
+                    scale, force = controller_update(lane[W_SCALE * lanes + l], lane[W_FORCE * lanes + l], vs0, vu0,
+                                                     damper0, cp)
+                    f0 = controlled_force(spring0, damper0, scale, force)
+                else:
+                    scale, force = one, zero
+                    f0 = lane[W_F * lanes + l]
+                zs, vs, zu, vu, f, spring, damper, collapsed = rk4_step(
+                    zs0, vs0, zu0, vu0, f0, scale, force, tot0, half * (tot0 + tot1), tot1,
                     dt, inv_ms, inv_mu, kt, floor, fp,
                 )
                 st, alive = settle_status(lane[W_STATUS * lanes + l], collapsed, zs + vs + zu + vu + f)
@@ -277,7 +328,13 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES
                 lane[W_VS * lanes + l] = vs if alive else zero
                 lane[W_ZU * lanes + l] = zu if alive else zero
                 lane[W_VU * lanes + l] = vu if alive else zero
-                lane[W_F * lanes + l] = f if alive else zero
+                if controlled:
+                    lane[W_F * lanes + l] = spring if alive else zero
+                    lane[W_DAMPER * lanes + l] = damper if alive else zero
+                    lane[W_SCALE * lanes + l] = scale if alive else zero
+                    lane[W_FORCE * lanes + l] = force if alive else zero
+                else:
+                    lane[W_F * lanes + l] = f if alive else zero
                 lane[W_ZR * lanes + l] = zr1
                 lane[W_DET * lanes + l] = det1
                 lane[W_STATUS * lanes + l] = st
@@ -303,26 +360,50 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, lanes=LANES
                 lane[i] = lane[i] + (one if (use & ((x > stop_c) | (x < stop_r))) else zero)
                 i = W_TOP * lanes + l
                 lane[i] = lane[i] + (one if (use & (x < x_top)) else zero)
+                # The damper's power at the step end, with the scale held over the step. Accumulated before the tyre
+                # load: after it, LLVM contracted the tyre load's square differently and moved its last bit in 11 of
+                # the golden test's 60 trajectories.
+                v = vs - vu
+                i = W_DPOWER * lanes + l
+                lane[i] = lane[i] + ((scale * damper) * v if use else zero)
                 load = tyre_force_deviation(d, kt, floor) * inv_tyre
                 i = W_TYRE2 * lanes + l
                 lane[i] = lane[i] + (load * load if use else zero)
+                i = W_SCALE_SUM * lanes + l
+                lane[i] = lane[i] + (scale if use else zero)
+                if controlled:
+                    i = W_APOWER * lanes + l
+                    lane[i] = lane[i] + (force * v if use else zero)
+                    i = W_FORCE2 * lanes + l
+                    lane[i] = lane[i] + (force * force if use else zero)
 
-    return advance_group, force_params
+    return advance_group, force_params, control_params
 
 
-_advance_group, _force_params = _lane_loop(np.float64, settle_status, rk4_step, tyre_force_deviation)
+_advance_group, _force_params, _control_params = _lane_loop(np.float64, settle_status, rk4_step, tyre_force_deviation,
+                                                            controller_update)
+_advance_group_controlled, _, _ = _lane_loop(np.float64, settle_status, controlled_rk4_step, tyre_force_deviation,
+                                             controller_update, controlled=True)
 PAIR = 2 * LANES  # float32 lanes per lane-loop iteration: two groups side by side, two zmm vectors of 16
-_advance_pair_f32, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[2], STRUT_LAWS_F32[4], PAIR)
+_advance_pair_f32, _, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[2], STRUT_LAWS_F32[4],
+                                     CONTROL_LAWS_F32[4], PAIR)
+_advance_pair_f32_controlled, _, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _CONTROLLED_STEPPERS_F32[2],
+                                                STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4], PAIR, controlled=True)
 # Rows the float32 lane loop carries between sub-blocks (stored exactly in the float64 work array), and its
 # partial sums over one sub-block (added to the float64 accumulators after it; W_PEAK is a maximum).
-_STATE_ROWS = (W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F, W_DET, W_STATUS)
-_SUM_ROWS = (W_BA2, W_X2, W_DTD2, W_EXCEED, W_LIFT, W_STOP, W_TOP, W_TYRE2)
+_STATE_ROWS = (W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F, W_DAMPER, W_SCALE, W_FORCE, W_DET, W_STATUS)
+_SUM_ROWS = (W_BA2, W_X2, W_DTD2, W_EXCEED, W_LIFT, W_STOP, W_TOP, W_TYRE2, W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2)
 SCRATCH_F32 = (N_WORK + 3 * SUB_STEPS) * PAIR  # float32 scratch of advance_block: a lane block, xi, dets, accel
 
 
 @jit  # compiled on its own: inlined, LLVM sees that its four arrays are views of one scratch and does not vectorise
 def _pair_lane_loop(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt):
     _advance_pair_f32(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt)
+
+
+@jit  # the same, for the controlled strut
+def _pair_lane_loop_controlled(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt):
+    _advance_pair_f32_controlled(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt)
 
 
 @jit(inline="always")
@@ -435,6 +516,34 @@ def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
         comfort_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, first_step, n_steps, warmup_steps)
 
 
+def _block(advance_group):
+    """The body of :func:`advance_block` around the lane loop ``advance_group`` (passive or controlled)."""
+
+    @jit(inline="always")
+    def block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets):
+        n_points = params.shape[0]
+        n_groups = work.shape[0] // (n_points * N_WORK * LANES)
+        stop = first_step + n_steps
+        for g in range(n_groups):
+            k = first_step
+            while k < stop:
+                count = min(SUB_STEPS, stop - k)
+                xi = _sub_block_noise(keys, g, k, count, normals)
+                for p in range(n_points):
+                    lane = _group_block(work, p, g, n_groups)
+                    det = dets[: count * LANES]
+                    _deterministic_or_zero(det, lane, params[p], tables, k, count, dt)
+                    acc = accel[: count * LANES]
+                    advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
+                    _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
+                k += count
+
+    return block
+
+
+_block_passive, _block_controlled = _block(_advance_group), _block(_advance_group_controlled)
+
+
 @jit
 def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets):
     """Advance every trajectory of a batch by ``n_steps`` steps, in place.
@@ -466,22 +575,62 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
     The innovations of ``SUB_STEPS`` steps of a group are generated once
     into the L1-resident scratch and then used by every point.
     """
-    n_points = params.shape[0]
-    n_groups = work.shape[0] // (n_points * N_WORK * LANES)
-    stop = first_step + n_steps
-    for g in range(n_groups):
-        k = first_step
-        while k < stop:
-            count = min(SUB_STEPS, stop - k)
-            xi = _sub_block_noise(keys, g, k, count, normals)
-            for p in range(n_points):
-                lane = _group_block(work, p, g, n_groups)
-                det = dets[: count * LANES]
-                _deterministic_or_zero(det, lane, params[p], tables, k, count, dt)
-                acc = accel[: count * LANES]
-                _advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
-                _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
-            k += count
+    _block_passive(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets)
+
+
+@jit
+def advance_block_controlled(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
+                             dets):
+    """:func:`advance_block` for batches with a controlled strut (docs/model.md §7): the controller of
+    :mod:`hpsweep.physics.control` runs at the start of each step. A passive point (packed with the neutral
+    controller) gives the same numbers as in :func:`advance_block`, bit for bit."""
+    _block_controlled(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets)
+
+
+def _block_f32(pair_lane_loop):
+    """The body of :func:`advance_block_f32` around the float32 lane loop ``pair_lane_loop``."""
+
+    @jit(inline="always")
+    def block(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets,
+              scratch32):
+        n_points = params.shape[0]
+        n_groups = work.shape[0] // (n_points * N_WORK * LANES)
+        stop = first_step + n_steps
+        lane32 = scratch32[: N_WORK * PAIR]
+        xi32 = scratch32[N_WORK * PAIR : (N_WORK + SUB_STEPS) * PAIR]
+        dets32 = scratch32[(N_WORK + SUB_STEPS) * PAIR : (N_WORK + 2 * SUB_STEPS) * PAIR]
+        accel32 = scratch32[(N_WORK + 2 * SUB_STEPS) * PAIR : SCRATCH_F32]
+        for g0 in range(0, n_groups, 2):
+            g1 = min(g0 + 1, n_groups - 1)
+            k = first_step
+            while k < stop:
+                count = min(SUB_STEPS, stop - k)
+                xi_a = _sub_block_noise(keys, g0, k, count, normals[:NORMALS_SCRATCH])
+                xi_b = _sub_block_noise(keys, g1, k, count, normals[NORMALS_SCRATCH:])
+                _pair_rows(xi32, xi_a, xi_b, count)  # once for every point
+                for p in range(n_points):
+                    lane_a, lane_b = _group_block(work, p, g0, n_groups), _group_block(work, p, g1, n_groups)
+                    if _has_deterministic_road(params[p]):
+                        det_a, det_b = dets[: count * LANES], dets[SUB_STEPS * LANES : (SUB_STEPS + count) * LANES]
+                        _fill_deterministic(det_a, lane_a, params[p], tables, k, count, dt)
+                        _fill_deterministic(det_b, lane_b, params[p], tables, k, count, dt)
+                        _pair_rows(dets32, det_a, det_b, count)
+                    else:
+                        dets32[: count * PAIR] = np.float32(0.0)
+                    _load_pair(lane32, lane_a, lane_b)
+                    pair_lane_loop(lane32, xi32, dets32, accel32, params[p], k, count, warmup_steps, dt)
+                    acc = accel[: count * LANES]
+                    for half in range(2 if g1 > g0 else 1):
+                        lane = lane_a if half == 0 else lane_b
+                        _store_half(lane32, lane, half)
+                        _half_rows(acc, accel32, half, count)
+                        _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
+                k += count
+
+    return block
+
+
+_block_f32_passive, _block_f32_controlled = _block_f32(_pair_lane_loop), _block_f32(_pair_lane_loop_controlled)
 
 
 @jit
@@ -500,39 +649,16 @@ def advance_block_f32(work, params, keys, first_step, n_steps, warmup_steps, dt,
     float32: one float64 value there would make LLVM size its vectors for float64. An odd last group
     is paired with itself and stored once.
     """
-    n_points = params.shape[0]
-    n_groups = work.shape[0] // (n_points * N_WORK * LANES)
-    stop = first_step + n_steps
-    lane32 = scratch32[: N_WORK * PAIR]
-    xi32 = scratch32[N_WORK * PAIR : (N_WORK + SUB_STEPS) * PAIR]
-    dets32 = scratch32[(N_WORK + SUB_STEPS) * PAIR : (N_WORK + 2 * SUB_STEPS) * PAIR]
-    accel32 = scratch32[(N_WORK + 2 * SUB_STEPS) * PAIR : SCRATCH_F32]
-    for g0 in range(0, n_groups, 2):
-        g1 = min(g0 + 1, n_groups - 1)
-        k = first_step
-        while k < stop:
-            count = min(SUB_STEPS, stop - k)
-            xi_a = _sub_block_noise(keys, g0, k, count, normals[:NORMALS_SCRATCH])
-            xi_b = _sub_block_noise(keys, g1, k, count, normals[NORMALS_SCRATCH:])
-            _pair_rows(xi32, xi_a, xi_b, count)  # once for every point
-            for p in range(n_points):
-                lane_a, lane_b = _group_block(work, p, g0, n_groups), _group_block(work, p, g1, n_groups)
-                if _has_deterministic_road(params[p]):
-                    det_a, det_b = dets[: count * LANES], dets[SUB_STEPS * LANES : (SUB_STEPS + count) * LANES]
-                    _fill_deterministic(det_a, lane_a, params[p], tables, k, count, dt)
-                    _fill_deterministic(det_b, lane_b, params[p], tables, k, count, dt)
-                    _pair_rows(dets32, det_a, det_b, count)
-                else:
-                    dets32[: count * PAIR] = np.float32(0.0)
-                _load_pair(lane32, lane_a, lane_b)
-                _pair_lane_loop(lane32, xi32, dets32, accel32, params[p], k, count, warmup_steps, dt)
-                acc = accel[: count * LANES]
-                for half in range(2 if g1 > g0 else 1):
-                    lane = lane_a if half == 0 else lane_b
-                    _store_half(lane32, lane, half)
-                    _half_rows(acc, accel32, half, count)
-                    _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
-            k += count
+    _block_f32_passive(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
+                       dets, scratch32)
+
+
+@jit
+def advance_block_f32_controlled(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort,
+                                 tables, dets, scratch32):
+    """:func:`advance_block_f32` for batches with a controlled strut (:func:`advance_block_controlled`)."""
+    _block_f32_controlled(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
+                          dets, scratch32)
 
 
 @jit
@@ -548,6 +674,9 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
     dt : time step [s]
     out : float64[n+1, N_TRACE], rows of :data:`TRACE_CHANNELS` at t_0 .. t_n
 
+    The controlled strut's step (docs/model.md §7), which for a passive point (the neutral controller)
+    is the passive one bit for bit. Row ``k`` holds the state at ``t_k`` with the damper force, valve
+    scale and actuator force held over the step that ended there (row 0: their starting values).
     Returns the status code; rows after a failure are NaN.
     """
     inv_ms = prm[P_INV_MS]
@@ -555,15 +684,19 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
     kt = prm[P_KT]
     floor = prm[P_TYRE_FLOOR]
     fp = _force_params(prm)
+    cp = _control_params(prm)
     zs, vs, zu, vu = y0[0], y0[1], y0[2], y0[3]
-    f, collapsed = suspension_force(zs, vs, zu, vu, fp)
+    scale, force = min(max(1.0, cp[3]), cp[4]), 0.0  # the valve starts at clip(1, s_min, s_max), the force at 0
+    f, spring, damper, collapsed = controlled_strut_force(zs, vs, zu, vu, scale, force, fp)
     status = BOTTOMED_OUT if collapsed else OK
     n = road_mids.shape[0]
     for k in range(n + 1):
         if k > 0 and status == OK:
-            zs, vs, zu, vu, f, collapsed = rk4_step(
-                zs, vs, zu, vu, f, road_ends[k - 1], road_mids[k - 1], road_ends[k], dt, inv_ms, inv_mu, kt, floor, fp
-            )
+            scale, force = controller_update(scale, force, vs, vu, damper, cp)
+            f = controlled_force(spring, damper, scale, force)
+            zs, vs, zu, vu, f, spring, damper, collapsed = controlled_rk4_step(
+                zs, vs, zu, vu, f, scale, force, road_ends[k - 1], road_mids[k - 1], road_ends[k], dt, inv_ms, inv_mu,
+                kt, floor, fp)
             if collapsed:
                 status = BOTTOMED_OUT
             elif not abs(zs + vs + zu + vu + f) < np.inf:
@@ -571,7 +704,6 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
         if status != OK:
             out[k, :] = np.nan
             continue
-        spring, damper, _ = strut_forces(zu - zs, vs - vu, fp)
         out[k, 0] = zs
         out[k, 1] = zu
         out[k, 2] = road_ends[k]
@@ -581,8 +713,10 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
         tyre = tyre_force_deviation(zu - road_ends[k], kt, floor)
         out[k, 6] = (tyre - f) * inv_mu
         out[k, 7] = spring
-        out[k, 8] = damper
+        out[k, 8] = scale * damper
         out[k, 9] = tyre
         out[k, 10] = vs
         out[k, 11] = vu
+        out[k, 12] = scale
+        out[k, 13] = force
     return status

@@ -18,9 +18,11 @@ import math
 import numpy as np
 
 from .._numba import jit
+from ..physics.control import N_CONTROL_COEFFICIENTS, controller_update
 from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
-from .kernel import N_SECTIONS, deterministic_lanes, road_update, settle_status, store_states
+from .kernel import (N_SECTIONS, controlled_force, deterministic_lanes, passive_force, road_update, settle_status,
+                     store_states)
 from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -38,10 +40,12 @@ AXLE = Layout(  # one axle's block
     stroke=1, top=1, stop_c=1, stop_r=1,  # for the metrics only: design stroke, x_top, stop travels [m]
     inv_tyre=1,  # 1 / static tyre force [1/N]
     strut=NS,  # the strut coefficients of hpsweep.physics.strut
+    control=N_CONTROL_COEFFICIENTS,  # the axle's controller (hpsweep.physics.control), reading the body point above it
 )
 A_X, A_INV_MU, A_KT, A_FLOOR, A_LIFT, A_DELAY = AXLE.x, AXLE.inv_mu, AXLE.kt, AXLE.floor, AXLE.lift, AXLE.delay
 A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = (AXLE.stroke, AXLE.top, AXLE.stop_c, AXLE.stop_r,
                                                             AXLE.inv_tyre, AXLE.strut)
+A_CONTROL = AXLE.control
 AXLE_SIZE = AXLE.size
 PITCH_PARAMS = Layout(
     inv_m=1, inv_i=1,  # 1/M [1/kg], 1/I [1/(kg m²)]
@@ -67,7 +71,8 @@ N_PITCH_PARAM = PITCH_PARAMS.size
 PITCH_WORK = Layout(
     z=1, vz=1, th=1, vth=1,  # heave, pitch and their rates
     zu=2 * MAX_AXLES,  # z_u, ż_u of axle a at zu + 2a, zu + 2a + 1
-    f=MAX_AXLES,  # FSAL strut force of each axle
+    f=MAX_AXLES,  # FSAL: each axle's strut force (passive kernel) or its spring part (controlled kernel) [N]
+    damper=MAX_AXLES, scale=MAX_AXLES, force=MAX_AXLES,  # controlled: F_d(v) [N], valve scale and F_a held, per axle
     zr=1,  # front road (random part)
     offset=1,  # the front axle's distance on the measured profile at t = 0 [m]
     ba2=1, pitch2=1,  # sums of driver-seat acceleration², pitch acceleration²
@@ -76,6 +81,7 @@ PITCH_WORK = Layout(
     tyre2=MAX_AXLES,
     filt=2 * N_SECTIONS,  # two states per filter section
     wk2=1, wk4=1, wkpeak=1, ap2=1, shockpeak=1,  # at the driver's seat, as the quarter car's
+    scale_sum=MAX_AXLES, dpower=MAX_AXLES, apower=MAX_AXLES, force2=MAX_AXLES,  # per axle: sums of s, s F_d v, F_a v, F_a²
     status=1,
 )
 W = PITCH_WORK
@@ -83,6 +89,9 @@ R_Z, R_VZ, R_TH, R_VTH, R_ZU, R_F, R_ZR, R_OFFSET = W.z, W.vz, W.th, W.vth, W.zu
 R_BA2, R_PITCH2, R_X2, R_DTD2, R_PEAK, R_EXCEED, R_LIFT = W.ba2, W.pitch2, W.x2, W.dtd2, W.peak, W.exceed, W.lift
 R_STOP, R_TOP, R_TYRE2, R_FILT = W.stop, W.top, W.tyre2, W.filt
 R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK, R_STATUS = W.wk2, W.wk4, W.wkpeak, W.ap2, W.shockpeak, W.status
+R_DAMPER, R_SCALE, R_FORCE = W.damper, W.scale, W.force
+R_SCALE_SUM, R_DPOWER, R_APOWER, R_FORCE2 = W.scale_sum, W.dpower, W.apower, W.force2
+assert (R_ZU, R_F, R_DAMPER, R_SCALE, R_FORCE) == (R_Z + 4, R_Z + 10, R_Z + 13, R_Z + 16, R_Z + 19), "store_states order"
 N_PITCH_WORK = W.size
 del W
 PRE_ROAD_BLOCK = 2**60  # noise block index of the front road before t = 0 (far from any run's steps)
@@ -97,10 +106,9 @@ def _sp(prm, a):
 
 
 @jit(inline="always")
-def _axle_force(z, vz, th, vth, zu, vu, x, sp):
-    """Strut force on the body at axle position ``x`` [N] (up), and the collapse flag."""
-    spring, damper, collapsed = strut_forces(zu - (z + x * th), (vz + x * vth) - vu, sp)
-    return spring - damper, collapsed
+def _cp(prm, a):
+    c = Q_AXLE + a * AXLE_SIZE + A_CONTROL
+    return (prm[c], prm[c + 1], prm[c + 2], prm[c + 3], prm[c + 4], prm[c + 5], prm[c + 6])
 
 
 @jit(inline="always")
@@ -114,19 +122,37 @@ def _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i, m0, 
     return az, ath, a0, a1, a2
 
 
-@jit(inline="always")
-def _stage(y, a, k, r0, r1, r2, geo, sp0, sp1, sp2):
-    """RK4 stage at ``y + a k`` (10 states): the rates there and whether a strut collapsed."""
-    x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2 = geo
-    z, vz, th, vth = y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3]
-    zu0, vu0, zu1, vu1, zu2, vu2 = (y[4] + a * k[4], y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7],
-                                    y[8] + a * k[8], y[9] + a * k[9])
-    f0, c0 = _axle_force(z, vz, th, vth, zu0, vu0, x0, sp0)
-    f1, c1 = _axle_force(z, vz, th, vth, zu1, vu1, x1, sp1)
-    f2, c2 = _axle_force(z, vz, th, vth, zu2, vu2, x2, sp2)
-    az, ath, au0, au1, au2 = _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i,
-                                    m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
-    return (vz, az, vth, ath, vu0, au0, vu1, au1, vu2, au2), c0 | c1 | c2
+def _axle_laws(combine):
+    """The axle's strut force and the RK4 stage with the force law ``combine`` (:func:`hpsweep.core.kernel.passive_force`
+    or ``controlled_force``): one source for the passive and the controlled kernel."""
+
+    @jit(inline="always")
+    def axle_force(z, vz, th, vth, zu, vu, x, sp, scale, force):
+        """Strut force on the body at axle position ``x`` [N] (up), its spring and damper parts, the collapse flag."""
+        spring, damper, collapsed = strut_forces(zu - (z + x * th), (vz + x * vth) - vu, sp)
+        return combine(spring, damper, scale, force), spring, damper, collapsed
+
+    @jit(inline="always")
+    def stage(y, a, k, r0, r1, r2, geo, sp0, sp1, sp2, held):
+        """RK4 stage at ``y + a k`` (10 states): the rates there and whether a strut collapsed. ``held``: each axle's
+        valve scale and actuator force over the step."""
+        x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2 = geo
+        s0, s1, s2, fa0, fa1, fa2 = held
+        z, vz, th, vth = y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3]
+        zu0, vu0, zu1, vu1, zu2, vu2 = (y[4] + a * k[4], y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7],
+                                        y[8] + a * k[8], y[9] + a * k[9])
+        f0, _, _, c0 = axle_force(z, vz, th, vth, zu0, vu0, x0, sp0, s0, fa0)
+        f1, _, _, c1 = axle_force(z, vz, th, vth, zu1, vu1, x1, sp1, s1, fa1)
+        f2, _, _, c2 = axle_force(z, vz, th, vth, zu2, vu2, x2, sp2, s2, fa2)
+        az, ath, au0, au1, au2 = _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i,
+                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+        return (vz, az, vth, ath, vu0, au0, vu1, au1, vu2, au2), c0 | c1 | c2
+
+    return axle_force, stage
+
+
+_axle_force, _stage = _axle_laws(passive_force)
+_controlled_axle_force, _controlled_stage = _axle_laws(controlled_force)
 
 
 @jit
@@ -162,6 +188,215 @@ def _slots(position, n_hist):
     return (i0 % n_hist) * LANES, ((i0 + 1) % n_hist) * LANES, position - i0
 
 
+def _pitch_block(controlled):
+    """The body of :func:`advance_pitch_block`, for the passive or (``controlled``, a compile-time constant) the
+    controlled struts: one controller per axle, reading the body point above it (docs/model.md §7)."""
+    axle_force, stage = (_controlled_axle_force, _controlled_stage) if controlled else (_axle_force, _stage)
+
+    @jit(inline="always")
+    def block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort, tables):
+        n_points = params.shape[0]
+        n_groups = work.shape[0] // (n_points * N_PITCH_WORK * LANES)
+        stop = first_step + n_steps
+        first_normal = FIRST_STEP_NORMAL + first_step
+        first_block = first_normal // 4
+        n_blocks = (first_normal + n_steps - 1) // 4 + 1 - first_block
+        offset = first_normal - 4 * first_block
+        h = 0.5 * dt
+        for g in range(n_groups):
+            fill_normals(keys[g * 2 * LANES:(g + 1) * 2 * LANES], first_block, normals[: 4 * n_blocks * LANES])
+            for p in range(n_points):
+                prm = params[p]
+                b0 = (p * n_groups + g) * (N_PITCH_WORK * LANES)
+                lane = work[b0: b0 + N_PITCH_WORK * LANES]
+                hb = (p * n_groups + g) * (n_hist * LANES)
+                ring = hist[hb: hb + n_hist * LANES]
+                inv_m, inv_i, xd = prm[Q_INV_M], prm[Q_INV_I], prm[Q_DRIVER]
+                phi, q = prm[Q_PHI], prm[Q_Q]
+                v = prm[Q_SPEED]
+                deterministic = prm[Q_PROF_N] > 2.0 or prm[Q_OBS_N] > 2.0
+                b0_, b1_, b2_ = Q_AXLE, Q_AXLE + AXLE_SIZE, Q_AXLE + 2 * AXLE_SIZE
+                x0, x1, x2 = prm[b0_ + A_X], prm[b1_ + A_X], prm[b2_ + A_X]
+                m0, m1, m2 = prm[b0_ + A_INV_MU], prm[b1_ + A_INV_MU], prm[b2_ + A_INV_MU]
+                k0, k1, k2 = prm[b0_ + A_KT], prm[b1_ + A_KT], prm[b2_ + A_KT]
+                fl0, fl1, fl2 = prm[b0_ + A_FLOOR], prm[b1_ + A_FLOOR], prm[b2_ + A_FLOOR]
+                li0, li1, li2 = prm[b0_ + A_LIFT], prm[b1_ + A_LIFT], prm[b2_ + A_LIFT]
+                d0, d1, d2 = prm[b0_ + A_DELAY], prm[b1_ + A_DELAY], prm[b2_ + A_DELAY]
+                st0, st1, st2 = prm[b0_ + A_STROKE], prm[b1_ + A_STROKE], prm[b2_ + A_STROKE]
+                top0, top1, top2 = prm[b0_ + A_TOP], prm[b1_ + A_TOP], prm[b2_ + A_TOP]
+                sc0, sc1, sc2 = prm[b0_ + A_STOP_C], prm[b1_ + A_STOP_C], prm[b2_ + A_STOP_C]
+                sr0, sr1, sr2 = -prm[b0_ + A_STOP_R], -prm[b1_ + A_STOP_R], -prm[b2_ + A_STOP_R]
+                it0, it1, it2 = prm[b0_ + A_INV_TYRE], prm[b1_ + A_INV_TYRE], prm[b2_ + A_INV_TYRE]
+                sp0, sp1, sp2 = _sp(prm, 0), _sp(prm, 1), _sp(prm, 2)
+                cp0, cp1, cp2 = _cp(prm, 0), _cp(prm, 1), _cp(prm, 2)
+                geo = (x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                for k in range(first_step, stop):
+                    sampled = k >= warmup_steps
+                    xi = normals[(offset + k - first_step) * LANES:(offset + k - first_step + 1) * LANES]
+                    # Ring-buffer slots and weights of each axle's road at the stage times t_k, t_k + dt/2, t_k + dt.
+                    a00, b00, w00 = _slots(k - d0, n_hist)
+                    a01, b01, w01 = _slots(k + 0.5 - d0, n_hist)
+                    a02, b02, w02 = _slots(k + 1.0 - d0, n_hist)
+                    a10, b10, w10 = _slots(k - d1, n_hist)
+                    a11, b11, w11 = _slots(k + 0.5 - d1, n_hist)
+                    a12, b12, w12 = _slots(k + 1.0 - d1, n_hist)
+                    a20, b20, w20 = _slots(k - d2, n_hist)
+                    a21, b21, w21 = _slots(k + 0.5 - d2, n_hist)
+                    a22, b22, w22 = _slots(k + 1.0 - d2, n_hist)
+                    new = (k + 1) % n_hist
+                    if deterministic:  # the front axle's profile and obstacle at the step end, added in the ring
+                        deterministic_lanes(ring, new * LANES, tables, prm, Q_PROF_BASE, lane, R_OFFSET * LANES,
+                                            v * ((k + 1) * dt))
+                        for l in range(LANES):
+                            zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
+                            lane[R_ZR * LANES + l] = zr1
+                            ring[new * LANES + l] = zr1 + ring[new * LANES + l]
+                    else:
+                        for l in range(LANES):
+                            zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
+                            ring[new * LANES + l] = zr1
+                            lane[R_ZR * LANES + l] = zr1
+                    # Roads under each wheel (front: the same arithmetic as the quarter car's 0.5 (z0 + z1)).
+                    for l in range(LANES):
+                        r00 = ring[a00 + l] * (1.0 - w00) + ring[b00 + l] * w00
+                        r01 = ring[a01 + l] * (1.0 - w01) + ring[b01 + l] * w01
+                        r02 = ring[a02 + l] * (1.0 - w02) + ring[b02 + l] * w02
+                        r10 = ring[a10 + l] * (1.0 - w10) + ring[b10 + l] * w10
+                        r11 = ring[a11 + l] * (1.0 - w11) + ring[b11 + l] * w11
+                        r12 = ring[a12 + l] * (1.0 - w12) + ring[b12 + l] * w12
+                        r20 = ring[a20 + l] * (1.0 - w20) + ring[b20 + l] * w20
+                        r21 = ring[a21 + l] * (1.0 - w21) + ring[b21 + l] * w21
+                        r22 = ring[a22 + l] * (1.0 - w22) + ring[b22 + l] * w22
+
+                        z, vz = lane[R_Z * LANES + l], lane[R_VZ * LANES + l]
+                        th, vth = lane[R_TH * LANES + l], lane[R_VTH * LANES + l]
+                        zu0, vu0 = lane[(R_ZU + 0) * LANES + l], lane[(R_ZU + 1) * LANES + l]
+                        zu1, vu1 = lane[(R_ZU + 2) * LANES + l], lane[(R_ZU + 3) * LANES + l]
+                        zu2, vu2 = lane[(R_ZU + 4) * LANES + l], lane[(R_ZU + 5) * LANES + l]
+                        f0, f1, f2 = lane[R_F * LANES + l], lane[(R_F + 1) * LANES + l], lane[(R_F + 2) * LANES + l]
+                        if controlled:  # each axle's controller reads the state at the step start (docs/model.md §7)
+                            dm0, dm1, dm2 = (lane[R_DAMPER * LANES + l], lane[(R_DAMPER + 1) * LANES + l],
+                                             lane[(R_DAMPER + 2) * LANES + l])
+                            sv0, fa0 = controller_update(lane[R_SCALE * LANES + l], lane[R_FORCE * LANES + l],
+                                                         vz + x0 * vth, vu0, dm0, cp0)
+                            sv1, fa1 = controller_update(lane[(R_SCALE + 1) * LANES + l], lane[(R_FORCE + 1) * LANES + l],
+                                                         vz + x1 * vth, vu1, dm1, cp1)
+                            sv2, fa2 = controller_update(lane[(R_SCALE + 2) * LANES + l], lane[(R_FORCE + 2) * LANES + l],
+                                                         vz + x2 * vth, vu2, dm2, cp2)
+                            f0 = controlled_force(f0, dm0, sv0, fa0)  # f0, f1, f2 were the spring parts
+                            f1 = controlled_force(f1, dm1, sv1, fa1)
+                            f2 = controlled_force(f2, dm2, sv2, fa2)
+                        else:
+                            sv0 = sv1 = sv2 = 1.0
+                            fa0 = fa1 = fa2 = 0.0
+                        held = (sv0, sv1, sv2, fa0, fa1, fa2)
+                        # RK4 (hpsweep.core.rk4): stage 1 from the FSAL forces, stages 2-4 through _stage.
+                        y = (z, vz, th, vth, zu0, vu0, zu1, vu1, zu2, vu2)
+                        az1, at1, au01, au11, au21 = _rates(f0, f1, f2, zu0, zu1, zu2, r00, r10, r20, x0, x1, x2, inv_m, inv_i,
+                                                            m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                        rate1 = (vz, az1, vth, at1, vu0, au01, vu1, au11, vu2, au21)
+                        rate2, c0 = stage(y, h, rate1, r01, r11, r21, geo, sp0, sp1, sp2, held)
+                        rate3, c1 = stage(y, h, rate2, r01, r11, r21, geo, sp0, sp1, sp2, held)
+                        rate4, c2 = stage(y, dt, rate3, r02, r12, r22, geo, sp0, sp1, sp2, held)
+                        zn = rk4_combine(z, rate1[0], rate2[0], rate3[0], rate4[0], dt)
+                        vzn = rk4_combine(vz, rate1[1], rate2[1], rate3[1], rate4[1], dt)
+                        thn = rk4_combine(th, rate1[2], rate2[2], rate3[2], rate4[2], dt)
+                        vthn = rk4_combine(vth, rate1[3], rate2[3], rate3[3], rate4[3], dt)
+                        zu0n = rk4_combine(zu0, rate1[4], rate2[4], rate3[4], rate4[4], dt)
+                        vu0n = rk4_combine(vu0, rate1[5], rate2[5], rate3[5], rate4[5], dt)
+                        zu1n = rk4_combine(zu1, rate1[6], rate2[6], rate3[6], rate4[6], dt)
+                        vu1n = rk4_combine(vu1, rate1[7], rate2[7], rate3[7], rate4[7], dt)
+                        zu2n = rk4_combine(zu2, rate1[8], rate2[8], rate3[8], rate4[8], dt)
+                        vu2n = rk4_combine(vu2, rate1[9], rate2[9], rate3[9], rate4[9], dt)
+                        n0, spn0, dmn0, c9 = axle_force(zn, vzn, thn, vthn, zu0n, vu0n, x0, sp0, sv0, fa0)
+                        n1, spn1, dmn1, c10 = axle_force(zn, vzn, thn, vthn, zu1n, vu1n, x1, sp1, sv1, fa1)
+                        n2, spn2, dmn2, c11 = axle_force(zn, vzn, thn, vthn, zu2n, vu2n, x2, sp2, sv2, fa2)
+                        collapsed = c0 | c1 | c2 | c9 | c10 | c11
+                        st, alive = settle_status(lane[R_STATUS * LANES + l], collapsed,
+                                                  zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2)
+                        # The metric updates are written out, as in the quarter car's lane loop, and combine booleans with
+                        # & and |: under FMA contraction the exact shape of these sums decides the last bits (a shared
+                        # helper for both kernels moved them by 1 ulp in a fifth of the golden trajectories).
+                        if controlled:  # the FSAL rows hold the spring and damper parts, then the held scale and force
+                            store_states(lane, R_Z, l, (zn, vzn, thn, vthn, zu0n, vu0n, zu1n, vu1n, zu2n, vu2n,
+                                                        spn0, spn1, spn2, dmn0, dmn1, dmn2, sv0, sv1, sv2, fa0, fa1, fa2),
+                                         alive)
+                        else:
+                            store_states(lane, R_Z, l, (zn, vzn, thn, vthn, zu0n, vu0n, zu1n, vu1n, zu2n, vu2n, n0, n1, n2),
+                                         alive)
+                        lane[R_STATUS * LANES + l] = st
+                        use = alive & sampled
+                        az = (n0 + n1 + n2) * inv_m
+                        ath = (x0 * n0 + x1 * n1 + x2 * n2) * inv_i
+                        ad = az + xd * ath  # driver's seat
+                        accel[(k - first_step) * LANES + l] = ad if alive else 0.0
+                        i = R_BA2 * LANES + l
+                        lane[i] = lane[i] + (ad * ad if use else 0.0)
+                        i = R_PITCH2 * LANES + l
+                        lane[i] = lane[i] + (ath * ath if use else 0.0)
+                        s0 = zu0n - (zn + x0 * thn)
+                        s1 = zu1n - (zn + x1 * thn)
+                        s2 = zu2n - (zn + x2 * thn)
+                        t0, t1, t2 = zu0n - r02, zu1n - r12, zu2n - r22
+                        lane[(R_X2 + 0) * LANES + l] += s0 * s0 if use else 0.0
+                        lane[(R_X2 + 1) * LANES + l] += s1 * s1 if use else 0.0
+                        lane[(R_X2 + 2) * LANES + l] += s2 * s2 if use else 0.0
+                        lane[(R_DTD2 + 0) * LANES + l] += t0 * t0 if use else 0.0
+                        lane[(R_DTD2 + 1) * LANES + l] += t1 * t1 if use else 0.0
+                        lane[(R_DTD2 + 2) * LANES + l] += t2 * t2 if use else 0.0
+                        i = R_PEAK * LANES + l
+                        lane[i] = abs(s0) if (use & (abs(s0) > lane[i])) else lane[i]
+                        i = (R_PEAK + 1) * LANES + l
+                        lane[i] = abs(s1) if (use & (abs(s1) > lane[i])) else lane[i]
+                        i = (R_PEAK + 2) * LANES + l
+                        lane[i] = abs(s2) if (use & (abs(s2) > lane[i])) else lane[i]
+                        lane[(R_EXCEED + 0) * LANES + l] += 1.0 if (use & (abs(s0) > st0)) else 0.0
+                        lane[(R_EXCEED + 1) * LANES + l] += 1.0 if (use & (abs(s1) > st1)) else 0.0
+                        lane[(R_EXCEED + 2) * LANES + l] += 1.0 if (use & (abs(s2) > st2)) else 0.0
+                        lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use & (t0 > li0)) else 0.0
+                        lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use & (t1 > li1)) else 0.0
+                        lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use & (t2 > li2)) else 0.0
+                        lane[(R_STOP + 0) * LANES + l] += 1.0 if (use & ((s0 > sc0) | (s0 < sr0))) else 0.0
+                        lane[(R_STOP + 1) * LANES + l] += 1.0 if (use & ((s1 > sc1) | (s1 < sr1))) else 0.0
+                        lane[(R_STOP + 2) * LANES + l] += 1.0 if (use & ((s2 > sc2) | (s2 < sr2))) else 0.0
+                        lane[(R_TOP + 0) * LANES + l] += 1.0 if (use & (s0 < top0)) else 0.0
+                        lane[(R_TOP + 1) * LANES + l] += 1.0 if (use & (s1 < top1)) else 0.0
+                        lane[(R_TOP + 2) * LANES + l] += 1.0 if (use & (s2 < top2)) else 0.0
+                        y0 = tyre_force_deviation(t0, k0, fl0) * it0
+                        y1 = tyre_force_deviation(t1, k1, fl1) * it1
+                        y2 = tyre_force_deviation(t2, k2, fl2) * it2
+                        lane[(R_TYRE2 + 0) * LANES + l] += y0 * y0 if use else 0.0
+                        lane[(R_TYRE2 + 1) * LANES + l] += y1 * y1 if use else 0.0
+                        lane[(R_TYRE2 + 2) * LANES + l] += y2 * y2 if use else 0.0
+                        # The struts' power at the step end, with the scale and force held over the step (docs/model.md §7).
+                        w0 = (vzn + x0 * vthn) - vu0n
+                        w1 = (vzn + x1 * vthn) - vu1n
+                        w2 = (vzn + x2 * vthn) - vu2n
+                        lane[(R_SCALE_SUM + 0) * LANES + l] += sv0 if use else 0.0
+                        lane[(R_SCALE_SUM + 1) * LANES + l] += sv1 if use else 0.0
+                        lane[(R_SCALE_SUM + 2) * LANES + l] += sv2 if use else 0.0
+                        lane[(R_DPOWER + 0) * LANES + l] += (sv0 * dmn0) * w0 if use else 0.0
+                        lane[(R_DPOWER + 1) * LANES + l] += (sv1 * dmn1) * w1 if use else 0.0
+                        lane[(R_DPOWER + 2) * LANES + l] += (sv2 * dmn2) * w2 if use else 0.0
+                        if controlled:
+                            lane[(R_APOWER + 0) * LANES + l] += fa0 * w0 if use else 0.0
+                            lane[(R_APOWER + 1) * LANES + l] += fa1 * w1 if use else 0.0
+                            lane[(R_APOWER + 2) * LANES + l] += fa2 * w2 if use else 0.0
+                            lane[(R_FORCE2 + 0) * LANES + l] += fa0 * fa0 if use else 0.0
+                            lane[(R_FORCE2 + 1) * LANES + l] += fa1 * fa1 if use else 0.0
+                            lane[(R_FORCE2 + 2) * LANES + l] += fa2 * fa2 if use else 0.0
+                # The quarter car's ride filters, on the driver-seat acceleration.
+                shock_peak_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_SHOCKPEAK, first_step, n_steps, warmup_steps)
+                if comfort:
+                    comfort_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_WK2, R_WK4, R_WKPEAK, R_AP2, first_step, n_steps,
+                                 warmup_steps)
+
+    return block
+
+
+_pitch_passive, _pitch_controlled = _pitch_block(False), _pitch_block(True)
+
+
 @jit
 def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort,
                         tables):
@@ -173,158 +408,14 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
     keys : as :func:`hpsweep.core.kernel.advance_block`; normals : scratch float64[4 * (n_steps // 4 + 2) * LANES];
     accel : scratch float64[n_steps * LANES] for the driver-seat acceleration; comfort : run the W_k / AP filters.
     """
-    n_points = params.shape[0]
-    n_groups = work.shape[0] // (n_points * N_PITCH_WORK * LANES)
-    stop = first_step + n_steps
-    first_normal = FIRST_STEP_NORMAL + first_step
-    first_block = first_normal // 4
-    n_blocks = (first_normal + n_steps - 1) // 4 + 1 - first_block
-    offset = first_normal - 4 * first_block
-    h = 0.5 * dt
-    for g in range(n_groups):
-        fill_normals(keys[g * 2 * LANES:(g + 1) * 2 * LANES], first_block, normals[: 4 * n_blocks * LANES])
-        for p in range(n_points):
-            prm = params[p]
-            b0 = (p * n_groups + g) * (N_PITCH_WORK * LANES)
-            lane = work[b0: b0 + N_PITCH_WORK * LANES]
-            hb = (p * n_groups + g) * (n_hist * LANES)
-            ring = hist[hb: hb + n_hist * LANES]
-            inv_m, inv_i, xd = prm[Q_INV_M], prm[Q_INV_I], prm[Q_DRIVER]
-            phi, q = prm[Q_PHI], prm[Q_Q]
-            v = prm[Q_SPEED]
-            deterministic = prm[Q_PROF_N] > 2.0 or prm[Q_OBS_N] > 2.0
-            b0_, b1_, b2_ = Q_AXLE, Q_AXLE + AXLE_SIZE, Q_AXLE + 2 * AXLE_SIZE
-            x0, x1, x2 = prm[b0_ + A_X], prm[b1_ + A_X], prm[b2_ + A_X]
-            m0, m1, m2 = prm[b0_ + A_INV_MU], prm[b1_ + A_INV_MU], prm[b2_ + A_INV_MU]
-            k0, k1, k2 = prm[b0_ + A_KT], prm[b1_ + A_KT], prm[b2_ + A_KT]
-            fl0, fl1, fl2 = prm[b0_ + A_FLOOR], prm[b1_ + A_FLOOR], prm[b2_ + A_FLOOR]
-            li0, li1, li2 = prm[b0_ + A_LIFT], prm[b1_ + A_LIFT], prm[b2_ + A_LIFT]
-            d0, d1, d2 = prm[b0_ + A_DELAY], prm[b1_ + A_DELAY], prm[b2_ + A_DELAY]
-            st0, st1, st2 = prm[b0_ + A_STROKE], prm[b1_ + A_STROKE], prm[b2_ + A_STROKE]
-            top0, top1, top2 = prm[b0_ + A_TOP], prm[b1_ + A_TOP], prm[b2_ + A_TOP]
-            sc0, sc1, sc2 = prm[b0_ + A_STOP_C], prm[b1_ + A_STOP_C], prm[b2_ + A_STOP_C]
-            sr0, sr1, sr2 = -prm[b0_ + A_STOP_R], -prm[b1_ + A_STOP_R], -prm[b2_ + A_STOP_R]
-            it0, it1, it2 = prm[b0_ + A_INV_TYRE], prm[b1_ + A_INV_TYRE], prm[b2_ + A_INV_TYRE]
-            sp0, sp1, sp2 = _sp(prm, 0), _sp(prm, 1), _sp(prm, 2)
-            geo = (x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
-            for k in range(first_step, stop):
-                sampled = k >= warmup_steps
-                xi = normals[(offset + k - first_step) * LANES:(offset + k - first_step + 1) * LANES]
-                # Ring-buffer slots and weights of each axle's road at the stage times t_k, t_k + dt/2, t_k + dt.
-                a00, b00, w00 = _slots(k - d0, n_hist)
-                a01, b01, w01 = _slots(k + 0.5 - d0, n_hist)
-                a02, b02, w02 = _slots(k + 1.0 - d0, n_hist)
-                a10, b10, w10 = _slots(k - d1, n_hist)
-                a11, b11, w11 = _slots(k + 0.5 - d1, n_hist)
-                a12, b12, w12 = _slots(k + 1.0 - d1, n_hist)
-                a20, b20, w20 = _slots(k - d2, n_hist)
-                a21, b21, w21 = _slots(k + 0.5 - d2, n_hist)
-                a22, b22, w22 = _slots(k + 1.0 - d2, n_hist)
-                new = (k + 1) % n_hist
-                if deterministic:  # the front axle's profile and obstacle at the step end, added in the ring
-                    deterministic_lanes(ring, new * LANES, tables, prm, Q_PROF_BASE, lane, R_OFFSET * LANES,
-                                        v * ((k + 1) * dt))
-                    for l in range(LANES):
-                        zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
-                        lane[R_ZR * LANES + l] = zr1
-                        ring[new * LANES + l] = zr1 + ring[new * LANES + l]
-                else:
-                    for l in range(LANES):
-                        zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
-                        ring[new * LANES + l] = zr1
-                        lane[R_ZR * LANES + l] = zr1
-                # Roads under each wheel (front: the same arithmetic as the quarter car's 0.5 (z0 + z1)).
-                for l in range(LANES):
-                    r00 = ring[a00 + l] * (1.0 - w00) + ring[b00 + l] * w00
-                    r01 = ring[a01 + l] * (1.0 - w01) + ring[b01 + l] * w01
-                    r02 = ring[a02 + l] * (1.0 - w02) + ring[b02 + l] * w02
-                    r10 = ring[a10 + l] * (1.0 - w10) + ring[b10 + l] * w10
-                    r11 = ring[a11 + l] * (1.0 - w11) + ring[b11 + l] * w11
-                    r12 = ring[a12 + l] * (1.0 - w12) + ring[b12 + l] * w12
-                    r20 = ring[a20 + l] * (1.0 - w20) + ring[b20 + l] * w20
-                    r21 = ring[a21 + l] * (1.0 - w21) + ring[b21 + l] * w21
-                    r22 = ring[a22 + l] * (1.0 - w22) + ring[b22 + l] * w22
+    _pitch_passive(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort,
+                   tables)
 
-                    z, vz = lane[R_Z * LANES + l], lane[R_VZ * LANES + l]
-                    th, vth = lane[R_TH * LANES + l], lane[R_VTH * LANES + l]
-                    zu0, vu0 = lane[(R_ZU + 0) * LANES + l], lane[(R_ZU + 1) * LANES + l]
-                    zu1, vu1 = lane[(R_ZU + 2) * LANES + l], lane[(R_ZU + 3) * LANES + l]
-                    zu2, vu2 = lane[(R_ZU + 4) * LANES + l], lane[(R_ZU + 5) * LANES + l]
-                    f0, f1, f2 = lane[R_F * LANES + l], lane[(R_F + 1) * LANES + l], lane[(R_F + 2) * LANES + l]
-                    # RK4 (hpsweep.core.rk4): stage 1 from the FSAL forces, stages 2-4 through _stage.
-                    y = (z, vz, th, vth, zu0, vu0, zu1, vu1, zu2, vu2)
-                    az1, at1, au01, au11, au21 = _rates(f0, f1, f2, zu0, zu1, zu2, r00, r10, r20, x0, x1, x2, inv_m, inv_i,
-                                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
-                    rate1 = (vz, az1, vth, at1, vu0, au01, vu1, au11, vu2, au21)
-                    rate2, c0 = _stage(y, h, rate1, r01, r11, r21, geo, sp0, sp1, sp2)
-                    rate3, c1 = _stage(y, h, rate2, r01, r11, r21, geo, sp0, sp1, sp2)
-                    rate4, c2 = _stage(y, dt, rate3, r02, r12, r22, geo, sp0, sp1, sp2)
-                    zn = rk4_combine(z, rate1[0], rate2[0], rate3[0], rate4[0], dt)
-                    vzn = rk4_combine(vz, rate1[1], rate2[1], rate3[1], rate4[1], dt)
-                    thn = rk4_combine(th, rate1[2], rate2[2], rate3[2], rate4[2], dt)
-                    vthn = rk4_combine(vth, rate1[3], rate2[3], rate3[3], rate4[3], dt)
-                    zu0n = rk4_combine(zu0, rate1[4], rate2[4], rate3[4], rate4[4], dt)
-                    vu0n = rk4_combine(vu0, rate1[5], rate2[5], rate3[5], rate4[5], dt)
-                    zu1n = rk4_combine(zu1, rate1[6], rate2[6], rate3[6], rate4[6], dt)
-                    vu1n = rk4_combine(vu1, rate1[7], rate2[7], rate3[7], rate4[7], dt)
-                    zu2n = rk4_combine(zu2, rate1[8], rate2[8], rate3[8], rate4[8], dt)
-                    vu2n = rk4_combine(vu2, rate1[9], rate2[9], rate3[9], rate4[9], dt)
-                    n0, c9 = _axle_force(zn, vzn, thn, vthn, zu0n, vu0n, x0, sp0)
-                    n1, c10 = _axle_force(zn, vzn, thn, vthn, zu1n, vu1n, x1, sp1)
-                    n2, c11 = _axle_force(zn, vzn, thn, vthn, zu2n, vu2n, x2, sp2)
-                    collapsed = c0 | c1 | c2 | c9 | c10 | c11
-                    st, alive = settle_status(lane[R_STATUS * LANES + l], collapsed,
-                                              zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2)
-                    # The metric updates are written out, as in the quarter car's lane loop, and combine booleans with
-                    # & and |: under FMA contraction the exact shape of these sums decides the last bits (a shared
-                    # helper for both kernels moved them by 1 ulp in a fifth of the golden trajectories).
-                    store_states(lane, R_Z, l, (zn, vzn, thn, vthn, zu0n, vu0n, zu1n, vu1n, zu2n, vu2n, n0, n1, n2), alive)
-                    lane[R_STATUS * LANES + l] = st
-                    use = alive & sampled
-                    az = (n0 + n1 + n2) * inv_m
-                    ath = (x0 * n0 + x1 * n1 + x2 * n2) * inv_i
-                    ad = az + xd * ath  # driver's seat
-                    accel[(k - first_step) * LANES + l] = ad if alive else 0.0
-                    i = R_BA2 * LANES + l
-                    lane[i] = lane[i] + (ad * ad if use else 0.0)
-                    i = R_PITCH2 * LANES + l
-                    lane[i] = lane[i] + (ath * ath if use else 0.0)
-                    s0 = zu0n - (zn + x0 * thn)
-                    s1 = zu1n - (zn + x1 * thn)
-                    s2 = zu2n - (zn + x2 * thn)
-                    t0, t1, t2 = zu0n - r02, zu1n - r12, zu2n - r22
-                    lane[(R_X2 + 0) * LANES + l] += s0 * s0 if use else 0.0
-                    lane[(R_X2 + 1) * LANES + l] += s1 * s1 if use else 0.0
-                    lane[(R_X2 + 2) * LANES + l] += s2 * s2 if use else 0.0
-                    lane[(R_DTD2 + 0) * LANES + l] += t0 * t0 if use else 0.0
-                    lane[(R_DTD2 + 1) * LANES + l] += t1 * t1 if use else 0.0
-                    lane[(R_DTD2 + 2) * LANES + l] += t2 * t2 if use else 0.0
-                    i = R_PEAK * LANES + l
-                    lane[i] = abs(s0) if (use & (abs(s0) > lane[i])) else lane[i]
-                    i = (R_PEAK + 1) * LANES + l
-                    lane[i] = abs(s1) if (use & (abs(s1) > lane[i])) else lane[i]
-                    i = (R_PEAK + 2) * LANES + l
-                    lane[i] = abs(s2) if (use & (abs(s2) > lane[i])) else lane[i]
-                    lane[(R_EXCEED + 0) * LANES + l] += 1.0 if (use & (abs(s0) > st0)) else 0.0
-                    lane[(R_EXCEED + 1) * LANES + l] += 1.0 if (use & (abs(s1) > st1)) else 0.0
-                    lane[(R_EXCEED + 2) * LANES + l] += 1.0 if (use & (abs(s2) > st2)) else 0.0
-                    lane[(R_LIFT + 0) * LANES + l] += 1.0 if (use & (t0 > li0)) else 0.0
-                    lane[(R_LIFT + 1) * LANES + l] += 1.0 if (use & (t1 > li1)) else 0.0
-                    lane[(R_LIFT + 2) * LANES + l] += 1.0 if (use & (t2 > li2)) else 0.0
-                    lane[(R_STOP + 0) * LANES + l] += 1.0 if (use & ((s0 > sc0) | (s0 < sr0))) else 0.0
-                    lane[(R_STOP + 1) * LANES + l] += 1.0 if (use & ((s1 > sc1) | (s1 < sr1))) else 0.0
-                    lane[(R_STOP + 2) * LANES + l] += 1.0 if (use & ((s2 > sc2) | (s2 < sr2))) else 0.0
-                    lane[(R_TOP + 0) * LANES + l] += 1.0 if (use & (s0 < top0)) else 0.0
-                    lane[(R_TOP + 1) * LANES + l] += 1.0 if (use & (s1 < top1)) else 0.0
-                    lane[(R_TOP + 2) * LANES + l] += 1.0 if (use & (s2 < top2)) else 0.0
-                    y0 = tyre_force_deviation(t0, k0, fl0) * it0
-                    y1 = tyre_force_deviation(t1, k1, fl1) * it1
-                    y2 = tyre_force_deviation(t2, k2, fl2) * it2
-                    lane[(R_TYRE2 + 0) * LANES + l] += y0 * y0 if use else 0.0
-                    lane[(R_TYRE2 + 1) * LANES + l] += y1 * y1 if use else 0.0
-                    lane[(R_TYRE2 + 2) * LANES + l] += y2 * y2 if use else 0.0
-            # The quarter car's ride filters, on the driver-seat acceleration.
-            shock_peak_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_SHOCKPEAK, first_step, n_steps, warmup_steps)
-            if comfort:
-                comfort_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_WK2, R_WK4, R_WKPEAK, R_AP2, first_step, n_steps,
-                             warmup_steps)
+
+@jit
+def advance_pitch_block_controlled(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals,
+                                   accel, comfort, tables):
+    """:func:`advance_pitch_block` with a controller on each axle (docs/model.md §7); passive axles (the neutral
+    controller) give the passive kernel's numbers bit for bit."""
+    _pitch_controlled(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort,
+                      tables)
