@@ -298,6 +298,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
         phi = ftype(prm[P_PHI])
         q = ftype(prm[P_Q])
         dt = ftype(dt)
+        inv_dt = one / dt
         for k in range(n_steps):
             sampled = first_step + k >= warmup_steps
             for l in range(lanes):
@@ -371,9 +372,9 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 lane[i] = lane[i] + (load * load if use else zero)
                 i = W_SCALE_SUM * lanes + l
                 lane[i] = lane[i] + (scale if use else zero)
-                if controlled:
+                if controlled:  # the actuator's work over the step: the held force times the strut's travel
                     i = W_APOWER * lanes + l
-                    lane[i] = lane[i] + (force * v if use else zero)
+                    lane[i] = lane[i] + (force * (((zs - zu) - (zs0 - zu0)) * inv_dt) if use else zero)
                     i = W_FORCE2 * lanes + l
                     lane[i] = lane[i] + (force * force if use else zero)
 

@@ -203,6 +203,7 @@ def _pitch_block(controlled):
         n_blocks = (first_normal + n_steps - 1) // 4 + 1 - first_block
         offset = first_normal - 4 * first_block
         h = 0.5 * dt
+        inv_dt = 1.0 / dt
         for g in range(n_groups):
             fill_normals(keys[g * 2 * LANES:(g + 1) * 2 * LANES], first_block, normals[: 4 * n_blocks * LANES])
             for p in range(n_points):
@@ -379,9 +380,10 @@ def _pitch_block(controlled):
                         lane[(R_DPOWER + 1) * LANES + l] += (sv1 * dmn1) * w1 if use else 0.0
                         lane[(R_DPOWER + 2) * LANES + l] += (sv2 * dmn2) * w2 if use else 0.0
                         if controlled:
-                            lane[(R_APOWER + 0) * LANES + l] += fa0 * w0 if use else 0.0
-                            lane[(R_APOWER + 1) * LANES + l] += fa1 * w1 if use else 0.0
-                            lane[(R_APOWER + 2) * LANES + l] += fa2 * w2 if use else 0.0
+                            # The actuators' work over the step: each held force times its strut's travel.
+                            lane[(R_APOWER + 0) * LANES + l] += fa0 * (((zu0 - (z + x0 * th)) - s0) * inv_dt) if use else 0.0
+                            lane[(R_APOWER + 1) * LANES + l] += fa1 * (((zu1 - (z + x1 * th)) - s1) * inv_dt) if use else 0.0
+                            lane[(R_APOWER + 2) * LANES + l] += fa2 * (((zu2 - (z + x2 * th)) - s2) * inv_dt) if use else 0.0
                             lane[(R_FORCE2 + 0) * LANES + l] += fa0 * fa0 if use else 0.0
                             lane[(R_FORCE2 + 1) * LANES + l] += fa1 * fa1 if use else 0.0
                             lane[(R_FORCE2 + 2) * LANES + l] += fa2 * fa2 if use else 0.0

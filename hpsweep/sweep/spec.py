@@ -606,6 +606,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         for k, v in chosen.items():
             values.update(axle_columns(k, grid[k], v, n_axles))
         points.append(Point(index, values, objs["model"], objs["road"], objs["run"]))
+    _check_control_keys(file, sections["model"], grid, points)
     profiles = _check_profiles(file, points)
     warnings = _plausibility_warnings(file, data)
     if not any(p.road.random for p in points) and points[0].run.seeds != 1:
@@ -625,6 +626,23 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                      "or run.comfort = false",)
     return Sweep(file, name, title, sections, grid, tuple(points), run.seeds, run.seed, spring, geometry,
                  geometry_table, profiles, warnings)
+
+
+CONTROL_KEYS = ("control_gain", "hybrid_weight", "scale_min", "scale_max", "valve_time_constant", "actuator_force_limit")
+
+
+def _check_control_keys(file: str, model: dict, grid: dict, points) -> None:
+    """A controller key (docs/model.md §7) in a sweep where no grid point has a controlled strut is a mistake: it would
+    change nothing. Passive points of a sweep that also has controlled ones ignore the keys."""
+    given = [(f"model.{k}", model[k]) for k in CONTROL_KEYS if k in model]
+    given += [(f"grid.model.{k}", grid[f"model.{k}"]) for k in CONTROL_KEYS if f"model.{k}" in grid]
+    if not given or any(p.model.controlled for p in points):
+        return
+    key, value = given[0]
+    controls = model.get("control", grid.get("model.control", "passive"))
+    raise SweepError(f"{file}: {key} = {value!r}: is only used by a controlled strut, and every grid point has "
+                     f"model.control = {controls!r}; set model.control to \"skyhook\", \"groundhook\", \"hybrid\" "
+                     "or \"active\" (docs/model.md §7), or remove the key")
 
 
 def _resolve_profile(base_dir: Path, value: str) -> str:
