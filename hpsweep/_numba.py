@@ -93,6 +93,10 @@ def _interleave_count() -> int:
 
 INTERLEAVE = _interleave_count()
 """Vectors of one lane loop that LLVM computes side by side (its ``-force-vector-interleave``)."""
+# LLVM vectorises a loop over arrays it cannot prove apart only behind at most this many runtime overlap checks
+# (its default: 8). The pitch-plane kernel's controlled lane loop reads the road ring buffer at 18 runtime offsets
+# beside the work rows and needs more; under the default it ran scalar, 5x slower. The checks run once per loop.
+MEMORY_CHECKS = 1000
 _compiling = 0  # depth of nested compilations (a kernel compiles the jitted functions it calls)
 
 
@@ -108,6 +112,8 @@ def forced_interleave():
     global _compiling
     if _compiling == 0:
         llvm.set_option("hpsweep", f"-force-vector-interleave={INTERLEAVE}")
+        llvm.set_option("hpsweep", f"-runtime-memory-check-threshold={MEMORY_CHECKS}")
+        llvm.set_option("hpsweep", f"-vectorize-memory-check-threshold={MEMORY_CHECKS}")
     _compiling += 1
     try:
         yield
@@ -115,6 +121,7 @@ def forced_interleave():
         _compiling -= 1
         if _compiling == 0:
             llvm.set_option("hpsweep", "-force-vector-interleave=0")
+            llvm.set_option("hpsweep", "-runtime-memory-check-threshold=8")
 
 
 def _kernel_compiler(compiler=None):

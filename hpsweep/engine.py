@@ -127,6 +127,8 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,
                 *single)
     rows = kernel.work_rows(work, n_seeds)
+    if not controlled:  # the passive kernel does not sum the valve scale: it is 1 at every step
+        rows[kernel.W_SCALE_SUM] = run.n_steps - run.warmup_steps
     accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
     out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
     status = rows[kernel.W_STATUS].astype(np.int8)

@@ -151,6 +151,8 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
         if record is not None:
             record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0], hist[0, 0])
     rows = work.transpose(2, 0, 1, 3).reshape(pk.N_PITCH_WORK, n_groups * LANES)[:, :n_seeds]
+    if not vehicle.controlled:  # the passive kernel does not sum the valve scales: they are 1 at every step
+        rows[pk.R_SCALE_SUM:pk.R_SCALE_SUM + pk.MAX_AXLES] = run.n_steps - run.warmup_steps
     return reduce_vehicle_rows(rows, n_axles, run)
 
 
@@ -198,7 +200,8 @@ def seat_acceleration(vehicle: PitchPlane, road: Road, run: Run, seeds: range = 
 
 VEHICLE_TRACE_UNITS = {"t": "s", "z": "m", "theta": "rad", "a_seat": "m/s^2"}
 for _a in range(1, pk.MAX_AXLES + 1):
-    VEHICLE_TRACE_UNITS.update({f"z_r_a{_a}": "m", f"z_u_a{_a}": "m", f"x_a{_a}": "m", f"strut_force_a{_a}": "N"})
+    VEHICLE_TRACE_UNITS.update({f"z_r_a{_a}": "m", f"z_u_a{_a}": "m", f"x_a{_a}": "m", f"strut_force_a{_a}": "N",
+                                f"valve_scale_a{_a}": "1", f"actuator_force_a{_a}": "N"})
 
 
 def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
@@ -207,14 +210,16 @@ def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
     Returns ``(DataFrame indexed by t [s], status name)`` with the body heave ``z`` [m] and pitch
     ``theta`` [rad, nose up], the driver-seat acceleration ``a_seat`` [m/s²] and per axle the road
     under the wheel ``z_r_a1`` (random and deterministic, as the kernel reads it), the wheel ``z_u_a1``,
-    the strut deflection ``x_a1 = z_u - (z + x_1 theta)`` [m] and the strut force on the body
-    ``strut_force_a1`` [N] (minus its static value), … (a1 = front), from t = dt on. 10-25 µs per step (a kernel
-    call each).
+    the strut deflection ``x_a1 = z_u - (z + x_1 theta)`` [m], the strut force on the body
+    ``strut_force_a1`` [N] (minus its static value), and the valve scale ``valve_scale_a1`` [-] and actuator force
+    ``actuator_force_a1`` [N] held over the step that ended there (docs/model.md §7), … (a1 = front), from t = dt on.
+    10-25 µs per step (a kernel call each).
     """
     import pandas as pd
 
     n = vehicle.n_axles
-    out = np.full((run.n_steps + 1, 3 + 4 * n), np.nan)
+    out = np.full((run.n_steps + 1, 3 + 6 * n), np.nan)
+    controlled = vehicle.controlled
     x = np.asarray(vehicle.axle_positions)
     delays = delay_steps(vehicle, road, run)
 
@@ -227,10 +232,17 @@ def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
             out[k, 3 + a] = ring_at(ring[:, 0], k - delays[a])
         out[k, 3 + n:3 + 2 * n] = zu
         out[k, 3 + 2 * n:3 + 3 * n] = zu - (z + x * th)
-        out[k, 3 + 3 * n:] = work[pk.R_F:pk.R_F + n, 0]
+        force, scale = work[pk.R_FORCE:pk.R_FORCE + n, 0], work[pk.R_SCALE:pk.R_SCALE + n, 0]
+        if controlled:  # the FSAL rows hold the spring and damper parts (hpsweep.core.pitch_kernel)
+            out[k, 3 + 3 * n:3 + 4 * n] = work[pk.R_F:pk.R_F + n, 0] - scale * work[pk.R_DAMPER:pk.R_DAMPER + n, 0] + force
+            out[k, 3 + 4 * n:3 + 5 * n], out[k, 3 + 5 * n:] = scale, force
+        else:
+            out[k, 3 + 3 * n:3 + 4 * n] = work[pk.R_F:pk.R_F + n, 0]
+            out[k, 3 + 4 * n:3 + 5 * n], out[k, 3 + 5 * n:] = 1.0, 0.0
 
     result = run_vehicle(vehicle, road, run, seed, seed + 1, record=keep, block=1)
-    columns = ["z", "theta", "a_seat", *(f"{c}_a{a + 1}" for c in ("z_r", "z_u", "x", "strut_force") for a in range(n))]
+    columns = ["z", "theta", "a_seat", *(f"{c}_a{a + 1}" for c in ("z_r", "z_u", "x", "strut_force", "valve_scale",
+                                                                     "actuator_force") for a in range(n))]
     frame = pd.DataFrame(out, columns=columns)
     frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
     return frame.iloc[1:], STATUS_NAMES[int(result["status"][0])]

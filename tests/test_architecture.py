@@ -173,10 +173,10 @@ PINNED_CPU = "GenuineIntel family 6 model 167, 512-bit vectors"  # Intel Xeon (S
 GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     5: {PINNED_CPU: "d17a9182794b5de08c61df11464cfcae"},
     6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
-    7: {PINNED_CPU: "472f3d3b68c585afb2cb7186e19822d4"},
+    7: {PINNED_CPU: "ffeda5ea2a6ad528727f5f0692d8cadf"},
 }
-GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "02eca5d42efb4efa2de6d37af57c4f3e"}}  # run.precision = "float32"
-GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "89b3b5adced969fdd70c04cd21bb2e28"}}  # the pitch-plane kernel
+GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "1866849657ba616433f6e644f1c95a32"}}  # run.precision = "float32"
+GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"}}  # the pitch-plane kernel
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
 

@@ -82,7 +82,7 @@ def _linear_active_exact(model: Model, road: Road, alpha: float) -> dict[str, fl
     return out
 
 
-# Active groundhook pushes the body with the wheel's velocity: beyond c = 1.6e4 N s/m it destabilises this car
+# Active groundhook pushes the body with the wheel's velocity: beyond c = 1.87e4 N s/m it destabilises this car
 # (an eigenvalue of the linear system crosses zero), so it is checked at 5e3.
 @pytest.mark.parametrize("alpha,gain", [(1.0, 2e4), (0.0, 5e3)], ids=["skyhook", "groundhook"])
 def test_the_linear_car_with_an_ideal_active_force_matches_lyapunov(alpha, gain, pooled):

@@ -22,7 +22,7 @@ def test_flat_road_stays_at_static_equilibrium():
     for c in ("ba_rms", "sws_rms", "dtd_rms", "sws_peak"):
         assert (df[c] == 0.0).all()
     hist, _ = simulate_history(Model(charge_pressure=3e6), Road(iso_class=None, roughness=0.0), Run(duration=2.0, warmup=1.0))
-    assert np.abs(hist.to_numpy()).max() == 0.0
+    assert np.abs(hist.drop(columns="valve_scale").to_numpy()).max() == 0.0 and (hist.valve_scale == 1.0).all()
 
 
 def lyapunov_rms(model: Model, road: Road) -> dict[str, float]:

@@ -370,9 +370,10 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 load = tyre_force_deviation(d, kt, floor) * inv_tyre
                 i = W_TYRE2 * lanes + l
                 lane[i] = lane[i] + (load * load if use else zero)
-                i = W_SCALE_SUM * lanes + l
-                lane[i] = lane[i] + (scale if use else zero)
-                if controlled:  # the actuator's work over the step: the held force times the strut's travel
+                if controlled:  # the passive valve is 1 (the engine fills its column); the actuator's work over the
+                    # step is the held force times the strut's travel
+                    i = W_SCALE_SUM * lanes + l
+                    lane[i] = lane[i] + (scale if use else zero)
                     i = W_APOWER * lanes + l
                     lane[i] = lane[i] + (force * (((zs - zu) - (zs0 - zu0)) * inv_dt) if use else zero)
                     i = W_FORCE2 * lanes + l

@@ -319,9 +319,11 @@ def _pitch_block(controlled):
                         # & and |: under FMA contraction the exact shape of these sums decides the last bits (a shared
                         # helper for both kernels moved them by 1 ulp in a fifth of the golden trajectories).
                         if controlled:  # the FSAL rows hold the spring and damper parts, then the held scale and force
+                            # Two calls: one of 22 values stays a loop (LLVM does not unroll it) and stops the lane
+                            # loop from vectorising (measured: 5x slower).
                             store_states(lane, R_Z, l, (zn, vzn, thn, vthn, zu0n, vu0n, zu1n, vu1n, zu2n, vu2n,
-                                                        spn0, spn1, spn2, dmn0, dmn1, dmn2, sv0, sv1, sv2, fa0, fa1, fa2),
-                                         alive)
+                                                        spn0, spn1, spn2), alive)
+                            store_states(lane, R_DAMPER, l, (dmn0, dmn1, dmn2, sv0, sv1, sv2, fa0, fa1, fa2), alive)
                         else:
                             store_states(lane, R_Z, l, (zn, vzn, thn, vthn, zu0n, vu0n, zu1n, vu1n, zu2n, vu2n, n0, n1, n2),
                                          alive)
@@ -373,13 +375,13 @@ def _pitch_block(controlled):
                         w0 = (vzn + x0 * vthn) - vu0n
                         w1 = (vzn + x1 * vthn) - vu1n
                         w2 = (vzn + x2 * vthn) - vu2n
-                        lane[(R_SCALE_SUM + 0) * LANES + l] += sv0 if use else 0.0
-                        lane[(R_SCALE_SUM + 1) * LANES + l] += sv1 if use else 0.0
-                        lane[(R_SCALE_SUM + 2) * LANES + l] += sv2 if use else 0.0
                         lane[(R_DPOWER + 0) * LANES + l] += (sv0 * dmn0) * w0 if use else 0.0
                         lane[(R_DPOWER + 1) * LANES + l] += (sv1 * dmn1) * w1 if use else 0.0
                         lane[(R_DPOWER + 2) * LANES + l] += (sv2 * dmn2) * w2 if use else 0.0
-                        if controlled:
+                        if controlled:  # (the passive valve is 1: the caller fills its column)
+                            lane[(R_SCALE_SUM + 0) * LANES + l] += sv0 if use else 0.0
+                            lane[(R_SCALE_SUM + 1) * LANES + l] += sv1 if use else 0.0
+                            lane[(R_SCALE_SUM + 2) * LANES + l] += sv2 if use else 0.0
                             # The actuators' work over the step: each held force times its strut's travel.
                             lane[(R_APOWER + 0) * LANES + l] += fa0 * (((zu0 - (z + x0 * th)) - s0) * inv_dt) if use else 0.0
                             lane[(R_APOWER + 1) * LANES + l] += fa1 * (((zu1 - (z + x1 * th)) - s1) * inv_dt) if use else 0.0

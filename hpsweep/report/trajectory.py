@@ -16,7 +16,7 @@ from ..physics.psd import welch_psd  # noqa: E402
 
 TRACE_UNITS = {"t": "s", "z_s": "m", "z_u": "m", "z_r": "m", "x": "m", "v": "m/s", "a_s": "m/s^2", "a_u": "m/s^2",
                "spring_force": "N", "damper_force": "N", "tyre_force": "N",
-               "v_s": "m/s", "v_u": "m/s"}
+               "v_s": "m/s", "v_u": "m/s", "valve_scale": "1", "actuator_force": "N"}
 
 
 def _psd_panel(ax, hist, column: str, warmup: float, ylabel: str, title: str) -> None:
