@@ -6,10 +6,12 @@
 # (results/road), and the three-axle vehicle at the driver's seat (results/vehicle, results/vehicle-limit,
 # results/vehicle-limit-wk, results/vehicle-shock-limit) with the sensitivity of its 6 W limit to the layout
 # (results/vehicle-sensitivity-limit, results/vehicle-two-axles-limit), and the design studies (results/design-paper,
-# results/design-terrain, results/sensitivity). About 8 minutes on 2 cores.
+# results/design-terrain, results/sensitivity), and the controlled strut: the semi-active valve against passive damping
+# (results/semi-active) and its 6 W limit speeds for the quarter car and the vehicle (results/semi-active-class-e-limit,
+# results/semi-active-vehicle-limit). About 9 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-for sweep in pressure damping speed rough shock vehicle; do
+for sweep in pressure damping speed rough shock vehicle semi-active; do
   hpsweep grid "sweeps/$sweep.toml" --force
   hpsweep report "results/$sweep" > /dev/null
 done
@@ -23,6 +25,8 @@ hpsweep limit-speed sweeps/vehicle.toml --criterion wk-rms=1 --out results/vehic
 hpsweep limit-speed sweeps/vehicle-sensitivity.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/vehicle-two-axles.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/vehicle-shock.toml --criterion peak-accel=24.5 --speeds 0.5 6 --out results/vehicle-shock-limit
+hpsweep limit-speed sweeps/semi-active-class-e.toml --criterion absorbed-power=6
+hpsweep limit-speed sweeps/semi-active-vehicle.toml --criterion absorbed-power=6
 hpsweep road --iso-class D --length 2000 --out results/road
 for design in design-paper design-terrain sensitivity; do
   hpsweep design "sweeps/$design.toml" --force

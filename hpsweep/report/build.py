@@ -322,6 +322,10 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts.append("Against speed (common random numbers: the same seeds at every speed):\n\n![speed](speed.png)\n")
     plot_metrics(summary, columns, paper, out / "metrics.png", sweep.title)
     parts.append("![metrics](metrics.png)\n")
+    from .control import control_section, is_controlled
+
+    if is_controlled(sweep):
+        parts += control_section(sweep, summary, out)
     if sweep.n_axles is not None:  # the pitch-plane vehicle: its own section instead of a quarter-car trajectory
         from .vehicle import vehicle_section
 
