@@ -90,9 +90,10 @@ def test_the_linear_car_with_an_ideal_active_force_matches_lyapunov(alpha, gain,
                   valve_time_constant=0.0)
     road = Road()
     exact = _linear_active_exact(model, road, alpha)
-    # dt = 0.25 ms: the force is held over each step, half a step behind the state on average, and the power
-    # E[F_a v] feels that lag through the wheel's velocity (at 1 ms it moved skyhook's actuator power by 2.7 %, 5 SE).
-    df = simulate(model, road, Run(seeds=128, duration=100.0, warmup=20.0, dt=2.5e-4))
+    # The force is held over each 1 ms step (half a step behind the state on average: a phase of 0.003-0.03 rad at
+    # these 1-10 Hz modes). The actuator's power is the held force's work over each step; sampled as F_a v at the
+    # step ends instead, skyhook's was 2.7 % (5 SE) off. Measured at dt = 1 ms and 0.25 ms: every column within 2.4 SE.
+    df = simulate(model, road, Run(seeds=128, duration=100.0, warmup=20.0))
     assert (df.status == "ok").all()
     for c in ("ba_rms", "sws_rms", "dtd_rms", "actuator_force_rms"):
         rms, se = pooled(df[c])
