@@ -1,9 +1,10 @@
 """Kernel throughput of two versions of hpsweep, side by side in one run on one CPU.
 
     python -m benchmarks.versions --before 48d297e                 # that commit against the working tree
-    python -m benchmarks.versions --before 48d297e --json results/kernel_versions.json
+    python -m benchmarks.versions --before 48d297e --after 5446886 --json results/kernel_versions.json
 
-Each version (the ``--before`` commit, checked out into a temporary worktree, and this tree) runs in its own
+Each version (the ``--before`` commit, and the ``--after`` commit or this tree, checked out into temporary
+worktrees) runs in its own
 process with its own numba cache (filled by a first, untimed round), in this interpreter's environment, with
 ``PYTHONPATH`` pointing at its sources. Rounds alternate between the versions; each workload keeps its best
 time over the rounds (on a shared machine the minimum is the least disturbed measurement) and its median.
@@ -67,14 +68,17 @@ def _measure(tree: Path, cache: Path, steps: int, controlled: bool) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def compare(before: str, rounds: int, steps: int) -> dict:
+def compare(before: str, rounds: int, steps: int, after: str | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        old = tmp / "before"
-        subprocess.run(["git", "worktree", "add", "--detach", str(old), before], cwd=ROOT, check=True,
-                       capture_output=True)
+        old, new = tmp / "before", tmp / "after"
+        for tree, commit in ((old, before), (new, after)):
+            if commit is not None:
+                subprocess.run(["git", "worktree", "add", "--detach", str(tree), commit], cwd=ROOT, check=True,
+                               capture_output=True)
         try:
-            trees = {f"before ({before})": (old, False), "after (this tree)": (ROOT, True)}
+            trees = {f"before ({before})": (old, False),
+                     f"after ({after or 'this tree'})": (new if after is not None else ROOT, True)}
             samples = {label: {} for label in trees}
             for label, (tree, controlled) in trees.items():  # compile into each version's own cache, untimed
                 _measure(tree, tmp / f"cache-{tree.name}", 100, controlled)
@@ -83,7 +87,9 @@ def compare(before: str, rounds: int, steps: int) -> dict:
                     for name, value in _measure(tree, tmp / f"cache-{tree.name}", steps, controlled).items():
                         samples[label].setdefault(name, []).append(value)
         finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=ROOT, capture_output=True)
+            for tree in (old, new):
+                if tree.exists():
+                    subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, capture_output=True)
     with open("/proc/cpuinfo") as f:
         cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), platform.machine())
     result = {"cpu": cpu, "cores": os.cpu_count(), "rounds": rounds, "steps": steps, "unit": "M trajectory-steps/s",
@@ -97,12 +103,13 @@ def compare(before: str, rounds: int, steps: int) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--before", required=True, help="git commit to compare the working tree with")
+    ap.add_argument("--before", required=True, help="git commit to compare with")
+    ap.add_argument("--after", help="git commit to compare it with (default: the working tree)")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--steps", type=int, default=20_000, help="steps per trajectory of each workload")
     ap.add_argument("--json", help="write the result here")
     args = ap.parse_args(argv)
-    result = compare(args.before, args.rounds, args.steps)
+    result = compare(args.before, args.rounds, args.steps, args.after)
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     print(f"{result['cpu']}, {result['rounds']} rounds, best (median) {result['unit']}, 1 core")

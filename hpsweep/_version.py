@@ -5,6 +5,6 @@ __version__ = "0.4.0"
 RESULTS_VERSION = 7
 """Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.
 
-7: the controlled strut's columns (valve_scale_mean, damper_power, actuator_power, actuator_force_rms; every v6
-column unchanged bit for bit); 6: peak_accel column and the deterministic road; 5: equilibrium start, the strut law with its physical limits, new columns; 4: Philox noise, comfort columns.
+7: the controlled strut's columns (valve_scale_mean, damper_power, actuator_power, actuator_force_rms) and the linear
+twin's (twin_ba_ms, twin_sws_ms, twin_dtd_ms); every v6 column unchanged bit for bit; 6: peak_accel column and the deterministic road; 5: equilibrium start, the strut law with its physical limits, new columns; 4: Philox noise, comfort columns.
 """

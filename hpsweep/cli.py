@@ -230,7 +230,9 @@ def grid(
     """
     _interruptible()
     from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table, write_summary_csv
+    from .metrics import TWIN_CONTROLS
     from .stats import point_summaries
+    from .twin import point_twins
     from .sweep import compute_sweep, load_sweep
 
     state = {"done": 0, "total": 0, "target": out}
@@ -266,16 +268,17 @@ def grid(
             state["target"] = out or Path("results") / sweep.name
             for w in sweep.warnings:
                 _warn(w)
+            twin_columns = list(TWIN_CONTROLS.values()) if sweep.n_axles is None else []  # the quarter car's twin
             rows = compute_sweep(sweep, out, workers=workers, executor=executor, scheduler=scheduler, force=force,
                                  wait=wait, on_start=on_start, on_chunk=on_chunk, on_compile=_say_compiling,
-                                 on_warning=_warn, columns=[*sweep.swept_columns, *SUMMARY_COLUMNS])
+                                 on_warning=_warn, columns=[*sweep.swept_columns, *SUMMARY_COLUMNS, *twin_columns])
     finally:
         if progress is not None:
             progress.stop()
     target = state["target"]
     elapsed = time.perf_counter() - started
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
-    summaries = point_summaries(rows, sweep.swept_columns)
+    summaries = point_summaries(rows, sweep.swept_columns, twins=point_twins(sweep.points))  # control variates
     n_rows = len(rows["point"]) if rows else 0
     shown = summaries
     if len(summaries) > SUMMARY_ROWS:  # longer than a screen: the whole table goes to a file, the console gets its head

@@ -16,12 +16,13 @@ from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine
 from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
-from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accumulators
+from .metrics import QUARTER_CAR_METRICS, TWIN_COLUMNS, metric_columns, metric_of, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_time_step
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import control_coefficients, initial_scale
 from .physics.strut import strut_coefficients
+from .twin import twin_parameters
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
     import pandas as pd
@@ -33,11 +34,13 @@ BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on
 def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) -> np.ndarray:
     """Unit-free parameter vector of one point for the kernel (slots: :data:`hpsweep.core.kernel.PARAMS`)."""
     physical = model.strut == "physical"
+    twin = twin_parameters(model, road)
     phi, q = road_update_coefficients(road.sigma, road.f0, dt)
     return kernel.PARAMS.new(
         inv_ms=1.0 / model.sprung_mass, inv_mu=1.0 / model.unsprung_mass, kt=model.tyre_stiffness,
         tyre_floor=-model.tyre_static_load if physical else -np.inf, inv_tyre_static=1.0 / model.tyre_static_load,
-        strut=strut_coefficients(model), control=control_coefficients(model, dt), stroke=model.stroke_limit, lift=model.tyre_static_load / model.tyre_stiffness,
+        strut=strut_coefficients(model), control=control_coefficients(model, dt), stroke=model.stroke_limit,
+        twin_k=twin[0], twin_c=twin[1], lift=model.tyre_static_load / model.tyre_stiffness,
         top=model.top_out_deflection, stop_c=model.bump_stop_travel if physical else np.inf,
         stop_r=model.rebound_stop_travel if physical else np.inf, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
         # No deterministic road: both tables are the two zeros at the start of the tables array (pack_tables).
@@ -111,6 +114,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     # Start at the static equilibrium over the initial road height (docs/model.md §1.5): z_s = z_u = z_r(0).
     work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
     work[:, :, kernel.W_SCALE, :] = np.array([initial_scale(m) for m, _ in points])[:, None, None]
+    work[:, :, kernel.W_TWIN, :] = work[:, :, kernel.W_TWIN + 2, :] = work[:, :, kernel.W_ZS, :]  # the twin starts there too
     flat = work.reshape(-1)
     scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
     accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
@@ -131,6 +135,9 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         rows[kernel.W_SCALE_SUM] = run.n_steps - run.warmup_steps
     accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
     out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
+    if single:  # the twin runs in the float64 kernels only
+        for m in TWIN_COLUMNS:
+            out[m.name] = np.full_like(out[m.name], np.nan)
     status = rows[kernel.W_STATUS].astype(np.int8)
     failed = status != kernel.OK
     for v in out.values():

@@ -109,6 +109,15 @@ METRICS: tuple[Metric, ...] = (
     Metric("actuator_force_rms", "N", "actuator force", kernel.W_FORCE2, "rms", "rms",
            "RMS actuator force F_a (0 unless control = \"active\")", display=("kN", 1e-3, 3), pitch_row=pk.R_FORCE2,
            per_axle=True),
+    # The linear twin's mean squares (docs/model.md §1.6): the controls of the control-variate estimates of BA, SWS
+    # and DTD. Quarter car, float64; the summary's estimator uses them, the Parquet rows keep them.
+    Metric("twin_ba_ms", "m^2/s^4", "twin BA²", kernel.W_TWIN_BA2, "mean", "mean",
+           "the linear twin's mean square body acceleration (control variate of ba_rms)", display=("m²/s⁴", 1.0, 4)),
+    Metric("twin_sws_ms", "m^2", "twin SWS²", kernel.W_TWIN_X2, "mean", "mean",
+           "the linear twin's mean square suspension deflection (control variate of sws_rms)", display=("mm²", 1e6, 2)),
+    Metric("twin_dtd_ms", "m^2", "twin DTD²", kernel.W_TWIN_DTD2, "mean", "mean",
+           "the linear twin's mean square dynamic tyre deflection (control variate of dtd_rms)",
+           display=("mm²", 1e6, 2)),
     Metric("pitch_rms", "rad/s^2", "pitch", None, "rms", "rms", "RMS pitch acceleration of the body (pitch-plane vehicle)",
            display=("rad/s²", 1.0, 3), pitch_row=pk.R_PITCH2),
 )
@@ -116,6 +125,9 @@ METRICS: tuple[Metric, ...] = (
 BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
 QUARTER_CAR_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS if m.row is not None)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS)  # the columns of every sweep
+TWIN_COLUMNS: tuple[Metric, ...] = tuple(m for m in METRICS if m.name.startswith("twin_"))
+TWIN_CONTROLS: dict[str, str] = {"ba_rms": "twin_ba_ms", "sws_rms": "twin_sws_ms", "dtd_rms": "twin_dtd_ms"}
+VEHICLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS if m.pitch_row is not None)
 METRIC_UNITS: dict[str, str] = {m.name: m.unit for m in METRICS}
 COMFORT_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS if m.comfort)
 CRITERIA: dict[str, Metric] = {m.criterion: m for m in METRICS if m.criterion}
@@ -127,7 +139,7 @@ def metric_columns(n_axles: int | None = None) -> tuple[str, ...]:
     if n_axles is None:
         return METRIC_NAMES
     axle = tuple(f"{m.name}_a{a + 1}" for m in METRICS if m.per_axle for a in range(n_axles))
-    return (*METRIC_NAMES, "pitch_rms", *axle)
+    return (*VEHICLE_METRIC_NAMES, "pitch_rms", *axle)
 
 
 def metric_of(column: str) -> Metric | None:

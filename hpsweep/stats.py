@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .metrics import METRICS, metric_of
+from .metrics import METRICS, TWIN_CONTROLS, metric_of
 
 if TYPE_CHECKING:  # pandas is imported where a table is made
     import pandas as pd
@@ -42,6 +42,65 @@ def mean_ci(values) -> tuple[float, float]:
     return float(v.mean()), float(Z95 * v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
 
 
+def control_variate(y, x, mu) -> tuple[float, float]:
+    """The regression (control-variate) estimate of ``E[y]`` and the half-width of its 95 % CI (docs/model.md §1.6).
+
+    ``y`` [n]: per-trajectory values; ``x`` [n, p]: per-trajectory controls whose expectations ``mu`` [p] are known
+    exactly. The estimate is the intercept of the least-squares fit of ``y`` on ``x - mu``, ``ȳ - β (x̄ - mu)``, and its
+    standard error the fit's (residual variance on ``n - p - 1`` degrees of freedom): unbiased for any
+    relation between ``y`` and ``x`` as long as ``mu`` is exact. Rows with a non-finite value are left out; with fewer
+    than ``p + 3`` rows left, the plain mean.
+    """
+    y = np.asarray(y, dtype=float)
+    x = np.asarray(x, dtype=float).reshape(len(y), -1)
+    keep = np.isfinite(y) & np.isfinite(x).all(axis=1)
+    y, x = y[keep], x[keep]
+    n, p = x.shape
+    if n < p + 3:
+        return mean_ci(y)
+    z = np.column_stack([np.ones(n), x - np.asarray(mu, dtype=float)])
+    zz = z.T @ z
+    coef = np.linalg.lstsq(z, y, rcond=None)[0]
+    residual = y - z @ coef
+    s2 = float(residual @ residual) / (n - p - 1)
+    try:
+        var0 = s2 * float(np.linalg.inv(zz)[0, 0])
+    except np.linalg.LinAlgError:
+        return mean_ci(y)
+    return float(coef[0]), float(Z95 * np.sqrt(max(var0, 0.0)))
+
+
+def control_variate_rms(rms_values, controls, mu) -> tuple[float, float]:
+    """:func:`control_variate` of the mean square of an RMS metric, as a pooled RMS ``sqrt`` of it with the CI carried
+    by the delta method, as :func:`pooled_rms`."""
+    ms, ci = control_variate(np.asarray(rms_values, dtype=float) ** 2, controls, mu)
+    if not ms > 0.0:
+        return float("nan"), float("nan")
+    rms = float(np.sqrt(ms))
+    return rms, ci / (2.0 * rms)
+
+
+def with_control_variates(row: dict, group: Mapping[str, np.ndarray], twin: Mapping[str, float] | None) -> dict:
+    """A summary row with BA, SWS and DTD estimated with the linear twin as control variate (docs/model.md §1.6):
+    ``<metric>`` and ``<metric>_ci`` become the control-variate estimate, ``<metric>_plain`` and
+    ``<metric>_plain_ci`` keep the plain one. ``twin`` is the twin's exact mean squares by controlled metric
+    (:func:`hpsweep.twin.twin_of`); without it (no exact value: measured profiles, obstacles, float32) the row
+    keeps the plain estimate and gets the ``_plain`` columns equal to it."""
+    out = dict(row)
+    usable = twin is not None and all(c in group for c in TWIN_CONTROLS.values())
+    controls = np.column_stack([group[c] for c in TWIN_CONTROLS.values()]) if usable else None
+    mu = [twin[m] for m in TWIN_CONTROLS] if usable else None
+    if usable and not np.isfinite(controls).any():
+        usable = False
+    for name in TWIN_CONTROLS:
+        if name not in row:
+            continue
+        out[name + "_plain"], out[name + "_plain_ci"] = row[name], row[name + "_ci"]
+        if usable:
+            out[name], out[name + "_ci"] = control_variate_rms(group[name], controls, mu)
+    return out
+
+
 STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts each status (docs/model.md §1.5)
 
 
@@ -59,7 +118,7 @@ def summary_row(group: Mapping[str, np.ndarray]) -> dict:
     return row
 
 
-def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) -> pd.DataFrame:
     """Pooled values with 95 % confidence intervals, one row per group of trajectories.
 
     Parameters
@@ -72,6 +131,9 @@ def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     DataFrame with the ``by`` columns, ``n`` and ``ok`` (trajectories, and those that finished), the counts per
     status, and for every metric its pooled value (RMS metrics: ``sqrt`` of the mean of the per-trajectory mean
     squares; fractions and peaks: the mean) with ``<metric>_ci``, the 95 % half-width, in the metric's SI unit.
+    With ``twins`` (``{point: the linear twin's exact mean squares}``, :func:`hpsweep.twin.twin_of`; ``by`` must start
+    with ``"point"``), BA, SWS and DTD are control-variate estimates and ``<metric>_plain`` keeps the plain ones
+    (:func:`with_control_variates`).
     """
     import pandas as pd
 
@@ -79,13 +141,18 @@ def summarize(frame: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     rows = []
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
-        rows.append({**dict(zip(by, key)), **summary_row({c: g[c].to_numpy() for c in g.columns})})
+        group = {c: g[c].to_numpy() for c in g.columns}
+        row = summary_row(group)
+        if twins is not None:
+            row = with_control_variates(row, group, twins.get(int(key[0])))
+        rows.append({**dict(zip(by, key)), **row})
     return pd.DataFrame(rows)
 
 
-def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str]) -> list[dict]:
+def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str], twins: Mapping | None = None) -> list[dict]:
     """:func:`summary_row` of each grid point of ``rows`` (numpy columns sorted by point, as
-    :func:`hpsweep.sweep.compute_sweep` returns them), with ``point`` and its swept ``columns``: no pandas."""
+    :func:`hpsweep.sweep.compute_sweep` returns them), with ``point`` and its swept ``columns``: no pandas. With
+    ``twins`` (:func:`summarize`), BA, SWS and DTD are control-variate estimates."""
     if not rows or not len(rows["point"]):
         return []
     point = rows["point"]
@@ -94,5 +161,9 @@ def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str]) -> list[
     out = []
     for a, b in zip(starts.tolist(), stops.tolist()):
         key = {"point": int(point[a]), **{c: rows[c][a] for c in columns}}  # a point's swept values: its first row's
-        out.append({**key, **summary_row({c: v[a:b] for c, v in rows.items()})})
+        group = {c: v[a:b] for c, v in rows.items()}
+        row = summary_row(group)
+        if twins is not None:
+            row = with_control_variates(row, group, twins.get(key["point"]))
+        out.append({**key, **row})
     return out

@@ -164,6 +164,8 @@ def reduce_vehicle_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, n
     """
     accumulators = {}
     for m in METRICS:
+        if m.pitch_row is None:  # the quarter car's only (its linear twin)
+            continue
         if m.per_axle:
             accumulators.update({f"{m.name}_a{a + 1}": rows[m.pitch_row + a] for a in range(n_axles)})
         else:

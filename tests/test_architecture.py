@@ -22,7 +22,7 @@ LAYERS = {
     "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0,
     "hpsweep.physics": 1,
     "hpsweep.core": 2,
-    "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3,
+    "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3, "hpsweep.twin": 3,
     "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4,
     "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5, "hpsweep.design": 5,
     "hpsweep.report": 6,
@@ -173,9 +173,9 @@ PINNED_CPU = "GenuineIntel family 6 model 167, 512-bit vectors"  # Intel Xeon (S
 GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     5: {PINNED_CPU: "d17a9182794b5de08c61df11464cfcae"},
     6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
-    7: {PINNED_CPU: "ffeda5ea2a6ad528727f5f0692d8cadf"},
+    7: {PINNED_CPU: "b0b4d72519fe69f56aa242c38b205583"},
 }
-GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "1866849657ba616433f6e644f1c95a32"}}  # run.precision = "float32"
+GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "ed57ef7d11aea4634c7cd892b57d7ce0"}}  # run.precision = "float32"
 GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"}}  # the pitch-plane kernel
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
@@ -308,10 +308,12 @@ def test_committed_results_match_a_fresh_run(name):
     exact = cpu_key() == PINNED_CPU
     pd.testing.assert_frame_equal(fresh.reset_index(drop=True), committed.reset_index(drop=True), check_exact=exact,
                                   rtol=RTOL["float64"], atol=0, check_dtype=False, check_categorical=False)
+    from hpsweep.twin import point_twins
+
     every = pd.read_parquet(folder)
-    summary = summarize(every, ["point", *sweep.swept_columns])
+    summary = summarize(every, ["point", *sweep.swept_columns], twins=point_twins(sweep.points))  # as the report
     saved = pd.read_csv(folder / "_report" / "summary.csv")
-    for column in ("ba_rms", "sws_rms", "dtd_rms", "ba_rms_ci", "n", "ok"):
+    for column in ("ba_rms", "sws_rms", "dtd_rms", "ba_rms_ci", "ba_rms_plain", "ba_rms_plain_ci", "n", "ok"):
         np.testing.assert_allclose(summary[column].to_numpy(float), saved[column].to_numpy(float), rtol=1e-12)
 
 

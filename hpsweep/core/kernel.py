@@ -42,6 +42,7 @@ PARAMS = Layout(
     inv_tyre_static=1,  # 1 / static tyre force [1/N] (dynamic load coefficient)
     strut=N_STRUT_COEFFICIENTS,  # the strut coefficients of hpsweep.physics.strut, in its order
     control=N_CONTROL_COEFFICIENTS,  # the controller's coefficients of hpsweep.physics.control, in its order
+    twin_k=1, twin_c=1,  # the linear twin's stiffness [N/m] and damping [N s/m] (hpsweep.twin; docs/model.md §1.6)
     stroke=1,  # stroke limit [m]
     lift=1,  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
     top=1,  # top-out deflection x_top for the top_out metric [m] (for every strut kind; -inf: none)
@@ -60,6 +61,7 @@ PARAMS = Layout(
 P_INV_MS, P_INV_MU, P_KT = PARAMS.inv_ms, PARAMS.inv_mu, PARAMS.kt
 P_TYRE_FLOOR, P_INV_TYRE_STATIC = PARAMS.tyre_floor, PARAMS.inv_tyre_static
 P_STRUT, P_CONTROL = PARAMS.strut, PARAMS.control
+P_TWIN_K, P_TWIN_C = PARAMS.twin_k, PARAMS.twin_c
 P_C_REB, P_C_COM, P_K_LIN, P_C_LIN = (P_STRUT + STRUT_COEFFICIENTS.index(n) for n in ("c_reb", "c_com", "k_lin", "c_lin"))
 P_STROKE, P_LIFT, P_TOP, P_STOP_C, P_STOP_R = PARAMS.stroke, PARAMS.lift, PARAMS.top, PARAMS.stop_c, PARAMS.stop_r
 P_PHI, P_Q, P_SIGMA, P_SPEED = PARAMS.phi, PARAMS.q, PARAMS.sigma, PARAMS.speed
@@ -81,12 +83,15 @@ WORK = Layout(
     wk2=1, wk4=1, wkpeak=1, ap2=1,  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
     shockpeak=1,  # max |low-passed body acceleration|
     scale_sum=1, dpower=1, apower=1, force2=1,  # sums of s, s F_d(v) v, F_a v, F_a² (docs/model.md §7)
+    twin=4,  # the linear twin's z_s, ż_s, z_u, ż_u (float64 kernels; docs/model.md §1.6)
+    twin_ba2=1, twin_x2=1, twin_dtd2=1,  # the twin's sums of a_s², x², (z_u - z_r)²
     offset=1, det=1,  # the lane's start distance on the profile [m]; deterministic road now [m]
     status=1,  # status code as a float
 )
 W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = WORK.zs, WORK.vs, WORK.zu, WORK.vu, WORK.zr, WORK.f
 W_DAMPER, W_SCALE, W_FORCE = WORK.damper, WORK.scale, WORK.force
 W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2 = WORK.scale_sum, WORK.dpower, WORK.apower, WORK.force2
+W_TWIN, W_TWIN_BA2, W_TWIN_X2, W_TWIN_DTD2 = WORK.twin, WORK.twin_ba2, WORK.twin_x2, WORK.twin_dtd2
 W_FILT = WORK.filt
 W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = WORK.ba2, WORK.x2, WORK.dtd2, WORK.peak, WORK.exceed, WORK.lift
 W_STOP, W_TOP, W_TYRE2 = WORK.stop, WORK.top, WORK.tyre2
@@ -251,7 +256,29 @@ def road_recursion(z, xi, phi, q):
         z[k + 1] = road_update(z[k], xi[k], phi, q)
 
 
+@jit(inline="always")
+def twin_rates(zs, vs, zu, vu, zr, inv_ms, inv_mu, kt, k, c):
+    """Rates ``(ż_s, z̈_s, ż_u, z̈_u)`` of the linear twin (docs/model.md §1.6): strut ``k x - c v``, a tyre that never
+    leaves the ground."""
+    f = k * (zu - zs) - c * (vs - vu)
+    return vs, f * inv_ms, vu, (kt * (zr - zu) - f) * inv_mu
+
+
+@jit(inline="always")
+def twin_step(zs, vs, zu, vu, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, k, c):
+    """One RK4 step of the linear twin on the model's road (the same stage times and road values as :func:`rk4_step`):
+    the linear map :func:`hpsweep.twin.rk4_linear_map` describes exactly."""
+    h = 0.5 * dt
+    v1, a1, u1, b1 = twin_rates(zs, vs, zu, vu, zr0, inv_ms, inv_mu, kt, k, c)
+    v2, a2, u2, b2 = twin_rates(zs + h * v1, vs + h * a1, zu + h * u1, vu + h * b1, zrm, inv_ms, inv_mu, kt, k, c)
+    v3, a3, u3, b3 = twin_rates(zs + h * v2, vs + h * a2, zu + h * u2, vu + h * b2, zrm, inv_ms, inv_mu, kt, k, c)
+    v4, a4, u4, b4 = twin_rates(zs + dt * v3, vs + dt * a3, zu + dt * u3, vu + dt * b3, zr1, inv_ms, inv_mu, kt, k, c)
+    return (rk4_combine(zs, v1, v2, v3, v4, dt), rk4_combine(vs, a1, a2, a3, a4, dt),
+            rk4_combine(zu, u1, u2, u3, u4, dt), rk4_combine(vu, b1, b2, b3, b4, dt))
+
+
 def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
+    twin = ftype == np.float64  # the linear twin runs in the float64 kernels only (docs/model.md §1.6)
     """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
     step functions (:func:`_steppers`): one source for both precisions and for the passive and the controlled
     strut (``controlled``, a compile-time constant: the controller of :mod:`hpsweep.physics.control` runs at the
@@ -299,6 +326,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
         q = ftype(prm[P_Q])
         dt = ftype(dt)
         inv_dt = one / dt
+        tk, tc = ftype(prm[P_TWIN_K]), ftype(prm[P_TWIN_C])
         for k in range(n_steps):
             sampled = first_step + k >= warmup_steps
             for l in range(lanes):
@@ -378,6 +406,21 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                     lane[i] = lane[i] + (force * (((zs - zu) - (zs0 - zu0)) * inv_dt) if use else zero)
                     i = W_FORCE2 * lanes + l
                     lane[i] = lane[i] + (force * force if use else zero)
+                if twin:  # the linear twin on the same road (a control variate, docs/model.md §1.6)
+                    t0, t1 = W_TWIN * lanes + l, (W_TWIN + 1) * lanes + l
+                    t2, t3 = (W_TWIN + 2) * lanes + l, (W_TWIN + 3) * lanes + l
+                    tzs, tvs, tzu, tvu = twin_step(lane[t0], lane[t1], lane[t2], lane[t3], tot0, half * (tot0 + tot1),
+                                                   tot1, dt, inv_ms, inv_mu, kt, tk, tc)
+                    lane[t0], lane[t1], lane[t2], lane[t3] = tzs, tvs, tzu, tvu
+                    tx = tzu - tzs
+                    ta = (tk * tx - tc * (tvs - tvu)) * inv_ms
+                    td = tzu - tot1
+                    i = W_TWIN_BA2 * lanes + l
+                    lane[i] = lane[i] + (ta * ta if use else zero)
+                    i = W_TWIN_X2 * lanes + l
+                    lane[i] = lane[i] + (tx * tx if use else zero)
+                    i = W_TWIN_DTD2 * lanes + l
+                    lane[i] = lane[i] + (td * td if use else zero)
 
     return advance_group, force_params, control_params
 

@@ -19,6 +19,7 @@ from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
+from ..twin import point_twins  # noqa: E402
 from .tables import column_label, failure_lines, format_value, markdown_table, metric_cell, value_label  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
@@ -112,6 +113,31 @@ def linear_reference_layout(sweep: Sweep, summary: pd.DataFrame) -> str:
     return (f"Linear quarter car with each point's linearised gas stiffness k_s and C_s = {LINEAR_REFERENCE_DAMPING:g} N s/m, "
             "exact stationary RMS (Lyapunov), beside the nonlinear result: on this road the linear SWS does not depend "
             "on the spring stiffness, while BA grows with it.\n\n" + markdown_table(header, rows))
+
+
+def control_variate_layout(summary: pd.DataFrame, columns: list[str], twins: dict) -> str:
+    """BA, SWS and DTD by the control-variate estimator beside the plain pooled RMS, and the variance ratio."""
+    header = ["point", *map(column_label, columns)]
+    for m in ("ba_rms", "sws_rms", "dtd_rms"):
+        label, unit = BY_NAME[m].label, BY_NAME[m].display[0]
+        header += [f"{label} plain [{unit}]", f"{label} control variate [{unit}]", f"{label} variance ÷"]
+    rows = []
+    for _, r in summary.iterrows():
+        if int(r["point"]) not in twins:
+            continue
+        cells = [str(int(r["point"])), *(format_value(c, r[c]) for c in columns)]
+        for m in ("ba_rms", "sws_rms", "dtd_rms"):
+            _, scale, digits = BY_NAME[m].display
+            cells += [f"{r[m + '_plain'] * scale:.{digits}f} ± {r[m + '_plain_ci'] * scale:.{digits}f}",
+                      f"{r[m] * scale:.{digits}f} ± {r[m + '_ci'] * scale:.{digits}f}",
+                      f"{(r[m + '_plain_ci'] / r[m + '_ci']) ** 2:.1f}" if r[m + "_ci"] > 0 else "-"]
+        rows.append(cells)
+    return ("BA, SWS and DTD above are control-variate estimates (docs/model.md §1.6): each trajectory also "
+            "integrates a linear twin on the same road (the strut's tangent stiffness, an equivalent linear damping), "
+            "whose exact expected mean squares are known; the regression on the twin's mean squares removes the part "
+            "of the Monte Carlo noise they share. Beside them the plain pooled RMS, and the variance ratio (plain ÷ "
+            "control variate: how many times more seeds the plain estimate would need for the same CI). The Parquet "
+            "rows are unchanged: their mean is the plain estimate.\n\n" + markdown_table(header, rows))
 
 
 def generic_layout(summary: pd.DataFrame, columns: list[str]) -> str:
@@ -286,7 +312,8 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     for w in warnings:
         (on_warning or (lambda message: None))(w)
     columns = sweep.swept_columns
-    summary = summarize(frame, ["point", *columns])
+    twins = point_twins(sweep.points)
+    summary = summarize(frame, ["point", *columns], twins=twins)  # BA, SWS, DTD with the linear twin (model §1.6)
     out = directory / REPORT_DIR
     out.mkdir(exist_ok=True)
     summary.to_csv(out / "summary.csv", index=False)
@@ -313,6 +340,8 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts.append("The vehicle in bounce and pitch (docs/model.md §5): BA and the comfort columns are taken at the driver's "
                      "seat, SWS, DTD and the stroke columns are the worst axle; each axle is in the section below.\n")
     parts.append("All grid points:\n\n" + generic_layout(summary, columns))
+    if twins:
+        parts.append(control_variate_layout(summary, columns, twins))
     parts.append("Status and stroke use:\n\n" + status_layout(summary, columns))
     if summary["wk_rms"].notna().any():
         parts.append("Comfort (ISO 2631-1 W_k-weighted body acceleration; VDV over the sampled period; absorbed power, "

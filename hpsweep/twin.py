@@ -1,0 +1,163 @@
+"""The linear twin of a quarter car and its exact sampled mean squares (docs/model.md §1.6).
+
+Every quarter-car trajectory also integrates a *twin* on the same road in the same kernel pass: the linear
+quarter car with the strut's tangent stiffness at equilibrium and an equivalent linear damping, a tyre that
+never leaves the ground, no stops. The twin's per-trajectory mean squares are correlated with the model's,
+and their expectation is known exactly: the kernel's RK4 step of a linear system, with the road advanced by
+its exact update and interpolated linearly inside the step, is a linear map of the state and the road, so the
+covariance of the state at every step follows from the equilibrium start by a discrete Lyapunov recursion,
+summed in closed form over the sampled steps. That makes the twin a control variate
+(:func:`hpsweep.stats.control_variate`), which is unbiased whatever the model is.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core.rk4 import NODES, WEIGHTS
+from .params import Model, Road, Run
+from .physics.linear import state_space, stationary_covariance
+from .physics.road import road_update_coefficients
+
+TWIN_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the model's metrics the twin controls (its mean squares)
+# E|v|^2.75 / sigma^2.75 for a centred normal v: 2^1.375 Gamma(1.875) / sqrt(pi) (statistical linearisation).
+_BLASIUS_MOMENT = 2.0**1.375 * math.gamma(1.875) / math.sqrt(math.pi)
+
+
+@dataclass(frozen=True)
+class Twin:
+    """The twin's stiffness [N/m] and damping [N s/m], and its exact expected mean squares over the sampled steps
+    (``ba`` [m²/s⁴], ``sws``, ``dtd`` [m²]), keyed by the metric they control."""
+
+    stiffness: float
+    damping: float
+    mean_squares: dict
+
+
+def equivalent_damping(model: Model, road: Road, iterations: int = 50) -> float:
+    """The twin's damping [N s/m]: the linear damper closest (in mean square) to the strut's damper when the strut
+    velocity is the normal process of the twin itself (statistical linearisation, iterated to its fixed point).
+
+    For ``F_d = C_reb v^1.75`` (rebound), ``-C_com |v|^1.75`` (compression) and a centred normal ``v`` of standard
+    deviation ``s``: ``c = E[F_d v] / E[v²] = (C_reb + C_com)/2 · 2^1.375 Γ(1.875)/√π · s^0.75``. The linear spring's
+    damper is linear already: its own ``C_s``.
+    """
+    if model.spring == "linear":
+        return float(model.linear_damping)
+    k = model.gas_stiffness
+    c_mean = 0.5 * (model.rebound_coefficient + model.compression_coefficient)
+    c = max(c_mean, 1.0)  # a start: the velocity scale 1 m/s
+    for _ in range(iterations):
+        a, b = state_space(model.sprung_mass, model.unsprung_mass, model.tyre_stiffness, k, c, road.G0, road.speed,
+                           road.f0)
+        p = stationary_covariance(a, b)
+        v = np.array([0.0, 1.0, 0.0, -1.0, 0.0])
+        sigma = math.sqrt(max(v @ p @ v, 0.0))
+        new = max(c_mean * _BLASIUS_MOMENT * sigma**0.75, 1.0)
+        if abs(new - c) < 1e-10 * c:
+            return new
+        c = 0.5 * (c + new)  # damped: the map is a contraction, the average converges without oscillating
+    return c
+
+
+def twin_stiffness(model: Model) -> float:
+    """The strut's tangent stiffness at static equilibrium [N/m] (the gas spring's ``k_s``, or ``K_s``)."""
+    return model.effective_linear_stiffness if model.spring == "linear" else model.gas_stiffness
+
+
+def rk4_linear_map(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(M, N0, N1)`` with ``x' = M x + N0 r0 + N1 r1``: one classical RK4 step of ``dx/dt = A x + b r(t)`` with the
+    road ``r`` linear over the step from ``r0`` to ``r1`` (stages at 0, dt/2, dt/2, dt: :mod:`hpsweep.core.rk4`)."""
+    n = a.shape[0]
+
+    def step(x, r0, r1):
+        k, total = None, x.copy()
+        for node, weight in zip(NODES, WEIGHTS):
+            y = x if k is None else x + node * dt * k
+            k = a @ y + b * (r0 + node * (r1 - r0))
+            total = total + dt * weight * k
+        return total
+
+    m = np.column_stack([step(e, 0.0, 0.0) for e in np.eye(n)])
+    return m, step(np.zeros(n), 1.0, 0.0), step(np.zeros(n), 0.0, 1.0)
+
+
+def _sum_of_congruences(f: np.ndarray, d: np.ndarray, first: int, last: int) -> np.ndarray:
+    """``Σ_{j=first}^{last} F^j D F^jᵀ`` in closed form, with ``T = F T Fᵀ + D``: ``F^a T F^aᵀ - F^(b+1) T F^(b+1)ᵀ``."""
+    t = _discrete_lyapunov(f, d)
+    fa = np.linalg.matrix_power(f, first)
+    fb = np.linalg.matrix_power(f, last + 1)
+    return fa @ t @ fa.T - fb @ t @ fb.T
+
+
+def _discrete_lyapunov(f: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``P = F P Fᵀ + Q`` by its Kronecker form (small systems; numpy only)."""
+    n = f.shape[0]
+    p = np.linalg.solve(np.eye(n * n) - np.kron(f, f), q.reshape(-1)).reshape(n, n)
+    return 0.5 * (p + p.T)
+
+
+def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, damping: float) -> dict:
+    """The twin's exact expected mean squares over the sampled steps, as the kernel integrates it.
+
+    State ``y = (z_s, ż_s, z_u, ż_u, z_r)``; per step ``y' = F y + G ξ`` with ``ξ`` the road's standard normal
+    innovation (:func:`rk4_linear_map` and the road's exact update); ``y_0`` is the equilibrium over ``z_r(0) ~
+    N(0, σ²)``. Steps ``k >= warmup_steps`` are sampled at their ends ``y_{k+1}``. Returns ``{"ba_rms": E[mean a_s²],
+    "sws_rms": E[mean x²], "dtd_rms": E[mean (z_u - z_r)²]}``.
+    """
+    ms, mu, kt = model.sprung_mass, model.unsprung_mass, model.tyre_stiffness
+    ks, cs = stiffness, damping
+    a = np.array([[0.0, 1.0, 0.0, 0.0],
+                  [-ks / ms, -cs / ms, ks / ms, cs / ms],
+                  [0.0, 0.0, 0.0, 1.0],
+                  [ks / mu, cs / mu, -(ks + kt) / mu, -cs / mu]])
+    b = np.array([0.0, 0.0, 0.0, kt / mu])
+    m, n0, n1 = rk4_linear_map(a, b, run.dt)
+    phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
+    f = np.zeros((5, 5))
+    f[:4, :4], f[:4, 4], f[4, 4] = m, n0 + phi * n1, phi
+    g = np.append(q * n1, q)
+    p_inf = _discrete_lyapunov(f, np.outer(g, g))
+    e = np.array([1.0, 0.0, 1.0, 0.0, 1.0])
+    p0 = road.sigma**2 * np.outer(e, e)
+    first, last = run.warmup_steps + 1, run.n_steps  # the sampled step ends
+    count = last - first + 1
+    mean_p = p_inf + _sum_of_congruences(f, p0 - p_inf, first, last) / count
+    rows = {"ba_rms": np.array([-ks, -cs, ks, cs, 0.0]) / ms, "sws_rms": np.array([-1.0, 0.0, 1.0, 0.0, 0.0]),
+            "dtd_rms": np.array([0.0, 0.0, 1.0, 0.0, -1.0])}
+    return {name: float(c @ mean_p @ c) for name, c in rows.items()}
+
+
+@functools.lru_cache(maxsize=4096)
+def twin_of(model: Model, road: Road, run: Run) -> Twin | None:
+    """The twin of a quarter-car point and its exact mean squares, or None where no exact value exists: a measured
+    profile or an obstacle (a deterministic input), or no random road."""
+    if road.deterministic_input or road.G0 <= 0.0:
+        return None
+    k, c = twin_parameters(model, road)
+    return Twin(k, c, sampled_mean_squares(model, road, run, k, c))
+
+
+def twin_parameters(model: Model, road: Road) -> tuple[float, float]:
+    """The twin's stiffness [N/m] and damping [N s/m] at a point (damping 1 N s/m without a random road: the twin
+    then runs, but no estimate uses it)."""
+    k = twin_stiffness(model)
+    return k, (equivalent_damping(model, road) if road.G0 > 0.0 else 1.0)
+
+
+def point_twins(points) -> dict[int, dict]:
+    """``{point index: the twin's exact mean squares}`` of the grid points (``.index``, ``.model``, ``.road``,
+    ``.run``: :class:`hpsweep.sweep.spec.Point`) that have an exact twin: quarter cars in float64 on a random road
+    without a measured profile or an obstacle. The others are left out and keep the plain estimate."""
+    out = {}
+    for p in points:
+        if not isinstance(p.model, Model) or p.run.precision != "float64":
+            continue
+        twin = twin_of(p.model, p.road, p.run)
+        if twin is not None:
+            out[p.index] = twin.mean_squares
+    return out

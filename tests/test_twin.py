@@ -1,0 +1,109 @@
+"""The linear twin and the control-variate estimates (docs/model.md §1.6)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hpsweep import Model, Road, Run, simulate
+from hpsweep.core import kernel
+from hpsweep.physics.linear import stationary_rms
+from hpsweep.stats import control_variate, control_variate_rms, pooled_rms
+from hpsweep.twin import TWIN_METRICS, equivalent_damping, rk4_linear_map, sampled_mean_squares, twin_of
+
+CONTROLS = ["twin_ba_ms", "twin_sws_ms", "twin_dtd_ms"]
+
+
+def test_the_linear_map_is_the_kernels_twin_step():
+    # The exact mean squares rest on the RK4 step being this linear map: the kernel's arithmetic agrees to rounding.
+    ms, mu, kt, k, c, dt = 3120.0, 615.0, 6e5, 1.2e5, 3.6e3, 1e-3
+    a = np.array([[0, 1, 0, 0], [-k / ms, -c / ms, k / ms, c / ms], [0, 0, 0, 1], [k / mu, c / mu, -(k + kt) / mu, -c / mu]])
+    m, n0, n1 = rk4_linear_map(a, np.array([0, 0, 0, kt / mu]), dt)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        x, (r0, r1) = rng.normal(size=4) * (0.05, 0.5, 0.05, 0.5), rng.normal(size=2) * 0.05
+        step = kernel.twin_step(*x, r0, 0.5 * (r0 + r1), r1, dt, 1 / ms, 1 / mu, kt, k, c)
+        np.testing.assert_allclose(step, m @ x + n0 * r0 + n1 * r1, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("model,road,run", [
+    (Model(), Road(), Run(seeds=256, duration=60.0, warmup=10.0)),
+    # A short warm-up: the start's transient (the equilibrium over z_r(0) is not the stationary state) is in the mean.
+    (Model(charge_pressure=3e6), Road(iso_class="E"), Run(seeds=512, duration=2.0, warmup=0.1)),
+])
+def test_the_twins_exact_mean_squares_are_what_the_kernel_integrates(model, road, run):
+    twin = twin_of(model, road, run)
+    df = simulate(model, road, run)
+    for name, column in zip(TWIN_METRICS, CONTROLS):
+        x = df[column].to_numpy()
+        se = x.std(ddof=1) / math.sqrt(x.size)
+        # 4 standard errors of the twin's own pooled mean square (a false alarm ~6e-5 per metric).
+        assert abs(x.mean() - twin.mean_squares[name]) < 4 * se, (name, x.mean(), twin.mean_squares[name], se)
+    if run.warmup < 1.0:  # the transient matters here: the stationary value would be off by many SE
+        k, c = twin.stiffness, twin.damping
+        stationary = stationary_rms(model.sprung_mass, model.unsprung_mass, model.tyre_stiffness, k, c, road.G0,
+                                    road.speed, road.f0)
+        x = df["twin_dtd_ms"].to_numpy()
+        assert abs(x.mean() - stationary["dtd_rms"] ** 2) > 6 * x.std(ddof=1) / math.sqrt(x.size)
+
+
+def test_the_linear_models_twin_is_the_model():
+    # spring = "linear" (paper strut): the twin has the model's K_s and C_s and its linear tyre, so it is the model.
+    model = Model(spring="linear", linear_damping=8000.0)
+    df = simulate(model, Road(), Run(seeds=32, duration=10.0, warmup=2.0))
+    for name, column in zip(TWIN_METRICS, CONTROLS):
+        np.testing.assert_allclose(df[column], df[name] ** 2, rtol=1e-9)
+
+
+def test_equivalent_damping_is_a_fixed_point_of_statistical_linearisation():
+    model, road = Model(), Road()
+    c = equivalent_damping(model, road)
+    # At the fixed point, C_mean 2^1.375 Gamma(1.875)/sqrt(pi) sigma_v^0.75 = c with sigma_v of the twin itself.
+    from hpsweep.physics.linear import state_space, stationary_covariance
+
+    a, b = state_space(model.sprung_mass, model.unsprung_mass, model.tyre_stiffness, model.gas_stiffness, c, road.G0,
+                       road.speed, road.f0)
+    v = np.array([0, 1, 0, -1, 0.0])
+    sigma = math.sqrt(v @ stationary_covariance(a, b) @ v)
+    c_mean = 0.5 * (model.rebound_coefficient + model.compression_coefficient)
+    assert c == pytest.approx(c_mean * 2**1.375 * math.gamma(1.875) / math.sqrt(math.pi) * sigma**0.75, rel=1e-9)
+    assert 1e3 < c < 1e4
+
+
+def test_control_variate_covers_the_truth_and_beats_the_plain_mean():
+    # y = x² + x + noise with x ~ N(1, 1): E[y] = 3, E[x] = 1 known. 400 replications of 200 draws: the 95 % CI
+    # covers 3 in 95 % of them (binomial SE 1.1 %: 91-99 % is 3.6 SE), and the CI is narrower than the plain one.
+    rng = np.random.default_rng(7)
+    covered, narrower = 0, 0
+    for _ in range(400):
+        x = rng.normal(1.0, 1.0, 200)
+        y = x**2 + x + rng.normal(0, 0.3, 200)
+        est, ci = control_variate(y, x[:, None], [1.0])
+        covered += abs(est - 3.0) <= ci
+        narrower += ci < 1.96 * y.std(ddof=1) / math.sqrt(200)
+    assert 0.91 <= covered / 400 <= 0.99
+    assert narrower == 400
+
+
+def test_control_variate_estimates_are_unbiased_and_cheaper_on_table_1():
+    # Each Table 1 cell: the control-variate estimate on 256 seeds lies within the combined 95 % CI of the plain
+    # estimate on 4096 seeds (independent seeds 256..4351 against 0..255: their difference has variance the sum),
+    # and needs fewer seeds for the same CI: at least 2x in every cell and metric, 4x in the median (measured at
+    # 120 s: 4.0x at 3 MPa, 21.9x for BA at 7 MPa; 30 s here).
+    run = Run(seeds=256, duration=30.0, warmup=5.0)
+    ratios = []
+    for pressure in (3e6, 5e6, 7e6):
+        model, road = Model(charge_pressure=pressure), Road()
+        twin = twin_of(model, road, run)
+        small = simulate(model, road, run)
+        big = simulate(model, road, run, seeds=range(256, 256 + 4096))
+        controls = small[CONTROLS].to_numpy()
+        mu = [twin.mean_squares[m] for m in TWIN_METRICS]
+        for name in TWIN_METRICS:
+            cv, cv_ci = control_variate_rms(small[name], controls, mu)
+            plain, plain_ci = pooled_rms(small[name])
+            truth, truth_ci = pooled_rms(big[name])
+            assert abs(cv - truth) < math.hypot(cv_ci, truth_ci), (pressure, name, cv, truth)
+            ratios.append((plain_ci / cv_ci) ** 2)
+            assert ratios[-1] > 2.0, (pressure, name, plain_ci, cv_ci)
+    assert np.median(ratios) > 4.0, ratios
