@@ -93,9 +93,10 @@ def _interleave_count() -> int:
 
 INTERLEAVE = _interleave_count()
 """Vectors of one lane loop that LLVM computes side by side (its ``-force-vector-interleave``)."""
-# LLVM vectorises a loop over arrays it cannot prove apart only behind at most this many runtime overlap checks
-# (its default: 8). The pitch-plane kernel's controlled lane loop reads the road ring buffer at 18 runtime offsets
-# beside the work rows and needs more; under the default it ran scalar, 5x slower. The checks run once per loop.
+# LLVM vectorises a loop over arrays it cannot prove apart only behind a bounded number of runtime overlap checks
+# (its defaults: 8, and 128 for -vectorize-memory-check-threshold). The pitch-plane kernel's controlled lane loop
+# reads the road ring buffer at 18 runtime offsets beside the work rows and needs more (256 was not enough); under
+# the defaults it ran scalar, 5x slower. The checks run once per entry of the lane loop, once per step.
 MEMORY_CHECKS = 1000
 _compiling = 0  # depth of nested compilations (a kernel compiles the jitted functions it calls)
 
@@ -121,7 +122,8 @@ def forced_interleave():
         _compiling -= 1
         if _compiling == 0:
             llvm.set_option("hpsweep", "-force-vector-interleave=0")
-            llvm.set_option("hpsweep", "-runtime-memory-check-threshold=8")
+            llvm.set_option("hpsweep", "-runtime-memory-check-threshold=8")  # LLVM's defaults again
+            llvm.set_option("hpsweep", "-vectorize-memory-check-threshold=128")
 
 
 def _kernel_compiler(compiler=None):

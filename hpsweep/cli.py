@@ -283,7 +283,7 @@ def grid(
     shown = summaries
     if len(summaries) > SUMMARY_ROWS:  # longer than a screen: the whole table goes to a file, the console gets its head
         with _reported():
-            written = write_summary_csv(summaries, Path(target) / "_report" / "summary.csv")
+            written = write_summary_csv(summaries, Path(target) / "_report" / "summary.csv", loaded=set(rows))
         shown = summaries[:SUMMARY_ROWS]
     _console().print(summary_table(shown, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
                                     f"{in_float32}, {elapsed:.1f} s) -> {target}"))

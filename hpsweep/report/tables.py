@@ -79,9 +79,11 @@ def summary_table(summaries: list[dict], columns: list[str], title: str = "") ->
     return table
 
 
-def write_summary_csv(summaries: list[dict], path) -> str:
+def write_summary_csv(summaries: list[dict], path, loaded=None) -> str:
     """Every grid point's summary row (:func:`hpsweep.stats.point_summaries`) as CSV at ``path``, written whole and
-    renamed (the csv module: no pandas in ``hpsweep grid``); returns the path."""
+    renamed (the csv module: no pandas in ``hpsweep grid``); returns the path. With ``loaded`` (the columns the
+    summaries were made from), a metric's columns are written only if it was loaded: no column of NaN for a metric
+    that was never read (``hpsweep report`` writes every metric)."""
     import csv
     import os
     from pathlib import Path
@@ -89,8 +91,17 @@ def write_summary_csv(summaries: list[dict], path) -> str:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    fields = list(summaries[0])
+    if loaded is not None:
+        def base(key):
+            for suffix in ("_plain_ci", "_plain", "_ci"):
+                if key.endswith(suffix) and metric_of(key[: -len(suffix)]) is not None:
+                    return key[: -len(suffix)]
+            return key
+
+        fields = [k for k in fields if metric_of(base(k)) is None or base(k) in loaded]
     with open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(summaries[0]))
+        writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(summaries)
     os.replace(tmp, path)

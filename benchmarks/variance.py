@@ -1,0 +1,95 @@
+"""What a user gains from the control variates: variance ratios and efficiency, plain against control variate.
+
+    python -m benchmarks.variance                                     # Tables 1-2 and the speed x class sweep
+    python -m benchmarks.variance --json results/variance.json
+
+For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
+plain and the control-variate estimate of BA, SWS and DTD from the same trajectories (docs/model.md §1.6), and the
+variance ratio plain / control variate: how many times more seeds the plain estimate needs for the same CI.
+Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
+is the variance ratio times (kernel time without the twin / with it), the latter from benchmarks.versions run on
+the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+from hpsweep import Model, Road, Run, simulate
+from hpsweep.metrics import TWIN_CONTROLS
+from hpsweep.reference import TABLE_1, TABLE_2
+from hpsweep.stats import control_variate_rms, pooled_rms
+from hpsweep.twin import twin_of
+
+ROOT = Path(__file__).resolve().parents[1]
+METRICS = tuple(TWIN_CONTROLS)
+
+
+def cells():
+    run = Run(seeds=256)
+    for p in TABLE_1:
+        yield f"Table 1, {p / 1e6:g} MPa", Model(charge_pressure=p), Road(), run
+    for s in TABLE_2:
+        if s != 1.0:  # 7 MPa x1 is Table 1's
+            yield f"Table 2, damping x{s:g}", Model(damping_scale=s), Road(), run
+    speed_run = Run(seeds=128)
+    for cls in ("C", "D", "E"):
+        for v in (2.778, 5.556, 8.333, 11.111, 13.889, 16.667, 19.444):
+            yield (f"speed sweep, class {cls}, {v * 3.6:.0f} km/h", Model(),
+                   Road(iso_class=cls, speed=v, cutoff_frequency=None, cutoff_wavenumber=0.01), speed_run)
+
+
+def measure() -> dict:
+    out = {}
+    for label, model, road, run in cells():
+        twin = twin_of(model, road, run)
+        df = simulate(model, road, run)
+        controls = df[list(TWIN_CONTROLS.values())].to_numpy()
+        mu = [twin.mean_squares[m] for m in METRICS]
+        line = {"twin_damping": twin.damping}
+        for m in METRICS:
+            plain, plain_ci = pooled_rms(df[m])
+            cv, cv_ci = control_variate_rms(df[m], controls, mu)
+            line[m] = {"plain": plain, "plain_ci": plain_ci, "cv": cv, "cv_ci": cv_ci,
+                       "variance_ratio": (plain_ci / cv_ci) ** 2}
+        out[label] = line
+        print(label, " ".join(f"{m} {line[m]['variance_ratio']:.1f}x" for m in METRICS), flush=True)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", help="write the result here")
+    ap.add_argument("--time-ratio", type=float, help="kernel time without the twin / with it (default: from "
+                                                     "results/kernel_versions_twin.json)")
+    args = ap.parse_args(argv)
+    ratio = args.time_ratio
+    if ratio is None:
+        path = ROOT / "results" / "kernel_versions_twin.json"
+        if path.exists():
+            ratio = json.loads(path.read_text())["after_over_before"]["quarter car, passive"]["best"]
+    cells_out = measure()
+    groups = {"Tables 1-2": [k for k in cells_out if k.startswith("Table")],
+              "speed sweep": [k for k in cells_out if k.startswith("speed")]}
+    summary = {}
+    for group, keys in groups.items():
+        for m in METRICS:
+            ratios = [cells_out[k][m]["variance_ratio"] for k in keys]
+            summary[f"{group}, {m}"] = {"median_variance_ratio": statistics.median(ratios), "min": min(ratios),
+                                        "max": max(ratios),
+                                        "median_efficiency_gain": statistics.median(ratios) * ratio if ratio else None}
+    result = {"time_ratio_with_twin": ratio, "cells": cells_out, "summary": summary}
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    print(f"\nkernel time with the twin / without: {1 / ratio:.3f}" if ratio else "\n(no time ratio)")
+    for key, line in summary.items():
+        gain = f", efficiency x{line['median_efficiency_gain']:.1f}" if line["median_efficiency_gain"] else ""
+        print(f"{key:28s} variance ratio median {line['median_variance_ratio']:.1f} "
+              f"(min {line['min']:.1f}, max {line['max']:.1f}){gain}")
+
+
+if __name__ == "__main__":
+    main()
