@@ -142,6 +142,7 @@ def twin_of(model: Model, road: Road, run: Run) -> Twin | None:
     return Twin(k, c, sampled_mean_squares(model, road, run, k, c))
 
 
+@functools.lru_cache(maxsize=4096)  # packed once per point and chunk: the fixed point costs about a millisecond
 def twin_parameters(model: Model, road: Road) -> tuple[float, float]:
     """The twin's stiffness [N/m] and damping [N s/m] at a point (damping 1 N s/m without a random road: the twin
     then runs, but no estimate uses it)."""
