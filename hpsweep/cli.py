@@ -278,7 +278,8 @@ def grid(
     target = state["target"]
     elapsed = time.perf_counter() - started
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
-    summaries = point_summaries(rows, sweep.swept_columns, twins=point_twins(sweep.points))  # control variates
+    twins = point_twins(sweep.points)
+    summaries = point_summaries(rows, sweep.swept_columns, twins=twins)  # control variates (docs/model.md §1.6)
     n_rows = len(rows["point"]) if rows else 0
     shown = summaries
     if len(summaries) > SUMMARY_ROWS:  # longer than a screen: the whole table goes to a file, the console gets its head
@@ -290,6 +291,10 @@ def grid(
     if shown is not summaries:
         _console().print(f"... and {len(summaries) - SUMMARY_ROWS} more grid points: every point is in {written}",
                          highlight=False, markup=False)
+    if twins:
+        _console().print(f"BA, SWS and DTD{' of ' + str(len(twins)) + ' points' if len(twins) < len(summaries) else ''}: "
+                         "control-variate estimates with the linear twin (docs/model.md §1.6); 'hpsweep report' puts "
+                         "the plain ones beside them", highlight=False, markup=False)
     lines, all_failed = failure_lines(summaries, sweep.swept_columns)
     for line in lines[:SUMMARY_ROWS]:
         _warn(line)
