@@ -30,10 +30,12 @@ import numpy as np
 from .errors import InputError
 from .limit import Criterion, CriterionError, limit_speeds
 from .metrics import METRICS, metric_of
-from .stats import Z95, summary_row
+from .params import Model
+from .stats import Z95, summary_row, with_control_variates
 from .sweep.executors import Task, resolve_workers, run_local
 from .sweep.store import atomic_write
 from .sweep.spec import NOT_SWEEPABLE, PARAMETER_INFO, SweepError, parse_value, sweep_from_dict
+from .twin import twin_of
 
 METHODS = ("nsga2", "sobol", "morris", "lhs")
 DESIGN_KEYS = ("method", "objectives", "constraints", "budget", "population", "seed", "confirm_seeds", "speeds",
@@ -395,6 +397,9 @@ class Evaluator:
         values = self.values(unit_rows)
         points = [self.point(v) for v in values]
         runs = [dataclasses.replace(p.run, seed=seed, seeds=seeds) for p in points]
+        # The quarter car's linear twin (docs/model.md §1.6): BA, SWS and DTD as control-variate estimates.
+        twins = [twin_of(p.model, p.road, r) if isinstance(p.model, Model) and r.precision == "float64" else None
+                 for p, r in zip(points, runs)]
         columns = tuple(self.design.columns)
         tasks = []
         for start in range(0, len(points), CHUNK_POINTS):
@@ -419,7 +424,8 @@ class Evaluator:
         for i in range(len(points)):
             parts = collected[i]
             group = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-            out.append(summary_row(group))
+            twin = twins[i]
+            out.append(with_control_variates(summary_row(group), group, None if twin is None else twin.mean_squares))
         limits = [o for o in self.design.objectives if o.criterion is not None]
         for objective in limits[:1]:
             configurations = [(points[i].model, points[i].road, runs[i]) for i in range(len(points))]

@@ -149,14 +149,17 @@ def test_common_random_numbers_pair_the_candidates(tmp_path):
     same, twin, close = evaluate(u, seed=7, seeds=64)
     assert same == twin  # identical parameters, identical seeds: identical metrics
     # Close candidates on common seeds differ by far less than the same pair on independent seeds: the differences
-    # the optimiser compares are not noise. Replicates: 8 master seeds.
-    paired, independent = [], []
+    # the optimiser compares are not noise. Replicates: 8 master seeds. The plain estimates show the pairing; the
+    # control-variate ones (docs/model.md §1.6; for this linear car the twin is the car) have almost no noise left.
+    paired, independent, controlled = [], [], []
     for s in range(8):
         a, b = evaluate(u[[0, 2]], seed=100 + s, seeds=64)
         (c,) = evaluate(u[[2]], seed=200 + s, seeds=64)
-        paired.append(b["ba_rms"] - a["ba_rms"])
-        independent.append(c["ba_rms"] - a["ba_rms"])
+        paired.append(b["ba_rms_plain"] - a["ba_rms_plain"])
+        independent.append(c["ba_rms_plain"] - a["ba_rms_plain"])
+        controlled.append(c["ba_rms"] - a["ba_rms"])
     assert np.std(paired) < 0.2 * np.std(independent)
+    assert np.std(controlled) < 0.01 * np.std(independent)
 
 
 @pytest.mark.parametrize("change, words", [
