@@ -2,13 +2,16 @@
 
     python -m benchmarks.variance                                     # Tables 1-2 and the speed x class sweep
     python -m benchmarks.variance --json results/variance.json
+    python -m benchmarks.variance --bias --json results/variance.json   # + unbiasedness against 4096 plain seeds
 
 For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
 plain and the control-variate estimate of BA, SWS and DTD from the same trajectories (docs/model.md §1.6), and the
 variance ratio plain / control variate: how many times more seeds the plain estimate needs for the same CI.
 Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
 is the variance ratio times (kernel time without the twin / with it), the latter from benchmarks.versions run on
-the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json).
+the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json). ``--bias`` also checks, for every
+Table 1-2 cell, that the control-variate estimate from the 256 seeds lies within the combined 95 % CI of a plain
+estimate from 4096 other seeds (256 .. 4351; about 90 s more on one core).
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ def cells():
                    Road(iso_class=cls, speed=v, cutoff_frequency=None, cutoff_wavenumber=0.01), speed_run)
 
 
-def measure() -> dict:
+def measure(bias: bool = False) -> dict:
     out = {}
     for label, model, road, run in cells():
         twin = twin_of(model, road, run)
@@ -55,14 +58,23 @@ def measure() -> dict:
             cv, cv_ci = control_variate_rms(df[m], controls, mu)
             line[m] = {"plain": plain, "plain_ci": plain_ci, "cv": cv, "cv_ci": cv_ci,
                        "variance_ratio": (plain_ci / cv_ci) ** 2}
+        if bias and label.startswith("Table"):
+            big = simulate(model, road, run.replace(seeds=4096), seeds=range(run.seeds, run.seeds + 4096))
+            for m in METRICS:
+                plain, plain_ci = pooled_rms(big[m])
+                line[m].update(plain_4096=plain, plain_4096_ci=plain_ci,
+                               within=bool(abs(line[m]["cv"] - plain) < (line[m]["cv_ci"] ** 2 + plain_ci**2) ** 0.5))
         out[label] = line
-        print(label, " ".join(f"{m} {line[m]['variance_ratio']:.1f}x" for m in METRICS), flush=True)
+        print(label, " ".join(f"{m} {line[m]['variance_ratio']:.1f}x" + (
+            f" ({'within' if line[m]['within'] else 'OUTSIDE'} the 4096-seed CI)" if "within" in line[m] else "")
+            for m in METRICS), flush=True)
     return out
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", help="write the result here")
+    ap.add_argument("--bias", action="store_true", help="check every Table 1-2 cell against 4096 plain seeds")
     ap.add_argument("--time-ratio", type=float, help="kernel time without the twin / with it (default: from "
                                                      "results/kernel_versions_twin.json)")
     args = ap.parse_args(argv)
@@ -71,7 +83,7 @@ def main(argv=None):
         path = ROOT / "results" / "kernel_versions_twin.json"
         if path.exists():
             ratio = json.loads(path.read_text())["after_over_before"]["quarter car, passive"]["best"]
-    cells_out = measure()
+    cells_out = measure(args.bias)
     groups = {"Tables 1-2": [k for k in cells_out if k.startswith("Table")],
               "speed sweep": [k for k in cells_out if k.startswith("speed")]}
     summary = {}
