@@ -249,3 +249,17 @@ def test_control_can_be_swept_on_common_seeds(tmp_path):
     alone = simulate(Model(), Road(), Run(seeds=16, duration=3.0, warmup=1.0))
     np.testing.assert_array_equal(frame[frame.control == "passive"].sort_values("seed").ba_rms.to_numpy(),
                                   alone.ba_rms.to_numpy())
+
+
+def test_a_sweep_compiles_both_kernels_before_its_workers_fork(tmp_path, monkeypatch):
+    # The first chunk of this sweep is passive; the controlled kernel must still be compiled (or loaded) before the
+    # fork, so that workers inherit it instead of each compiling it.
+    from hpsweep.sweep import executors, make_sweep, run_sweep
+
+    warmed = []
+    real = executors.warm_up
+    monkeypatch.setattr(executors, "warm_up", lambda model, road, run, on_slow=None: (warmed.append(model.control),
+                                                                                    real(model, road, run, on_slow)))
+    grid = {"model.control": ["passive", "skyhook"], "model.damping_scale": [1.0, 2.0, 3.0, 4.0, 5.0]}
+    run_sweep(make_sweep("w", run={"seeds": 16, "duration": 1.0, "warmup": 0.5}, grid=grid), tmp_path / "w", workers=2)
+    assert warmed == ["passive", "skyhook"]

@@ -138,15 +138,27 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
             process.join(timeout=2.0)
 
 
+def kernel_kinds(points) -> list[tuple]:
+    """``(model, road, run)`` of the first point of each kernel a sweep's ``points`` need: the passive and the
+    controlled kernel (docs/model.md §7) of its vehicle, so that a sweep whose first chunks are passive still compiles
+    the controlled kernel before its workers fork."""
+    kinds = {}
+    for p in points:
+        kinds.setdefault(p.model.controlled, (p.model, p.road, p.run))
+    return list(kinds.values())
+
+
 def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None,
               on_start: Callable[[], None] | None = None,
-              on_compile: Callable[[], None] | None = None) -> Iterator[tuple[str, dict]]:
+              on_compile: Callable[[], None] | None = None, warm: list | None = None) -> Iterator[tuple[str, dict]]:
     """Run chunks on ``workers`` processes (in this process when ``workers == 1``).
 
     Tasks are submitted a few per worker at a time, so a plan of any size needs
     little memory; on any exception (an interrupt included) the workers are ended.
     ``on_start()`` is called once, when the work starts; ``on_compile()`` if numba
-    is still compiling the kernels a second later (:func:`hpsweep.engine.warm_up`).
+    is still compiling the kernels a second later (:func:`hpsweep.engine.warm_up`). ``warm``: ``(model, road, run)``
+    of one point per kernel the run needs (:func:`kernel_kinds`), all compiled before the fork; default: the first
+    task's first point.
     """
     tasks = iter(tasks)
     first = next(tasks, None)
@@ -155,7 +167,8 @@ def run_local(tasks: Iterable[Task], workers: int, lock_fd: int | None = None,
     if first is None:  # a complete results folder: nothing to compile
         return
     # Compiled (or loaded from numba's cache) once, before forking: the workers inherit them.
-    warm_up(first.models[0], first.roads[0], first.run, on_slow=on_compile)
+    for model, road, run in warm or [(first.models[0], first.roads[0], first.run)]:
+        warm_up(model, road, run, on_slow=on_compile)
     if workers <= 1:
         for task in itertools.chain([first], tasks):
             chunk_id, result = compute_chunk_result(task)

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .executors import Task, resolve_workers, run_local
+from .executors import Task, kernel_kinds, resolve_workers, run_local
 from .spec import Sweep, SweepError
 from .store import ResultStore, with_keys
 
@@ -90,7 +90,8 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
                 start()
                 results = session.run(list(tasks))
             else:
-                results = run_local(tasks, workers, lock_fd=store.lock_fd, on_start=start, on_compile=on_compile)
+                results = run_local(tasks, workers, lock_fd=store.lock_fd, on_start=start, on_compile=on_compile,
+                                    warm=kernel_kinds(sweep.points))
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
             keep = with_keys(columns)
             for chunk_id, rows in results:
