@@ -122,7 +122,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
     # A batch with a controlled strut at any point runs the controlled kernel, its passive points included (the
     # neutral controller gives them the passive kernel's numbers); a passive batch never compiles it.
-    controlled = any(m.control != "passive" for m, _ in points)
+    controlled = any(m.controlled for m, _ in points)
     advance = {(False, False): kernel.advance_block, (False, True): kernel.advance_block_f32,
                (True, False): kernel.advance_block_controlled,
                (True, True): kernel.advance_block_f32_controlled}[controlled, bool(single)]

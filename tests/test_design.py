@@ -175,16 +175,10 @@ def test_common_random_numbers_pair_the_candidates(tmp_path):
     (('objectives = ["ba_rms", "dtd_rms"]', 'objectives = ["-limit_speed(ba-rms=1)", "limit_speed(wk-rms=1)"]'),
      ["design.objectives", "one limit_speed objective at most"]),
 ])
-def test_bad_design_files_exit_2_naming_the_key_before_any_run(tmp_path, change, words):
+def test_bad_design_files_exit_2_naming_the_key_before_any_run(tmp_path, change, words, exits_2):
     path = linear(tmp_path)
     path.write_text(path.read_text().replace(*change))
-    result = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out")])
-    assert result.exit_code == 2, result.output
-    message = " ".join(result.stderr.split())
-    assert str(path) in message and "Traceback" not in result.output
-    for word in words:
-        assert word in message, (word, message)
-    assert not (tmp_path / "out").exists()
+    exits_2(path, words, ["design", str(path), "--out", str(tmp_path / "out")])
 
 
 def test_a_charge_pressure_bound_at_or_above_p0_is_refused(tmp_path):

@@ -199,16 +199,10 @@ def test_spring_command_writes_curves_figures_and_energy(tmp_path):
     ("[model.orifices]\ncompresion = []\n", ["model.orifices.compresion", "did you mean 'compression'"]),
     ("[model]\nspring = \"linear\"\nlinear_damping = 8000.0\n", ["model.spring", "hydropneumatic"]),
 ])
-def test_spring_bad_input_exits_2(tmp_path, text, words):
+def test_spring_bad_input_exits_2(tmp_path, text, words, exits_2):
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    result = runner.invoke(app, ["spring", str(path), "--out", str(tmp_path / "o")])
-    assert result.exit_code == 2, result.output
-    message = " ".join(result.stderr.split())
-    assert "Traceback" not in result.output and str(path) in message
-    for word in words:
-        assert word in message, (word, message)
-    assert not (tmp_path / "o").exists()
+    exits_2(path, words, ["spring", str(path), "--out", str(tmp_path / "out")])
 
 
 def test_reynolds_warning_reaches_the_user(tmp_path):
