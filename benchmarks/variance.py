@@ -5,7 +5,7 @@
     python -m benchmarks.variance --bias --json results/variance.json   # + unbiasedness against 4096 plain seeds
 
 For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
-plain and the control-variate estimate of BA, SWS and DTD from the same trajectories (docs/model.md §1.6), and the
+plain and the control-variate estimate of BA, SWS, DTD, W_k and absorbed power from the same trajectories (docs/model.md §1.6), and the
 variance ratio plain / control variate: how many times more seeds the plain estimate needs for the same CI.
 Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
 is the variance ratio times (kernel time without the twin / with it), the latter from benchmarks.versions run on
@@ -24,7 +24,7 @@ from pathlib import Path
 from hpsweep import Model, Road, Run, simulate
 from hpsweep.metrics import TWIN_CONTROLS
 from hpsweep.reference import TABLE_1, TABLE_2
-from hpsweep.stats import control_variate_rms, pooled_rms
+from hpsweep.stats import metric_estimate
 from hpsweep.twin import twin_of
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,14 +54,14 @@ def measure(bias: bool = False) -> dict:
         mu = [twin.mean_squares[m] for m in METRICS]
         line = {"twin_damping": twin.damping}
         for m in METRICS:
-            plain, plain_ci = pooled_rms(df[m])
-            cv, cv_ci = control_variate_rms(df[m], controls, mu)
+            plain, plain_ci = metric_estimate(m, df[m])
+            cv, cv_ci = metric_estimate(m, df[m], controls, mu)
             line[m] = {"plain": plain, "plain_ci": plain_ci, "cv": cv, "cv_ci": cv_ci,
                        "variance_ratio": (plain_ci / cv_ci) ** 2}
         if bias and label.startswith("Table"):
             big = simulate(model, road, run.replace(seeds=4096), seeds=range(run.seeds, run.seeds + 4096))
             for m in METRICS:
-                plain, plain_ci = pooled_rms(big[m])
+                plain, plain_ci = metric_estimate(m, big[m])
                 line[m].update(plain_4096=plain, plain_4096_ci=plain_ci,
                                within=bool(abs(line[m]["cv"] - plain) < (line[m]["cv_ci"] ** 2 + plain_ci**2) ** 0.5))
         out[label] = line

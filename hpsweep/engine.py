@@ -117,7 +117,7 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     work[:, :, kernel.W_TWIN, :] = work[:, :, kernel.W_TWIN + 2, :] = work[:, :, kernel.W_ZS, :]  # the twin starts there too
     flat = work.reshape(-1)
     scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
-    accel = np.empty(kernel.SUB_STEPS * kernel.LANES)
+    accel = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)  # the model's accelerations and its twin's
     dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
     single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
     # A batch with a controlled strut at any point runs the controlled kernel, its passive points included (the

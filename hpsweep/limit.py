@@ -24,9 +24,10 @@ import pandas as pd
 
 from .engine import run_batch, warm_up
 from .errors import InputError
-from .metrics import CRITERIA
+from .metrics import CRITERIA, TWIN_CONTROLS
 from .params import Model, Road, Run
-from .stats import mean_ci, pooled_rms
+from .stats import metric_estimate, twin_controls
+from .twin import twin_of
 
 DEFAULT_SPEEDS = (1.0, 40.0)  # [m/s] search range when the sweep does not sweep road.speed
 DEFAULT_TOLERANCE = 0.05  # [m/s] final bracket width
@@ -103,9 +104,11 @@ class LimitResult:
     evaluations: tuple[Evaluation, ...] = field(default=())
 
 
-def _metric_values(args) -> np.ndarray:
+def _metric_values(args) -> dict:
+    """The criterion's metric and the linear twin's columns (where the batch has them) of a seed range."""
     model, road, run, first, stop, metric = args
-    return run_batch([(model, road)], run, first, stop)[metric][0]
+    frame = run_batch([(model, road)], run, first, stop)
+    return {c: frame[c][0] for c in (metric, *TWIN_CONTROLS.values()) if c in frame}
 
 
 def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criterion, pool=None,
@@ -115,16 +118,28 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
     With a process ``pool``, the seeds are split into ``parts`` contiguous
     ranges computed in parallel; a trajectory's result does not depend on
     how seeds are grouped, so the evaluation is bit-identical either way.
+    BA, SWS, DTD, W_k and absorbed power of a quarter car on a random road are
+    control-variate estimates (the linear twin, docs/model.md §1.6), as in the
+    grid summary; other metrics and models keep the plain estimate.
     """
     road = road.replace(speed=float(speed))
     if pool is None or parts <= 1:
-        values = _metric_values((model, road, run, 0, run.seeds, criterion.metric))
+        columns = _metric_values((model, road, run, 0, run.seeds, criterion.metric))
     else:
         edges = np.linspace(0, run.seeds, parts + 1).round().astype(int)
         jobs = [(model, road, run, int(a), int(b), criterion.metric) for a, b in zip(edges[:-1], edges[1:]) if b > a]
-        values = np.concatenate(list(pool.map(_metric_values, jobs)))
+        pieces = list(pool.map(_metric_values, jobs))
+        columns = {c: np.concatenate([p[c] for p in pieces]) for c in pieces[0]}
+    values = columns[criterion.metric]
     ok = int(np.isfinite(values).sum())
-    estimate, hw = (pooled_rms if criterion.aggregate == "rms" else mean_ci)(values)
+    twin = None
+    if criterion.metric in TWIN_CONTROLS and isinstance(model, Model) and run.precision == "float64":
+        twin = twin_of(model, road, run)
+    used, controls, mu = twin_controls(columns, twin.mean_squares if twin is not None else None)
+    if criterion.metric in used:
+        estimate, hw = metric_estimate(criterion.metric, values, controls, mu)
+    else:
+        estimate, hw = metric_estimate(criterion.metric, values)
     return Evaluation(float(speed), estimate, hw, ok, len(values) - ok)
 
 

@@ -118,6 +118,11 @@ METRICS: tuple[Metric, ...] = (
     Metric("twin_dtd_ms", "m^2", "twin DTD²", kernel.W_TWIN_DTD2, "mean", "mean",
            "the linear twin's mean square dynamic tyre deflection (control variate of dtd_rms)",
            display=("mm²", 1e6, 2)),
+    Metric("twin_wk_ms", "m^2/s^4", "twin W_k²", kernel.W_TWIN_WK2, "mean", "mean",
+           "the linear twin's mean square W_k-weighted acceleration (control variate of wk_rms)", comfort=True,
+           display=("m²/s⁴", 1.0, 4)),
+    Metric("twin_ap_ms", "W", "twin AP", kernel.W_TWIN_AP2, "mean", "mean",
+           "the linear twin's absorbed power (control variate of absorbed_power)", comfort=True, display=("W", 1.0, 3)),
     Metric("pitch_rms", "rad/s^2", "pitch", None, "rms", "rms", "RMS pitch acceleration of the body (pitch-plane vehicle)",
            display=("rad/s²", 1.0, 3), pitch_row=pk.R_PITCH2),
 )
@@ -126,7 +131,9 @@ BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
 QUARTER_CAR_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS if m.row is not None)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS)  # the columns of every sweep
 TWIN_COLUMNS: tuple[Metric, ...] = tuple(m for m in METRICS if m.name.startswith("twin_"))
-TWIN_CONTROLS: dict[str, str] = {"ba_rms": "twin_ba_ms", "sws_rms": "twin_sws_ms", "dtd_rms": "twin_dtd_ms"}
+# metric -> the twin's column that controls it (the summary uses every control present jointly)
+TWIN_CONTROLS: dict[str, str] = {"ba_rms": "twin_ba_ms", "sws_rms": "twin_sws_ms", "dtd_rms": "twin_dtd_ms",
+                                 "wk_rms": "twin_wk_ms", "absorbed_power": "twin_ap_ms"}
 VEHICLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS if m.pitch_row is not None)
 METRIC_UNITS: dict[str, str] = {m.name: m.unit for m in METRICS}
 COMFORT_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS if m.comfort)
@@ -183,5 +190,6 @@ def reduce_accumulators(accumulators: dict, n: int, dt: float, comfort: bool = T
                 out[name] = acc / out["wk_rms"]
     if not comfort:
         for name in COMFORT_METRICS:
-            out[name] = np.full_like(out[name], np.nan)
+            if name in out:  # the vehicle has no twin columns
+                out[name] = np.full_like(out[name], np.nan)
     return {name: out[name] for name in accumulators}

@@ -80,24 +80,42 @@ def control_variate_rms(rms_values, controls, mu) -> tuple[float, float]:
     return rms, ci / (2.0 * rms)
 
 
+def metric_estimate(name: str, values, controls=None, mu=None) -> tuple[float, float]:
+    """The pooled estimate of metric ``name`` and the half-width of its 95 % CI from per-trajectory ``values``: plain
+    (:func:`pooled_rms` or :func:`mean_ci`, by the metric's pooling) or, with ``controls`` [n, p] of known means
+    ``mu``, the control-variate one (:func:`control_variate_rms` or :func:`control_variate`)."""
+    rms = metric_of(name).pooling == "rms"
+    if controls is None:
+        return pooled_rms(values) if rms else mean_ci(values)
+    return (control_variate_rms if rms else control_variate)(np.asarray(values, dtype=float), controls, mu)
+
+
+def twin_controls(group: Mapping[str, np.ndarray], twin: Mapping[str, float] | None) -> tuple[list, object, list]:
+    """``(metrics, controls [n, p], their exact means [p])``: the linear twin's columns of ``group`` that have values
+    (the comfort ones only with ``run.comfort``) and an exact mean in ``twin``, by the metric each controls;
+    ``([], None, [])`` without any."""
+    used = [] if twin is None else [m for m, c in TWIN_CONTROLS.items()
+                                    if m in twin and c in group and np.isfinite(np.asarray(group[c], float)).any()]
+    if not used:
+        return [], None, []
+    return used, np.column_stack([group[TWIN_CONTROLS[m]] for m in used]), [twin[m] for m in used]
+
+
 def with_control_variates(row: dict, group: Mapping[str, np.ndarray], twin: Mapping[str, float] | None) -> dict:
-    """A summary row with BA, SWS and DTD estimated with the linear twin as control variate (docs/model.md §1.6):
-    ``<metric>`` and ``<metric>_ci`` become the control-variate estimate, ``<metric>_plain`` and
+    """A summary row with BA, SWS, DTD, W_k and absorbed power estimated with the linear twin as control variate
+    (docs/model.md §1.6): ``<metric>`` and ``<metric>_ci`` become the control-variate estimate, ``<metric>_plain`` and
     ``<metric>_plain_ci`` keep the plain one. ``twin`` is the twin's exact mean squares by controlled metric
-    (:func:`hpsweep.twin.twin_of`); without it (no exact value: measured profiles, obstacles, float32) the row
-    keeps the plain estimate and gets the ``_plain`` columns equal to it."""
+    (:func:`hpsweep.twin.twin_of`); every twin column the group has with a value (the comfort ones only with
+    ``run.comfort``) is a control of every estimate, jointly. Without a twin (no exact value: measured profiles,
+    obstacles, float32) the row keeps the plain estimate and gets the ``_plain`` columns equal to it."""
     out = dict(row)
-    usable = twin is not None and all(c in group for c in TWIN_CONTROLS.values())
-    controls = np.column_stack([group[c] for c in TWIN_CONTROLS.values()]) if usable else None
-    mu = [twin[m] for m in TWIN_CONTROLS] if usable else None
-    if usable and not np.isfinite(controls).any():
-        usable = False
+    used, controls, mu = twin_controls(group, twin)
     for name in TWIN_CONTROLS:
         if name not in row:
             continue
         out[name + "_plain"], out[name + "_plain_ci"] = row[name], row[name + "_ci"]
-        if usable:
-            out[name], out[name + "_ci"] = control_variate_rms(group[name], controls, mu)
+        if name in used and name in group:
+            out[name], out[name + "_ci"] = metric_estimate(name, group[name], controls, mu)
     return out
 
 

@@ -18,12 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .core.filters import comfort_filters, digital_state_space
+from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
 from .params import Model, Road, Run
 from .physics.linear import state_space, stationary_covariance
 from .physics.road import road_update_coefficients
 
-TWIN_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the model's metrics the twin controls (its mean squares)
+TWIN_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "wk_rms", "absorbed_power")  # the metrics the twin controls
 # E|v|^2.75 / sigma^2.75 for a centred normal v: 2^1.375 Gamma(1.875) / sqrt(pi) (statistical linearisation).
 _BLASIUS_MOMENT = 2.0**1.375 * math.gamma(1.875) / math.sqrt(math.pi)
 
@@ -102,12 +104,17 @@ def _discrete_lyapunov(f: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, damping: float) -> dict:
-    """The twin's exact expected mean squares over the sampled steps, as the kernel integrates it.
+    """The twin's exact expected mean squares over the sampled steps, as the kernel integrates and filters it.
 
     State ``y = (z_s, ż_s, z_u, ż_u, z_r)``; per step ``y' = F y + G ξ`` with ``ξ`` the road's standard normal
     innovation (:func:`rk4_linear_map` and the road's exact update); ``y_0`` is the equilibrium over ``z_r(0) ~
-    N(0, σ²)``. Steps ``k >= warmup_steps`` are sampled at their ends ``y_{k+1}``. Returns ``{"ba_rms": E[mean a_s²],
-    "sws_rms": E[mean x²], "dtd_rms": E[mean (z_u - z_r)²]}``.
+    N(0, σ²)``. Step ``k`` is sampled at its end ``y_{k+1}`` when ``k >= warmup_steps``. The twin's acceleration at
+    each step end runs through the kernel's W_k and absorbed-power sections from a zero state at t = 0
+    (:func:`cascade_state_space`), so the augmented state ``w_k = (y_{k+1}, s_k)`` with the filter states ``s_k``
+    before sample ``k`` is linear too: ``w_{k+1} = [[F, 0], [B c_a, A]] w_k + [G, 0] ξ``, and every output is a row
+    times ``w_k``. Its covariance at every step follows from ``w_0`` by the discrete Lyapunov recursion, summed in
+    closed form. Returns ``{"ba_rms": E[mean a_s²], "sws_rms": E[mean x²], "dtd_rms": E[mean (z_u - z_r)²],
+    "wk_rms": E[mean a_w²], "absorbed_power": E[mean AP output²]}`` (the last in W).
     """
     ms, mu, kt = model.sprung_mass, model.unsprung_mass, model.tyre_stiffness
     ks, cs = stiffness, damping
@@ -121,14 +128,32 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
     f = np.zeros((5, 5))
     f[:4, :4], f[:4, 4], f[4, 4] = m, n0 + phi * n1, phi
     g = np.append(q * n1, q)
-    p_inf = _discrete_lyapunov(f, np.outer(g, g))
     e = np.array([1.0, 0.0, 1.0, 0.0, 1.0])
     p0 = road.sigma**2 * np.outer(e, e)
-    first, last = run.warmup_steps + 1, run.n_steps  # the sampled step ends
+    accel = np.array([-ks, -cs, ks, cs, 0.0]) / ms
+    # The comfort filters (W_k sections, then absorbed power), both fed the twin's acceleration.
+    sections = comfort_filters(run.dt, run.shock_cutoff)
+    wk = digital_state_space(sections[:N_WK_SECTIONS])
+    ap = digital_state_space(sections[N_WK_SECTIONS:N_WK_SECTIONS + N_AP_SECTIONS])
+    nw, na = wk[0].shape[0], ap[0].shape[0]
+    size = 5 + nw + na
+    fa = np.zeros((size, size))
+    fa[:5, :5] = f
+    fa[5:5 + nw, :5], fa[5:5 + nw, 5:5 + nw] = np.outer(wk[1], accel), wk[0]
+    fa[5 + nw:, :5], fa[5 + nw:, 5 + nw:] = np.outer(ap[1], accel), ap[0]
+    ga = np.concatenate([g, np.zeros(nw + na)])
+    p_inf = _discrete_lyapunov(fa, np.outer(ga, ga))
+    w0 = np.zeros((size, size))
+    w0[:5, :5] = f @ p0 @ f.T + np.outer(g, g)  # w_0 = (y_1, 0)
+    first, last = run.warmup_steps, run.n_steps - 1  # the sampled steps
     count = last - first + 1
-    mean_p = p_inf + _sum_of_congruences(f, p0 - p_inf, first, last) / count
-    rows = {"ba_rms": np.array([-ks, -cs, ks, cs, 0.0]) / ms, "sws_rms": np.array([-1.0, 0.0, 1.0, 0.0, 0.0]),
-            "dtd_rms": np.array([0.0, 0.0, 1.0, 0.0, -1.0])}
+    mean_p = p_inf + _sum_of_congruences(fa, w0 - p_inf, first, last) / count
+    pad = np.zeros(nw + na)
+    rows = {"ba_rms": np.concatenate([accel, pad]),
+            "sws_rms": np.concatenate([[-1.0, 0.0, 1.0, 0.0, 0.0], pad]),
+            "dtd_rms": np.concatenate([[0.0, 0.0, 1.0, 0.0, -1.0], pad]),
+            "wk_rms": np.concatenate([wk[3] * accel, wk[2], np.zeros(na)]),
+            "absorbed_power": np.concatenate([ap[3] * accel, np.zeros(nw), ap[2]])}
     return {name: float(c @ mean_p @ c) for name, c in rows.items()}
 
 

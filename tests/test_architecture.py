@@ -174,9 +174,12 @@ GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     5: {PINNED_CPU: "d17a9182794b5de08c61df11464cfcae"},
     6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
     7: {PINNED_CPU: "b0b4d72519fe69f56aa242c38b205583"},
+    8: {PINNED_CPU: "0e54bd5c601b51b5d0a6db210ffc8227"},
 }
-GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "ed57ef7d11aea4634c7cd892b57d7ce0"}}  # run.precision = "float32"
-GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"}}  # the pitch-plane kernel
+GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "ed57ef7d11aea4634c7cd892b57d7ce0"},
+              8: {PINNED_CPU: "fce367a757c2285515323593c189c166"}}  # run.precision = "float32"
+GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"},
+                  8: {PINNED_CPU: "590ab2c41ce5beb60199d7a96456b4ca"}}  # the pitch-plane kernel
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
 
@@ -270,17 +273,20 @@ def test_golden_numbers_are_pinned_to_the_results_version(case):
 
 @pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned numbers are of the FMA build")
 @pytest.mark.parametrize("case", list(GOLDEN_CASES))
-def test_the_v7_columns_left_every_v6_number_where_it_was(case):
-    # RESULTS_VERSION 7 added the controlled strut's columns and cases, and moved no earlier number: the v6 golden
-    # frame's columns and cases are the v7 kernels' output, bit for bit on the CPU they were made on.
+def test_the_v8_columns_left_every_v7_number_but_absorbed_power_where_it_was(case):
+    # RESULTS_VERSION 8 added the twin's W_k and absorbed-power columns and gave the absorbed-power filter's
+    # first-order section its own bilinear transform (its second-order form had a pole and a zero at z = -1 that
+    # cancelled only in exact arithmetic): absorbed power moved by rounding, within 1e-9; every other v7 number is
+    # the v8 kernels' output, bit for bit on the CPU it was made on.
     make, _, precision = GOLDEN_CASES[case]
     frame = make()
-    v6 = pd.read_parquet(GOLDEN_DIR / f"v6-{case}.parquet")
-    columns = [c for c in v6.columns if c != "status"]
-    now = frame[frame.case.isin(v6.case.unique())].reset_index(drop=True)
-    assert (now.status.astype(str) == v6.status.astype(str)).all()
+    v7 = pd.read_parquet(GOLDEN_DIR / f"v7-{case}.parquet")
+    moved = [c for c in v7.columns if c.startswith("absorbed_power")]
+    columns = [c for c in v7.columns if c != "status" and c not in moved]
+    assert (frame.status.astype(str) == v7.status.astype(str)).all()
     rtol = 0.0 if cpu_key() == PINNED_CPU else RTOL[precision]
-    np.testing.assert_allclose(now[columns].to_numpy(float), v6[columns].to_numpy(float), rtol=rtol, atol=0)
+    np.testing.assert_allclose(frame[columns].to_numpy(float), v7[columns].to_numpy(float), rtol=rtol, atol=0)
+    np.testing.assert_allclose(frame[moved].to_numpy(float), v7[moved].to_numpy(float), rtol=max(rtol, 1e-9), atol=0)
 
 
 def test_the_cpu_key_names_this_processor():

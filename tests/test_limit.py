@@ -57,7 +57,7 @@ def test_criterion_parsing():
 def test_limit_speed_command(tmp_path):
     sweep = tmp_path / "terrain.toml"
     sweep.write_text('name = "terrain"\n[road]\ncutoff_wavenumber = 0.01\n[run]\nseeds = 16\nduration = 15.0\n'
-                     'warmup = 5.0\n[grid]\n"road.speed" = [3.0, 20.0]\n"road.iso_class" = ["A", "E"]\n')
+                     'warmup = 5.0\n[grid]\n"road.speed" = [1.5, 20.0]\n"road.iso_class" = ["A", "E"]\n')
     out = tmp_path / "lim"
     result = runner.invoke(app, ["limit-speed", str(sweep), "--criterion", "wk-rms=1.0", "--out", str(out),
                                  "--workers", "1"])
@@ -65,7 +65,7 @@ def test_limit_speed_command(tmp_path):
     limits = pd.read_csv(out / "limits.csv")
     assert list(limits["iso_class"]) == ["A", "E"]
     assert list(limits["status"]) == ["above", "found"]  # class A: 1 m/s^2 is not reached by 72 km/h
-    assert 3.0 < limits["limit_speed"].iloc[1] < 20.0
+    assert 1.5 < limits["limit_speed"].iloc[1] < 20.0
     evals = pd.read_parquet(out / "evaluations.parquet")
     assert set(evals["configuration"]) == {0, 1} and (evals["ok"] == 16).all()
     assert (out / "limit_speed.png").stat().st_size > 0

@@ -99,7 +99,8 @@ def test_parquet_round_trip(tmp_path):
                                 "peak_accel",
                                 "wk_rms", "vdv", "crest_factor",
                                 "absorbed_power", "valve_scale_mean", "damper_power", "actuator_power",
-                                "actuator_force_rms", "twin_ba_ms", "twin_sws_ms", "twin_dtd_ms", "status"]
+                                "actuator_force_rms", "twin_ba_ms", "twin_sws_ms", "twin_dtd_ms", "twin_wk_ms", "twin_ap_ms",
+                                "status"]
     assert df.point.dtype == np.int64 and df.seed.dtype == np.int64
     assert df.charge_pressure.dtype == np.float64 and df.ba_rms.dtype == np.float64
     assert set(df.iso_class) == {"C", "E"} and set(df.status) == {"ok"}

@@ -7,11 +7,19 @@ import pytest
 
 from hpsweep import Model, Road, Run, simulate
 from hpsweep.core import kernel
-from hpsweep.physics.linear import stationary_rms
-from hpsweep.stats import control_variate, control_variate_rms, pooled_rms
+from hpsweep.core.filters import comfort_filters, digital_response, digital_state_space
+from hpsweep.metrics import BY_NAME, TWIN_CONTROLS
+from hpsweep.physics.comfort import absorbed_power_sections, wk_sections
+from hpsweep.physics.linear import stationary_rms, weighted_mean_square
+from hpsweep.stats import control_variate, metric_estimate
 from hpsweep.twin import TWIN_METRICS, equivalent_damping, rk4_linear_map, sampled_mean_squares, twin_of
 
-CONTROLS = ["twin_ba_ms", "twin_sws_ms", "twin_dtd_ms"]
+CONTROLS = [TWIN_CONTROLS[m] for m in TWIN_METRICS]
+
+
+def mean_square(df, name):
+    """The per-trajectory mean square a metric column stands for (RMS metrics squared; absorbed power is one)."""
+    return df[name] ** 2 if BY_NAME[name].pooling == "rms" else df[name]
 
 
 def test_the_linear_map_is_the_kernels_twin_step():
@@ -52,7 +60,7 @@ def test_the_linear_models_twin_is_the_model():
     model = Model(spring="linear", linear_damping=8000.0)
     df = simulate(model, Road(), Run(seeds=32, duration=10.0, warmup=2.0))
     for name, column in zip(TWIN_METRICS, CONTROLS):
-        np.testing.assert_allclose(df[column], df[name] ** 2, rtol=1e-9)
+        np.testing.assert_allclose(df[column], mean_square(df, name), rtol=1e-9)
 
 
 def test_equivalent_damping_is_a_fixed_point_of_statistical_linearisation():
@@ -100,10 +108,48 @@ def test_control_variate_estimates_are_unbiased_and_cheaper_on_table_1():
         controls = small[CONTROLS].to_numpy()
         mu = [twin.mean_squares[m] for m in TWIN_METRICS]
         for name in TWIN_METRICS:
-            cv, cv_ci = control_variate_rms(small[name], controls, mu)
-            plain, plain_ci = pooled_rms(small[name])
-            truth, truth_ci = pooled_rms(big[name])
+            cv, cv_ci = metric_estimate(name, small[name], controls, mu)
+            plain, plain_ci = metric_estimate(name, small[name])
+            truth, truth_ci = metric_estimate(name, big[name])
             assert abs(cv - truth) < math.hypot(cv_ci, truth_ci), (pressure, name, cv, truth)
             ratios.append((plain_ci / cv_ci) ** 2)
             assert ratios[-1] > 2.0, (pressure, name, plain_ci, cv_ci)
     assert np.median(ratios) > 4.0, ratios
+
+
+def test_the_filters_state_space_is_their_transfer_function():
+    # digital_state_space probes the kernel's section step; its C (zI - A)^-1 B + D must be the cascade's response.
+    dt = 1e-3
+    sections = comfort_filters(dt)
+    f = np.array([0.1, 0.5, 1.0, 4.0, 8.0, 16.0, 80.0])
+    for part in (sections[:4], sections[4:6]):
+        a, b, c, d = digital_state_space(part)
+        z = np.exp(2j * np.pi * f * dt)
+        h = np.array([c @ np.linalg.solve(zk * np.eye(a.shape[0]) - a, b) + d for zk in z])
+        np.testing.assert_allclose(h, digital_response(part, f, dt), rtol=1e-9)
+
+
+def test_every_comfort_filter_mode_decays():
+    # A first-order analogue section, bilinear-transformed as a second-order one, gets a pole and a zero at z = -1
+    # that cancel only in exact arithmetic: a mode that never decays, and a singular Lyapunov equation for the twin.
+    for dt in (1e-3, 2.5e-4):
+        for part in (comfort_filters(dt)[:4], comfort_filters(dt)[4:6], comfort_filters(dt)[6:]):
+            a = digital_state_space(part)[0]
+            assert np.abs(np.linalg.eigvals(a)).max() < 0.9999, (dt, part)
+
+
+@pytest.mark.parametrize("name,sections", [("wk_rms", wk_sections()), ("absorbed_power", absorbed_power_sections())])
+def test_the_twins_weighted_mean_squares_tend_to_the_continuous_ones(name, sections):
+    # The twin's exact sampled W_k and absorbed-power mean squares (RK4, discrete road, bilinear filters) against an
+    # independent continuous-time Lyapunov solve of the same linear car through the analogue filters: the
+    # discretisation error is second order in dt (measured 5.2e-5 / 1.6e-4 at 1 ms, 1.3e-5 / 3.9e-5 at 0.5 ms).
+    model, road = Model(), Road()
+    k, c = model.gas_stiffness, equivalent_damping(model, road)
+    exact = weighted_mean_square(model.sprung_mass, model.unsprung_mass, model.tyre_stiffness, k, c, road.G0,
+                                 road.speed, road.f0, sections)
+    errors = []
+    for dt in (1e-3, 5e-4):
+        run = Run(seeds=1, duration=400.0, warmup=100.0, dt=dt)
+        errors.append(abs(sampled_mean_squares(model, road, run, k, c)[name] / exact - 1.0))
+    assert errors[0] < 1e-3
+    assert 3.0 < errors[0] / errors[1] < 5.0, errors  # second order: 4x for half the step

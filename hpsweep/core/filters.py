@@ -38,8 +38,12 @@ def discretise(sections, dt: float) -> np.ndarray:
         else:
             w = 2.0 * math.pi * min(prewarp, 0.9 * nyquist)
             k = w / math.tan(w * dt / 2.0)
-        nb = (b0 + b1 * k + b2 * k * k, 2.0 * (b0 - b2 * k * k), b0 - b1 * k + b2 * k * k)
-        na = (a0 + a1 * k + a2 * k * k, 2.0 * (a0 - a2 * k * k), a0 - a1 * k + a2 * k * k)
+        if b2 == 0.0 and a2 == 0.0:  # first order: its own transform (the second-order one would add a pole and
+            # a zero at z = -1 that cancel only in exact arithmetic and leave a mode that never decays)
+            nb, na = (b0 + b1 * k, b0 - b1 * k, 0.0), (a0 + a1 * k, a0 - a1 * k, 0.0)
+        else:
+            nb = (b0 + b1 * k + b2 * k * k, 2.0 * (b0 - b2 * k * k), b0 - b1 * k + b2 * k * k)
+            na = (a0 + a1 * k + a2 * k * k, 2.0 * (a0 - a2 * k * k), a0 - a1 * k + a2 * k * k)
         out[i] = (nb[0] / na[0], nb[1] / na[0], nb[2] / na[0], na[1] / na[0], na[2] / na[0])
     return out
 
@@ -58,6 +62,24 @@ def biquad_step(x, b0, b1, b2, a1, a2, s1, s2):
     """One sample through a section: returns ``(y, s1', s2')``."""
     y = b0 * x + s1
     return y, b1 * x - a1 * y + s2, b2 * x - a2 * y
+
+
+def digital_state_space(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of a cascade of biquads ``coefficients[n, 5]`` as the kernel runs it (transposed direct form
+    II, :func:`biquad_step`): ``y = C s + D x``, ``s' = A s + B x``, state ``s[2n]`` (two per
+    section). Found by running the kernel's own section step on unit inputs: it is linear."""
+    n = 2 * coefficients.shape[0]
+
+    def step(state, x):
+        out = np.empty(n)
+        y = x
+        for j, (b0, b1, b2, a1, a2) in enumerate(coefficients):
+            y, out[2 * j], out[2 * j + 1] = biquad_step(y, b0, b1, b2, a1, a2, state[2 * j], state[2 * j + 1])
+        return y, out
+
+    columns = [step(e, 0.0) for e in np.eye(n)]
+    y0, s0 = step(np.zeros(n), 1.0)
+    return (np.column_stack([c[1] for c in columns]), s0, np.array([c[0] for c in columns]), y0)
 
 
 @jit
@@ -112,6 +134,19 @@ def shock_peak_loop(lane, accel, prm, coef_base, filt_row, peak_row, first_step,
 
 
 @jit(inline="always")
+def _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, x0):
+    """Sample ``x0`` of lane ``l`` through the W_k cascade (sections 0-3) and the absorbed-power one (4-5):
+    ``(a_w, AP output)``."""
+    aw = _section(lane, filt_row, c0, 0, l, x0)
+    aw = _section(lane, filt_row, c1, 1, l, aw)
+    aw = _section(lane, filt_row, c2, 2, l, aw)
+    aw = _section(lane, filt_row, c3, 3, l, aw)
+    ap = _section(lane, filt_row, c4, 4, l, x0)
+    ap = _section(lane, filt_row, c5, 5, l, ap)
+    return aw, ap
+
+
+@jit(inline="always")
 def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak_row, ap2_row,
                  first_step, n_steps, warmup_steps):
     """W_k (sum a_w², sum a_w⁴, max |a_w|) and absorbed power (sum of output²) over ``accel[n_steps, LANES]``.
@@ -126,13 +161,7 @@ def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
-            x0 = accel[k * LANES + l]
-            aw = _section(lane, filt_row, c0, 0, l, x0)
-            aw = _section(lane, filt_row, c1, 1, l, aw)
-            aw = _section(lane, filt_row, c2, 2, l, aw)
-            aw = _section(lane, filt_row, c3, 3, l, aw)
-            ap = _section(lane, filt_row, c4, 4, l, x0)
-            ap = _section(lane, filt_row, c5, 5, l, ap)
+            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[k * LANES + l])
             aw2 = aw * aw
             i = wk2_row * LANES + l
             lane[i] = lane[i] + (aw2 if sampled else 0.0)
@@ -140,5 +169,21 @@ def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak
             lane[i] = lane[i] + (aw2 * aw2 if sampled else 0.0)
             i = wkpeak_row * LANES + l
             lane[i] = abs(aw) if (sampled and abs(aw) > lane[i]) else lane[i]
+            i = ap2_row * LANES + l
+            lane[i] = lane[i] + (ap * ap if sampled else 0.0)
+
+
+@jit(inline="always")
+def twin_comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, ap2_row, first_step, n_steps, warmup_steps):
+    """The linear twin's share of :func:`comfort_loop`: sums of a_w² and of the absorbed-power output² only (the
+    mean squares its exact values exist for, docs/model.md §1.6), through the same sections."""
+    c0, c1, c2 = _coefficients(prm, coef_base, 0), _coefficients(prm, coef_base, 1), _coefficients(prm, coef_base, 2)
+    c3, c4, c5 = _coefficients(prm, coef_base, 3), _coefficients(prm, coef_base, 4), _coefficients(prm, coef_base, 5)
+    for k in range(n_steps):
+        sampled = first_step + k >= warmup_steps
+        for l in range(LANES):
+            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[k * LANES + l])
+            i = wk2_row * LANES + l
+            lane[i] = lane[i] + (aw * aw if sampled else 0.0)
             i = ap2_row * LANES + l
             lane[i] = lane[i] + (ap * ap if sampled else 0.0)

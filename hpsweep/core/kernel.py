@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._numba import jit
-from .filters import N_COEF, comfort_loop, shock_peak_loop
+from .filters import N_COEF, comfort_loop, shock_peak_loop, twin_comfort_loop
 from .layout import Layout
 from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -34,6 +34,7 @@ N_WK_SECTIONS = 4  # ISO 2631-1 W_k (input m/s², output m/s²)
 N_AP_SECTIONS = 2  # vertical absorbed power (input m/s², unit conversion folded in; output sqrt(W))
 N_SHOCK_SECTIONS = 1  # low-pass of peak_accel at run.shock_cutoff (input and output m/s²)
 N_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS + N_SHOCK_SECTIONS
+N_COMFORT_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS  # the twin runs these (not the shock low-pass)
 PARAMS = Layout(
     inv_ms=1,  # 1/m_s [1/kg]
     inv_mu=1,  # 1/m_u [1/kg]
@@ -85,6 +86,7 @@ WORK = Layout(
     scale_sum=1, dpower=1, apower=1, force2=1,  # sums of s, s F_d(v) v, F_a v, F_a² (docs/model.md §7)
     twin=4,  # the linear twin's z_s, ż_s, z_u, ż_u (float64 kernels; docs/model.md §1.6)
     twin_ba2=1, twin_x2=1, twin_dtd2=1,  # the twin's sums of a_s², x², (z_u - z_r)²
+    twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,  # its W_k and absorbed-power filters; sums of a_w², AP²
     offset=1, det=1,  # the lane's start distance on the profile [m]; deterministic road now [m]
     status=1,  # status code as a float
 )
@@ -92,6 +94,7 @@ W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = WORK.zs, WORK.vs, WORK.zu, WORK.vu, WORK.zr,
 W_DAMPER, W_SCALE, W_FORCE = WORK.damper, WORK.scale, WORK.force
 W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2 = WORK.scale_sum, WORK.dpower, WORK.apower, WORK.force2
 W_TWIN, W_TWIN_BA2, W_TWIN_X2, W_TWIN_DTD2 = WORK.twin, WORK.twin_ba2, WORK.twin_x2, WORK.twin_dtd2
+W_TWIN_FILT, W_TWIN_WK2, W_TWIN_AP2 = WORK.twin_filt, WORK.twin_wk2, WORK.twin_ap2
 W_FILT = WORK.filt
 W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = WORK.ba2, WORK.x2, WORK.dtd2, WORK.peak, WORK.exceed, WORK.lift
 W_STOP, W_TOP, W_TYRE2 = WORK.stop, WORK.top, WORK.tyre2
@@ -421,6 +424,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                     lane[i] = lane[i] + (tx * tx if use else zero)
                     i = W_TWIN_DTD2 * lanes + l
                     lane[i] = lane[i] + (td * td if use else zero)
+                    accel[(n_steps + k) * lanes + l] = ta  # after the model's: the twin's comfort filters read it
 
     return advance_group, force_params, control_params
 
@@ -561,6 +565,14 @@ def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
         comfort_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, first_step, n_steps, warmup_steps)
 
 
+@jit(inline="always")
+def _twin_filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
+    """The twin's W_k and absorbed-power filters over its accelerations ``acc[n_steps, LANES]`` (float64 kernels)."""
+    if comfort:
+        twin_comfort_loop(lane, acc, prm, P_FILTERS, W_TWIN_FILT, W_TWIN_WK2, W_TWIN_AP2, first_step, n_steps,
+                          warmup_steps)
+
+
 def _block(advance_group):
     """The body of :func:`advance_block` around the lane loop ``advance_group`` (passive or controlled)."""
 
@@ -578,9 +590,10 @@ def _block(advance_group):
                     lane = _group_block(work, p, g, n_groups)
                     det = dets[: count * LANES]
                     _deterministic_or_zero(det, lane, params[p], tables, k, count, dt)
-                    acc = accel[: count * LANES]
+                    acc = accel[: 2 * count * LANES]  # the model's accelerations, then the twin's
                     advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
-                    _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
+                    _filter_group(lane, acc[: count * LANES], params[p], k, count, warmup_steps, comfort)
+                    _twin_filter_group(lane, acc[count * LANES :], params[p], k, count, warmup_steps, comfort)
                 k += count
 
     return block
@@ -611,7 +624,7 @@ def advance_block(work, params, keys, first_step, n_steps, warmup_steps, dt, nor
         warm-up and is not sampled
     dt : time step [s]
     normals : float64[NORMALS_SCRATCH], scratch for one group's innovations (two groups' in :func:`advance_block_f32`)
-    accel : float64[SUB_STEPS * LANES], scratch for one group's body accelerations
+    accel : float64[2 * SUB_STEPS * LANES], scratch for one group's body accelerations and its twin's
     comfort : run the ISO 2631-1 W_k and absorbed-power filters (a second, short loop)
     tables : float64[...], the deterministic road tables of every point (``P_PROF_*``, ``P_OBS_*`` index them)
     dets : float64[SUB_STEPS * LANES], scratch for one group's deterministic road at the step ends (two groups'
