@@ -4,7 +4,8 @@
     python -m benchmarks.variance --json results/variance.json
     python -m benchmarks.variance --bias --json results/variance.json   # + unbiasedness against 4096 plain seeds
 
-For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
+For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s), of the physical strut on class E at 45 km/h (passive
+and with a skyhook valve, 256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
 plain and the control-variate estimate of BA, SWS, DTD, W_k and absorbed power from the same trajectories (docs/model.md §1.6), and the
 variance ratio plain / control variate: how many times more seeds the plain estimate needs for the same CI.
 Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
@@ -38,6 +39,9 @@ def cells():
     for s in TABLE_2:
         if s != 1.0:  # 7 MPa x1 is Table 1's
             yield f"Table 2, damping x{s:g}", Model(damping_scale=s), Road(), run
+    physical = Road(iso_class="E")
+    yield "class E, physical strut, 45 km/h", Model(strut="physical"), physical, run
+    yield "class E, physical strut with a skyhook valve", Model(strut="physical", control="skyhook"), physical, run
     speed_run = Run(seeds=128)
     for cls in ("C", "D", "E"):
         for v in (2.778, 5.556, 8.333, 11.111, 13.889, 16.667, 19.444):
@@ -85,6 +89,7 @@ def main(argv=None):
             ratio = json.loads(path.read_text())["after_over_before"]["quarter car, passive"]["best"]
     cells_out = measure(args.bias)
     groups = {"Tables 1-2": [k for k in cells_out if k.startswith("Table")],
+              "class E, physical strut": [k for k in cells_out if k.startswith("class E")],
               "speed sweep": [k for k in cells_out if k.startswith("speed")]}
     summary = {}
     for group, keys in groups.items():

@@ -441,7 +441,8 @@ def limit_speed(
     from rich.table import Table
 
     table = Table(title=escape(f"{kind} speed, {crit.name} = {crit.value:g} {crit.unit} ({sample}) -> {folder}"))
-    for c in [*study.labels[0].keys(), "limit [km/h]", "95 % CI [km/h]", "evaluations"]:
+    rim = bool((limits["rim_contact"] > 0).any())  # a tyre bottomed on its rim where the criterion is reached
+    for c in [*study.labels[0].keys(), "limit [km/h]", "95 % CI [km/h]", "evaluations", *(["on the rim [%]"] if rim else [])]:
         table.add_column(escape(c), justify="right")
     for label, row in zip(study.labels, limits.itertuples()):
         if row.status == "found":
@@ -451,8 +452,12 @@ def limit_speed(
             speed, ci = f"< {study.low * 3.6:.1f}", "-"
         else:
             speed, ci = f"> {study.high * 3.6:.1f}", "-"
-        table.add_row(*[str(v) for v in label.values()], speed, ci, str(row.evaluations))
+        table.add_row(*[str(v) for v in label.values()], speed, ci, str(row.evaluations),
+                      *([f"{100 * row.rim_contact:.3g}"] if rim else []))
     _console().print(table)
+    if rim:
+        _console().print("on the rim: the share of samples with a tyre compressed beyond model.tyre_section_height "
+                         "where the criterion is reached (limits.csv, column rim_contact)", markup=False)
 
 
 @app.command(short_help="Pareto front, sensitivity or best setting of a design file.")

@@ -17,7 +17,7 @@ from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
 from .metrics import QUARTER_CAR_METRICS, TWIN_COLUMNS, metric_columns, metric_of, reduce_accumulators
-from .params import Model, PitchPlane, Road, Run, check_time_step
+from .params import Model, PitchPlane, Road, Run, check_enveloping, check_time_step
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import control_coefficients, initial_scale
@@ -38,9 +38,9 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) 
     phi, q = road_update_coefficients(road.sigma, road.f0, dt)
     return kernel.PARAMS.new(
         inv_ms=1.0 / model.sprung_mass, inv_mu=1.0 / model.unsprung_mass, kt=model.tyre_stiffness,
-        tyre_floor=-model.tyre_static_load if physical else -np.inf, inv_tyre_static=1.0 / model.tyre_static_load,
+        tyre=model.tyre_law(physical), inv_tyre_static=1.0 / model.tyre_static_load,
         strut=strut_coefficients(model), control=control_coefficients(model, dt), stroke=model.stroke_limit,
-        twin_k=twin[0], twin_c=twin[1], lift=model.tyre_static_load / model.tyre_stiffness,
+        twin_k=twin[0], twin_c=twin[1], lift=model.static_tyre_deflection,
         top=model.top_out_deflection, stop_c=model.bump_stop_travel if physical else np.inf,
         stop_r=model.rebound_stop_travel if physical else np.inf, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
         # No deterministic road: both tables are the two zeros at the start of the tables array (pack_tables).
@@ -103,8 +103,8 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
     # Normal 1 of each stream, as a uniform, places the trajectory on a measured profile (the same at every point).
     uniform = uniform_of(z0[:, kernel.LANES:2 * kernel.LANES])
     det0 = np.zeros(1)
-    for p, (_, road) in enumerate(points):
-        offsets = profile_offsets(road, run, uniform)
+    for p, (model, road) in enumerate(points):
+        offsets = profile_offsets(road, run, uniform, tyre_radius=model.tyre_radius)
         work[p, :, kernel.W_OFFSET, :] = offsets
         if road.deterministic_input:
             for g in range(n_groups):
@@ -192,6 +192,7 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
     """
     model, road, run = model or Model(), road or Road(), run or Run()
     check_time_step(model, run.dt, shock_cutoff=run.shock_cutoff)
+    check_enveloping(model, road)
     seeds = range(run.seeds) if seeds is None else seeds
     if seeds.step != 1:
         raise ValueError("seeds must be a contiguous range")
@@ -219,6 +220,7 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
 
     model, road, run = model or Model(), road or Road(), run or Run()
     check_time_step(model, run.dt, shock_cutoff=run.shock_cutoff)
+    check_enveloping(model, road)
     prm = pack_point(model, road, run.dt, run.shock_cutoff)
     tables = pack_tables(prm[None, :], [(model, road)], run)
     z = np.empty(run.n_steps + 1)
@@ -227,7 +229,7 @@ def simulate_history(model: Model | None = None, road: Road | None = None, run: 
     xi = trajectory_normals(run.seed, seed, run.n_steps, start=FIRST_STEP_NORMAL)
     kernel.road_recursion(z, xi, prm[kernel.P_PHI], prm[kernel.P_Q])
     if road.deterministic_input:
-        offset = float(profile_offsets(road, run, uniform_of(np.array([first[1]])))[0])
+        offset = float(profile_offsets(road, run, uniform_of(np.array([first[1]])), tyre_radius=model.tyre_radius)[0])
         det = np.empty(run.n_steps + 1)
         kernel.deterministic_road_series(tables, prm, offset, run.dt, det)
         z = z + det

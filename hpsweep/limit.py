@@ -94,6 +94,7 @@ class Evaluation:
     half_width: float  # its 95 % CI half-width
     ok: int  # trajectories that finished (the others are excluded and counted)
     failed: int
+    rim_contact: float = 0.0  # mean fraction of samples with a tyre on its rim (model.tyre_section_height)
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,7 @@ def _metric_values(args) -> dict:
     """The criterion's metric and the linear twin's columns (where the batch has them) of a seed range."""
     model, road, run, first, stop, metric = args
     frame = run_batch([(model, road)], run, first, stop)
-    return {c: frame[c][0] for c in (metric, *TWIN_CONTROLS.values()) if c in frame}
+    return {c: frame[c][0] for c in (metric, "rim_contact", *TWIN_CONTROLS.values()) if c in frame}
 
 
 def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criterion, pool=None,
@@ -140,7 +141,9 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
         estimate, hw = metric_estimate(criterion.metric, values, controls, mu)
     else:
         estimate, hw = metric_estimate(criterion.metric, values)
-    return Evaluation(float(speed), estimate, hw, ok, len(values) - ok)
+    rim = columns.get("rim_contact")
+    rim = float(np.nanmean(rim)) if rim is not None and np.isfinite(rim).any() else 0.0
+    return Evaluation(float(speed), estimate, hw, ok, len(values) - ok, rim)
 
 
 def limit_speed(model: Model, road: Road, run: Run, criterion: Criterion, low: float, high: float,
@@ -222,16 +225,26 @@ def limit_speeds(configurations, criterion: Criterion, low: float, high: float,
         pool.shutdown(wait=False)
 
 
+def rim_contact_at_limit(result: LimitResult, criterion: Criterion) -> float:
+    """The rim-contact fraction where the criterion is reached: at the slowest evaluation that reaches it (the
+    bracket's top; the lowest speed when the limit is below the range), or at the fastest one when none does."""
+    if not result.evaluations:
+        return 0.0
+    reached = [e for e in result.evaluations if e.estimate >= criterion.value]
+    at = min(reached, key=lambda e: e.speed) if reached else max(result.evaluations, key=lambda e: e.speed)
+    return at.rim_contact
+
+
 def results_frames(labels: list[dict], results: list[LimitResult], criterion: Criterion) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``(limits, evaluations)`` tables: one row per configuration, one per evaluated speed."""
     limits, evals = [], []
     for i, (label, res) in enumerate(zip(labels, results)):
         limits.append({"configuration": i, **label, "criterion": criterion.name, "criterion_value": criterion.value,
                        "status": res.status, "limit_speed": res.speed, "limit_speed_ci": res.half_width,
-                       "evaluations": len(res.evaluations)})
+                       "evaluations": len(res.evaluations), "rim_contact": rim_contact_at_limit(res, criterion)})
         for e in res.evaluations:
             evals.append({"configuration": i, **label, "speed": e.speed, "estimate": e.estimate,
-                          "half_width": e.half_width, "ok": e.ok, "failed": e.failed})
+                          "half_width": e.half_width, "ok": e.ok, "failed": e.failed, "rim_contact": e.rim_contact})
     return pd.DataFrame(limits), pd.DataFrame(evals).sort_values(["configuration", "speed"], ignore_index=True)
 
 

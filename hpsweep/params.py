@@ -18,6 +18,7 @@ from .errors import ParameterError, is_number
 from .physics import gas_spring, road as road_physics
 from .physics.control import CONTROL_LAWS
 from .physics.profile import OBSTACLES
+from .physics.strut import static_tyre_deflection, tyre_coefficients
 
 _is_number = is_number
 
@@ -75,6 +76,11 @@ class Model:
     sprung_mass: float = _param(3120.0, "kg", "sprung mass m_s")
     unsprung_mass: float = _param(615.0, "kg", "unsprung mass m_u")
     tyre_stiffness: float = _param(600e3, "N/m", "tyre stiffness K_t")
+    tyre_section_height: float | None = _param(None, "m", "tyre deflection at which the rim meets the ground "
+                                               "(default: a tyre that never bottoms; docs/model.md §4.3)")
+    rim_stiffness_ratio: float = _param(10.0, "1", "the tyre's stiffness beyond its section height, as a multiple of K_t")
+    tyre_radius: float | None = _param(None, "m", "rigid-wheel enveloping: the road is the hub path of a wheel of this "
+                                       "radius (default: road.contact_length; docs/model.md §6)")
     # The gas spring (eq. 6, docs/model.md §1.1)
     piston_area: float = _param(0.003318, "m^2", "main piston area A1")
     area_ratio: float = _param(0.5216, "1", "a = A1/A2")
@@ -121,6 +127,7 @@ class Model:
         )
         _non_negative(self, "c_compression", "c_rebound", "damping_scale", "compression_scale", "rebound_scale")
         self._check_control()
+        self._check_tyre()
         r = self.polytropic_exponent
         if not (_is_number(r) and 1.0 <= r <= 2.0):
             raise ParameterError("model.polytropic_exponent", r, "must be between 1.0 (isothermal) and 2.0")
@@ -161,6 +168,32 @@ class Model:
                                  f"must be <= model.scale_max = {self.scale_max!r} (the valve's range)")
         if self.actuator_force_limit is not None:
             _positive(self, "actuator_force_limit")
+
+    def _check_tyre(self):
+        for name in ("tyre_section_height", "tyre_radius"):
+            if getattr(self, name) is not None:
+                _positive(self, name)
+        r = self.rim_stiffness_ratio
+        if not (_is_number(r) and r >= 1.0):
+            raise ParameterError("model.rim_stiffness_ratio", r, "must be >= 1 (the rim is no softer than the tyre)")
+
+    @property
+    def rim_stiffness(self) -> float:
+        """K_rim = (rim_stiffness_ratio - 1) K_t [N/m]: what the rim adds beyond the section height (docs/model.md §4.3)."""
+        return (self.rim_stiffness_ratio - 1.0) * self.tyre_stiffness
+
+    @property
+    def static_tyre_deflection(self) -> float:
+        """The tyre's static deflection [m] under (m_s + m_u) g, on the rim if the section height is less."""
+        return static_tyre_deflection(self.tyre_static_load, self.tyre_stiffness, self.tyre_section_height,
+                                      self.rim_stiffness)
+
+    def tyre_law(self, physical: bool) -> tuple[float, float, float]:
+        """The tyre law's coefficients ``(floor [N], d_rim [m], K_rim [N/m])`` (:func:`hpsweep.physics.strut.
+        tyre_coefficients`): the physical strut's tyre can leave the ground, the paper's cannot."""
+        floor = -self.tyre_static_load if physical else -math.inf
+        return tyre_coefficients(floor, self.tyre_static_load, self.tyre_stiffness, self.tyre_section_height,
+                                 self.rim_stiffness)
 
     @property
     def controlled(self) -> bool:
@@ -244,8 +277,12 @@ class Model:
                 regimes["oil column (top-out)"] = self.oil_stiffness
             regimes["bump stop"] = k_bump + self.stop_stiffness
             regimes["rebound stop"] = k_reb + self.stop_stiffness
-        return {name: _two_mass_top_frequency(k, self.tyre_stiffness, self.sprung_mass, self.unsprung_mass)
-                for name, k in regimes.items()}
+        modes = {name: _two_mass_top_frequency(k, self.tyre_stiffness, self.sprung_mass, self.unsprung_mass)
+                 for name, k in regimes.items()}
+        if self.tyre_section_height is not None:  # the tyre on its rim: K_t x rim_stiffness_ratio
+            modes["wheel hop on the rim"] = _two_mass_top_frequency(k_eq, self.tyre_stiffness * self.rim_stiffness_ratio,
+                                                                    self.sprung_mass, self.unsprung_mass)
+        return modes
 
     def max_stable_dt(self) -> tuple[float, str, float]:
         """``(largest accepted dt [s], stiffest mode's name, its omega [rad/s])``: omega dt <= 0.5 (docs/model.md §1.5)."""
@@ -262,6 +299,19 @@ def _two_mass_top_frequency(k_strut: float, k_tyre: float, m_s: float, m_u: floa
     b = (k_strut + k_tyre) / m_u
     c = k_strut * k_tyre / (m_s * m_u)  # determinant of the stiffness-over-mass matrix
     return math.sqrt(0.5 * (a + b) + math.sqrt(max(0.25 * (a + b) ** 2 - c, 0.0)))
+
+
+def tyre_radius_of(model) -> float | None:
+    """The rigid-wheel radius [m] that envelops the road of a quarter car or a vehicle (the same on every axle)."""
+    return model.axles[0].tyre_radius if isinstance(model, PitchPlane) else model.tyre_radius
+
+
+def check_enveloping(model, road: "Road") -> None:
+    """Raise :class:`ParameterError` when a point asks for both kinds of tyre enveloping (docs/model.md §6)."""
+    if tyre_radius_of(model) is not None and road.contact_length > 0.0:
+        raise ParameterError("road.contact_length", road.contact_length,
+                             f"give either road.contact_length (a moving average) or model.tyre_radius = "
+                             f"{tyre_radius_of(model)!r} (the hub path of a rigid wheel), not both")
 
 
 def check_time_step(model: Model, dt: float, key: str = "run.dt", shock_cutoff: float | None = None) -> None:
@@ -378,6 +428,9 @@ class PitchPlane:
                 raise ParameterError(f"model.{key}", v, "is not a strut or wheel key")
             if isinstance(v, tuple) and len(v) != len(x):
                 raise ParameterError(f"model.{key}", list(v), f"must be one value or a list of {len(x)} (one per axle)")
+            if key == "tyre_radius" and isinstance(v, tuple) and len(set(v)) > 1:
+                raise ParameterError("model.tyre_radius", list(v), "must be one value for every axle (the axles follow "
+                                     "one road, enveloped once)")
         loads = self.loads
         total = self.body_mass * gas_spring.GRAVITY
         if self.axle_loads is not None:

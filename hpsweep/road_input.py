@@ -13,8 +13,8 @@ import numpy as np
 
 from .core import kernel
 from .errors import RunError
-from .params import Road, Run
-from .physics.profile import Profile, enveloped, obstacle_elevation, read_profile
+from .params import Road, Run, tyre_radius_of
+from .physics.profile import Profile, envelope_margin, enveloped, obstacle_elevation, read_profile
 
 
 _SNAPSHOTS: dict[str, Profile] = {}  # path -> the profile as validated: what every chunk of a run uses
@@ -56,13 +56,16 @@ def obstacle_start(road: Road, run: Run) -> float:
     return road.obstacle_position if road.obstacle_position is not None else road.speed * run.warmup + 1.0
 
 
-def road_tables(road: Road, run: Run) -> tuple[tuple[np.ndarray, float, float], tuple[np.ndarray, float, float]] | None:
+def road_tables(road: Road, run: Run, tyre_radius: float | None = None
+                ) -> tuple[tuple[np.ndarray, float, float], tuple[np.ndarray, float, float]] | None:
     """The deterministic road of docs/model.md §6 as ``((profile, s0, 1/ds), (obstacle, s0, 1/ds))`` tables, or None.
 
-    Each table is uniform and enveloped over ``road.contact_length``. The profile table starts
-    at the profile's first sample (distance 0 of its own axis); the obstacle table covers the
-    obstacle with a margin and holds its end values beyond (0 before, 0 or the step height after).
-    The obstacle grid resolves both a quarter of a time step's travel and 1/200 of the obstacle.
+    Each table is uniform and enveloped (:func:`hpsweep.physics.profile.enveloped`: the hub path of a rigid wheel of
+    ``tyre_radius`` [m], or the mean over ``road.contact_length``), every window whole. The profile table holds
+    the samples whose window lies inside the profile: it starts :func:`profile_lead` into it. The obstacle table
+    covers the obstacle with a margin of the window plus 4 samples, enveloped over the road beyond it (0 before,
+    0 or the step height after), and the kernel holds its end values beyond. The obstacle grid resolves a quarter of
+    a time step's travel, 1/200 of the obstacle and 1/20 of the contact length.
     """
     if not road.deterministic_input:
         return None
@@ -70,7 +73,8 @@ def road_tables(road: Road, run: Run) -> tuple[tuple[np.ndarray, float, float], 
     prof = zero
     if road.profile is not None:
         p = load_profile(road.profile)
-        prof = (enveloped(p.elevation, p.spacing, road.contact_length), 0.0, 1.0 / p.spacing)
+        lead = profile_lead(road, tyre_radius)
+        prof = (enveloped(p.elevation, p.spacing, road.contact_length, tyre_radius), lead, 1.0 / p.spacing)
     obs = zero
     if road.obstacle is not None:
         extent = {"half_round": 2.0 * road.obstacle_height, "cosine_bump": road.obstacle_length, "step": 0.0}[road.obstacle]
@@ -78,10 +82,11 @@ def road_tables(road: Road, run: Run) -> tuple[tuple[np.ndarray, float, float], 
         if road.contact_length > 0:
             ds = min(ds, road.contact_length / 20.0)
         start = obstacle_start(road, run)
-        margin = 0.5 * road.contact_length + 4.0 * ds
-        s = (start - margin) + ds * np.arange(int(math.ceil((extent + 2.0 * margin) / ds)) + 1)
+        m = envelope_margin(ds, road.contact_length, tyre_radius)
+        margin = (m + 4) * ds
+        s = (start - margin) + ds * np.arange(-m, int(math.ceil((extent + 2.0 * margin) / ds)) + 1 + m)
         z = obstacle_elevation(s - start, road.obstacle, road.obstacle_height, road.obstacle_length)
-        obs = (enveloped(z, ds, road.contact_length), float(s[0]), 1.0 / ds)
+        obs = (enveloped(z, ds, road.contact_length, tyre_radius), float(s[m]), 1.0 / ds)
     return prof, obs
 
 
@@ -93,9 +98,9 @@ def pack_tables(params: np.ndarray, points: Sequence, run: Run, layout=kernel.PA
     A point without a deterministic road keeps both tables at the two zeros the array starts with.
     """
     chunks, size = [np.zeros(2)], 2
-    for prm, (_, road) in zip(params, points):
+    for prm, (model, road) in zip(params, points):
         layout.pack(prm, prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0)
-        tables = road_tables(road, run)
+        tables = road_tables(road, run, tyre_radius_of(model))
         if tables is None:
             continue
         for (table, s0, inv_ds), kind in zip(tables, ("prof", "obs")):
@@ -105,23 +110,36 @@ def pack_tables(params: np.ndarray, points: Sequence, run: Run, layout=kernel.PA
     return np.concatenate(chunks)
 
 
-def profile_offsets(road: Road, run: Run, uniform: np.ndarray, wheelbase: float = 0.0) -> np.ndarray:
-    """Start distance [m] of each trajectory on the profile: fixed, or ``uniform`` (per seed) over the usable length.
+def profile_lead(road: Road, tyre_radius: float | None = None) -> float:
+    """How far [m] into the measured profile its enveloped table starts: the reach of the tyre's window
+    (:func:`hpsweep.physics.profile.envelope_margin` samples), 0 for a point contact or without a profile. A
+    trajectory's start (``road.profile_offset``) is where its window first touches the profile."""
+    if road.profile is None:
+        return 0.0
+    p = load_profile(road.profile)
+    return envelope_margin(p.spacing, road.contact_length, tyre_radius) * p.spacing
+
+
+def profile_offsets(road: Road, run: Run, uniform: np.ndarray, wheelbase: float = 0.0,
+                    tyre_radius: float | None = None) -> np.ndarray:
+    """Start distance [m] of each trajectory's wheel centre on the profile: :func:`profile_lead` plus the fixed
+    ``road.profile_offset``, or plus ``uniform`` (per seed) times the free length.
 
     For a vehicle it is where its rear axle starts; the front axle is ``wheelbase`` [m] ahead.
     """
     if road.profile is None:
         return np.zeros_like(uniform)
+    lead = profile_lead(road, tyre_radius)
     if road.profile_offset != "random":
-        return np.full_like(uniform, float(road.profile_offset))
-    free = load_profile(road.profile).length - profile_needed(road, run, wheelbase)
-    return uniform * free
+        return np.full_like(uniform, lead + float(road.profile_offset))
+    free = load_profile(road.profile).length - profile_needed(road, run, wheelbase, tyre_radius)
+    return lead + uniform * free
 
 
-def profile_needed(road: Road, run: Run, wheelbase: float = 0.0) -> float:
-    """Profile length [m] a trajectory drives over: ``v T`` plus the tyre's contact length (plus a vehicle's
-    ``wheelbase`` [m], front to rear axle)."""
-    return road.speed * run.duration + road.contact_length + wheelbase
+def profile_needed(road: Road, run: Run, wheelbase: float = 0.0, tyre_radius: float | None = None) -> float:
+    """Profile length [m] a trajectory drives over: ``v T`` plus the tyre's window at both ends (twice
+    :func:`profile_lead`) plus a vehicle's ``wheelbase`` [m], front to rear axle."""
+    return road.speed * run.duration + 2.0 * profile_lead(road, tyre_radius) + wheelbase
 
 
 def uniform_of(normal: np.ndarray) -> np.ndarray:

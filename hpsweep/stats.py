@@ -150,7 +150,7 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
     status, and for every metric its pooled value (RMS metrics: ``sqrt`` of the mean of the per-trajectory mean
     squares; fractions and peaks: the mean) with ``<metric>_ci``, the 95 % half-width, in the metric's SI unit.
     With ``twins`` (``{point: the linear twin's exact mean squares}``, :func:`hpsweep.twin.twin_of`; ``by`` must start
-    with ``"point"``), BA, SWS and DTD are control-variate estimates and ``<metric>_plain`` keeps the plain ones
+    with ``"point"``), BA, SWS, DTD, W_k and absorbed power are control-variate estimates and ``<metric>_plain`` keeps the plain ones
     (:func:`with_control_variates`).
     """
     import pandas as pd
@@ -170,7 +170,7 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
 def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str], twins: Mapping | None = None) -> list[dict]:
     """:func:`summary_row` of each grid point of ``rows`` (numpy columns sorted by point, as
     :func:`hpsweep.sweep.compute_sweep` returns them), with ``point`` and its swept ``columns``: no pandas. With
-    ``twins`` (:func:`summarize`), BA, SWS and DTD are control-variate estimates."""
+    ``twins`` (:func:`summarize`), BA, SWS, DTD, W_k and absorbed power are control-variate estimates."""
     if not rows or not len(rows["point"]):
         return []
     point = rows["point"]

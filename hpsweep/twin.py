@@ -96,10 +96,17 @@ def _sum_of_congruences(f: np.ndarray, d: np.ndarray, first: int, last: int) -> 
     return fa @ t @ fa.T - fb @ t @ fb.T
 
 
-def _discrete_lyapunov(f: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``P = F P Fᵀ + Q`` by its Kronecker form (small systems; numpy only)."""
-    n = f.shape[0]
-    p = np.linalg.solve(np.eye(n * n) - np.kron(f, f), q.reshape(-1)).reshape(n, n)
+def _discrete_lyapunov(f: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> np.ndarray:
+    """``P = F P Fᵀ + Q``, i.e. ``Σ_j F^j Q F^jᵀ`` (``F`` stable), by doubling: ``P ← P + A P Aᵀ``, ``A ← A²``.
+
+    Small matrix products only: deterministic (a large LAPACK solve on a threaded BLAS moved the last bits between
+    processes) and accurate for poles near the unit circle (about 17 doublings for the W_k high-pass at 0.25 ms)."""
+    p, a = q.copy(), f.copy()
+    for _ in range(max_doublings):
+        p = p + a @ p @ a.T
+        a = a @ a
+        if not np.abs(a).max() > 1e-30:  # F^(2^k) has vanished: the sum is complete
+            break
     return 0.5 * (p + p.T)
 
 

@@ -17,7 +17,8 @@ from .core.filters import comfort_filters
 from .core.kernel import STATUS_NAMES, group_keys
 from .core.noise import LANES, stream_keys
 from .metrics import METRICS, metric_columns, reduce_accumulators
-from .params import ParameterError, PitchPlane, Road, Run, check_time_step, default_axle_loads  # noqa: F401 (re-exported)
+from .params import (ParameterError, PitchPlane, Road, Run, check_enveloping, check_time_step,  # noqa: F401
+                     default_axle_loads, tyre_radius_of)
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import NEUTRAL_CONTROL, control_coefficients, initial_scale
@@ -55,13 +56,13 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     for a in range(pk.MAX_AXLES):
         if a >= len(axles):  # an unused axle: no forces, so it stays at rest
             blocks.append(pk.AXLE.new(inv_mu=1.0, stroke=1.0, lift=math.inf, stop_c=math.inf, stop_r=math.inf,
-                                      top=-math.inf, control=NEUTRAL_CONTROL))
+                                      top=-math.inf, tyre=(-math.inf, -math.inf, 0.0), control=NEUTRAL_CONTROL))
             continue
         m = axles[a]
         physical = m.strut == "physical"
         blocks.append(pk.AXLE.new(
             x=vehicle.axle_positions[a], inv_mu=1.0 / m.unsprung_mass, kt=m.tyre_stiffness,
-            floor=-m.tyre_static_load if physical else -math.inf, lift=m.tyre_static_load / m.tyre_stiffness,
+            tyre=m.tyre_law(physical), lift=m.static_tyre_deflection,
             delay=delays[a], stroke=m.stroke_limit, top=m.top_out_deflection,
             stop_c=m.bump_stop_travel if physical else math.inf, stop_r=m.rebound_stop_travel if physical else math.inf,
             inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m), control=control_coefficients(m, run.dt)))
@@ -83,6 +84,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     if run.precision != "float64":
         raise ParameterError("run.precision", run.precision, "the pitch-plane vehicle integrates in float64 only")
     check_time_step(vehicle, run.dt)
+    check_enveloping(vehicle, road)
     prm = pack_vehicle(vehicle, road, run)
     tables = pack_tables(prm[None, :], [(vehicle, road)], run, pk.PITCH_PARAMS)
     span = vehicle.axle_positions[0] - vehicle.axle_positions[-1]
@@ -122,7 +124,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
             hist[0, g, (-j) % n_hist] = z
         work[0, g, pk.R_ZR] = front
         if road.deterministic_input:  # docs/model.md §6 under the front axle; its rear axle starts at the profile offset
-            offsets = profile_offsets(road, run, uniform_of(z0[LANES:2 * LANES]), span) + span
+            offsets = profile_offsets(road, run, uniform_of(z0[LANES:2 * LANES]), span, tyre_radius_of(vehicle)) + span
             work[0, g, pk.R_OFFSET] = offsets
             pk.add_front_road_history(hist[0, g].reshape(-1), tables, prm, offsets, run.dt, n_pre, n_hist)
         # Equilibrium over the initial road heights (docs/model.md §5): wheels on their roads, body fitted to them.

@@ -174,12 +174,12 @@ GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     5: {PINNED_CPU: "d17a9182794b5de08c61df11464cfcae"},
     6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
     7: {PINNED_CPU: "b0b4d72519fe69f56aa242c38b205583"},
-    8: {PINNED_CPU: "0e54bd5c601b51b5d0a6db210ffc8227"},
+    8: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},
 }
 GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "ed57ef7d11aea4634c7cd892b57d7ce0"},
-              8: {PINNED_CPU: "fce367a757c2285515323593c189c166"}}  # run.precision = "float32"
+              8: {PINNED_CPU: "8ade1218403171683311cb261be49399"}}  # run.precision = "float32"
 GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"},
-                  8: {PINNED_CPU: "590ab2c41ce5beb60199d7a96456b4ca"}}  # the pitch-plane kernel
+                  8: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"}}  # the pitch-plane kernel
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
 

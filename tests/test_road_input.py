@@ -268,3 +268,84 @@ def test_the_iso_fit_in_third_octave_bands_recovers_the_roughness_of_a_profile_w
     d, z = _knee_profile(1.02e-3, 100.0, 2.0, 0.02, 20_000.0, seed=2)
     plain = fit_iso_8608(d, z)
     assert plain.roughness == pytest.approx(1.02e-3, rel=0.05) and plain.waviness == pytest.approx(2.0, abs=0.05)
+
+
+# --- enveloping (docs/model.md §6) ---------------------------------------------------------------------------------
+
+
+def _table_value(table, s):
+    """The kernel's lookup of a ``(values, s0, 1/ds)`` table at ``s`` [m]: linear, end values held."""
+    values, s0, inv_ds = table
+    return np.interp(s, s0 + np.arange(values.size) / inv_ds, values)
+
+
+def test_enveloping_near_an_obstacles_foot_is_the_full_window_average():
+    # A 0.3 m half-round under a 0.3 m contact length: the enveloped road at every distance from L before the
+    # obstacle to L after it is the mean of the true elevation over the whole window (numerical quadrature of the
+    # half-circle, independent of hpsweep's tables); the table's sampling costs ~1e-5 m at the vertical tangents.
+    # Before: the window was cut at the table's ends, 36.3 mm instead of 28.2 mm 50 mm before the foot.
+    from scipy.integrate import quad
+
+    from hpsweep.road_input import obstacle_start, road_tables
+
+    r, length = 0.3, 0.3
+    road, run = Road(iso_class=None, obstacle="half_round", obstacle_height=r, contact_length=length, speed=5.0), Run()
+    table = road_tables(road, run)[1]
+    start = obstacle_start(road, run)
+
+    def height(s):
+        u = s - start
+        return math.sqrt(max(r * r - (u - r) ** 2, 0.0)) if 0.0 <= u <= 2 * r else 0.0
+
+    for s in np.linspace(start - length, start + 2 * r + length, 61):
+        a, b = s - length / 2, s + length / 2
+        exact = quad(height, a, b, points=[p for p in (start, start + r, start + 2 * r) if a < p < b], limit=200)[0] / length
+        assert abs(_table_value(table, s) - exact) < 5e-5, (s - start, _table_value(table, s), exact)
+    assert abs(_table_value(table, start - 0.05) - quad(height, start - 0.2, start + 0.1)[0] / length) < 5e-5
+
+
+def test_a_profiles_enveloped_table_keeps_whole_windows_at_its_ends():
+    # A ramp z = s: the mean of a linear profile over a centred window is its centre value, so every sample of the
+    # table is the ramp itself, the first and last included (a window cut at an end would pull them inwards); the
+    # table starts where the first whole window is centred, and a trajectory's wheel starts there.
+    from hpsweep.physics.profile import enveloped, envelope_margin
+
+    spacing, length = 0.05, 0.3
+    z = 0.01 * np.arange(2001) * spacing
+    m = envelope_margin(spacing, length)
+    out = enveloped(z, spacing, length)
+    assert m == 3 and out.size == z.size - 2 * m
+    np.testing.assert_allclose(out, z[m:-m], rtol=0, atol=1e-12)  # the cumulative integral rounds
+    hub = enveloped(z, spacing, tyre_radius=0.55)  # a rigid wheel on a 1 % slope: the hub path is the slope too,
+    m = envelope_margin(spacing, tyre_radius=0.55)  # lifted by R (1/cos - 1) = 5e-5 R, sampled to within
+    np.testing.assert_allclose(hub, z[m:-m] + 0.55 * (1 / math.cos(math.atan(0.01)) - 1), rtol=0, atol=3e-5)
+
+
+@pytest.mark.parametrize("r,radius", [(0.3, 0.55), (0.1, 0.55), (0.2, 0.3)])
+def test_the_hub_path_over_a_half_round_is_its_closed_form(r, radius):
+    # A rigid wheel of radius R over a half-round of radius r: its hub follows the circle of radius R + r about the
+    # obstacle's centre where that is above R, so the road it feels peaks at r and is raised over 2 sqrt(r² + 2 R r)
+    # (1.30 m for r = 0.3, R = 0.55 where a 0.2 m moving average gives 0.80 m); sampled at 1 mm.
+    from hpsweep.physics.profile import enveloped, envelope_margin, obstacle_elevation
+
+    ds = 1e-3
+    s = np.arange(-2.0, 2.0 + 2 * r, ds)
+    z = obstacle_elevation(s, "half_round", r, 0.0)
+    out = enveloped(z, ds, tyre_radius=radius)
+    centre = s[envelope_margin(ds, tyre_radius=radius):][: out.size]
+    exact = np.maximum(np.sqrt(np.maximum((radius + r) ** 2 - (centre - r) ** 2, 0.0)) - radius, 0.0)
+    assert abs(out.max() - r) < 1e-6
+    np.testing.assert_allclose(out, exact, rtol=0, atol=2e-4)  # the circle's sampled top misses by <= ds²/(8R)-ish
+    raised = (out > 1e-9).sum() * ds
+    assert raised == pytest.approx(2 * math.sqrt(r * r + 2 * radius * r), abs=4 * ds)
+
+
+def test_tyre_radius_and_contact_length_together_are_refused(tmp_path):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[model]\nstrut = "physical"\ntyre_radius = 0.55\n[road]\nobstacle = "half_round"\n'
+                     'contact_length = 0.2\n[run]\nduration = 3.0\nwarmup = 1.0\n')
+    result = runner.invoke(app, ["grid", str(sweep), "--out", str(tmp_path / "o")])
+    message = " ".join(result.stderr.split())
+    assert result.exit_code == 2 and "road.contact_length = 0.2" in message and "model.tyre_radius" in message, message
+    assert not (tmp_path / "o").exists()
+

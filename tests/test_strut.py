@@ -37,7 +37,9 @@ def trace(model: Model, y0, road_height: float, dt: float, duration: float) -> n
 
 
 @pytest.mark.parametrize("model", [Model(), Model(charge_pressure=3e6), Model(strut="physical"),
-                                   Model(spring="linear", linear_damping=8000.0, strut="physical")])
+                                   Model(spring="linear", linear_damping=8000.0, strut="physical"),
+                                   # the static load beyond the section height: the tyre stands on its rim
+                                   Model(strut="physical", tyre_section_height=0.04)])
 @pytest.mark.parametrize("road_height", [0.37, -0.21])
 def test_frozen_road_stays_at_equilibrium(model, road_height):
     # Zero innovations and any z_r(0): the vehicle starts at z_s = z_u = z_r(0) at rest (docs/model.md §1.5), where the
@@ -96,10 +98,28 @@ def tyre_potential(model: Model, d):
     return np.where(d <= dl, 0.5 * kt * d**2, 0.5 * kt * dl**2 + wt * (d - dl))
 
 
+def rim_tyre_potential(model: Model, d):
+    """Potential of the tyre force deviation [J] of a tyre that bottoms on its rim (written here from the law, not
+    from hpsweep's): with the deflection delta = delta0 - d and the tyre force T(delta) = K_t delta + K_rim
+    (delta - h)+ (0 for delta < 0: lifted off), V(d) = Q(delta0 - d) - Q(delta0) + W d, Q the integral of T."""
+    d = np.asarray(d, dtype=float)
+    kt, h = model.tyre_stiffness, model.tyre_section_height
+    k_rim = (model.rim_stiffness_ratio - 1.0) * kt
+    w = (model.sprung_mass + model.unsprung_mass) * GRAVITY
+    delta0 = w / kt if w / kt <= h else h + (w - kt * h) / (kt + k_rim)
+
+    def q(delta):
+        delta = np.maximum(delta, 0.0)
+        return 0.5 * kt * delta**2 + 0.5 * k_rim * np.maximum(delta - h, 0.0) ** 2
+
+    return q(delta0 - d) - q(delta0) + w * d
+
+
 def energy(model: Model, out: np.ndarray, road_height: float) -> np.ndarray:
     c = CHANNEL
     kinetic = 0.5 * model.sprung_mass * out[:, c["v_s"]] ** 2 + 0.5 * model.unsprung_mass * out[:, c["v_u"]] ** 2
-    return kinetic + strut_potential(model, out[:, c["x"]]) + tyre_potential(model, out[:, c["z_u"]] - road_height)
+    tyre = rim_tyre_potential if model.tyre_section_height is not None else tyre_potential
+    return kinetic + strut_potential(model, out[:, c["x"]]) + tyre(model, out[:, c["z_u"]] - road_height)
 
 
 UNDAMPED = dict(c_compression=0.0, c_rebound=0.0)
@@ -145,6 +165,55 @@ def test_physical_strut_conserves_energy_through_stops_top_out_and_flight():
     # through the kinks, converging to the closed-form energy.
     assert drift_coarse < 1e-2, drift_coarse
     assert drift_fine < drift_coarse / 4, (drift_fine, drift_coarse)
+
+
+def test_energy_holds_through_rim_contact():
+    # Undamped physical strut, the wheel thrown down at 4 m/s onto a tyre with a 90 mm section (static deflection
+    # 61 mm): the tyre bottoms on its rim (10 K_t beyond), the strut hits its bump stop, the wheel bounces off the
+    # ground. Conservative throughout: the drift is RK4's, small and shrinking with dt, as through the stops.
+    model = Model(strut="physical", tyre_section_height=0.09, **UNDAMPED)
+    y0 = [0.0, 0.0, 0.0, -4.0]
+    drift_coarse, out = energy_drift(model, y0, 1e-3, 10.0)
+    drift_fine, _ = energy_drift(model, y0, 2.5e-4, 10.0)
+    deflection = model.static_tyre_deflection - out[:, CHANNEL["z_u"]]
+    assert deflection.max() > model.tyre_section_height + 0.005  # well onto the rim
+    assert deflection.min() < 0.0  # and off the ground
+    # Measured: 0.82 % at 1 ms, 0.045 % at 0.25 ms (the stops alone: 0.75 % and 0.03 %, the test above).
+    assert drift_coarse < 1e-2, drift_coarse
+    assert drift_fine < drift_coarse / 4, (drift_fine, drift_coarse)
+
+
+@pytest.mark.parametrize("section", [0.09, 0.04])  # the rim touches beyond the static deflection (61 mm), or below it
+def test_the_tyre_law_with_a_rim_is_continuous_and_its_closed_form(section):
+    from hpsweep.physics.strut import tyre_force_deviation
+
+    model = Model(strut="physical", tyre_section_height=section)
+    kt, k_rim = model.tyre_stiffness, 9.0 * model.tyre_stiffness
+    w = (model.sprung_mass + model.unsprung_mass) * GRAVITY
+    delta0 = model.static_tyre_deflection
+    assert kt * delta0 + k_rim * max(delta0 - section, 0.0) == pytest.approx(w, rel=1e-12)  # statics
+    law = model.tyre_law(True)
+    for d in np.linspace(-0.2, 0.1, 301):
+        delta = delta0 - d
+        total = 0.0 if delta < 0 else kt * delta + k_rim * max(delta - section, 0.0)
+        assert tyre_force_deviation(d, kt, law) == pytest.approx(total - w, rel=1e-12, abs=1e-6)
+    d_rim, eps = delta0 - section, 1e-9
+    jump = abs(tyre_force_deviation(d_rim + eps, kt, law) - tyre_force_deviation(d_rim - eps, kt, law))
+    assert jump < 10 * kt * 2 * eps * 1.01  # continuous: no more than the stiffer slope across 2 eps
+    assert tyre_force_deviation(0.0, kt, law) == 0.0
+
+
+def test_rim_contact_is_counted_and_a_tyre_without_a_section_never_bottoms():
+    # Class F at 15 m/s on the physical strut: DTD ~ 50 mm RMS against a 61 mm static deflection, so a 75 mm section
+    # is often exceeded; without a section height nothing is counted and the numbers are the plain tyre's, bit for bit.
+    road, run = Road(iso_class="F", speed=15.0), Run(seeds=16, duration=6.0, warmup=1.0)
+    plain = simulate(Model(strut="physical"), road, run)
+    rim = simulate(Model(strut="physical", tyre_section_height=0.075), road, run)
+    assert (plain.rim_contact == 0).all()
+    assert (rim.rim_contact > 0.001).all()
+    same = simulate(Model(strut="physical", rim_stiffness_ratio=30.0), road, run)  # no section: the ratio is unused
+    pd_cols = [c for c in plain.columns if c not in ("status",)]
+    np.testing.assert_array_equal(plain[pd_cols].to_numpy(float), same[pd_cols].to_numpy(float))
 
 
 # --- the force law -------------------------------------------------------------------------------------------

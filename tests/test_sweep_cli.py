@@ -96,7 +96,7 @@ def test_parquet_round_trip(tmp_path):
     assert len(df) == 4 * 40
     assert list(df.columns) == ["point", "charge_pressure", "iso_class", "seed", "ba_rms", "sws_rms", "dtd_rms",
                                 "sws_peak", "stroke_exceedance", "lift_off", "stop_contact", "top_out", "tyre_load_rms",
-                                "peak_accel",
+                                "rim_contact", "peak_accel",
                                 "wk_rms", "vdv", "crest_factor",
                                 "absorbed_power", "valve_scale_mean", "damper_power", "actuator_power",
                                 "actuator_force_rms", "twin_ba_ms", "twin_sws_ms", "twin_dtd_ms", "twin_wk_ms", "twin_ap_ms",

@@ -122,13 +122,14 @@ def _section(lane, filt_row, coef, j, l, x):
 
 
 @jit(inline="always")
-def shock_peak_loop(lane, accel, prm, coef_base, filt_row, peak_row, first_step, n_steps, warmup_steps):
-    """peak_accel: the largest |acceleration| after the low-pass of section 6, over ``accel[n_steps, LANES]``."""
+def shock_peak_loop(lane, accel, prm, coef_base, filt_row, peak_row, first_step, n_steps, warmup_steps, stride=1):
+    """peak_accel: the largest |acceleration| after the low-pass of section 6, over rows ``k * stride`` of
+    ``accel[., LANES]`` (step ``k``)."""
     c6 = _coefficients(prm, coef_base, 6)
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
-            y = abs(_section(lane, filt_row, c6, 6, l, accel[k * LANES + l]))
+            y = abs(_section(lane, filt_row, c6, 6, l, accel[(k * stride) * LANES + l]))
             i = peak_row * LANES + l
             lane[i] = y if (sampled and y > lane[i]) else lane[i]
 
@@ -148,8 +149,9 @@ def _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, x0):
 
 @jit(inline="always")
 def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak_row, ap2_row,
-                 first_step, n_steps, warmup_steps):
-    """W_k (sum a_w², sum a_w⁴, max |a_w|) and absorbed power (sum of output²) over ``accel[n_steps, LANES]``.
+                 first_step, n_steps, warmup_steps, stride=1):
+    """W_k (sum a_w², sum a_w⁴, max |a_w|) and absorbed power (sum of output²) over rows ``k * stride`` of
+    ``accel[., LANES]`` (step ``k``).
 
     Runs from t = 0 (transients die in the warm-up). The sections are written out because a loop
     over sections would be the innermost loop, and LLVM vectorises innermost loops only. The
@@ -161,7 +163,7 @@ def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
-            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[k * LANES + l])
+            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[(k * stride) * LANES + l])
             aw2 = aw * aw
             i = wk2_row * LANES + l
             lane[i] = lane[i] + (aw2 if sampled else 0.0)
@@ -174,7 +176,8 @@ def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak
 
 
 @jit(inline="always")
-def twin_comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, ap2_row, first_step, n_steps, warmup_steps):
+def twin_comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, ap2_row, first_step, n_steps, warmup_steps,
+                      stride=1):
     """The linear twin's share of :func:`comfort_loop`: sums of a_w² and of the absorbed-power output² only (the
     mean squares its exact values exist for, docs/model.md §1.6), through the same sections."""
     c0, c1, c2 = _coefficients(prm, coef_base, 0), _coefficients(prm, coef_base, 1), _coefficients(prm, coef_base, 2)
@@ -182,7 +185,7 @@ def twin_comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, ap2_row, f
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
-            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[k * LANES + l])
+            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[(k * stride) * LANES + l])
             i = wk2_row * LANES + l
             lane[i] = lane[i] + (aw * aw if sampled else 0.0)
             i = ap2_row * LANES + l

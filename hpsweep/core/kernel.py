@@ -27,7 +27,8 @@ from .layout import Layout
 from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 from ..physics.control import CONTROL_LAWS_F32, N_CONTROL_COEFFICIENTS, controller_update
-from ..physics.strut import N_STRUT_COEFFICIENTS, STRUT_COEFFICIENTS, STRUT_LAWS_F32, strut_forces, tyre_force_deviation
+from ..physics.strut import (N_STRUT_COEFFICIENTS, N_TYRE_COEFFICIENTS, STRUT_COEFFICIENTS, STRUT_LAWS_F32, strut_forces,
+                             tyre_force_deviation)
 
 # --- parameter vector of one point ------------------------------------------------
 N_WK_SECTIONS = 4  # ISO 2631-1 W_k (input m/s², output m/s²)
@@ -39,7 +40,7 @@ PARAMS = Layout(
     inv_ms=1,  # 1/m_s [1/kg]
     inv_mu=1,  # 1/m_u [1/kg]
     kt=1,  # tyre stiffness [N/m]
-    tyre_floor=1,  # lowest tyre force deviation [N]: -(m_s+m_u) g (physical strut) or -inf (docs/model.md §4.3)
+    tyre=N_TYRE_COEFFICIENTS,  # the tyre law's (floor [N], d_rim [m], K_rim [N/m]) (physics.strut; docs/model.md §4.3)
     inv_tyre_static=1,  # 1 / static tyre force [1/N] (dynamic load coefficient)
     strut=N_STRUT_COEFFICIENTS,  # the strut coefficients of hpsweep.physics.strut, in its order
     control=N_CONTROL_COEFFICIENTS,  # the controller's coefficients of hpsweep.physics.control, in its order
@@ -60,7 +61,7 @@ PARAMS = Layout(
     filters=N_SECTIONS * N_COEF,  # filter sections, N_COEF coefficients each (core.filters): W_k, absorbed power, shock
 )
 P_INV_MS, P_INV_MU, P_KT = PARAMS.inv_ms, PARAMS.inv_mu, PARAMS.kt
-P_TYRE_FLOOR, P_INV_TYRE_STATIC = PARAMS.tyre_floor, PARAMS.inv_tyre_static
+P_TYRE, P_INV_TYRE_STATIC = PARAMS.tyre, PARAMS.inv_tyre_static
 P_STRUT, P_CONTROL = PARAMS.strut, PARAMS.control
 P_TWIN_K, P_TWIN_C = PARAMS.twin_k, PARAMS.twin_c
 P_C_REB, P_C_COM, P_K_LIN, P_C_LIN = (P_STRUT + STRUT_COEFFICIENTS.index(n) for n in ("c_reb", "c_com", "k_lin", "c_lin"))
@@ -80,7 +81,7 @@ WORK = Layout(
     damper=1, scale=1, force=1,  # controlled kernel: F_d(v) at the state [N]; valve scale s, actuator force F_a held
     filt=2 * N_SECTIONS,  # two states per filter section
     ba2=1, x2=1, dtd2=1, peak=1, exceed=1, lift=1,  # sums of a_s², x², dtd²; max |x|; samples |x| > stroke, airborne
-    stop=1, top=1, tyre2=1,  # samples on a stop, in top-out; sum of (tyre dev / static)²
+    stop=1, top=1, tyre2=1, rim=1,  # samples on a stop, in top-out; sum of (tyre dev / static)²; samples on the rim
     wk2=1, wk4=1, wkpeak=1, ap2=1,  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
     shockpeak=1,  # max |low-passed body acceleration|
     scale_sum=1, dpower=1, apower=1, force2=1,  # sums of s, s F_d(v) v, F_a v, F_a² (docs/model.md §7)
@@ -97,7 +98,7 @@ W_TWIN, W_TWIN_BA2, W_TWIN_X2, W_TWIN_DTD2 = WORK.twin, WORK.twin_ba2, WORK.twin
 W_TWIN_FILT, W_TWIN_WK2, W_TWIN_AP2 = WORK.twin_filt, WORK.twin_wk2, WORK.twin_ap2
 W_FILT = WORK.filt
 W_BA2, W_X2, W_DTD2, W_PEAK, W_EXCEED, W_LIFT = WORK.ba2, WORK.x2, WORK.dtd2, WORK.peak, WORK.exceed, WORK.lift
-W_STOP, W_TOP, W_TYRE2 = WORK.stop, WORK.top, WORK.tyre2
+W_STOP, W_TOP, W_TYRE2, W_RIM = WORK.stop, WORK.top, WORK.tyre2, WORK.rim
 W_WK2, W_WK4, W_WKPEAK, W_AP2, W_SHOCKPEAK = WORK.wk2, WORK.wk4, WORK.wkpeak, WORK.ap2, WORK.shockpeak
 W_OFFSET, W_DET, W_STATUS = WORK.offset, WORK.det, WORK.status
 N_WORK = WORK.size
@@ -155,14 +156,14 @@ def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine, controlled
         return combine(spring, damper, scale, force), spring, damper, collapsed
 
     @jit(inline="always")
-    def _stage(zs, vs, zu, vu, a, dzs, dvs, dzu, dvu, zr, scale, force, inv_ms, inv_mu, kt, floor, fp):
+    def _stage(zs, vs, zu, vu, a, dzs, dvs, dzu, dvu, zr, scale, force, inv_ms, inv_mu, kt, tyre, fp):
         """RK4 stage at ``y + a k``: the rates there ``(ż_s, z̈_s, ż_u, z̈_u)``, and the collapse flag."""
         zs_a, vs_a, zu_a, vu_a = zs + a * dzs, vs + a * dvs, zu + a * dzu, vu + a * dvu
         f, _, _, collapsed = strut_force(zs_a, vs_a, zu_a, vu_a, scale, force, fp)
-        return vs_a, f * inv_ms, vu_a, (tyre_force_deviation(zu_a - zr, kt, floor) - f) * inv_mu, collapsed
+        return vs_a, f * inv_ms, vu_a, (tyre_force_deviation(zu_a - zr, kt, tyre) - f) * inv_mu, collapsed
 
     @jit(inline="always")
-    def rk4_step(zs, vs, zu, vu, f, scale, force, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, floor, fp):
+    def rk4_step(zs, vs, zu, vu, f, scale, force, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, tyre, fp):
         """One classical RK4 step of the four vehicle states (docs/model.md §1.5; :mod:`hpsweep.core.rk4`).
 
         ``f`` is the suspension force at the current state (FSAL), ``scale`` and ``force`` the valve scale
@@ -171,12 +172,12 @@ def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine, controlled
         spring and damper parts, and whether any stage collapsed the gas.
         """
         h = half * dt
-        k1 = (vs, f * inv_ms, vu, (tyre_force_deviation(zu - zr0, kt, floor) - f) * inv_mu)
+        k1 = (vs, f * inv_ms, vu, (tyre_force_deviation(zu - zr0, kt, tyre) - f) * inv_mu)
         v2, a2s, u2, a2u, c2 = _stage(zs, vs, zu, vu, h, k1[0], k1[1], k1[2], k1[3], zrm, scale, force, inv_ms, inv_mu,
-                                      kt, floor, fp)
-        v3, a3s, u3, a3u, c3 = _stage(zs, vs, zu, vu, h, v2, a2s, u2, a2u, zrm, scale, force, inv_ms, inv_mu, kt, floor,
+                                      kt, tyre, fp)
+        v3, a3s, u3, a3u, c3 = _stage(zs, vs, zu, vu, h, v2, a2s, u2, a2u, zrm, scale, force, inv_ms, inv_mu, kt, tyre,
                                       fp)
-        v4, a4s, u4, a4u, c4 = _stage(zs, vs, zu, vu, dt, v3, a3s, u3, a3u, zr1, scale, force, inv_ms, inv_mu, kt, floor,
+        v4, a4s, u4, a4u, c4 = _stage(zs, vs, zu, vu, dt, v3, a3s, u3, a3u, zr1, scale, force, inv_ms, inv_mu, kt, tyre,
                                       fp)
         zs_n = rk4_combine(zs, k1[0], v2, v3, v4, dt)
         vs_n = rk4_combine(vs, k1[1], a2s, a3s, a4s, dt)
@@ -282,6 +283,9 @@ def twin_step(zs, vs, zu, vu, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, k, c):
 
 def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
     twin = ftype == np.float64  # the linear twin runs in the float64 kernels only (docs/model.md §1.6)
+    # accel rows per step: the model's acceleration, and the twin's beside it (interleaved, so that LLVM sees two
+    # stores a constant distance apart: at a distance of n_steps rows the loop no longer vectorised, 6.5x slower)
+    stride = 2 if twin else 1
     """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
     step functions (:func:`_steppers`): one source for both precisions and for the passive and the controlled
     strut (``controlled``, a compile-time constant: the controller of :mod:`hpsweep.physics.control` runs at the
@@ -316,7 +320,8 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
         inv_ms = ftype(prm[P_INV_MS])
         inv_mu = ftype(prm[P_INV_MU])
         kt = ftype(prm[P_KT])
-        floor = ftype(prm[P_TYRE_FLOOR])
+        tyre = (ftype(prm[P_TYRE]), ftype(prm[P_TYRE + 1]), ftype(prm[P_TYRE + 2]))
+        rim_d = tyre[1]
         inv_tyre = ftype(prm[P_INV_TYRE_STATIC])
         fp = force_params(prm)
         cp = control_params(prm)
@@ -350,7 +355,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                     f0 = lane[W_F * lanes + l]
                 zs, vs, zu, vu, f, spring, damper, collapsed = rk4_step(
                     zs0, vs0, zu0, vu0, f0, scale, force, tot0, half * (tot0 + tot1), tot1,
-                    dt, inv_ms, inv_mu, kt, floor, fp,
+                    dt, inv_ms, inv_mu, kt, tyre, fp,
                 )
                 st, alive = settle_status(lane[W_STATUS * lanes + l], collapsed, zs + vs + zu + vu + f)
                 # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane. Written out here: with
@@ -372,7 +377,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 lane[W_STATUS * lanes + l] = st
                 use = alive & sampled
                 a_s = f * inv_ms
-                accel[k * lanes + l] = a_s if alive else zero
+                accel[(k * stride) * lanes + l] = a_s if alive else zero
                 x = zu - zs
                 d = zu - tot1
                 ax = abs(x)
@@ -398,9 +403,11 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 v = vs - vu
                 i = W_DPOWER * lanes + l
                 lane[i] = lane[i] + ((scale * damper) * v if use else zero)
-                load = tyre_force_deviation(d, kt, floor) * inv_tyre
+                load = tyre_force_deviation(d, kt, tyre) * inv_tyre
                 i = W_TYRE2 * lanes + l
                 lane[i] = lane[i] + (load * load if use else zero)
+                i = W_RIM * lanes + l
+                lane[i] = lane[i] + (one if (use & (d < rim_d)) else zero)
                 if controlled:  # the passive valve is 1 (the engine fills its column); the actuator's work over the
                     # step is the held force times the strut's travel
                     i = W_SCALE_SUM * lanes + l
@@ -424,7 +431,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                     lane[i] = lane[i] + (tx * tx if use else zero)
                     i = W_TWIN_DTD2 * lanes + l
                     lane[i] = lane[i] + (td * td if use else zero)
-                    accel[(n_steps + k) * lanes + l] = ta  # after the model's: the twin's comfort filters read it
+                    accel[(k * stride) * lanes + (lanes + l)] = ta  # beside the model's: the twin's comfort filters read it
 
     return advance_group, force_params, control_params
 
@@ -441,7 +448,7 @@ _advance_pair_f32_controlled, _, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _C
 # Rows the float32 lane loop carries between sub-blocks (stored exactly in the float64 work array), and its
 # partial sums over one sub-block (added to the float64 accumulators after it; W_PEAK is a maximum).
 _STATE_ROWS = (W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F, W_DAMPER, W_SCALE, W_FORCE, W_DET, W_STATUS)
-_SUM_ROWS = (W_BA2, W_X2, W_DTD2, W_EXCEED, W_LIFT, W_STOP, W_TOP, W_TYRE2, W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2)
+_SUM_ROWS = (W_BA2, W_X2, W_DTD2, W_EXCEED, W_LIFT, W_STOP, W_TOP, W_TYRE2, W_RIM, W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2)
 SCRATCH_F32 = (N_WORK + 3 * SUB_STEPS) * PAIR  # float32 scratch of advance_block: a lane block, xi, dets, accel
 
 
@@ -558,19 +565,22 @@ def _deterministic_or_zero(det, lane, prm, tables, first_step, n_steps, dt):
 
 
 @jit(inline="always")
-def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
-    """The filters over a sub-block's float64 body accelerations ``acc[n_steps, LANES]`` (both precisions)."""
-    shock_peak_loop(lane, acc, prm, P_FILTERS, W_FILT, W_SHOCKPEAK, first_step, n_steps, warmup_steps)
+def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort, stride):
+    """The filters over a sub-block's float64 body accelerations, row ``k * stride`` of ``acc[., LANES]`` at step
+    ``k`` (both precisions)."""
+    shock_peak_loop(lane, acc, prm, P_FILTERS, W_FILT, W_SHOCKPEAK, first_step, n_steps, warmup_steps, stride)
     if comfort:
-        comfort_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, first_step, n_steps, warmup_steps)
+        comfort_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, first_step, n_steps, warmup_steps,
+                     stride)
 
 
 @jit(inline="always")
 def _twin_filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
-    """The twin's W_k and absorbed-power filters over its accelerations ``acc[n_steps, LANES]`` (float64 kernels)."""
+    """The twin's W_k and absorbed-power filters over its accelerations, row ``2 k + 1`` of ``acc[2 n_steps, LANES]``
+    (the float64 kernels)."""
     if comfort:
-        twin_comfort_loop(lane, acc, prm, P_FILTERS, W_TWIN_FILT, W_TWIN_WK2, W_TWIN_AP2, first_step, n_steps,
-                          warmup_steps)
+        twin_comfort_loop(lane, acc[LANES:], prm, P_FILTERS, W_TWIN_FILT, W_TWIN_WK2, W_TWIN_AP2, first_step, n_steps,
+                          warmup_steps, 2)
 
 
 def _block(advance_group):
@@ -590,10 +600,10 @@ def _block(advance_group):
                     lane = _group_block(work, p, g, n_groups)
                     det = dets[: count * LANES]
                     _deterministic_or_zero(det, lane, params[p], tables, k, count, dt)
-                    acc = accel[: 2 * count * LANES]  # the model's accelerations, then the twin's
+                    acc = accel[: 2 * count * LANES]  # step by step, the model's acceleration and the twin's
                     advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
-                    _filter_group(lane, acc[: count * LANES], params[p], k, count, warmup_steps, comfort)
-                    _twin_filter_group(lane, acc[count * LANES :], params[p], k, count, warmup_steps, comfort)
+                    _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort, 2)
+                    _twin_filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
                 k += count
 
     return block
@@ -682,7 +692,7 @@ def _block_f32(pair_lane_loop):
                         lane = lane_a if half == 0 else lane_b
                         _store_half(lane32, lane, half)
                         _half_rows(acc, accel32, half, count)
-                        _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
+                        _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort, 1)
                 k += count
 
     return block
@@ -740,7 +750,7 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
     inv_ms = prm[P_INV_MS]
     inv_mu = prm[P_INV_MU]
     kt = prm[P_KT]
-    floor = prm[P_TYRE_FLOOR]
+    tyre_law = (prm[P_TYRE], prm[P_TYRE + 1], prm[P_TYRE + 2])
     fp = _force_params(prm)
     cp = _control_params(prm)
     zs, vs, zu, vu = y0[0], y0[1], y0[2], y0[3]
@@ -754,7 +764,7 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
             f = controlled_force(spring, damper, scale, force)
             zs, vs, zu, vu, f, spring, damper, collapsed = controlled_rk4_step(
                 zs, vs, zu, vu, f, scale, force, road_ends[k - 1], road_mids[k - 1], road_ends[k], dt, inv_ms, inv_mu,
-                kt, floor, fp)
+                kt, tyre_law, fp)
             if collapsed:
                 status = BOTTOMED_OUT
             elif not abs(zs + vs + zu + vu + f) < np.inf:
@@ -768,7 +778,7 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
         out[k, 3] = zu - zs
         out[k, 4] = vs - vu
         out[k, 5] = f * inv_ms
-        tyre = tyre_force_deviation(zu - road_ends[k], kt, floor)
+        tyre = tyre_force_deviation(zu - road_ends[k], kt, tyre_law)
         out[k, 6] = (tyre - f) * inv_mu
         out[k, 7] = spring
         out[k, 8] = scale * damper

@@ -19,7 +19,7 @@ import numpy as np
 
 from .._numba import jit
 from ..physics.control import N_CONTROL_COEFFICIENTS, controller_update
-from ..physics.strut import N_STRUT_COEFFICIENTS, strut_forces, tyre_force_deviation
+from ..physics.strut import N_STRUT_COEFFICIENTS, N_TYRE_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_loop, shock_peak_loop
 from .kernel import (N_SECTIONS, controlled_force, deterministic_lanes, passive_force, road_update, settle_status,
                      store_states)
@@ -34,7 +34,7 @@ NS = N_STRUT_COEFFICIENTS
 AXLE = Layout(  # one axle's block
     x=1,  # position from the CG [m], forward positive
     inv_mu=1, kt=1,  # 1/m_u [1/kg], K_t [N/m]
-    floor=1,  # lowest tyre force deviation [N] (-inf: the tyre can pull)
+    tyre=N_TYRE_COEFFICIENTS,  # the tyre law's (floor [N], d_rim [m], K_rim [N/m]) (hpsweep.physics.strut)
     lift=1,  # tyre deflection at lift-off [m]
     delay=1,  # road delay behind the front axle [steps]
     stroke=1, top=1, stop_c=1, stop_r=1,  # for the metrics only: design stroke, x_top, stop travels [m]
@@ -42,7 +42,7 @@ AXLE = Layout(  # one axle's block
     strut=NS,  # the strut coefficients of hpsweep.physics.strut
     control=N_CONTROL_COEFFICIENTS,  # the axle's controller (hpsweep.physics.control), reading the body point above it
 )
-A_X, A_INV_MU, A_KT, A_FLOOR, A_LIFT, A_DELAY = AXLE.x, AXLE.inv_mu, AXLE.kt, AXLE.floor, AXLE.lift, AXLE.delay
+A_X, A_INV_MU, A_KT, A_TYRE, A_LIFT, A_DELAY = AXLE.x, AXLE.inv_mu, AXLE.kt, AXLE.tyre, AXLE.lift, AXLE.delay
 A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = (AXLE.stroke, AXLE.top, AXLE.stop_c, AXLE.stop_r,
                                                             AXLE.inv_tyre, AXLE.strut)
 A_CONTROL = AXLE.control
@@ -78,7 +78,7 @@ PITCH_WORK = Layout(
     ba2=1, pitch2=1,  # sums of driver-seat acceleration², pitch acceleration²
     # per axle: sum x², sum dtd², max |x|, samples |x| > stroke, airborne, on a stop, in top-out, sum (tyre dev/static)²
     x2=MAX_AXLES, dtd2=MAX_AXLES, peak=MAX_AXLES, exceed=MAX_AXLES, lift=MAX_AXLES, stop=MAX_AXLES, top=MAX_AXLES,
-    tyre2=MAX_AXLES,
+    tyre2=MAX_AXLES, rim=MAX_AXLES,  # ... and samples on the rim
     filt=2 * N_SECTIONS,  # two states per filter section
     wk2=1, wk4=1, wkpeak=1, ap2=1, shockpeak=1,  # at the driver's seat, as the quarter car's
     scale_sum=MAX_AXLES, dpower=MAX_AXLES, apower=MAX_AXLES, force2=MAX_AXLES,  # per axle: sums of s, s F_d v, F_a v, F_a²
@@ -87,7 +87,7 @@ PITCH_WORK = Layout(
 W = PITCH_WORK
 R_Z, R_VZ, R_TH, R_VTH, R_ZU, R_F, R_ZR, R_OFFSET = W.z, W.vz, W.th, W.vth, W.zu, W.f, W.zr, W.offset
 R_BA2, R_PITCH2, R_X2, R_DTD2, R_PEAK, R_EXCEED, R_LIFT = W.ba2, W.pitch2, W.x2, W.dtd2, W.peak, W.exceed, W.lift
-R_STOP, R_TOP, R_TYRE2, R_FILT = W.stop, W.top, W.tyre2, W.filt
+R_STOP, R_TOP, R_TYRE2, R_RIM, R_FILT = W.stop, W.top, W.tyre2, W.rim, W.filt
 R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK, R_STATUS = W.wk2, W.wk4, W.wkpeak, W.ap2, W.shockpeak, W.status
 R_DAMPER, R_SCALE, R_FORCE = W.damper, W.scale, W.force
 R_SCALE_SUM, R_DPOWER, R_APOWER, R_FORCE2 = W.scale_sum, W.dpower, W.apower, W.force2
@@ -103,6 +103,12 @@ def _sp(prm, a):
     s = Q_AXLE + a * AXLE_SIZE + A_STRUT
     return (prm[s], prm[s + 1], prm[s + 2], prm[s + 3], prm[s + 4], prm[s + 5], prm[s + 6], prm[s + 7], prm[s + 8],
             prm[s + 9], prm[s + 10], prm[s + 11], prm[s + 12])
+
+
+@jit(inline="always")
+def _tyre(prm, a):
+    t = Q_AXLE + a * AXLE_SIZE + A_TYRE
+    return prm[t], prm[t + 1], prm[t + 2]
 
 
 @jit(inline="always")
@@ -220,7 +226,7 @@ def _pitch_block(controlled):
                 x0, x1, x2 = prm[b0_ + A_X], prm[b1_ + A_X], prm[b2_ + A_X]
                 m0, m1, m2 = prm[b0_ + A_INV_MU], prm[b1_ + A_INV_MU], prm[b2_ + A_INV_MU]
                 k0, k1, k2 = prm[b0_ + A_KT], prm[b1_ + A_KT], prm[b2_ + A_KT]
-                fl0, fl1, fl2 = prm[b0_ + A_FLOOR], prm[b1_ + A_FLOOR], prm[b2_ + A_FLOOR]
+                fl0, fl1, fl2 = _tyre(prm, 0), _tyre(prm, 1), _tyre(prm, 2)
                 li0, li1, li2 = prm[b0_ + A_LIFT], prm[b1_ + A_LIFT], prm[b2_ + A_LIFT]
                 d0, d1, d2 = prm[b0_ + A_DELAY], prm[b1_ + A_DELAY], prm[b2_ + A_DELAY]
                 st0, st1, st2 = prm[b0_ + A_STROKE], prm[b1_ + A_STROKE], prm[b2_ + A_STROKE]
@@ -371,6 +377,9 @@ def _pitch_block(controlled):
                         lane[(R_TYRE2 + 0) * LANES + l] += y0 * y0 if use else 0.0
                         lane[(R_TYRE2 + 1) * LANES + l] += y1 * y1 if use else 0.0
                         lane[(R_TYRE2 + 2) * LANES + l] += y2 * y2 if use else 0.0
+                        lane[(R_RIM + 0) * LANES + l] += 1.0 if (use & (t0 < fl0[1])) else 0.0
+                        lane[(R_RIM + 1) * LANES + l] += 1.0 if (use & (t1 < fl1[1])) else 0.0
+                        lane[(R_RIM + 2) * LANES + l] += 1.0 if (use & (t2 < fl2[1])) else 0.0
                         # The struts' power at the step end, with the scale and force held over the step (docs/model.md §7).
                         w0 = (vzn + x0 * vthn) - vu0n
                         w1 = (vzn + x1 * vthn) - vu1n

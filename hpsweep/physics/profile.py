@@ -151,21 +151,54 @@ def obstacle_elevation(s, shape: str, height: float, length: float):
     raise ParameterError("road.obstacle", shape, f"must be one of {', '.join(OBSTACLES)}")
 
 
-def enveloped(z: np.ndarray, spacing: float, contact_length: float) -> np.ndarray:
-    """Moving average of ``z`` (uniform ``spacing`` [m]) over ``contact_length`` [m], centred (0: unchanged).
+def envelope_margin(spacing: float, contact_length: float = 0.0, tyre_radius: float | None = None) -> int:
+    """Samples of ``spacing`` [m] on each side that a point's enveloping reaches: ``ceil(L/2 / ds)`` for a contact
+    length ``L`` [m], ``ceil(R / ds)`` for a rigid wheel of radius ``R`` [m], 0 for a point contact."""
+    half = tyre_radius if tyre_radius is not None else 0.5 * contact_length
+    return int(math.ceil(half / spacing - 1e-9)) if half > 0.0 else 0
 
-    The average of the linear interpolant over [s - L/2, s + L/2], from the cumulative trapezoid
-    integral; near the ends the window is cut to the data.
-    """
-    if contact_length <= 0.0:
-        return z
+
+def moving_average(z: np.ndarray, spacing: float, contact_length: float) -> np.ndarray:
+    """The road under a tyre that envelops ``contact_length`` [m]: the mean of the linear interpolant of ``z``
+    (uniform ``spacing`` [m]) over ``[s - L/2, s + L/2]``, from the cumulative trapezoid integral, at the samples
+    whose window lies wholly inside the data: ``z[m : n - m]`` with ``m`` = :func:`envelope_margin`."""
+    m = envelope_margin(spacing, contact_length)
+    if m == 0:
+        return z.copy()
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (z[1:] + z[:-1]) * spacing)])
     s = np.arange(z.size) * spacing
-    lo = np.clip(s - 0.5 * contact_length, 0.0, s[-1])
-    hi = np.clip(s + 0.5 * contact_length, 0.0, s[-1])
-    integral = np.interp(hi, s, cum) - np.interp(lo, s, cum)
-    width = np.maximum(hi - lo, 1e-300)
-    return np.where(hi > lo, integral / width, z)
+    centre = s[m : z.size - m]
+    half = 0.5 * contact_length
+    return (np.interp(centre + half, s, cum) - np.interp(centre - half, s, cum)) / contact_length
+
+
+def hub_path(z: np.ndarray, spacing: float, radius: float) -> np.ndarray:
+    """The road under a rigid wheel of ``radius`` [m] (docs/model.md §6): the height of its hub over the profile
+    ``z`` (uniform ``spacing`` [m]) minus ``R``, the upper envelope of the circles of radius ``R`` over every
+    sample, ``max_j z[i + j] + sqrt(R² - (j ds)²) - R`` over ``|j ds| <= R``, at the samples whose circle lies
+    wholly inside the data: ``z[m : n - m]`` with ``m`` = :func:`envelope_margin`. On flat ground it is ``z``; over a
+    half-round of radius ``r`` the hub rises by ``r``, over ``2 sqrt(r² + 2 R r)``."""
+    m = envelope_margin(spacing, tyre_radius=radius)
+    n = z.size
+    out = z[m : n - m].copy()
+    for j in range(1, m + 1):
+        dx = j * spacing
+        if dx > radius:
+            break
+        drop = math.sqrt(radius * radius - dx * dx) - radius
+        np.maximum(out, z[m + j : n - m + j] + drop, out=out)
+        np.maximum(out, z[m - j : n - m - j] + drop, out=out)
+    return out
+
+
+def enveloped(z: np.ndarray, spacing: float, contact_length: float = 0.0, tyre_radius: float | None = None) -> np.ndarray:
+    """The road a tyre feels over the profile ``z`` (uniform ``spacing`` [m]): the :func:`hub_path` of a rigid wheel
+    of ``tyre_radius`` [m], else the :func:`moving_average` over ``contact_length`` [m] (0: ``z`` itself). Every
+    window is whole: the result is ``2 m`` samples shorter than ``z`` (``m`` = :func:`envelope_margin`) and its first
+    sample lies ``m`` samples into ``z``."""
+    if tyre_radius is not None:
+        return hub_path(z, spacing, tyre_radius)
+    return moving_average(z, spacing, contact_length)
 
 
 # --- ISO 8608 fit --------------------------------------------------------------------------------------------

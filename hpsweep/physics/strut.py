@@ -82,15 +82,43 @@ def strut_laws(ftype, pow_positive, pow_1_75):
         return spring, damper, collapsed
 
     @jit(inline="always")
-    def tyre_force_deviation(d, kt, floor):
-        """Tyre force on the wheel minus its static value [N]: ``max(-K_t d, floor)``, ``d = z_u - z_r``.
+    def tyre_force_deviation(d, kt, tyre):
+        """Tyre force on the wheel minus its static value [N], ``d = z_u - z_r`` [m] (docs/model.md §4.3):
+        ``max(-K_t d + K_rim (max(d_rim - d, 0) - max(d_rim, 0)), floor)``.
 
-        ``floor = -(m_s + m_u) g`` for a tyre that can leave the ground (docs/model.md §4.3: it
-        pushes, never pulls), ``-inf`` for the paper's linear tyre.
+        ``tyre = (floor, d_rim, K_rim)`` (:func:`tyre_coefficients`): ``floor = -(m_s + m_u) g`` for a tyre
+        that can leave the ground (it pushes, never pulls), ``-inf`` for the paper's linear tyre; the rim
+        touches the ground at ``d = d_rim`` (the tyre compressed by its section height) and adds ``K_rim``
+        beyond it. ``d_rim = -inf``, ``K_rim = 0``: a tyre that never bottoms, bit for bit ``max(-K_t d, floor)``.
         """
-        return max(-kt * d, floor)
+        floor, d_rim, k_rim = tyre
+        rim = k_rim * (max(d_rim - d, zero) - max(d_rim, zero))
+        return max(-kt * d + rim, floor)
 
     return gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation
+
+
+TYRE_COEFFICIENTS = ("floor", "d_rim", "k_rim")  # the order of ``tyre``
+N_TYRE_COEFFICIENTS = len(TYRE_COEFFICIENTS)
+
+
+def static_tyre_deflection(load: float, stiffness: float, section_height: float | None, rim_stiffness: float) -> float:
+    """The tyre's static deflection [m] under ``load`` [N]: ``load / K_t``, or on the rim when that exceeds the
+    section height ``h``: ``h + (load - K_t h) / (K_t + K_rim)`` (docs/model.md §4.3)."""
+    linear = load / stiffness
+    if section_height is None or linear <= section_height:
+        return linear
+    return section_height + (load - stiffness * section_height) / (stiffness + rim_stiffness)
+
+
+def tyre_coefficients(floor: float, load: float, stiffness: float, section_height: float | None,
+                      rim_stiffness: float) -> tuple[float, float, float]:
+    """``tyre = (floor, d_rim, K_rim)`` of :func:`tyre_force_deviation`: ``d_rim = δ0 - h`` [m] with ``δ0`` the static
+    deflection (:func:`static_tyre_deflection`), so that the rim touches when the tyre is compressed by its section
+    height ``h`` [m]; ``(floor, -inf, 0)`` without a section height."""
+    if section_height is None:
+        return floor, -math.inf, 0.0
+    return floor, static_tyre_deflection(load, stiffness, section_height, rim_stiffness) - section_height, rim_stiffness
 
 
 # float64, the default precision: the names every caller imports.

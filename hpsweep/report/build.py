@@ -16,7 +16,7 @@ from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
-from ..metrics import BY_NAME, metric_of  # noqa: E402
+from ..metrics import BY_NAME, TWIN_CONTROLS, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import summarize  # noqa: E402
 from ..twin import point_twins  # noqa: E402
@@ -116,9 +116,11 @@ def linear_reference_layout(sweep: Sweep, summary: pd.DataFrame) -> str:
 
 
 def control_variate_layout(summary: pd.DataFrame, columns: list[str], twins: dict) -> str:
-    """BA, SWS and DTD by the control-variate estimator beside the plain pooled RMS, and the variance ratio."""
+    """BA, SWS, DTD (and W_k, absorbed power where the run has them) by the control-variate estimator beside the
+    plain pooled estimate, and the variance ratio."""
     header = ["point", *map(column_label, columns)]
-    for m in ("ba_rms", "sws_rms", "dtd_rms"):
+    metrics = [m for m in TWIN_CONTROLS if m + "_plain" in summary and summary[m + "_plain"].notna().any()]
+    for m in metrics:
         label, unit = BY_NAME[m].label, BY_NAME[m].display[0]
         header += [f"{label} plain [{unit}]", f"{label} control variate [{unit}]", f"{label} variance ÷"]
     rows = []
@@ -126,13 +128,14 @@ def control_variate_layout(summary: pd.DataFrame, columns: list[str], twins: dic
         if int(r["point"]) not in twins:
             continue
         cells = [str(int(r["point"])), *(format_value(c, r[c]) for c in columns)]
-        for m in ("ba_rms", "sws_rms", "dtd_rms"):
+        for m in metrics:
             _, scale, digits = BY_NAME[m].display
             cells += [f"{r[m + '_plain'] * scale:.{digits}f} ± {r[m + '_plain_ci'] * scale:.{digits}f}",
                       f"{r[m] * scale:.{digits}f} ± {r[m + '_ci'] * scale:.{digits}f}",
                       f"{(r[m + '_plain_ci'] / r[m + '_ci']) ** 2:.1f}" if r[m + "_ci"] > 0 else "-"]
         rows.append(cells)
-    return ("BA, SWS and DTD above are control-variate estimates (docs/model.md §1.6): each trajectory also "
+    names = ", ".join(BY_NAME[m].label for m in metrics)
+    return (f"{names} above are control-variate estimates (docs/model.md §1.6): each trajectory also "
             "integrates a linear twin on the same road (the strut's tangent stiffness, an equivalent linear damping), "
             "whose exact expected mean squares are known; the regression on the twin's mean squares removes the part "
             "of the Monte Carlo noise they share. Beside them the plain pooled RMS, and the variance ratio (plain ÷ "
@@ -276,8 +279,10 @@ def _folder_report(directory: Path, title: str, body: str) -> str:
 
 def _limit_section(directory: Path) -> str:
     limits = pd.read_csv(directory / "limits.csv")
-    fixed = {"configuration", "criterion", "criterion_value", "status", "limit_speed", "limit_speed_ci", "evaluations"}
+    fixed = {"configuration", "criterion", "criterion_value", "status", "limit_speed", "limit_speed_ci", "evaluations",
+             "rim_contact"}
     labels = [c for c in limits.columns if c not in fixed]
+    rim = "rim_contact" in limits and bool((limits["rim_contact"] > 0).any())
     rows = []
     for r in limits.itertuples():
         if r.status == "found":
@@ -286,9 +291,16 @@ def _limit_section(directory: Path) -> str:
         else:
             speed = {"below": "below the search range", "above": "above the search range"}.get(r.status, r.status)
         rows.append([*(format_value(c, getattr(r, c)) for c in labels), f"{r.criterion} = {r.criterion_value:g}",
-                     speed, str(r.evaluations)])
-    return ("Limit speed of each configuration (bracketing and bisection on common random numbers; 95 % CI through "
-            "the local slope):\n\n" + markdown_table([*labels, "criterion (SI)", "limit [km/h]", "evaluations"], rows))
+                     speed, str(r.evaluations),
+                     *([f"{100 * r.rim_contact:.3g}" + (" (on the rim)" if r.rim_contact > 0 else "")] if rim else [])])
+    text = ("Limit speed of each configuration (bracketing and bisection on common random numbers; 95 % CI through "
+            "the local slope):\n\n" + markdown_table([*labels, "criterion (SI)", "limit [km/h]", "evaluations",
+                                                      *(["rim contact [%]"] if rim else [])], rows))
+    if rim:
+        text += ("\n\nRows marked *on the rim*: at the limit a tyre was compressed beyond its section height "
+                 "(model.tyre_section_height) in that share of the samples; there the rim, not the tyre, takes the "
+                 "obstacle.")
+    return text
 
 
 def _spring_section(directory: Path) -> str:

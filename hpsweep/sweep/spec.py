@@ -20,7 +20,7 @@ from pathlib import Path
 from .._version import RESULTS_VERSION
 from ..errors import InputError
 from ..params import (AXLE_KEYS, COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, PitchPlane, Road, Run, SpringStudy,
-                      check_time_step, parameter_info)
+                      check_enveloping, check_time_step, parameter_info, tyre_radius_of)
 from ..physics.orifice import DampingGeometry, Orifice
 
 SECTIONS = {"model": Model, "road": Road, "run": Run}
@@ -584,6 +584,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                     objs[section] = cls(**kwargs)
                 if section == "run":
                     check_time_step(objs["model"], objs["run"].dt, shock_cutoff=objs["run"].shock_cutoff)
+                    check_enveloping(objs["model"], objs["road"])
             except ParameterError as e:
                 where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
                 source = "grid." + e.key if e.key in chosen else e.key
@@ -654,6 +655,7 @@ def _resolve_profile(base_dir: Path, value: str) -> str:
 def _check_profiles(file: str, points) -> dict:
     """Read every profile once (exit 2 naming file and row when malformed) and check each run fits on it."""
     from ..physics.profile import ProfileError, read_profile
+    from ..road_input import profile_needed
 
     read, hashes = {}, {}
     for p in points:
@@ -672,12 +674,14 @@ def _check_profiles(file: str, points) -> dict:
         profile = read[road.profile]
         model = p.model
         span = model.axle_positions[0] - model.axle_positions[-1] if isinstance(model, PitchPlane) else 0.0
-        needed = road.speed * run.duration + road.contact_length + span
+        radius = tyre_radius_of(model)
+        needed = profile_needed(road, run, span, radius)
         start = 0.0 if road.profile_offset == "random" else float(road.profile_offset)
         if start + needed > profile.length:
             where = f" [at grid point {p.index}]" if p.values else ""
             axles = f" + front to rear axle {span:g} m" if span else ""
+            window = f"model.tyre_radius {radius:g} m" if radius is not None else f"contact length {road.contact_length:g} m"
             raise SweepError(f"{file}: road.profile = {road.profile!r} is {profile.length:.1f} m long; the run needs "
                              f"{start + needed:.1f} m (offset {start:g} m + speed x duration {road.speed * run.duration:.1f} m "
-                             f"+ contact length {road.contact_length:g} m{axles}){where}")
+                             f"+ the tyre's window at both ends ({window}){axles}){where}")
     return hashes
