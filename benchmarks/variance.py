@@ -10,7 +10,8 @@ plain and the control-variate estimate of BA, SWS, DTD, W_k and absorbed power f
 variance ratio plain / control variate: how many times more seeds the plain estimate needs for the same CI.
 Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
 is the variance ratio times (kernel time without the twin / with it), the latter from benchmarks.versions run on
-the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json). ``--bias`` also checks, for every
+the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json: the workload with the comfort
+filters, as these cells run). ``--bias`` also checks, for every
 Table 1-2 cell, that the control-variate estimate from the 256 seeds lies within the combined 95 % CI of a plain
 estimate from 4096 other seeds (256 .. 4351; about 90 s more on one core).
 """
@@ -86,7 +87,9 @@ def main(argv=None):
     if ratio is None:
         path = ROOT / "results" / "kernel_versions_twin.json"
         if path.exists():
-            ratio = json.loads(path.read_text())["after_over_before"]["quarter car, passive"]["best"]
+            ratios = json.loads(path.read_text())["after_over_before"]
+            # the cells run with the comfort filters (run.comfort's default), so the twin's cost is theirs
+            ratio = ratios.get("quarter car, passive, comfort filters", ratios["quarter car, passive"])["best"]
     cells_out = measure(args.bias)
     groups = {"Tables 1-2": [k for k in cells_out if k.startswith("Table")],
               "class E, physical strut": [k for k in cells_out if k.startswith("class E")],

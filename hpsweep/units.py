@@ -98,6 +98,12 @@ PLAUSIBLE = {
 }
 
 
+@functools.lru_cache(maxsize=None)
+def _scale(other: str, unit: str) -> float:
+    """One ``other`` in ``unit`` (every unit of :data:`PLAUSIBLE` is a plain multiple): parsed once, not per value."""
+    return to_si(f"1 {other}", unit)
+
+
 def plausibility_warning(key: str, value: float, unit: str) -> str | None:
     """A remark when the bare number ``value`` of ``key`` (in its SI ``unit``) lies far outside the key's physical
     range and reads as plausible in one of the units users write it in; None otherwise."""
@@ -107,9 +113,9 @@ def plausibility_warning(key: str, value: float, unit: str) -> str | None:
     if low <= value <= high:
         return None
     for other in others:
-        meant = to_si(f"{value!r} {other}", unit)
+        meant = value * _scale(other, unit)
         if low <= meant <= high:
-            shown = _registry().Quantity(value, pint_unit(unit)).to(others[0]).magnitude
+            shown = value / _scale(others[0], unit)
             return (f"{key} = {value:g} {unit} ({shown:.4g} {others[0]}) lies outside the usual {low:g} to {high:g} {unit}: "
                     f"did you mean \"{value:g} {other}\"? (bare numbers are SI)")
     return None

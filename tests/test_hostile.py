@@ -120,3 +120,50 @@ def test_an_output_path_that_is_a_file_is_refused_before_any_work(tmp_path):
         assert "--out must be a folder" in result.stderr and "Traceback" not in result.output
         assert time.time() - started < 20
     assert taken.read_text() == "mine"
+
+
+# --- cost flat in the number of grid points (docs/model.md §3.5) ------------------------------------------------
+
+
+def test_a_huge_grid_builds_each_distinct_section_once(tmp_path, monkeypatch):
+    # 400 x 250 points over one model key and one road key: 400 distinct models and 250 roads, not 10^5 of each (the
+    # dataclass checks were most of a 10^6-point grid's 47 s of validation); the points are still all there.
+    import hpsweep.sweep.spec as spec
+
+    built = {"Model": 0, "Road": 0}
+    for name in built:
+        cls = spec.SECTIONS["model" if name == "Model" else "road"]
+
+        def counting(*args, _cls=cls, _name=name, **kwargs):
+            built[_name] += 1
+            return _cls(*args, **kwargs)
+
+        monkeypatch.setitem(spec.SECTIONS, "model" if name == "Model" else "road", counting)
+    pressures = ", ".join(f"{3e6 + 1e3 * i:.1f}" for i in range(400))
+    speeds = ", ".join(f"{5.0 + 0.01 * i:.2f}" for i in range(250))
+    sweep = load_sweep(write(tmp_path, f'[run]\nseeds = 16\nduration = 2.0\nwarmup = 1.0\n[grid]\n'
+                                       f'"model.charge_pressure" = [{pressures}]\n"road.speed" = [{speeds}]\n'))
+    assert len(sweep.points) == 100_000
+    assert built == {"Model": 400, "Road": 250}
+    assert sweep.points[-1].model.charge_pressure == 3e6 + 399e3 and sweep.points[-1].road.speed == 7.49
+
+
+def test_a_huge_grid_of_short_runs_packs_points_into_parts_of_real_work(tmp_path):
+    # 10^5 points x 16 seeds x 2 s: eight points per part would be 12,500 parts of ~8 ms of work each. The plan packs
+    # 624 points (about 2e7 trajectory-steps, 9,984 rows) into each, 161 parts; a small plan keeps its 8 points (its
+    # hash too); every chunk id of the plan maps back to its chunk.
+    from hpsweep.sweep.spec import MAX_PART_ROWS, PART_STEPS
+
+    speeds = ", ".join(f"{5.0 + 0.001 * i:.3f}" for i in range(100_000))
+    sweep = load_sweep(write(tmp_path, f'[run]\nseeds = 16\nduration = 2.0\nwarmup = 1.0\n[grid]\n'
+                                       f'"road.speed" = [{speeds}]\n'))
+    plan = sweep.plan
+    assert plan.points_per_chunk == 624 and plan.seeds_per_chunk == 32 and len(plan) == 161
+    chunks = list(plan)
+    assert sum(c.trajectories for c in chunks) == 100_000 * 16
+    assert max(len(c.points) * 16 * 2000 for c in chunks) <= PART_STEPS
+    assert max(c.trajectories for c in chunks) <= MAX_PART_ROWS
+    assert all(plan.chunk(c.id) == c for c in chunks)
+    assert sweep.resolved()["chunking"] == {"points_per_chunk": 624, "seeds_per_chunk": 32}
+    small = load_sweep(write(tmp_path, TWO_POINTS, "small.toml"))
+    assert small.plan.points_per_chunk == 8

@@ -42,6 +42,7 @@ SEEDS_PER_CHUNK = 32  # seeds per chunk: 2 kernel lane groups, ~0.1-1 s of work 
 # run does not grow with its number of parts. Every plan of at most MANY_PARTS parts is what it always was.
 MANY_PARTS = 512
 PART_STEPS = 2e7
+MAX_PART_ROWS = 65536  # rows of one part at most (points x seeds), when a huge grid packs points into parts
 
 
 class SweepError(InputError):
@@ -93,11 +94,14 @@ def _plausibility_warnings(file: str, data: dict) -> tuple[str, ...]:
              if isinstance(data.get(section), dict)]
     grid = data.get("grid") if isinstance(data.get("grid"), dict) else {}
     given += [(k, v) for k, values in grid.items() if isinstance(values, list) for v in values]
+    by_key: dict[str, list] = {}  # one remark per key, however many grid values share it
     for key, value in given:
         if key in PLAUSIBLE and is_number(value):
             remark = plausibility_warning(key, float(value), _unit(key))
-            if remark and f"{file}: {remark}" not in found:
-                found.append(f"{file}: {remark}")
+            if remark:
+                by_key.setdefault(key, [remark, 0])[1] += 1
+    for key, (remark, count) in by_key.items():
+        found.append(f"{file}: {remark}" + (f" ({count - 1} more values of {key} alike)" if count > 1 else ""))
     return tuple(found)
 
 
@@ -204,6 +208,11 @@ class ChunkPlan:
     groups: tuple[tuple[int, ...], ...]
     seeds: int
     seeds_per_chunk: int
+    points_per_chunk: int = 8
+
+    @functools.cached_property
+    def _by_first(self) -> dict[int, tuple[int, ...]]:  # a chunk id's points in O(1), for plans of 10^5 groups
+        return {g[0]: g for g in self.groups}
 
     @staticmethod
     def chunk_id(points: tuple[int, ...], first_seed: int, stop_seed: int) -> str:
@@ -227,8 +236,8 @@ class ChunkPlan:
         if m is None:
             return None
         first, last, s, end = map(int, m.groups())
-        points = next((g for g in self.groups if g[0] == first and g[-1] == last), None)
-        if points is None or s % self.seeds_per_chunk or s >= self.seeds:
+        points = self._by_first.get(first)
+        if points is None or points[-1] != last or s % self.seeds_per_chunk or s >= self.seeds:
             return None
         stop = min(s + self.seeds_per_chunk, self.seeds)
         if end != stop - 1 or chunk_id != self.chunk_id(points, s, stop):
@@ -290,7 +299,7 @@ class Sweep:
             "title": self.title,
             **{s: self.sections[s] for s in SECTIONS},
             "grid": self.grid,
-            "chunking": {"points_per_chunk": POINTS_PER_CHUNK, "seeds_per_chunk": self.plan.seeds_per_chunk},
+            "chunking": {"points_per_chunk": self.plan.points_per_chunk, "seeds_per_chunk": self.plan.seeds_per_chunk},
             "results_version": RESULTS_VERSION,
         }
         if self.orifices_table is not None:
@@ -320,13 +329,20 @@ class Sweep:
 
     @functools.cached_property  # computed once per sweep (works on a frozen dataclass: it bypasses __setattr__)
     def plan(self) -> "ChunkPlan":
-        """The chunk plan: points sharing a run, in groups of :data:`POINTS_PER_CHUNK`, x seed blocks."""
+        """The chunk plan: points sharing a run, in groups of :func:`points_per_chunk`, x seed blocks."""
         groups: dict[Run, list[int]] = {}
         for p in self.points:
             groups.setdefault(p.run, []).append(p.index)
-        point_groups = tuple(tuple(indices[i : i + POINTS_PER_CHUNK]) for indices in groups.values()
-                             for i in range(0, len(indices), POINTS_PER_CHUNK))
-        return ChunkPlan(point_groups, self.seeds, seeds_per_chunk(point_groups, self.points, self.seeds))
+
+        def grouped(size):
+            return tuple(tuple(indices[i : i + size]) for indices in groups.values() for i in range(0, len(indices), size))
+
+        point_groups = grouped(POINTS_PER_CHUNK)
+        per_seeds = seeds_per_chunk(point_groups, self.points, self.seeds)
+        per_points = points_per_chunk(point_groups, self.points, self.seeds, per_seeds)
+        if per_points != POINTS_PER_CHUNK:
+            point_groups = grouped(per_points)
+        return ChunkPlan(point_groups, self.seeds, per_seeds, per_points)
 
     def chunks(self):
         """Every chunk of :attr:`plan`, in order (a generator: the plan is a rule, not a list)."""
@@ -340,6 +356,18 @@ class Sweep:
     def precision(self) -> str:
         """The float type the trajectories are integrated in (``run.precision``, not sweepable: one per sweep)."""
         return self.points[0].run.precision if self.points else "float64"
+
+
+def points_per_chunk(point_groups, points, seeds: int, per_seeds: int) -> int:
+    """Grid points per chunk (a rule of the sweep, part of its hash): :data:`POINTS_PER_CHUNK`, or, for a plan of more
+    than :data:`MANY_PARTS` parts whose chunks already hold every seed (:func:`seeds_per_chunk`), a multiple of it
+    whose chunks hold about :data:`PART_STEPS` trajectory-steps and at most :data:`MAX_PART_ROWS` rows: a huge grid
+    of short runs in parts of about a second, not of a few milliseconds."""
+    if len(point_groups) * -(-seeds // per_seeds) <= MANY_PARTS or per_seeds < seeds:
+        return POINTS_PER_CHUNK
+    steps = max(points[g[0]].run.n_steps for g in point_groups) * seeds  # trajectory-steps of one point of a chunk
+    k = min(int(PART_STEPS // (POINTS_PER_CHUNK * steps)), MAX_PART_ROWS // (POINTS_PER_CHUNK * seeds))
+    return POINTS_PER_CHUNK * max(1, k)
 
 
 def seeds_per_chunk(point_groups, points, seeds: int) -> int:
@@ -364,6 +392,15 @@ def _with_geometry(model_kwargs: dict, geometry: DampingGeometry | None) -> dict
     else:
         c_com, c_reb = geometry.coefficients(area)
     return {**model_kwargs, "c_compression": c_com, "c_rebound": c_reb}
+
+
+def _frozen(value):
+    """``value`` (TOML data: numbers, strings, lists, tables) as a hashable key."""
+    if isinstance(value, dict):
+        return tuple(sorted((k, _frozen(v)) for k, v in value.items()))
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    return (type(value).__name__, value)  # 1 and 1.0 and True are different inputs
 
 
 def _toml_value(value) -> str:
@@ -559,7 +596,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         if len(set(grid[key])) != len(grid[key]):  # as numbers: 0.0 == -0.0, 1 == 1.0
             raise SweepError(f"{file}: grid.{key} = {values!r}: values must be distinct")
 
-    points = []
+    points, built, checked = [], {}, set()
     for index, combo in enumerate(itertools.product(*grid.values()) if grid else [()]):
         chosen = dict(zip(grid, combo))
         objs = {}
@@ -578,12 +615,17 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                 if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
                     kwargs["cutoff_frequency"] = None
             try:
-                if section == "model" and pitch_plane:
-                    objs[section] = PitchPlane.from_keys(kwargs)
-                else:
-                    objs[section] = cls(**kwargs)
+                # A grid of 10^6 points has far fewer distinct sections: each is built once. The section's own keys
+                # are the same at every point, so the grid values chosen for it identify it.
+                key = (section, tuple((k, _frozen(v)) for k, v in chosen.items() if k.startswith(section + ".")))
+                if key not in built:
+                    built[key] = PitchPlane.from_keys(kwargs) if section == "model" and pitch_plane else cls(**kwargs)
+                objs[section] = built[key]
                 if section == "run":
-                    check_time_step(objs["model"], objs["run"].dt, shock_cutoff=objs["run"].shock_cutoff)
+                    step = (objs["model"], objs["run"].dt, objs["run"].shock_cutoff)
+                    if step not in checked:
+                        check_time_step(objs["model"], objs["run"].dt, shock_cutoff=objs["run"].shock_cutoff)
+                        checked.add(step)
                     check_enveloping(objs["model"], objs["road"])
             except ParameterError as e:
                 where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
