@@ -631,6 +631,8 @@ def _sampled(design: Design, store: DesignStore, evaluate, on_batch):
         X = np.vstack([u for _, u, _ in batches])
         rows = []
         for metric in POOLED:
+            if metric.startswith("twin_"):
+                continue  # the linear twin's columns are controls of the estimates (docs/model.md §1.6), not ride metrics
             y = evaluations[metric].to_numpy(float)
             if not np.isfinite(y).all() or np.ptp(y) == 0:
                 continue  # a metric that does not vary (or failed somewhere) has no indices

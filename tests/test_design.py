@@ -106,6 +106,7 @@ def test_sobol_indices_agree_with_the_exact_rms_by_quadrature(tmp_path):
     path = linear(tmp_path, method="sobol", objectives="[]", budget=640, population=16, seeds=64, duration=12.0,
                   extra=extra)
     result = run_design(load_design(path), tmp_path / "out", workers=2)
+    assert not result.indices.metric.str.startswith("twin_").any()  # the twin's columns are controls, not ride metrics
     ix = result.indices[result.indices.metric == "ba_rms"].set_index("parameter")
 
     def f(u1, u2, u3):
