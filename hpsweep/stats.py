@@ -54,11 +54,14 @@ def control_variate(y, x, mu) -> tuple[float, float]:
     y = np.asarray(y, dtype=float)
     x = np.asarray(x, dtype=float).reshape(len(y), -1)
     keep = np.isfinite(y) & np.isfinite(x).all(axis=1)
-    y, x = y[keep], x[keep]
+    if not keep.all():  # (copies only when a row must go: 10^6 trajectories x 5 controls is 40 MB)
+        y, x = y[keep], x[keep]
     n, p = x.shape
     if n < p + 3:
         return mean_ci(y)
-    z = np.column_stack([np.ones(n), x - np.asarray(mu, dtype=float)])
+    z = np.empty((n, p + 1))  # [1, x - mu], built in place
+    z[:, 0] = 1.0
+    np.subtract(x, np.asarray(mu, dtype=float), out=z[:, 1:])
     zz = z.T @ z
     coef = np.linalg.lstsq(z, y, rcond=None)[0]
     residual = y - z @ coef

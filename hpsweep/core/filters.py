@@ -67,14 +67,16 @@ def biquad_step(x, b0, b1, b2, a1, a2, s1, s2):
 def digital_state_space(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(A, B, C, D)`` of a cascade of biquads ``coefficients[n, 5]`` as the kernel runs it (transposed direct form
     II, :func:`biquad_step`): ``y = C s + D x``, ``s' = A s + B x``, state ``s[2n]`` (two per
-    section). Found by running the kernel's own section step on unit inputs: it is linear."""
+    section). Found by running the kernel's own section step on unit inputs: it is linear. (Compiled: its Python
+    source would round the products the kernel contracts into FMAs, and move the estimates' CIs by 1e-10.)"""
     n = 2 * coefficients.shape[0]
+    step_section = biquad_step
 
     def step(state, x):
         out = np.empty(n)
         y = x
         for j, (b0, b1, b2, a1, a2) in enumerate(coefficients):
-            y, out[2 * j], out[2 * j + 1] = biquad_step(y, b0, b1, b2, a1, a2, state[2 * j], state[2 * j + 1])
+            y, out[2 * j], out[2 * j + 1] = step_section(y, b0, b1, b2, a1, a2, state[2 * j], state[2 * j + 1])
         return y, out
 
     columns = [step(e, 0.0) for e in np.eye(n)]

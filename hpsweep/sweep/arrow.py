@@ -52,7 +52,11 @@ def _chunk_to_numpy(chunk: pa.Array) -> np.ndarray:
         if chunk.null_count:
             raise TypeError("a string column with missing values")  # never written by hpsweep
         out = np.empty(n, dtype=object)
-        out[:] = [data[a:b].decode() for a, b in zip(offsets[:-1].tolist(), offsets[1:].tolist())]
+        decoded: dict[bytes, str] = {}  # few distinct values (status, an ISO class): one str object each, shared
+        for i in range(n):
+            raw = data[offsets[i]:offsets[i + 1]]
+            text = decoded.get(raw)
+            out[i] = text if text is not None else decoded.setdefault(raw, raw.decode())
         return out
     if chunk.type == pa.int64():
         if chunk.null_count:

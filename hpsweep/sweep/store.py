@@ -427,24 +427,40 @@ class ResultStore:
 
         from .arrow import to_numpy
 
-        written = written or {}
+        written = written if written is not None else {}
         scan = scan or self.scan(sweep, quarantine=False)
         columns = with_keys(columns)
-        parts = []
-        for chunk_id, path in sorted(scan.parts.items()):
-            if chunk_id not in written:
+        ids = sorted(set(scan.parts) | set(written))
+        if not ids:
+            return {}
+        total = sum(sweep.plan.chunk(i).trajectories for i in ids)
+        # Every part goes straight into its slice of one preallocated array per column, and is released: a column is
+        # held once (10^6 trajectories: 8 MB per column), not once per part plus once joined plus once sorted.
+        rows: dict[str, np.ndarray] = {}
+        at = 0
+        for chunk_id in ids:
+            part = written.pop(chunk_id, None)
+            if part is None:
+                path = scan.parts[chunk_id]
                 try:
                     table = pq.ParquetFile(path, page_checksum_verification=True).read(columns=columns)
                 except Exception as e:  # changed on disk since the scan verified it
                     raise RunFailure(f"{path}: cannot be read ({type(e).__name__}: {e}); run 'hpsweep grid' with the "
                                      "same sweep to quarantine and recompute it") from None
-                parts.append({name: to_numpy(table.column(name)) for name in columns or table.column_names})
-        parts += [part if columns is None else {c: part[c] for c in columns} for part in written.values()]
-        if not parts:
-            return {}
-        rows = {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
+                part = {name: to_numpy(table.column(name)) for name in columns or table.column_names}
+                del table
+            names = columns or list(part)
+            n = len(part["point"])
+            for name in names:
+                values = part[name]
+                if name not in rows:
+                    rows[name] = np.empty(total, dtype=values.dtype)
+                rows[name][at:at + n] = values
+            at += n
+        rows = {name: values[:at] for name, values in rows.items()}
         order = np.lexsort((rows["seed"], rows["point"]))
-        rows = {name: values[order] for name, values in rows.items()}
+        if not (order[1:] > order[:-1]).all():  # one point, parts in plan order: already sorted
+            rows = {name: values[order] for name, values in rows.items()}
         point, seed = rows["point"], rows["seed"]
         if np.any((point[1:] == point[:-1]) & (seed[1:] == seed[:-1])):  # impossible for verified parts of one plan
             raise SweepError(f"{self.dir}: duplicate (point, seed) rows in verified parts")
