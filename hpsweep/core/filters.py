@@ -137,15 +137,23 @@ def shock_peak_loop(lane, accel, prm, coef_base, filt_row, peak_row, first_step,
 
 
 @jit(inline="always")
-def _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, x0):
-    """Sample ``x0`` of lane ``l`` through the W_k cascade (sections 0-3) and the absorbed-power one (4-5):
-    ``(a_w, AP output)``."""
-    aw = _section(lane, filt_row, c0, 0, l, x0)
-    aw = _section(lane, filt_row, c1, 1, l, aw)
-    aw = _section(lane, filt_row, c2, 2, l, aw)
-    aw = _section(lane, filt_row, c3, 3, l, aw)
-    ap = _section(lane, filt_row, c4, 4, l, x0)
-    ap = _section(lane, filt_row, c5, 5, l, ap)
+def _comfort_coefficients(prm, coef_base):
+    """Sections 0-5 (W_k, absorbed power) as scalars: LLVM cannot prove that stores into the work array leave
+    ``prm`` alone, so loads in the loop would be repeated and block SIMD."""
+    return (_coefficients(prm, coef_base, 0), _coefficients(prm, coef_base, 1), _coefficients(prm, coef_base, 2),
+            _coefficients(prm, coef_base, 3), _coefficients(prm, coef_base, 4), _coefficients(prm, coef_base, 5))
+
+
+@jit(inline="always")
+def _comfort_sections(lane, filt_row, c, l, x0):
+    """Sample ``x0`` of lane ``l`` through the W_k cascade (sections 0-3) and the absorbed-power one (4-5) with the
+    coefficients ``c`` (:func:`_comfort_coefficients`): ``(a_w, AP output)``."""
+    aw = _section(lane, filt_row, c[0], 0, l, x0)
+    aw = _section(lane, filt_row, c[1], 1, l, aw)
+    aw = _section(lane, filt_row, c[2], 2, l, aw)
+    aw = _section(lane, filt_row, c[3], 3, l, aw)
+    ap = _section(lane, filt_row, c[4], 4, l, x0)
+    ap = _section(lane, filt_row, c[5], 5, l, ap)
     return aw, ap
 
 
@@ -156,16 +164,13 @@ def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak
     ``accel[., LANES]`` (step ``k``).
 
     Runs from t = 0 (transients die in the warm-up). The sections are written out because a loop
-    over sections would be the innermost loop, and LLVM vectorises innermost loops only. The
-    coefficients are read into scalars first: LLVM cannot prove that stores into the work array
-    leave ``prm`` alone, so loads in the loop would be repeated and block SIMD.
+    over sections would be the innermost loop, and LLVM vectorises innermost loops only.
     """
-    c0, c1, c2 = _coefficients(prm, coef_base, 0), _coefficients(prm, coef_base, 1), _coefficients(prm, coef_base, 2)
-    c3, c4, c5 = _coefficients(prm, coef_base, 3), _coefficients(prm, coef_base, 4), _coefficients(prm, coef_base, 5)
+    c = _comfort_coefficients(prm, coef_base)
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
-            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[(k * stride) * LANES + l])
+            aw, ap = _comfort_sections(lane, filt_row, c, l, accel[(k * stride) * LANES + l])
             aw2 = aw * aw
             i = wk2_row * LANES + l
             lane[i] = lane[i] + (aw2 if sampled else 0.0)
@@ -182,12 +187,11 @@ def twin_comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, ap2_row, f
                       stride=1):
     """The linear twin's share of :func:`comfort_loop`: sums of a_w² and of the absorbed-power output² only (the
     mean squares its exact values exist for, docs/model.md §1.6), through the same sections."""
-    c0, c1, c2 = _coefficients(prm, coef_base, 0), _coefficients(prm, coef_base, 1), _coefficients(prm, coef_base, 2)
-    c3, c4, c5 = _coefficients(prm, coef_base, 3), _coefficients(prm, coef_base, 4), _coefficients(prm, coef_base, 5)
+    c = _comfort_coefficients(prm, coef_base)
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
-            aw, ap = _comfort_sections(lane, filt_row, c0, c1, c2, c3, c4, c5, l, accel[(k * stride) * LANES + l])
+            aw, ap = _comfort_sections(lane, filt_row, c, l, accel[(k * stride) * LANES + l])
             i = wk2_row * LANES + l
             lane[i] = lane[i] + (aw * aw if sampled else 0.0)
             i = ap2_row * LANES + l
