@@ -112,3 +112,45 @@ def test_seed_split_evaluations_are_bit_identical():
     serial = limit_speeds(config, crit, 0.5, 30.0, tolerance=0.05, workers=1)[0]
     split = limit_speeds(config, crit, 0.5, 30.0, tolerance=0.05, workers=2)[0]
     assert split == serial
+
+
+def test_limit_evaluations_are_control_variate_estimates():
+    # A quarter car on a random road: each trial speed's criterion is the control-variate estimate with the twin's
+    # exact mean squares (docs/model.md §1.6), computed here from the same trajectories by the summary's estimator;
+    # its CI is narrower than the plain one (measured: 14x less variance for absorbed power on class E at 40 km/h).
+    from hpsweep import simulate
+    from hpsweep.metrics import TWIN_CONTROLS
+    from hpsweep.stats import metric_estimate
+    from hpsweep.twin import twin_of
+
+    model, run = Model(), Run(seeds=64, duration=20.0, warmup=5.0)
+    road = Road(iso_class="E", cutoff_frequency=None, cutoff_wavenumber=0.01)
+    e = evaluate(model, road, run, 11.0, Criterion.parse("absorbed-power=6"))
+    at = road.replace(speed=11.0)
+    df = simulate(model, at, run)
+    mu = twin_of(model, at, run).mean_squares
+    cv = metric_estimate("absorbed_power", df.absorbed_power, df[list(TWIN_CONTROLS.values())].to_numpy(),
+                         [mu[m] for m in TWIN_CONTROLS])
+    plain = metric_estimate("absorbed_power", df.absorbed_power)
+    assert (e.estimate, e.half_width) == cv
+    assert e.half_width < plain[1] / 2
+
+
+def test_a_limit_reached_on_the_rim_is_marked(tmp_path):
+    # A 0.3 m half-round under a tyre with a 0.1 m section (static deflection 61 mm): at the 2.5 g limit the tyre is
+    # on its rim, and limits.csv, the console table and the report say so.
+    sweep = tmp_path / "rim.toml"
+    sweep.write_text('name = "rim"\n[model]\nstrut = "physical"\ntyre_section_height = 0.1\n[road]\nobstacle = '
+                     '"half_round"\nobstacle_height = 0.3\ncontact_length = 0.2\n[run]\nduration = 6.0\nwarmup = 1.0\n'
+                     'comfort = false\n')
+    out = tmp_path / "lim"
+    result = runner.invoke(app, ["limit-speed", str(sweep), "--criterion", "peak-accel=24.5", "--speeds", "0.5", "6",
+                                 "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    limits = pd.read_csv(out / "limits.csv")
+    assert limits.status[0] == "found" and limits.rim_contact[0] > 0
+    assert "on the rim [%]" in result.output
+    report = runner.invoke(app, ["report", str(out)])
+    assert report.exit_code == 0, report.output
+    text = (out / "_report" / "report.md").read_text()
+    assert "rim contact [%]" in text and "(on the rim)" in text
