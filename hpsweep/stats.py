@@ -158,11 +158,22 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
     """
     import pandas as pd
 
-    groups = frame.groupby(by, sort=False, dropna=False) if by else [((), frame)]
+    columns = {c: frame[c].to_numpy() for c in frame.columns}
+    if by:  # each group's rows, in order of first appearance: a view where they are contiguous (a results folder is
+        # sorted by point), so that 10^6 trajectories are not copied group by group
+        found = frame.groupby(by, sort=False, dropna=False).indices
+        groups = sorted(found.items(), key=lambda item: item[1][0])
+    else:
+        groups = [((), None)]
     rows = []
-    for key, g in groups:
+    for key, where in groups:
         key = key if isinstance(key, tuple) else (key,)
-        group = {c: g[c].to_numpy() for c in g.columns}
+        if where is None:
+            group = columns
+        elif where[-1] - where[0] + 1 == len(where):
+            group = {c: v[where[0]:where[-1] + 1] for c, v in columns.items()}
+        else:
+            group = {c: v[where] for c, v in columns.items()}
         row = summary_row(group)
         if twins is not None:
             row = with_control_variates(row, group, twins.get(int(key[0])))
