@@ -112,8 +112,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("actuator_force_rms", "N", "actuator force", kernel.W_FORCE2, "rms", "rms",
            "RMS actuator force F_a (0 unless control = \"active\")", display=("kN", 1e-3, 3), pitch_row=pk.R_FORCE2,
            per_axle=True),
-    # The linear twin's mean squares (docs/model.md §1.6): the controls of the control-variate estimates of BA, SWS
-    # and DTD. Quarter car, float64; the summary's estimator uses them, the Parquet rows keep them.
+    # The linear twin's mean squares (docs/model.md §1.6): the controls of the control-variate estimates of BA, SWS,
+    # DTD, W_k and absorbed power (TWIN_CONTROLS). Quarter car, float64; the estimators use them, the rows keep them.
     Metric("twin_ba_ms", "m^2/s^4", "twin BA²", kernel.W_TWIN_BA2, "mean", "mean",
            "the linear twin's mean square body acceleration (control variate of ba_rms)", display=("m²/s⁴", 1.0, 4)),
     Metric("twin_sws_ms", "m^2", "twin SWS²", kernel.W_TWIN_X2, "mean", "mean",

@@ -21,11 +21,12 @@ import numpy as np
 from .core.filters import comfort_filters, digital_state_space
 from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
+from .metrics import TWIN_CONTROLS
 from .params import Model, Road, Run
 from .physics.linear import state_space, stationary_covariance
 from .physics.road import road_update_coefficients
 
-TWIN_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "wk_rms", "absorbed_power")  # the metrics the twin controls
+TWIN_METRICS = tuple(TWIN_CONTROLS)  # the metrics the twin controls (the registry's mapping to its columns)
 # E|v|^2.75 / sigma^2.75 for a centred normal v: 2^1.375 Gamma(1.875) / sqrt(pi) (statistical linearisation).
 _BLASIUS_MOMENT = 2.0**1.375 * math.gamma(1.875) / math.sqrt(math.pi)
 
@@ -33,7 +34,7 @@ _BLASIUS_MOMENT = 2.0**1.375 * math.gamma(1.875) / math.sqrt(math.pi)
 @dataclass(frozen=True)
 class Twin:
     """The twin's stiffness [N/m] and damping [N s/m], and its exact expected mean squares over the sampled steps
-    (``ba`` [m²/s⁴], ``sws``, ``dtd`` [m²]), keyed by the metric they control."""
+    keyed by the metric they control (:data:`TWIN_METRICS`; :func:`sampled_mean_squares`)."""
 
     stiffness: float
     damping: float
@@ -117,7 +118,7 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
     innovation (:func:`rk4_linear_map` and the road's exact update); ``y_0`` is the equilibrium over ``z_r(0) ~
     N(0, σ²)``. Step ``k`` is sampled at its end ``y_{k+1}`` when ``k >= warmup_steps``. The twin's acceleration at
     each step end runs through the kernel's W_k and absorbed-power sections from a zero state at t = 0
-    (:func:`cascade_state_space`), so the augmented state ``w_k = (y_{k+1}, s_k)`` with the filter states ``s_k``
+    (:func:`hpsweep.core.filters.digital_state_space`), so the augmented state ``w_k = (y_{k+1}, s_k)`` with the filter states ``s_k``
     before sample ``k`` is linear too: ``w_{k+1} = [[F, 0], [B c_a, A]] w_k + [G, 0] ξ``, and every output is a row
     times ``w_k``. Its covariance at every step follows from ``w_0`` by the discrete Lyapunov recursion, summed in
     closed form. Returns ``{"ba_rms": E[mean a_s²], "sws_rms": E[mean x²], "dtd_rms": E[mean (z_u - z_r)²],

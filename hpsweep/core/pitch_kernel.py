@@ -118,13 +118,13 @@ def _cp(prm, a):
 
 
 @jit(inline="always")
-def _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2):
+def _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, ty0, ty1, ty2):
     """Accelerations of heave, pitch and each wheel from the strut forces and the roads under each wheel."""
     az = (f0 + f1 + f2) * inv_m
     ath = (x0 * f0 + x1 * f1 + x2 * f2) * inv_i
-    a0 = (tyre_force_deviation(zu0 - r0, k0, fl0) - f0) * m0
-    a1 = (tyre_force_deviation(zu1 - r1, k1, fl1) - f1) * m1
-    a2 = (tyre_force_deviation(zu2 - r2, k2, fl2) - f2) * m2
+    a0 = (tyre_force_deviation(zu0 - r0, k0, ty0) - f0) * m0
+    a1 = (tyre_force_deviation(zu1 - r1, k1, ty1) - f1) * m1
+    a2 = (tyre_force_deviation(zu2 - r2, k2, ty2) - f2) * m2
     return az, ath, a0, a1, a2
 
 
@@ -142,7 +142,7 @@ def _axle_laws(combine):
     def stage(y, a, k, r0, r1, r2, geo, sp0, sp1, sp2, held):
         """RK4 stage at ``y + a k`` (10 states): the rates there and whether a strut collapsed. ``held``: each axle's
         valve scale and actuator force over the step."""
-        x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2 = geo
+        x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, ty0, ty1, ty2 = geo
         s0, s1, s2, fa0, fa1, fa2 = held
         z, vz, th, vth = y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3]
         zu0, vu0, zu1, vu1, zu2, vu2 = (y[4] + a * k[4], y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7],
@@ -151,7 +151,7 @@ def _axle_laws(combine):
         f1, _, _, c1 = axle_force(z, vz, th, vth, zu1, vu1, x1, sp1, s1, fa1)
         f2, _, _, c2 = axle_force(z, vz, th, vth, zu2, vu2, x2, sp2, s2, fa2)
         az, ath, au0, au1, au2 = _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i,
-                                        m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                                        m0, m1, m2, k0, k1, k2, ty0, ty1, ty2)
         return (vz, az, vth, ath, vu0, au0, vu1, au1, vu2, au2), c0 | c1 | c2
 
     return axle_force, stage
@@ -226,7 +226,7 @@ def _pitch_block(controlled):
                 x0, x1, x2 = prm[b0_ + A_X], prm[b1_ + A_X], prm[b2_ + A_X]
                 m0, m1, m2 = prm[b0_ + A_INV_MU], prm[b1_ + A_INV_MU], prm[b2_ + A_INV_MU]
                 k0, k1, k2 = prm[b0_ + A_KT], prm[b1_ + A_KT], prm[b2_ + A_KT]
-                fl0, fl1, fl2 = _tyre(prm, 0), _tyre(prm, 1), _tyre(prm, 2)
+                ty0, ty1, ty2 = _tyre(prm, 0), _tyre(prm, 1), _tyre(prm, 2)
                 li0, li1, li2 = prm[b0_ + A_LIFT], prm[b1_ + A_LIFT], prm[b2_ + A_LIFT]
                 d0, d1, d2 = prm[b0_ + A_DELAY], prm[b1_ + A_DELAY], prm[b2_ + A_DELAY]
                 st0, st1, st2 = prm[b0_ + A_STROKE], prm[b1_ + A_STROKE], prm[b2_ + A_STROKE]
@@ -236,7 +236,7 @@ def _pitch_block(controlled):
                 it0, it1, it2 = prm[b0_ + A_INV_TYRE], prm[b1_ + A_INV_TYRE], prm[b2_ + A_INV_TYRE]
                 sp0, sp1, sp2 = _sp(prm, 0), _sp(prm, 1), _sp(prm, 2)
                 cp0, cp1, cp2 = _cp(prm, 0), _cp(prm, 1), _cp(prm, 2)
-                geo = (x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                geo = (x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, ty0, ty1, ty2)
                 for k in range(first_step, stop):
                     sampled = k >= warmup_steps
                     xi = normals[(offset + k - first_step) * LANES:(offset + k - first_step + 1) * LANES]
@@ -300,7 +300,7 @@ def _pitch_block(controlled):
                         # RK4 (hpsweep.core.rk4): stage 1 from the FSAL forces, stages 2-4 through _stage.
                         y = (z, vz, th, vth, zu0, vu0, zu1, vu1, zu2, vu2)
                         az1, at1, au01, au11, au21 = _rates(f0, f1, f2, zu0, zu1, zu2, r00, r10, r20, x0, x1, x2, inv_m, inv_i,
-                                                            m0, m1, m2, k0, k1, k2, fl0, fl1, fl2)
+                                                            m0, m1, m2, k0, k1, k2, ty0, ty1, ty2)
                         rate1 = (vz, az1, vth, at1, vu0, au01, vu1, au11, vu2, au21)
                         rate2, c0 = stage(y, h, rate1, r01, r11, r21, geo, sp0, sp1, sp2, held)
                         rate3, c1 = stage(y, h, rate2, r01, r11, r21, geo, sp0, sp1, sp2, held)
@@ -371,15 +371,15 @@ def _pitch_block(controlled):
                         lane[(R_TOP + 0) * LANES + l] += 1.0 if (use & (s0 < top0)) else 0.0
                         lane[(R_TOP + 1) * LANES + l] += 1.0 if (use & (s1 < top1)) else 0.0
                         lane[(R_TOP + 2) * LANES + l] += 1.0 if (use & (s2 < top2)) else 0.0
-                        y0 = tyre_force_deviation(t0, k0, fl0) * it0
-                        y1 = tyre_force_deviation(t1, k1, fl1) * it1
-                        y2 = tyre_force_deviation(t2, k2, fl2) * it2
+                        y0 = tyre_force_deviation(t0, k0, ty0) * it0
+                        y1 = tyre_force_deviation(t1, k1, ty1) * it1
+                        y2 = tyre_force_deviation(t2, k2, ty2) * it2
                         lane[(R_TYRE2 + 0) * LANES + l] += y0 * y0 if use else 0.0
                         lane[(R_TYRE2 + 1) * LANES + l] += y1 * y1 if use else 0.0
                         lane[(R_TYRE2 + 2) * LANES + l] += y2 * y2 if use else 0.0
-                        lane[(R_RIM + 0) * LANES + l] += 1.0 if (use & (t0 < fl0[1])) else 0.0
-                        lane[(R_RIM + 1) * LANES + l] += 1.0 if (use & (t1 < fl1[1])) else 0.0
-                        lane[(R_RIM + 2) * LANES + l] += 1.0 if (use & (t2 < fl2[1])) else 0.0
+                        lane[(R_RIM + 0) * LANES + l] += 1.0 if (use & (t0 < ty0[1])) else 0.0
+                        lane[(R_RIM + 1) * LANES + l] += 1.0 if (use & (t1 < ty1[1])) else 0.0
+                        lane[(R_RIM + 2) * LANES + l] += 1.0 if (use & (t2 < ty2[1])) else 0.0
                         # The struts' power at the step end, with the scale and force held over the step (docs/model.md §7).
                         w0 = (vzn + x0 * vthn) - vu0n
                         w1 = (vzn + x1 * vthn) - vu1n

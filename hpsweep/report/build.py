@@ -325,7 +325,7 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         (on_warning or (lambda message: None))(w)
     columns = sweep.swept_columns
     twins = point_twins(sweep.points)
-    summary = summarize(frame, ["point", *columns], twins=twins)  # BA, SWS, DTD with the linear twin (model §1.6)
+    summary = summarize(frame, ["point", *columns], twins=twins)  # the twin's metrics as control variates (model §1.6)
     out = directory / REPORT_DIR
     out.mkdir(exist_ok=True)
     summary.to_csv(out / "summary.csv", index=False)

@@ -394,6 +394,25 @@ def _with_geometry(model_kwargs: dict, geometry: DampingGeometry | None) -> dict
     return {**model_kwargs, "c_compression": c_com, "c_rebound": c_reb}
 
 
+def _section_kwargs(section: str, given: dict, chosen: dict, geometry: DampingGeometry | None) -> dict:
+    """The keyword arguments of one section of one grid point: the file's ``[section]``, the grid values ``chosen``
+    for it, and what follows from them (the orifice geometry's coefficients, the road's alternatives)."""
+    kwargs = dict(given)
+    kwargs.update({k.split(".", 1)[1]: v for k, v in chosen.items() if k.startswith(section + ".")})
+    if section == "model":
+        kwargs = _with_geometry(kwargs, geometry)
+    if section == "road":
+        # Giving one of a pair of alternatives replaces the default of the other.
+        if "roughness" in kwargs and "iso_class" not in kwargs:
+            kwargs["iso_class"] = None
+        # A profile or an obstacle switches the random road off unless it is given too (docs/model.md §6).
+        if ("profile" in kwargs or "obstacle" in kwargs) and "iso_class" not in kwargs and "roughness" not in kwargs:
+            kwargs["iso_class"] = None
+        if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
+            kwargs["cutoff_frequency"] = None
+    return kwargs
+
+
 def _frozen(value):
     """``value`` (TOML data: numbers, strings, lists, tables) as a hashable key."""
     if isinstance(value, dict):
@@ -601,24 +620,12 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         chosen = dict(zip(grid, combo))
         objs = {}
         for section, cls in SECTIONS.items():
-            kwargs = dict(sections[section])
-            kwargs.update({k.split(".", 1)[1]: v for k, v in chosen.items() if k.startswith(section + ".")})
-            if section == "model":
-                kwargs = _with_geometry(kwargs, geometry)
-            if section == "road":
-                # Giving one of a pair of alternatives replaces the default of the other.
-                if "roughness" in kwargs and "iso_class" not in kwargs:
-                    kwargs["iso_class"] = None
-                # A profile or an obstacle switches the random road off unless it is given too (docs/model.md §6).
-                if ("profile" in kwargs or "obstacle" in kwargs) and "iso_class" not in kwargs and "roughness" not in kwargs:
-                    kwargs["iso_class"] = None
-                if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
-                    kwargs["cutoff_frequency"] = None
+            # A grid of 10^6 points has far fewer distinct sections: each is built (and its keys resolved) once. The
+            # section's own keys are the same at every point, so the grid values chosen for it identify it.
+            key = (section, tuple((k, _frozen(v)) for k, v in chosen.items() if k.startswith(section + ".")))
+            kwargs = None if key in built else _section_kwargs(section, sections[section], chosen, geometry)
             try:
-                # A grid of 10^6 points has far fewer distinct sections: each is built once. The section's own keys
-                # are the same at every point, so the grid values chosen for it identify it.
-                key = (section, tuple((k, _frozen(v)) for k, v in chosen.items() if k.startswith(section + ".")))
-                if key not in built:
+                if kwargs is not None:
                     built[key] = PitchPlane.from_keys(kwargs) if section == "model" and pitch_plane else cls(**kwargs)
                 objs[section] = built[key]
                 if section == "run":

@@ -421,7 +421,8 @@ class ResultStore:
         """The verified parts as numpy columns (``columns`` only, if given), sorted by point and seed.
 
         ``written`` (chunk id -> columns) are parts this process has just written and still holds: they
-        are taken from memory, the other parts of ``scan`` read from disk (with pyarrow alone: no pandas).
+        are taken from memory (and popped from it, so that each column is held once), the other parts of ``scan``
+        read from disk (with pyarrow alone: no pandas).
         """
         import pyarrow.parquet as pq
 
