@@ -38,6 +38,16 @@ def test_philox_matches_numpy_bit_for_bit(seed, index):
     np.testing.assert_array_equal(np.array(_philox_block(10**7 + 41, k0, k1), dtype=np.uint64), reference.random_raw(4))
 
 
+@pytest.mark.parametrize("seed", [0, 2026, 2**32 - 1, 2**32 + 5, 2**70 + 3, 2**130 + 11])  # 1 to 5 words of entropy
+def test_stream_keys_are_numpys_seed_sequence_bit_for_bit(seed):
+    # stream_keys computes SeedSequence's hash for all trajectories at once; the reference is numpy's own object per
+    # trajectory, over index ranges of one 32-bit word, across 2**32 (two words) and beyond.
+    for first, stop in ((0, 300), (2**31 - 3, 2**31 + 3), (2**32 - 4, 2**32 + 4), (2**40, 2**40 + 2)):
+        reference = [np.random.SeedSequence(seed, spawn_key=(s,)).generate_state(2, np.uint64) for s in range(first, stop)]
+        np.testing.assert_array_equal(N.stream_keys(seed, first, stop), np.array(reference, dtype=np.uint64))
+    assert N.stream_keys(seed, 7, 7).shape == (0, 2)
+
+
 def test_box_muller_matches_libm_formula():
     n = 4096
     normals = N.trajectory_normals(2026, 5, 4 * n)

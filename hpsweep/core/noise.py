@@ -50,10 +50,81 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 _HALF_PI = 1.5707963267948966
 
 
+# numpy's SeedSequence hash (numpy/random/bit_generator.pyx, after M. E. O'Neill's seed_seq_fe): the constants of
+# its pool mixing and of generate_state.
+_POOL_SIZE = 4
+_INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
+_MIX_MULT_L, _MIX_MULT_R = 0xCA01F9DD, 0x4973F715
+_MASK32 = 0xFFFFFFFF
+
+
+def _words(n: int) -> list[int]:
+    """``n`` as 32-bit words, least significant first (SeedSequence's coercion of an integer)."""
+    out = [n & _MASK32]
+    while n > _MASK32:
+        n >>= 32
+        out.append(n & _MASK32)
+    return out
+
+
+def _seed_sequence_keys(seed: int, index: np.ndarray, n_index_words: int) -> np.ndarray:
+    """``SeedSequence(seed, spawn_key=(s,)).generate_state(2, uint64)`` of every ``s`` in ``index`` (each of
+    ``n_index_words`` 32-bit words), vectorised over ``s``: the hash constants evolve with the number of mixing
+    steps only, never with the data, so every trajectory takes the same steps on its own words."""
+    u32 = np.uint32
+    hash_const = [_INIT_A]
+
+    def hashmix(value):
+        value = np.asarray(value, dtype=u32) ^ u32(hash_const[0])
+        hash_const[0] = (hash_const[0] * _MULT_A) & _MASK32
+        value = value * u32(hash_const[0])
+        return value ^ (value >> u32(16))
+
+    def mix(x, y):
+        result = u32(_MIX_MULT_L) * x - u32(_MIX_MULT_R) * y
+        return result ^ (result >> u32(16))
+
+    run = _words(seed)
+    run += [0] * (_POOL_SIZE - len(run))  # a spawn key follows: the run entropy fills the pool first
+    index = index.astype(np.uint64)
+    spawn = [(index >> np.uint64(32 * w) & np.uint64(_MASK32)).astype(u32) for w in range(n_index_words)]
+    entropy = [*run, *spawn]
+    with np.errstate(over="ignore"):  # arithmetic modulo 2**32, as the reference's
+        mixer = [hashmix(entropy[i]) for i in range(_POOL_SIZE)]
+        for i_src in range(_POOL_SIZE):
+            for i_dst in range(_POOL_SIZE):
+                if i_src != i_dst:
+                    mixer[i_dst] = mix(mixer[i_dst], hashmix(mixer[i_src]))
+        for i_src in range(_POOL_SIZE, len(entropy)):
+            for i_dst in range(_POOL_SIZE):
+                mixer[i_dst] = mix(mixer[i_dst], hashmix(entropy[i_src]))
+        state = np.empty((len(index), 4), u32)
+        h = _INIT_B
+        for i in range(4):  # generate_state: four 32-bit words, two uint64 (little-endian pairs)
+            value = np.broadcast_to(mixer[i % _POOL_SIZE], (len(index),)) ^ u32(h)
+            h = (h * _MULT_B) & _MASK32
+            value = value * u32(h)
+            state[:, i] = value ^ (value >> u32(16))
+    return state.astype("<u4").view("<u8").astype(np.uint64).reshape(len(index), 2)
+
+
 def stream_keys(seed: int, first: int, stop: int) -> np.ndarray:
-    """Philox keys of trajectories ``first .. stop-1``: ``uint64[stop - first, 2]``."""
-    return np.array([np.random.SeedSequence(seed, spawn_key=(s,)).generate_state(2, np.uint64)
-                     for s in range(first, stop)], dtype=np.uint64).reshape(-1, 2)
+    """Philox keys of trajectories ``first .. stop-1``: ``uint64[stop - first, 2]``, each
+    ``SeedSequence(seed, spawn_key=(s,)).generate_state(2, uint64)``.
+
+    Computed for all trajectories at once with numpy's published SeedSequence hash (tested bit for bit against
+    ``numpy.random.SeedSequence``): one SeedSequence object per trajectory cost 8 us each, a third of the work of a
+    0.5 s trajectory.
+    """
+    if seed < 0 or first < 0 or stop >= 2**64:
+        raise ValueError("seeds and trajectory indices are non-negative (and below 2**64)")
+    s = np.arange(first, max(stop, first), dtype=np.uint64)
+    short = s < np.uint64(2**32)  # a trajectory index of one 32-bit word, or two
+    out = np.empty((len(s), 2), dtype=np.uint64)
+    for where, n_words in ((short, 1), (~short, 2)):
+        if where.any():
+            out[where] = _seed_sequence_keys(seed, s[where], n_words)
+    return out
 
 
 @jit(inline="always")
