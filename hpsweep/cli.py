@@ -231,9 +231,7 @@ def grid(
     _interruptible()
     from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table, write_summary_csv
     from .metrics import TWIN_CONTROLS
-    from .stats import point_summaries
-    from .twin import point_twins
-    from .sweep import compute_sweep, load_sweep
+    from .sweep import compute_summaries, load_sweep
 
     state = {"done": 0, "total": 0, "target": out}
     progress = None
@@ -269,22 +267,24 @@ def grid(
             for w in sweep.warnings:
                 _warn(w)
             twin_columns = list(TWIN_CONTROLS.values()) if sweep.n_axles is None else []  # the quarter car's twin
-            rows = compute_sweep(sweep, out, workers=workers, executor=executor, scheduler=scheduler, force=force,
-                                 wait=wait, on_start=on_start, on_chunk=on_chunk, on_compile=_say_compiling,
-                                 on_warning=_warn, columns=[*sweep.swept_columns, *SUMMARY_COLUMNS, *twin_columns])
+            loaded = [*SUMMARY_COLUMNS, *twin_columns]
+            # Each part is summarised as it is read back (memory flat in the number of trajectories), with the linear
+            # twin's exact values for the control variates (docs/model.md §1.6)
+            summaries, n_rows, twins = compute_summaries(
+                sweep, out, columns=loaded, workers=workers, executor=executor, scheduler=scheduler,
+                force=force, wait=wait, on_start=on_start, on_chunk=on_chunk, on_compile=_say_compiling,
+                on_warning=_warn)
     finally:
         if progress is not None:
             progress.stop()
     target = state["target"]
     elapsed = time.perf_counter() - started
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
-    twins = point_twins(sweep.points)
-    summaries = point_summaries(rows, sweep.swept_columns, twins=twins)  # control variates (docs/model.md §1.6)
-    n_rows = len(rows["point"]) if rows else 0
     shown = summaries
     if len(summaries) > SUMMARY_ROWS:  # longer than a screen: the whole table goes to a file, the console gets its head
         with _reported():
-            written = write_summary_csv(summaries, Path(target) / "_report" / "summary.csv", loaded=set(rows))
+            written = write_summary_csv(summaries, Path(target) / "_report" / "summary.csv",
+                                        loaded={*sweep.swept_columns, *loaded})
         shown = summaries[:SUMMARY_ROWS]
     _console().print(summary_table(shown, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
                                     f"{in_float32}, {elapsed:.1f} s) -> {target}"))

@@ -31,7 +31,7 @@ from .errors import InputError
 from .limit import Criterion, CriterionError, limit_speeds
 from .metrics import METRICS, metric_of
 from .params import Model
-from .stats import Z95, summary_row, with_control_variates
+from .stats import Z95, GroupSummary
 from .sweep.executors import Task, resolve_workers, run_local
 from .sweep.store import atomic_write
 from .sweep.spec import NOT_SWEEPABLE, PARAMETER_INFO, SweepError, parse_value, sweep_from_dict
@@ -392,7 +392,7 @@ class Evaluator:
         return [{p.key: p.value(float(u)) for p, u in zip(self.design.space, row)} for row in unit_rows]
 
     def __call__(self, unit_rows: np.ndarray, seed: int, seeds: int) -> list[dict]:
-        """Summary rows (:func:`hpsweep.stats.summary_row`) of each candidate over seeds ``0 .. seeds-1`` of master
+        """Summary rows (:class:`hpsweep.stats.GroupSummary`) of each candidate over seeds ``0 .. seeds-1`` of master
         seed ``seed``; with a ``limit_speed`` objective, its search's ``limit_speed`` and ``limit_speed_ci`` too."""
         values = self.values(unit_rows)
         points = [self.point(v) for v in values]
@@ -425,7 +425,7 @@ class Evaluator:
             parts = collected[i]
             group = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
             twin = twins[i]
-            out.append(with_control_variates(summary_row(group), group, None if twin is None else twin.mean_squares))
+            out.append(GroupSummary(True, None if twin is None else twin.mean_squares).add(group).row())
         limits = [o for o in self.design.objectives if o.criterion is not None]
         for objective in limits[:1]:
             configurations = [(points[i].model, points[i].road, runs[i]) for i in range(len(points))]

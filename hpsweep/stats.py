@@ -1,4 +1,10 @@
-"""Aggregates over trajectories (docs/model.md §1.5): pooled RMS with a 95 % confidence interval."""
+"""Aggregates over trajectories (docs/model.md §1.5): pooled RMS with a 95 % confidence interval.
+
+Every estimate is made of moments (count, mean, sums of squared deviations; :mod:`hpsweep.core.moments`) of blocks
+of :data:`BLOCK_ROWS` consecutive trajectories, merged in order (Chan et al.'s pairwise update). A group of
+trajectories is summarised the same way whether its rows come at once (:func:`summarize`) or part by part
+(:class:`GroupSummary`, :class:`PointSummaries`: memory flat in the number of trajectories), to the same bits.
+"""
 
 from __future__ import annotations
 
@@ -7,12 +13,121 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .core.moments import column_moments, joint_moments
 from .metrics import METRICS, TWIN_CONTROLS, metric_of
 
 if TYPE_CHECKING:  # pandas is imported where a table is made
     import pandas as pd
 
 Z95 = 1.959963984540054
+BLOCK_ROWS = 4096  # trajectories per block of moments: the blocks, not the parts or chunks, fix the rounding
+
+
+class _ColumnMoments:
+    """Count, mean and sum of squared deviations of ``k`` columns (each over its finite values), merged block by
+    block."""
+
+    def __init__(self, k: int):
+        self.n = np.zeros(k, np.int64)
+        self.mean = np.full(k, np.nan)
+        self.m2 = np.zeros(k)
+
+    def add_block(self, v: np.ndarray) -> None:
+        """Merge the moments of the rows of ``v`` [rows, k] (at most one block)."""
+        k = v.shape[1]
+        n, mean, m2 = np.empty(k, np.int64), np.empty(k), np.empty(k)
+        column_moments(v, n, mean, m2)
+        first, both = (self.n == 0) & (n > 0), (self.n > 0) & (n > 0)
+        self.mean[first], self.m2[first] = mean[first], m2[first]
+        if both.any():
+            na, nb = self.n[both].astype(float), n[both].astype(float)
+            total = na + nb
+            delta = mean[both] - self.mean[both]
+            self.mean[both] += delta * (nb / total)
+            self.m2[both] += m2[both] + delta * delta * (na * nb / total)
+        self.n += n
+
+    def rms(self, j: int) -> tuple[float, float]:
+        """Column ``j`` holds mean squares: the pooled RMS ``sqrt(mean)`` and the half-width of its 95 % CI."""
+        n, ms = int(self.n[j]), float(self.mean[j])
+        if n == 0:
+            return float("nan"), float("nan")
+        rms = float(np.sqrt(ms))
+        if n < 2 or rms == 0.0:
+            return rms, float("nan") if n < 2 else 0.0
+        return rms, float(Z95 * np.sqrt(self.m2[j] / (n - 1)) / np.sqrt(n) / (2.0 * rms))
+
+    def mean_ci(self, j: int) -> tuple[float, float]:
+        """The mean of column ``j`` and the half-width of its 95 % CI."""
+        n = int(self.n[j])
+        if n == 0:
+            return float("nan"), float("nan")
+        return float(self.mean[j]), float(Z95 * np.sqrt(self.m2[j] / (n - 1)) / np.sqrt(n)) if n > 1 else float("nan")
+
+
+class _JointMoments:
+    """Mean vector and co-moment matrix of ``k`` columns over the rows finite in all of them, merged block by block."""
+
+    def __init__(self, k: int):
+        self.n = 0
+        self.mean = np.full(k, np.nan)
+        self.comoment = np.zeros((k, k))
+
+    def add_block(self, v: np.ndarray) -> None:
+        k = v.shape[1]
+        mean, comoment = np.empty(k), np.empty((k, k))
+        n = int(joint_moments(v, mean, comoment))
+        if n == 0:
+            return
+        if self.n == 0:
+            self.n, self.mean, self.comoment = n, mean, comoment
+            return
+        total = self.n + n
+        delta = mean - self.mean
+        self.comoment = self.comoment + comoment + np.outer(delta, delta) * (self.n * n / total)
+        self.mean = self.mean + delta * (n / total)
+        self.n = total
+
+    def plain(self) -> tuple[float, float]:
+        """The mean of the last column (the fitted values) and its 95 % half-width, ignoring the controls."""
+        plain = _ColumnMoments(1)
+        plain.n[0], plain.mean[0], plain.m2[0] = self.n, self.mean[-1], self.comoment[-1, -1]
+        return plain.mean_ci(0)
+
+    def control_variate(self, mu) -> tuple[float, float]:
+        """The regression estimate of the last column's mean with the others as controls of known means ``mu``."""
+        n, p = self.n, len(self.mean) - 1
+        if n < p + 3:
+            return self.plain()
+        sxx, sxy, syy = self.comoment[:p, :p], self.comoment[:p, p], self.comoment[p, p]
+        d = self.mean[:p] - np.asarray(mu, dtype=float)
+        try:
+            beta = np.linalg.solve(sxx, sxy)
+            leverage = float(d @ np.linalg.solve(sxx, d))
+        except np.linalg.LinAlgError:  # a control without variance: no fit
+            return self.plain()
+        s2 = float(syy - sxy @ beta) / (n - p - 1)
+        var0 = s2 * (1.0 / n + leverage)  # [(Z'Z)^-1]_00 of the fit on [1, x - mu]
+        return float(self.mean[p] - beta @ d), float(Z95 * np.sqrt(max(var0, 0.0)))
+
+
+def _blocks(n: int):
+    return ((a, min(a + BLOCK_ROWS, n)) for a in range(0, max(n, 1), BLOCK_ROWS))
+
+
+def _column_moments(v: np.ndarray) -> _ColumnMoments:
+    v = np.ascontiguousarray(v, dtype=float).reshape(len(v), -1)
+    out = _ColumnMoments(v.shape[1])
+    for a, b in _blocks(len(v)):
+        out.add_block(v[a:b])
+    return out
+
+
+def _joint_moments(v: np.ndarray) -> _JointMoments:
+    out = _JointMoments(v.shape[1])
+    for a, b in _blocks(len(v)):
+        out.add_block(v[a:b])
+    return out
 
 
 def pooled_rms(rms_values) -> tuple[float, float]:
@@ -23,23 +138,12 @@ def pooled_rms(rms_values) -> tuple[float, float]:
     to the RMS by the delta method: half-width = 1.96 SE(mean square) / (2 RMS).
     NaN values (failed trajectories) are excluded; NaN when fewer than 2 remain.
     """
-    ms = np.asarray(rms_values, dtype=float) ** 2
-    ms = ms[np.isfinite(ms)]
-    if ms.size == 0:
-        return float("nan"), float("nan")
-    rms = float(np.sqrt(ms.mean()))
-    if ms.size < 2 or rms == 0.0:
-        return rms, float("nan") if ms.size < 2 else 0.0
-    return rms, float(Z95 * ms.std(ddof=1) / np.sqrt(ms.size) / (2.0 * rms))
+    return _column_moments(np.asarray(rms_values, dtype=float) ** 2).rms(0)
 
 
 def mean_ci(values) -> tuple[float, float]:
     """Mean and 95 % CI half-width of per-trajectory values (fractions, peaks)."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return float("nan"), float("nan")
-    return float(v.mean()), float(Z95 * v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
+    return _column_moments(np.asarray(values, dtype=float)).mean_ci(0)
 
 
 def control_variate(y, x, mu) -> tuple[float, float]:
@@ -49,34 +153,21 @@ def control_variate(y, x, mu) -> tuple[float, float]:
     exactly. The estimate is the intercept of the least-squares fit of ``y`` on ``x - mu``, ``ȳ - β (x̄ - mu)``, and its
     standard error the fit's (residual variance on ``n - p - 1`` degrees of freedom): unbiased for any
     relation between ``y`` and ``x`` as long as ``mu`` is exact. Rows with a non-finite value are left out; with fewer
-    than ``p + 3`` rows left, the plain mean.
+    than ``p + 3`` rows left, or a control without variance, the plain mean. The fit is made of the moments of
+    ``[x, y]`` (:class:`_JointMoments`), never of the ``n x (p + 1)`` design matrix.
     """
     y = np.asarray(y, dtype=float)
     x = np.asarray(x, dtype=float).reshape(len(y), -1)
-    keep = np.isfinite(y) & np.isfinite(x).all(axis=1)
-    if not keep.all():  # (copies only when a row must go: 10^6 trajectories x 5 controls is 40 MB)
-        y, x = y[keep], x[keep]
-    n, p = x.shape
-    if n < p + 3:
-        return mean_ci(y)
-    z = np.empty((n, p + 1))  # [1, x - mu], built in place
-    z[:, 0] = 1.0
-    np.subtract(x, np.asarray(mu, dtype=float), out=z[:, 1:])
-    zz = z.T @ z
-    coef = np.linalg.lstsq(z, y, rcond=None)[0]
-    residual = y - z @ coef
-    s2 = float(residual @ residual) / (n - p - 1)
-    try:
-        var0 = s2 * float(np.linalg.inv(zz)[0, 0])
-    except np.linalg.LinAlgError:
-        return mean_ci(y)
-    return float(coef[0]), float(Z95 * np.sqrt(max(var0, 0.0)))
+    return _joint_moments(np.column_stack([x, y])).control_variate(mu)
 
 
 def control_variate_rms(rms_values, controls, mu) -> tuple[float, float]:
     """:func:`control_variate` of the mean square of an RMS metric, as a pooled RMS ``sqrt`` of it with the CI carried
     by the delta method, as :func:`pooled_rms`."""
-    ms, ci = control_variate(np.asarray(rms_values, dtype=float) ** 2, controls, mu)
+    return _rms_of(*control_variate(np.asarray(rms_values, dtype=float) ** 2, controls, mu))
+
+
+def _rms_of(ms: float, ci: float) -> tuple[float, float]:
     if not ms > 0.0:
         return float("nan"), float("nan")
     rms = float(np.sqrt(ms))
@@ -104,39 +195,124 @@ def twin_controls(group: Mapping[str, np.ndarray], twin: Mapping[str, float] | N
     return used, np.column_stack([group[TWIN_CONTROLS[m]] for m in used]), [twin[m] for m in used]
 
 
-def with_control_variates(row: dict, group: Mapping[str, np.ndarray], twin: Mapping[str, float] | None) -> dict:
-    """A summary row with BA, SWS, DTD, W_k and absorbed power estimated with the linear twin as control variate
-    (docs/model.md §1.6): ``<metric>`` and ``<metric>_ci`` become the control-variate estimate, ``<metric>_plain`` and
-    ``<metric>_plain_ci`` keep the plain one. ``twin`` is the twin's exact mean squares by controlled metric
-    (:func:`hpsweep.twin.twin_of`); every twin column the group has with a value (the comfort ones only with
-    ``run.comfort``) is a control of every estimate, jointly. Without a twin (no exact value: measured profiles,
-    obstacles, float32) the row keeps the plain estimate and gets the ``_plain`` columns equal to it."""
-    out = dict(row)
-    used, controls, mu = twin_controls(group, twin)
-    for name in TWIN_CONTROLS:
-        if name not in row:
-            continue
-        out[name + "_plain"], out[name + "_plain_ci"] = row[name], row[name + "_ci"]
-        if name in used and name in group:
-            out[name], out[name + "_ci"] = metric_estimate(name, group[name], controls, mu)
-    return out
-
-
 STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts each status (docs/model.md §1.5)
 
 
-def summary_row(group: Mapping[str, np.ndarray]) -> dict:
-    """The summary of one group of trajectories (column name -> values): counts by status, pooled RMS ± CI of
-    every metric of the registry (NaN where the group lacks it), mean ± CI of fractions and peaks."""
-    names = {m.name for m in METRICS}
-    extra = [c for c in group if metric_of(c) is not None and c not in names]  # a vehicle's pitch, per-axle columns
-    metrics = [(m.name, m) for m in METRICS if m.row is not None or m.name in group] + [(c, metric_of(c)) for c in extra]
-    status = np.asarray(group["status"]).astype(str)
-    row = {"n": len(status), **{name: int((status == name).sum()) for name in STATUS_COUNTS}}
-    for name, m in metrics:
-        pool = pooled_rms if m.pooling == "rms" else mean_ci
-        row[name], row[name + "_ci"] = pool(group[name]) if name in group else (float("nan"), float("nan"))
-    return row
+class GroupSummary:
+    """The summary row of one group of trajectories, fed with its rows in order (:meth:`add`, any number of rows at
+    a time) and read once (:meth:`row`): counts by status, pooled RMS ± CI of every metric of the registry (NaN
+    where the group lacks it), mean ± CI of fractions and peaks. It holds less than one block of rows.
+
+    With ``control_variates``, BA, SWS, DTD, W_k and absorbed power are estimated with the linear twin as control
+    variate (docs/model.md §1.6): ``<metric>`` and ``<metric>_ci`` become the control-variate estimate,
+    ``<metric>_plain`` and ``<metric>_plain_ci`` keep the plain one. ``twin`` is the twin's exact mean squares by
+    controlled metric (:func:`hpsweep.twin.twin_of`); every twin column the group has with a value (the comfort ones
+    only with ``run.comfort``) is a control of every estimate, jointly (:func:`control_variate` on those columns, to
+    the same bits). Without a twin (no exact value: measured profiles, obstacles, float32) the row keeps the plain
+    estimate and gets the ``_plain`` columns equal to it.
+    """
+
+    def __init__(self, control_variates: bool = False, twin: Mapping[str, float] | None = None):
+        self.control_variates, self.twin = control_variates, twin if control_variates else None
+        self._pending: list[dict] = []  # rows short of a block, copied
+        self._pending_n = 0
+        self._metrics: list[tuple[str, bool]] | None = None  # (column, RMS-pooled) of the metrics the group has
+        self._status = dict.fromkeys(STATUS_COUNTS, 0)
+        self._n = 0
+        self._row: dict | None = None
+
+    def _setup(self, columns: Mapping[str, np.ndarray]) -> None:
+        names = {m.name for m in METRICS}
+        extra = [c for c in columns if metric_of(c) is not None and c not in names]  # a vehicle's pitch, per-axle
+        self._all = [m.name for m in METRICS if m.row is not None or m.name in columns] + extra
+        self._metrics = [(c, metric_of(c).pooling == "rms") for c in self._all if c in columns]
+        self._plain = _ColumnMoments(len(self._metrics))
+        twin = self.twin or {}
+        self._candidates = [m for m, c in TWIN_CONTROLS.items() if m in twin and c in columns]
+        self._controlled = [m for m in TWIN_CONTROLS if m in self._all and m in columns]
+        self._joint: dict[tuple, _JointMoments] = {}  # (metric, controls with a value in the block) -> moments
+        self._with_values: set[str] = set()  # the controls with a value somewhere in the group
+        self._columns = ["status", *(c for c, _ in self._metrics), *(TWIN_CONTROLS[m] for m in self._candidates)]
+
+    def add(self, columns: Mapping[str, np.ndarray]) -> GroupSummary:
+        """Add rows (column name -> values, the group's next rows in order)."""
+        if self._row is not None:
+            raise RuntimeError("GroupSummary.add after row()")
+        if self._metrics is None:
+            self._setup(columns)
+        n = len(columns["status"])
+        at = 0
+        if self._pending_n:
+            at = min(BLOCK_ROWS - self._pending_n, n)
+            self._pending.append({c: np.asarray(columns[c][:at]) for c in self._columns})
+            self._pending_n += at
+            if self._pending_n < BLOCK_ROWS:
+                return self
+            self._flush()
+        while n - at >= BLOCK_ROWS:
+            self._block({c: np.asarray(columns[c][at:at + BLOCK_ROWS]) for c in self._columns})
+            at += BLOCK_ROWS
+        if at < n:
+            self._pending = [{c: np.array(columns[c][at:]) for c in self._columns}]
+            self._pending_n = n - at
+        return self
+
+    def _flush(self) -> None:
+        if self._pending_n:
+            block = {c: np.concatenate([p[c] for p in self._pending]) for c in self._columns}
+            self._pending, self._pending_n = [], 0
+            self._block(block)
+
+    def _block(self, block: dict) -> None:
+        status = np.asarray(block["status"]).astype(str)
+        self._n += len(status)
+        for name in STATUS_COUNTS:
+            self._status[name] += int((status == name).sum())
+        values = {}
+        v = np.empty((len(status), len(self._metrics)))
+        for j, (c, rms) in enumerate(self._metrics):
+            values[c] = np.asarray(block[c], dtype=float)
+            v[:, j] = values[c] ** 2 if rms else values[c]
+        self._plain.add_block(v)
+        if not self._candidates:
+            return
+        controls = [np.asarray(block[TWIN_CONTROLS[m]], dtype=float) for m in self._candidates]
+        having = tuple(m for m, x in zip(self._candidates, controls) if np.isfinite(x).any())
+        if not having:
+            return
+        self._with_values.update(having)
+        x = [x for m, x in zip(self._candidates, controls) if m in having]
+        rms = dict(self._metrics)
+        for m in self._controlled:
+            y = values[m] ** 2 if rms[m] else values[m]
+            self._joint.setdefault((m, having), _JointMoments(len(having) + 1)).add_block(np.column_stack([*x, y]))
+
+    def row(self) -> dict:
+        """The summary row (computed once)."""
+        if self._row is not None:
+            return self._row
+        if self._metrics is None:
+            raise ValueError("GroupSummary.row of a group without rows")
+        self._flush()
+        row = {"n": self._n, **self._status}
+        estimates = {c: (self._plain.rms(j) if rms else self._plain.mean_ci(j))
+                     for j, (c, rms) in enumerate(self._metrics)}
+        for c in self._all:
+            row[c], row[c + "_ci"] = estimates.get(c, (float("nan"), float("nan")))
+        if self.control_variates:
+            used = tuple(m for m in self._candidates if m in self._with_values)  # twin_controls' choice, for the group
+            mu = [self.twin[m] for m in used]
+            rms = dict(self._metrics)
+            for name in TWIN_CONTROLS:
+                if name not in row:
+                    continue
+                row[name + "_plain"], row[name + "_plain_ci"] = row[name], row[name + "_ci"]
+                if name in used and name in rms:
+                    joint = self._joint.get((name, used)) or _JointMoments(len(used) + 1)
+                    estimate = joint.control_variate(mu)
+                    row[name], row[name + "_ci"] = _rms_of(*estimate) if rms[name] else estimate
+        self._row = row
+        return row
 
 
 def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) -> pd.DataFrame:
@@ -153,8 +329,8 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
     status, and for every metric its pooled value (RMS metrics: ``sqrt`` of the mean of the per-trajectory mean
     squares; fractions and peaks: the mean) with ``<metric>_ci``, the 95 % half-width, in the metric's SI unit.
     With ``twins`` (``{point: the linear twin's exact mean squares}``, :func:`hpsweep.twin.twin_of`; ``by`` must start
-    with ``"point"``), BA, SWS, DTD, W_k and absorbed power are control-variate estimates and ``<metric>_plain`` keeps the plain ones
-    (:func:`with_control_variates`).
+    with ``"point"``), BA, SWS, DTD, W_k and absorbed power are control-variate estimates and ``<metric>_plain`` keeps
+    the plain ones (:class:`GroupSummary`).
     """
     import pandas as pd
 
@@ -174,28 +350,58 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
             group = {c: v[where[0]:where[-1] + 1] for c, v in columns.items()}
         else:
             group = {c: v[where] for c, v in columns.items()}
-        row = summary_row(group)
-        if twins is not None:
-            row = with_control_variates(row, group, twins.get(int(key[0])))
-        rows.append({**dict(zip(by, key)), **row})
+        twin = twins.get(int(key[0])) if twins is not None else None
+        rows.append({**dict(zip(by, key)), **GroupSummary(twins is not None, twin).add(group).row()})
     return pd.DataFrame(rows)
 
 
+class PointSummaries:
+    """The summary row of every grid point, fed part by part (:meth:`add`: rows sorted by point, then seed, each
+    point's parts in seed order), as ``hpsweep grid`` and ``hpsweep report`` stream a results folder: a point whose
+    last seed (``seeds - 1``) has come is summarised and let go, so memory holds the open points' last partial
+    blocks and the rows made, not the trajectories. The same rows as :func:`point_summaries` of all rows at once.
+    ``columns``: the swept columns (taken from each point's first row); ``twins``: :func:`summarize`'s."""
+
+    def __init__(self, columns: list[str], twins: Mapping | None = None, seeds: int | None = None):
+        self.columns, self.twins, self.seeds = list(columns), twins, seeds
+        self._open: dict[int, tuple[dict, GroupSummary]] = {}
+        self._done: dict[int, dict] = {}
+        self.trajectories = 0
+
+    def add(self, rows: Mapping[str, np.ndarray]) -> PointSummaries:
+        point = np.asarray(rows["point"])
+        if not len(point):
+            return self
+        self.trajectories += len(point)
+        starts = np.flatnonzero(np.r_[True, point[1:] != point[:-1]])
+        stops = np.r_[starts[1:], len(point)]
+        for a, b in zip(starts.tolist(), stops.tolist()):
+            p = int(point[a])
+            if p in self._done:
+                raise ValueError(f"rows of point {p} after its last seed")
+            if p not in self._open:
+                key = {"point": p, **{c: rows[c][a] for c in self.columns}}  # a point's swept values: its first row's
+                twin = self.twins.get(p) if self.twins is not None else None
+                self._open[p] = (key, GroupSummary(self.twins is not None, twin))
+            key, summary = self._open[p]
+            summary.add({c: v[a:b] for c, v in rows.items()})
+            if self.seeds is not None and int(rows["seed"][b - 1]) == self.seeds - 1:
+                self._done[p] = {**key, **summary.row()}
+                del self._open[p]
+        return self
+
+    def rows(self) -> list[dict]:
+        """Every point's summary row, by point."""
+        for p, (key, summary) in list(self._open.items()):
+            self._done[p] = {**key, **summary.row()}
+            del self._open[p]
+        return [self._done[p] for p in sorted(self._done)]
+
+
 def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str], twins: Mapping | None = None) -> list[dict]:
-    """:func:`summary_row` of each grid point of ``rows`` (numpy columns sorted by point, as
+    """The summary row (:class:`GroupSummary`) of each grid point of ``rows`` (numpy columns sorted by point, as
     :func:`hpsweep.sweep.compute_sweep` returns them), with ``point`` and its swept ``columns``: no pandas. With
     ``twins`` (:func:`summarize`), BA, SWS, DTD, W_k and absorbed power are control-variate estimates."""
     if not rows or not len(rows["point"]):
         return []
-    point = rows["point"]
-    starts = np.flatnonzero(np.r_[True, point[1:] != point[:-1]])
-    stops = np.r_[starts[1:], len(point)]
-    out = []
-    for a, b in zip(starts.tolist(), stops.tolist()):
-        key = {"point": int(point[a]), **{c: rows[c][a] for c in columns}}  # a point's swept values: its first row's
-        group = {c: v[a:b] for c, v in rows.items()}
-        row = summary_row(group)
-        if twins is not None:
-            row = with_control_variates(row, group, twins.get(key["point"]))
-        out.append({**key, **row})
-    return out
+    return PointSummaries(columns, twins).add(rows).rows()

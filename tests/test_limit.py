@@ -32,7 +32,14 @@ def test_bisection_agrees_with_a_dense_scan():
     # Both interpolate the same smooth curve: bisection within 0.01 m/s, the chord of the scan
     # (spacing 0.7 m/s, metric ~ sqrt(v)) within h^2 / (16 v) ~ 0.005 m/s at v ~ 10 m/s.
     assert found.speed == pytest.approx(scan, abs=0.03)
-    assert 0 < found.half_width < 0.5 * found.speed
+    # A linear spring and damper is its own linear twin (docs/model.md §1.6): the control-variate estimate is the
+    # exact mean, so its CI vanishes to rounding.
+    assert 0 <= found.half_width < 1e-6 * found.speed
+    from hpsweep.twin import twin_of
+
+    at = evaluate(LINEAR, TERRAIN, RUN, 11.0, crit)
+    exact = twin_of(LINEAR, TERRAIN.replace(speed=11.0), RUN).mean_squares["wk_rms"] ** 0.5
+    assert at.estimate == pytest.approx(exact, rel=1e-12) and at.half_width < 1e-8 * exact
 
 
 def test_rougher_class_gives_a_lower_limit_speed():

@@ -18,7 +18,7 @@ from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME, TWIN_CONTROLS, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
-from ..stats import summarize  # noqa: E402
+from ..stats import PointSummaries  # noqa: E402
 from ..twin import point_twins  # noqa: E402
 from .tables import column_label, failure_lines, format_value, markdown_table, metric_cell, value_label  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
@@ -27,8 +27,11 @@ PAPER_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the paper's Tables 1-2, in i
 METRIC_LABELS = {m: (BY_NAME[m].label, *BY_NAME[m].display) for m in PAPER_METRICS}  # label, unit, scale, digits
 
 
-def load_results(directory: str | Path) -> tuple[Sweep, pd.DataFrame, list[str]]:
-    """The sweep (from the manifest, or rebuilt from the parts), its verified rows, and warnings."""
+def load_summary(directory: str | Path) -> tuple[Sweep, pd.DataFrame, int, dict, list[str]]:
+    """The sweep (from the manifest, or rebuilt from the parts), the summary of its verified rows (one row per grid
+    point, :func:`hpsweep.stats.summarize`'s with the linear twin's control variates), how many trajectories they
+    are, the twins' exact values (:func:`hpsweep.twin.point_twins`) and warnings. The parts are summarised one at a time (:class:`hpsweep.stats.PointSummaries`): memory flat in
+    the number of trajectories."""
     directory = Path(directory)
     if not directory.is_dir():
         raise SweepError(f"{directory}: not a folder; give a results folder written by 'hpsweep grid'")
@@ -37,10 +40,13 @@ def load_results(directory: str | Path) -> tuple[Sweep, pd.DataFrame, list[str]]
     scan = store.scan(sweep, quarantine=False)
     warnings = [w.replace("it will be recomputed", "it is not counted; 'hpsweep grid' will recompute it")
                 for w in store.scan_warnings(scan)]
-    frame = store.read(sweep, scan=scan)
-    if frame.empty:
+    if not scan.parts:
         raise SweepError(f"{directory}: holds no finished chunks yet; run 'hpsweep grid' first")
-    return sweep, frame, warnings
+    twins = point_twins(sweep.points)
+    summary = PointSummaries(sweep.swept_columns, twins, seeds=sweep.seeds)
+    for part in store.iter_parts(sweep, scan=scan):
+        summary.add(part)
+    return sweep, pd.DataFrame(summary.rows()), summary.trajectories, twins, warnings
 
 
 def published_table(sweep: Sweep) -> tuple[str, str, dict] | None:
@@ -320,23 +326,21 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     from ..engine import simulate_history
 
     directory = Path(directory)
-    sweep, frame, warnings = load_results(directory)
+    sweep, summary, n_rows, twins, warnings = load_summary(directory)  # with control variates (docs/model.md §1.6)
     for w in warnings:
         (on_warning or (lambda message: None))(w)
     columns = sweep.swept_columns
-    twins = point_twins(sweep.points)
-    summary = summarize(frame, ["point", *columns], twins=twins)  # the twin's metrics as control variates (model §1.6)
     out = directory / REPORT_DIR
     out.mkdir(exist_ok=True)
     summary.to_csv(out / "summary.csv", index=False)
     paper = published_table(sweep)
-    parts = [f"# {sweep.title}\n", f"Results folder `{directory}`: {len(frame)} trajectories "
+    parts = [f"# {sweep.title}\n", f"Results folder `{directory}`: {n_rows} trajectories "
              f"({sweep.seeds} seeds x {len(sweep.points)} points; sweep hash `{sweep.hash}`).\n"]
     if sweep.precision == "float32":
         parts.append("Integrated in **float32** (`run.precision`; float64 accumulators, the same normals as float64: "
                      "pooled metrics agree with a float64 run to about 1e-6 relative).\n")
-    if len(frame) < sweep.trajectories:
-        parts.append(f"**Incomplete**: {len(frame)} of {sweep.trajectories} trajectories are finished.\n")
+    if n_rows < sweep.trajectories:
+        parts.append(f"**Incomplete**: {n_rows} of {sweep.trajectories} trajectories are finished.\n")
     parts.append("Pooled RMS over trajectories, ± the half-width of the 95 % confidence interval "
                  "(delta method on the per-trajectory mean squares). Failed trajectories are excluded and counted below.\n")
     failures, _ = failure_lines(summary.to_dict("records"), columns)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -54,11 +54,54 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
     ``workers``: processes (None or 0: one per CPU core). ``on_start(total, already_done)`` (once, when the work
     starts) and ``on_chunk(trajectories)`` (after each part is written) report progress in trajectories,
     ``on_compile()`` that numba is compiling the kernels (a first run on this CPU: tens of seconds; called from a
-    timer thread), ``on_warning(message)`` what the folder held that does not count. A re-run into the same folder computes only the chunks
-    without a verified part; a different sweep there is refused unless ``force``;
+    timer thread), ``on_warning(message)`` what the folder held that does not count. A re-run into the same folder
+    computes only the chunks without a verified part; a different sweep there is refused unless ``force``;
     a folder another run is writing is refused unless ``wait``.
     ``columns`` limits the returned table (all columns by default).
     """
+    def rows(store, scan, written):
+        return store.read_columns(sweep, columns, scan=scan, written=written)
+
+    return _computed(sweep, out, rows, keep=with_keys(columns) or True, workers=workers, executor=executor,
+                     scheduler=scheduler, force=force, wait=wait, on_start=on_start, on_chunk=on_chunk,
+                     on_compile=on_compile, on_warning=on_warning)
+
+
+class SweepSummary(NamedTuple):
+    """What :func:`compute_summaries` returns."""
+
+    rows: list[dict]  # the summary row of every grid point (hpsweep.stats.GroupSummary), by point
+    trajectories: int  # finished trajectories summarised
+    twins: dict  # {point: the linear twin's exact mean squares} of the points that have one (hpsweep.twin.point_twins)
+
+
+def compute_summaries(sweep: Sweep, out: str | Path | None = None, *, control_variates: bool = True,
+                      columns: list[str] | None = None, **options) -> SweepSummary:
+    """:func:`compute_sweep` (its options), returning the summary row of every grid point instead of the rows
+    (:class:`hpsweep.stats.PointSummaries`; with ``control_variates``, the linear twin's as in
+    :func:`hpsweep.stats.summarize`): each part is read back from the folder (its checksums verified) and summarised in
+    turn, so that memory does not grow with the number of trajectories. ``columns``: the metric columns to load (the
+    swept ones and the keys always come)."""
+    from ..stats import PointSummaries
+    from ..twin import point_twins
+
+    def summaries(store, scan, written):
+        twins = point_twins(sweep.points) if control_variates else {}  # after the run: its workers fork without it
+        summary = PointSummaries(sweep.swept_columns, twins if control_variates else None, seeds=sweep.seeds)
+        wanted = None if columns is None else [*sweep.swept_columns, *columns]
+        for part in store.iter_parts(sweep, wanted, scan=scan):
+            summary.add(part)
+        return SweepSummary(summary.rows(), summary.trajectories, twins)
+
+    return _computed(sweep, out, summaries, keep=False, **options)
+
+
+def _computed(sweep: Sweep, out, finish, *, keep, workers: int | None = None, executor: str = "local",
+              scheduler: str | None = None, force: bool = False, wait: bool = False, on_start=None, on_chunk=None,
+              on_compile=None, on_warning=None):
+    """Run the missing chunks of ``sweep`` into ``out`` under the folder's lock, then ``finish(store, scan,
+    written)`` (still under it). ``keep``: which columns of the new parts to hold in memory as ``written``
+    (True: all, False: none, a list: those)."""
     out = Path(out) if out is not None else Path("results") / sweep.name
     workers = resolve_workers(workers)
     if executor not in ("local", "dask"):
@@ -93,13 +136,15 @@ def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int |
                 results = run_local(tasks, workers, lock_fd=store.lock_fd, on_start=start, on_compile=on_compile,
                                     warm=kernel_kinds(sweep.points))
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
-            keep = with_keys(columns)
             for chunk_id, rows in results:
-                store.write_part(chunk_id, rows, sweep)
-                written[chunk_id] = rows if keep is None else {c: rows[c] for c in keep}
+                path = store.write_part(chunk_id, rows, sweep)
+                if keep is not False:
+                    written[chunk_id] = rows if keep is True else {c: rows[c] for c in keep}
+                else:
+                    scan.parts[chunk_id] = path
                 if on_chunk:
                     on_chunk(len(rows["point"]))
-            return store.read_columns(sweep, columns, scan=scan, written=written)
+            return finish(store, scan, written)
     finally:
         if session is not None:
             session.close()

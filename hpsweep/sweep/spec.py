@@ -373,13 +373,14 @@ def points_per_chunk(point_groups, points, seeds: int, per_seeds: int) -> int:
 def seeds_per_chunk(point_groups, points, seeds: int) -> int:
     """Seeds per chunk of a plan (a rule of the sweep, part of its hash): :data:`SEEDS_PER_CHUNK`, or for a plan of
     more than :data:`MANY_PARTS` parts the multiple of it whose chunks hold about :data:`PART_STEPS`
-    trajectory-steps (the costliest point group decides)."""
+    trajectory-steps (the costliest point group decides) and at most :data:`MAX_PART_ROWS` rows (runs of a few
+    hundred steps: a part's rows, not its work, bound the memory of the process that writes it)."""
     blocks = -(-seeds // SEEDS_PER_CHUNK)
     if len(point_groups) * blocks <= MANY_PARTS:
         return SEEDS_PER_CHUNK
     steps = max(len(g) * points[g[0]].run.n_steps for g in point_groups)  # trajectory-steps of one seed of a chunk
-    k = max(1, int(PART_STEPS // (SEEDS_PER_CHUNK * steps)))
-    return SEEDS_PER_CHUNK * min(k, blocks)
+    k = min(int(PART_STEPS // (SEEDS_PER_CHUNK * steps)), MAX_PART_ROWS // (SEEDS_PER_CHUNK * max(map(len, point_groups))))
+    return SEEDS_PER_CHUNK * min(max(1, k), blocks)
 
 
 def _with_geometry(model_kwargs: dict, geometry: DampingGeometry | None) -> dict:

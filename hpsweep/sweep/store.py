@@ -32,6 +32,7 @@ import platform
 import secrets
 import shutil
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,6 +55,7 @@ REPORT_DIR = "_report"
 QUARANTINE = "_quarantine"
 FORMAT = "hpsweep-results/2"
 TRAJECTORIES = "_trajectories"  # `hpsweep simulate`'s histories of this sweep's trajectories
+ROW_GROUP_ROWS = 8192  # rows per Parquet row group of a part
 OWNED = (MANIFEST, LOCK, REPORT_DIR, QUARANTINE, TRAJECTORIES)  # names hpsweep manages besides the parts
 def column_units(sweep: Sweep) -> dict[str, str]:
     """SI unit of every column of the sweep's parts (a per-axle column has its key's or its metric's unit)."""
@@ -93,6 +95,25 @@ def atomic_write(path: Path, data: bytes) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def _row_groups(path: Path, columns: list[str] | None = None) -> Iterator:
+    """The row groups of the part at ``path`` (``columns`` only, if given), one Arrow table at a time, every page's
+    checksum verified; Arrow's memory is handed back after each (:func:`_release_arrow_memory`)."""
+    import pyarrow.parquet as pq
+
+    with pq.ParquetFile(path, page_checksum_verification=True) as part:
+        for i in range(part.num_row_groups):
+            yield part.read_row_group(i, columns=columns)
+            _release_arrow_memory()
+
+
+def _release_arrow_memory() -> None:
+    """Hand the memory Arrow's allocator keeps after a part is written or read back to the system: without it a run
+    of 10^6 trajectories held some 30 MB more (``MemoryPool.release_unused``)."""
+    import pyarrow as pa
+
+    pa.default_memory_pool().release_unused()
 
 
 class RunFailure(RunError):
@@ -353,9 +374,9 @@ class ResultStore:
 
         try:
             meta = _part_meta(path)
-            part = pq.ParquetFile(path, page_checksum_verification=True)
-            rows = part.metadata.num_rows
-            part.read()  # every page's CRC (and its decompression) checked: a flipped byte is found here
+            rows = pq.ParquetFile(path).metadata.num_rows
+            for _ in _row_groups(path):  # every page's CRC (and its decompression) checked: a flipped byte is found
+                pass
         except Exception as e:  # truncated, not Parquet, unreadable, a page that fails its checksum
             return f"unreadable ({type(e).__name__}: {e})" if isinstance(e, OSError) else f"unreadable ({type(e).__name__})"
         if meta.get("sweep_hash") != sweep.hash:
@@ -378,8 +399,9 @@ class ResultStore:
                 "verified parts" if read_too else ""))
         return out
 
-    def write_part(self, chunk_id: str, columns: dict[str, np.ndarray], sweep: Sweep) -> None:
-        """Write one chunk's rows (column name -> numpy array, in the part's column order) atomically."""
+    def write_part(self, chunk_id: str, columns: dict[str, np.ndarray], sweep: Sweep) -> Path:
+        """Write one chunk's rows (column name -> numpy array, in the part's column order) atomically; returns the
+        part's path."""
         import pyarrow.parquet as pq
 
         self._write_due_manifest()  # no part without its manifest
@@ -387,9 +409,15 @@ class ResultStore:
         tmp = self.dir / f".part-{chunk_id}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
         try:
             with open(tmp, "wb") as f:
-                pq.write_table(table, f, write_page_checksum=True)  # every page carries its CRC: contents verified
+                # Every page carries its CRC (contents verified on every read). Row groups of ROW_GROUP_ROWS and no
+                # dictionary for the float columns (tens of thousands of distinct values): the writer buffers a
+                # fifth of a large part, not all of it, and writes 2.7x faster (40,000 rows: 66 -> 24 ms).
+                pq.write_table(table, f, write_page_checksum=True, row_group_size=ROW_GROUP_ROWS,
+                               use_dictionary=[name for name, v in columns.items() if np.asarray(v).dtype.kind != "f"])
                 f.flush()
                 os.fsync(f.fileno())
+            del table
+            _release_arrow_memory()
             os.replace(tmp, self.dir / _part_name(chunk_id))
         except OSError as e:
             with contextlib.suppress(FileNotFoundError):
@@ -399,6 +427,7 @@ class ResultStore:
                                  "some space and run the same command again") from None
             raise RunFailure(f"{tmp}: cannot write a part ({e.strerror or e}); the finished parts are kept: run the "
                              "same command again") from None
+        return self.dir / _part_name(chunk_id)
 
     def part_table(self, chunk_id: str, columns: dict[str, np.ndarray], sweep: Sweep) -> pa.Table:
         """The Arrow table of one part: the columns, each field with its unit, the sweep in the footer."""
@@ -416,22 +445,42 @@ class ResultStore:
         }
         return pa.Table.from_arrays([to_arrow(v) for v in columns.values()], schema=pa.schema(fields, metadata=meta))
 
-    def read_columns(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None,
-                     written: dict | None = None) -> dict[str, np.ndarray]:
-        """The verified parts as numpy columns (``columns`` only, if given), sorted by point and seed.
+    def iter_parts(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None,
+                   written: dict | None = None) -> Iterator[dict[str, np.ndarray]]:
+        """The verified parts' rows as numpy columns (``columns`` only, if given), a part or one of its row groups at a
+        time, in the order of the parts' first point and first seed: each point's rows come in seed order.
 
         ``written`` (chunk id -> columns) are parts this process has just written and still holds: they
         are taken from memory (and popped from it, so that each column is held once), the other parts of ``scan``
-        read from disk (with pyarrow alone: no pandas).
+        read from disk (with pyarrow alone: no pandas), their pages' checksums verified again.
         """
-        import pyarrow.parquet as pq
-
         from .arrow import to_numpy
 
         written = written if written is not None else {}
         scan = scan or self.scan(sweep, quarantine=False)
         columns = with_keys(columns)
-        ids = sorted(set(scan.parts) | set(written))
+        plan = sweep.plan
+        for chunk_id in sorted(set(scan.parts) | set(written), key=lambda i: (plan.chunk(i).points[0],
+                                                                               plan.chunk(i).first_seed)):
+            part = written.pop(chunk_id, None)
+            if part is not None:
+                yield part
+                continue
+            path = scan.parts[chunk_id]
+            try:
+                for table in _row_groups(path, columns):  # a row group at a time: a few MB, whatever the part
+                    yield {name: to_numpy(table.column(name)) for name in columns or table.column_names}
+                    del table
+            except Exception as e:  # changed on disk since the scan verified it
+                raise RunFailure(f"{path}: cannot be read ({type(e).__name__}: {e}); run 'hpsweep grid' with the "
+                                 "same sweep to quarantine and recompute it") from None
+
+    def read_columns(self, sweep: Sweep, columns: list[str] | None = None, scan: Scan | None = None,
+                     written: dict | None = None) -> dict[str, np.ndarray]:
+        """The verified parts as numpy columns (``columns`` only, if given), sorted by point and seed
+        (:meth:`iter_parts` gathered into one preallocated array per column)."""
+        scan = scan or self.scan(sweep, quarantine=False)
+        ids = set(scan.parts) | set(written or {})
         if not ids:
             return {}
         total = sum(sweep.plan.chunk(i).trajectories for i in ids)
@@ -439,28 +488,16 @@ class ResultStore:
         # held once (10^6 trajectories: 8 MB per column), not once per part plus once joined plus once sorted.
         rows: dict[str, np.ndarray] = {}
         at = 0
-        for chunk_id in ids:
-            part = written.pop(chunk_id, None)
-            if part is None:
-                path = scan.parts[chunk_id]
-                try:
-                    table = pq.ParquetFile(path, page_checksum_verification=True).read(columns=columns)
-                except Exception as e:  # changed on disk since the scan verified it
-                    raise RunFailure(f"{path}: cannot be read ({type(e).__name__}: {e}); run 'hpsweep grid' with the "
-                                     "same sweep to quarantine and recompute it") from None
-                part = {name: to_numpy(table.column(name)) for name in columns or table.column_names}
-                del table
-            names = columns or list(part)
+        for part in self.iter_parts(sweep, columns, scan, written):
             n = len(part["point"])
-            for name in names:
-                values = part[name]
+            for name, values in part.items():
                 if name not in rows:
                     rows[name] = np.empty(total, dtype=values.dtype)
                 rows[name][at:at + n] = values
             at += n
         rows = {name: values[:at] for name, values in rows.items()}
         order = np.lexsort((rows["seed"], rows["point"]))
-        if not (order[1:] > order[:-1]).all():  # one point, parts in plan order: already sorted
+        if not (order[1:] > order[:-1]).all():  # parts of several point groups interleaved: sorted here
             rows = {name: values[order] for name, values in rows.items()}
         point, seed = rows["point"], rows["seed"]
         if np.any((point[1:] == point[:-1]) & (seed[1:] == seed[:-1])):  # impossible for verified parts of one plan
