@@ -415,17 +415,18 @@ class Evaluator:
                                       run, first, min(first + CHUNK_SEEDS, seeds), columns,
                                       tuple(sorted((self.design.sweep.profiles or {}).items()))))
         collected: dict[int, list[dict]] = {i: [] for i in range(len(points))}
-        for _, rows in self._run(tasks):
+        for _, rows in self._run(tasks):  # in the order the workers finish
             point = rows["point"]
             for i in np.unique(point):
                 mask = point == i
                 collected[int(i)].append({k: v[mask] for k, v in rows.items()})
         out = []
         for i in range(len(points)):
-            parts = collected[i]
-            group = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
             twin = twins[i]
-            out.append(GroupSummary(True, None if twin is None else twin.mean_squares).add(group).row())
+            summary = GroupSummary(True, None if twin is None else twin.mean_squares)
+            for part in sorted(collected[i], key=lambda part: int(part["seed"][0])):  # in seed order, whoever finished
+                summary.add(part)  # first: the same bits on any number of workers
+            out.append(summary.row())
         limits = [o for o in self.design.objectives if o.criterion is not None]
         for objective in limits[:1]:
             configurations = [(points[i].model, points[i].road, runs[i]) for i in range(len(points))]

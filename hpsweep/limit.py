@@ -26,13 +26,14 @@ from .engine import run_batch, warm_up
 from .errors import InputError
 from .metrics import CRITERIA, TWIN_CONTROLS
 from .params import Model, Road, Run
-from .stats import metric_estimate, twin_controls
+from .stats import GroupSummary
 from .twin import twin_of
 
 DEFAULT_SPEEDS = (1.0, 40.0)  # [m/s] search range when the sweep does not sweep road.speed
 DEFAULT_TOLERANCE = 0.05  # [m/s] final bracket width
 MIN_RELATIVE_TOLERANCE = 1e-9  # the smallest tolerance, relative to the top of the search range
 MAX_BISECTIONS = 60
+EVALUATION_SEEDS = 65_536  # seeds per kernel call of an evaluation at most: its memory is bounded whatever run.seeds
 
 
 class CriterionError(InputError):
@@ -117,33 +118,33 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
     """The criterion metric over seeds ``0 .. run.seeds-1`` at ``speed`` [m/s].
 
     With a process ``pool``, the seeds are split into ``parts`` contiguous
-    ranges computed in parallel; a trajectory's result does not depend on
-    how seeds are grouped, so the evaluation is bit-identical either way.
+    ranges computed in parallel (and into ranges of at most :data:`EVALUATION_SEEDS` anyway), each summarised as
+    it comes; a trajectory's result does not depend on how seeds are grouped, nor the summary (its blocks are
+    fixed), so the evaluation is bit-identical either way.
     BA, SWS, DTD, W_k and absorbed power of a quarter car on a random road are
     control-variate estimates (the linear twin, docs/model.md §1.6), as in the
     grid summary; other metrics and models keep the plain estimate.
     """
     road = road.replace(speed=float(speed))
-    if pool is None or parts <= 1:
-        columns = _metric_values((model, road, run, 0, run.seeds, criterion.metric))
-    else:
-        edges = np.linspace(0, run.seeds, parts + 1).round().astype(int)
-        jobs = [(model, road, run, int(a), int(b), criterion.metric) for a, b in zip(edges[:-1], edges[1:]) if b > a]
-        pieces = list(pool.map(_metric_values, jobs))
-        columns = {c: np.concatenate([p[c] for p in pieces]) for c in pieces[0]}
-    values = columns[criterion.metric]
-    ok = int(np.isfinite(values).sum())
+    pieces = max(parts if pool is not None else 1, -(-run.seeds // EVALUATION_SEEDS))
+    edges = np.linspace(0, run.seeds, pieces + 1).round().astype(int)
+    jobs = [(model, road, run, int(a), int(b), criterion.metric) for a, b in zip(edges[:-1], edges[1:]) if b > a]
     twin = None
     if criterion.metric in TWIN_CONTROLS and isinstance(model, Model) and run.precision == "float64":
         twin = twin_of(model, road, run)
-    used, controls, mu = twin_controls(columns, twin.mean_squares if twin is not None else None)
-    if criterion.metric in used:
-        estimate, hw = metric_estimate(criterion.metric, values, controls, mu)
-    else:
-        estimate, hw = metric_estimate(criterion.metric, values)
-    rim = columns.get("rim_contact")
-    rim = float(np.nanmean(rim)) if rim is not None and np.isfinite(rim).any() else 0.0
-    return Evaluation(float(speed), estimate, hw, ok, len(values) - ok, rim)
+    # Each seed range is summarised as it comes, in seed order (GroupSummary: the same bits however the seeds
+    # are split), with the twin's columns as control variates where they have values (stats.twin_controls' rule)
+    summary = GroupSummary(True, twin.mean_squares if twin is not None else None)
+    ok = n = 0
+    for columns in (pool.map(_metric_values, jobs) if pool is not None and len(jobs) > 1 else map(_metric_values, jobs)):
+        values = columns[criterion.metric]
+        ok, n = ok + int(np.isfinite(values).sum()), n + len(values)
+        summary.add(columns)
+    row = summary.row()
+    estimate, hw = row[criterion.metric], row[criterion.metric + "_ci"]
+    rim = row.get("rim_contact", float("nan"))
+    rim = rim if np.isfinite(rim) else 0.0
+    return Evaluation(float(speed), estimate, hw, ok, n - ok, rim)
 
 
 def limit_speed(model: Model, road: Road, run: Run, criterion: Criterion, low: float, high: float,

@@ -200,7 +200,7 @@ STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts eac
 
 class GroupSummary:
     """The summary row of one group of trajectories, fed with its rows in order (:meth:`add`, any number of rows at
-    a time) and read once (:meth:`row`): counts by status, pooled RMS ± CI of every metric of the registry (NaN
+    a time) and read once (:meth:`row`): counts by status (when the rows have a ``status``), pooled RMS ± CI of every metric of the registry (NaN
     where the group lacks it), mean ± CI of fractions and peaks. It holds less than one block of rows.
 
     With ``control_variates``, BA, SWS, DTD, W_k and absorbed power are estimated with the linear twin as control
@@ -232,7 +232,8 @@ class GroupSummary:
         self._controlled = [m for m in TWIN_CONTROLS if m in self._all and m in columns]
         self._joint: dict[tuple, _JointMoments] = {}  # (metric, controls with a value in the block) -> moments
         self._with_values: set[str] = set()  # the controls with a value somewhere in the group
-        self._columns = ["status", *(c for c, _ in self._metrics), *(TWIN_CONTROLS[m] for m in self._candidates)]
+        self._columns = [*(["status"] if "status" in columns else []), *(c for c, _ in self._metrics),
+                         *(TWIN_CONTROLS[m] for m in self._candidates)]
 
     def add(self, columns: Mapping[str, np.ndarray]) -> GroupSummary:
         """Add rows (column name -> values, the group's next rows in order)."""
@@ -240,7 +241,7 @@ class GroupSummary:
             raise RuntimeError("GroupSummary.add after row()")
         if self._metrics is None:
             self._setup(columns)
-        n = len(columns["status"])
+        n = len(columns[self._columns[0]])
         at = 0
         if self._pending_n:
             at = min(BLOCK_ROWS - self._pending_n, n)
@@ -264,12 +265,14 @@ class GroupSummary:
             self._block(block)
 
     def _block(self, block: dict) -> None:
-        status = np.asarray(block["status"]).astype(str)
-        self._n += len(status)
-        for name in STATUS_COUNTS:
-            self._status[name] += int((status == name).sum())
+        n = len(block[self._columns[0]])
+        self._n += n
+        if "status" in block:
+            status = np.asarray(block["status"]).astype(str)
+            for name in STATUS_COUNTS:
+                self._status[name] += int((status == name).sum())
         values = {}
-        v = np.empty((len(status), len(self._metrics)))
+        v = np.empty((n, len(self._metrics)))
         for j, (c, rms) in enumerate(self._metrics):
             values[c] = np.asarray(block[c], dtype=float)
             v[:, j] = values[c] ** 2 if rms else values[c]
@@ -294,7 +297,7 @@ class GroupSummary:
         if self._metrics is None:
             raise ValueError("GroupSummary.row of a group without rows")
         self._flush()
-        row = {"n": self._n, **self._status}
+        row = {"n": self._n, **(self._status if "status" in self._columns else {})}
         estimates = {c: (self._plain.rms(j) if rms else self._plain.mean_ci(j))
                      for j, (c, rms) in enumerate(self._metrics)}
         for c in self._all:

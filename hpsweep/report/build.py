@@ -144,7 +144,8 @@ def control_variate_layout(summary: pd.DataFrame, columns: list[str], twins: dic
     return (f"{names} above are control-variate estimates (docs/model.md §1.6): each trajectory also "
             "integrates a linear twin on the same road (the strut's tangent stiffness, an equivalent linear damping), "
             "whose exact expected mean squares are known; the regression on the twin's mean squares removes the part "
-            "of the Monte Carlo noise they share. Beside them the plain pooled RMS, and the variance ratio (plain ÷ "
+            "of the Monte Carlo noise they share. Beside them the plain estimates (pooled RMS; absorbed power, a mean "
+            "power, its plain mean), and the variance ratio (plain ÷ "
             "control variate: how many times more seeds the plain estimate would need for the same CI). The Parquet "
             "rows are unchanged: their mean is the plain estimate.\n\n" + markdown_table(header, rows))
 
