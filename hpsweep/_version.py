@@ -2,10 +2,11 @@
 
 __version__ = "0.4.0"
 
-RESULTS_VERSION = 8
+RESULTS_VERSION = 9
 """Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.
 
-8: the linear twin's W_k and absorbed-power columns (twin_wk_ms, twin_ap_ms); the absorbed-power filter's first-order
+9: the float32 kernels integrate the linear twin too (their twin_* columns have values instead of NaN); every other
+v8 column unchanged bit for bit; 8: the linear twin's W_k and absorbed-power columns (twin_wk_ms, twin_ap_ms); the absorbed-power filter's first-order
 section gets its own bilinear transform (absorbed_power moves by rounding); every other v7 column unchanged bit for bit;
 7: the controlled strut's columns (valve_scale_mean, damper_power, actuator_power, actuator_force_rms) and the linear
 twin's (twin_ba_ms, twin_sws_ms, twin_dtd_ms); every v6 column unchanged bit for bit; 6: peak_accel column and the deterministic road; 5: equilibrium start, the strut law with its physical limits, new columns; 4: Philox noise, comfort columns.

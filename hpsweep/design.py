@@ -398,7 +398,7 @@ class Evaluator:
         points = [self.point(v) for v in values]
         runs = [dataclasses.replace(p.run, seed=seed, seeds=seeds) for p in points]
         # The quarter car's linear twin (docs/model.md §1.6): BA, SWS, DTD, W_k, absorbed power as control variates.
-        twins = [twin_of(p.model, p.road, r) if isinstance(p.model, Model) and r.precision == "float64" else None
+        twins = [twin_of(p.model, p.road, r) if isinstance(p.model, Model) else None
                  for p, r in zip(points, runs)]
         columns = tuple(self.design.columns)
         tasks = []

@@ -135,9 +135,6 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         rows[kernel.W_SCALE_SUM] = run.n_steps - run.warmup_steps
     accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
     out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
-    if single:  # the twin runs in the float64 kernels only
-        for m in TWIN_COLUMNS:
-            out[m.name] = np.full_like(out[m.name], np.nan)
     status = rows[kernel.W_STATUS].astype(np.int8)
     failed = status != kernel.OK
     for v in out.values():

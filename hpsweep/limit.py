@@ -130,7 +130,7 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
     edges = np.linspace(0, run.seeds, pieces + 1).round().astype(int)
     jobs = [(model, road, run, int(a), int(b), criterion.metric) for a, b in zip(edges[:-1], edges[1:]) if b > a]
     twin = None
-    if criterion.metric in TWIN_CONTROLS and isinstance(model, Model) and run.precision == "float64":
+    if criterion.metric in TWIN_CONTROLS and isinstance(model, Model):
         twin = twin_of(model, road, run)
     # Each seed range is summarised as it comes, in seed order (GroupSummary: the same bits however the seeds
     # are split), with the twin's columns as control variates where they have values (stats.twin_controls' rule)

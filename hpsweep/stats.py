@@ -208,7 +208,7 @@ class GroupSummary:
     ``<metric>_plain`` and ``<metric>_plain_ci`` keep the plain one. ``twin`` is the twin's exact mean squares by
     controlled metric (:func:`hpsweep.twin.twin_of`); every twin column the group has with a value (the comfort ones
     only with ``run.comfort``) is a control of every estimate, jointly (:func:`control_variate` on those columns, to
-    the same bits). Without a twin (no exact value: measured profiles, obstacles, float32) the row keeps the plain
+    the same bits). Without a twin (no exact value: measured profiles, obstacles, the vehicle) the row keeps the plain
     estimate and gets the ``_plain`` columns equal to it.
     """
 

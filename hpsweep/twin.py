@@ -185,11 +185,11 @@ def twin_parameters(model: Model, road: Road) -> tuple[float, float]:
 
 def point_twins(points) -> dict[int, dict]:
     """``{point index: the twin's exact mean squares}`` of the grid points (``.index``, ``.model``, ``.road``,
-    ``.run``: :class:`hpsweep.sweep.spec.Point`) that have an exact twin: quarter cars in float64 on a random road
-    without a measured profile or an obstacle. The others are left out and keep the plain estimate."""
+    ``.run``: :class:`hpsweep.sweep.spec.Point`) that have an exact twin: quarter cars on a random road without a
+    measured profile or an obstacle. The others are left out and keep the plain estimate."""
     out = {}
     for p in points:
-        if not isinstance(p.model, Model) or p.run.precision != "float64":
+        if not isinstance(p.model, Model):
             continue
         twin = twin_of(p.model, p.road, p.run)
         if twin is not None:

@@ -175,11 +175,14 @@ GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
     7: {PINNED_CPU: "b0b4d72519fe69f56aa242c38b205583"},
     8: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},
+    9: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},  # v9 changed float32 only
 }
 GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "ed57ef7d11aea4634c7cd892b57d7ce0"},
-              8: {PINNED_CPU: "8ade1218403171683311cb261be49399"}}  # run.precision = "float32"
+              8: {PINNED_CPU: "8ade1218403171683311cb261be49399"},
+              9: {PINNED_CPU: "75856595c568175d277b2734824d69be"}}  # run.precision = "float32"
 GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"},
-                  8: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"}}  # the pitch-plane kernel
+                  8: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"},
+                  9: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"}}  # the pitch-plane kernel
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
 
@@ -273,20 +276,20 @@ def test_golden_numbers_are_pinned_to_the_results_version(case):
 
 @pytest.mark.skipif(os.environ.get("HPSWEEP_FMA", "1") != "1", reason="the pinned numbers are of the FMA build")
 @pytest.mark.parametrize("case", list(GOLDEN_CASES))
-def test_the_v8_columns_left_every_v7_number_but_absorbed_power_where_it_was(case):
-    # RESULTS_VERSION 8 added the twin's W_k and absorbed-power columns and gave the absorbed-power filter's
-    # first-order section its own bilinear transform (its second-order form had a pole and a zero at z = -1 that
-    # cancelled only in exact arithmetic): absorbed power moved by rounding, within 1e-9; every other v7 number is
-    # the v8 kernels' output, bit for bit on the CPU it was made on.
+def test_the_v9_columns_left_every_v8_number_where_it_was(case):
+    # RESULTS_VERSION 9 gave the float32 kernels the linear twin: their twin columns, NaN in v8, have values (within
+    # 1e-5 of the float64 ones). Every v8 number is the v9 kernels' output, bit for bit on the CPU it was made on.
     make, _, precision = GOLDEN_CASES[case]
     frame = make()
-    v7 = pd.read_parquet(GOLDEN_DIR / f"v7-{case}.parquet")
-    moved = [c for c in v7.columns if c.startswith("absorbed_power")]
-    columns = [c for c in v7.columns if c != "status" and c not in moved]
-    assert (frame.status.astype(str) == v7.status.astype(str)).all()
+    v8 = pd.read_parquet(GOLDEN_DIR / f"v8-{case}.parquet")
+    new = [c for c in v8.columns if c.startswith("twin_") and precision == "float32"]
+    columns = [c for c in v8.columns if c != "status" and c not in new]
+    assert (frame.status.astype(str) == v8.status.astype(str)).all()
     rtol = 0.0 if cpu_key() == PINNED_CPU else RTOL[precision]
-    np.testing.assert_allclose(frame[columns].to_numpy(float), v7[columns].to_numpy(float), rtol=rtol, atol=0)
-    np.testing.assert_allclose(frame[moved].to_numpy(float), v7[moved].to_numpy(float), rtol=max(rtol, 1e-9), atol=0)
+    np.testing.assert_allclose(frame[columns].to_numpy(float), v8[columns].to_numpy(float), rtol=rtol, atol=0)
+    assert v8[new].isna().all().all()
+    if new:
+        np.testing.assert_allclose(frame[new].to_numpy(float), golden_frame("float64")[new].to_numpy(float), rtol=1e-5)
 
 
 def test_the_cpu_key_names_this_processor():

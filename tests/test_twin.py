@@ -55,6 +55,23 @@ def test_the_twins_exact_mean_squares_are_what_the_kernel_integrates(model, road
         assert abs(x.mean() - stationary["dtd_rms"] ** 2) > 6 * x.std(ddof=1) / math.sqrt(x.size)
 
 
+def test_the_float32_twin_is_the_float64_one_to_a_millionth():
+    # The float32 kernel integrates the twin in float32 against the float64 map's exact value: the rounding must stay
+    # a bias far below any CI. Pooled over 256 seeds the float32 columns are within 5e-6 relative of the float64 ones
+    # (measured 1e-7 to 1e-6; the seeds' CI of each is ~1e-2), and the float32 estimates are control-variate ones.
+    run = Run(seeds=256, duration=20.0, warmup=5.0)
+    f64 = simulate(Model(), Road(), run)
+    f32 = simulate(Model(), Road(), Run(seeds=256, duration=20.0, warmup=5.0, precision="float32"))
+    for column in CONTROLS:
+        assert f32[column].notna().all()
+        assert f32[column].mean() == pytest.approx(f64[column].mean(), rel=5e-6), column
+    from hpsweep.stats import summarize
+
+    twins = {0: twin_of(Model(), Road(), run).mean_squares}
+    row = summarize(f32.assign(point=0), ["point"], twins=twins).iloc[0]
+    assert row["ba_rms_ci"] < row["ba_rms_plain_ci"] / 2
+
+
 def test_the_linear_models_twin_is_the_model():
     # spring = "linear" (paper strut): the twin has the model's K_s and C_s and its linear tyre, so it is the model.
     model = Model(spring="linear", linear_damping=8000.0)

@@ -85,7 +85,7 @@ WORK = Layout(
     wk2=1, wk4=1, wkpeak=1, ap2=1,  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
     shockpeak=1,  # max |low-passed body acceleration|
     scale_sum=1, dpower=1, apower=1, force2=1,  # sums of s, s F_d(v) v, F_a v, F_a² (docs/model.md §7)
-    twin=4,  # the linear twin's z_s, ż_s, z_u, ż_u (float64 kernels; docs/model.md §1.6)
+    twin=4,  # the linear twin's z_s, ż_s, z_u, ż_u (docs/model.md §1.6)
     twin_ba2=1, twin_x2=1, twin_dtd2=1,  # the twin's sums of a_s², x², (z_u - z_r)²
     twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,  # its W_k and absorbed-power filters; sums of a_w², AP²
     offset=1, det=1,  # the lane's start distance on the profile [m]; deterministic road now [m]
@@ -282,10 +282,10 @@ def twin_step(zs, vs, zu, vu, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, k, c):
 
 
 def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
-    twin = ftype == np.float64  # the linear twin runs in the float64 kernels only (docs/model.md §1.6)
+    twin = True  # the linear twin, in the kernel's float type (docs/model.md §1.6)
     # accel rows per step: the model's acceleration, and the twin's beside it (interleaved, so that LLVM sees two
     # stores a constant distance apart: at a distance of n_steps rows the loop no longer vectorised, 6.5x slower)
-    stride = 2 if twin else 1
+    stride = 2
     """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
     step functions (:func:`_steppers`): one source for both precisions and for the passive and the controlled
     strut (``controlled``, a compile-time constant: the controller of :mod:`hpsweep.physics.control` runs at the
@@ -447,9 +447,12 @@ _advance_pair_f32_controlled, _, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _C
                                                 STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4], PAIR, controlled=True)
 # Rows the float32 lane loop carries between sub-blocks (stored exactly in the float64 work array), and its
 # partial sums over one sub-block (added to the float64 accumulators after it; W_PEAK is a maximum).
-_STATE_ROWS = (W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F, W_DAMPER, W_SCALE, W_FORCE, W_DET, W_STATUS)
-_SUM_ROWS = (W_BA2, W_X2, W_DTD2, W_EXCEED, W_LIFT, W_STOP, W_TOP, W_TYRE2, W_RIM, W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2)
-SCRATCH_F32 = (N_WORK + 3 * SUB_STEPS) * PAIR  # float32 scratch of advance_block: a lane block, xi, dets, accel
+_STATE_ROWS = (W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F, W_DAMPER, W_SCALE, W_FORCE, W_DET, W_STATUS,
+               W_TWIN, W_TWIN + 1, W_TWIN + 2, W_TWIN + 3)
+_SUM_ROWS = (W_BA2, W_X2, W_DTD2, W_EXCEED, W_LIFT, W_STOP, W_TOP, W_TYRE2, W_RIM, W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2,
+             W_TWIN_BA2, W_TWIN_X2, W_TWIN_DTD2)
+# float32 scratch of advance_block: a lane block, xi, dets, and the model's and the twin's accelerations (interleaved)
+SCRATCH_F32 = (N_WORK + 4 * SUB_STEPS) * PAIR
 
 
 @jit  # compiled on its own: inlined, LLVM sees that its four arrays are views of one scratch and does not vectorise
@@ -687,12 +690,13 @@ def _block_f32(pair_lane_loop):
                         dets32[: count * PAIR] = np.float32(0.0)
                     _load_pair(lane32, lane_a, lane_b)
                     pair_lane_loop(lane32, xi32, dets32, accel32, params[p], k, count, warmup_steps, dt)
-                    acc = accel[: count * LANES]
+                    acc = accel[: 2 * count * LANES]
                     for half in range(2 if g1 > g0 else 1):
                         lane = lane_a if half == 0 else lane_b
                         _store_half(lane32, lane, half)
-                        _half_rows(acc, accel32, half, count)
-                        _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort, 1)
+                        _half_rows(acc, accel32, half, 2 * count)  # the model's and the twin's rows
+                        _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort, 2)
+                        _twin_filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
                 k += count
 
     return block
