@@ -158,6 +158,30 @@ def _comfort_sections(lane, filt_row, c, l, x0):
 
 
 @jit(inline="always")
+def _comfort_sums(lane, wk2_row, wk4_row, wkpeak_row, ap2_row, l, aw, ap, sampled):
+    """Add a sample's a_w², a_w⁴, max |a_w| and absorbed-power output² to lane ``l``'s sums (when ``sampled``)."""
+    aw2 = aw * aw
+    i = wk2_row * LANES + l
+    lane[i] = lane[i] + (aw2 if sampled else 0.0)
+    i = wk4_row * LANES + l
+    lane[i] = lane[i] + (aw2 * aw2 if sampled else 0.0)
+    i = wkpeak_row * LANES + l
+    lane[i] = abs(aw) if (sampled and abs(aw) > lane[i]) else lane[i]
+    i = ap2_row * LANES + l
+    lane[i] = lane[i] + (ap * ap if sampled else 0.0)
+
+
+@jit(inline="always")
+def _twin_comfort_sums(lane, wk2_row, ap2_row, l, aw, ap, sampled):
+    """The linear twin's share of :func:`_comfort_sums`: a_w² and the absorbed-power output² only (the mean squares
+    its exact values exist for, docs/model.md §1.6)."""
+    i = wk2_row * LANES + l
+    lane[i] = lane[i] + (aw * aw if sampled else 0.0)
+    i = ap2_row * LANES + l
+    lane[i] = lane[i] + (ap * ap if sampled else 0.0)
+
+
+@jit(inline="always")
 def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak_row, ap2_row,
                  first_step, n_steps, warmup_steps, stride=1):
     """W_k (sum a_w², sum a_w⁴, max |a_w|) and absorbed power (sum of output²) over rows ``k * stride`` of
@@ -171,28 +195,21 @@ def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
             aw, ap = _comfort_sections(lane, filt_row, c, l, accel[(k * stride) * LANES + l])
-            aw2 = aw * aw
-            i = wk2_row * LANES + l
-            lane[i] = lane[i] + (aw2 if sampled else 0.0)
-            i = wk4_row * LANES + l
-            lane[i] = lane[i] + (aw2 * aw2 if sampled else 0.0)
-            i = wkpeak_row * LANES + l
-            lane[i] = abs(aw) if (sampled and abs(aw) > lane[i]) else lane[i]
-            i = ap2_row * LANES + l
-            lane[i] = lane[i] + (ap * ap if sampled else 0.0)
+            _comfort_sums(lane, wk2_row, wk4_row, wkpeak_row, ap2_row, l, aw, ap, sampled)
 
 
 @jit(inline="always")
-def twin_comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, ap2_row, first_step, n_steps, warmup_steps,
-                      stride=1):
-    """The linear twin's share of :func:`comfort_loop`: sums of a_w² and of the absorbed-power output² only (the
-    mean squares its exact values exist for, docs/model.md §1.6), through the same sections."""
+def comfort_and_twin_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak_row, ap2_row,
+                          twin_filt_row, twin_wk2_row, twin_ap2_row, first_step, n_steps, warmup_steps):
+    """:func:`comfort_loop` over the model's rows ``2 k`` of ``accel[2 n_steps, LANES]`` and the linear twin's share
+    over its rows ``2 k + 1``, through the same sections in one pass: two independent chains of sections per lane
+    and step, so that each hides the other's latency (the twin in a loop of its own cost a float32 run 29 % with the
+    comfort filters, against 19 % without them). Each signal takes exactly :func:`comfort_loop`'s operations."""
     c = _comfort_coefficients(prm, coef_base)
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
         for l in range(LANES):
-            aw, ap = _comfort_sections(lane, filt_row, c, l, accel[(k * stride) * LANES + l])
-            i = wk2_row * LANES + l
-            lane[i] = lane[i] + (aw * aw if sampled else 0.0)
-            i = ap2_row * LANES + l
-            lane[i] = lane[i] + (ap * ap if sampled else 0.0)
+            aw, ap = _comfort_sections(lane, filt_row, c, l, accel[(2 * k) * LANES + l])
+            taw, tap = _comfort_sections(lane, twin_filt_row, c, l, accel[(2 * k + 1) * LANES + l])
+            _comfort_sums(lane, wk2_row, wk4_row, wkpeak_row, ap2_row, l, aw, ap, sampled)
+            _twin_comfort_sums(lane, twin_wk2_row, twin_ap2_row, l, taw, tap, sampled)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._numba import jit
-from .filters import N_COEF, comfort_loop, shock_peak_loop, twin_comfort_loop
+from .filters import N_COEF, comfort_and_twin_loop, shock_peak_loop
 from .layout import Layout
 from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -568,22 +568,14 @@ def _deterministic_or_zero(det, lane, prm, tables, first_step, n_steps, dt):
 
 
 @jit(inline="always")
-def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort, stride):
-    """The filters over a sub-block's float64 body accelerations, row ``k * stride`` of ``acc[., LANES]`` at step
-    ``k`` (both precisions)."""
-    shock_peak_loop(lane, acc, prm, P_FILTERS, W_FILT, W_SHOCKPEAK, first_step, n_steps, warmup_steps, stride)
+def _filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
+    """The filters over a sub-block's float64 accelerations, the model's in row ``2 k`` of ``acc[2 n_steps, LANES]``
+    and the linear twin's in row ``2 k + 1`` at step ``k`` (both precisions): the shock low-pass of the model's, and
+    with ``comfort`` the W_k and absorbed-power sections of both in one pass."""
+    shock_peak_loop(lane, acc, prm, P_FILTERS, W_FILT, W_SHOCKPEAK, first_step, n_steps, warmup_steps, 2)
     if comfort:
-        comfort_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, first_step, n_steps, warmup_steps,
-                     stride)
-
-
-@jit(inline="always")
-def _twin_filter_group(lane, acc, prm, first_step, n_steps, warmup_steps, comfort):
-    """The twin's W_k and absorbed-power filters over its accelerations, row ``2 k + 1`` of ``acc[2 n_steps, LANES]``
-    (the float64 kernels)."""
-    if comfort:
-        twin_comfort_loop(lane, acc[LANES:], prm, P_FILTERS, W_TWIN_FILT, W_TWIN_WK2, W_TWIN_AP2, first_step, n_steps,
-                          warmup_steps, 2)
+        comfort_and_twin_loop(lane, acc, prm, P_FILTERS, W_FILT, W_WK2, W_WK4, W_WKPEAK, W_AP2, W_TWIN_FILT, W_TWIN_WK2,
+                              W_TWIN_AP2, first_step, n_steps, warmup_steps)
 
 
 def _block(advance_group):
@@ -605,8 +597,7 @@ def _block(advance_group):
                     _deterministic_or_zero(det, lane, params[p], tables, k, count, dt)
                     acc = accel[: 2 * count * LANES]  # step by step, the model's acceleration and the twin's
                     advance_group(lane, xi, det, acc, params[p], k, count, warmup_steps, dt)
-                    _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort, 2)
-                    _twin_filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
+                    _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
                 k += count
 
     return block
@@ -695,8 +686,7 @@ def _block_f32(pair_lane_loop):
                         lane = lane_a if half == 0 else lane_b
                         _store_half(lane32, lane, half)
                         _half_rows(acc, accel32, half, 2 * count)  # the model's and the twin's rows
-                        _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort, 2)
-                        _twin_filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
+                        _filter_group(lane, acc, params[p], k, count, warmup_steps, comfort)
                 k += count
 
     return block
