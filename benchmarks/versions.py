@@ -8,7 +8,7 @@ worktrees) runs in its own
 process with its own numba cache (filled by a first, untimed round), in this interpreter's environment, with
 ``PYTHONPATH`` pointing at its sources. Rounds alternate between the versions; each workload keeps its best
 time over the rounds (on a shared machine the minimum is the least disturbed measurement) and its median.
-Workloads: the passive quarter car (1 point x 256 seeds, float64 and float32; float64 also with the comfort
+Workloads: the passive quarter car (1 point x 256 seeds, float64 and float32, each also with the comfort
 filters) and the passive three-axle
 pitch-plane vehicle (256 seeds), on one core, in M trajectory-steps/s; this tree also runs the controlled
 strut (skyhook and active) on the quarter car and the vehicle, which the older version cannot.
@@ -42,6 +42,8 @@ work = {
     "quarter car, passive": lambda: run_batch([(Model(), road)], run, 0, 256),
     "quarter car, passive, comfort filters": lambda: run_batch([(Model(), road)], run.replace(comfort=True), 0, 256),
     "quarter car float32, passive": lambda: run_batch([(Model(), road)], run.replace(precision="float32"), 0, 256),
+    "quarter car float32, passive, comfort filters": lambda: run_batch(
+        [(Model(), road)], run.replace(precision="float32", comfort=True), 0, 256),
     "pitch plane (3 axles), passive": lambda: run_vehicle(PitchPlane(), road, run, 0, 256),
 }
 if controlled:

@@ -202,9 +202,9 @@ def comfort_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak
 def comfort_and_twin_loop(lane, accel, prm, coef_base, filt_row, wk2_row, wk4_row, wkpeak_row, ap2_row,
                           twin_filt_row, twin_wk2_row, twin_ap2_row, first_step, n_steps, warmup_steps):
     """:func:`comfort_loop` over the model's rows ``2 k`` of ``accel[2 n_steps, LANES]`` and the linear twin's share
-    over its rows ``2 k + 1``, through the same sections in one pass: two independent chains of sections per lane
-    and step, so that each hides the other's latency (the twin in a loop of its own cost a float32 run 29 % with the
-    comfort filters, against 19 % without them). Each signal takes exactly :func:`comfort_loop`'s operations."""
+    over its rows ``2 k + 1``, through the same sections in one pass over the scratch (as fast as two passes:
+    measured within 1 %, the loop is bound by its arithmetic, not by the sections' latency). Each signal takes exactly
+    :func:`comfort_loop`'s operations."""
     c = _comfort_coefficients(prm, coef_base)
     for k in range(n_steps):
         sampled = first_step + k >= warmup_steps
