@@ -116,7 +116,8 @@ def _blocks(n: int):
 
 
 def _column_moments(v: np.ndarray) -> _ColumnMoments:
-    v = np.ascontiguousarray(v, dtype=float).reshape(len(v), -1)
+    v = np.ascontiguousarray(v, dtype=float)
+    v = v[:, None] if v.ndim == 1 else v
     out = _ColumnMoments(v.shape[1])
     for a, b in _blocks(len(v)):
         out.add_block(v[a:b])
@@ -157,7 +158,8 @@ def control_variate(y, x, mu) -> tuple[float, float]:
     ``[x, y]`` (:class:`_JointMoments`), never of the ``n x (p + 1)`` design matrix.
     """
     y = np.asarray(y, dtype=float)
-    x = np.asarray(x, dtype=float).reshape(len(y), -1)
+    x = np.asarray(x, dtype=float)
+    x = x[:, None] if x.ndim == 1 else x
     return _joint_moments(np.column_stack([x, y])).control_variate(mu)
 
 

@@ -55,10 +55,8 @@ def test_every_metric_of_a_harsh_run_agrees_with_float64(model, road):
     ok = r64.status == "ok"
     counts = ("stroke_exceedance", "lift_off", "stop_contact", "top_out")  # fractions of the sampled steps
     steps = run.n_steps - run.warmup_steps
-    assert r32[[c for c in r32.columns if c.startswith("twin_")]].isna().all().all()  # the twin runs in float64 only
+    assert r32[[c for c in r32.columns if c.startswith("twin_")]].notna().all().all()  # the twin runs in float32 too
     for column in r64.columns.drop(["seed", "status"]):
-        if column.startswith("twin_"):
-            continue
         a, b = r64.loc[ok, column].to_numpy(), r32.loc[ok, column].to_numpy()
         assert np.isnan(a).tolist() == np.isnan(b).tolist(), column
         a, b = a[~np.isnan(a)], b[~np.isnan(b)]

@@ -53,7 +53,8 @@ def test_pooled_estimates_are_the_textbook_formulas():
     flat[:, 2] = 1.5
     kept = np.isfinite(y) & np.isfinite(flat).all(axis=1)
     assert control_variate(y, flat, mu) == pytest.approx(mean_ci(y[kept]), rel=1e-12)
-    assert all(math.isnan(v) for v in pooled_rms([np.nan, np.nan]))
+    assert all(math.isnan(v) for v in (*pooled_rms([np.nan, np.nan]), *pooled_rms([]), *mean_ci([]),
+                                       *control_variate([], np.empty((0, 2)), [0.0, 0.0])))
 
 
 def _group(n, seed=5):
