@@ -561,7 +561,7 @@ def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
     api = run_sweep(load_sweep(path), tmp_path / "api", workers=1)
     disk = pd.read_parquet(tmp_path / "o").sort_values(["point", "seed"]).reset_index(drop=True)
     pd.testing.assert_frame_equal(disk, api, check_exact=True)
-    # The grid's numpy summary is the pandas one (the same summary_row per point).
+    # The grid's numpy summary is the pandas one (the same GroupSummary per point).
     from hpsweep.sweep import compute_sweep
 
     rows = compute_sweep(load_sweep(path), tmp_path / "o")
