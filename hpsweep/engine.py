@@ -16,7 +16,7 @@ from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine
 from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
-from .metrics import QUARTER_CAR_METRICS, TWIN_COLUMNS, metric_columns, metric_of, reduce_accumulators
+from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_enveloping, check_time_step
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of

@@ -133,7 +133,6 @@ METRICS: tuple[Metric, ...] = (
 BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
 QUARTER_CAR_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS if m.row is not None)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS)  # the columns of every sweep
-TWIN_COLUMNS: tuple[Metric, ...] = tuple(m for m in METRICS if m.name.startswith("twin_"))
 # metric -> the twin's column that controls it (the summary uses every control present jointly)
 TWIN_CONTROLS: dict[str, str] = {"ba_rms": "twin_ba_ms", "sws_rms": "twin_sws_ms", "dtd_rms": "twin_dtd_ms",
                                  "wk_rms": "twin_wk_ms", "absorbed_power": "twin_ap_ms"}

@@ -282,15 +282,15 @@ def twin_step(zs, vs, zu, vu, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, k, c):
 
 
 def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
-    twin = True  # the linear twin, in the kernel's float type (docs/model.md §1.6)
-    # accel rows per step: the model's acceleration, and the twin's beside it (interleaved, so that LLVM sees two
-    # stores a constant distance apart: at a distance of n_steps rows the loop no longer vectorised, 6.5x slower)
-    stride = 2
     """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
     step functions (:func:`_steppers`): one source for both precisions and for the passive and the controlled
     strut (``controlled``, a compile-time constant: the controller of :mod:`hpsweep.physics.control` runs at the
     start of each step). Its ``lane`` block (``[N_WORK, lanes]``), noise, deterministic road and ``accel``
-    (``[n_steps, lanes]``) are ``ftype`` arrays; the parameters are read from the float64 ``prm`` and rounded once."""
+    (``[2 n_steps, lanes]``: the model's and the twin's rows) are ``ftype`` arrays; the parameters are read from the
+    float64 ``prm`` and rounded once."""
+    # accel rows per step: the model's acceleration, and the linear twin's beside it (interleaved, so that LLVM sees
+    # two stores a constant distance apart: at a distance of n_steps rows the loop no longer vectorised, 6.5x slower)
+    stride = 2
     zero, half, one = ftype(0.0), ftype(0.5), ftype(1.0)
 
     @jit(inline="always")
@@ -416,22 +416,22 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                     lane[i] = lane[i] + (force * (((zs - zu) - (zs0 - zu0)) * inv_dt) if use else zero)
                     i = W_FORCE2 * lanes + l
                     lane[i] = lane[i] + (force * force if use else zero)
-                if twin:  # the linear twin on the same road (a control variate, docs/model.md §1.6)
-                    t0, t1 = W_TWIN * lanes + l, (W_TWIN + 1) * lanes + l
-                    t2, t3 = (W_TWIN + 2) * lanes + l, (W_TWIN + 3) * lanes + l
-                    tzs, tvs, tzu, tvu = twin_step(lane[t0], lane[t1], lane[t2], lane[t3], tot0, half * (tot0 + tot1),
-                                                   tot1, dt, inv_ms, inv_mu, kt, tk, tc)
-                    lane[t0], lane[t1], lane[t2], lane[t3] = tzs, tvs, tzu, tvu
-                    tx = tzu - tzs
-                    ta = (tk * tx - tc * (tvs - tvu)) * inv_ms
-                    td = tzu - tot1
-                    i = W_TWIN_BA2 * lanes + l
-                    lane[i] = lane[i] + (ta * ta if use else zero)
-                    i = W_TWIN_X2 * lanes + l
-                    lane[i] = lane[i] + (tx * tx if use else zero)
-                    i = W_TWIN_DTD2 * lanes + l
-                    lane[i] = lane[i] + (td * td if use else zero)
-                    accel[(k * stride) * lanes + (lanes + l)] = ta  # beside the model's: the twin's comfort filters read it
+                # the linear twin on the same road, in this float type (a control variate, docs/model.md §1.6)
+                t0, t1 = W_TWIN * lanes + l, (W_TWIN + 1) * lanes + l
+                t2, t3 = (W_TWIN + 2) * lanes + l, (W_TWIN + 3) * lanes + l
+                tzs, tvs, tzu, tvu = twin_step(lane[t0], lane[t1], lane[t2], lane[t3], tot0, half * (tot0 + tot1),
+                                               tot1, dt, inv_ms, inv_mu, kt, tk, tc)
+                lane[t0], lane[t1], lane[t2], lane[t3] = tzs, tvs, tzu, tvu
+                tx = tzu - tzs
+                ta = (tk * tx - tc * (tvs - tvu)) * inv_ms
+                td = tzu - tot1
+                i = W_TWIN_BA2 * lanes + l
+                lane[i] = lane[i] + (ta * ta if use else zero)
+                i = W_TWIN_X2 * lanes + l
+                lane[i] = lane[i] + (tx * tx if use else zero)
+                i = W_TWIN_DTD2 * lanes + l
+                lane[i] = lane[i] + (td * td if use else zero)
+                accel[(k * stride) * lanes + (lanes + l)] = ta  # beside the model's: the twin's comfort filters read it
 
     return advance_group, force_params, control_params
 
