@@ -43,7 +43,9 @@ def stationary_covariance(a, b):
     """Solve ``A P + P Aᵀ + B Bᵀ = 0`` by its Kronecker form (numpy only)."""
     n = a.shape[0]
     eye = np.eye(n)
-    lhs = np.kron(eye, a) + np.kron(a, eye)
+    # np.kron(eye, a) + np.kron(a, eye), the same products, built by broadcasting: np.kron's own overhead was a
+    # third of the linear twin's cost (its damping's fixed point solves this some 20 times per grid point)
+    lhs = (eye[:, None, :, None] * a[None, :, None, :] + a[:, None, :, None] * eye[None, :, None, :]).reshape(n * n, n * n)
     p = np.linalg.solve(lhs, -(b @ b.T).reshape(-1))
     p = p.reshape(n, n)
     return 0.5 * (p + p.T)
