@@ -170,3 +170,19 @@ def test_the_twins_weighted_mean_squares_tend_to_the_continuous_ones(name, secti
         errors.append(abs(sampled_mean_squares(model, road, run, k, c)[name] / exact - 1.0))
     assert errors[0] < 1e-3
     assert 3.0 < errors[0] / errors[1] < 5.0, errors  # second order: 4x for half the step
+
+
+def test_the_twins_of_many_points_computed_on_workers_are_the_serial_ones(tmp_path):
+    # A grid of more than TWIN_POOL_POINTS points gets its twins from forked workers, in slices: the same dicts, bit
+    # for bit, as point_twins in this process (and in the grid's order).
+    from hpsweep.sweep import load_sweep
+    from hpsweep.sweep.executors import TWIN_POOL_POINTS, parallel_point_twins
+    from hpsweep.twin import point_twins
+
+    speeds = ", ".join(f"{5.0 + 0.01 * i:.2f}" for i in range(TWIN_POOL_POINTS + 44))
+    path = tmp_path / "s.toml"
+    path.write_text(f'[run]\nseeds = 16\nduration = 2.0\nwarmup = 1.0\n[grid]\n"road.speed" = [{speeds}]\n')
+    points = load_sweep(path).points
+    serial, parallel = point_twins(points), parallel_point_twins(points, 2)
+    assert list(parallel) == list(serial) == list(range(len(points)))
+    assert parallel == serial

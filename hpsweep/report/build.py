@@ -15,11 +15,11 @@ from .. import reference  # noqa: E402
 from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
+from ..sweep.executors import default_workers, parallel_point_twins  # noqa: E402
 from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
 from ..metrics import BY_NAME, TWIN_CONTROLS, metric_of  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import PointSummaries  # noqa: E402
-from ..twin import point_twins  # noqa: E402
 from .tables import column_label, failure_lines, format_value, markdown_table, metric_cell, value_label  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
@@ -30,7 +30,7 @@ METRIC_LABELS = {m: (BY_NAME[m].label, *BY_NAME[m].display) for m in PAPER_METRI
 def load_summary(directory: str | Path) -> tuple[Sweep, pd.DataFrame, int, dict, list[str]]:
     """The sweep (from the manifest, or rebuilt from the parts), the summary of its verified rows (one row per grid
     point, :func:`hpsweep.stats.summarize`'s with the linear twin's control variates), how many trajectories they
-    are, the twins' exact values (:func:`hpsweep.twin.point_twins`) and warnings. The parts are summarised one at a time (:class:`hpsweep.stats.PointSummaries`): memory flat in
+    are, the twins' exact values (:func:`hpsweep.twin.point_twins`, on every core for many points) and warnings. The parts are summarised one at a time (:class:`hpsweep.stats.PointSummaries`): memory flat in
     the number of trajectories."""
     directory = Path(directory)
     if not directory.is_dir():
@@ -42,7 +42,7 @@ def load_summary(directory: str | Path) -> tuple[Sweep, pd.DataFrame, int, dict,
                 for w in store.scan_warnings(scan)]
     if not scan.parts:
         raise SweepError(f"{directory}: holds no finished chunks yet; run 'hpsweep grid' first")
-    twins = point_twins(sweep.points)
+    twins = parallel_point_twins(sweep.points, default_workers())
     summary = PointSummaries(sweep.swept_columns, twins, seeds=sweep.seeds)
     for part in store.iter_parts(sweep, scan=scan):
         summary.add(part)

@@ -138,6 +138,31 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
             process.join(timeout=2.0)
 
 
+TWIN_POOL_POINTS = 256  # grid points from which their linear twins are computed on the workers (~0.3 s serial)
+
+
+def parallel_point_twins(points, workers: int, lock_fd: int | None = None) -> dict[int, dict]:
+    """:func:`hpsweep.twin.point_twins` of ``points`` on ``workers`` forked processes, in contiguous slices (each
+    twin is computed by the same code wherever it runs: the same bits). A grid of 10^4 points spent longer on its
+    twins (1.2 ms each, serial) than on its trajectories."""
+    from ..twin import point_twins
+
+    points = list(points)
+    if workers <= 1 or len(points) < TWIN_POOL_POINTS:
+        return point_twins(points)
+    step = -(-len(points) // (4 * workers))
+    pool = worker_pool(workers, lock_fd)
+    try:
+        out: dict[int, dict] = {}
+        for twins in pool.map(point_twins, [points[i:i + step] for i in range(0, len(points), step)]):
+            out.update(twins)
+    except BaseException:
+        stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    return out
+
+
 def kernel_kinds(points) -> list[tuple]:
     """``(model, road, run)`` of the first point of each kernel a sweep's ``points`` need: the passive and the
     controlled kernel (docs/model.md §7) of its vehicle, so that a sweep whose first chunks are passive still compiles

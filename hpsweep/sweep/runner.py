@@ -83,10 +83,13 @@ def compute_summaries(sweep: Sweep, out: str | Path | None = None, *, control_va
     turn, so that memory does not grow with the number of trajectories. ``columns``: the metric columns to load (the
     swept ones and the keys always come)."""
     from ..stats import PointSummaries
-    from ..twin import point_twins
+    from .executors import parallel_point_twins
+
+    workers = resolve_workers(options.get("workers"))
 
     def summaries(store, scan, written):
-        twins = point_twins(sweep.points) if control_variates else {}  # after the run: its workers fork without it
+        # After the run (its workers fork without them), on fresh workers for a grid of many points
+        twins = parallel_point_twins(sweep.points, workers, store.lock_fd) if control_variates else {}
         summary = PointSummaries(sweep.swept_columns, twins if control_variates else None, seeds=sweep.seeds)
         wanted = None if columns is None else [*sweep.swept_columns, *columns]
         for part in store.iter_parts(sweep, wanted, scan=scan):
