@@ -133,7 +133,7 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
     if criterion.metric in TWIN_CONTROLS and isinstance(model, Model):
         twin = twin_of(model, road, run)
     # Each seed range is summarised as it comes, in seed order (GroupSummary: the same bits however the seeds
-    # are split), with the twin's columns as control variates where they have values (stats.twin_controls' rule)
+    # are split), with the twin's columns as control variates where they have values (GroupSummary's rule)
     summary = GroupSummary(True, twin.mean_squares if twin is not None else None)
     ok = n = 0
     for columns in (pool.map(_metric_values, jobs) if pool is not None and len(jobs) > 1 else map(_metric_values, jobs)):

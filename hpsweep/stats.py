@@ -115,20 +115,17 @@ def _blocks(n: int):
     return ((a, min(a + BLOCK_ROWS, n)) for a in range(0, max(n, 1), BLOCK_ROWS))
 
 
+def _merged(moments, v: np.ndarray):
+    """``moments`` (:class:`_ColumnMoments` or :class:`_JointMoments`) of the rows of ``v`` [n, k], block by block."""
+    for a, b in _blocks(len(v)):
+        moments.add_block(v[a:b])
+    return moments
+
+
 def _column_moments(v: np.ndarray) -> _ColumnMoments:
     v = np.ascontiguousarray(v, dtype=float)
     v = v[:, None] if v.ndim == 1 else v
-    out = _ColumnMoments(v.shape[1])
-    for a, b in _blocks(len(v)):
-        out.add_block(v[a:b])
-    return out
-
-
-def _joint_moments(v: np.ndarray) -> _JointMoments:
-    out = _JointMoments(v.shape[1])
-    for a, b in _blocks(len(v)):
-        out.add_block(v[a:b])
-    return out
+    return _merged(_ColumnMoments(v.shape[1]), v)
 
 
 def pooled_rms(rms_values) -> tuple[float, float]:
@@ -160,7 +157,8 @@ def control_variate(y, x, mu) -> tuple[float, float]:
     y = np.asarray(y, dtype=float)
     x = np.asarray(x, dtype=float)
     x = x[:, None] if x.ndim == 1 else x
-    return _joint_moments(np.column_stack([x, y])).control_variate(mu)
+    v = np.column_stack([x, y])
+    return _merged(_JointMoments(v.shape[1]), v).control_variate(mu)
 
 
 def control_variate_rms(rms_values, controls, mu) -> tuple[float, float]:
@@ -184,17 +182,6 @@ def metric_estimate(name: str, values, controls=None, mu=None) -> tuple[float, f
     if controls is None:
         return pooled_rms(values) if rms else mean_ci(values)
     return (control_variate_rms if rms else control_variate)(np.asarray(values, dtype=float), controls, mu)
-
-
-def twin_controls(group: Mapping[str, np.ndarray], twin: Mapping[str, float] | None) -> tuple[list, object, list]:
-    """``(metrics, controls [n, p], their exact means [p])``: the linear twin's columns of ``group`` that have values
-    (the comfort ones only with ``run.comfort``) and an exact mean in ``twin``, by the metric each controls;
-    ``([], None, [])`` without any."""
-    used = [] if twin is None else [m for m, c in TWIN_CONTROLS.items()
-                                    if m in twin and c in group and np.isfinite(np.asarray(group[c], float)).any()]
-    if not used:
-        return [], None, []
-    return used, np.column_stack([group[TWIN_CONTROLS[m]] for m in used]), [twin[m] for m in used]
 
 
 STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts each status (docs/model.md §1.5)
@@ -305,7 +292,7 @@ class GroupSummary:
         for c in self._all:
             row[c], row[c + "_ci"] = estimates.get(c, (float("nan"), float("nan")))
         if self.control_variates:
-            used = tuple(m for m in self._candidates if m in self._with_values)  # twin_controls' choice, for the group
+            used = tuple(m for m in self._candidates if m in self._with_values)  # the twin columns with a value in the group
             mu = [self.twin[m] for m in used]
             rms = dict(self._metrics)
             for name in TWIN_CONTROLS:
