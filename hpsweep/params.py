@@ -26,6 +26,8 @@ _is_number = is_number
 def _positive(obj, *names):
     for name in names:
         value = getattr(obj, name)
+        if type(value) is float and 0.0 < value < math.inf:  # the common case first: a grid builds 10^6 of these
+            continue
         if not (_is_number(value) and value > 0):
             raise ParameterError(f"{obj._section}.{name}", value, "must be a finite number > 0")
 
@@ -33,6 +35,8 @@ def _positive(obj, *names):
 def _non_negative(obj, *names):
     for name in names:
         value = getattr(obj, name)
+        if type(value) is float and 0.0 <= value < math.inf:
+            continue
         if not (_is_number(value) and value >= 0):
             raise ParameterError(f"{obj._section}.{name}", value, "must be a finite number >= 0")
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from hpsweep import read_results
 from hpsweep.cli import app
-from hpsweep.sweep import load_sweep, run_sweep
+from hpsweep.sweep import SweepError, load_sweep, run_sweep
 from sample_sweeps import TWO_POINTS
 
 runner = CliRunner()
@@ -146,6 +146,51 @@ def test_a_huge_grid_builds_each_distinct_section_once(tmp_path, monkeypatch):
     assert len(sweep.points) == 100_000
     assert built == {"Model": 400, "Road": 250}
     assert sweep.points[-1].model.charge_pressure == 3e6 + 399e3 and sweep.points[-1].road.speed == 7.49
+
+
+def test_grid_points_are_made_on_demand_in_product_order(tmp_path):
+    # The points are a rule, not a list: every one is the product's combination (the last key fastest), built
+    # independently here from the parameter classes; negative indices and slices work as on a tuple.
+    import itertools
+
+    from hpsweep.params import Model, Road, Run
+
+    sweep = load_sweep(write(tmp_path, '[run]\nseeds = 4\nduration = 2.0\nwarmup = 1.0\n[grid]\n'
+                                       '"model.charge_pressure" = [7e6, 5e6, 3e6]\n"road.speed" = [5.0, 10.0]\n'
+                                       '"run.dt" = [1e-3, 5e-4]\n'))
+    combos = list(itertools.product([7e6, 5e6, 3e6], [5.0, 10.0], [1e-3, 5e-4]))
+    assert len(sweep.points) == 12
+    for i, (p, (pressure, speed, dt)) in enumerate(zip(sweep.points, combos, strict=True)):
+        assert p.index == i and p.values == {"charge_pressure": pressure, "speed": speed, "dt": dt}
+        assert p.model == Model(charge_pressure=pressure) and p.road == Road(speed=speed)
+        assert p.run == Run(dt=dt, seeds=4, duration=2.0, warmup=1.0)
+    assert sweep.points[-1] == sweep.points[11] and sweep.points[3:5] == (sweep.points[3], sweep.points[4])
+    with pytest.raises(IndexError):
+        sweep.points[12]
+    # Points of one run share chunks: the plan groups them by run.dt, in point order.
+    assert sweep.plan.groups == ((0, 2, 4, 6, 8, 10), (1, 3, 5, 7, 9, 11))
+
+
+def test_a_grid_of_many_points_holds_its_values_not_its_points(tmp_path):
+    # 2 x 10^5 speeds: the sweep keeps its 2 x 10^5 values (and one chunk plan), not 2 x 10^5 points of ~1 KB each
+    # with their roads (220 MB before the points were made on demand); a point far in is still the right one, and a
+    # bad value there is named with its point.
+    import tracemalloc
+
+    speeds = ", ".join(f"{5.0 + 1e-4 * i:.4f}" for i in range(200_000))
+    path = write(tmp_path, f'[run]\nseeds = 16\nduration = 2.0\nwarmup = 1.0\n[grid]\n"road.speed" = [{speeds}]\n')
+    tracemalloc.start()
+    sweep = load_sweep(path)
+    plan = sweep.plan
+    held = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert len(sweep.points) == 200_000 and len(plan) == 321
+    assert held < 40e6, held
+    assert sweep.points[123_456].road.speed == float(f"{5.0 + 1e-4 * 123_456:.4f}")
+    bad = path.read_text().replace("17.3456,", "-17.3456,")
+    with pytest.raises(SweepError, match=r"grid.road.speed = -17.3456: must be a finite number > 0 \[at grid point "
+                                         r"123456 \(road.speed = -17.3456\)\]"):
+        load_sweep(write(tmp_path, bad, "bad.toml"))
 
 
 def test_a_huge_grid_of_short_runs_packs_points_into_parts_of_real_work(tmp_path):

@@ -12,10 +12,15 @@ import functools
 import hashlib
 import itertools
 import json
+import math
+import operator
 import re
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from .._version import RESULTS_VERSION
 from ..errors import InputError
@@ -93,7 +98,10 @@ def _plausibility_warnings(file: str, data: dict) -> tuple[str, ...]:
     given = [(f"{section}.{k}", v) for section in SECTIONS for k, v in (data.get(section) or {}).items()
              if isinstance(data.get(section), dict)]
     grid = data.get("grid") if isinstance(data.get("grid"), dict) else {}
-    given += [(k, v) for k, values in grid.items() if isinstance(values, list) for v in values]
+    for k, values in grid.items():
+        if isinstance(values, list) and k in PLAUSIBLE:  # only values outside the key's range can make a remark
+            low, high, _ = PLAUSIBLE[k]
+            given += [(k, v) for v in values if not (is_number(v) and low <= v <= high)]
     by_key: dict[str, list] = {}  # one remark per key, however many grid values share it
     for key, value in given:
         if key in PLAUSIBLE and is_number(value):
@@ -180,6 +188,145 @@ class Point:
     run: Run
 
 
+# Distinct models, roads or runs of a grid kept once validated; a section swept over more values (a grid of 10^6
+# speeds has 10^6 roads) is remade on demand from its grid values, which costs microseconds and no memory.
+STORED_SECTIONS = 4096
+REMADE_CACHE = 1024  # ... of which the last ones asked for are kept (a chunk asks for its points' sections in turn)
+
+
+class GridPoints(Sequence):
+    """The points of a sweep's grid, in ``itertools.product`` order of its keys (the last key varies fastest), made on
+    demand from the grid's values: a grid of 10^6 points holds its 10^6 values, not 10^6 :class:`Point` objects.
+
+    Each distinct section (the ``[model]``, ``[road]`` or ``[run]`` of some points: one combination of that section's
+    grid values) is one object, built by the same code wherever and whenever it is asked for; ``run_changes``
+    replaces fields of every run (``seeds = 1`` on a deterministic road). :func:`_validate_points` builds every
+    distinct section once before any work.
+    """
+
+    def __init__(self, grid: dict, sections: dict, geometry: DampingGeometry | None, pitch_plane: bool,
+                 run_changes: dict | None = None):
+        self.grid = grid
+        self._given = sections
+        self._geometry = geometry
+        self._pitch_plane = pitch_plane
+        self._run_changes = dict(run_changes or {})
+        keys = list(grid)
+        sizes = [len(grid[k]) for k in keys]
+        self._len = math.prod(sizes)
+        strides = [math.prod(sizes[i + 1:]) for i in range(len(keys))]
+        self._digits = [(k, strides[i], sizes[i]) for i, k in enumerate(keys)]  # point index -> value index of key k
+        self._keys = {}  # section -> [(grid key, stride of its value index in the section's combination, size)]
+        for section in SECTIONS:
+            own = [(k, n) for k, n in zip(keys, sizes) if k.startswith(section + ".")]
+            self._keys[section] = [(k, math.prod(m for _, m in own[i + 1:]), n) for i, (k, n) in enumerate(own)]
+        self._stride = dict(zip(keys, strides))
+        self._stored: dict[str, list | None] = dict.fromkeys(SECTIONS)
+        self._remade: dict = {}
+        self._templates: dict = {}
+
+    def __getstate__(self):  # what a worker needs: the rule and the kept sections, not the cache of remade ones
+        return {**self.__dict__, "_remade": {}}
+
+    def __len__(self) -> int:
+        return self._len
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return tuple(self[i] for i in range(*index.indices(self._len)))
+        index = operator.index(index)
+        if index < 0:
+            index += self._len
+        if not 0 <= index < self._len:
+            raise IndexError(f"grid point {index} out of range (the grid has {self._len})")
+        model = self.section("model", self.combination("model", index))
+        n_axles = model.n_axles if self._pitch_plane else None
+        values = {}
+        for key, value in self.chosen(index).items():
+            values.update(axle_columns(key, self.grid[key], value, n_axles))
+        return Point(index, values, model, self.section("road", self.combination("road", index)),
+                     self.section("run", self.combination("run", index)))
+
+    def __eq__(self, other):
+        if not isinstance(other, GridPoints):
+            return NotImplemented
+        return len(self) == len(other) and all(a == b for a, b in zip(self, other))
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"GridPoints({self._len} points of {', '.join(self.grid) or 'no grid'})"
+
+    def chosen(self, index: int) -> dict:
+        """``{grid key: value}`` of point ``index``."""
+        return {k: self.grid[k][(index // stride) % size] for k, stride, size in self._digits}
+
+    def combinations(self, section: str) -> int:
+        """How many distinct ``section`` objects the grid has (the product of its keys' value counts)."""
+        return math.prod(n for _, _, n in self._keys[section])
+
+    def combination(self, section: str, index: int) -> int:
+        """Which of :meth:`combinations` point ``index`` has."""
+        return sum(((index // self._stride[k]) % n) * stride for k, stride, n in self._keys[section])
+
+    def first_index(self, combos: dict[str, int]) -> int:
+        """The first point with the section combinations ``combos`` (``{section: combination}``)."""
+        return sum((combo // stride) % n * self._stride[k]
+                   for section, combo in combos.items() for k, stride, n in self._keys[section])
+
+    def section_values(self, section: str, combo: int) -> dict:
+        """``{grid key: value}`` of combination ``combo`` of ``section``."""
+        return {k: self.grid[k][(combo // stride) % n] for k, stride, n in self._keys[section]}
+
+    def build(self, section: str, combo: int):
+        """Combination ``combo`` of ``section`` made (and validated: :class:`ParameterError`) from its values."""
+        chosen = self.section_values(section, combo)
+        if section == "model":  # the orifice geometry's coefficients depend on the values
+            kwargs = _section_kwargs(section, self._given[section], chosen, self._geometry)
+        else:  # what follows from the keys given (the road's alternatives) is the same at every combination
+            if section not in self._templates:
+                self._templates[section] = _section_kwargs(section, self._given[section], chosen, self._geometry)
+            kwargs = {**self._templates[section], **{k.split(".", 1)[1]: v for k, v in chosen.items()}}
+        obj = PitchPlane.from_keys(kwargs) if section == "model" and self._pitch_plane else SECTIONS[section](**kwargs)
+        return obj.replace(**self._run_changes) if section == "run" and self._run_changes else obj
+
+    def section(self, section: str, combo: int):
+        """Combination ``combo`` of ``section``: kept, or remade from its values."""
+        stored = self._stored[section]
+        if stored is not None:
+            return stored[combo]
+        key = (section, combo)
+        obj = self._remade.get(key)
+        if obj is None:
+            if len(self._remade) >= REMADE_CACHE:
+                self._remade.clear()
+            obj = self._remade[key] = self.build(section, combo)
+        return obj
+
+    def given(self, section: str, name: str) -> bool:
+        """Whether ``section.name`` is given in its section or swept (then every point has a value of it)."""
+        return name in self._given[section] or f"{section}.{name}" in self.grid
+
+    def distinct(self, section: str):
+        """Every distinct ``section`` object of the grid, in combination order (made on demand when not kept)."""
+        return (self.section(section, c) for c in range(self.combinations(section)))
+
+    def keep(self, section: str, objects: list) -> None:
+        """Keep the validated ``objects`` of ``section`` (all its combinations, in order)."""
+        self._stored[section] = list(objects)
+
+    def run_groups(self) -> list[list[int]]:
+        """The point indices of each distinct run, in order of first appearance (points of one run share a kernel
+        pass: the chunk plan groups them)."""
+        if not self._keys["run"]:
+            return [list(range(self._len))]
+        index = np.arange(self._len, dtype=np.int64)
+        combo = sum((index // self._stride[k]) % n * stride for k, stride, n in self._keys["run"])
+        order = np.argsort(combo, kind="stable")
+        counts = np.bincount(combo, minlength=self.combinations("run"))
+        return [group.tolist() for group in np.split(order, np.cumsum(counts)[:-1]) if len(group)]
+
+
 @dataclass(frozen=True)
 class Chunk:
     """A unit of work and of storage: some points of one run group x a block of seeds."""
@@ -257,7 +404,7 @@ class Sweep:
     title: str
     sections: dict  # resolved "model"/"road"/"run" key -> value (given keys and overrides only)
     grid: dict  # "section.key" -> list of values
-    points: tuple[Point, ...]
+    points: GridPoints  # a sequence of Point, made on demand
     seeds: int
     seed: int
     spring: SpringStudy = SpringStudy()  # [spring]: used by `hpsweep spring` only, not part of the hash
@@ -322,7 +469,7 @@ class Sweep:
                 lines += [f"{k} = {_toml_value(v)}" for k, v in self.orifices_table.items()]
         return "\n".join(lines) + "\n"
 
-    @property
+    @functools.cached_property  # a grid of 10^6 points is 20 MB of JSON: made once
     def hash(self) -> str:
         blob = json.dumps(self.resolved(), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
@@ -330,12 +477,10 @@ class Sweep:
     @functools.cached_property  # computed once per sweep (works on a frozen dataclass: it bypasses __setattr__)
     def plan(self) -> "ChunkPlan":
         """The chunk plan: points sharing a run, in groups of :func:`points_per_chunk`, x seed blocks."""
-        groups: dict[Run, list[int]] = {}
-        for p in self.points:
-            groups.setdefault(p.run, []).append(p.index)
+        groups = self.points.run_groups()
 
         def grouped(size):
-            return tuple(tuple(indices[i : i + size]) for indices in groups.values() for i in range(0, len(indices), size))
+            return tuple(tuple(indices[i : i + size]) for indices in groups for i in range(0, len(indices), size))
 
         point_groups = grouped(POINTS_PER_CHUNK)
         per_seeds = seeds_per_chunk(point_groups, self.points, self.seeds)
@@ -358,6 +503,13 @@ class Sweep:
         return self.points[0].run.precision if self.points else "float64"
 
 
+def _run_of(points, index: int) -> Run:
+    """The run of point ``index`` of ``points`` (a :class:`GridPoints` without making the point)."""
+    if isinstance(points, GridPoints):
+        return points.section("run", points.combination("run", index))
+    return points[index].run
+
+
 def points_per_chunk(point_groups, points, seeds: int, per_seeds: int) -> int:
     """Grid points per chunk (a rule of the sweep, part of its hash): :data:`POINTS_PER_CHUNK`, or, for a plan of more
     than :data:`MANY_PARTS` parts whose chunks already hold every seed (:func:`seeds_per_chunk`), a multiple of it
@@ -365,7 +517,7 @@ def points_per_chunk(point_groups, points, seeds: int, per_seeds: int) -> int:
     of short runs in parts of about a second, not of a few milliseconds."""
     if len(point_groups) * -(-seeds // per_seeds) <= MANY_PARTS or per_seeds < seeds:
         return POINTS_PER_CHUNK
-    steps = max(points[g[0]].run.n_steps for g in point_groups) * seeds  # trajectory-steps of one point of a chunk
+    steps = max(_run_of(points, g[0]).n_steps for g in point_groups) * seeds  # trajectory-steps of one point of a chunk
     k = min(int(PART_STEPS // (POINTS_PER_CHUNK * steps)), MAX_PART_ROWS // (POINTS_PER_CHUNK * seeds))
     return POINTS_PER_CHUNK * max(1, k)
 
@@ -378,7 +530,7 @@ def seeds_per_chunk(point_groups, points, seeds: int) -> int:
     blocks = -(-seeds // SEEDS_PER_CHUNK)
     if len(point_groups) * blocks <= MANY_PARTS:
         return SEEDS_PER_CHUNK
-    steps = max(len(g) * points[g[0]].run.n_steps for g in point_groups)  # trajectory-steps of one seed of a chunk
+    steps = max(len(g) * _run_of(points, g[0]).n_steps for g in point_groups)  # trajectory-steps of one seed of a chunk
     k = min(int(PART_STEPS // (SEEDS_PER_CHUNK * steps)), MAX_PART_ROWS // (SEEDS_PER_CHUNK * max(map(len, point_groups))))
     return SEEDS_PER_CHUNK * min(max(1, k), blocks)
 
@@ -605,7 +757,13 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                              "give it in one place only")
         if not isinstance(values, list) or not values:
             raise SweepError(f"{file}: grid.{key} = {values!r}: must be a non-empty list of values")
-        if section == "model":
+        kind = FIELD_TYPES[section][name_]
+        if kind == "float" and all(type(v) is float or type(v) is int for v in values):
+            # Plain numbers (a machine-made grid of 10^6): the first checked as any value is, the rest converted.
+            (_check_model_value(file, f"grid.{key}[0]", name_, values[0], kind, pitch_plane) if section == "model"
+             else _check_type(file, f"grid.{key}[0]", values[0], kind))
+            grid[key] = [float(v) for v in values]
+        elif section == "model":
             grid[key] = [_check_model_value(file, f"grid.{key}[{i}]", name_, v, FIELD_TYPES[section][name_],
                                             pitch_plane)
                          for i, v in enumerate(values)]
@@ -616,67 +774,96 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         if len(set(grid[key])) != len(grid[key]):  # as numbers: 0.0 == -0.0, 1 == 1.0
             raise SweepError(f"{file}: grid.{key} = {values!r}: values must be distinct")
 
-    points, built, checked = [], {}, set()
-    for index, combo in enumerate(itertools.product(*grid.values()) if grid else [()]):
-        chosen = dict(zip(grid, combo))
-        objs = {}
-        for section, cls in SECTIONS.items():
-            # A grid of 10^6 points has far fewer distinct sections: each is built (and its keys resolved) once. The
-            # section's own keys are the same at every point, so the grid values chosen for it identify it.
-            key = (section, tuple((k, _frozen(v)) for k, v in chosen.items() if k.startswith(section + ".")))
-            kwargs = None if key in built else _section_kwargs(section, sections[section], chosen, geometry)
-            try:
-                if kwargs is not None:
-                    built[key] = PitchPlane.from_keys(kwargs) if section == "model" and pitch_plane else cls(**kwargs)
-                objs[section] = built[key]
-                if section == "run":
-                    step = (objs["model"], objs["run"].dt, objs["run"].shock_cutoff)
-                    if step not in checked:
-                        check_time_step(objs["model"], objs["run"].dt, shock_cutoff=objs["run"].shock_cutoff)
-                        checked.add(step)
-                    check_enveloping(objs["model"], objs["road"])
-            except ParameterError as e:
-                where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
-                source = "grid." + e.key if e.key in chosen else e.key
-                if e.key.startswith("run.") and not any(k.startswith("run.") for k in chosen):
-                    where = ""  # [run] is the same at every point: no grid point to name
-                if e.key.startswith("run.") and given_overrides:
-                    flags = ", ".join(f"--{k} {overrides[k]!r}" for k in given_overrides)
-                    source = f"{e.key}" + (" (from the command line)" if e.key.split(".", 1)[1] in given_overrides else "")
-                    raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed} [with {flags} given on the command "
-                                     "line]") from None
-                hints = "".join(f"; {h.removeprefix(f'{file}: ')}" for h in _plausibility_warnings(file, data))
-                raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")
-                                 + hints) from None
-        n_axles = objs["model"].n_axles if pitch_plane else None
-        if points and pitch_plane and n_axles != points[0].model.n_axles:
-            raise SweepError(f"{file}: model.axle_positions: every grid point must have the same number of axles "
-                             f"(point 0 has {points[0].model.n_axles}, point {index} has {n_axles}): the metric columns "
-                             "depend on it")
-        values = {}
-        for k, v in chosen.items():
-            values.update(axle_columns(k, grid[k], v, n_axles))
-        points.append(Point(index, values, objs["model"], objs["road"], objs["run"]))
+    points = GridPoints(grid, sections, geometry, pitch_plane)
+    _validate_points(file, data, points, overrides, given_overrides)
     _check_control_keys(file, sections["model"], grid, points)
     profiles = _check_profiles(file, points)
     warnings = _plausibility_warnings(file, data)
-    if not any(p.road.random for p in points) and points[0].run.seeds != 1:
+    if not any(road.random for road in points.distinct("road")) and points[0].run.seeds != 1:
         warnings += (f"{file}: the road is deterministic (no random road, no random profile offset): one trajectory "
                      f"per point; run.seeds = {points[0].run.seeds} is not used",)
-        points = [dataclasses.replace(p, run=p.run.replace(seeds=1)) for p in points]
+        points = GridPoints(grid, sections, geometry, pitch_plane, run_changes={"seeds": 1})
     run = points[0].run
     spring = _parse_spring(file, data.get("spring", {}))
     if geometry is not None:
-        areas = sorted({p.model.piston_area for p in points})
+        areas = sorted({m.piston_area for m in points.distinct("model")})
         warnings += tuple(f"{file}: model.orifices: {problem}" for a in areas
                          for problem in geometry.blasius_range_problems(a, REYNOLDS_CHECK_SPEEDS))
-    coarse = sorted({p.run.dt for p in points if p.run.comfort and p.run.dt > COMFORT_MAX_DT})
+    coarse = sorted({r.dt for r in points.distinct("run") if r.comfort and r.dt > COMFORT_MAX_DT})
     if coarse:
         warnings += (f"{file}: run.dt = {coarse[-1]!r} s is coarser than {COMFORT_MAX_DT * 1e3:g} ms: the ISO 2631-1 W_k "
                      "weighting (corners up to 100 Hz) is then only approximate; use a smaller dt for the comfort metrics "
                      "or run.comfort = false",)
-    return Sweep(file, name, title, sections, grid, tuple(points), run.seeds, run.seed, spring, geometry,
+    return Sweep(file, name, title, sections, grid, points, run.seeds, run.seed, spring, geometry,
                  geometry_table, profiles, warnings)
+
+
+def _validate_points(file: str, data: dict, points: GridPoints, overrides: dict, given_overrides: set) -> None:
+    """Build every distinct model, road and run of the grid once (each checks its own values) and keep them where they
+    are few; check what depends on two sections (the time step against each model's stiffest mode, the two kinds of
+    tyre enveloping) per distinct pair. A failure names the first grid point that has it."""
+
+    def fail(e: ParameterError, index: int):
+        chosen = points.chosen(index)
+        where = f"grid point {index} ({', '.join(f'{k} = {v!r}' for k, v in chosen.items())})" if chosen else ""
+        source = "grid." + e.key if e.key in chosen else e.key
+        if e.key.startswith("run.") and not any(k.startswith("run.") for k in chosen):
+            where = ""  # [run] is the same at every point: no grid point to name
+        if e.key.startswith("run.") and given_overrides:
+            flags = ", ".join(f"--{k} {overrides[k]!r}" for k in given_overrides)
+            source = f"{e.key}" + (" (from the command line)" if e.key.split(".", 1)[1] in given_overrides else "")
+            raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed} [with {flags} given on the command "
+                             "line]") from None
+        hints = "".join(f"; {h.removeprefix(f'{file}: ')}" for h in _plausibility_warnings(file, data))
+        raise SweepError(f"{file}: {source} = {e.value!r}: {e.allowed}" + (f" [at {where}]" if where else "")
+                         + hints) from None
+
+    for section in SECTIONS:
+        count = points.combinations(section)
+        kept = []
+        for combo in range(count):
+            try:
+                obj = points.build(section, combo)
+            except ParameterError as e:
+                fail(e, points.first_index({section: combo}))
+            if count <= STORED_SECTIONS:
+                kept.append(obj)
+        if count <= STORED_SECTIONS:
+            points.keep(section, kept)
+    models, runs = range(points.combinations("model")), range(points.combinations("run"))
+    pairs = itertools.product(models, runs)
+    if len(models) * len(runs) <= STORED_SECTIONS:  # few: in point order, so that the first failing point is named
+        pairs = sorted(pairs, key=lambda mr: points.first_index({"model": mr[0], "run": mr[1]}))
+    checked = set()
+    for m, r in pairs:
+        model, run = points.section("model", m), points.section("run", r)
+        step = (model, run.dt, run.shock_cutoff)
+        if step in checked:
+            continue
+        checked.add(step)
+        try:
+            check_time_step(model, run.dt, shock_cutoff=run.shock_cutoff)
+        except ParameterError as e:
+            fail(e, points.first_index({"model": m, "run": r}))
+    # Enveloping: a model with a rigid-wheel radius and a road with a contact length; the first of each make the first
+    # point that has both.
+    radius = next((m for m in models if tyre_radius_of(points.section("model", m)) is not None), None)
+    if radius is not None:
+        length = next((r for r in range(points.combinations("road")) if points.section("road", r).contact_length > 0.0),
+                      None)
+        if length is not None:
+            try:
+                check_enveloping(points.section("model", radius), points.section("road", length))
+            except ParameterError as e:
+                fail(e, points.first_index({"model": radius, "road": length}))
+    if points._pitch_plane:
+        axles = points.section("model", 0).n_axles
+        for m in models:
+            n_axles = points.section("model", m).n_axles
+            if n_axles != axles:
+                raise SweepError(f"{file}: model.axle_positions: every grid point must have the same number of axles "
+                                 f"(point 0 has {axles}, point {points.first_index({'model': m})} has {n_axles}): the "
+                                 "metric columns depend on it")
 
 
 CONTROL_KEYS = ("control_gain", "hybrid_weight", "scale_min", "scale_max", "valve_time_constant", "actuator_force_limit")
@@ -687,7 +874,7 @@ def _check_control_keys(file: str, model: dict, grid: dict, points) -> None:
     change nothing. Passive points of a sweep that also has controlled ones ignore the keys."""
     given = [(f"model.{k}", model[k]) for k in CONTROL_KEYS if k in model]
     given += [(f"grid.model.{k}", grid[f"model.{k}"]) for k in CONTROL_KEYS if f"model.{k}" in grid]
-    if not given or any(p.model.controlled for p in points):
+    if not given or any(m.controlled for m in points.distinct("model")):
         return
     key, value = given[0]
     controls = model.get("control", grid.get("model.control", "passive"))
@@ -708,6 +895,8 @@ def _check_profiles(file: str, points) -> dict:
     from ..road_input import profile_needed
 
     read, hashes = {}, {}
+    if not points.given("road", "profile"):
+        return hashes
     for p in points:
         road, run = p.road, p.run
         if road.profile is None:
