@@ -31,10 +31,12 @@ STATUS_NAMES = kernel.STATUS_NAMES
 BLOCK_STEPS = 8192  # steps per kernel call; a multiple of 4 keeps sub-blocks on noise-block boundaries
 
 
-def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0) -> np.ndarray:
-    """Unit-free parameter vector of one point for the kernel (slots: :data:`hpsweep.core.kernel.PARAMS`)."""
+def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0,
+               twin: tuple[float, float] | None = None) -> np.ndarray:
+    """Unit-free parameter vector of one point for the kernel (slots: :data:`hpsweep.core.kernel.PARAMS`). ``twin``:
+    the linear twin's ``(stiffness, damping)`` where already made (:func:`hpsweep.twin.twin_parameters`'s values)."""
     physical = model.strut == "physical"
-    twin = twin_parameters(model, road)
+    twin = twin_parameters(model, road) if twin is None else twin
     phi, q = road_update_coefficients(road.sigma, road.f0, dt)
     return kernel.PARAMS.new(
         inv_ms=1.0 / model.sprung_mass, inv_mu=1.0 / model.unsprung_mass, kt=model.tyre_stiffness,
@@ -71,8 +73,10 @@ def warm_up(model: Model | PitchPlane, road: Road, run: Run, on_slow: Callable[[
 
 
 def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first_seed: int, stop_seed: int,
-              block_steps: int = BLOCK_STEPS) -> dict[str, np.ndarray]:
-    """Simulate seeds ``first_seed .. stop_seed-1`` at every point; arrays shaped ``[P, S]``.
+              block_steps: int = BLOCK_STEPS, twins: Sequence[tuple[float, float] | None] | None = None
+              ) -> dict[str, np.ndarray]:
+    """Simulate seeds ``first_seed .. stop_seed-1`` at every point; arrays shaped ``[P, S]``. ``twins``: each
+    point's linear twin ``(stiffness, damping)`` where the caller has made it already (None: made here).
 
     The points are all quarter cars or all pitch-plane vehicles (whose result has the
     vehicle's extra columns, :func:`hpsweep.metrics.metric_columns`).
@@ -85,7 +89,8 @@ def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first
         from .vehicle import run_vehicle_batch
 
         return run_vehicle_batch(points, run, first_seed, stop_seed)
-    params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff) for m, r in points])
+    twins = twins or [None] * len(points)
+    params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff, t) for (m, r), t in zip(points, twins, strict=True)])
     tables = pack_tables(params, points, run)
     n_points, n_seeds = len(points), stop_seed - first_seed
     n_groups = -(-n_seeds // kernel.LANES)

@@ -8,7 +8,8 @@ trajectories is summarised the same way whether its rows come at once (:func:`su
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import array
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -347,6 +348,80 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
     return pd.DataFrame(rows)
 
 
+_MISSING = object()  # a key a row does not have (SummaryRows)
+
+
+class SummaryRows(Sequence):
+    """Summary rows (a dict per grid point, made on access) held as columns: 8 bytes a number where a dict per row held
+    about 5 KB (a grid of 10^5 points: 50 MB instead of 550). Counts stay integers, swept strings strings.
+    ``columns()`` gives them as numpy arrays (what a DataFrame is made of)."""
+
+    def __init__(self):
+        self._columns: dict[str, array.array | list] = {}
+        self._n = 0
+
+    def append(self, row: Mapping) -> None:
+        for key in row:
+            if key not in self._columns:
+                self._columns[key] = [_MISSING] * self._n
+        for key, column in self._columns.items():
+            value = row.get(key, _MISSING)
+            if isinstance(column, list) and not column and value is not _MISSING and self._n == 0:
+                column = self._columns[key] = _typed(value)
+            try:
+                column.append(value)
+            except (TypeError, OverflowError):  # another type than the column's so far: a plain list from now on
+                self._columns[key] = [*column, value]
+        self._n += 1
+
+    def reordered(self, order) -> "SummaryRows":
+        """The rows in ``order`` (indices into these rows)."""
+        out = SummaryRows()
+        out._n = len(order)
+        if not out._n:
+            return out
+        for key, column in self._columns.items():
+            if isinstance(column, array.array):
+                out._columns[key] = array.array(column.typecode, np.frombuffer(column, dtype=column.typecode)[order].tobytes())
+            else:
+                out._columns[key] = [column[i] for i in order]
+        return out
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(self._n))]
+        return {k: v for k, c in self._columns.items() if (v := c[index]) is not _MISSING}
+
+    def __eq__(self, other):
+        return isinstance(other, Sequence) and len(self) == len(other) and all(a == b for a, b in zip(self, other))
+
+    __hash__ = None
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """``{key: numpy array}`` of every key (object arrays where a value is missing or not a number)."""
+        out = {}
+        for key, column in self._columns.items():
+            if isinstance(column, array.array):
+                out[key] = np.frombuffer(column, dtype=column.typecode).copy()
+            else:
+                out[key] = np.array([None if v is _MISSING else v for v in column], dtype=object)
+        return out
+
+
+def _typed(value) -> array.array | list:
+    """An empty column for values like ``value``: integers ("q") and floats ("d") in arrays, anything else in a list."""
+    if isinstance(value, (bool, np.bool_)):
+        return []
+    if isinstance(value, (int, np.integer)):
+        return array.array("q")
+    if isinstance(value, (float, np.floating)):
+        return array.array("d")
+    return []
+
+
 class PointSummaries:
     """The summary row of every grid point, fed part by part (:meth:`add`: rows sorted by point, then seed, each
     point's parts in seed order), as ``hpsweep grid`` and ``hpsweep report`` stream a results folder: a point whose
@@ -357,7 +432,9 @@ class PointSummaries:
     def __init__(self, columns: list[str], twins: Mapping | None = None, seeds: int | None = None):
         self.columns, self.twins, self.seeds = list(columns), twins, seeds
         self._open: dict[int, tuple[dict, GroupSummary]] = {}
-        self._done: dict[int, dict] = {}
+        self._done = SummaryRows()  # in the order the points finished
+        self._done_points: list[int] = []
+        self._finished: set[int] = set()
         self.trajectories = 0
 
     def add(self, rows: Mapping[str, np.ndarray]) -> PointSummaries:
@@ -369,7 +446,7 @@ class PointSummaries:
         stops = np.r_[starts[1:], len(point)]
         for a, b in zip(starts.tolist(), stops.tolist()):
             p = int(point[a])
-            if p in self._done:
+            if p in self._finished:
                 raise ValueError(f"rows of point {p} after its last seed")
             if p not in self._open:
                 key = {"point": p, **{c: rows[c][a] for c in self.columns}}  # a point's swept values: its first row's
@@ -378,16 +455,20 @@ class PointSummaries:
             key, summary = self._open[p]
             summary.add({c: v[a:b] for c, v in rows.items()})
             if self.seeds is not None and int(rows["seed"][b - 1]) == self.seeds - 1:
-                self._done[p] = {**key, **summary.row()}
-                del self._open[p]
+                self._finish(p)
         return self
 
-    def rows(self) -> list[dict]:
-        """Every point's summary row, by point."""
-        for p, (key, summary) in list(self._open.items()):
-            self._done[p] = {**key, **summary.row()}
-            del self._open[p]
-        return [self._done[p] for p in sorted(self._done)]
+    def _finish(self, p: int) -> None:
+        key, summary = self._open.pop(p)
+        self._done.append({**key, **summary.row()})
+        self._done_points.append(p)
+        self._finished.add(p)
+
+    def rows(self) -> SummaryRows:
+        """Every point's summary row, by point (a sequence of dicts held as columns: :class:`SummaryRows`)."""
+        for p in list(self._open):
+            self._finish(p)
+        return self._done.reordered(np.argsort(np.asarray(self._done_points, dtype=np.int64), kind="stable"))
 
 
 def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str], twins: Mapping | None = None) -> list[dict]:
@@ -396,4 +477,4 @@ def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str], twins: M
     ``twins`` (:func:`summarize`), BA, SWS, DTD, W_k and absorbed power are control-variate estimates."""
     if not rows or not len(rows["point"]):
         return []
-    return PointSummaries(columns, twins).add(rows).rows()
+    return list(PointSummaries(columns, twins).add(rows).rows())

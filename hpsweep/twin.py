@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,6 +112,20 @@ def _discrete_lyapunov(f: np.ndarray, q: np.ndarray, max_doublings: int = 64) ->
     return 0.5 * (p + p.T)
 
 
+@functools.lru_cache(maxsize=64)
+def _comfort_state_spaces(dt: float, shock_cutoff: float) -> tuple:
+    """The state spaces of the kernel's W_k and absorbed-power sections at step ``dt`` [s] (the same for every point of
+    a run: made once)."""
+    sections = comfort_filters(dt, shock_cutoff)
+    spaces = (digital_state_space(sections[:N_WK_SECTIONS]),
+              digital_state_space(sections[N_WK_SECTIONS:N_WK_SECTIONS + N_AP_SECTIONS]))
+    for space in spaces:
+        for array in space:
+            if isinstance(array, np.ndarray):
+                array.setflags(write=False)  # shared by every caller
+    return spaces
+
+
 def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, damping: float) -> dict:
     """The twin's exact expected mean squares over the sampled steps, as the kernel integrates and filters it.
 
@@ -140,9 +155,7 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
     p0 = road.sigma**2 * np.outer(e, e)
     accel = np.array([-ks, -cs, ks, cs, 0.0]) / ms
     # The comfort filters (W_k sections, then absorbed power), both fed the twin's acceleration.
-    sections = comfort_filters(run.dt, run.shock_cutoff)
-    wk = digital_state_space(sections[:N_WK_SECTIONS])
-    ap = digital_state_space(sections[N_WK_SECTIONS:N_WK_SECTIONS + N_AP_SECTIONS])
+    wk, ap = _comfort_state_spaces(run.dt, run.shock_cutoff)
     nw, na = wk[0].shape[0], ap[0].shape[0]
     size = 5 + nw + na
     fa = np.zeros((size, size))
@@ -183,15 +196,64 @@ def twin_parameters(model: Model, road: Road) -> tuple[float, float]:
     return k, (equivalent_damping(model, road) if road.G0 > 0.0 else 1.0)
 
 
-def point_twins(points) -> dict[int, dict]:
-    """``{point index: the twin's exact mean squares}`` of the grid points (``.index``, ``.model``, ``.road``,
-    ``.run``: :class:`hpsweep.sweep.spec.Point`) that have an exact twin: quarter cars on a random road without a
-    measured profile or an obstacle. The others are left out and keep the plain estimate."""
-    out = {}
+class PointTwins(Mapping):
+    """``{point index: the twin's exact mean squares (by metric, :data:`TWIN_METRICS`)}`` of some grid points, held
+    as columns (64 bytes a point: a grid of 10^6 points needs no dict per point), with each twin's stiffness [N/m]
+    and damping [N s/m] (:meth:`parameters`: what the kernel integrates at that point)."""
+
+    def __init__(self, index=(), stiffness=(), damping=(), mean_squares=None):
+        self.index = np.asarray(index, dtype=np.int64)
+        order = np.argsort(self.index, kind="stable")
+        self.index = self.index[order]
+        self.stiffness = np.asarray(stiffness, dtype=float)[order]
+        self.damping = np.asarray(damping, dtype=float)[order]
+        squares = np.empty((0, len(TWIN_METRICS))) if mean_squares is None else np.asarray(mean_squares, dtype=float)
+        self.mean_squares = squares.reshape(-1, len(TWIN_METRICS))[order]
+
+    @classmethod
+    def join(cls, parts) -> "PointTwins":
+        parts = list(parts)
+        return cls(*(np.concatenate([getattr(t, name) for t in parts]) if parts else ()
+                     for name in ("index", "stiffness", "damping")),
+                   np.concatenate([t.mean_squares for t in parts]) if parts else None)
+
+    def _position(self, point) -> int | None:
+        i = int(np.searchsorted(self.index, point))
+        return i if i < len(self.index) and self.index[i] == point else None
+
+    def __getitem__(self, point) -> dict:
+        i = self._position(point)
+        if i is None:
+            raise KeyError(point)
+        return dict(zip(TWIN_METRICS, self.mean_squares[i].tolist()))
+
+    def __contains__(self, point) -> bool:
+        return self._position(point) is not None
+
+    def __iter__(self):
+        return iter(self.index.tolist())
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def parameters(self, point) -> tuple[float, float] | None:
+        """``(stiffness, damping)`` of the twin at ``point``, None where it has no exact twin."""
+        i = self._position(point)
+        return None if i is None else (float(self.stiffness[i]), float(self.damping[i]))
+
+
+def point_twins(points) -> PointTwins:
+    """The twins of the grid points (``.index``, ``.model``, ``.road``, ``.run``: :class:`hpsweep.sweep.spec.Point`)
+    that have an exact one: quarter cars on a random road without a measured profile or an obstacle. The others are
+    left out and keep the plain estimate."""
+    index, stiffness, damping, squares = [], [], [], []
     for p in points:
         if not isinstance(p.model, Model):
             continue
         twin = twin_of(p.model, p.road, p.run)
         if twin is not None:
-            out[p.index] = twin.mean_squares
-    return out
+            index.append(p.index)
+            stiffness.append(twin.stiffness)
+            damping.append(twin.damping)
+            squares.append([twin.mean_squares[m] for m in TWIN_METRICS])
+    return PointTwins(index, stiffness, damping, squares or None)

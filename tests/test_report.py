@@ -153,3 +153,21 @@ def test_report_of_a_sweep_without_grid_renders(tmp_path):
     assert result.exit_code == 0, result.output
     for widths in _table_widths((tmp_path / "r" / "_report" / "report.md").read_text()):
         assert len(set(widths)) == 1, widths
+
+
+def test_the_report_of_a_long_grid_shows_its_head_and_keeps_every_point_in_the_csv(tmp_path):
+    # 260 speeds: each per-point table of report.md stops at REPORT_ROWS rows and says where the rest is (the Markdown
+    # of a 10^5-point grid was 53 MB); summary.csv has every point; the metrics figure draws a line with a CI band.
+    from hpsweep.report.build import REPORT_ROWS
+
+    speeds = ", ".join(f"{5.0 + 0.05 * i:.2f}" for i in range(260))
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'name = "long"\n[run]\nseeds = 2\nduration = 0.2\nwarmup = 0.1\n[grid]\n"road.speed" = [{speeds}]\n')
+    assert runner.invoke(app, ["grid", str(sweep), "--out", str(tmp_path / "r"), "--workers", "1"]).exit_code == 0
+    result = runner.invoke(app, ["report", str(tmp_path / "r")])
+    assert result.exit_code == 0, result.output
+    text = (tmp_path / "r" / "_report" / "report.md").read_text()
+    assert text.count(f"... and {260 - REPORT_ROWS} more grid points") == 4  # points, CV, status, comfort
+    assert "| 199 |" in text and "| 200 |" not in text
+    assert len(pd.read_csv(tmp_path / "r" / "_report" / "summary.csv")) == 260
+    assert (tmp_path / "r" / "_report" / "metrics.png").stat().st_size > 0

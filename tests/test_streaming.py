@@ -128,7 +128,7 @@ def test_grid_and_report_summaries_stream_the_parts_to_the_bits_of_the_whole_tab
     # The point streamer lets a point go once its last seed has come.
     stream = PointSummaries(sweep.swept_columns, None, seeds=sweep.seeds)
     stream.add({c: v[:80] for c, v in compute_sweep(sweep, tmp_path / "o").items()})
-    assert not stream._open and list(stream._done) == [0]
+    assert not stream._open and stream._done_points == [0]
 
 
 _PEAK = ("import resource, sys\nfrom hpsweep._entry import main\n"

@@ -186,3 +186,27 @@ def test_the_twins_of_many_points_computed_on_workers_are_the_serial_ones(tmp_pa
     serial, parallel = point_twins(points), parallel_point_twins(points, 2)
     assert list(parallel) == list(serial) == list(range(len(points)))
     assert parallel == serial
+    # ... with the twins' stiffness and damping beside them, as the kernel integrates them.
+    assert all(parallel.parameters(p.index) == (twin_of(p.model, p.road, p.run).stiffness,
+                                                twin_of(p.model, p.road, p.run).damping) for p in points[::37])
+
+
+def test_rows_made_with_the_twins_handed_to_the_tasks_are_the_rows_made_without(tmp_path):
+    # `hpsweep grid` makes the twins first and hands each task its points' twin damping; `run_sweep` lets each
+    # worker solve for it. Every per-trajectory number, the twin columns included, is the same bit for bit.
+    import pandas as pd
+
+    from hpsweep.sweep import load_sweep, run_sweep
+    from hpsweep.sweep.runner import compute_summaries
+
+    path = tmp_path / "s.toml"
+    path.write_text('[run]\nseeds = 20\nduration = 2.0\nwarmup = 1.0\n[grid]\n"road.speed" = [8.0, 12.5, 20.0]\n'
+                    '"model.charge_pressure" = [5e6, 7e6]\n')
+    sweep = load_sweep(path)
+    plain = run_sweep(sweep, tmp_path / "a", workers=2)
+    summary = compute_summaries(sweep, tmp_path / "b", workers=2)
+    assert sorted(summary.twins) == list(range(6))
+    from hpsweep import read_results
+
+    pd.testing.assert_frame_equal(read_results(tmp_path / "b").reset_index(drop=True), plain.reset_index(drop=True),
+                                  check_exact=True)

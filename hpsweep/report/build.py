@@ -46,7 +46,7 @@ def load_summary(directory: str | Path) -> tuple[Sweep, pd.DataFrame, int, dict,
     summary = PointSummaries(sweep.swept_columns, twins, seeds=sweep.seeds)
     for part in store.iter_parts(sweep, scan=scan):
         summary.add(part)
-    return sweep, pd.DataFrame(summary.rows()), summary.trajectories, twins, warnings
+    return sweep, pd.DataFrame(summary.rows().columns()), summary.trajectories, twins, warnings
 
 
 def published_table(sweep: Sweep) -> tuple[str, str, dict] | None:
@@ -178,6 +178,20 @@ def comfort_layout(summary: pd.DataFrame, columns: list[str]) -> str:
     return markdown_table(header, rows)
 
 
+REPORT_ROWS = 200  # rows of a per-point table in report.md (summary.csv holds every point)
+MANY_POINTS = 40  # beyond this many points on a line, the CI is a band instead of a whisker per point
+
+
+def _line_with_ci(ax, x, y, ci, label) -> None:
+    """``y`` against ``x`` with its 95 % CI: whiskers for a few points, a band for many (10^5 whiskers take minutes
+    to draw and show nothing)."""
+    if len(x) > MANY_POINTS:
+        (line,) = ax.plot(x, y, "-", lw=1, label=label)
+        ax.fill_between(x, y - ci, y + ci, color=line.get_color(), alpha=0.25, lw=0)
+    else:
+        ax.errorbar(x, y, yerr=ci, fmt="o-", ms=3, capsize=2, label=label)
+
+
 def plot_against_speed(summary: pd.DataFrame, columns: list[str], path: Path, title: str) -> None:
     """W_k RMS, absorbed power and SWS against speed, one line per other configuration."""
     others = [c for c in columns if c != "speed"]
@@ -189,7 +203,7 @@ def plot_against_speed(summary: pd.DataFrame, columns: list[str], path: Path, ti
         g = g.sort_values("speed")
         label = ", ".join(value_label(c, v) for c, v in zip(others, key)) or None
         for ax, (m, ylabel, scale) in zip(axes, panels):
-            ax.errorbar(g["speed"] * 3.6, g[m] * scale, yerr=g[m + "_ci"] * scale, fmt="o-", ms=3, capsize=2, label=label)
+            _line_with_ci(ax, g["speed"] * 3.6, g[m] * scale, g[m + "_ci"] * scale, label)
             ax.set_xlabel("speed [km/h]")
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
@@ -204,16 +218,17 @@ def plot_metrics(summary: pd.DataFrame, columns: list[str], paper: tuple | None,
     """BA, SWS, DTD per grid point with 95 % CI whiskers and the paper's values marked: bars for a list of points,
     lines over one swept key (one line per value of the other) for a two-key grid."""
     numeric = [c for c in columns if pd.api.types.is_numeric_dtype(summary[c]) and summary[c].nunique() > 1]
-    if len(columns) == 2 and numeric:
+    many = len(columns) == 1 and numeric and len(summary) > MANY_POINTS  # one long swept key: lines, not bars
+    if (len(columns) == 2 and numeric) or many:
         x_key = max(numeric, key=lambda c: summary[c].nunique())
-        other = next(c for c in columns if c != x_key)
+        other = next((c for c in columns if c != x_key), None)
         scale_x = 1e-6 if x_key.endswith("pressure") else (3.6 if x_key == "speed" else 1.0)  # column_label's units
         fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
-        for value, g in summary.groupby(other, sort=False):
+        for value, g in summary.groupby(other, sort=False) if other else [(None, summary)]:
             g = g.sort_values(x_key)
             for ax, (m, (label, unit, scale, _)) in zip(axes, METRIC_LABELS.items()):
-                ax.errorbar(g[x_key] * scale_x, g[m] * scale, yerr=g[m + "_ci"] * scale, fmt="o-", ms=3, capsize=2,
-                            label=value_label(other, value))
+                _line_with_ci(ax, g[x_key] * scale_x, g[m] * scale, g[m + "_ci"] * scale,
+                              value_label(other, value) if other else "hpsweep")
                 ax.set_xlabel(column_label(x_key))
                 ax.set_ylabel(f"{label} [{unit}]")
                 ax.grid(alpha=0.3)
@@ -356,13 +371,18 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     if sweep.n_axles is not None:
         parts.append("The vehicle in bounce and pitch (docs/model.md §5): BA and the comfort columns are taken at the driver's "
                      "seat, SWS, DTD and the stroke columns are the worst axle; each axle is in the section below.\n")
-    parts.append("All grid points:\n\n" + generic_layout(summary, columns))
+    # A table per point is read, not searched: beyond REPORT_ROWS points it shows the first ones, and summary.csv has all.
+    shown = summary if len(summary) <= REPORT_ROWS else summary.head(REPORT_ROWS)
+    more = ("" if shown is summary else f"\n... and {len(summary) - REPORT_ROWS} more grid points: every point is in "
+            "[summary.csv](summary.csv).\n")
+    parts.append("All grid points:\n\n" + generic_layout(shown, columns) + more)
     if twins:
-        parts.append(control_variate_layout(summary, columns, twins))
-    parts.append("Status and stroke use:\n\n" + status_layout(summary, columns))
+        parts.append(control_variate_layout(shown, columns, twins) + more)
+    parts.append("Status and stroke use:\n\n" + status_layout(shown, columns) + more)
     if summary["wk_rms"].notna().any():
         parts.append("Comfort (ISO 2631-1 W_k-weighted body acceleration; VDV over the sampled period; absorbed power, "
-                     "vertical, Pradko & Lee; mean ± 95 % CI, W_k RMS pooled):\n\n" + comfort_layout(summary, columns))
+                     "vertical, Pradko & Lee; mean ± 95 % CI, W_k RMS pooled):\n\n" + comfort_layout(shown, columns)
+                     + more)
     if "speed" in columns and summary["speed"].nunique() > 1:
         plot_against_speed(summary, columns, out / "speed.png", sweep.title)
         parts.append("Against speed (common random numbers: the same seeds at every speed):\n\n![speed](speed.png)\n")

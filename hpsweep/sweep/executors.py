@@ -23,7 +23,7 @@ import numpy as np
 from ..engine import batch_columns, run_batch, warm_up
 from ..road_input import require_profile
 from ..params import Model, Road, Run
-from .spec import SweepError
+from .spec import GridPoints, SweepError
 
 if TYPE_CHECKING:
     from concurrent.futures import ProcessPoolExecutor
@@ -45,6 +45,7 @@ class Task:
     stop_seed: int
     columns: tuple[str, ...]  # swept columns, in grid order
     profiles: tuple[tuple[str, str], ...] = ()  # (path, SHA-256) of each measured profile the sweep was validated on
+    twins: tuple | None = None  # each point's linear twin (stiffness, damping) where made already, else None
 
     @property
     def trajectories(self) -> int:
@@ -55,7 +56,8 @@ def compute_chunk_result(task: Task) -> tuple[str, dict]:
     """Simulate one chunk: ``(chunk id, the run_batch arrays)``. What workers run: numpy only, no pandas."""
     for path, sha256 in task.profiles:  # the validated bytes: a forked worker has them, any other checks the file
         require_profile(path, sha256)
-    return task.chunk_id, run_batch(list(zip(task.models, task.roads)), task.run, task.first_seed, task.stop_seed)
+    return task.chunk_id, run_batch(list(zip(task.models, task.roads)), task.run, task.first_seed, task.stop_seed,
+                                    twins=task.twins)
 
 
 def chunk_columns(task: Task, result: dict) -> dict[str, np.ndarray]:
@@ -141,35 +143,48 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
 TWIN_POOL_POINTS = 256  # grid points from which their linear twins are computed on the workers (~0.3 s serial)
 
 
-def parallel_point_twins(points, workers: int, lock_fd: int | None = None) -> dict[int, dict]:
+def parallel_point_twins(points, workers: int, lock_fd: int | None = None):
     """:func:`hpsweep.twin.point_twins` of ``points`` on ``workers`` forked processes, in contiguous slices (each
     twin is computed by the same code wherever it runs: the same bits). A grid of 10^4 points spent longer on its
-    twins (1.2 ms each, serial) than on its trajectories."""
-    from ..twin import point_twins
+    twins (1.2 ms each, serial) than on its trajectories. The first point's twin is made here first: the workers
+    inherit the compiled filter code instead of each loading it."""
+    from ..twin import PointTwins, point_twins
 
-    points = list(points)
     if workers <= 1 or len(points) < TWIN_POOL_POINTS:
         return point_twins(points)
-    step = -(-len(points) // (4 * workers))
+    first = point_twins(points[:1])
+    step = -(-(len(points) - 1) // (4 * workers))
+    starts = range(1, len(points), step)
     pool = worker_pool(workers, lock_fd)
     try:
-        out: dict[int, dict] = {}
-        for twins in pool.map(point_twins, [points[i:i + step] for i in range(0, len(points), step)]):
-            out.update(twins)
+        # The grid's points travel as their rule (made on demand in the worker), never as a list of them.
+        parts = list(pool.map(_twins_of_range, itertools.repeat(points, len(starts)), starts,
+                              [min(s + step, len(points)) for s in starts]))
     except BaseException:
         stop_pool(pool)
         raise
     pool.shutdown(wait=True)
-    return out
+    return PointTwins.join([first, *parts])
+
+
+def _twins_of_range(points, start: int, stop: int):
+    from ..twin import point_twins
+
+    return point_twins(points[i] for i in range(start, stop))
 
 
 def kernel_kinds(points) -> list[tuple]:
     """``(model, road, run)`` of the first point of each kernel a sweep's ``points`` need: the passive and the
     controlled kernel (docs/model.md §7) of its vehicle, so that a sweep whose first chunks are passive still compiles
     the controlled kernel before its workers fork."""
+    if isinstance(points, GridPoints):  # the first point of each distinct model, not every point
+        grid = points
+        points = (grid[grid.first_index({"model": m})] for m in range(grid.combinations("model")))
     kinds = {}
     for p in points:
         kinds.setdefault(p.model.controlled, (p.model, p.road, p.run))
+        if len(kinds) == 2:
+            break
     return list(kinds.values())
 
 

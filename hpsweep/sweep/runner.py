@@ -15,17 +15,22 @@ from .store import ResultStore, with_keys
 if TYPE_CHECKING:
     import pandas as pd
 
+    from ..twin import PointTwins
 
-def tasks_for(sweep: Sweep, skip: set[str] | dict = frozenset()) -> Iterator[Task]:
-    """The tasks of every chunk not in ``skip``, lazily, in plan order."""
+
+def tasks_for(sweep: Sweep, skip: set[str] | dict = frozenset(), twins: PointTwins | None = None) -> Iterator[Task]:
+    """The tasks of every chunk not in ``skip``, lazily, in plan order. ``twins``: the points' linear twins where
+    made already (:func:`hpsweep.twin.point_twins`): their stiffness and damping go with the task, so that no worker
+    solves for them again."""
     columns = tuple(sweep.swept_columns)
     profiles = tuple(sorted((sweep.profiles or {}).items()))
     for chunk in sweep.chunks():
         if chunk.id in skip:
             continue
         pts = [sweep.points[i] for i in chunk.points]
+        made = tuple(twins.parameters(i) for i in chunk.points) if twins else None
         yield Task(chunk.id, chunk.points, tuple(p.values for p in pts), tuple(p.model for p in pts),
-                   tuple(p.road for p in pts), pts[0].run, chunk.first_seed, chunk.stop_seed, columns, profiles)
+                   tuple(p.road for p in pts), pts[0].run, chunk.first_seed, chunk.stop_seed, columns, profiles, made)
 
 
 def run_sweep(sweep: Sweep, out: str | Path | None = None, **options) -> pd.DataFrame:
@@ -72,7 +77,7 @@ class SweepSummary(NamedTuple):
 
     rows: list[dict]  # the summary row of every grid point (hpsweep.stats.GroupSummary), by point
     trajectories: int  # finished trajectories summarised
-    twins: dict  # {point: the linear twin's exact mean squares} of the points that have one (hpsweep.twin.point_twins)
+    twins: PointTwins  # {point: the linear twin's exact mean squares} of the points that have one (hpsweep.twin.point_twins)
 
 
 def compute_summaries(sweep: Sweep, out: str | Path | None = None, *, control_variates: bool = True,
@@ -85,26 +90,33 @@ def compute_summaries(sweep: Sweep, out: str | Path | None = None, *, control_va
     from ..stats import PointSummaries
     from .executors import parallel_point_twins
 
+    from ..twin import PointTwins
+
     workers = resolve_workers(options.get("workers"))
+    made = {}
+
+    def twins(store):
+        # Before the run, on workers for a grid of many points; the run's tasks take the twins' damping from them.
+        made["twins"] = parallel_point_twins(sweep.points, workers, store.lock_fd) if control_variates else PointTwins()
+        return made["twins"]
 
     def summaries(store, scan, written):
-        # After the run (its workers fork without them), on fresh workers for a grid of many points
-        twins = parallel_point_twins(sweep.points, workers, store.lock_fd) if control_variates else {}
-        summary = PointSummaries(sweep.swept_columns, twins if control_variates else None, seeds=sweep.seeds)
+        summary = PointSummaries(sweep.swept_columns, made["twins"] if control_variates else None, seeds=sweep.seeds)
         wanted = None if columns is None else [*sweep.swept_columns, *columns]
         for part in store.iter_parts(sweep, wanted, scan=scan):
             summary.add(part)
-        return SweepSummary(summary.rows(), summary.trajectories, twins)
+        return SweepSummary(summary.rows(), summary.trajectories, made["twins"])
 
-    return _computed(sweep, out, summaries, keep=False, **options)
+    return _computed(sweep, out, summaries, keep=False, before_run=twins, **options)
 
 
-def _computed(sweep: Sweep, out, finish, *, keep, workers: int | None = None, executor: str = "local",
+def _computed(sweep: Sweep, out, finish, *, keep, before_run=None, workers: int | None = None, executor: str = "local",
               scheduler: str | None = None, force: bool = False, wait: bool = False, on_start=None, on_chunk=None,
               on_compile=None, on_warning=None):
     """Run the missing chunks of ``sweep`` into ``out`` under the folder's lock, then ``finish(store, scan,
     written)`` (still under it). ``keep``: which columns of the new parts to hold in memory as ``written``
-    (True: all, False: none, a list: those)."""
+    (True: all, False: none, a list: those). ``before_run(store)``, once the folder is ready: the points' linear
+    twins where the caller makes them (:func:`tasks_for`)."""
     out = Path(out) if out is not None else Path("results") / sweep.name
     workers = resolve_workers(workers)
     if executor not in ("local", "dask"):
@@ -131,7 +143,7 @@ def _computed(sweep: Sweep, out, finish, *, keep, workers: int | None = None, ex
                 if on_start:
                     on_start(sweep.trajectories, sweep.trajectories - missing)
 
-            tasks = tasks_for(sweep, skip=done)
+            tasks = tasks_for(sweep, skip=done, twins=before_run(store) if before_run else None)
             if session is not None:
                 start()
                 results = session.run(list(tasks))
