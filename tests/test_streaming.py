@@ -161,3 +161,13 @@ def test_the_grid_process_memory_does_not_grow_with_the_number_of_trajectories(t
     medium, large = _grid_peak_kb(tmp_path, 2 * MAX_PART_ROWS), _grid_peak_kb(tmp_path, 10 * MAX_PART_ROWS)
     assert large - medium < 15_000, (medium, large)  # ru_maxrss is in kB on Linux
     assert large - small < 100_000, (small, large)
+    # The report of those folders: what it holds is its libraries (about 300 MB with SciPy installed, which numba
+    # imports; 290 MB without), not the trajectories: measured 301 / 304 MB for 64 / 10^6 trajectories. Before it
+    # streamed the parts, 780 MB at 10^6 (every row loaded). 20 MB is a third of 655,360 rows x one float column.
+    reports = []
+    for seeds in (1_000, 10 * MAX_PART_ROWS):
+        run = subprocess.run([sys.executable, "-c", _PEAK, "report", str(tmp_path / f"o{seeds}")], capture_output=True,
+                             text=True, timeout=600)
+        assert run.returncode == 0, run.stderr
+        reports.append(int(run.stdout.split("peak")[-1]))
+    assert reports[1] - reports[0] < 20_000, reports
