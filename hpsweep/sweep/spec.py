@@ -782,7 +782,12 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
     if not any(road.random for road in points.distinct("road")) and points[0].run.seeds != 1:
         warnings += (f"{file}: the road is deterministic (no random road, no random profile offset): one trajectory "
                      f"per point; run.seeds = {points[0].run.seeds} is not used",)
-        points = GridPoints(grid, sections, geometry, pitch_plane, run_changes={"seeds": 1})
+        validated, points = points, GridPoints(grid, sections, geometry, pitch_plane, run_changes={"seeds": 1})
+        for section in ("model", "road"):  # the kept sections stay; the runs are the kept ones with one seed
+            if validated._stored[section] is not None:
+                points.keep(section, validated._stored[section])
+        if validated._stored["run"] is not None:
+            points.keep("run", [r.replace(seeds=1) for r in validated._stored["run"]])
     run = points[0].run
     spring = _parse_spring(file, data.get("spring", {}))
     if geometry is not None:
