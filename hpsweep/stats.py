@@ -362,12 +362,10 @@ class SummaryRows(Sequence):
 
     def append(self, row: Mapping) -> None:
         for key in row:
-            if key not in self._columns:
-                self._columns[key] = [_MISSING] * self._n
+            if key not in self._columns:  # typed by the first row's value; a key that comes later: a plain list
+                self._columns[key] = _typed(row[key]) if self._n == 0 else [_MISSING] * self._n
         for key, column in self._columns.items():
             value = row.get(key, _MISSING)
-            if isinstance(column, list) and not column and value is not _MISSING and self._n == 0:
-                column = self._columns[key] = _typed(value)
             try:
                 column.append(value)
             except (TypeError, OverflowError):  # another type than the column's so far: a plain list from now on
@@ -435,6 +433,7 @@ class PointSummaries:
         self._done = SummaryRows()  # in the order the points finished
         self._done_points: list[int] = []
         self._finished: set[int] = set()
+        self._handed_out = False
         self.trajectories = 0
 
     def add(self, rows: Mapping[str, np.ndarray]) -> PointSummaries:
@@ -460,6 +459,8 @@ class PointSummaries:
 
     def _finish(self, p: int) -> None:
         key, summary = self._open.pop(p)
+        if self._handed_out:  # rows() returned these rows: they stay as they were
+            self._done, self._handed_out = self._done.reordered(np.arange(len(self._done))), False
         self._done.append({**key, **summary.row()})
         self._done_points.append(p)
         self._finished.add(p)
@@ -468,7 +469,11 @@ class PointSummaries:
         """Every point's summary row, by point (a sequence of dicts held as columns: :class:`SummaryRows`)."""
         for p in list(self._open):
             self._finish(p)
-        return self._done.reordered(np.argsort(np.asarray(self._done_points, dtype=np.int64), kind="stable"))
+        points = np.asarray(self._done_points, dtype=np.int64)
+        if np.all(points[1:] > points[:-1]):  # finished in point order (the plan's, for most sweeps): no copy
+            self._handed_out = True  # ... until another point finishes (_finish copies first)
+            return self._done
+        return self._done.reordered(np.argsort(points, kind="stable"))
 
 
 def point_summaries(rows: Mapping[str, np.ndarray], columns: list[str], twins: Mapping | None = None) -> list[dict]:

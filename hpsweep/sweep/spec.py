@@ -6,7 +6,6 @@ the value and what is allowed; the CLI prints it and exits with status 2.
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import functools
 import hashlib
@@ -239,13 +238,12 @@ class GridPoints(Sequence):
             index += self._len
         if not 0 <= index < self._len:
             raise IndexError(f"grid point {index} out of range (the grid has {self._len})")
-        model = self.section("model", self.combination("model", index))
+        model = self.of("model", index)
         n_axles = model.n_axles if self._pitch_plane else None
         values = {}
         for key, value in self.chosen(index).items():
             values.update(axle_columns(key, self.grid[key], value, n_axles))
-        return Point(index, values, model, self.section("road", self.combination("road", index)),
-                     self.section("run", self.combination("run", index)))
+        return Point(index, values, model, self.of("road", index), self.of("run", index))
 
     def __eq__(self, other):
         if not isinstance(other, GridPoints):
@@ -302,6 +300,18 @@ class GridPoints(Sequence):
                 self._remade.clear()
             obj = self._remade[key] = self.build(section, combo)
         return obj
+
+    def of(self, section: str, index: int):
+        """The ``section`` object of point ``index`` (without making the point)."""
+        return self.section(section, self.combination(section, index))
+
+    def with_runs(self, **changes) -> "GridPoints":
+        """These points with ``changes`` to every run (``seeds = 1``), the kept sections kept (runs changed alike)."""
+        out = GridPoints(self.grid, self._given, self._geometry, self._pitch_plane, {**self._run_changes, **changes})
+        out._stored = {**self._stored}
+        if self._stored["run"] is not None:
+            out._stored["run"] = [r.replace(**changes) for r in self._stored["run"]]
+        return out
 
     def given(self, section: str, name: str) -> bool:
         """Whether ``section.name`` is given in its section or swept (then every point has a value of it)."""
@@ -503,13 +513,6 @@ class Sweep:
         return self.points[0].run.precision if self.points else "float64"
 
 
-def _run_of(points, index: int) -> Run:
-    """The run of point ``index`` of ``points`` (a :class:`GridPoints` without making the point)."""
-    if isinstance(points, GridPoints):
-        return points.section("run", points.combination("run", index))
-    return points[index].run
-
-
 def points_per_chunk(point_groups, points, seeds: int, per_seeds: int) -> int:
     """Grid points per chunk (a rule of the sweep, part of its hash): :data:`POINTS_PER_CHUNK`, or, for a plan of more
     than :data:`MANY_PARTS` parts whose chunks already hold every seed (:func:`seeds_per_chunk`), a multiple of it
@@ -517,7 +520,7 @@ def points_per_chunk(point_groups, points, seeds: int, per_seeds: int) -> int:
     of short runs in parts of about a second, not of a few milliseconds."""
     if len(point_groups) * -(-seeds // per_seeds) <= MANY_PARTS or per_seeds < seeds:
         return POINTS_PER_CHUNK
-    steps = max(_run_of(points, g[0]).n_steps for g in point_groups) * seeds  # trajectory-steps of one point of a chunk
+    steps = max(points.of("run", g[0]).n_steps for g in point_groups) * seeds  # trajectory-steps of one point of a chunk
     k = min(int(PART_STEPS // (POINTS_PER_CHUNK * steps)), MAX_PART_ROWS // (POINTS_PER_CHUNK * seeds))
     return POINTS_PER_CHUNK * max(1, k)
 
@@ -530,7 +533,7 @@ def seeds_per_chunk(point_groups, points, seeds: int) -> int:
     blocks = -(-seeds // SEEDS_PER_CHUNK)
     if len(point_groups) * blocks <= MANY_PARTS:
         return SEEDS_PER_CHUNK
-    steps = max(len(g) * _run_of(points, g[0]).n_steps for g in point_groups)  # trajectory-steps of one seed of a chunk
+    steps = max(len(g) * points.of("run", g[0]).n_steps for g in point_groups)  # trajectory-steps of one seed of a chunk
     k = min(int(PART_STEPS // (SEEDS_PER_CHUNK * steps)), MAX_PART_ROWS // (SEEDS_PER_CHUNK * max(map(len, point_groups))))
     return SEEDS_PER_CHUNK * min(max(1, k), blocks)
 
@@ -564,15 +567,6 @@ def _section_kwargs(section: str, given: dict, chosen: dict, geometry: DampingGe
         if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
             kwargs["cutoff_frequency"] = None
     return kwargs
-
-
-def _frozen(value):
-    """``value`` (TOML data: numbers, strings, lists, tables) as a hashable key."""
-    if isinstance(value, dict):
-        return tuple(sorted((k, _frozen(v)) for k, v in value.items()))
-    if isinstance(value, (list, tuple)):
-        return tuple(_frozen(v) for v in value)
-    return (type(value).__name__, value)  # 1 and 1.0 and True are different inputs
 
 
 def _toml_value(value) -> str:
@@ -782,12 +776,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
     if not any(road.random for road in points.distinct("road")) and points[0].run.seeds != 1:
         warnings += (f"{file}: the road is deterministic (no random road, no random profile offset): one trajectory "
                      f"per point; run.seeds = {points[0].run.seeds} is not used",)
-        validated, points = points, GridPoints(grid, sections, geometry, pitch_plane, run_changes={"seeds": 1})
-        for section in ("model", "road"):  # the kept sections stay; the runs are the kept ones with one seed
-            if validated._stored[section] is not None:
-                points.keep(section, validated._stored[section])
-        if validated._stored["run"] is not None:
-            points.keep("run", [r.replace(seeds=1) for r in validated._stored["run"]])
+        points = points.with_runs(seeds=1)
     run = points[0].run
     spring = _parse_spring(file, data.get("spring", {}))
     if geometry is not None:
