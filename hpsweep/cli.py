@@ -230,7 +230,7 @@ def grid(
     """
     _interruptible()
     from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table, write_summary_csv
-    from .metrics import TWIN_CONTROLS
+    from .metrics import twin_columns
     from .sweep import compute_summaries, load_sweep
 
     state = {"done": 0, "total": 0, "target": out}
@@ -266,8 +266,7 @@ def grid(
             state["target"] = out or Path("results") / sweep.name
             for w in sweep.warnings:
                 _warn(w)
-            twin_columns = list(TWIN_CONTROLS.values()) if sweep.n_axles is None else []  # the quarter car's twin
-            loaded = [*SUMMARY_COLUMNS, *twin_columns]
+            loaded = [*SUMMARY_COLUMNS, *twin_columns(sweep.n_axles)]  # the linear twin's, for the control variates
             # Each part is summarised as it is read back (memory flat in the number of trajectories), with the linear
             # twin's exact values for the control variates (docs/model.md §1.6)
             summaries, n_rows, twins = compute_summaries(

@@ -397,9 +397,8 @@ class Evaluator:
         values = self.values(unit_rows)
         points = [self.point(v) for v in values]
         runs = [dataclasses.replace(p.run, seed=seed, seeds=seeds) for p in points]
-        # The quarter car's linear twin (docs/model.md §1.6): BA, SWS, DTD, W_k, absorbed power as control variates.
-        twins = [twin_of(p.model, p.road, r) if isinstance(p.model, Model) else None
-                 for p, r in zip(points, runs)]
+        # The linear twin (docs/model.md §1.6): BA, SWS, DTD, W_k, absorbed power (and pitch) as control variates.
+        twins = [twin_of(p.model, p.road, r) for p, r in zip(points, runs)]
         columns = tuple(self.design.columns)
         tasks = []
         for start in range(0, len(points), CHUNK_POINTS):

@@ -24,7 +24,7 @@ import pandas as pd
 
 from .engine import run_batch, warm_up
 from .errors import InputError
-from .metrics import CRITERIA, TWIN_CONTROLS
+from .metrics import CRITERIA, twin_column
 from .params import Model, Road, Run
 from .stats import GroupSummary
 from .twin import twin_of
@@ -110,7 +110,7 @@ def _metric_values(args) -> dict:
     """The criterion's metric and the linear twin's columns (where the batch has them) of a seed range."""
     model, road, run, first, stop, metric = args
     frame = run_batch([(model, road)], run, first, stop)
-    return {c: frame[c][0] for c in (metric, "rim_contact", *TWIN_CONTROLS.values()) if c in frame}
+    return {c: frame[c][0] for c in (metric, "rim_contact", *(c for c in frame if c.startswith("twin_")))}
 
 
 def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criterion, pool=None,
@@ -121,16 +121,16 @@ def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criter
     ranges computed in parallel (and into ranges of at most :data:`EVALUATION_SEEDS` anyway), each summarised as
     it comes; a trajectory's result does not depend on how seeds are grouped, nor the summary (its blocks are
     fixed), so the evaluation is bit-identical either way.
-    BA, SWS, DTD, W_k and absorbed power of a quarter car on a random road are
+    BA, SWS, DTD, W_k and absorbed power of a quarter car or a vehicle on a random road are
     control-variate estimates (the linear twin, docs/model.md §1.6), as in the
-    grid summary; other metrics and models keep the plain estimate.
+    grid summary; other metrics and roads keep the plain estimate.
     """
     road = road.replace(speed=float(speed))
     pieces = max(parts if pool is not None else 1, -(-run.seeds // EVALUATION_SEEDS))
     edges = np.linspace(0, run.seeds, pieces + 1).round().astype(int)
     jobs = [(model, road, run, int(a), int(b), criterion.metric) for a, b in zip(edges[:-1], edges[1:]) if b > a]
     twin = None
-    if criterion.metric in TWIN_CONTROLS and isinstance(model, Model):
+    if twin_column(criterion.metric) is not None:
         twin = twin_of(model, road, run)
     # Each seed range is summarised as it comes, in seed order (GroupSummary: the same bits however the seeds
     # are split), with the twin's columns as control variates where they have values (GroupSummary's rule)

@@ -113,30 +113,39 @@ METRICS: tuple[Metric, ...] = (
            "RMS actuator force F_a (0 unless control = \"active\")", display=("kN", 1e-3, 3), pitch_row=pk.R_FORCE2,
            per_axle=True),
     # The linear twin's mean squares (docs/model.md §1.6): the controls of the control-variate estimates of BA, SWS,
-    # DTD, W_k and absorbed power (TWIN_CONTROLS). Quarter car, float64; the estimators use them, the rows keep them.
+    # DTD, W_k, absorbed power and pitch (TWIN_CONTROLS); the estimators use them, the rows keep them. The vehicle's
+    # per-axle twin columns are unsuffixed as their mean over the axles (whose exact value is the mean of theirs).
     Metric("twin_ba_ms", "m^2/s^4", "twin BA²", kernel.W_TWIN_BA2, "mean", "mean",
-           "the linear twin's mean square body acceleration (control variate of ba_rms)", display=("m²/s⁴", 1.0, 4)),
+           "the linear twin's mean square body acceleration (control variate of ba_rms)", display=("m²/s⁴", 1.0, 4),
+           pitch_row=pk.R_TWIN_BA2),
     Metric("twin_sws_ms", "m^2", "twin SWS²", kernel.W_TWIN_X2, "mean", "mean",
-           "the linear twin's mean square suspension deflection (control variate of sws_rms)", display=("mm²", 1e6, 2)),
+           "the linear twin's mean square suspension deflection (control variate of sws_rms)", display=("mm²", 1e6, 2),
+           pitch_row=pk.R_TWIN_X2, per_axle=True, axles="mean"),
     Metric("twin_dtd_ms", "m^2", "twin DTD²", kernel.W_TWIN_DTD2, "mean", "mean",
            "the linear twin's mean square dynamic tyre deflection (control variate of dtd_rms)",
-           display=("mm²", 1e6, 2)),
+           display=("mm²", 1e6, 2), pitch_row=pk.R_TWIN_DTD2, per_axle=True, axles="mean"),
     Metric("twin_wk_ms", "m^2/s^4", "twin W_k²", kernel.W_TWIN_WK2, "mean", "mean",
            "the linear twin's mean square W_k-weighted acceleration (control variate of wk_rms)", comfort=True,
-           display=("m²/s⁴", 1.0, 4)),
+           display=("m²/s⁴", 1.0, 4), pitch_row=pk.R_TWIN_WK2),
     Metric("twin_ap_ms", "W", "twin AP", kernel.W_TWIN_AP2, "mean", "mean",
-           "the linear twin's absorbed power (control variate of absorbed_power)", comfort=True, display=("W", 1.0, 3)),
+           "the linear twin's absorbed power (control variate of absorbed_power)", comfort=True, display=("W", 1.0, 3),
+           pitch_row=pk.R_TWIN_AP2),
     Metric("pitch_rms", "rad/s^2", "pitch", None, "rms", "rms", "RMS pitch acceleration of the body (pitch-plane vehicle)",
            display=("rad/s²", 1.0, 3), pitch_row=pk.R_PITCH2),
+    Metric("twin_pitch_ms", "rad^2/s^4", "twin pitch²", None, "mean", "mean",
+           "the linear twin's mean square pitch acceleration (control variate of pitch_rms; pitch-plane vehicle)",
+           display=("rad²/s⁴", 1.0, 5), pitch_row=pk.R_TWIN_PITCH2),
 )
 
 BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
 QUARTER_CAR_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS if m.row is not None)
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS)  # the columns of every sweep
-# metric -> the twin's column that controls it (the summary uses every control present jointly)
+# metric -> the twin's column that controls it (the summary uses every control present jointly); a vehicle's
+# per-axle metric has its axle's (twin_column)
 TWIN_CONTROLS: dict[str, str] = {"ba_rms": "twin_ba_ms", "sws_rms": "twin_sws_ms", "dtd_rms": "twin_dtd_ms",
-                                 "wk_rms": "twin_wk_ms", "absorbed_power": "twin_ap_ms"}
+                                 "wk_rms": "twin_wk_ms", "absorbed_power": "twin_ap_ms", "pitch_rms": "twin_pitch_ms"}
 VEHICLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS if m.pitch_row is not None)
+VEHICLE_ONLY_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS if m.row is None)  # pitch_rms, twin_pitch_ms
 METRIC_UNITS: dict[str, str] = {m.name: m.unit for m in METRICS}
 COMFORT_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS if m.comfort)
 CRITERIA: dict[str, Metric] = {m.criterion: m for m in METRICS if m.criterion}
@@ -148,7 +157,24 @@ def metric_columns(n_axles: int | None = None) -> tuple[str, ...]:
     if n_axles is None:
         return METRIC_NAMES
     axle = tuple(f"{m.name}_a{a + 1}" for m in METRICS if m.per_axle for a in range(n_axles))
-    return (*VEHICLE_METRIC_NAMES, "pitch_rms", *axle)
+    return (*VEHICLE_METRIC_NAMES, *VEHICLE_ONLY_NAMES, *axle)
+
+
+def twin_column(column: str) -> str | None:
+    """The linear twin's column that controls metric ``column`` (``"sws_rms_a2"`` -> ``"twin_sws_ms_a2"``), or None."""
+    if column in TWIN_CONTROLS:
+        return TWIN_CONTROLS[column]
+    m = _AXLE_SUFFIX.fullmatch(column)
+    if m and m.group(1) in TWIN_CONTROLS and metric_of(column) is not None:
+        return f"{TWIN_CONTROLS[m.group(1)]}_a{m.group(2)}"
+    return None
+
+
+def twin_columns(n_axles: int | None = None) -> tuple[str, ...]:
+    """The twin's columns of a quarter-car sweep (``None``) or of a vehicle with ``n_axles`` axles."""
+    twins = set(TWIN_CONTROLS.values())
+    return tuple(c for c in metric_columns(n_axles) if c in twins or _AXLE_SUFFIX.fullmatch(c) and
+                 _AXLE_SUFFIX.fullmatch(c).group(1) in twins)
 
 
 def metric_of(column: str) -> Metric | None:

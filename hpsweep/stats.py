@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .core.moments import column_moments, joint_moments
-from .metrics import METRICS, TWIN_CONTROLS, metric_of
+from .metrics import METRICS, metric_of, twin_column
 
 if TYPE_CHECKING:  # pandas is imported where a table is made
     import pandas as pd
@@ -193,12 +193,13 @@ class GroupSummary:
     a time) and read once (:meth:`row`): counts by status (when the rows have a ``status``), pooled RMS ± CI of every metric of the registry (NaN
     where the group lacks it), mean ± CI of fractions and peaks. It holds less than one block of rows.
 
-    With ``control_variates``, BA, SWS, DTD, W_k and absorbed power are estimated with the linear twin as control
+    With ``control_variates``, BA, SWS, DTD, W_k and absorbed power (and a vehicle's per-axle SWS and DTD and its
+    pitch) are estimated with the linear twin as control
     variate (docs/model.md §1.6): ``<metric>`` and ``<metric>_ci`` become the control-variate estimate,
     ``<metric>_plain`` and ``<metric>_plain_ci`` keep the plain one. ``twin`` is the twin's exact mean squares by
     controlled metric (:func:`hpsweep.twin.twin_of`); every twin column the group has with a value (the comfort ones
     only with ``run.comfort``) is a control of every estimate, jointly (:func:`control_variate` on those columns, to
-    the same bits). Without a twin (no exact value: measured profiles, obstacles, the vehicle) the row keeps the plain
+    the same bits). Without a twin (no exact value: measured profiles, obstacles) the row keeps the plain
     estimate and gets the ``_plain`` columns equal to it.
     """
 
@@ -218,12 +219,12 @@ class GroupSummary:
         self._metrics = [(c, metric_of(c).pooling == "rms") for c in self._all if c in columns]
         self._plain = _ColumnMoments(len(self._metrics))
         twin = self.twin or {}
-        self._candidates = [m for m, c in TWIN_CONTROLS.items() if m in twin and c in columns]
-        self._controlled = [m for m in TWIN_CONTROLS if m in self._all and m in columns]
+        self._candidates = [m for m in twin if twin_column(m) in columns]  # (a vehicle's: per axle, and its pitch)
+        self._controlled = [m for m in self._all if twin_column(m) is not None and m in columns]
         self._joint: dict[tuple, _JointMoments] = {}  # (metric, controls with a value in the block) -> moments
         self._with_values: set[str] = set()  # the controls with a value somewhere in the group
         self._columns = [*(["status"] if "status" in columns else []), *(c for c, _ in self._metrics),
-                         *(TWIN_CONTROLS[m] for m in self._candidates)]
+                         *(twin_column(m) for m in self._candidates)]
 
     def add(self, columns: Mapping[str, np.ndarray]) -> GroupSummary:
         """Add rows (column name -> values, the group's next rows in order)."""
@@ -269,7 +270,7 @@ class GroupSummary:
         self._plain.add_block(v)
         if not self._candidates:
             return
-        controls = [np.asarray(block[TWIN_CONTROLS[m]], dtype=float) for m in self._candidates]
+        controls = [np.asarray(block[twin_column(m)], dtype=float) for m in self._candidates]
         having = tuple(m for m, x in zip(self._candidates, controls) if np.isfinite(x).any())
         if not having:
             return
@@ -296,11 +297,9 @@ class GroupSummary:
             used = tuple(m for m in self._candidates if m in self._with_values)  # the twin columns with a value in the group
             mu = [self.twin[m] for m in used]
             rms = dict(self._metrics)
-            for name in TWIN_CONTROLS:
-                if name not in row:
-                    continue
+            for name in (c for c in self._all if twin_column(c) is not None):
                 row[name + "_plain"], row[name + "_plain_ci"] = row[name], row[name + "_ci"]
-                if name in used and name in rms:
+                if used and name in rms:  # (a vehicle's worst axle has no twin of its own: the others control it)
                     joint = self._joint.get((name, used)) or _JointMoments(len(used) + 1)
                     estimate = joint.control_variate(mu)
                     row[name], row[name + "_ci"] = _rms_of(*estimate) if rms[name] else estimate

@@ -23,22 +23,26 @@ from .core.filters import comfort_filters, digital_state_space
 from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
 from .metrics import TWIN_CONTROLS
-from .params import Model, Road, Run
+from .params import Model, PitchPlane, Road, Run
 from .physics.linear import state_space, stationary_covariance
 from .physics.road import road_update_coefficients
 
-TWIN_METRICS = tuple(TWIN_CONTROLS)  # the metrics the twin controls (the registry's mapping to its columns)
+# the metrics the quarter car's twin controls (the registry's TWIN_CONTROLS maps them to its columns); the vehicle's
+# are these at the driver's seat and per axle, and its pitch (vehicle_sampled_mean_squares)
+TWIN_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "wk_rms", "absorbed_power")
+assert set(TWIN_METRICS) <= set(TWIN_CONTROLS)
 # E|v|^2.75 / sigma^2.75 for a centred normal v: 2^1.375 Gamma(1.875) / sqrt(pi) (statistical linearisation).
 _BLASIUS_MOMENT = 2.0**1.375 * math.gamma(1.875) / math.sqrt(math.pi)
 
 
 @dataclass(frozen=True)
 class Twin:
-    """The twin's stiffness [N/m] and damping [N s/m], and its exact expected mean squares over the sampled steps
-    keyed by the metric they control (:data:`TWIN_METRICS`; :func:`sampled_mean_squares`)."""
+    """The twin's stiffness [N/m] and damping [N s/m] (the vehicle's: a tuple, one per axle), and its exact expected
+    mean squares over the sampled steps keyed by the metric they control (:data:`TWIN_METRICS`,
+    :func:`sampled_mean_squares`; the vehicle's: :func:`vehicle_sampled_mean_squares`)."""
 
-    stiffness: float
-    damping: float
+    stiffness: float | tuple
+    damping: float | tuple
     mean_squares: dict
 
 
@@ -76,18 +80,31 @@ def twin_stiffness(model: Model) -> float:
 def rk4_linear_map(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(M, N0, N1)`` with ``x' = M x + N0 r0 + N1 r1``: one classical RK4 step of ``dx/dt = A x + b r(t)`` with the
     road ``r`` linear over the step from ``r0`` to ``r1`` (stages at 0, dt/2, dt/2, dt: :mod:`hpsweep.core.rk4`)."""
-    n = a.shape[0]
+    m, start, mid, end = rk4_stage_map(a, b[:, None], dt)
+    return m, (start + 0.5 * mid)[:, 0], (end + 0.5 * mid)[:, 0]
 
-    def step(x, r0, r1):
+
+def rk4_stage_map(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
+    """``(M, N_start, N_mid, N_end)`` with ``x' = M x + N_start r(t) + N_mid r(t + dt/2) + N_end r(t + dt)``: one
+    classical RK4 step of ``dx/dt = A x + B r`` (``B[n, m]``, inputs ``r[m]``) that reads its inputs at the stage
+    times (0, dt/2, dt/2, dt: :mod:`hpsweep.core.rk4`), whatever they are between them (the vehicle's rear roads are
+    interpolated from the front one's samples, not linear in time)."""
+    n, n_in = b.shape
+
+    def step(x, inputs):  # inputs[i]: the input vector at stage i
         k, total = None, x.copy()
-        for node, weight in zip(NODES, WEIGHTS):
+        for node, weight, r in zip(NODES, WEIGHTS, inputs):
             y = x if k is None else x + node * dt * k
-            k = a @ y + b * (r0 + node * (r1 - r0))
+            k = a @ y + b @ r
             total = total + dt * weight * k
         return total
 
-    m = np.column_stack([step(e, 0.0, 0.0) for e in np.eye(n)])
-    return m, step(np.zeros(n), 1.0, 0.0), step(np.zeros(n), 0.0, 1.0)
+    zero, unit = np.zeros(n_in), np.eye(n_in)
+    m = np.column_stack([step(e, (zero,) * 4) for e in np.eye(n)])
+    start = np.column_stack([step(np.zeros(n), (u, zero, zero, zero)) for u in unit])
+    mid = np.column_stack([step(np.zeros(n), (zero, u, u, zero)) for u in unit])
+    end = np.column_stack([step(np.zeros(n), (zero, zero, zero, u)) for u in unit])
+    return m, start, mid, end
 
 
 def _sum_of_congruences(f: np.ndarray, d: np.ndarray, first: int, last: int) -> np.ndarray:
@@ -179,11 +196,14 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
 
 
 @functools.lru_cache(maxsize=4096)
-def twin_of(model: Model, road: Road, run: Run) -> Twin | None:
-    """The twin of a quarter-car point and its exact mean squares, or None where no exact value exists: a measured
-    profile or an obstacle (a deterministic input), or no random road."""
+def twin_of(model: Model | PitchPlane, road: Road, run: Run) -> Twin | None:
+    """The twin of a point (quarter car or pitch-plane vehicle) and its exact mean squares, or None where no exact
+    value exists: a measured profile or an obstacle (a deterministic input), or no random road."""
     if road.deterministic_input or road.G0 <= 0.0:
         return None
+    if isinstance(model, PitchPlane):
+        k, c = vehicle_twin_parameters(model, road)
+        return Twin(k, c, vehicle_sampled_mean_squares(model, road, run, k, c))
     k, c = twin_parameters(model, road)
     return Twin(k, c, sampled_mean_squares(model, road, run, k, c))
 
@@ -196,12 +216,22 @@ def twin_parameters(model: Model, road: Road) -> tuple[float, float]:
     return k, (equivalent_damping(model, road) if road.G0 > 0.0 else 1.0)
 
 
+def vehicle_twin_parameters(vehicle: PitchPlane, road: Road) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The vehicle twin's strut stiffness [N/m] and damping [N s/m] at each axle: each axle's as the quarter car
+    carrying its load (:func:`twin_parameters`; the axle's own strut, the same road)."""
+    pairs = [twin_parameters(m, road) for m in vehicle.axles]
+    return tuple(k for k, _ in pairs), tuple(c for _, c in pairs)
+
+
 class PointTwins(Mapping):
     """``{point index: the twin's exact mean squares (by metric, :data:`TWIN_METRICS`)}`` of some grid points, held
     as columns (64 bytes a point: a grid of 10^6 points needs no dict per point), with each twin's stiffness [N/m]
-    and damping [N s/m] (:meth:`parameters`: what the kernel integrates at that point)."""
+    and damping [N s/m] (:meth:`parameters`: what the kernel integrates at that point). Vehicle points
+    (``vehicles``: ``{point: mean squares by metric column}``, :func:`vehicle_sampled_mean_squares`) are held as
+    dicts: a vehicle grid is small, and its kernel makes its twin's parameters itself."""
 
-    def __init__(self, index=(), stiffness=(), damping=(), mean_squares=None):
+    def __init__(self, index=(), stiffness=(), damping=(), mean_squares=None, vehicles=None):
+        self.vehicles = dict(vehicles or {})
         self.index = np.asarray(index, dtype=np.int64)
         order = np.argsort(self.index, kind="stable")
         self.index = self.index[order]
@@ -215,7 +245,8 @@ class PointTwins(Mapping):
         parts = list(parts)
         return cls(*(np.concatenate([getattr(t, name) for t in parts]) if parts else ()
                      for name in ("index", "stiffness", "damping")),
-                   np.concatenate([t.mean_squares for t in parts]) if parts else None)
+                   np.concatenate([t.mean_squares for t in parts]) if parts else None,
+                   {p: v for t in parts for p, v in t.vehicles.items()})
 
     def _position(self, point) -> int | None:
         i = int(np.searchsorted(self.index, point))
@@ -224,17 +255,19 @@ class PointTwins(Mapping):
     def __getitem__(self, point) -> dict:
         i = self._position(point)
         if i is None:
+            if point in self.vehicles:
+                return dict(self.vehicles[point])
             raise KeyError(point)
         return dict(zip(TWIN_METRICS, self.mean_squares[i].tolist()))
 
     def __contains__(self, point) -> bool:
-        return self._position(point) is not None
+        return self._position(point) is not None or point in self.vehicles
 
     def __iter__(self):
-        return iter(self.index.tolist())
+        return iter(sorted([*self.index.tolist(), *self.vehicles]))
 
     def __len__(self) -> int:
-        return len(self.index)
+        return len(self.index) + len(self.vehicles)
 
     def parameters(self, point) -> tuple[float, float] | None:
         """``(stiffness, damping)`` of the twin at ``point``, None where it has no exact twin."""
@@ -244,11 +277,15 @@ class PointTwins(Mapping):
 
 def point_twins(points) -> PointTwins:
     """The twins of the grid points (``.index``, ``.model``, ``.road``, ``.run``: :class:`hpsweep.sweep.spec.Point`)
-    that have an exact one: quarter cars on a random road without a measured profile or an obstacle. The others are
-    left out and keep the plain estimate."""
+    that have an exact one: quarter cars and vehicles on a random road without a measured profile or an obstacle.
+    The others are left out and keep the plain estimate."""
     index, stiffness, damping, squares = [], [], [], []
+    vehicles = {}
     for p in points:
-        if not isinstance(p.model, Model):
+        if isinstance(p.model, PitchPlane):
+            twin = twin_of(p.model, p.road, p.run)
+            if twin is not None:
+                vehicles[p.index] = twin.mean_squares
             continue
         twin = twin_of(p.model, p.road, p.run)
         if twin is not None:
@@ -256,4 +293,166 @@ def point_twins(points) -> PointTwins:
             stiffness.append(twin.stiffness)
             damping.append(twin.damping)
             squares.append([twin.mean_squares[m] for m in TWIN_METRICS])
-    return PointTwins(index, stiffness, damping, squares or None)
+    return PointTwins(index, stiffness, damping, squares or None, vehicles)
+
+
+# --- the pitch-plane vehicle's twin (docs/model.md §1.6, §5) ---------------------------------------------------------
+def _road_weights(position: float) -> tuple[tuple[int, float], ...]:
+    """The kernel's linear interpolation of the front road at fractional step ``position`` relative to a step:
+    ``((i, weight), ...)`` on the samples ``k + i`` (:func:`hpsweep.core.pitch_kernel._slots`; zero weights dropped)."""
+    i0 = math.floor(position)
+    w = position - i0
+    return tuple((i, v) for i, v in ((i0, 1.0 - w), (i0 + 1, w)) if v != 0.0)
+
+
+def vehicle_twin_matrices(vehicle: PitchPlane, stiffness, damping) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``(A, B, rows)`` of the linear pitch-plane twin ``dx/dt = A x + B r``: state ``x = (z, ż, θ, θ̇, z_u,1, ż_u,1,
+    …)`` (``4 + 2 n`` for ``n`` axles), ``r`` the road under each axle; strut ``i`` gives ``k_i x_i - c_i v_i`` on the
+    body with ``x_i = z_u,i - (z + x_i θ)`` and ``v_i = ż + x_i θ̇ - ż_u,i`` (stiffness [N/m], damping [N s/m] per
+    axle), its tyre ``K_t,i (z_r,i - z_u,i)`` never leaves the ground. ``rows``: the state rows of the driver-seat
+    acceleration ``z̈ + x_d θ̈`` (``"ba_rms"``), the pitch acceleration (``"pitch_rms"``), and ``"sws_rms_a1"``, ….
+    The wheel's rows are ``"zu_a1"``, …."""
+    x = np.asarray(vehicle.axle_positions, dtype=float)
+    n = len(x)
+    size = 4 + 2 * n
+    a, b = np.zeros((size, size)), np.zeros((size, n))
+    heave, pitch = np.zeros(size), np.zeros(size)
+    rows = {}
+    for i, m in enumerate(vehicle.axles):
+        zu, vu = 4 + 2 * i, 5 + 2 * i
+        deflection = np.zeros(size)
+        deflection[[zu, 0, 2]] = 1.0, -1.0, -x[i]
+        velocity = np.zeros(size)
+        velocity[[1, 3, vu]] = 1.0, x[i], -1.0
+        force = stiffness[i] * deflection - damping[i] * velocity  # on the body, up
+        heave += force / vehicle.body_mass
+        pitch += x[i] * force / vehicle.pitch_inertia
+        a[zu, vu] = 1.0
+        a[vu] = -force / m.unsprung_mass
+        a[vu, zu] -= m.tyre_stiffness / m.unsprung_mass
+        b[vu, i] = m.tyre_stiffness / m.unsprung_mass
+        rows[f"sws_rms_a{i + 1}"] = deflection
+        rows[f"zu_a{i + 1}"] = np.eye(size)[zu]
+    a[0, 1], a[2, 3] = 1.0, 1.0
+    a[1], a[3] = heave, pitch
+    rows = {"ba_rms": heave + vehicle.driver_position * pitch, "pitch_rms": pitch, **rows}
+    return a, b, rows
+
+
+def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stiffness, damping) -> dict:
+    """The pitch-plane twin's exact expected mean squares over the sampled steps, as the kernel integrates it.
+
+    The twin reads the same roads as the model: the front road's samples ``u_k`` (stationary AR(1) at every step,
+    its history before t = 0 included) interpolated at each axle's delayed stage times, so a step's input is a fixed
+    combination of the window ``e_k = (u_{k+2}, u_{k+1}, …, u_{k+2-J})`` (``J`` a little beyond the largest delay
+    in steps). With ``w_k`` the twin after step ``k`` and its W_k and absorbed-power filter states before sample ``k``
+    (as :func:`sampled_mean_squares`), ``w_{k+1} = F w_k + B e_k``, every output is ``y_k = C w_k + E e_k``,
+    ``w_0 = K e_0`` (the body's rest pose over the initial road heights), and ``e_{k+1} = S e_k + (q ξ, 0, …)`` has the
+    Toeplitz covariance ``R = σ² φ^|i-j|`` at every step. The covariances ``P_k = cov(w_k)``, ``X_k = cov(w_k, e_k)``
+    then follow ``X_{k+1} = (F X_k + B R) Sᵀ`` and ``P_{k+1} = F P_k Fᵀ + F X_k Bᵀ + B X_kᵀ Fᵀ + B R Bᵀ``: iterated
+    exactly over the first ``J`` steps, after which the deviation from the stationary solution has
+    ``X_k - X∞ = z_k ρᵀ`` (``ρ_j = φ^-j``, ``z_{k+1} = φ F z_k``) and the rest of the sum is closed-form (the
+    congruence sum of ``[[F, B ρ], [0, φ]]``). Returns ``{"ba_rms", "pitch_rms", "wk_rms", "absorbed_power",
+    "sws_rms_a1", "dtd_rms_a1", …}``: the expected mean squares (absorbed power: of the filter output, W).
+    """
+    a, b, rows = vehicle_twin_matrices(vehicle, stiffness, damping)
+    nx, n_axles = b.shape
+    m, *stage_maps = rk4_stage_map(a, b, run.dt)
+    delays = vehicle.delays(road.speed) / run.dt
+    phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
+    # Which samples each input reads, as u_{k+1+i} at step k+1 (the stages at 0, dt/2, dt), u_{k+i} at the end of step
+    # k (the tyre deflection at sample k) and u_i at t = 0 (the start): window index j = k + 2 - (sample index).
+    steps = [[_road_weights(node - d) for d in delays] for node in (0.0, 0.5, 1.0)]
+    ends = [_road_weights(1.0 - d) for d in delays]
+    starts = [_road_weights(-d) for d in delays]
+    size = 2 + max(-i for w in (*steps, ends, starts) for axle in w for i, _ in axle) + 1
+    wk, ap = _comfort_state_spaces(run.dt, run.shock_cutoff)
+    nw, na = wk[0].shape[0], ap[0].shape[0]
+    n = nx + nw + na
+    accel = rows["ba_rms"]
+    f = np.zeros((n, n))
+    f[:nx, :nx] = m
+    f[nx:nx + nw, :nx], f[nx:nx + nw, nx:nx + nw] = np.outer(wk[1], accel), wk[0]
+    f[nx + nw:, :nx], f[nx + nw:, nx + nw:] = np.outer(ap[1], accel), ap[0]
+    bw = np.zeros((n, size))
+    for stage_map, weights in zip(stage_maps, steps):
+        for i, axle in enumerate(weights):
+            for rel, w in axle:
+                bw[:nx, 1 - rel] += w * stage_map[:, i]
+    # w_0 = (x_1, 0): x_0 the rest pose over the roads at t = 0, then step 0 (window e_0; samples u_i at j = 2 - i).
+    start = np.zeros((n_axles, size))
+    for i, axle in enumerate(starts):
+        for rel, w in axle:
+            start[i, 2 - rel] += w
+    x = np.asarray(vehicle.axle_positions, dtype=float)
+    fit = np.linalg.pinv(np.vstack([np.ones_like(x), x]).T)  # heave, pitch from the wheels' roads (least squares)
+    x0 = np.zeros((nx, size))
+    x0[0], x0[2] = fit[0] @ start, fit[1] @ start
+    for i in range(n_axles):
+        x0[4 + 2 * i] = start[i]
+    k0 = np.zeros((n, size))
+    k0[:nx] = m @ x0
+    for stage_map, weights in zip(stage_maps, steps):  # step 0 reads u_i at window index 2 - i
+        for i, axle in enumerate(weights):
+            for rel, w in axle:
+                k0[:nx, 2 - rel] += w * stage_map[:, i]
+    # Outputs y_k = C w_k + E e_k.
+    pad = np.zeros(nw + na)
+    outputs = {"ba_rms": np.concatenate([accel, pad]), "pitch_rms": np.concatenate([rows["pitch_rms"], pad]),
+               "wk_rms": np.concatenate([wk[3] * accel, wk[2], np.zeros(na)]),
+               "absorbed_power": np.concatenate([ap[3] * accel, np.zeros(nw), ap[2]])}
+    road_rows = dict.fromkeys(outputs, np.zeros(size))
+    for i in range(n_axles):
+        outputs[f"sws_rms_a{i + 1}"] = np.concatenate([rows[f"sws_rms_a{i + 1}"], pad])
+        outputs[f"dtd_rms_a{i + 1}"] = np.concatenate([rows[f"zu_a{i + 1}"], pad])
+        tyre = np.zeros(size)
+        for rel, w in ends[i]:
+            tyre[2 - rel] -= w
+        road_rows[f"sws_rms_a{i + 1}"], road_rows[f"dtd_rms_a{i + 1}"] = np.zeros(size), tyre
+    names = list(outputs)
+    c, e = np.array([outputs[k] for k in names]), np.array([road_rows[k] for k in names])
+    lag = np.arange(size)
+    r = road.sigma**2 * phi ** np.abs(lag[:, None] - lag[None, :])
+    br = bw @ r
+
+    def shift(y):  # y Sᵀ: the window moves on by one sample
+        out = np.empty_like(y)
+        out[:, 0], out[:, 1:] = phi * y[:, 0], y[:, :-1]
+        return out
+
+    # The stationary solution: X∞ column by column, then P∞ from a small Lyapunov equation.
+    x_inf = np.empty((n, size))
+    x_inf[:, 0] = phi * np.linalg.solve(np.eye(n) - phi * f, br[:, 0])
+    for j in range(1, size):
+        x_inf[:, j] = f @ x_inf[:, j - 1] + br[:, j - 1]
+    cross = f @ x_inf @ bw.T
+    p_inf = _discrete_lyapunov(f, cross + cross.T + br @ bw.T)
+    road_part = np.einsum("ij,jk,ik->i", e, r, e)
+
+    def output_squares(p, xc):
+        return np.einsum("ij,jk,ik->i", c, p, c) + 2.0 * np.einsum("ij,jk,ik->i", c, xc, e) + road_part
+
+    first, last = run.warmup_steps, run.n_steps - 1
+    total = np.zeros(len(names))
+    p, xc = k0 @ r @ k0.T, k0 @ r
+    k = 0
+    while k < size and k <= last:  # the first steps exactly, until the window has forgotten t = 0
+        if k >= first:
+            total += output_squares(p, xc)
+        cross = f @ xc @ bw.T
+        p, xc = f @ p @ f.T + cross + cross.T + br @ bw.T, shift(f @ xc + br)
+        k += 1
+    if k <= last:  # the rest in closed form: (P_k - P∞, z_k) follow [[F, B ρ], [0, φ]] as a congruence
+        rho = phi ** -lag.astype(float)
+        deviation = xc - x_inf
+        z = deviation[:, 0]
+        g = np.zeros((n + 1, n + 1))
+        g[:n, :n], g[:n, n], g[n, n] = f, bw @ rho, phi
+        pi = np.zeros((n + 1, n + 1))
+        pi[:n, :n], pi[:n, n], pi[n, :n] = p - p_inf, z, z
+        lo = max(first, k)
+        summed = _sum_of_congruences(g, pi, lo - k, last - k)
+        h = np.hstack([c, (e @ rho)[:, None]])
+        count = last - lo + 1
+        total += count * output_squares(p_inf, x_inf) + np.einsum("ij,jk,ik->i", h, summed, h)
+    return dict(zip(names, (total / (last - first + 1)).tolist()))

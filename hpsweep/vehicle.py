@@ -49,7 +49,10 @@ def ring_at(ring: np.ndarray, position: float):
 
 def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     """Unit-free parameter vector of one vehicle point (slots: :data:`hpsweep.core.pitch_kernel.PITCH_PARAMS`)."""
+    from .twin import vehicle_twin_parameters
+
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
+    twin_k, twin_c = vehicle_twin_parameters(vehicle, road)
     delays = delay_steps(vehicle, road, run)
     axles = vehicle.axles
     blocks = []
@@ -65,7 +68,8 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
             tyre=m.tyre_law(physical), lift=m.static_tyre_deflection,
             delay=delays[a], stroke=m.stroke_limit, top=m.top_out_deflection,
             stop_c=m.bump_stop_travel if physical else math.inf, stop_r=m.rebound_stop_travel if physical else math.inf,
-            inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m), control=control_coefficients(m, run.dt)))
+            inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m), control=control_coefficients(m, run.dt),
+            twin_k=twin_k[a], twin_c=twin_c[a]))
     return pk.PITCH_PARAMS.new(inv_m=1.0 / vehicle.body_mass, inv_i=1.0 / vehicle.pitch_inertia,
                                driver=vehicle.driver_position, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
                                axles=np.concatenate(blocks), filters=comfort_filters(run.dt, run.shock_cutoff).reshape(-1))
@@ -140,18 +144,21 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
             deflection[a] = under[a] - (zb + vehicle.axle_positions[a] * th)
         pk.start_strut_forces(prm, deflection.reshape(-1), forces)
         work[0, g, pk.R_F:pk.R_F + n_axles] = forces.reshape(n_axles, LANES)
+        # The linear twin starts there too (docs/model.md §1.6).
+        work[0, g, pk.R_TWIN], work[0, g, pk.R_TWIN + 2] = zb, th
+        work[0, g, pk.R_TWIN + 4:pk.R_TWIN + 4 + 2 * n_axles:2] = under
         work[0, g, pk.R_SCALE:pk.R_SCALE + pk.MAX_AXLES] = 1.0
         work[0, g, pk.R_SCALE:pk.R_SCALE + n_axles] = np.array([initial_scale(m) for m in axles])[:, None]
     flat, hflat = work.reshape(-1), hist.reshape(-1)
     normals = np.empty(4 * (block // 4 + 2) * LANES)
-    accel = np.empty(block * LANES)
+    accel = np.empty(2 * block * LANES)  # the model's and the twin's seat accelerations, interleaved
     advance = pk.advance_pitch_block_controlled if vehicle.controlled else pk.advance_pitch_block
     for step in range(0, run.n_steps, block):
         steps = min(block, run.n_steps - step)
         advance(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals, accel,
                 run.comfort, tables)
         if record is not None:
-            record(step, accel[:steps * LANES].reshape(steps, LANES), work[0, 0], hist[0, 0])
+            record(step, accel[:2 * steps * LANES].reshape(steps, 2, LANES)[:, 0], work[0, 0], hist[0, 0])
     rows = work.transpose(2, 0, 1, 3).reshape(pk.N_PITCH_WORK, n_groups * LANES)[:, :n_seeds]
     if not vehicle.controlled:  # the passive kernel does not sum the valve scales: they are 1 at every step
         rows[pk.R_SCALE_SUM:pk.R_SCALE_SUM + pk.MAX_AXLES] = run.n_steps - run.warmup_steps
@@ -166,7 +173,7 @@ def reduce_vehicle_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, n
     """
     accumulators = {}
     for m in METRICS:
-        if m.pitch_row is None:  # the quarter car's only (its linear twin)
+        if m.pitch_row is None:  # the quarter car's only
             continue
         if m.per_axle:
             accumulators.update({f"{m.name}_a{a + 1}": rows[m.pitch_row + a] for a in range(n_axles)})

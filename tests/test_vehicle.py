@@ -241,11 +241,22 @@ def test_limit_speed_of_a_vehicle_is_judged_at_the_drivers_seat(tmp_path):
     study = limit_study(sweep, Criterion("wk-rms", 1.0), speeds=(2.0, 30.0))
     limits, evals = study.frames()
     assert limits.status[0] == "found"
-    # Each evaluation is the vehicle's driver-seat W_k RMS at that speed (not a quarter car's), pooled over the seeds.
+    # Each evaluation is the vehicle's driver-seat W_k RMS at that speed (not a quarter car's), pooled over the seeds
+    # with the vehicle's linear twin as control variates (docs/model.md §1.6): the regression estimate on every twin
+    # column, with the twin's exact mean squares at that speed.
+    from hpsweep.metrics import twin_column
+    from hpsweep.stats import control_variate_rms
+    from hpsweep.twin import twin_of
+
     p = sweep.points[0]
     for e in evals.itertuples():
-        seat = run_vehicle(p.model, p.road.replace(speed=e.speed), p.run, 0, 16)["wk_rms"]
-        assert e.estimate == pytest.approx(float(np.sqrt(np.mean(seat**2))), rel=1e-12)
+        road = p.road.replace(speed=e.speed)
+        out = run_vehicle(p.model, road, p.run, 0, 16)
+        mu = twin_of(p.model, road, p.run).mean_squares
+        controls = np.column_stack([out[twin_column(m)] for m in mu])
+        estimate, _ = control_variate_rms(out["wk_rms"], controls, list(mu.values()))
+        assert e.estimate == pytest.approx(estimate, rel=1e-9)
+        assert e.estimate != pytest.approx(float(np.sqrt(np.mean(out["wk_rms"] ** 2))), rel=1e-6)  # not the plain one
     lo = evals[evals.estimate < 1.0].speed.max()
     hi = evals[evals.estimate > 1.0].speed.min()
     assert lo < limits.limit_speed[0] < hi

@@ -20,9 +20,9 @@ import numpy as np
 from .._numba import jit
 from ..physics.control import N_CONTROL_COEFFICIENTS, controller_update
 from ..physics.strut import N_STRUT_COEFFICIENTS, N_TYRE_COEFFICIENTS, strut_forces, tyre_force_deviation
-from .filters import N_COEF, comfort_loop, shock_peak_loop
-from .kernel import (N_SECTIONS, controlled_force, deterministic_lanes, passive_force, road_update, settle_status,
-                     store_states)
+from .filters import N_COEF, comfort_and_twin_loop, shock_peak_loop
+from .kernel import (N_COMFORT_SECTIONS, N_SECTIONS, controlled_force, deterministic_lanes, passive_force, road_update,
+                     settle_status, store_states)
 from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -41,11 +41,12 @@ AXLE = Layout(  # one axle's block
     inv_tyre=1,  # 1 / static tyre force [1/N]
     strut=NS,  # the strut coefficients of hpsweep.physics.strut
     control=N_CONTROL_COEFFICIENTS,  # the axle's controller (hpsweep.physics.control), reading the body point above it
+    twin_k=1, twin_c=1,  # the linear twin's strut stiffness [N/m] and damping [N s/m] at this axle (docs/model.md §1.6)
 )
 A_X, A_INV_MU, A_KT, A_TYRE, A_LIFT, A_DELAY = AXLE.x, AXLE.inv_mu, AXLE.kt, AXLE.tyre, AXLE.lift, AXLE.delay
 A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = (AXLE.stroke, AXLE.top, AXLE.stop_c, AXLE.stop_r,
                                                             AXLE.inv_tyre, AXLE.strut)
-A_CONTROL = AXLE.control
+A_CONTROL, A_TWIN_K, A_TWIN_C = AXLE.control, AXLE.twin_k, AXLE.twin_c
 AXLE_SIZE = AXLE.size
 PITCH_PARAMS = Layout(
     inv_m=1, inv_i=1,  # 1/M [1/kg], 1/I [1/(kg m²)]
@@ -83,6 +84,10 @@ PITCH_WORK = Layout(
     wk2=1, wk4=1, wkpeak=1, ap2=1, shockpeak=1,  # at the driver's seat, as the quarter car's
     scale_sum=MAX_AXLES, dpower=MAX_AXLES, apower=MAX_AXLES, force2=MAX_AXLES,  # per axle: sums of s, s F_d v, F_a v, F_a²
     status=1,
+    # The linear twin (docs/model.md §1.6): z, ż, θ, θ̇ and per axle z_u, ż_u; its sums of the driver-seat and pitch
+    # accelerations², per axle x² and (z_u - z_r)²; its W_k and absorbed-power filters and their sums of a_w², AP².
+    twin=4 + 2 * MAX_AXLES, twin_ba2=1, twin_pitch2=1, twin_x2=MAX_AXLES, twin_dtd2=MAX_AXLES,
+    twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,
 )
 W = PITCH_WORK
 R_Z, R_VZ, R_TH, R_VTH, R_ZU, R_F, R_ZR, R_OFFSET = W.z, W.vz, W.th, W.vth, W.zu, W.f, W.zr, W.offset
@@ -91,6 +96,8 @@ R_STOP, R_TOP, R_TYRE2, R_RIM, R_FILT = W.stop, W.top, W.tyre2, W.rim, W.filt
 R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK, R_STATUS = W.wk2, W.wk4, W.wkpeak, W.ap2, W.shockpeak, W.status
 R_DAMPER, R_SCALE, R_FORCE = W.damper, W.scale, W.force
 R_SCALE_SUM, R_DPOWER, R_APOWER, R_FORCE2 = W.scale_sum, W.dpower, W.apower, W.force2
+R_TWIN, R_TWIN_BA2, R_TWIN_PITCH2, R_TWIN_X2, R_TWIN_DTD2 = W.twin, W.twin_ba2, W.twin_pitch2, W.twin_x2, W.twin_dtd2
+R_TWIN_FILT, R_TWIN_WK2, R_TWIN_AP2 = W.twin_filt, W.twin_wk2, W.twin_ap2
 assert (R_ZU, R_F, R_DAMPER, R_SCALE, R_FORCE) == (R_Z + 4, R_Z + 10, R_Z + 13, R_Z + 16, R_Z + 19), "store_states order"
 N_PITCH_WORK = W.size
 del W
@@ -126,6 +133,38 @@ def _rates(f0, f1, f2, zu0, zu1, zu2, r0, r1, r2, x0, x1, x2, inv_m, inv_i, m0, 
     a1 = (tyre_force_deviation(zu1 - r1, k1, ty1) - f1) * m1
     a2 = (tyre_force_deviation(zu2 - r2, k2, ty2) - f2) * m2
     return az, ath, a0, a1, a2
+
+
+@jit(inline="always")
+def _twin_forces(s, tgeo):
+    """The linear twin's strut forces on the body [N] in the state ``s`` (10 states, :data:`PITCH_WORK`'s ``twin``
+    order): ``k_i x_i - c_i v_i`` (docs/model.md §1.6)."""
+    x0, x1, x2, k0, k1, k2, c0, c1, c2 = tgeo[0], tgeo[1], tgeo[2], tgeo[8], tgeo[9], tgeo[10], tgeo[11], tgeo[12], tgeo[13]
+    z, vz, th, vth = s[0], s[1], s[2], s[3]
+    f0 = k0 * (s[4] - (z + x0 * th)) - c0 * ((vz + x0 * vth) - s[5])
+    f1 = k1 * (s[6] - (z + x1 * th)) - c1 * ((vz + x1 * vth) - s[7])
+    f2 = k2 * (s[8] - (z + x2 * th)) - c2 * ((vz + x2 * vth) - s[9])
+    return f0, f1, f2
+
+
+@jit(inline="always")
+def _offset(y, a, k):
+    """``y + a k`` of two 10-tuples (an RK4 stage's state)."""
+    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3], y[4] + a * k[4], y[5] + a * k[5],
+            y[6] + a * k[6], y[7] + a * k[7], y[8] + a * k[8], y[9] + a * k[9])
+
+
+@jit(inline="always")
+def _twin_stage(s, r0, r1, r2, tgeo):
+    """The linear twin's rates in the state ``s`` on the roads ``r0, r1, r2`` under its axles: the tyre
+    ``K_t (z_r - z_u)`` never leaves the ground (:func:`hpsweep.twin.vehicle_twin_matrices` is this system)."""
+    inv_m, inv_i, m0, m1, m2 = tgeo[3], tgeo[4], tgeo[5], tgeo[6], tgeo[7]
+    kt0, kt1, kt2 = tgeo[14], tgeo[15], tgeo[16]
+    f0, f1, f2 = _twin_forces(s, tgeo)
+    az = (f0 + f1 + f2) * inv_m
+    ath = (tgeo[0] * f0 + tgeo[1] * f1 + tgeo[2] * f2) * inv_i
+    return (s[1], az, s[3], ath, s[5], (kt0 * (r0 - s[4]) - f0) * m0, s[7], (kt1 * (r1 - s[6]) - f1) * m1,
+            s[9], (kt2 * (r2 - s[8]) - f2) * m2)
 
 
 def _axle_laws(combine):
@@ -188,6 +227,19 @@ def start_strut_forces(prm, deflection, out):
 
 
 @jit(inline="always")
+def _roads(ring, l, slots):
+    """The road under each axle at the three stage times of a step in lane ``l``: the ring buffer ``ring`` at the
+    slots and weights of :func:`_slots` (``slots``: axle 0 at t_k, t_k + dt/2, t_k + dt, then axle 1, axle 2)."""
+    (a00, b00, w00, a01, b01, w01, a02, b02, w02, a10, b10, w10, a11, b11, w11, a12, b12, w12,
+     a20, b20, w20, a21, b21, w21, a22, b22, w22) = slots
+    return (ring[a00 + l] * (1.0 - w00) + ring[b00 + l] * w00, ring[a01 + l] * (1.0 - w01) + ring[b01 + l] * w01,
+            ring[a02 + l] * (1.0 - w02) + ring[b02 + l] * w02, ring[a10 + l] * (1.0 - w10) + ring[b10 + l] * w10,
+            ring[a11 + l] * (1.0 - w11) + ring[b11 + l] * w11, ring[a12 + l] * (1.0 - w12) + ring[b12 + l] * w12,
+            ring[a20 + l] * (1.0 - w20) + ring[b20 + l] * w20, ring[a21 + l] * (1.0 - w21) + ring[b21 + l] * w21,
+            ring[a22 + l] * (1.0 - w22) + ring[b22 + l] * w22)
+
+
+@jit(inline="always")
 def _slots(position, n_hist):
     """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""
     i0 = int(math.floor(position))
@@ -237,6 +289,8 @@ def _pitch_block(controlled):
                 sp0, sp1, sp2 = _sp(prm, 0), _sp(prm, 1), _sp(prm, 2)
                 cp0, cp1, cp2 = _cp(prm, 0), _cp(prm, 1), _cp(prm, 2)
                 geo = (x0, x1, x2, inv_m, inv_i, m0, m1, m2, k0, k1, k2, ty0, ty1, ty2)
+                tgeo = (x0, x1, x2, inv_m, inv_i, m0, m1, m2, prm[b0_ + A_TWIN_K], prm[b1_ + A_TWIN_K],
+                        prm[b2_ + A_TWIN_K], prm[b0_ + A_TWIN_C], prm[b1_ + A_TWIN_C], prm[b2_ + A_TWIN_C], k0, k1, k2)
                 for k in range(first_step, stop):
                     sampled = k >= warmup_steps
                     xi = normals[(offset + k - first_step) * LANES:(offset + k - first_step + 1) * LANES]
@@ -250,6 +304,8 @@ def _pitch_block(controlled):
                     a20, b20, w20 = _slots(k - d2, n_hist)
                     a21, b21, w21 = _slots(k + 0.5 - d2, n_hist)
                     a22, b22, w22 = _slots(k + 1.0 - d2, n_hist)
+                    slots = (a00, b00, w00, a01, b01, w01, a02, b02, w02, a10, b10, w10, a11, b11, w11, a12, b12, w12,
+                             a20, b20, w20, a21, b21, w21, a22, b22, w22)
                     new = (k + 1) % n_hist
                     if deterministic:  # the front axle's profile and obstacle at the step end, added in the ring
                         deterministic_lanes(ring, new * LANES, tables, prm, Q_PROF_BASE, lane, R_OFFSET * LANES,
@@ -265,15 +321,7 @@ def _pitch_block(controlled):
                             lane[R_ZR * LANES + l] = zr1
                     # Roads under each wheel (front: the same arithmetic as the quarter car's 0.5 (z0 + z1)).
                     for l in range(LANES):
-                        r00 = ring[a00 + l] * (1.0 - w00) + ring[b00 + l] * w00
-                        r01 = ring[a01 + l] * (1.0 - w01) + ring[b01 + l] * w01
-                        r02 = ring[a02 + l] * (1.0 - w02) + ring[b02 + l] * w02
-                        r10 = ring[a10 + l] * (1.0 - w10) + ring[b10 + l] * w10
-                        r11 = ring[a11 + l] * (1.0 - w11) + ring[b11 + l] * w11
-                        r12 = ring[a12 + l] * (1.0 - w12) + ring[b12 + l] * w12
-                        r20 = ring[a20 + l] * (1.0 - w20) + ring[b20 + l] * w20
-                        r21 = ring[a21 + l] * (1.0 - w21) + ring[b21 + l] * w21
-                        r22 = ring[a22 + l] * (1.0 - w22) + ring[b22 + l] * w22
+                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _roads(ring, l, slots)
 
                         z, vz = lane[R_Z * LANES + l], lane[R_VZ * LANES + l]
                         th, vth = lane[R_TH * LANES + l], lane[R_VTH * LANES + l]
@@ -338,7 +386,7 @@ def _pitch_block(controlled):
                         az = (n0 + n1 + n2) * inv_m
                         ath = (x0 * n0 + x1 * n1 + x2 * n2) * inv_i
                         ad = az + xd * ath  # driver's seat
-                        accel[(k - first_step) * LANES + l] = ad if alive else 0.0
+                        accel[(2 * (k - first_step)) * LANES + l] = ad if alive else 0.0
                         i = R_BA2 * LANES + l
                         lane[i] = lane[i] + (ad * ad if use else 0.0)
                         i = R_PITCH2 * LANES + l
@@ -398,11 +446,50 @@ def _pitch_block(controlled):
                             lane[(R_FORCE2 + 0) * LANES + l] += fa0 * fa0 if use else 0.0
                             lane[(R_FORCE2 + 1) * LANES + l] += fa1 * fa1 if use else 0.0
                             lane[(R_FORCE2 + 2) * LANES + l] += fa2 * fa2 if use else 0.0
-                # The quarter car's ride filters, on the driver-seat acceleration.
-                shock_peak_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_SHOCKPEAK, first_step, n_steps, warmup_steps)
+                    # The linear twin on the same roads (a control variate, docs/model.md §1.6), in a lane loop of its own:
+                    # in the model's, its loads and stores took LLVM's dependence analysis past its limit and nothing was
+                    # vectorised (4.5x slower). It never fails, so it runs on in a failed lane (whose columns are NaN).
+                    for l in range(LANES):
+                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _roads(ring, l, slots)
+                        t = R_TWIN * LANES + l
+                        ty = (lane[t], lane[t + LANES], lane[t + 2 * LANES], lane[t + 3 * LANES], lane[t + 4 * LANES],
+                              lane[t + 5 * LANES], lane[t + 6 * LANES], lane[t + 7 * LANES], lane[t + 8 * LANES],
+                              lane[t + 9 * LANES])
+                        trate1 = _twin_stage(ty, r00, r10, r20, tgeo)
+                        trate2 = _twin_stage(_offset(ty, h, trate1), r01, r11, r21, tgeo)
+                        trate3 = _twin_stage(_offset(ty, h, trate2), r01, r11, r21, tgeo)
+                        trate4 = _twin_stage(_offset(ty, dt, trate3), r02, r12, r22, tgeo)
+                        tn = (rk4_combine(ty[0], trate1[0], trate2[0], trate3[0], trate4[0], dt),
+                              rk4_combine(ty[1], trate1[1], trate2[1], trate3[1], trate4[1], dt),
+                              rk4_combine(ty[2], trate1[2], trate2[2], trate3[2], trate4[2], dt),
+                              rk4_combine(ty[3], trate1[3], trate2[3], trate3[3], trate4[3], dt),
+                              rk4_combine(ty[4], trate1[4], trate2[4], trate3[4], trate4[4], dt),
+                              rk4_combine(ty[5], trate1[5], trate2[5], trate3[5], trate4[5], dt),
+                              rk4_combine(ty[6], trate1[6], trate2[6], trate3[6], trate4[6], dt),
+                              rk4_combine(ty[7], trate1[7], trate2[7], trate3[7], trate4[7], dt),
+                              rk4_combine(ty[8], trate1[8], trate2[8], trate3[8], trate4[8], dt),
+                              rk4_combine(ty[9], trate1[9], trate2[9], trate3[9], trate4[9], dt))
+                        store_states(lane, R_TWIN, l, (tn[0], tn[1], tn[2], tn[3], tn[4]), True)
+                        store_states(lane, R_TWIN + 5, l, (tn[5], tn[6], tn[7], tn[8], tn[9]), True)
+                        tf0, tf1, tf2 = _twin_forces(tn, tgeo)
+                        tath = (x0 * tf0 + x1 * tf1 + x2 * tf2) * inv_i
+                        tad = (tf0 + tf1 + tf2) * inv_m + xd * tath
+                        accel[(2 * (k - first_step) + 1) * LANES + l] = tad
+                        lane[R_TWIN_BA2 * LANES + l] += tad * tad if sampled else 0.0
+                        lane[R_TWIN_PITCH2 * LANES + l] += tath * tath if sampled else 0.0
+                        ts0, ts1, ts2 = tn[4] - (tn[0] + x0 * tn[2]), tn[6] - (tn[0] + x1 * tn[2]), tn[8] - (tn[0] + x2 * tn[2])
+                        lane[(R_TWIN_X2 + 0) * LANES + l] += ts0 * ts0 if sampled else 0.0
+                        lane[(R_TWIN_X2 + 1) * LANES + l] += ts1 * ts1 if sampled else 0.0
+                        lane[(R_TWIN_X2 + 2) * LANES + l] += ts2 * ts2 if sampled else 0.0
+                        td0, td1, td2 = tn[4] - r02, tn[6] - r12, tn[8] - r22
+                        lane[(R_TWIN_DTD2 + 0) * LANES + l] += td0 * td0 if sampled else 0.0
+                        lane[(R_TWIN_DTD2 + 1) * LANES + l] += td1 * td1 if sampled else 0.0
+                        lane[(R_TWIN_DTD2 + 2) * LANES + l] += td2 * td2 if sampled else 0.0
+                # The quarter car's ride filters, on the driver-seat acceleration (rows 2 k) and the twin's (rows 2 k + 1).
+                shock_peak_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_SHOCKPEAK, first_step, n_steps, warmup_steps, 2)
                 if comfort:
-                    comfort_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_WK2, R_WK4, R_WKPEAK, R_AP2, first_step, n_steps,
-                                 warmup_steps)
+                    comfort_and_twin_loop(lane, accel, prm, Q_FILTERS, R_FILT, R_WK2, R_WK4, R_WKPEAK, R_AP2, R_TWIN_FILT,
+                                          R_TWIN_WK2, R_TWIN_AP2, first_step, n_steps, warmup_steps)
 
     return block
 
@@ -419,7 +506,8 @@ def advance_pitch_block(work, hist, params, keys, first_step, n_steps, warmup_st
     buffer of the front road, random plus deterministic part (slot ``k mod n_hist`` holds step ``k``);
     tables : the deterministic roads' tables (:func:`hpsweep.road_input.pack_tables`); params : float64[P, N_PITCH_PARAM];
     keys : as :func:`hpsweep.core.kernel.advance_block`; normals : scratch float64[4 * (n_steps // 4 + 2) * LANES];
-    accel : scratch float64[n_steps * LANES] for the driver-seat acceleration; comfort : run the W_k / AP filters.
+    accel : scratch float64[2 * n_steps * LANES] for the driver-seat acceleration of the model (rows ``2 k``) and of
+    its linear twin (rows ``2 k + 1``); comfort : run the W_k / AP filters.
     """
     _pitch_passive(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort,
                    tables)
