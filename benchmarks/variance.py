@@ -7,7 +7,9 @@
 For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s), of the physical strut on class E at 45 km/h (passive
 and with a skyhook valve, 256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
 plain and the control-variate estimate of BA, SWS, DTD, W_k and absorbed power from the same trajectories (docs/model.md §1.6), and the
-variance ratio plain / control variate: how many times more seeds the plain estimate needs for the same CI.
+variance ratio plain / control variate: how many times more seeds the plain estimate needs for the same CI. The same
+for the three-axle vehicle of sweeps/vehicle.toml (physical strut, driver's seat; every speed x class cell, 64 seeds x
+60 s as its limit-speed sweeps run), with its pitch and worst-axle SWS and DTD.
 Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
 is the variance ratio times (kernel time without the twin / with it), the latter from benchmarks.versions run on
 the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json: the workload with the comfort
@@ -24,13 +26,16 @@ import statistics
 from pathlib import Path
 
 from hpsweep import Model, Road, Run, simulate
-from hpsweep.metrics import TWIN_CONTROLS
+from hpsweep.metrics import twin_column
+from hpsweep.params import PitchPlane
 from hpsweep.reference import TABLE_1, TABLE_2
-from hpsweep.stats import metric_estimate
-from hpsweep.twin import twin_of
+from hpsweep.stats import GroupSummary, metric_estimate
+from hpsweep.twin import TWIN_METRICS, twin_of
+from hpsweep.vehicle import run_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
-METRICS = tuple(TWIN_CONTROLS)
+METRICS = TWIN_METRICS
+VEHICLE_METRICS = ("ba_rms", "wk_rms", "absorbed_power", "pitch_rms", "sws_rms", "dtd_rms")
 
 
 def cells():
@@ -48,14 +53,33 @@ def cells():
         for v in (2.778, 5.556, 8.333, 11.111, 13.889, 16.667, 19.444):
             yield (f"speed sweep, class {cls}, {v * 3.6:.0f} km/h", Model(),
                    Road(iso_class=cls, speed=v, cutoff_frequency=None, cutoff_wavenumber=0.01), speed_run)
+    vehicle, vehicle_run = PitchPlane(axle={"strut": "physical"}), Run(seeds=64, duration=60.0, warmup=10.0)
+    for cls in ("C", "D", "E"):
+        for kmh in range(10, 130, 10):
+            yield (f"vehicle, class {cls}, {kmh} km/h", vehicle,
+                   Road(iso_class=cls, speed=kmh / 3.6, cutoff_frequency=None, cutoff_wavenumber=0.01), vehicle_run)
+
+
+def vehicle_line(vehicle, road, run) -> dict:
+    """The vehicle's summary row (plain and control variate side by side, :class:`hpsweep.stats.GroupSummary`)."""
+    twin = twin_of(vehicle, road, run)
+    out = run_vehicle(vehicle, road, run, 0, run.seeds)
+    row = GroupSummary(True, twin.mean_squares).add(out).row()
+    assert all(twin_column(m) in out for m in twin.mean_squares)
+    return {m: {"plain": row[m + "_plain"], "plain_ci": row[m + "_plain_ci"], "cv": row[m], "cv_ci": row[m + "_ci"],
+                "variance_ratio": (row[m + "_plain_ci"] / row[m + "_ci"]) ** 2} for m in VEHICLE_METRICS}
 
 
 def measure(bias: bool = False) -> dict:
     out = {}
     for label, model, road, run in cells():
+        if isinstance(model, PitchPlane):
+            out[label] = line = vehicle_line(model, road, run)
+            print(label, " ".join(f"{m} {line[m]['variance_ratio']:.1f}x" for m in VEHICLE_METRICS), flush=True)
+            continue
         twin = twin_of(model, road, run)
         df = simulate(model, road, run)
-        controls = df[list(TWIN_CONTROLS.values())].to_numpy()
+        controls = df[[twin_column(m) for m in METRICS]].to_numpy()
         mu = [twin.mean_squares[m] for m in METRICS]
         line = {"twin_damping": twin.damping}
         for m in METRICS:
@@ -83,28 +107,36 @@ def main(argv=None):
     ap.add_argument("--time-ratio", type=float, help="kernel time without the twin / with it (default: from "
                                                      "results/kernel_versions_twin.json)")
     args = ap.parse_args(argv)
-    ratio = args.time_ratio
-    if ratio is None:
-        path = ROOT / "results" / "kernel_versions_twin.json"
-        if path.exists():
-            ratios = json.loads(path.read_text())["after_over_before"]
-            # the cells run with the comfort filters (run.comfort's default), so the twin's cost is theirs
-            ratio = ratios.get("quarter car, passive, comfort filters", ratios["quarter car, passive"])["best"]
+    ratio, vehicle_ratio = args.time_ratio, args.time_ratio
+    # the cells run with the comfort filters (run.comfort's default), so the twin's cost is theirs
+    path = ROOT / "results" / "kernel_versions_twin.json"
+    if ratio is None and path.exists():
+        ratios = json.loads(path.read_text())["after_over_before"]
+        ratio = ratios.get("quarter car, passive, comfort filters", ratios["quarter car, passive"])["best"]
+    path = ROOT / "results" / "kernel_versions_vehicle_twin.json"
+    if vehicle_ratio is None and path.exists():
+        vehicle_ratio = json.loads(path.read_text())["after_over_before"][
+            "pitch plane (3 axles), passive, comfort filters"]["best"]
     cells_out = measure(args.bias)
     groups = {"Tables 1-2": [k for k in cells_out if k.startswith("Table")],
               "class E, physical strut": [k for k in cells_out if k.startswith("class E")],
-              "speed sweep": [k for k in cells_out if k.startswith("speed")]}
+              "speed sweep": [k for k in cells_out if k.startswith("speed")],
+              "vehicle": [k for k in cells_out if k.startswith("vehicle")]}
     summary = {}
     for group, keys in groups.items():
-        for m in METRICS:
+        gain = vehicle_ratio if group == "vehicle" else ratio
+        for m in (VEHICLE_METRICS if group == "vehicle" else METRICS):
             ratios = [cells_out[k][m]["variance_ratio"] for k in keys]
             summary[f"{group}, {m}"] = {"median_variance_ratio": statistics.median(ratios), "min": min(ratios),
                                         "max": max(ratios),
-                                        "median_efficiency_gain": statistics.median(ratios) * ratio if ratio else None}
-    result = {"time_ratio_with_twin": ratio, "cells": cells_out, "summary": summary}
+                                        "median_efficiency_gain": statistics.median(ratios) * gain if gain else None}
+    result = {"time_ratio_with_twin": ratio, "vehicle_time_ratio_with_twin": vehicle_ratio, "cells": cells_out,
+              "summary": summary}
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     print(f"\nkernel time with the twin / without: {1 / ratio:.3f}" if ratio else "\n(no time ratio)")
+    if vehicle_ratio:
+        print(f"vehicle kernel time with the twin / without: {1 / vehicle_ratio:.3f}")
     for key, line in summary.items():
         gain = f", efficiency x{line['median_efficiency_gain']:.1f}" if line["median_efficiency_gain"] else ""
         print(f"{key:28s} variance ratio median {line['median_variance_ratio']:.1f} "

@@ -10,7 +10,7 @@ process with its own numba cache (filled by a first, untimed round), in this int
 time over the rounds (on a shared machine the minimum is the least disturbed measurement) and its median.
 Workloads: the passive quarter car (1 point x 256 seeds, float64 and float32, each also with the comfort
 filters) and the passive three-axle
-pitch-plane vehicle (256 seeds), on one core, in M trajectory-steps/s; this tree also runs the controlled
+pitch-plane vehicle (256 seeds, also with the comfort filters), on one core, in M trajectory-steps/s; this tree also runs the controlled
 strut (skyhook and active) on the quarter car and the vehicle, which the older version cannot.
 """
 
@@ -45,6 +45,8 @@ work = {
     "quarter car float32, passive, comfort filters": lambda: run_batch(
         [(Model(), road)], run.replace(precision="float32", comfort=True), 0, 256),
     "pitch plane (3 axles), passive": lambda: run_vehicle(PitchPlane(), road, run, 0, 256),
+    "pitch plane (3 axles), passive, comfort filters": lambda: run_vehicle(PitchPlane(), road, run.replace(comfort=True),
+                                                                           0, 256),
 }
 if controlled:
     work["quarter car, skyhook"] = lambda: run_batch([(Model(control="skyhook"), road)], run, 0, 256)

@@ -126,9 +126,9 @@ def test_limit_evaluations_are_control_variate_estimates():
     # exact mean squares (docs/model.md §1.6), computed here from the same trajectories by the summary's estimator;
     # its CI is narrower than the plain one (measured: 14x less variance for absorbed power on class E at 40 km/h).
     from hpsweep import simulate
-    from hpsweep.metrics import TWIN_CONTROLS
+    from hpsweep.metrics import twin_column
     from hpsweep.stats import metric_estimate
-    from hpsweep.twin import twin_of
+    from hpsweep.twin import TWIN_METRICS, twin_of
 
     model, run = Model(), Run(seeds=64, duration=20.0, warmup=5.0)
     road = Road(iso_class="E", cutoff_frequency=None, cutoff_wavenumber=0.01)
@@ -136,8 +136,8 @@ def test_limit_evaluations_are_control_variate_estimates():
     at = road.replace(speed=11.0)
     df = simulate(model, at, run)
     mu = twin_of(model, at, run).mean_squares
-    cv = metric_estimate("absorbed_power", df.absorbed_power, df[list(TWIN_CONTROLS.values())].to_numpy(),
-                         [mu[m] for m in TWIN_CONTROLS])
+    cv = metric_estimate("absorbed_power", df.absorbed_power, df[[twin_column(m) for m in TWIN_METRICS]].to_numpy(),
+                         [mu[m] for m in TWIN_METRICS])
     plain = metric_estimate("absorbed_power", df.absorbed_power)
     assert (e.estimate, e.half_width) == cv
     assert e.half_width < plain[1] / 2

@@ -230,8 +230,9 @@ def test_simulate_takes_the_vehicle_and_returns_the_quarter_cars_kind_of_table()
 
     run = Run(seeds=16, duration=2.0, warmup=1.0)
     car, truck = simulate(Model(), Road(), run), simulate(PitchPlane(), Road(), run)
-    # The seat's columns, in order (the quarter car's linear twin, docs/model.md §1.6, has no vehicle counterpart yet).
-    assert [c for c in car.columns if not c.startswith("twin_")] == [c for c in truck.columns if c in car.columns]
+    # The seat's columns, in order, the linear twin's included (docs/model.md §1.6; the vehicle's unsuffixed SWS and
+    # DTD are the worst axle's, its unsuffixed twin columns the axles' mean).
+    assert list(car.columns) == [c for c in truck.columns if c in car.columns]
     assert {"pitch_rms", "sws_rms_a1", "dtd_rms_a3"} <= set(truck.columns) and len(truck) == 16
     assert str(truck.status.dtype) == str(car.status.dtype) == "category" and (truck.status == "ok").all()
     arrays = run_vehicle(PitchPlane(), Road(), run, 0, 16)  # the low-level driver: the same numbers
