@@ -2,9 +2,12 @@
 
 __version__ = "0.4.0"
 
-RESULTS_VERSION = 9
+RESULTS_VERSION = 10
 """Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.
 
+10: the pitch-plane vehicle integrates its linear twin (twin_* columns at the seat, twin_pitch_ms, per-axle twin
+columns) and its summaries, limits and design objectives are control-variate estimates; every v9 column unchanged bit
+for bit; the quarter car twin's exact W_k mean square moves by about 1e-11 relative (one RK4 map for both models);
 9: the float32 kernels integrate the linear twin too (their twin_* columns have values instead of NaN); every other
 v8 column unchanged bit for bit; 8: the linear twin's W_k and absorbed-power columns (twin_wk_ms, twin_ap_ms); the absorbed-power filter's first-order
 section gets its own bilinear transform (absorbed_power moves by rounding); every other v7 column unchanged bit for bit;

@@ -176,13 +176,16 @@ GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     7: {PINNED_CPU: "b0b4d72519fe69f56aa242c38b205583"},
     8: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},
     9: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},  # v9 changed float32 only
+    10: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},  # v10 changed the vehicle only
 }
 GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "ed57ef7d11aea4634c7cd892b57d7ce0"},
               8: {PINNED_CPU: "8ade1218403171683311cb261be49399"},
-              9: {PINNED_CPU: "75856595c568175d277b2734824d69be"}}  # run.precision = "float32"
+              9: {PINNED_CPU: "75856595c568175d277b2734824d69be"},
+              10: {PINNED_CPU: "75856595c568175d277b2734824d69be"}}  # run.precision = "float32"
 GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"},
                   8: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"},
-                  9: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"}}  # the pitch-plane kernel
+                  9: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"},
+                  10: {PINNED_CPU: "45679089be128d0bc76a4d31b905f251"}}  # the pitch-plane kernel (v10: its twin)
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
 
