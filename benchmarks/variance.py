@@ -3,6 +3,7 @@
     python -m benchmarks.variance                                     # Tables 1-2 and the speed x class sweep
     python -m benchmarks.variance --json results/variance.json
     python -m benchmarks.variance --bias --json results/variance.json   # + unbiasedness against 4096 plain seeds
+    python -m benchmarks.variance --only vehicle --json results/variance_vehicle.json   # the vehicle's cells only
 
 For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s), of the physical strut on class E at 45 km/h (passive
 and with a skyhook valve, 256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
@@ -12,8 +13,8 @@ for the three-axle vehicle of sweeps/vehicle.toml (physical strut, driver's seat
 60 s as its limit-speed sweeps run), with its pitch and worst-axle SWS and DTD.
 Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
 is the variance ratio times (kernel time without the twin / with it), the latter from benchmarks.versions run on
-the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json: the workload with the comfort
-filters, as these cells run). ``--bias`` also checks, for every
+the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json, for the vehicle from
+results/kernel_versions_vehicle_twin.json: the workloads with the comfort filters, as these cells run). ``--bias`` also checks, for every
 Table 1-2 cell, that the control-variate estimate from the 256 seeds lies within the combined 95 % CI of a plain
 estimate from 4096 other seeds (256 .. 4351; about 90 s more on one core).
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import time
 from pathlib import Path
 
 from hpsweep import Model, Road, Run, simulate
@@ -61,18 +63,26 @@ def cells():
 
 
 def vehicle_line(vehicle, road, run) -> dict:
-    """The vehicle's summary row (plain and control variate side by side, :class:`hpsweep.stats.GroupSummary`)."""
+    """The vehicle's summary row (plain and control variate side by side, :class:`hpsweep.stats.GroupSummary`), with
+    the CPU time of its kernel (one core, the twin integrated) and of the twin's exact values."""
+    started = time.process_time()
     twin = twin_of(vehicle, road, run)
+    exact = time.process_time() - started
+    started = time.process_time()
     out = run_vehicle(vehicle, road, run, 0, run.seeds)
+    kernel = time.process_time() - started
     row = GroupSummary(True, twin.mean_squares).add(out).row()
     assert all(twin_column(m) in out for m in twin.mean_squares)
-    return {m: {"plain": row[m + "_plain"], "plain_ci": row[m + "_plain_ci"], "cv": row[m], "cv_ci": row[m + "_ci"],
+    line = {m: {"plain": row[m + "_plain"], "plain_ci": row[m + "_plain_ci"], "cv": row[m], "cv_ci": row[m + "_ci"],
                 "variance_ratio": (row[m + "_plain_ci"] / row[m + "_ci"]) ** 2} for m in VEHICLE_METRICS}
+    return {**line, "kernel_cpu_s": kernel, "exact_twin_cpu_s": exact}
 
 
-def measure(bias: bool = False) -> dict:
+def measure(bias: bool = False, only: str | None = None) -> dict:
     out = {}
     for label, model, road, run in cells():
+        if only is not None and not label.startswith(only):
+            continue
         if isinstance(model, PitchPlane):
             out[label] = line = vehicle_line(model, road, run)
             print(label, " ".join(f"{m} {line[m]['variance_ratio']:.1f}x" for m in VEHICLE_METRICS), flush=True)
@@ -104,6 +114,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", help="write the result here")
     ap.add_argument("--bias", action="store_true", help="check every Table 1-2 cell against 4096 plain seeds")
+    ap.add_argument("--only", help="the cells whose label starts with this (e.g. vehicle, Table, speed)")
     ap.add_argument("--time-ratio", type=float, help="kernel time without the twin / with it (default: from "
                                                      "results/kernel_versions_twin.json)")
     args = ap.parse_args(argv)
@@ -117,19 +128,27 @@ def main(argv=None):
     if vehicle_ratio is None and path.exists():
         vehicle_ratio = json.loads(path.read_text())["after_over_before"][
             "pitch plane (3 axles), passive, comfort filters"]["best"]
-    cells_out = measure(args.bias)
+    cells_out = measure(args.bias, args.only)
     groups = {"Tables 1-2": [k for k in cells_out if k.startswith("Table")],
               "class E, physical strut": [k for k in cells_out if k.startswith("class E")],
               "speed sweep": [k for k in cells_out if k.startswith("speed")],
               "vehicle": [k for k in cells_out if k.startswith("vehicle")]}
     summary = {}
     for group, keys in groups.items():
-        gain = vehicle_ratio if group == "vehicle" else ratio
+        if not keys:
+            continue
         for m in (VEHICLE_METRICS if group == "vehicle" else METRICS):
             ratios = [cells_out[k][m]["variance_ratio"] for k in keys]
+            if group != "vehicle":
+                gains = [r * ratio for r in ratios] if ratio else None
+            elif vehicle_ratio:  # plain: the kernel without the twin; control variate: with it, and its exact values
+                gains = [cells_out[k][m]["variance_ratio"] * cells_out[k]["kernel_cpu_s"] * vehicle_ratio
+                         / (cells_out[k]["kernel_cpu_s"] + cells_out[k]["exact_twin_cpu_s"]) for k in keys]
+            else:
+                gains = None
             summary[f"{group}, {m}"] = {"median_variance_ratio": statistics.median(ratios), "min": min(ratios),
                                         "max": max(ratios),
-                                        "median_efficiency_gain": statistics.median(ratios) * gain if gain else None}
+                                        "median_efficiency_gain": statistics.median(gains) if gains else None}
     result = {"time_ratio_with_twin": ratio, "vehicle_time_ratio_with_twin": vehicle_ratio, "cells": cells_out,
               "summary": summary}
     if args.json:

@@ -218,6 +218,6 @@ def reduce_accumulators(accumulators: dict, n: int, dt: float, comfort: bool = T
                 out[name] = acc / out["wk_rms"]
     if not comfort:
         for name in COMFORT_METRICS:
-            if name in out:  # the vehicle has no twin columns
+            if name in out:  # (a column this layout has)
                 out[name] = np.full_like(out[name], np.nan)
     return {name: out[name] for name in accumulators}
