@@ -16,7 +16,8 @@ is the variance ratio times (kernel time without the twin / with it), the latter
 the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json, for the vehicle from
 results/kernel_versions_vehicle_twin.json: the workloads with the comfort filters, as these cells run). ``--bias`` also checks, for every
 Table 1-2 cell, that the control-variate estimate from the 256 seeds lies within the combined 95 % CI of a plain
-estimate from 4096 other seeds (256 .. 4351; about 90 s more on one core).
+estimate from 4096 other seeds (256 .. 4351; about 90 s more on one core), and the same for the vehicle's cells at
+30, 60 and 90 km/h (64 seeds against 4096 others; about 4 minutes more).
 """
 
 from __future__ import annotations
@@ -85,7 +86,15 @@ def measure(bias: bool = False, only: str | None = None) -> dict:
             continue
         if isinstance(model, PitchPlane):
             out[label] = line = vehicle_line(model, road, run)
-            print(label, " ".join(f"{m} {line[m]['variance_ratio']:.1f}x" for m in VEHICLE_METRICS), flush=True)
+            if bias and round(road.speed * 3.6) in (30, 60, 90):  # nine cells: 4096 vehicle seeds take ~27 s each
+                big = run_vehicle(model, road, run, run.seeds, run.seeds + 4096)
+                for m in VEHICLE_METRICS:
+                    plain, plain_ci = metric_estimate(m, big[m])
+                    line[m].update(plain_4096=plain, plain_4096_ci=plain_ci, within=bool(
+                        abs(line[m]["cv"] - plain) < (line[m]["cv_ci"] ** 2 + plain_ci**2) ** 0.5))
+            print(label, " ".join(f"{m} {line[m]['variance_ratio']:.1f}x" + (
+                f" ({'within' if line[m]['within'] else 'OUTSIDE'} the 4096-seed CI)" if "within" in line[m] else "")
+                for m in VEHICLE_METRICS), flush=True)
             continue
         twin = twin_of(model, road, run)
         df = simulate(model, road, run)

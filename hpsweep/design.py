@@ -27,10 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
 from .limit import Criterion, CriterionError, limit_speeds
 from .metrics import METRICS, metric_of
-from .params import Model
 from .stats import Z95, GroupSummary
 from .sweep.executors import Task, resolve_workers, run_local
 from .sweep.store import atomic_write

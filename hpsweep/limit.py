@@ -110,7 +110,8 @@ def _metric_values(args) -> dict:
     """The criterion's metric and the linear twin's columns (where the batch has them) of a seed range."""
     model, road, run, first, stop, metric = args
     frame = run_batch([(model, road)], run, first, stop)
-    return {c: frame[c][0] for c in (metric, "rim_contact", *(c for c in frame if c.startswith("twin_")))}
+    twins = [c for c in frame if c.startswith("twin_")]
+    return {c: frame[c][0] for c in (metric, "rim_contact", *twins) if c in frame}
 
 
 def evaluate(model: Model, road: Road, run: Run, speed: float, criterion: Criterion, pool=None,

@@ -143,6 +143,20 @@ def _comfort_state_spaces(dt: float, shock_cutoff: float) -> tuple:
     return spaces
 
 
+def _with_comfort_filters(f: np.ndarray, accel: np.ndarray, run: Run) -> tuple[np.ndarray, dict]:
+    """The step matrix ``f`` of a linear system with the kernel's W_k and absorbed-power sections appended, both fed
+    its acceleration ``accel · state``: ``[[F, 0, 0], [B_w a, A_w, 0], [B_p a, 0, A_p]]``, and the rows of their
+    outputs a_w and AP on that state (``"wk_rms"``, ``"absorbed_power"``; the filter states before the sample)."""
+    wk, ap = _comfort_state_spaces(run.dt, run.shock_cutoff)
+    n, nw, na = f.shape[0], wk[0].shape[0], ap[0].shape[0]
+    fa = np.zeros((n + nw + na, n + nw + na))
+    fa[:n, :n] = f
+    fa[n:n + nw, :n], fa[n:n + nw, n:n + nw] = np.outer(wk[1], accel), wk[0]
+    fa[n + nw:, :n], fa[n + nw:, n + nw:] = np.outer(ap[1], accel), ap[0]
+    return fa, {"wk_rms": np.concatenate([wk[3] * accel, wk[2], np.zeros(na)]),
+                "absorbed_power": np.concatenate([ap[3] * accel, np.zeros(nw), ap[2]])}
+
+
 def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, damping: float) -> dict:
     """The twin's exact expected mean squares over the sampled steps, as the kernel integrates and filters it.
 
@@ -172,26 +186,19 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
     p0 = road.sigma**2 * np.outer(e, e)
     accel = np.array([-ks, -cs, ks, cs, 0.0]) / ms
     # The comfort filters (W_k sections, then absorbed power), both fed the twin's acceleration.
-    wk, ap = _comfort_state_spaces(run.dt, run.shock_cutoff)
-    nw, na = wk[0].shape[0], ap[0].shape[0]
-    size = 5 + nw + na
-    fa = np.zeros((size, size))
-    fa[:5, :5] = f
-    fa[5:5 + nw, :5], fa[5:5 + nw, 5:5 + nw] = np.outer(wk[1], accel), wk[0]
-    fa[5 + nw:, :5], fa[5 + nw:, 5 + nw:] = np.outer(ap[1], accel), ap[0]
-    ga = np.concatenate([g, np.zeros(nw + na)])
+    fa, comfort = _with_comfort_filters(f, accel, run)
+    size = fa.shape[0]
+    ga = np.concatenate([g, np.zeros(size - 5)])
     p_inf = _discrete_lyapunov(fa, np.outer(ga, ga))
     w0 = np.zeros((size, size))
     w0[:5, :5] = f @ p0 @ f.T + np.outer(g, g)  # w_0 = (y_1, 0)
     first, last = run.warmup_steps, run.n_steps - 1  # the sampled steps
     count = last - first + 1
     mean_p = p_inf + _sum_of_congruences(fa, w0 - p_inf, first, last) / count
-    pad = np.zeros(nw + na)
+    pad = np.zeros(size - 5)
     rows = {"ba_rms": np.concatenate([accel, pad]),
             "sws_rms": np.concatenate([[-1.0, 0.0, 1.0, 0.0, 0.0], pad]),
-            "dtd_rms": np.concatenate([[0.0, 0.0, 1.0, 0.0, -1.0], pad]),
-            "wk_rms": np.concatenate([wk[3] * accel, wk[2], np.zeros(na)]),
-            "absorbed_power": np.concatenate([ap[3] * accel, np.zeros(nw), ap[2]])}
+            "dtd_rms": np.concatenate([[0.0, 0.0, 1.0, 0.0, -1.0], pad]), **comfort}
     return {name: float(c @ mean_p @ c) for name, c in rows.items()}
 
 
@@ -366,49 +373,39 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
     ends = [_road_weights(1.0 - d) for d in delays]
     starts = [_road_weights(-d) for d in delays]
     size = 2 + max(-i for w in (*steps, ends, starts) for axle in w for i, _ in axle) + 1
-    wk, ap = _comfort_state_spaces(run.dt, run.shock_cutoff)
-    nw, na = wk[0].shape[0], ap[0].shape[0]
-    n = nx + nw + na
-    accel = rows["ba_rms"]
-    f = np.zeros((n, n))
-    f[:nx, :nx] = m
-    f[nx:nx + nw, :nx], f[nx:nx + nw, nx:nx + nw] = np.outer(wk[1], accel), wk[0]
-    f[nx + nw:, :nx], f[nx + nw:, nx + nw:] = np.outer(ap[1], accel), ap[0]
+
+    def window(weights, at):  # a reading's weights on the window, sample k + i at index ``at - i``
+        row = np.zeros(size)
+        for rel, w in weights:
+            row[at - rel] += w
+        return row
+
+    def inputs(at):  # the stage maps times a step's readings: at = 1 for step k + 1 in e_k, 2 for step 0 in e_0
+        return sum(stage_map @ np.array([window(axle, at) for axle in weights])
+                   for stage_map, weights in zip(stage_maps, steps))
+
+    f, comfort = _with_comfort_filters(m, rows["ba_rms"], run)
+    n = f.shape[0]
     bw = np.zeros((n, size))
-    for stage_map, weights in zip(stage_maps, steps):
-        for i, axle in enumerate(weights):
-            for rel, w in axle:
-                bw[:nx, 1 - rel] += w * stage_map[:, i]
-    # w_0 = (x_1, 0): x_0 the rest pose over the roads at t = 0, then step 0 (window e_0; samples u_i at j = 2 - i).
-    start = np.zeros((n_axles, size))
-    for i, axle in enumerate(starts):
-        for rel, w in axle:
-            start[i, 2 - rel] += w
+    bw[:nx] = inputs(1)
+    # w_0 = (x_1, 0): x_0 the rest pose over the roads at t = 0 (window e_0), then step 0.
+    start = np.array([window(axle, 2) for axle in starts])
     x = np.asarray(vehicle.axle_positions, dtype=float)
     fit = np.linalg.pinv(np.vstack([np.ones_like(x), x]).T)  # heave, pitch from the wheels' roads (least squares)
     x0 = np.zeros((nx, size))
     x0[0], x0[2] = fit[0] @ start, fit[1] @ start
-    for i in range(n_axles):
-        x0[4 + 2 * i] = start[i]
+    x0[4:4 + 2 * n_axles:2] = start
     k0 = np.zeros((n, size))
-    k0[:nx] = m @ x0
-    for stage_map, weights in zip(stage_maps, steps):  # step 0 reads u_i at window index 2 - i
-        for i, axle in enumerate(weights):
-            for rel, w in axle:
-                k0[:nx, 2 - rel] += w * stage_map[:, i]
-    # Outputs y_k = C w_k + E e_k.
-    pad = np.zeros(nw + na)
-    outputs = {"ba_rms": np.concatenate([accel, pad]), "pitch_rms": np.concatenate([rows["pitch_rms"], pad]),
-               "wk_rms": np.concatenate([wk[3] * accel, wk[2], np.zeros(na)]),
-               "absorbed_power": np.concatenate([ap[3] * accel, np.zeros(nw), ap[2]])}
+    k0[:nx] = m @ x0 + inputs(2)
+    # Outputs y_k = C w_k + E e_k (the tyre deflection reads the road at the end of step k).
+    pad = np.zeros(n - nx)
+    outputs = {"ba_rms": np.concatenate([rows["ba_rms"], pad]), "pitch_rms": np.concatenate([rows["pitch_rms"], pad]),
+               **comfort}
     road_rows = dict.fromkeys(outputs, np.zeros(size))
     for i in range(n_axles):
         outputs[f"sws_rms_a{i + 1}"] = np.concatenate([rows[f"sws_rms_a{i + 1}"], pad])
         outputs[f"dtd_rms_a{i + 1}"] = np.concatenate([rows[f"zu_a{i + 1}"], pad])
-        tyre = np.zeros(size)
-        for rel, w in ends[i]:
-            tyre[2 - rel] -= w
-        road_rows[f"sws_rms_a{i + 1}"], road_rows[f"dtd_rms_a{i + 1}"] = np.zeros(size), tyre
+        road_rows[f"sws_rms_a{i + 1}"], road_rows[f"dtd_rms_a{i + 1}"] = np.zeros(size), -window(ends[i], 2)
     names = list(outputs)
     c, e = np.array([outputs[k] for k in names]), np.array([road_rows[k] for k in names])
     lag = np.arange(size)

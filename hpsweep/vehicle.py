@@ -23,6 +23,7 @@ from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import NEUTRAL_CONTROL, control_coefficients, initial_scale
 from .physics.strut import strut_coefficients
+from .twin import vehicle_twin_parameters
 
 
 def equilibrium_pose(vehicle: PitchPlane, road_heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -49,8 +50,6 @@ def ring_at(ring: np.ndarray, position: float):
 
 def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     """Unit-free parameter vector of one vehicle point (slots: :data:`hpsweep.core.pitch_kernel.PITCH_PARAMS`)."""
-    from .twin import vehicle_twin_parameters
-
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
     twin_k, twin_c = vehicle_twin_parameters(vehicle, road)
     delays = delay_steps(vehicle, road, run)

@@ -171,3 +171,32 @@ def test_vehicle_control_variates_narrow_the_ci_and_agree_with_the_plain_estimat
         assert row[name + "_ci"] < row[name + "_plain_ci"] / 2, name
         assert abs(row[name] - row[name + "_plain"]) < row[name + "_ci"] + row[name + "_plain_ci"], name
     assert BY_NAME["twin_pitch_ms"].row is None  # vehicle-only column
+
+
+def test_a_vehicle_grids_summary_is_the_control_variate_one(tmp_path):
+    # `hpsweep grid`'s summary of a vehicle sweep: every point's row is the control-variate one on all of its twin's
+    # columns (the same bits as GroupSummary over the Parquet rows read at once), and the CLI loads them.
+    import pandas as pd
+
+    from hpsweep.metrics import twin_columns
+    from hpsweep.report.tables import SUMMARY_COLUMNS
+    from hpsweep.sweep import compute_summaries, load_sweep
+
+    path = tmp_path / "truck.toml"
+    path.write_text('name = "truck"\n[model]\nvehicle = "pitch_plane"\naxle_positions = [1.6, -1.6]\n'
+                    '[run]\nseeds = 32\nduration = 6.0\nwarmup = 1.0\n[grid]\n"road.speed" = [8.0, 16.0]\n')
+    sweep = load_sweep(path)
+    out = tmp_path / "out"
+    columns = [*SUMMARY_COLUMNS, *twin_columns(sweep.n_axles)]  # what `hpsweep grid` loads
+    assert {"twin_sws_ms_a1", "twin_dtd_ms_a2", "twin_pitch_ms", "twin_wk_ms"} <= set(columns)
+    rows, _, twins = compute_summaries(sweep, out, columns=columns, workers=1)
+    every = pd.read_parquet(out)
+    for p in sweep.points:
+        mine = every[every.point == p.index]
+        mu = twin_of(p.model, p.road, p.run).mean_squares
+        assert twins[p.index] == mu
+        expected = GroupSummary(True, mu).add({c: mine[c].to_numpy() for c in mine.columns if c != "point"}).row()
+        row = rows[p.index]
+        for name in ("ba_rms", "sws_rms", "dtd_rms"):
+            assert row[name] == pytest.approx(expected[name], rel=1e-12), name
+            assert row[name + "_ci"] < row[name + "_plain_ci"], name

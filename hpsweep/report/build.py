@@ -17,7 +17,7 @@ from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.executors import default_workers, parallel_point_twins  # noqa: E402
 from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
-from ..metrics import BY_NAME, TWIN_CONTROLS, metric_of  # noqa: E402
+from ..metrics import BY_NAME, TWIN_CONTROLS  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import PointSummaries  # noqa: E402
 from .tables import column_label, failure_lines, format_value, markdown_table, metric_cell, value_label  # noqa: E402
