@@ -261,10 +261,17 @@ def road_recursion(z, xi, phi, q):
 
 
 @jit(inline="always")
+def linear_strut_force(deflection, velocity, k, c):
+    """The linear twin's strut force on the body [N] (docs/model.md §1.6): ``k x - c v`` at deflection ``x`` [m] and
+    strut velocity ``v`` (body minus wheel) [m/s], stiffness ``k`` [N/m], damping ``c`` [N s/m]; both kernels' twins."""
+    return k * deflection - c * velocity
+
+
+@jit(inline="always")
 def twin_rates(zs, vs, zu, vu, zr, inv_ms, inv_mu, kt, k, c):
     """Rates ``(ż_s, z̈_s, ż_u, z̈_u)`` of the linear twin (docs/model.md §1.6): strut ``k x - c v``, a tyre that never
     leaves the ground."""
-    f = k * (zu - zs) - c * (vs - vu)
+    f = linear_strut_force(zu - zs, vs - vu, k, c)
     return vs, f * inv_ms, vu, (kt * (zr - zu) - f) * inv_mu
 
 
@@ -423,7 +430,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                                                tot1, dt, inv_ms, inv_mu, kt, tk, tc)
                 lane[t0], lane[t1], lane[t2], lane[t3] = tzs, tvs, tzu, tvu
                 tx = tzu - tzs
-                ta = (tk * tx - tc * (tvs - tvu)) * inv_ms
+                ta = linear_strut_force(tx, tvs - tvu, tk, tc) * inv_ms
                 td = tzu - tot1
                 i = W_TWIN_BA2 * lanes + l
                 lane[i] = lane[i] + (ta * ta if use else zero)

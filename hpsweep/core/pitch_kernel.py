@@ -21,8 +21,8 @@ from .._numba import jit
 from ..physics.control import N_CONTROL_COEFFICIENTS, controller_update
 from ..physics.strut import N_STRUT_COEFFICIENTS, N_TYRE_COEFFICIENTS, strut_forces, tyre_force_deviation
 from .filters import N_COEF, comfort_and_twin_loop, shock_peak_loop
-from .kernel import (N_COMFORT_SECTIONS, N_SECTIONS, controlled_force, deterministic_lanes, passive_force, road_update,
-                     settle_status, store_states)
+from .kernel import (N_COMFORT_SECTIONS, N_SECTIONS, controlled_force, deterministic_lanes, linear_strut_force,
+                     passive_force, road_update, settle_status, store_states)
 from .layout import Layout
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
@@ -141,10 +141,9 @@ def _twin_forces(s, tgeo):
     order): ``k_i x_i - c_i v_i`` (docs/model.md §1.6)."""
     x0, x1, x2, k0, k1, k2, c0, c1, c2 = tgeo[0], tgeo[1], tgeo[2], tgeo[8], tgeo[9], tgeo[10], tgeo[11], tgeo[12], tgeo[13]
     z, vz, th, vth = s[0], s[1], s[2], s[3]
-    f0 = k0 * (s[4] - (z + x0 * th)) - c0 * ((vz + x0 * vth) - s[5])
-    f1 = k1 * (s[6] - (z + x1 * th)) - c1 * ((vz + x1 * vth) - s[7])
-    f2 = k2 * (s[8] - (z + x2 * th)) - c2 * ((vz + x2 * vth) - s[9])
-    return f0, f1, f2
+    return (linear_strut_force(s[4] - (z + x0 * th), (vz + x0 * vth) - s[5], k0, c0),
+            linear_strut_force(s[6] - (z + x1 * th), (vz + x1 * vth) - s[7], k1, c1),
+            linear_strut_force(s[8] - (z + x2 * th), (vz + x2 * vth) - s[9], k2, c2))
 
 
 @jit(inline="always")
