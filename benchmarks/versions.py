@@ -11,7 +11,8 @@ time over the rounds (on a shared machine the minimum is the least disturbed mea
 Workloads: the passive quarter car (1 point x 256 seeds, float64 and float32, each also with the comfort
 filters) and the passive three-axle
 pitch-plane vehicle (256 seeds, also with the comfort filters), on one core, in M trajectory-steps/s; this tree also runs the controlled
-strut (skyhook and active) on the quarter car and the vehicle, which the older version cannot.
+strut (skyhook and active) on the quarter car and the vehicle, which the older version cannot
+(``--controlled-before``: it can).
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ def _measure(tree: Path, cache: Path, steps: int, controlled: bool) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def compare(before: str, rounds: int, steps: int, after: str | None = None) -> dict:
+def compare(before: str, rounds: int, steps: int, after: str | None = None, controlled_before: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         old, new = tmp / "before", tmp / "after"
@@ -83,7 +84,7 @@ def compare(before: str, rounds: int, steps: int, after: str | None = None) -> d
                 subprocess.run(["git", "worktree", "add", "--detach", str(tree), commit], cwd=ROOT, check=True,
                                capture_output=True)
         try:
-            trees = {f"before ({before})": (old, False),
+            trees = {f"before ({before})": (old, controlled_before),
                      f"after ({after or 'this tree'})": (new if after is not None else ROOT, True)}
             samples = {label: {} for label in trees}
             for label, (tree, controlled) in trees.items():  # compile into each version's own cache, untimed
@@ -113,9 +114,11 @@ def main(argv=None):
     ap.add_argument("--after", help="git commit to compare it with (default: the working tree)")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--steps", type=int, default=20_000, help="steps per trajectory of each workload")
+    ap.add_argument("--controlled-before", action="store_true",
+                    help="the --before version has the controlled strut too: run its controlled workloads")
     ap.add_argument("--json", help="write the result here")
     args = ap.parse_args(argv)
-    result = compare(args.before, args.rounds, args.steps, args.after)
+    result = compare(args.before, args.rounds, args.steps, args.after, args.controlled_before)
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     print(f"{result['cpu']}, {result['rounds']} rounds, best (median) {result['unit']}, 1 core")

@@ -115,6 +115,7 @@ def forced_interleave():
         llvm.set_option("hpsweep", f"-force-vector-interleave={INTERLEAVE}")
         llvm.set_option("hpsweep", f"-runtime-memory-check-threshold={MEMORY_CHECKS}")
         llvm.set_option("hpsweep", f"-vectorize-memory-check-threshold={MEMORY_CHECKS}")
+        llvm.set_option("hpsweep", f"-memory-check-merge-threshold={MEMORY_CHECKS}")
     _compiling += 1
     try:
         yield
@@ -124,6 +125,7 @@ def forced_interleave():
             llvm.set_option("hpsweep", "-force-vector-interleave=0")
             llvm.set_option("hpsweep", "-runtime-memory-check-threshold=8")  # LLVM's defaults again
             llvm.set_option("hpsweep", "-vectorize-memory-check-threshold=128")
+            llvm.set_option("hpsweep", "-memory-check-merge-threshold=100")
 
 
 def _kernel_compiler(compiler=None):
