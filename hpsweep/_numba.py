@@ -96,7 +96,10 @@ INTERLEAVE = _interleave_count()
 # LLVM vectorises a loop over arrays it cannot prove apart only behind a bounded number of runtime overlap checks
 # (its defaults: 8, and 128 for -vectorize-memory-check-threshold). The pitch-plane kernel's controlled lane loop
 # reads the road ring buffer at 18 runtime offsets beside the work rows and needs more (256 was not enough); under
-# the defaults it ran scalar, 5x slower. The checks run once per entry of the lane loop, once per step.
+# the defaults it ran scalar, 5x slower. LLVM also stops merging the accesses of one array into one checked range
+# after 100 of them (-memory-check-merge-threshold): past that, the controlled loop (more work rows than the
+# passive one) needed too many checks again and ran scalar (2.1 instead of 9.0 M trajectory-steps/s). The checks
+# run once per entry of the lane loop, once per step.
 MEMORY_CHECKS = 1000
 _compiling = 0  # depth of nested compilations (a kernel compiles the jitted functions it calls)
 
