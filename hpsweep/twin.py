@@ -411,6 +411,7 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
     lag = np.arange(size)
     r = road.sigma**2 * phi ** np.abs(lag[:, None] - lag[None, :])
     br = bw @ r
+    driven = br @ bw.T  # B R Bᵀ, the same at every step
 
     def shift(y):  # y Sᵀ: the window moves on by one sample
         out = np.empty_like(y)
@@ -423,7 +424,7 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
     for j in range(1, size):
         x_inf[:, j] = f @ x_inf[:, j - 1] + br[:, j - 1]
     cross = f @ x_inf @ bw.T
-    p_inf = _discrete_lyapunov(f, cross + cross.T + br @ bw.T)
+    p_inf = _discrete_lyapunov(f, cross + cross.T + driven)
     road_part = np.einsum("ij,jk,ik->i", e, r, e)
 
     def output_squares(p, xc):
@@ -436,13 +437,13 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
     while k < size and k <= last:  # the first steps exactly, until the window has forgotten t = 0
         if k >= first:
             total += output_squares(p, xc)
-        cross = f @ xc @ bw.T
-        p, xc = f @ p @ f.T + cross + cross.T + br @ bw.T, shift(f @ xc + br)
+        fx = f @ xc  # the loop's largest product, once a step
+        cross = fx @ bw.T
+        p, xc = f @ p @ f.T + cross + cross.T + driven, shift(fx + br)
         k += 1
     if k <= last:  # the rest in closed form: (P_k - P∞, z_k) follow [[F, B ρ], [0, φ]] as a congruence
         rho = phi ** -lag.astype(float)
-        deviation = xc - x_inf
-        z = deviation[:, 0]
+        z = xc[:, 0] - x_inf[:, 0]
         g = np.zeros((n + 1, n + 1))
         g[:n, :n], g[:n, n], g[n, n] = f, bw @ rho, phi
         pi = np.zeros((n + 1, n + 1))
