@@ -1,6 +1,6 @@
 """Benchmark suite: the hpsweep engine against what users would otherwise write, in one run.
 
-    python -m benchmarks.run            # ~8 minutes on 2 cores; writes results/benchmarks.{json,png}
+    python -m benchmarks.run            # ~8 minutes on 2 cores; writes results/benchmarks/benchmarks.{json,png}
     python -m benchmarks.run --quick    # smaller workloads, for a smoke test
 
 Every contender simulates the same HP quarter car (docs/model.md §1) at dt = 1 ms with road-noise
@@ -309,7 +309,7 @@ def two_worker_ceiling(one_worker_s: float, serial_s: float, kernel_ratio: float
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small workloads (smoke test)")
-    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks.json"))
+    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks" / "benchmarks.json"))
     ap.add_argument("--table", action="store_true", help="print the README's Markdown table from --out, run nothing")
     args = ap.parse_args(argv)
     if args.table:

@@ -1,7 +1,7 @@
 """Start-up of two versions of hpsweep, side by side in one run on one CPU.
 
     python -m benchmarks.startup --before 41f55c0      # that commit against the working tree
-    python -m benchmarks.startup --before 41f55c0 --rounds 9 --json results/startup.json
+    python -m benchmarks.startup --before 41f55c0 --rounds 9 --json results/benchmarks/startup.json
 
 For each version (the ``--before`` commit, checked out into a temporary worktree, and this tree) and each tiny
 sweep (a quarter car and the pitch-plane vehicle, 16 seeds x 1 s, warm caches, 1 worker), rounds alternate

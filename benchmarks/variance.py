@@ -1,9 +1,9 @@
 """What a user gains from the control variates: variance ratios and efficiency, plain against control variate.
 
     python -m benchmarks.variance                                     # Tables 1-2 and the speed x class sweep
-    python -m benchmarks.variance --json results/variance.json
-    python -m benchmarks.variance --bias --json results/variance.json   # + unbiasedness against 4096 plain seeds
-    python -m benchmarks.variance --only vehicle --json results/variance_vehicle.json   # the vehicle's cells only
+    python -m benchmarks.variance --json results/benchmarks/variance.json
+    python -m benchmarks.variance --bias --json results/benchmarks/variance.json   # + unbiasedness against 4096 plain seeds
+    python -m benchmarks.variance --only vehicle --json results/benchmarks/variance_vehicle.json   # the vehicle's cells only
 
 For every cell of the paper's Tables 1 and 2 (256 seeds x 120 s), of the physical strut on class E at 45 km/h (passive
 and with a skyhook valve, 256 seeds x 120 s) and of sweeps/speed.toml (128 seeds x 120 s), the
@@ -13,8 +13,8 @@ for the three-axle vehicle of sweeps/vehicle.toml (physical strut, driver's seat
 60 s as its limit-speed sweeps run), with its pitch and worst-axle SWS and DTD.
 Efficiency is 1 / (variance x CPU time): the control variate costs the twin's integration, so its efficiency gain
 is the variance ratio times (kernel time without the twin / with it), the latter from benchmarks.versions run on
-the same CPU (``--time-ratio``, or read from results/kernel_versions_twin.json, for the vehicle from
-results/kernel_versions_vehicle_twin.json: the workloads with the comfort filters, as these cells run). ``--bias`` also checks, for every
+the same CPU (``--time-ratio``, or read from results/benchmarks/kernel_versions_twin.json, for the vehicle from
+results/benchmarks/kernel_versions_vehicle_twin.json: the workloads with the comfort filters, as these cells run). ``--bias`` also checks, for every
 Table 1-2 cell, that the control-variate estimate from the 256 seeds lies within the combined 95 % CI of a plain
 estimate from 4096 other seeds (256 .. 4351; about 90 s more on one core), and the same for the vehicle's cells at
 30, 60 and 90 km/h (64 seeds against 4096 others; about 4 minutes more).
@@ -125,15 +125,15 @@ def main(argv=None):
     ap.add_argument("--bias", action="store_true", help="check every Table 1-2 cell against 4096 plain seeds")
     ap.add_argument("--only", help="the cells whose label starts with this (e.g. vehicle, Table, speed)")
     ap.add_argument("--time-ratio", type=float, help="kernel time without the twin / with it (default: from "
-                                                     "results/kernel_versions_twin.json)")
+                                                     "results/benchmarks/kernel_versions_twin.json)")
     args = ap.parse_args(argv)
     ratio, vehicle_ratio = args.time_ratio, args.time_ratio
     # the cells run with the comfort filters (run.comfort's default), so the twin's cost is theirs
-    path = ROOT / "results" / "kernel_versions_twin.json"
+    path = ROOT / "results" / "benchmarks" / "kernel_versions_twin.json"
     if ratio is None and path.exists():
         ratios = json.loads(path.read_text())["after_over_before"]
         ratio = ratios.get("quarter car, passive, comfort filters", ratios["quarter car, passive"])["best"]
-    path = ROOT / "results" / "kernel_versions_vehicle_twin.json"
+    path = ROOT / "results" / "benchmarks" / "kernel_versions_vehicle_twin.json"
     if vehicle_ratio is None and path.exists():
         vehicle_ratio = json.loads(path.read_text())["after_over_before"][
             "pitch plane (3 axles), passive, comfort filters"]["best"]

@@ -1,7 +1,7 @@
 """Kernel throughput of two versions of hpsweep, side by side in one run on one CPU.
 
     python -m benchmarks.versions --before 48d297e                 # that commit against the working tree
-    python -m benchmarks.versions --before 48d297e --after 5446886 --json results/kernel_versions.json
+    python -m benchmarks.versions --before 48d297e --after 5446886 --json results/benchmarks/kernel_versions.json
 
 Each version (the ``--before`` commit, and the ``--after`` commit or this tree, checked out into temporary
 worktrees) runs in its own

@@ -50,7 +50,7 @@ import llvmlite.binding as llvm
 import numba
 from numba.extending import intrinsic
 
-__all__ = ["CPU_FEATURES", "INTERLEAVE", "KernelCompiler", "VECTOR_WIDTH", "intrinsic", "jit", "options"]
+__all__ = ["CPU_FEATURES", "INTERLEAVE", "KernelCompiler", "VECTOR_WIDTH", "intrinsic", "jit", "options", "record_reader"]
 
 _FASTMATH = {"contract"} if os.environ.get("HPSWEEP_FMA", "1") == "1" else False
 _CACHE = os.environ.get("HPSWEEP_NUMBA_CACHE", "1") != "0"
@@ -170,3 +170,20 @@ def jit(fn=None, **overrides):
     """Decorator for every jitted function of the package (``@jit`` or ``@jit(inline="always")``)."""
     decorate = numba.njit(**{**options(), **overrides})
     return decorate(fn) if fn is not None else decorate
+
+
+def record_reader(record, ftype=None):
+    """A jitted ``read(prm, base)`` that returns the coefficient record ``record`` (a named tuple of
+    :mod:`hpsweep.coefficients`) stored in the flat vector ``prm`` from offset ``base`` on, field by field in the
+    record's order, each converted to ``ftype`` where given (``np.float32``: the float32 kernels).
+
+    The reader is generated from the record's fields, so no kernel writes an offset by hand; it is inlined
+    into its caller (``inline="always"``) and compiles to the loads a hand-written tuple would, so the kernels'
+    code and results do not depend on it. It is not cached on its own: it is only ever compiled inside the
+    (cached) kernels that call it, and generated source has no file numba could key a cache on.
+    """
+    value = (lambda i: f"ftype(prm[base + {i}])") if ftype is not None else (lambda i: f"prm[base + {i}]")
+    source = f"def read(prm, base):\n    return record({', '.join(value(i) for i in range(len(record._fields)))})\n"
+    namespace = {"record": record, "ftype": ftype}
+    exec(compile(source, f"<hpsweep.{record.__name__} reader>", "exec"), namespace)
+    return jit(namespace["read"], inline="always", cache=False)

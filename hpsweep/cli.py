@@ -6,24 +6,22 @@ Exit status: 0 success, 2 bad input (one message on stderr), 1 failure while run
 
 from __future__ import annotations
 
-import contextlib
-import functools
-import os
 import signal
 import sys
 import time
 from pathlib import Path
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Optional, Tuple
 
 import typer
 
 from ._version import __version__
-from .errors import InputError, ParameterError, RunError
+from .errors import ParameterError
+from .exits import (STOP, Interrupted, check_interrupted, console, escape, exit_interrupted, fail,  # noqa: F401
+                    interruptible, reported, warn)  # (Interrupted: hpsweep.cli.Interrupted, as before)
+from .metrics import BY_NAME, METRIC_SETS, TWIN_CONTROLS, TWIN_METRICS, criterion_help
 from .sweep.spec import SweepError
 
 if TYPE_CHECKING:
-    from rich.console import Console
     from rich.progress import Progress
 
 
@@ -38,7 +36,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     no_args_is_help=True,
     rich_markup_mode=None,  # help texts are plain: "[default: ...]" and "[s]" stay as written
-    help="Monte Carlo ride-quality sweeps of a quarter car with a hydropneumatic spring on ISO 8608 roads.",
+    help="Monte Carlo ride-quality sweeps of vehicles with hydropneumatic struts (quarter car, pitch-plane vehicle) on random, measured and obstacle roads.",
 )
 
 
@@ -46,114 +44,6 @@ app = typer.Typer(
 def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                        help="Print the version and exit.")):
     """Monte Carlo ride-quality sweeps of a quarter car with a hydropneumatic spring on ISO 8608 roads."""
-
-
-@functools.cache
-def _console(stderr: bool = False) -> Console:
-    """The rich console of stdout (or stderr), made when first used: rich's import (~0.03 s) then falls after a
-    run's workers have forked, beside them, instead of before. Tables are wider than 80 columns: they stay
-    unwrapped when the output goes to a file or pipe."""
-    from rich.console import Console
-
-    return Console(stderr=stderr, width=None if (sys.stderr if stderr else sys.stdout).isatty() else 160)
-
-
-def escape(text: str) -> str:
-    """``text`` with rich's markup escaped (its brackets print as written)."""
-    from rich.markup import escape as rich_escape
-
-    return rich_escape(text)
-
-
-def _fail(message: str, code: int = 2):
-    _console(stderr=True).print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
-
-
-def _warn(message: str):
-    _console(stderr=True).print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
-
-
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM arrived and a safe point acts on it; carries the signal number.
-
-    A BaseException, like KeyboardInterrupt, so that no ``except Exception`` on the way (ours or a
-    library's) can swallow it or report it as a failure.
-    """
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-class _Stop:
-    """What the signal handler knows of the running command.
-
-    While nothing of this run is saved, a SIGINT/SIGTERM ends the process at once, with one line: there is nothing
-    to lose (a numba compile, an import, a first chunk in flight). Once the command keeps something (``keeping``),
-    the first signal only sets ``signum``, which the command checks at safe points (:func:`_check_interrupted`:
-    after each chunk, when the work returns) and then stops cleanly. A second signal exits at once.
-    """
-
-    signum: int | None = None
-    keeping = False
-    nothing_saved = "nothing was written"  # the line for an exit at once
-
-
-_STOP = _Stop()
-
-
-def _handle_signal(signum, frame):
-    if _STOP.signum is None and _STOP.keeping:
-        _STOP.signum = signum
-        return
-    sys.stderr.write(f"interrupted ({signal.Signals(signum).name}): "
-                     f"{_STOP.nothing_saved if _STOP.signum is None else 'stopped at once'}\n")
-    sys.stderr.flush()
-    os._exit(128 + signum)
-
-
-def _interruptible() -> None:
-    """Install :func:`_handle_signal` for SIGINT and SIGTERM (see :class:`_Stop`)."""
-    _STOP.signum, _STOP.keeping, _STOP.nothing_saved = None, False, _Stop.nothing_saved
-    signal.signal(signal.SIGINT, _handle_signal)
-    signal.signal(signal.SIGTERM, _handle_signal)
-
-
-def _check_interrupted() -> None:
-    """A safe point: raise :class:`Interrupted` if a signal is waiting."""
-    if _STOP.signum is not None:
-        raise Interrupted(_STOP.signum)
-
-
-def _exit_interrupted(signum: int, message: str):
-    """One line on stderr, then leave without running exit handlers (no pool may hold the exit up)."""
-    sys.stderr.write(f"interrupted ({signal.Signals(signum).name}): {message}\n")
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(128 + signum)
-
-
-@contextlib.contextmanager
-def _reported(interrupted: Callable[[], str] = lambda: "nothing was written", os_error: int = 1):
-    """The one mapping of a command's failures to exit codes: bad input 2 (its message), a signal 128 + N (one line:
-    ``interrupted()`` says what is kept), anything else 1 (a failure while running; ``os_error`` for an OSError,
-    2 where the command only reads the user's files)."""
-    try:
-        yield
-        _check_interrupted()
-    except typer.Exit:  # the command's own exit
-        raise
-    except Interrupted as e:
-        _exit_interrupted(e.signum, interrupted())
-    except InputError as e:
-        _fail(str(e))
-    except RunError as e:  # a failure while running that says what happened and what to do
-        _fail(str(e), 1)
-    except OSError as e:
-        _fail(f"{e.filename}: {e.strerror or e}" if e.filename else f"{type(e).__name__}: {e}", os_error)
-    except Exception as e:  # a failure while running, not bad input
-        _fail(f"{type(e).__name__}: {e}", 1)
 
 
 def _progress_bar() -> Progress:
@@ -171,10 +61,10 @@ def _progress_bar() -> Progress:
             speed = task.finished_speed or task.speed or (done / task.elapsed if task.elapsed and done > 0 else None)
             return Text(f"{speed:,.0f} traj/s" if speed else "- traj/s", style="progress.data.speed")
 
-    console = _console(stderr=True)
+    err = console(stderr=True)
     return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("trajectories"),
-                    RateColumn(), TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False, refresh_per_second=4,
-                    auto_refresh=console.is_terminal)
+                    RateColumn(), TimeElapsedColumn(), TimeRemainingColumn(), console=err, transient=False, refresh_per_second=4,
+                    auto_refresh=err.is_terminal)
 
 
 def _output_folder(folder: Path) -> Path:
@@ -196,16 +86,15 @@ SUMMARY_ROWS = 40  # grid points printed on the console; a longer summary is wri
 WORKERS_OPTION = typer.Option(None, "--workers", metavar="N", help="Worker processes [default: 0 = all CPU cores].")
 EXECUTOR_OPTION = typer.Option("local", "--executor", metavar="local|dask",
                                help="'local' (process pool) or 'dask' (dask.distributed).")
+WAIT_OPTION = typer.Option(False, "--wait", help="If another run is writing --out, wait for it instead of exiting.")
 SCHEDULER_OPTION = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT",
                                 help="Dask scheduler address [default: a LocalCluster of --workers processes].")
 
 
 def _say_compiling() -> None:
     """numba is compiling the kernels (a timer thread calls this during the warm-up): say so, it takes a while."""
-    _console(stderr=True).print(COMPILING, highlight=False, markup=False)
-# From the metric registry (imported without numba: hpsweep.metrics reads the kernels' layouts only).
-CRITERION_HELP = ("The criterion, by its name or its column's: absorbed-power=W, wk-rms=M/S2, ba-rms=M/S2, sws-peak=M, "
-                  "tyre-load=DLC, peak-accel=M/S2 (a bare VALUE is SI; a unit may follow: sws-peak='100 mm').")
+    console(stderr=True).print(COMPILING, highlight=False, markup=False)
+CRITERION_HELP = criterion_help()  # the metric registry's (hpsweep.metrics imports no numba)
 COMPILING = "compiling the kernels for this CPU (the first run only; numba keeps them in its cache) ..."
 
 
@@ -221,14 +110,14 @@ def grid(
     executor: str = EXECUTOR_OPTION,
     scheduler: Optional[str] = SCHEDULER_OPTION,
     force: bool = typer.Option(False, "--force", help="Discard the results already in --out (of this or a different sweep) and recompute."),
-    wait: bool = typer.Option(False, "--wait", help="If another run is writing --out, wait for it instead of exiting."),
+    wait: bool = WAIT_OPTION,
 ):
     """Run a sweep: every grid point x every seed, written as Parquet parts to the results folder.
 
     Re-running the same sweep into the same folder computes only the chunks that
     are missing (e.g. after an interrupted run).
     """
-    _interruptible()
+    interruptible()
     from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table, write_summary_csv
     from .metrics import twin_columns
     from .sweep import compute_summaries, load_sweep
@@ -246,33 +135,33 @@ def grid(
         nonlocal progress
         state.update(total=total, done=done)
         if done:
-            _STOP.nothing_saved = kept()
+            STOP.nothing_saved = kept()
         progress = _progress_bar()
         state["task"] = progress.add_task(sweep.name, total=total, completed=done, resumed=done)
         progress.start()
 
     def on_chunk(n):
         state["done"] += n
-        _STOP.keeping = True  # a part is saved: from now on a first signal stops at the next safe point
-        _check_interrupted()
+        STOP.keeping = True  # a part is saved: from now on a first signal stops at the next safe point
+        check_interrupted()
         progress.advance(state["task"], n)
 
     if executor == "dask":  # a Dask cluster must be closed, not left behind: signals always wait for a safe point
-        _STOP.keeping = True
+        STOP.keeping = True
     started = time.perf_counter()
     try:
-        with _reported(kept):
+        with reported(kept):
             sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, dt=dt)
             state["target"] = out or Path("results") / sweep.name
             for w in sweep.warnings:
-                _warn(w)
+                warn(w)
             loaded = [*SUMMARY_COLUMNS, *twin_columns(sweep.n_axles)]  # the linear twin's, for the control variates
             # Each part is summarised as it is read back (memory flat in the number of trajectories), with the linear
             # twin's exact values for the control variates (docs/model.md §1.6)
             summaries, n_rows, twins = compute_summaries(
                 sweep, out, columns=loaded, workers=workers, executor=executor, scheduler=scheduler,
                 force=force, wait=wait, on_start=on_start, on_chunk=on_chunk, on_compile=_say_compiling,
-                on_warning=_warn)
+                on_warning=warn)
     finally:
         if progress is not None:
             progress.stop()
@@ -281,27 +170,30 @@ def grid(
     in_float32 = ", float32" if sweep.precision == "float32" else ""  # float64, the default, goes unsaid
     shown = summaries
     if len(summaries) > SUMMARY_ROWS:  # longer than a screen: the whole table goes to a file, the console gets its head
-        with _reported():
+        with reported():
             written = write_summary_csv(summaries, Path(target) / "_report" / "summary.csv",
                                         loaded={*sweep.swept_columns, *loaded})
         shown = summaries[:SUMMARY_ROWS]
-    _console().print(summary_table(shown, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
+    console().print(summary_table(shown, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"
                                     f"{in_float32}, {elapsed:.1f} s) -> {target}"))
     if shown is not summaries:
-        _console().print(f"... and {len(summaries) - SUMMARY_ROWS} more grid points: every point is in {written}",
+        console().print(f"... and {len(summaries) - SUMMARY_ROWS} more grid points: every point is in {written}",
                          highlight=False, markup=False)
     if twins:
-        _console().print(f"BA, SWS and DTD{' of ' + str(len(twins)) + ' points' if len(twins) < len(summaries) else ''}: "
-                         "control-variate estimates with the linear twin (docs/model.md §1.6); 'hpsweep report' puts "
-                         "the plain ones beside them", highlight=False, markup=False)
+        here = [BY_NAME[m].label for m in METRIC_SETS["summary"] if BY_NAME[m].twin]
+        also = [BY_NAME[m].label for m in (TWIN_CONTROLS if sweep.n_axles else TWIN_METRICS)
+                if m not in METRIC_SETS["summary"]]
+        console().print(f"{', '.join(here)}{' of ' + str(len(twins)) + ' points' if len(twins) < len(summaries) else ''}: "
+                         f"control-variate estimates with the linear twin (docs/model.md §1.6), as are {', '.join(also)} "
+                         "in 'hpsweep report', which puts the plain ones beside them", highlight=False, markup=False)
     lines, all_failed = failure_lines(summaries, sweep.swept_columns)
     for line in lines[:SUMMARY_ROWS]:
-        _warn(line)
+        warn(line)
     if len(lines) > SUMMARY_ROWS:
-        _warn(f"... and {len(lines) - SUMMARY_ROWS} more grid points with failed trajectories (the status columns of "
+        warn(f"... and {len(lines) - SUMMARY_ROWS} more grid points with failed trajectories (the status columns of "
               "the summary)")
     if all_failed:
-        _fail(f"every trajectory failed at {all_failed} grid point(s): no metric there (see the status column)", 1)
+        fail(f"every trajectory failed at {all_failed} grid point(s): no metric there (see the status column)", 1)
 
 
 @app.command(short_help="Tables, figures and the paper's values for a results folder.")
@@ -314,11 +206,11 @@ def report(
     DIR/_report/report.md with figures; prints the path it wrote."""
     from .report.build import build_report, report_path
 
-    with _reported():
-        text = build_report(results_dir, on_warning=_warn)
+    with reported():
+        text = build_report(results_dir, on_warning=warn)
     if print_markdown:
-        _console().print(text, highlight=False, markup=False)
-    _console().print(f"report: {report_path(results_dir)}", highlight=False, markup=False)
+        console().print(text, highlight=False, markup=False)
+    console().print(f"report: {report_path(results_dir)}", highlight=False, markup=False)
 
 
 @app.command(short_help="One trajectory's time histories and its figure.")
@@ -335,7 +227,7 @@ def simulate(
     from .report.trajectory import write_trajectory
     from .sweep import load_sweep
 
-    with _reported():
+    with reported():
         sweep = load_sweep(sweep_file, duration=duration, warmup=warmup, dt=dt)
         if not 0 <= point < len(sweep.points):
             raise SweepError(f"--point = {point}: must be in 0..{len(sweep.points) - 1} for {sweep_file}")
@@ -343,7 +235,7 @@ def simulate(
             raise SweepError(f"--seed = {seed}: must be in 0..{sweep.seeds - 1} (run.seeds = {sweep.seeds})")
         folder = _output_folder(out or Path("results") / sweep.name / "_trajectories")
         parquet, png, status = write_trajectory(sweep, point, seed, folder)
-    _console().print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
+    console().print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
 
 
 @app.command(short_help="The spring itself: force, stiffness, load loops (Figs. 4-7).")
@@ -361,13 +253,13 @@ def spring(
     from .spring import SpringStudy, characterise, write_tables
     from .sweep import load_sweep
 
-    with _reported():
+    with reported():
         if sweep_file is None:
             model, study, pressures, name = Model(), SpringStudy(), None, None
         else:
             sweep = load_sweep(sweep_file)
             for w in sweep.warnings:
-                _warn(w)
+                warn(w)
             model, study, name = sweep.base_model(), sweep.spring, sweep.name
             if model.spring != "hydropneumatic":
                 raise SweepError(f"{sweep_file}: model.spring = {model.spring!r}: 'hpsweep spring' characterises "
@@ -393,8 +285,8 @@ def spring(
         table.add_row(f"{f:g}", f"{inc['peak_velocity']:.3f}", f"{inc['energy_per_cycle']:.2f}",
                       f"{inc['closed_form_damper']:.2f}", f"{comp['energy_per_cycle']:.2f}",
                       f"{inc['min_force'] / 1e3:.1f} .. {inc['peak_force'] / 1e3:.1f}")
-    _console().print(table)
-    _console().print("\n".join(f"  {p}" for p in paths), highlight=False)
+    console().print(table)
+    console().print("\n".join(f"  {p}" for p in paths), highlight=False)
 
 
 @app.command("limit-speed", short_help="The speed at which a ride or shock criterion is reached.")
@@ -413,23 +305,23 @@ def limit_speed(
 ):
     """Ride-limiting speed: for each configuration, the speed at which the criterion is reached
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
-    _interruptible()
+    interruptible()
     from .limit import Criterion, limit_study, write_limit_tables
     from .report.figures import plot_limit_curve, plot_limits
     from .sweep import load_sweep
 
-    with _reported():
+    with reported():
         crit = Criterion.parse(criterion)
         sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup)
         for w in sweep.warnings:
-            _warn(w)
+            warn(w)
         folder = _output_folder(out or Path("results") / f"{sweep.name}-limit")  # before the work, not after it
         study = limit_study(sweep, crit, speeds, tolerance, workers)
     for w in study.warnings:
-        _warn(w)
+        warn(w)
     if study.failure_warning():
-        _warn(study.failure_warning())
-    with _reported():
+        warn(study.failure_warning())
+    with reported():
         limits, evals = write_limit_tables(study, folder)
         plot_limits(limits, evals, crit, folder / "limit_speed.png")
         numeric = [c for c in study.labels[0] if isinstance(study.labels[0][c], float)]
@@ -453,9 +345,9 @@ def limit_speed(
             speed, ci = f"> {study.high * 3.6:.1f}", "-"
         table.add_row(*[str(v) for v in label.values()], speed, ci, str(row.evaluations),
                       *([f"{100 * row.rim_contact:.3g}"] if rim else []))
-    _console().print(table)
+    console().print(table)
     if rim:
-        _console().print("on the rim: the share of samples with a tyre compressed beyond model.tyre_section_height "
+        console().print("on the rim: the share of samples with a tyre compressed beyond model.tyre_section_height "
                          "where the criterion is reached (limits.csv, column rim_contact)", markup=False)
 
 
@@ -468,10 +360,11 @@ def design(
     executor: str = EXECUTOR_OPTION,
     scheduler: Optional[str] = SCHEDULER_OPTION,
     force: bool = typer.Option(False, "--force", help="Discard what --out holds of another design and start again."),
+    wait: bool = WAIT_OPTION,
 ):
     """Search a design space on common random numbers: NSGA-II fronts (pymoo), Sobol or Morris sensitivity (SALib),
     or a Latin hypercube; the front is confirmed on fresh seeds. Resumable: the same command continues."""
-    _interruptible()
+    interruptible()
     from .design import load_design, need_libraries, run_design
 
     state = {"done": 0, "total": 0}
@@ -482,27 +375,27 @@ def design(
 
     def on_batch(done, total, computed):
         state.update(done=done, total=total)
-        _STOP.keeping = True
-        _check_interrupted()
-        _console(stderr=True).print(f"{design_file.name}: {done}/{total} evaluations" + ("" if computed else " (kept)"),
+        STOP.keeping = True
+        check_interrupted()
+        console(stderr=True).print(f"{design_file.name}: {done}/{total} evaluations" + ("" if computed else " (kept)"),
                                     highlight=False, markup=False)
 
-    with _reported(kept):
+    with reported(kept):
         need_libraries()
         spec = load_design(design_file)
         for w in spec.sweep.warnings:
-            _warn(w)
+            warn(w)
         out = out or Path("results") / spec.name
         if executor == "dask":  # a Dask cluster must be closed: signals wait for a safe point
-            _STOP.keeping = True
-        result = run_design(spec, out, workers=workers, force=force, executor=executor, scheduler=scheduler,
+            STOP.keeping = True
+        result = run_design(spec, out, workers=workers, force=force, wait=wait, executor=executor, scheduler=scheduler,
                             on_batch=on_batch, on_compile=_say_compiling)
     from .report.design import design_report, design_summary
 
-    with _reported():
+    with reported():
         design_report(out)
-    _console().print(design_summary(spec, result, out), highlight=False, markup=False)
-    _console().print(f"report: {out / '_report' / 'report.md'}", highlight=False, markup=False)
+    console().print(design_summary(spec, result, out), highlight=False, markup=False)
+    console().print(f"report: {out / '_report' / 'report.md'}", highlight=False, markup=False)
 
 
 @app.command(short_help="A road profile's PSD, ISO 8608 fit and class.")
@@ -521,7 +414,7 @@ def road(
     from .physics.profile import CLASS_LETTERS, fit_iso_8608, read_profile, synthetic_profile
     from .report.figures import plot_road_fit
 
-    with _reported(os_error=2):  # it reads the user's file and writes a figure
+    with reported(os_error=2):  # it reads the user's file and writes a figure
         if (profile is None) == (iso_class is None):
             raise SweepError("give a PROFILE file or --iso-class (A..H), one of the two")
         if iso_class is not None:
@@ -540,7 +433,7 @@ def road(
         folder.mkdir(parents=True, exist_ok=True)
         figure = folder / f"{Path(name).stem if profile else f'synthetic-{iso_class}'}_psd.png".replace(" ", "_")
         plot_road_fit(fit, figure, f"{name}: ISO 8608 fit over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m")
-    _console().print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
+    console().print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
                       f"spatial PSD: Welch (Hann, 50 % overlap), averaged in {len(fit.band_centres)} third-octave bands and fitted "
                       f"over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
                       f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
@@ -554,7 +447,7 @@ def main(argv: list[str] | None = None):
     except SystemExit as e:
         raise SystemExit(e.code)
     except KeyboardInterrupt:  # a command without its own handler (report, simulate, spring, road)
-        _exit_interrupted(signal.SIGINT, "stopped")
+        exit_interrupted(signal.SIGINT, "stopped")
 
 
 if __name__ == "__main__":

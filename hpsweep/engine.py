@@ -1,7 +1,9 @@
-"""The user layer over the kernel: pack validated parameters, drive the batch, collect metrics.
+"""The user layer over the kernels: pack validated parameters, drive the batch, collect metrics.
 
 ``simulate(model, road, run)`` is the notebook entry point; :func:`run_batch`
-is what the sweep engine calls for one chunk (several points, a range of seeds).
+is what the sweep engine calls for one chunk (several points, a range of seeds). Both dispatch through the
+vehicle contract (:class:`hpsweep.kinds.VehicleKind`): :class:`QuarterCar` below and
+:class:`hpsweep.vehicle.PitchPlaneKind`, registered by model type in :data:`KINDS`.
 """
 
 from __future__ import annotations
@@ -16,13 +18,14 @@ from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine
 from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
+from .kinds import VehicleKind, wheel_fields
 from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_enveloping, check_time_step
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
-from .physics.control import control_coefficients, initial_scale
-from .physics.strut import strut_coefficients
+from .physics.control import initial_scale
 from .twin import twin_parameters
+from .vehicle import PITCH_PLANE
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
     import pandas as pd
@@ -35,16 +38,10 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0,
                twin: tuple[float, float] | None = None) -> np.ndarray:
     """Unit-free parameter vector of one point for the kernel (slots: :data:`hpsweep.core.kernel.PARAMS`). ``twin``:
     the linear twin's ``(stiffness, damping)`` where already made (:func:`hpsweep.twin.twin_parameters`'s values)."""
-    physical = model.strut == "physical"
     twin = twin_parameters(model, road) if twin is None else twin
     phi, q = road_update_coefficients(road.sigma, road.f0, dt)
     return kernel.PARAMS.new(
-        inv_ms=1.0 / model.sprung_mass, inv_mu=1.0 / model.unsprung_mass, kt=model.tyre_stiffness,
-        tyre=model.tyre_law(physical), inv_tyre_static=1.0 / model.tyre_static_load,
-        strut=strut_coefficients(model), control=control_coefficients(model, dt), stroke=model.stroke_limit,
-        twin_k=twin[0], twin_c=twin[1], lift=model.static_tyre_deflection,
-        top=model.top_out_deflection, stop_c=model.bump_stop_travel if physical else np.inf,
-        stop_r=model.rebound_stop_travel if physical else np.inf, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
+        inv_ms=1.0 / model.sprung_mass, **wheel_fields(model, dt, twin), phi=phi, q=q, sigma=road.sigma, speed=road.speed,
         # No deterministic road: both tables are the two zeros at the start of the tables array (pack_tables).
         prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0,
         filters=comfort_filters(dt, shock_cutoff).reshape(-1),
@@ -73,79 +70,107 @@ def warm_up(model: Model | PitchPlane, road: Road, run: Run, on_slow: Callable[[
 
 
 def run_batch(points: Sequence[tuple[Model | PitchPlane, Road]], run: Run, first_seed: int, stop_seed: int,
-              block_steps: int = BLOCK_STEPS, twins: Sequence[tuple[float, float] | None] | None = None
+              block_steps: int = BLOCK_STEPS, twins: Sequence[tuple | None] | None = None
               ) -> dict[str, np.ndarray]:
     """Simulate seeds ``first_seed .. stop_seed-1`` at every point; arrays shaped ``[P, S]``. ``twins``: each
-    point's linear twin ``(stiffness, damping)`` where the caller has made it already (None: made here).
+    point's linear twin parameters where the caller has made them already (None: made here).
 
-    The points are all quarter cars or all pitch-plane vehicles (whose result has the
-    vehicle's extra columns, :func:`hpsweep.metrics.metric_columns`).
+    The points are all of one vehicle kind (:func:`kind_of`), whose :meth:`~hpsweep.kinds.VehicleKind.run_batch`
+    runs them (a vehicle's result has its extra columns, :func:`hpsweep.metrics.metric_columns`).
 
     Memory is independent of the duration: the kernel makes its own noise and the
     metrics are accumulated on the fly. Returns the metric columns (NaN where
     the status is not ok) and ``status`` (int8 codes of ``STATUS_NAMES``).
     """
-    if isinstance(points[0][0], PitchPlane):  # the bounce-and-pitch vehicle (docs/model.md §5): its own kernel
-        from .vehicle import run_vehicle_batch
+    kind = kind_of(points[0][0])
+    if any(type(m) is not kind.model_type for m, _ in points):
+        raise ValueError("run_batch: the points of one batch must be of one vehicle kind")
+    return kind.run_batch(points, run, first_seed, stop_seed, block_steps, twins)
 
-        return run_vehicle_batch(points, run, first_seed, stop_seed)
-    twins = twins or [None] * len(points)
-    params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff, t) for (m, r), t in zip(points, twins, strict=True)])
-    tables = pack_tables(params, points, run)
-    n_points, n_seeds = len(points), stop_seed - first_seed
-    n_groups = -(-n_seeds // kernel.LANES)
-    width = n_groups * kernel.LANES
-    # Padding lanes get key (0, 0): a valid stream whose results are discarded.
-    keys = np.zeros((width, 2), dtype=np.uint64)
-    keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
-    keys = kernel.group_keys(keys)
-    z0 = np.empty((n_groups, 4 * kernel.LANES))
-    for g in range(n_groups):
-        kernel.fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
-    work = kernel.new_work(n_points, n_groups)
-    zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
-    work[:, :, kernel.W_ZR, :] = zr0
-    # Normal 1 of each stream, as a uniform, places the trajectory on a measured profile (the same at every point).
-    uniform = uniform_of(z0[:, kernel.LANES:2 * kernel.LANES])
-    det0 = np.zeros(1)
-    for p, (model, road) in enumerate(points):
-        offsets = profile_offsets(road, run, uniform, tyre_radius=model.tyre_radius)
-        work[p, :, kernel.W_OFFSET, :] = offsets
-        if road.deterministic_input:
-            for g in range(n_groups):
-                for l in range(kernel.LANES):
-                    kernel.deterministic_road_series(tables, params[p], offsets[g, l], run.dt, det0)
-                    work[p, g, kernel.W_DET, l] = det0[0]
-    # Start at the static equilibrium over the initial road height (docs/model.md §1.5): z_s = z_u = z_r(0).
-    work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
-    work[:, :, kernel.W_SCALE, :] = np.array([initial_scale(m) for m, _ in points])[:, None, None]
-    work[:, :, kernel.W_TWIN, :] = work[:, :, kernel.W_TWIN + 2, :] = work[:, :, kernel.W_ZS, :]  # the twin starts there too
-    flat = work.reshape(-1)
-    scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
-    accel = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)  # the model's accelerations and its twin's
-    dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
-    single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
-    # A batch with a controlled strut at any point runs the controlled kernel, its passive points included (the
-    # neutral controller gives them the passive kernel's numbers); a passive batch never compiles it.
-    controlled = any(m.controlled for m, _ in points)
-    advance = {(False, False): kernel.advance_block, (False, True): kernel.advance_block_f32,
-               (True, False): kernel.advance_block_controlled,
-               (True, True): kernel.advance_block_f32_controlled}[controlled, bool(single)]
-    for step in range(0, run.n_steps, block_steps):
-        steps = min(block_steps, run.n_steps - step)
-        advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,
-                *single)
-    rows = kernel.work_rows(work, n_seeds)
-    if not controlled:  # the passive kernel does not sum the valve scale: it is 1 at every step
-        rows[kernel.W_SCALE_SUM] = run.n_steps - run.warmup_steps
-    accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
-    out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
-    status = rows[kernel.W_STATUS].astype(np.int8)
-    failed = status != kernel.OK
-    for v in out.values():
-        v[failed] = np.nan
-    out["status"] = status
-    return out
+
+class QuarterCar(VehicleKind):
+    """The quarter car (docs/model.md §1, §4, §7): :class:`hpsweep.params.Model` on the kernels of
+    :mod:`hpsweep.core.kernel` (float64 and float32, passive and controlled)."""
+
+    name, model_type = "quarter_car", Model
+
+    def run_batch(self, points, run, first_seed, stop_seed, block_steps=BLOCK_STEPS, twins=None):
+        twins = twins or [None] * len(points)
+        params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff, t) for (m, r), t in zip(points, twins, strict=True)])
+        tables = pack_tables(params, points, run)
+        n_points, n_seeds = len(points), stop_seed - first_seed
+        n_groups = -(-n_seeds // kernel.LANES)
+        width = n_groups * kernel.LANES
+        # Padding lanes get key (0, 0): a valid stream whose results are discarded.
+        keys = np.zeros((width, 2), dtype=np.uint64)
+        keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
+        keys = kernel.group_keys(keys)
+        z0 = np.empty((n_groups, 4 * kernel.LANES))
+        for g in range(n_groups):
+            kernel.fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])
+        work = kernel.new_work(n_points, n_groups)
+        zr0 = params[:, kernel.P_SIGMA, None, None] * z0[None, :, :kernel.LANES]  # normal 0 of each stream
+        work[:, :, kernel.W_ZR, :] = zr0
+        # Normal 1 of each stream, as a uniform, places the trajectory on a measured profile (the same at every point).
+        uniform = uniform_of(z0[:, kernel.LANES:2 * kernel.LANES])
+        det0 = np.zeros(1)
+        for p, (model, road) in enumerate(points):
+            offsets = profile_offsets(road, run, uniform, tyre_radius=model.tyre_radius)
+            work[p, :, kernel.W_OFFSET, :] = offsets
+            if road.deterministic_input:
+                for g in range(n_groups):
+                    for l in range(kernel.LANES):
+                        kernel.deterministic_road_series(tables, params[p], offsets[g, l], run.dt, det0)
+                        work[p, g, kernel.W_DET, l] = det0[0]
+        # Start at the static equilibrium over the initial road height (docs/model.md §1.5): z_s = z_u = z_r(0).
+        work[:, :, kernel.W_ZS, :] = work[:, :, kernel.W_ZU, :] = work[:, :, kernel.W_ZR, :] + work[:, :, kernel.W_DET, :]
+        work[:, :, kernel.W_SCALE, :] = np.array([initial_scale(m) for m, _ in points])[:, None, None]
+        work[:, :, kernel.W_TWIN, :] = work[:, :, kernel.W_TWIN + 2, :] = work[:, :, kernel.W_ZS, :]  # the twin starts there too
+        flat = work.reshape(-1)
+        scratch = np.empty(2 * kernel.NORMALS_SCRATCH)
+        accel = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)  # the model's accelerations and its twin's
+        dets = np.empty(2 * kernel.SUB_STEPS * kernel.LANES)
+        single = (np.zeros(kernel.SCRATCH_F32, dtype=np.float32),) if run.precision == "float32" else ()
+        # A batch with a controlled strut at any point runs the controlled kernel, its passive points included (the
+        # neutral controller gives them the passive kernel's numbers); a passive batch never compiles it.
+        controlled = any(m.controlled for m, _ in points)
+        advance = {(False, False): kernel.advance_block, (False, True): kernel.advance_block_f32,
+                   (True, False): kernel.advance_block_controlled,
+                   (True, True): kernel.advance_block_f32_controlled}[controlled, bool(single)]
+        for step in range(0, run.n_steps, block_steps):
+            steps = min(block_steps, run.n_steps - step)
+            advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,
+                    *single)
+        rows = kernel.work_rows(work, n_seeds)
+        if not controlled:  # the passive kernel does not sum the valve scale: it is 1 at every step
+            rows[kernel.W_SCALE_SUM] = run.n_steps - run.warmup_steps
+        accumulators = {m.name: rows[m.row] for m in QUARTER_CAR_METRICS}
+        out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
+        status = rows[kernel.W_STATUS].astype(np.int8)
+        failed = status != kernel.OK
+        for v in out.values():
+            v[failed] = np.nan
+        out["status"] = status
+        return out
+
+    def history(self, model, road, run, seed):
+        return _quarter_car_history(model, road, run, seed)
+
+    def trace_units(self):
+        return {"t": "s", **kernel.TRACE_CHANNELS}
+
+
+QUARTER_CAR = QuarterCar()
+KINDS: dict[type, VehicleKind] = {Model: QUARTER_CAR, PitchPlane: PITCH_PLANE}
+"""The vehicle kinds, by the type of their validated parameters."""
+
+
+def kind_of(model) -> VehicleKind:
+    """The vehicle kind of a validated model (:data:`KINDS`)."""
+    try:
+        return KINDS[type(model)]
+    except KeyError:
+        raise TypeError(f"{type(model).__name__} is no vehicle kind (one of {', '.join(k.__name__ for k in KINDS)})") from None
 
 
 def batch_columns(result: dict[str, np.ndarray], first_seed: int, point_index: Sequence[int] | None = None
@@ -209,18 +234,23 @@ def equilibrium_state(road_height: float) -> np.ndarray:
     return np.array([road_height, 0.0, road_height, 0.0])
 
 
-def simulate_history(model: Model | None = None, road: Road | None = None, run: Run | None = None,
+def simulate_history(model: Model | PitchPlane | None = None, road: Road | None = None, run: Run | None = None,
                      seed: int = 0) -> tuple[pd.DataFrame, str]:
-    """Full time histories of trajectory ``seed`` (same road as in :func:`simulate`).
+    """Full time histories of trajectory ``seed`` (same road as in :func:`simulate`), and its status name.
 
-    Returns a DataFrame indexed by time ``t`` [s] with the columns of
+    For the quarter car a DataFrame indexed by time ``t`` [s] with the columns of
     ``TRACE_CHANNELS`` (z_s, z_u, z_r, x [m]; v [m/s]; a_s, a_u [m/s²];
     spring_force, damper_force [N]; tyre_force [N], the tyre force on the wheel
-    minus its static value; v_s, v_u [m/s]) and the status name.
+    minus its static value; v_s, v_u [m/s]; valve_scale [-], actuator_force [N]); for a vehicle
+    :func:`hpsweep.vehicle.vehicle_history`'s. ``kind_of(model).trace_units()`` gives every column's unit.
     """
+    model, road, run = model or Model(), road or Road(), run or Run()
+    return kind_of(model).history(model, road, run, seed)
+
+
+def _quarter_car_history(model: Model, road: Road, run: Run, seed: int) -> tuple[pd.DataFrame, str]:
     import pandas as pd
 
-    model, road, run = model or Model(), road or Road(), run or Run()
     check_time_step(model, run.dt, shock_cutoff=run.shock_cutoff)
     check_enveloping(model, road)
     prm = pack_point(model, road, run.dt, run.shock_cutoff)

@@ -1,8 +1,14 @@
 """The metric registry: one row per per-trajectory metric column (docs/model.md §1.5, §4).
 
 Engine, store, report, limit-speed and CLI read this table; adding a metric is
-one row here plus its accumulator row in :mod:`hpsweep.core.kernel` (and in
-:mod:`hpsweep.core.pitch_kernel` for the pitch-plane vehicle).
+one row here plus its accumulator slot in :mod:`hpsweep.core.layout` and its update in
+:mod:`hpsweep.core.kernel` (and in :mod:`hpsweep.core.pitch_kernel` for the pitch-plane vehicle).
+It imports no numba: the command line's help reads it without loading a kernel.
+
+Beside the rows: which twin column controls a metric (``twin``, the control-variate estimates of
+docs/model.md §1.6), the status codes a summary counts (:data:`STATUS_COUNTS`), the ``limit-speed``
+criteria and their help (:data:`CRITERIA`, :func:`criterion_help`), and the metric sets the reports
+show (:data:`METRIC_SETS`).
 
 The pitch-plane vehicle (docs/model.md §5) has the same columns at the driver's seat,
 ``pitch_rms``, and for each ``per_axle`` metric one column per axle
@@ -31,8 +37,7 @@ import re
 
 import numpy as np
 
-from .core import kernel
-from .core import pitch_kernel as pk
+from .core.layout import PITCH_WORK, STATUS_NAMES, WORK
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,12 @@ class Metric:
     pitch_row: int | None = None  # ... of the pitch-plane vehicle's (per axle: the front axle's; axle a at + a)
     per_axle: bool = False  # the vehicle has one column per axle and reports the worst axle unsuffixed
     axles: str = "max"  # the unsuffixed column of a per-axle metric: the worst ("max") axle, the "sum" or the "mean"
+    twin: str | None = None  # the linear twin's column that controls it (docs/model.md §1.6; per axle: that axle's)
+
+    @property
+    def heading(self) -> str:
+        """Its label with the display unit, ``"SWS [mm]"``: the head of a table column or a figure axis."""
+        return self.label + (f" [{self.display[0]}]" if self.display[0] else "")
 
     def __post_init__(self):
         if self.reduce not in ("rms", "fraction", "mean", "max", "vdv", "crest"):
@@ -61,80 +72,80 @@ class Metric:
 
 
 METRICS: tuple[Metric, ...] = (
-    Metric("ba_rms", "m/s^2", "BA", kernel.W_BA2, "rms", "rms", "RMS body acceleration (paper: BA)",
-           criterion="ba-rms", display=("m/s²", 1.0, 3), pitch_row=pk.R_BA2),
-    Metric("sws_rms", "m", "SWS", kernel.W_X2, "rms", "rms", "RMS suspension deflection x = z_u - z_s (paper: SWS)",
-           display=("mm", 1e3, 2), pitch_row=pk.R_X2, per_axle=True),
-    Metric("dtd_rms", "m", "DTD", kernel.W_DTD2, "rms", "rms", "RMS dynamic tyre deflection z_u - z_r (paper: DTD)",
-           display=("mm", 1e3, 2), pitch_row=pk.R_DTD2, per_axle=True),
-    Metric("sws_peak", "m", "peak |x|", kernel.W_PEAK, "max", "mean", "max |x|", criterion="sws-peak",
-           display=("mm", 1e3, 1), pitch_row=pk.R_PEAK, per_axle=True),
-    Metric("stroke_exceedance", "1", "|x| > stroke", kernel.W_EXCEED, "fraction", "mean",
-           "fraction of samples with |x| > stroke_limit", display=("%", 100.0, 3), pitch_row=pk.R_EXCEED,
+    Metric("ba_rms", "m/s^2", "BA", WORK.ba2, "rms", "rms", "RMS body acceleration (paper: BA)",
+           criterion="ba-rms", display=("m/s²", 1.0, 3), pitch_row=PITCH_WORK.ba2, twin="twin_ba_ms"),
+    Metric("sws_rms", "m", "SWS", WORK.x2, "rms", "rms", "RMS suspension deflection x = z_u - z_s (paper: SWS)",
+           display=("mm", 1e3, 2), pitch_row=PITCH_WORK.x2, per_axle=True, twin="twin_sws_ms"),
+    Metric("dtd_rms", "m", "DTD", WORK.dtd2, "rms", "rms", "RMS dynamic tyre deflection z_u - z_r (paper: DTD)",
+           display=("mm", 1e3, 2), pitch_row=PITCH_WORK.dtd2, per_axle=True, twin="twin_dtd_ms"),
+    Metric("sws_peak", "m", "peak |x|", WORK.peak, "max", "mean", "max |x|", criterion="sws-peak",
+           display=("mm", 1e3, 1), pitch_row=PITCH_WORK.peak, per_axle=True),
+    Metric("stroke_exceedance", "1", "|x| > stroke", WORK.exceed, "fraction", "mean",
+           "fraction of samples with |x| > stroke_limit", display=("%", 100.0, 3), pitch_row=PITCH_WORK.exceed,
            per_axle=True),
-    Metric("lift_off", "1", "lift-off", kernel.W_LIFT, "fraction", "mean",
+    Metric("lift_off", "1", "lift-off", WORK.lift, "fraction", "mean",
            "fraction of samples with the wheel off the ground (K_t (z_u - z_r) > (m_s + m_u) g)", display=("%", 100.0, 4),
-           pitch_row=pk.R_LIFT, per_axle=True),
-    Metric("stop_contact", "1", "on a stop", kernel.W_STOP, "fraction", "mean",
+           pitch_row=PITCH_WORK.lift, per_axle=True),
+    Metric("stop_contact", "1", "on a stop", WORK.stop, "fraction", "mean",
            "fraction of samples with an end stop engaged (0 for the paper's strut)", display=("%", 100.0, 4),
-           pitch_row=pk.R_STOP, per_axle=True),
-    Metric("top_out", "1", "top-out", kernel.W_TOP, "fraction", "mean",
+           pitch_row=PITCH_WORK.stop, per_axle=True),
+    Metric("top_out", "1", "top-out", WORK.top, "fraction", "mean",
            "fraction of samples with x < x_top (paper strut: eq. 6 extrapolated past the piston stop)",
-           display=("%", 100.0, 4), pitch_row=pk.R_TOP, per_axle=True),
-    Metric("tyre_load_rms", "1", "DLC", kernel.W_TYRE2, "rms", "rms",
+           display=("%", 100.0, 4), pitch_row=PITCH_WORK.top, per_axle=True),
+    Metric("tyre_load_rms", "1", "DLC", WORK.tyre2, "rms", "rms",
            "RMS dynamic tyre force / static tyre force (dynamic load coefficient)", criterion="tyre-load",
-           display=("", 1.0, 4), pitch_row=pk.R_TYRE2, per_axle=True),
-    Metric("rim_contact", "1", "on the rim", kernel.W_RIM, "fraction", "mean",
+           display=("", 1.0, 4), pitch_row=PITCH_WORK.tyre2, per_axle=True),
+    Metric("rim_contact", "1", "on the rim", WORK.rim, "fraction", "mean",
            "fraction of samples with the tyre compressed beyond model.tyre_section_height (0 without one)",
-           display=("%", 100.0, 4), pitch_row=pk.R_RIM, per_axle=True),
-    Metric("peak_accel", "m/s^2", "peak accel", kernel.W_SHOCKPEAK, "max", "mean",
+           display=("%", 100.0, 4), pitch_row=PITCH_WORK.rim, per_axle=True),
+    Metric("peak_accel", "m/s^2", "peak accel", WORK.shockpeak, "max", "mean",
            "max |body acceleration| after a 2nd-order low-pass at run.shock_cutoff (obstacle shock, docs/model.md §6)",
-           criterion="peak-accel", display=("m/s²", 1.0, 2), pitch_row=pk.R_SHOCKPEAK),
-    Metric("wk_rms", "m/s^2", "W_k RMS", kernel.W_WK2, "rms", "rms", "ISO 2631-1 W_k-weighted RMS body acceleration",
-           comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3), pitch_row=pk.R_WK2),
-    Metric("vdv", "m/s^1.75", "VDV", kernel.W_WK4, "vdv", "mean", "vibration dose value over the sampled period",
-           comfort=True, display=("m/s^1.75", 1.0, 2), pitch_row=pk.R_WK4),
-    Metric("crest_factor", "1", "crest factor", kernel.W_WKPEAK, "crest", "mean", "max |a_w| / wk_rms",
-           comfort=True, display=("", 1.0, 2), pitch_row=pk.R_WKPEAK),
-    Metric("absorbed_power", "W", "absorbed power", kernel.W_AP2, "mean", "mean",
+           criterion="peak-accel", display=("m/s²", 1.0, 2), pitch_row=PITCH_WORK.shockpeak),
+    Metric("wk_rms", "m/s^2", "W_k RMS", WORK.wk2, "rms", "rms", "ISO 2631-1 W_k-weighted RMS body acceleration",
+           comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3), pitch_row=PITCH_WORK.wk2, twin="twin_wk_ms"),
+    Metric("vdv", "m/s^1.75", "VDV", WORK.wk4, "vdv", "mean", "vibration dose value over the sampled period",
+           comfort=True, display=("m/s^1.75", 1.0, 2), pitch_row=PITCH_WORK.wk4),
+    Metric("crest_factor", "1", "crest factor", WORK.wkpeak, "crest", "mean", "max |a_w| / wk_rms",
+           comfort=True, display=("", 1.0, 2), pitch_row=PITCH_WORK.wkpeak),
+    Metric("absorbed_power", "W", "absorbed power", WORK.ap2, "mean", "mean",
            "vertical absorbed power (Pradko & Lee), mean over the sampled period", comfort=True,
-           criterion="absorbed-power", display=("W", 1.0, 3), pitch_row=pk.R_AP2),
+           criterion="absorbed-power", display=("W", 1.0, 3), pitch_row=PITCH_WORK.ap2, twin="twin_ap_ms"),
     # The controlled strut (docs/model.md §7); a passive strut has s = 1 and no actuator.
-    Metric("valve_scale_mean", "1", "valve scale", kernel.W_SCALE_SUM, "mean", "mean",
+    Metric("valve_scale_mean", "1", "valve scale", WORK.scale_sum, "mean", "mean",
            "mean valve scale s on the damping coefficients (1 for a passive or active strut)", display=("", 1.0, 3),
-           pitch_row=pk.R_SCALE_SUM, per_axle=True, axles="mean"),
-    Metric("damper_power", "W", "damper power", kernel.W_DPOWER, "mean", "mean",
-           "mean power the damper dissipates, s F_d(v) v >= 0", display=("W", 1.0, 1), pitch_row=pk.R_DPOWER,
+           pitch_row=PITCH_WORK.scale_sum, per_axle=True, axles="mean"),
+    Metric("damper_power", "W", "damper power", WORK.dpower, "mean", "mean",
+           "mean power the damper dissipates, s F_d(v) v >= 0", display=("W", 1.0, 1), pitch_row=PITCH_WORK.dpower,
            per_axle=True, axles="sum"),
-    Metric("actuator_power", "W", "actuator power", kernel.W_APOWER, "mean", "mean",
+    Metric("actuator_power", "W", "actuator power", WORK.apower, "mean", "mean",
            "mean mechanical power the actuator delivers, F_a (v_s - v_u) (0 unless control = \"active\")",
-           display=("W", 1.0, 1), pitch_row=pk.R_APOWER, per_axle=True, axles="sum"),
-    Metric("actuator_force_rms", "N", "actuator force", kernel.W_FORCE2, "rms", "rms",
-           "RMS actuator force F_a (0 unless control = \"active\")", display=("kN", 1e-3, 3), pitch_row=pk.R_FORCE2,
+           display=("W", 1.0, 1), pitch_row=PITCH_WORK.apower, per_axle=True, axles="sum"),
+    Metric("actuator_force_rms", "N", "actuator force", WORK.force2, "rms", "rms",
+           "RMS actuator force F_a (0 unless control = \"active\")", display=("kN", 1e-3, 3), pitch_row=PITCH_WORK.force2,
            per_axle=True),
     # The linear twin's mean squares (docs/model.md §1.6): the controls of the control-variate estimates of BA, SWS,
     # DTD, W_k, absorbed power and pitch (TWIN_CONTROLS); the estimators use them, the rows keep them. The vehicle's
     # per-axle twin columns are unsuffixed as their mean over the axles (whose exact value is the mean of theirs).
-    Metric("twin_ba_ms", "m^2/s^4", "twin BA²", kernel.W_TWIN_BA2, "mean", "mean",
+    Metric("twin_ba_ms", "m^2/s^4", "twin BA²", WORK.twin_ba2, "mean", "mean",
            "the linear twin's mean square body acceleration (control variate of ba_rms)", display=("m²/s⁴", 1.0, 4),
-           pitch_row=pk.R_TWIN_BA2),
-    Metric("twin_sws_ms", "m^2", "twin SWS²", kernel.W_TWIN_X2, "mean", "mean",
+           pitch_row=PITCH_WORK.twin_ba2),
+    Metric("twin_sws_ms", "m^2", "twin SWS²", WORK.twin_x2, "mean", "mean",
            "the linear twin's mean square suspension deflection (control variate of sws_rms)", display=("mm²", 1e6, 2),
-           pitch_row=pk.R_TWIN_X2, per_axle=True, axles="mean"),
-    Metric("twin_dtd_ms", "m^2", "twin DTD²", kernel.W_TWIN_DTD2, "mean", "mean",
+           pitch_row=PITCH_WORK.twin_x2, per_axle=True, axles="mean"),
+    Metric("twin_dtd_ms", "m^2", "twin DTD²", WORK.twin_dtd2, "mean", "mean",
            "the linear twin's mean square dynamic tyre deflection (control variate of dtd_rms)",
-           display=("mm²", 1e6, 2), pitch_row=pk.R_TWIN_DTD2, per_axle=True, axles="mean"),
-    Metric("twin_wk_ms", "m^2/s^4", "twin W_k²", kernel.W_TWIN_WK2, "mean", "mean",
+           display=("mm²", 1e6, 2), pitch_row=PITCH_WORK.twin_dtd2, per_axle=True, axles="mean"),
+    Metric("twin_wk_ms", "m^2/s^4", "twin W_k²", WORK.twin_wk2, "mean", "mean",
            "the linear twin's mean square W_k-weighted acceleration (control variate of wk_rms)", comfort=True,
-           display=("m²/s⁴", 1.0, 4), pitch_row=pk.R_TWIN_WK2),
-    Metric("twin_ap_ms", "W", "twin AP", kernel.W_TWIN_AP2, "mean", "mean",
+           display=("m²/s⁴", 1.0, 4), pitch_row=PITCH_WORK.twin_wk2),
+    Metric("twin_ap_ms", "W", "twin AP", WORK.twin_ap2, "mean", "mean",
            "the linear twin's absorbed power (control variate of absorbed_power)", comfort=True, display=("W", 1.0, 3),
-           pitch_row=pk.R_TWIN_AP2),
+           pitch_row=PITCH_WORK.twin_ap2),
     Metric("pitch_rms", "rad/s^2", "pitch", None, "rms", "rms", "RMS pitch acceleration of the body (pitch-plane vehicle)",
-           display=("rad/s²", 1.0, 3), pitch_row=pk.R_PITCH2),
+           display=("rad/s²", 1.0, 3), pitch_row=PITCH_WORK.pitch2, twin="twin_pitch_ms"),
     Metric("twin_pitch_ms", "rad^2/s^4", "twin pitch²", None, "mean", "mean",
            "the linear twin's mean square pitch acceleration (control variate of pitch_rms; pitch-plane vehicle)",
-           display=("rad²/s⁴", 1.0, 5), pitch_row=pk.R_TWIN_PITCH2),
+           display=("rad²/s⁴", 1.0, 5), pitch_row=PITCH_WORK.twin_pitch2),
 )
 
 BY_NAME: dict[str, Metric] = {m.name: m for m in METRICS}
@@ -142,14 +153,27 @@ QUARTER_CAR_METRICS: tuple[Metric, ...] = tuple(m for m in METRICS if m.row is n
 METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS)  # the columns of every sweep
 # metric -> the twin's column that controls it (the summary uses every control present jointly); a vehicle's
 # per-axle metric has its axle's (twin_column)
-TWIN_CONTROLS: dict[str, str] = {"ba_rms": "twin_ba_ms", "sws_rms": "twin_sws_ms", "dtd_rms": "twin_dtd_ms",
-                                 "wk_rms": "twin_wk_ms", "absorbed_power": "twin_ap_ms", "pitch_rms": "twin_pitch_ms"}
+TWIN_CONTROLS: dict[str, str] = {m.name: m.twin for m in METRICS if m.twin}
+TWIN_METRICS: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS if m.twin)  # the quarter car's twin's
 VEHICLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS if m.pitch_row is not None)
 VEHICLE_ONLY_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS if m.row is None)  # pitch_rms, twin_pitch_ms
 METRIC_UNITS: dict[str, str] = {m.name: m.unit for m in METRICS}
 COMFORT_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS if m.comfort)
 CRITERIA: dict[str, Metric] = {m.criterion: m for m in METRICS if m.criterion}
 _AXLE_SUFFIX = re.compile(r"(.+)_a([1-9][0-9]*)")
+STATUS_COUNTS: tuple[str, ...] = STATUS_NAMES  # a summary row counts each status (docs/model.md §1.5)
+METRIC_SETS: dict[str, tuple[str, ...]] = {  # the metrics each report table or figure shows, in its order
+    "paper": ("ba_rms", "sws_rms", "dtd_rms"),  # the paper's Tables 1-2
+    "summary": ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedance", "lift_off", "stop_contact",
+                "top_out"),  # what the console's summary of a grid reads
+    "stroke": ("stroke_exceedance", "lift_off", "stop_contact", "top_out", "sws_peak", "tyre_load_rms"),
+    "comfort": ("wk_rms", "vdv", "crest_factor", "absorbed_power"),
+    "seat": ("ba_rms", "wk_rms", "vdv", "absorbed_power", "peak_accel", "pitch_rms"),  # a vehicle's driver's seat
+    "axle": ("sws_rms", "dtd_rms", "sws_peak", "tyre_load_rms"),  # a vehicle's per-axle table
+    "control": ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power", "valve_scale_mean", "damper_power"),
+    "control_changes": ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power"),  # as % against the passive reference
+    "design": ("ba_rms", "sws_rms", "dtd_rms", "absorbed_power"),  # a design's headline
+}
 
 
 def metric_columns(n_axles: int | None = None) -> tuple[str, ...]:
@@ -221,3 +245,12 @@ def reduce_accumulators(accumulators: dict, n: int, dt: float, comfort: bool = T
             if name in out:  # (a column this layout has)
                 out[name] = np.full_like(out[name], np.nan)
     return {name: out[name] for name in accumulators}
+
+
+def criterion_help() -> str:
+    """The ``limit-speed --criterion`` help, from :data:`CRITERIA` (each criterion with its SI unit)."""
+    def unit(m: Metric) -> str:
+        return m.label if m.unit == "1" else m.unit.replace("^", "").upper()
+
+    return ("The criterion, by its name or its column's: " + ", ".join(f"{c}={unit(m)}" for c, m in CRITERIA.items())
+            + " (a bare VALUE is SI; a unit may follow: sws-peak='100 mm').")

@@ -18,6 +18,7 @@ from .errors import ParameterError, is_number
 from .physics import gas_spring, road as road_physics
 from .physics.control import CONTROL_LAWS
 from .physics.profile import OBSTACLES
+from .coefficients import TyreCoefficients
 from .physics.strut import static_tyre_deflection, tyre_coefficients
 
 _is_number = is_number
@@ -192,7 +193,7 @@ class Model:
         return static_tyre_deflection(self.tyre_static_load, self.tyre_stiffness, self.tyre_section_height,
                                       self.rim_stiffness)
 
-    def tyre_law(self, physical: bool) -> tuple[float, float, float]:
+    def tyre_law(self, physical: bool) -> TyreCoefficients:
         """The tyre law's coefficients ``(floor [N], d_rim [m], K_rim [N/m])`` (:func:`hpsweep.physics.strut.
         tyre_coefficients`): the physical strut's tyre can leave the ground, the paper's cannot."""
         floor = -self.tyre_static_load if physical else -math.inf

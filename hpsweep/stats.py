@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .core.moments import column_moments, joint_moments
-from .metrics import METRICS, metric_of, twin_column
+from .metrics import METRICS, STATUS_COUNTS, metric_of, twin_column
 
 if TYPE_CHECKING:  # pandas is imported where a table is made
     import pandas as pd
@@ -185,7 +185,6 @@ def metric_estimate(name: str, values, controls=None, mu=None) -> tuple[float, f
     return (control_variate_rms if rms else control_variate)(np.asarray(values, dtype=float), controls, mu)
 
 
-STATUS_COUNTS = ("ok", "bottomed_out", "non_finite")  # a summary row counts each status (docs/model.md §1.5)
 
 
 class GroupSummary:

@@ -22,15 +22,13 @@ import numpy as np
 from .core.filters import comfort_filters, digital_state_space
 from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
-from .metrics import TWIN_CONTROLS
+from .metrics import TWIN_METRICS  # noqa: F401 (re-exported: hpsweep.twin.TWIN_METRICS)
 from .params import Model, PitchPlane, Road, Run
-from .physics.linear import state_space, stationary_covariance
+from .physics.linear import body_on_wheels, state_space, stationary_covariance
 from .physics.road import road_update_coefficients
 
-# the metrics the quarter car's twin controls (the registry's TWIN_CONTROLS maps them to its columns); the vehicle's
-# are these at the driver's seat and per axle, and its pitch (vehicle_sampled_mean_squares)
-TWIN_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "wk_rms", "absorbed_power")
-assert set(TWIN_METRICS) <= set(TWIN_CONTROLS)
+# TWIN_METRICS (the registry's): the metrics the quarter car's twin controls, TWIN_CONTROLS maps them to its columns;
+# the vehicle's are these at the driver's seat and per axle, and its pitch (vehicle_sampled_mean_squares)
 # E|v|^2.75 / sigma^2.75 for a centred normal v: 2^1.375 Gamma(1.875) / sqrt(pi) (statistical linearisation).
 _BLASIUS_MOMENT = 2.0**1.375 * math.gamma(1.875) / math.sqrt(math.pi)
 
@@ -170,21 +168,16 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
     closed form. Returns ``{"ba_rms": E[mean a_s²], "sws_rms": E[mean x²], "dtd_rms": E[mean (z_u - z_r)²],
     "wk_rms": E[mean a_w²], "absorbed_power": E[mean AP output²]}`` (the last in W).
     """
-    ms, mu, kt = model.sprung_mass, model.unsprung_mass, model.tyre_stiffness
-    ks, cs = stiffness, damping
-    a = np.array([[0.0, 1.0, 0.0, 0.0],
-                  [-ks / ms, -cs / ms, ks / ms, cs / ms],
-                  [0.0, 0.0, 0.0, 1.0],
-                  [ks / mu, cs / mu, -(ks + kt) / mu, -cs / mu]])
-    b = np.array([0.0, 0.0, 0.0, kt / mu])
-    m, n0, n1 = rk4_linear_map(a, b, run.dt)
+    a, b, car = body_on_wheels(model.sprung_mass, (model.unsprung_mass,), (model.tyre_stiffness,), (stiffness,),
+                               (damping,))
+    m, n0, n1 = rk4_linear_map(a, b[:, 0], run.dt)
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
     f = np.zeros((5, 5))
     f[:4, :4], f[:4, 4], f[4, 4] = m, n0 + phi * n1, phi
     g = np.append(q * n1, q)
     e = np.array([1.0, 0.0, 1.0, 0.0, 1.0])
     p0 = road.sigma**2 * np.outer(e, e)
-    accel = np.array([-ks, -cs, ks, cs, 0.0]) / ms
+    accel = np.append(car["ba_rms"], 0.0)
     # The comfort filters (W_k sections, then absorbed power), both fed the twin's acceleration.
     fa, comfort = _with_comfort_filters(f, accel, run)
     size = fa.shape[0]
@@ -319,31 +312,10 @@ def vehicle_twin_matrices(vehicle: PitchPlane, stiffness, damping) -> tuple[np.n
     axle), its tyre ``K_t,i (z_r,i - z_u,i)`` never leaves the ground. ``rows``: the state rows of the driver-seat
     acceleration ``z̈ + x_d θ̈`` (``"ba_rms"``), the pitch acceleration (``"pitch_rms"``), and ``"sws_rms_a1"``, ….
     The wheel's rows are ``"zu_a1"``, …."""
-    x = np.asarray(vehicle.axle_positions, dtype=float)
-    n = len(x)
-    size = 4 + 2 * n
-    a, b = np.zeros((size, size)), np.zeros((size, n))
-    heave, pitch = np.zeros(size), np.zeros(size)
-    rows = {}
-    for i, m in enumerate(vehicle.axles):
-        zu, vu = 4 + 2 * i, 5 + 2 * i
-        deflection = np.zeros(size)
-        deflection[[zu, 0, 2]] = 1.0, -1.0, -x[i]
-        velocity = np.zeros(size)
-        velocity[[1, 3, vu]] = 1.0, x[i], -1.0
-        force = stiffness[i] * deflection - damping[i] * velocity  # on the body, up
-        heave += force / vehicle.body_mass
-        pitch += x[i] * force / vehicle.pitch_inertia
-        a[zu, vu] = 1.0
-        a[vu] = -force / m.unsprung_mass
-        a[vu, zu] -= m.tyre_stiffness / m.unsprung_mass
-        b[vu, i] = m.tyre_stiffness / m.unsprung_mass
-        rows[f"sws_rms_a{i + 1}"] = deflection
-        rows[f"zu_a{i + 1}"] = np.eye(size)[zu]
-    a[0, 1], a[2, 3] = 1.0, 1.0
-    a[1], a[3] = heave, pitch
-    rows = {"ba_rms": heave + vehicle.driver_position * pitch, "pitch_rms": pitch, **rows}
-    return a, b, rows
+    axles = vehicle.axles
+    return body_on_wheels(vehicle.body_mass, [m.unsprung_mass for m in axles], [m.tyre_stiffness for m in axles],
+                          stiffness, damping, positions=tuple(float(x) for x in vehicle.axle_positions),
+                          pitch_inertia=vehicle.pitch_inertia, driver=vehicle.driver_position)
 
 
 def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stiffness, damping) -> dict:

@@ -9,6 +9,7 @@ its key gets a warning that names the unit the user probably meant (``road.speed
 from __future__ import annotations
 
 import functools
+import math
 import re
 
 from .errors import InputError
@@ -17,6 +18,16 @@ from .errors import InputError
 _PINT_UNIT = {"1": "dimensionless", "cycles/m": "1/m", "N (s/m)^1.75": "N*(s/m)**1.75", "N s/m": "N*s/m",
               "kg m^2": "kg*m**2"}
 _CYCLES = re.compile(r"\bcycles?\b")  # a wavenumber's "cycles/m": cycles are a count here, not pint's 2 pi rad
+# A quantity is one number, then a unit made of names, products, quotients, brackets and small powers: no second
+# number (pint reads "12.5 m/s 2" as a product), no comma or semicolon, no power tower (pint evaluates "9**9**9").
+_NUMBER = re.compile(r"\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)")
+_UNIT_TOKEN = re.compile(r"\s*(?:(?P<name>[^\W\d]\w*)|(?P<power>(?:\^|\*\*)[+-]?\d{1,2}(?:\.\d{1,3})?)|(?P<op>[*/()])"
+                         r"|(?P<one>1(?=\s*/)))")
+# Angles on a key counted in cycles (a wavenumber in cycles/m, a frequency in Hz): ISO 8608 writes the angular
+# wavenumber in rad/m, and 1 rad/m is 1/(2 pi) cycles/m, 60 rpm is 1 Hz. pint's radian is dimensionless (1 rad/m
+# would silently read as 1 cycle/m), so an angle in such a value is converted as a part of a turn.
+_ANGLES = re.compile(r"\b(rad|radians?|deg|degrees?|rpm|rps|revolutions?|rev|turns?)\b")
+_CYCLE_UNITS = {"cycles/m": "turn/m", "Hz": "turn/s"}
 
 
 class UnitError(InputError):
@@ -44,7 +55,9 @@ def to_si(text: str, unit: str) -> float:
     """
     import pint
 
+    _check_form(text)
     registry = _registry()
+    angular = unit in _CYCLE_UNITS and _ANGLES.search(text) is not None
     try:
         quantity = registry.Quantity(_CYCLES.sub("1", text.strip()))
     except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, ValueError, TypeError,
@@ -57,8 +70,33 @@ def to_si(text: str, unit: str) -> float:
         given = f"{quantity.units:~}" or "no unit"
         raise UnitError(f"{given} is {_dimension(quantity.dimensionality)}, but this key takes "
                         f"{_dimension(target.dimensionality)} in {unit if unit != '1' else 'no unit (a plain number)'}")
-    value = float(quantity.to(target).magnitude)
+    value = float(quantity.to(registry.Unit(_CYCLE_UNITS[unit]) if angular else target).magnitude)
+    if not math.isfinite(value):
+        raise UnitError(f"is {value} in {unit}: not a finite value")
     return float(f"{value:.15g}")
+
+
+def _check_form(text: str) -> None:
+    """Refuse text that is not one number and a unit (module comment at ``_NUMBER``), before pint evaluates it."""
+    number = _NUMBER.match(text)
+    if number is None:
+        raise UnitError("is neither a number nor a quantity with a unit such as \"12.5 m/s\" (it must start with "
+                        "the number)")
+    at, rest, previous = number.end(), text, "number"
+    while at < len(rest):
+        token = _UNIT_TOKEN.match(rest, at)
+        if token is None or token.end() == at:
+            if rest[at:].strip() == "":
+                break
+            what = rest[at:].strip()[0]
+            hint = (" (a decimal comma? write 4.5, not 4,5)" if what == "," else " (one value per key)" if what == ";"
+                    else " (one number, then its unit)" if what.isdigit() or what in "+-." else "")
+            raise UnitError(f"is not one number and a unit: {what!r} at {rest[at:].strip()!r}{hint}")
+        kind = token.lastgroup
+        if kind == "power" and previous not in ("name", ")"):
+            raise UnitError(f"is not one number and a unit: a power {token.group('power')!r} may only follow a unit")
+        previous = token.group("op") if kind == "op" else kind
+        at = token.end()
 
 
 _DIMENSIONS = {"[length] / [time]": "a speed", "[mass] / [length] / [time] ** 2": "a pressure", "[length]": "a length",

@@ -172,7 +172,7 @@ pow2_f32 = _float32_intrinsic(
     "``2**k`` for an integral float32 ``k`` in [-126, 127].")
 
 _F32 = np.float32
-_ZERO_F, _HALF_F, _ONE_F, _TWO_F = _F32(0.0), _F32(0.5), _F32(1.0), _F32(2.0)
+_HALF_F, _ONE_F, _TWO_F = _F32(0.5), _F32(1.0), _F32(2.0)
 _SQRT_TWO_F = _F32(1.4142135)
 _LN2_HI_F, _LN2_LO_F, _INV_LN2_F = _F32(6.9313812256e-01), _F32(9.0580006145e-06), _F32(1.4426950)
 # fdlibm e_logf.c: log(1+f) = f - hfsq + t (hfsq + R(t²)), degree 4 in t² (error < 2**-34 on this interval).

@@ -2,8 +2,9 @@
 
 Each axle's strut and wheel is a :class:`hpsweep.params.Model` whose ``sprung_mass`` is the axle's
 static load over g, so ``p0,i = W_i / A1`` and ``H0,i = H_c p_c / p0,i`` follow from the quarter car's
-own laws. :func:`hpsweep.engine.run_batch` calls :func:`run_vehicle` for pitch-plane points, so sweeps,
-the store and ``limit-speed`` treat the vehicle like the quarter car.
+own laws. :class:`PitchPlaneKind` is the vehicle contract's implementation (:mod:`hpsweep.kinds`), through which
+:func:`hpsweep.engine.run_batch` runs pitch-plane points, so sweeps, the store and ``limit-speed`` treat the vehicle
+like the quarter car.
 """
 
 from __future__ import annotations
@@ -16,13 +17,13 @@ from .core import pitch_kernel as pk
 from .core.filters import comfort_filters
 from .core.kernel import STATUS_NAMES, group_keys
 from .core.noise import LANES, stream_keys
+from .kinds import IDLE_WHEEL, VehicleKind, wheel_fields
 from .metrics import METRICS, metric_columns, reduce_accumulators
 from .params import (ParameterError, PitchPlane, Road, Run, check_enveloping, check_time_step,  # noqa: F401
                      default_axle_loads, tyre_radius_of)
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
-from .physics.control import NEUTRAL_CONTROL, control_coefficients, initial_scale
-from .physics.strut import strut_coefficients
+from .physics.control import initial_scale
 from .twin import vehicle_twin_parameters
 
 
@@ -54,21 +55,10 @@ def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     twin_k, twin_c = vehicle_twin_parameters(vehicle, road)
     delays = delay_steps(vehicle, road, run)
     axles = vehicle.axles
-    blocks = []
-    for a in range(pk.MAX_AXLES):
-        if a >= len(axles):  # an unused axle: no forces, so it stays at rest
-            blocks.append(pk.AXLE.new(inv_mu=1.0, stroke=1.0, lift=math.inf, stop_c=math.inf, stop_r=math.inf,
-                                      top=-math.inf, tyre=(-math.inf, -math.inf, 0.0), control=NEUTRAL_CONTROL))
-            continue
-        m = axles[a]
-        physical = m.strut == "physical"
-        blocks.append(pk.AXLE.new(
-            x=vehicle.axle_positions[a], inv_mu=1.0 / m.unsprung_mass, kt=m.tyre_stiffness,
-            tyre=m.tyre_law(physical), lift=m.static_tyre_deflection,
-            delay=delays[a], stroke=m.stroke_limit, top=m.top_out_deflection,
-            stop_c=m.bump_stop_travel if physical else math.inf, stop_r=m.rebound_stop_travel if physical else math.inf,
-            inv_tyre=1.0 / m.tyre_static_load, strut=strut_coefficients(m), control=control_coefficients(m, run.dt),
-            twin_k=twin_k[a], twin_c=twin_c[a]))
+    blocks = [pk.AXLE.new(x=vehicle.axle_positions[a], delay=delays[a],
+                          **wheel_fields(axles[a], run.dt, (twin_k[a], twin_c[a]))) if a < len(axles)
+              else pk.AXLE.new(**IDLE_WHEEL)  # an unused axle: no forces, so it stays at rest
+              for a in range(pk.MAX_AXLES)]
     return pk.PITCH_PARAMS.new(inv_m=1.0 / vehicle.body_mass, inv_i=1.0 / vehicle.pitch_inertia,
                                driver=vehicle.driver_position, phi=phi, q=q, sigma=road.sigma, speed=road.speed,
                                axles=np.concatenate(blocks), filters=comfort_filters(run.dt, run.shock_cutoff).reshape(-1))
@@ -208,10 +198,10 @@ def seat_acceleration(vehicle: PitchPlane, road: Road, run: Run, seeds: range = 
     return out[:, :len(seeds)]
 
 
-VEHICLE_TRACE_UNITS = {"t": "s", "z": "m", "theta": "rad", "a_seat": "m/s^2"}
-for _a in range(1, pk.MAX_AXLES + 1):
-    VEHICLE_TRACE_UNITS.update({f"z_r_a{_a}": "m", f"z_u_a{_a}": "m", f"x_a{_a}": "m", f"strut_force_a{_a}": "N",
-                                f"valve_scale_a{_a}": "1", f"actuator_force_a{_a}": "N"})
+_BODY_TRACE = {"z": "m", "theta": "rad", "a_seat": "m/s^2"}  # vehicle_history's columns, each with its unit
+_AXLE_TRACE = {"z_r": "m", "z_u": "m", "x": "m", "strut_force": "N", "valve_scale": "1", "actuator_force": "N"}
+VEHICLE_TRACE_UNITS = {"t": "s", **_BODY_TRACE, **{f"{c}_a{a}": u for a in range(1, pk.MAX_AXLES + 1)
+                                                   for c, u in _AXLE_TRACE.items()}}
 
 
 def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
@@ -251,8 +241,32 @@ def vehicle_history(vehicle: PitchPlane, road: Road, run: Run, seed: int = 0):
             out[k, 3 + 4 * n:3 + 5 * n], out[k, 3 + 5 * n:] = 1.0, 0.0
 
     result = run_vehicle(vehicle, road, run, seed, seed + 1, record=keep, block=1)
-    columns = ["z", "theta", "a_seat", *(f"{c}_a{a + 1}" for c in ("z_r", "z_u", "x", "strut_force", "valve_scale",
-                                                                     "actuator_force") for a in range(n))]
+    columns = [*_BODY_TRACE, *(f"{c}_a{a + 1}" for c in _AXLE_TRACE for a in range(n))]
     frame = pd.DataFrame(out, columns=columns)
     frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
     return frame.iloc[1:], STATUS_NAMES[int(result["status"][0])]
+
+
+class PitchPlaneKind(VehicleKind):
+    """The bounce-and-pitch vehicle (docs/model.md §5): :class:`hpsweep.params.PitchPlane` on the kernels of
+    :mod:`hpsweep.core.pitch_kernel` (float64; passive and controlled)."""
+
+    name, model_type = "pitch_plane", PitchPlane
+
+    def run_batch(self, points, run, first_seed, stop_seed, block_steps=8192, twins=None):
+        return run_vehicle_batch(points, run, first_seed, stop_seed)
+
+    def history(self, model, road, run, seed):
+        return vehicle_history(model, road, run, seed)
+
+    def trace_units(self):
+        return VEHICLE_TRACE_UNITS
+
+    def n_axles(self, model):
+        return model.n_axles
+
+    def wheelbase(self, model):
+        return model.axle_positions[0] - model.axle_positions[-1]
+
+
+PITCH_PLANE = PitchPlaneKind()

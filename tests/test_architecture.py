@@ -19,14 +19,14 @@ PACKAGE = ROOT / "hpsweep"
 # layer and the layers below, never above. The jitted elementary functions (vecmath) sit below both the
 # published equations (physics) and the kernels (core), so that physics never imports core.
 LAYERS = {
-    "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0,
+    "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0, "hpsweep.coefficients": 0,
     "hpsweep.physics": 1,
     "hpsweep.core": 2,
     "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3, "hpsweep.twin": 3,
-    "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4,
+    "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.kinds": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4,
     "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5, "hpsweep.design": 5,
     "hpsweep.report": 6,
-    "hpsweep.cli": 7, "hpsweep._entry": 7, "hpsweep.__main__": 7, "hpsweep": 7,  # the package itself: the facade
+    "hpsweep.exits": 7, "hpsweep.cli": 7, "hpsweep._entry": 7, "hpsweep.__main__": 7, "hpsweep": 7,  # the package itself: the facade
 }
 
 
@@ -42,9 +42,10 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def imports_of(path: Path) -> list[tuple[str, int]]:
-    """Every hpsweep module imported anywhere in the file (top level or inside functions), with its line."""
-    name = module_name(path)
+def imports_of(path: Path, name: str | None = None) -> list[tuple[str, int]]:
+    """Every hpsweep module imported anywhere in the file (top level or inside functions), with its line; ``name``:
+    the module the file is read as (default: its place in the package)."""
+    name = name or module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = []
     for node in ast.walk(ast.parse(path.read_text())):
@@ -149,12 +150,10 @@ def test_every_module_has_its_layer():
 def test_the_contract_checker_sees_an_upward_import_and_a_cycle(tmp_path):
     # The checkers themselves must be able to fail: a physics module importing the engine is flagged, and two
     # modules importing each other are a cycle.
-    fake = PACKAGE / "physics" / "_contract_probe.py"
+    fake = tmp_path / "_contract_probe.py"  # read as if it were hpsweep/physics/_contract_probe.py
     fake.write_text("from ..engine import simulate\n")
-    try:
-        assert any(layer(t) > layer(module_name(fake)) for t, _ in imports_of(fake))
-    finally:
-        fake.unlink()
+    name = "hpsweep.physics._contract_probe"
+    assert [(t, layer(t)) for t, _ in imports_of(fake, name)] == [("hpsweep.engine", 4)] and layer(name) == 1
     assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert import_cycles({"a": {"b"}, "b": set()}) == []
 
@@ -170,36 +169,33 @@ def test_the_contract_checker_sees_an_upward_import_and_a_cycle(tmp_path):
 # (results/reproduce.sh). Correctness is what the other tests check.
 GOLDEN_DIR = Path(__file__).parent / "golden"
 PINNED_CPU = "GenuineIntel family 6 model 167, 512-bit vectors"  # Intel Xeon (Sapphire Rapids flags, AVX-512)
+EPYC_CPU = "AuthenticAMD family 23 model 1, 256-bit vectors"  # AMD EPYC (AVX2), the project's other machine
 GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
-    5: {PINNED_CPU: "d17a9182794b5de08c61df11464cfcae"},
-    6: {PINNED_CPU: "453690f13be9495bef424713728e83ee"},
-    7: {PINNED_CPU: "b0b4d72519fe69f56aa242c38b205583"},
-    8: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},
-    9: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},  # v9 changed float32 only
-    10: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd"},  # v10 changed the vehicle only
+    10: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd", EPYC_CPU: "85249bd0d7794cb1588bdeac196deee1"},
 }
-GOLDEN_F32 = {6: {PINNED_CPU: "06a088fb80a95839e9b1e14d2af817c3"}, 7: {PINNED_CPU: "ed57ef7d11aea4634c7cd892b57d7ce0"},
-              8: {PINNED_CPU: "8ade1218403171683311cb261be49399"},
-              9: {PINNED_CPU: "75856595c568175d277b2734824d69be"},
-              10: {PINNED_CPU: "75856595c568175d277b2734824d69be"}}  # run.precision = "float32"
-GOLDEN_VEHICLE = {6: {PINNED_CPU: "085cf706b789fa3a6d8f32c0f2843524"}, 7: {PINNED_CPU: "b382bc8e14036ebf9bdd8f04c66a03b7"},
-                  8: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"},
-                  9: {PINNED_CPU: "c5bae27215d1fb70132cacb9a3d1e84e"},
-                  10: {PINNED_CPU: "45679089be128d0bc76a4d31b905f251"}}  # the pitch-plane kernel (v10: its twin)
+GOLDEN_F32 = {10: {PINNED_CPU: "75856595c568175d277b2734824d69be",  # run.precision = "float32"
+                   EPYC_CPU: "6f231d02329e70cf877397236e1402e3"}}
+GOLDEN_VEHICLE = {10: {PINNED_CPU: "45679089be128d0bc76a4d31b905f251",  # the pitch-plane kernel
+                       EPYC_CPU: "e532ece264b9f1f2486885703af36517"}}
 RTOL = {"float64": 1e-9, "float32": 1e-5}
 
 
-def cpu_key() -> str:
-    """The CPU the kernels run on, as the golden hashes are keyed: vendor, family, model, vector width."""
+def cpu_key(cpuinfo: str | None = None, width: int | None = None) -> str:
+    """The CPU the kernels run on, as the golden hashes are keyed: vendor, family, model (of the first processor in
+    ``cpuinfo``, default /proc/cpuinfo) and the kernels' vector width [bits] (default this build's); '?' for a field
+    the text lacks."""
     from hpsweep._numba import VECTOR_WIDTH
 
+    if cpuinfo is None:
+        cpuinfo = ""
+        with contextlib.suppress(OSError):
+            cpuinfo = Path("/proc/cpuinfo").read_text()
     fields = {}
-    with contextlib.suppress(OSError):
-        for line in Path("/proc/cpuinfo").read_text().split("\n\n", 1)[0].splitlines():
-            key, _, value = line.partition(":")
-            fields[key.strip()] = value.strip()
+    for line in cpuinfo.split("\n\n", 1)[0].splitlines():
+        key, _, value = line.partition(":")
+        fields[key.strip()] = value.strip()
     return (f"{fields.get('vendor_id', '?')} family {fields.get('cpu family', '?')} model {fields.get('model', '?')}, "
-            f"{VECTOR_WIDTH}-bit vectors")
+            f"{VECTOR_WIDTH if width is None else width}-bit vectors")
 
 
 @functools.cache
@@ -296,19 +292,46 @@ def test_the_v9_columns_left_every_v8_number_where_it_was(case):
 
 
 def test_the_cpu_key_names_this_processor():
+    # The key is read from the first processor's block of /proc/cpuinfo ("model name" is not "model"), and every
+    # field of this machine's is found: a '?' would key its hashes on nothing.
+    from hpsweep._numba import VECTOR_WIDTH
+
+    text = ("processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 1\nmodel name\t: AMD EPYC 7B13\n\n"
+            "processor\t: 1\nvendor_id\t: GenuineIntel\ncpu family\t: 6\nmodel\t\t: 167\n")
+    assert cpu_key(text, 256) == "AuthenticAMD family 25 model 1, 256-bit vectors"
+    assert cpu_key("", 512) == "? family ? model ?, 512-bit vectors"
     key = cpu_key()
-    assert key.endswith("-bit vectors") and " family " in key and " model " in key
+    assert "?" not in key, key
+    assert key.endswith(f", {VECTOR_WIDTH}-bit vectors")
+    vendor = Path("/proc/cpuinfo").read_text().split("vendor_id", 1)[1].split(":", 1)[1].split()[0]
+    assert key.startswith(vendor + " family ")
 
 
-@pytest.mark.parametrize("name", ["pressure", "vehicle"])
-def test_committed_results_match_a_fresh_run(name):
-    # The first chunk of the committed Table 1 (and vehicle) results, recomputed now: bit for bit on the CPU they
-    # were made on, to 1e-9 relative elsewhere (see the golden frames above); and the committed summary.csv is
-    # what the committed parts pool to.
+# A summary recomputed from the committed parts on another CPU differs from the committed summary.csv by more than
+# its parts do: its control-variate estimates subtract the twin's exact mean squares, sums of congruences of ill-
+# conditioned matrices (the W_k filter's poles far from the body's), which move by up to 4e-10 relative when one
+# entry of the state matrix moves by an ulp; between the Intel Xeon model 167 and the AMD EPYC the summary of the
+# committed Table 1 differed by 8.2e-9 relative. So the summaries compare to 1e-7 relative on every CPU: above what
+# the CPUs differ by, and 10^4 below a Monte Carlo CI (the narrowest committed half-width is 1e-3 of its estimate).
+SUMMARY_RTOL = 1e-7
+SUMMARY_CHECKED = ("ba_rms", "sws_rms", "dtd_rms", "ba_rms_ci", "ba_rms_plain", "ba_rms_plain_ci", "n", "ok")
+
+
+def assert_summary_matches(summary: pd.DataFrame, saved: pd.DataFrame) -> None:
+    for column in SUMMARY_CHECKED:
+        np.testing.assert_allclose(summary[column].to_numpy(float), saved[column].to_numpy(float), rtol=SUMMARY_RTOL,
+                                   atol=0, err_msg=column)
+
+
+@functools.cache
+def committed_and_fresh(name: str):
+    """The first chunk of the committed results ``name`` and the same chunk computed now, the summary that every
+    committed part pools to (as the report makes it) and the committed summary.csv."""
     from hpsweep.stats import summarize
     from hpsweep.sweep import load_sweep
     from hpsweep.sweep.executors import compute_chunk
     from hpsweep.sweep.runner import tasks_for
+    from hpsweep.twin import point_twins
 
     folder = ROOT / "results" / name
     manifest = tomllib.loads(__import__("json").loads((folder / "_manifest.json").read_text())["sweep_toml"])
@@ -317,16 +340,36 @@ def test_committed_results_match_a_fresh_run(name):
     task = next(tasks_for(sweep))
     _, fresh = compute_chunk(task)
     committed = pd.read_parquet(folder / f"part-{task.chunk_id}.parquet")
+    every = pd.read_parquet(folder)
+    summary = summarize(every, ["point", *sweep.swept_columns], twins=point_twins(sweep.points))  # as the report
+    return fresh, committed, summary, pd.read_csv(folder / "_report" / "summary.csv")
+
+
+@pytest.mark.parametrize("name", ["pressure", "vehicle"])
+def test_committed_results_match_a_fresh_run(name):
+    # The first chunk of the committed Table 1 (and vehicle) results, recomputed now: bit for bit on the CPU they
+    # were made on, to 1e-9 relative elsewhere (see the golden frames above); and the committed summary.csv is
+    # what the committed parts pool to (to SUMMARY_RTOL).
+    fresh, committed, summary, saved = committed_and_fresh(name)
     exact = cpu_key() == PINNED_CPU
     pd.testing.assert_frame_equal(fresh.reset_index(drop=True), committed.reset_index(drop=True), check_exact=exact,
                                   rtol=RTOL["float64"], atol=0, check_dtype=False, check_categorical=False)
-    from hpsweep.twin import point_twins
+    assert_summary_matches(summary, saved)
 
-    every = pd.read_parquet(folder)
-    summary = summarize(every, ["point", *sweep.swept_columns], twins=point_twins(sweep.points))  # as the report
-    saved = pd.read_csv(folder / "_report" / "summary.csv")
-    for column in ("ba_rms", "sws_rms", "dtd_rms", "ba_rms_ci", "ba_rms_plain", "ba_rms_plain_ci", "n", "ok"):
-        np.testing.assert_allclose(summary[column].to_numpy(float), saved[column].to_numpy(float), rtol=1e-12)
+
+@pytest.mark.parametrize("relative, matches", [(1e-10, True), (1e-6, False)])
+def test_the_summary_comparison_takes_cpu_noise_and_refuses_a_change(relative, matches):
+    # The tolerance path of the test above, exercised on any CPU: the committed Table 1 summary moved by 1e-10
+    # (below what two CPUs differ by) still matches what its parts pool to; moved by 1e-6 (a changed number, still far
+    # inside the CI) it does not.
+    _, _, summary, saved = committed_and_fresh("pressure")
+    moved = saved.copy()
+    moved["ba_rms"] = moved["ba_rms"] * (1.0 + relative)
+    if matches:
+        assert_summary_matches(summary, moved)
+    else:
+        with pytest.raises(AssertionError, match="ba_rms"):
+            assert_summary_matches(summary, moved)
 
 
 def test_readme_key_table_lists_every_parameter_with_its_unit():
@@ -389,3 +432,43 @@ def test_kernel_lane_loops_combine_booleans_without_short_circuits():
         for loop in (n for n in ast.walk(tree) if isinstance(n, ast.For) and getattr(n.target, "id", None) == "l"):
             offenders += [f"{name}:{n.lineno}" for n in ast.walk(loop) if isinstance(n, ast.BoolOp)]
     assert not offenders, offenders
+
+
+def test_the_coefficient_records_pack_by_name_and_read_back():
+    # A wheel's coefficients are named records (hpsweep.coefficients): a slot of a layout takes only its record, the
+    # kernels read it back with the generated reader, and no kernel reads a strut, tyre or controller coefficient at
+    # an offset written by hand.
+    import re
+
+    import numba
+
+    from hpsweep._numba import record_reader
+    from hpsweep.coefficients import ControlCoefficients, StrutCoefficients, TyreCoefficients
+    from hpsweep.core.layout import AXLE, PARAMS
+    from hpsweep.params import Model
+    from hpsweep.physics.control import control_coefficients
+    from hpsweep.physics.strut import strut_coefficients
+
+    model = Model(strut="physical", control="skyhook", tyre_section_height=0.3)
+    sp, cp, ty = strut_coefficients(model), control_coefficients(model, 1e-3), model.tyre_law(True)
+    for layout in (PARAMS, AXLE):
+        assert (layout.record("strut"), layout.record("control"), layout.record("tyre")) == (
+            StrutCoefficients, ControlCoefficients, TyreCoefficients)
+        vector = layout.new(strut=sp, control=cp, tyre=ty)
+        assert vector[layout.span("strut")].tolist() == list(sp)
+        with pytest.raises(TypeError, match="holds a StrutCoefficients"):
+            layout.new(strut=tuple(sp))  # a positional tuple could be in any order
+    read = record_reader(StrutCoefficients, np.float32)
+
+    @numba.njit
+    def back(prm, base):
+        sp = read(prm, base)
+        return sp.c_reb, sp.x_top, sp.s_r
+
+    vector = PARAMS.new(strut=sp)
+    assert back(vector, PARAMS.strut) == (np.float32(sp.c_reb), np.float32(sp.x_top), np.float32(sp.s_r))
+    offsets = re.compile(r"(P_STRUT|P_CONTROL|P_TYRE|A_STRUT|A_CONTROL|A_TYRE|\bs|\bc|\bt)\s*\+\s*\d")
+    for name in ("kernel.py", "pitch_kernel.py"):
+        found = [line for line in (PACKAGE / "core" / name).read_text().splitlines() if "prm[" in line and
+                 offsets.search(line)]
+        assert not found, (name, found)

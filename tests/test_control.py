@@ -11,6 +11,7 @@ from scipy import linalg
 from hpsweep import Model, Road, Run, simulate, simulate_history
 from hpsweep.engine import run_batch
 from hpsweep.params import ParameterError, PitchPlane
+from hpsweep.coefficients import ControlCoefficients
 from hpsweep.physics.control import controller_update, first_order_lag, semi_active_scale
 from hpsweep.vehicle import run_vehicle
 
@@ -134,7 +135,7 @@ def test_the_semi_active_law():
     assert first_order_lag(1.0, 3.0, 0.0) == 3.0 and first_order_lag(1.0, 3.0, math.exp(-1.0)) == pytest.approx(
         3.0 - 2.0 * math.exp(-1.0), rel=1e-15)
     # The controller: skyhook on a body moving up at 0.1 m/s with a rebounding damper asks for s = c 0.1 / F_d.
-    cp = (1.0, 2e4, 1.0, 0.3, 6.0, math.inf, 0.0)
+    cp = ControlCoefficients(semi=1.0, gain=2e4, alpha=1.0, s_min=0.3, s_max=6.0, force_limit=math.inf, decay=0.0)
     assert controller_update(1.0, 0.0, 0.1, -0.1, 1000.0, cp) == (2.0, 0.0)
 
 

@@ -488,19 +488,19 @@ def test_a_first_signal_after_a_saved_part_waits_for_a_safe_point():
     # Once something is saved, the handler only records the signal; the run raises it at its next safe point.
     import signal as sig
 
-    from hpsweep import cli
+    from hpsweep import exits
 
     old = {s: sig.getsignal(s) for s in (sig.SIGINT, sig.SIGTERM)}
     try:
-        cli._interruptible()
-        cli._check_interrupted()  # nothing waiting: returns
-        cli._STOP.keeping = True
+        exits.interruptible()
+        exits.check_interrupted()  # nothing waiting: returns
+        exits.STOP.keeping = True
         sig.getsignal(sig.SIGTERM)(sig.SIGTERM, None)  # returns: recorded, not acted on
-        with pytest.raises(cli.Interrupted) as e:
-            cli._check_interrupted()
+        with pytest.raises(exits.Interrupted) as e:
+            exits.check_interrupted()
         assert e.value.signum == sig.SIGTERM
     finally:
-        cli._STOP.signum, cli._STOP.keeping = None, False
+        exits.STOP.signum, exits.STOP.keeping = None, False
         for s, h in old.items():
             sig.signal(s, h)
 

@@ -15,9 +15,8 @@ import numpy as np
 
 from .._numba import jit
 from ..physics.comfort import absorbed_power_sections, shock_lowpass_sections, wk_sections
+from .layout import N_COEF
 from .noise import LANES
-
-N_COEF = 5
 
 
 def discretise(sections, dt: float) -> np.ndarray:

@@ -21,50 +21,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._numba import jit
-from .filters import N_COEF, comfort_and_twin_loop, shock_peak_loop
-from .layout import Layout
+from .._numba import jit, record_reader
+from .filters import N_COEF, comfort_and_twin_loop, shock_peak_loop  # noqa: F401
+from .layout import (BOTTOMED_OUT, N_AP_SECTIONS, N_COMFORT_SECTIONS, N_SECTIONS, N_SHOCK_SECTIONS,  # noqa: F401
+                     N_WK_SECTIONS, NON_FINITE, OK, PARAMS, STATUS_NAMES, WORK)
 from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
-from ..physics.control import CONTROL_LAWS_F32, N_CONTROL_COEFFICIENTS, controller_update
-from ..physics.strut import (N_STRUT_COEFFICIENTS, N_TYRE_COEFFICIENTS, STRUT_COEFFICIENTS, STRUT_LAWS_F32, strut_forces,
-                             tyre_force_deviation)
+from ..physics.control import CONTROL_LAWS_F32, controller_update
+from ..physics.strut import STRUT_LAWS_F32, strut_forces, tyre_force_deviation
 
-# --- parameter vector of one point ------------------------------------------------
-N_WK_SECTIONS = 4  # ISO 2631-1 W_k (input m/s², output m/s²)
-N_AP_SECTIONS = 2  # vertical absorbed power (input m/s², unit conversion folded in; output sqrt(W))
-N_SHOCK_SECTIONS = 1  # low-pass of peak_accel at run.shock_cutoff (input and output m/s²)
-N_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS + N_SHOCK_SECTIONS
-N_COMFORT_SECTIONS = N_WK_SECTIONS + N_AP_SECTIONS  # the twin runs these (not the shock low-pass)
-PARAMS = Layout(
-    inv_ms=1,  # 1/m_s [1/kg]
-    inv_mu=1,  # 1/m_u [1/kg]
-    kt=1,  # tyre stiffness [N/m]
-    tyre=N_TYRE_COEFFICIENTS,  # the tyre law's (floor [N], d_rim [m], K_rim [N/m]) (physics.strut; docs/model.md §4.3)
-    inv_tyre_static=1,  # 1 / static tyre force [1/N] (dynamic load coefficient)
-    strut=N_STRUT_COEFFICIENTS,  # the strut coefficients of hpsweep.physics.strut, in its order
-    control=N_CONTROL_COEFFICIENTS,  # the controller's coefficients of hpsweep.physics.control, in its order
-    twin_k=1, twin_c=1,  # the linear twin's stiffness [N/m] and damping [N s/m] (hpsweep.twin; docs/model.md §1.6)
-    stroke=1,  # stroke limit [m]
-    lift=1,  # tyre extension at which the wheel leaves the ground (m_s+m_u) g / K_t [m]
-    top=1,  # top-out deflection x_top for the top_out metric [m] (for every strut kind; -inf: none)
-    stop_c=1,  # bump-stop travel for the stop_contact metric [m] (inf: no stops)
-    stop_r=1,  # rebound-stop travel [m] (inf: no stops)
-    phi=1,  # road decay per step [-]
-    q=1,  # road innovation scale per step [m]
-    sigma=1,  # road standard deviation [m]
-    # Deterministic road (docs/model.md §6): two tables in the flat ``tables`` array, read by linear interpolation
-    # (table_value): the profile at the lane's offset + v t, and the obstacle at v t (the same for every lane).
-    speed=1,  # v [m/s]
-    prof_base=1, prof_n=1, prof_s0=1, prof_inv_ds=1,  # table start and length [-], first distance [m], 1/ds [1/m]
-    obs_base=1, obs_n=1, obs_s0=1, obs_inv_ds=1,
-    filters=N_SECTIONS * N_COEF,  # filter sections, N_COEF coefficients each (core.filters): W_k, absorbed power, shock
-)
 P_INV_MS, P_INV_MU, P_KT = PARAMS.inv_ms, PARAMS.inv_mu, PARAMS.kt
-P_TYRE, P_INV_TYRE_STATIC = PARAMS.tyre, PARAMS.inv_tyre_static
+P_TYRE, P_INV_TYRE = PARAMS.tyre, PARAMS.inv_tyre
 P_STRUT, P_CONTROL = PARAMS.strut, PARAMS.control
 P_TWIN_K, P_TWIN_C = PARAMS.twin_k, PARAMS.twin_c
-P_C_REB, P_C_COM, P_K_LIN, P_C_LIN = (P_STRUT + STRUT_COEFFICIENTS.index(n) for n in ("c_reb", "c_com", "k_lin", "c_lin"))
 P_STROKE, P_LIFT, P_TOP, P_STOP_C, P_STOP_R = PARAMS.stroke, PARAMS.lift, PARAMS.top, PARAMS.stop_c, PARAMS.stop_r
 P_PHI, P_Q, P_SIGMA, P_SPEED = PARAMS.phi, PARAMS.q, PARAMS.sigma, PARAMS.speed
 P_PROF_BASE, P_PROF_N, P_PROF_S0, P_PROF_INV_DS = PARAMS.prof_base, PARAMS.prof_n, PARAMS.prof_s0, PARAMS.prof_inv_ds
@@ -74,23 +43,6 @@ N_PARAM = PARAMS.size
 assert (P_PROF_N, P_PROF_S0, P_PROF_INV_DS, P_OBS_BASE, P_OBS_N, P_OBS_S0, P_OBS_INV_DS) == tuple(
     range(P_PROF_BASE + 1, P_PROF_BASE + 8)), "deterministic_lanes reads the table slots in this order"
 
-# --- rows of the work array: state, accumulators, status --------------------------
-WORK = Layout(
-    zs=1, vs=1, zu=1, vu=1, zr=1,  # z_s, ż_s, z_u, ż_u, z_r
-    f=1,  # FSAL: the suspension force (passive kernel), its spring part (controlled kernel) at the state [N]
-    damper=1, scale=1, force=1,  # controlled kernel: F_d(v) at the state [N]; valve scale s, actuator force F_a held
-    filt=2 * N_SECTIONS,  # two states per filter section
-    ba2=1, x2=1, dtd2=1, peak=1, exceed=1, lift=1,  # sums of a_s², x², dtd²; max |x|; samples |x| > stroke, airborne
-    stop=1, top=1, tyre2=1, rim=1,  # samples on a stop, in top-out; sum of (tyre dev / static)²; samples on the rim
-    wk2=1, wk4=1, wkpeak=1, ap2=1,  # sums of a_w², a_w⁴, max |a_w|, sum of AP output²
-    shockpeak=1,  # max |low-passed body acceleration|
-    scale_sum=1, dpower=1, apower=1, force2=1,  # sums of s, s F_d(v) v, F_a v, F_a² (docs/model.md §7)
-    twin=4,  # the linear twin's z_s, ż_s, z_u, ż_u (docs/model.md §1.6)
-    twin_ba2=1, twin_x2=1, twin_dtd2=1,  # the twin's sums of a_s², x², (z_u - z_r)²
-    twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,  # its W_k and absorbed-power filters; sums of a_w², AP²
-    offset=1, det=1,  # the lane's start distance on the profile [m]; deterministic road now [m]
-    status=1,  # status code as a float
-)
 W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F = WORK.zs, WORK.vs, WORK.zu, WORK.vu, WORK.zr, WORK.f
 W_DAMPER, W_SCALE, W_FORCE = WORK.damper, WORK.scale, WORK.force
 W_SCALE_SUM, W_DPOWER, W_APOWER, W_FORCE2 = WORK.scale_sum, WORK.dpower, WORK.apower, WORK.force2
@@ -105,12 +57,11 @@ N_WORK = WORK.size
 # LANES (trajectories per group) is a compile-time constant so row offsets are known to LLVM.
 SUB_STEPS = 64  # steps of noise generated at a time: 64 x 16 lanes x 8 B = 8 KiB, in L1
 NORMALS_SCRATCH = (SUB_STEPS // 4 + 2) * 4 * LANES  # the sub-block may straddle block boundaries
-OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
-STATUS_NAMES = ("ok", "bottomed_out", "non_finite")
 
 # --- trace channels --------------------------------------------------------------
-TRACE_CHANNELS = ("z_s", "z_u", "z_r", "x", "v", "a_s", "a_u", "spring_force", "damper_force", "tyre_force",
-                  "v_s", "v_u", "valve_scale", "actuator_force")
+TRACE_CHANNELS = {"z_s": "m", "z_u": "m", "z_r": "m", "x": "m", "v": "m/s", "a_s": "m/s^2", "a_u": "m/s^2",
+                  "spring_force": "N", "damper_force": "N", "tyre_force": "N", "v_s": "m/s", "v_u": "m/s",
+                  "valve_scale": "1", "actuator_force": "N"}  # the trace's columns in order, each with its unit
 N_TRACE = len(TRACE_CHANNELS)
 
 
@@ -299,19 +250,8 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
     # two stores a constant distance apart: at a distance of n_steps rows the loop no longer vectorised, 6.5x slower)
     stride = 2
     zero, half, one = ftype(0.0), ftype(0.5), ftype(1.0)
-
-    @jit(inline="always")
-    def force_params(prm):
-        s = P_STRUT
-        return (ftype(prm[s]), ftype(prm[s + 1]), ftype(prm[s + 2]), ftype(prm[s + 3]), ftype(prm[s + 4]),
-                ftype(prm[s + 5]), ftype(prm[s + 6]), ftype(prm[s + 7]), ftype(prm[s + 8]), ftype(prm[s + 9]),
-                ftype(prm[s + 10]), ftype(prm[s + 11]), ftype(prm[s + 12]))
-
-    @jit(inline="always")
-    def control_params(prm):
-        c = P_CONTROL
-        return (ftype(prm[c]), ftype(prm[c + 1]), ftype(prm[c + 2]), ftype(prm[c + 3]), ftype(prm[c + 4]),
-                ftype(prm[c + 5]), ftype(prm[c + 6]))
+    read_tyre, read_strut, read_control = (record_reader(PARAMS.record(slot), ftype) for slot in ("tyre", "strut",
+                                                                                                 "control"))
 
     @jit(inline="always")
     def advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
@@ -327,11 +267,11 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
         inv_ms = ftype(prm[P_INV_MS])
         inv_mu = ftype(prm[P_INV_MU])
         kt = ftype(prm[P_KT])
-        tyre = (ftype(prm[P_TYRE]), ftype(prm[P_TYRE + 1]), ftype(prm[P_TYRE + 2]))
-        rim_d = tyre[1]
-        inv_tyre = ftype(prm[P_INV_TYRE_STATIC])
-        fp = force_params(prm)
-        cp = control_params(prm)
+        tyre = read_tyre(prm, P_TYRE)
+        rim_d = tyre.d_rim
+        inv_tyre = ftype(prm[P_INV_TYRE])
+        fp = read_strut(prm, P_STRUT)
+        cp = read_control(prm, P_CONTROL)
         stroke = ftype(prm[P_STROKE])
         lift = ftype(prm[P_LIFT])
         x_top = ftype(prm[P_TOP])
@@ -367,7 +307,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 st, alive = settle_status(lane[W_STATUS * lanes + l], collapsed, zs + vs + zu + vu + f)
                 # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane. Written out here: with
                 # store_states this loop compiled differently and moved the last bit of BA and SWS in 10 of the
-                # golden test's 60 trajectories (the pitch-plane kernel's numbers did not move).
+                # 60 trajectories the golden test then had (the pitch-plane kernel's numbers did not move).
                 lane[W_ZS * lanes + l] = zs if alive else zero
                 lane[W_VS * lanes + l] = vs if alive else zero
                 lane[W_ZU * lanes + l] = zu if alive else zero
@@ -406,7 +346,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 lane[i] = lane[i] + (one if (use & (x < x_top)) else zero)
                 # The damper's power at the step end, with the scale held over the step. Accumulated before the tyre
                 # load: after it, LLVM contracted the tyre load's square differently and moved its last bit in 11 of
-                # the golden test's 60 trajectories.
+                # the 60 trajectories the golden test then had.
                 v = vs - vu
                 i = W_DPOWER * lanes + l
                 lane[i] = lane[i] + ((scale * damper) * v if use else zero)
@@ -440,18 +380,18 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 lane[i] = lane[i] + (td * td if use else zero)
                 accel[(k * stride) * lanes + (lanes + l)] = ta  # beside the model's: the twin's comfort filters read it
 
-    return advance_group, force_params, control_params
+    return advance_group
 
 
-_advance_group, _force_params, _control_params = _lane_loop(np.float64, settle_status, rk4_step, tyre_force_deviation,
-                                                            controller_update)
-_advance_group_controlled, _, _ = _lane_loop(np.float64, settle_status, controlled_rk4_step, tyre_force_deviation,
-                                             controller_update, controlled=True)
+_advance_group = _lane_loop(np.float64, settle_status, rk4_step, tyre_force_deviation, controller_update)
+_advance_group_controlled = _lane_loop(np.float64, settle_status, controlled_rk4_step, tyre_force_deviation,
+                                       controller_update, controlled=True)
 PAIR = 2 * LANES  # float32 lanes per lane-loop iteration: two groups side by side, two zmm vectors of 16
-_advance_pair_f32, _, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[2], STRUT_LAWS_F32[4],
-                                     CONTROL_LAWS_F32[4], PAIR)
-_advance_pair_f32_controlled, _, _ = _lane_loop(np.float32, _STEPPERS_F32[0], _CONTROLLED_STEPPERS_F32[2],
-                                                STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4], PAIR, controlled=True)
+_advance_pair_f32 = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[2], STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4],
+                               PAIR)
+_advance_pair_f32_controlled = _lane_loop(np.float32, _STEPPERS_F32[0], _CONTROLLED_STEPPERS_F32[2], STRUT_LAWS_F32[4],
+                                          CONTROL_LAWS_F32[4], PAIR, controlled=True)
+_read_tyre, _read_strut, _read_control = (record_reader(PARAMS.record(slot)) for slot in ("tyre", "strut", "control"))
 # Rows the float32 lane loop carries between sub-blocks (stored exactly in the float64 work array), and its
 # partial sums over one sub-block (added to the float64 accumulators after it; W_PEAK is a maximum).
 _STATE_ROWS = (W_ZS, W_VS, W_ZU, W_VU, W_ZR, W_F, W_DAMPER, W_SCALE, W_FORCE, W_DET, W_STATUS,
@@ -751,11 +691,11 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
     inv_ms = prm[P_INV_MS]
     inv_mu = prm[P_INV_MU]
     kt = prm[P_KT]
-    tyre_law = (prm[P_TYRE], prm[P_TYRE + 1], prm[P_TYRE + 2])
-    fp = _force_params(prm)
-    cp = _control_params(prm)
+    tyre_law = _read_tyre(prm, P_TYRE)
+    fp = _read_strut(prm, P_STRUT)
+    cp = _read_control(prm, P_CONTROL)
     zs, vs, zu, vu = y0[0], y0[1], y0[2], y0[3]
-    scale, force = min(max(1.0, cp[3]), cp[4]), 0.0  # the valve starts at clip(1, s_min, s_max), the force at 0
+    scale, force = min(max(1.0, cp.s_min), cp.s_max), 0.0  # the valve starts at clip(1, s_min, s_max), the force at 0
     f, spring, damper, collapsed = controlled_strut_force(zs, vs, zu, vu, scale, force, fp)
     status = BOTTOMED_OUT if collapsed else OK
     n = road_mids.shape[0]

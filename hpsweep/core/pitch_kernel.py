@@ -17,46 +17,21 @@ import math
 
 import numpy as np
 
-from .._numba import jit
-from ..physics.control import N_CONTROL_COEFFICIENTS, controller_update
-from ..physics.strut import N_STRUT_COEFFICIENTS, N_TYRE_COEFFICIENTS, strut_forces, tyre_force_deviation
-from .filters import N_COEF, comfort_and_twin_loop, shock_peak_loop
-from .kernel import (N_COMFORT_SECTIONS, N_SECTIONS, controlled_force, deterministic_lanes, linear_strut_force,
-                     passive_force, road_update, settle_status, store_states)
-from .layout import Layout
+from .._numba import jit, record_reader
+from ..physics.control import controller_update
+from ..physics.strut import strut_forces, tyre_force_deviation
+from .filters import comfort_and_twin_loop, shock_peak_loop
+from .kernel import (controlled_force, deterministic_lanes, linear_strut_force, passive_force, road_update,
+                     settle_status, store_states)
+from .layout import AXLE, MAX_AXLES, OK, PITCH_PARAMS, PITCH_WORK, BOTTOMED_OUT, NON_FINITE  # noqa: F401
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
 
-MAX_AXLES = 3  # = hpsweep.params.MAX_AXLES (a test checks)
-NS = N_STRUT_COEFFICIENTS
-
-# --- parameters of one point --------------------------------------------------------------------------------
-AXLE = Layout(  # one axle's block
-    x=1,  # position from the CG [m], forward positive
-    inv_mu=1, kt=1,  # 1/m_u [1/kg], K_t [N/m]
-    tyre=N_TYRE_COEFFICIENTS,  # the tyre law's (floor [N], d_rim [m], K_rim [N/m]) (hpsweep.physics.strut)
-    lift=1,  # tyre deflection at lift-off [m]
-    delay=1,  # road delay behind the front axle [steps]
-    stroke=1, top=1, stop_c=1, stop_r=1,  # for the metrics only: design stroke, x_top, stop travels [m]
-    inv_tyre=1,  # 1 / static tyre force [1/N]
-    strut=NS,  # the strut coefficients of hpsweep.physics.strut
-    control=N_CONTROL_COEFFICIENTS,  # the axle's controller (hpsweep.physics.control), reading the body point above it
-    twin_k=1, twin_c=1,  # the linear twin's strut stiffness [N/m] and damping [N s/m] at this axle (docs/model.md §1.6)
-)
 A_X, A_INV_MU, A_KT, A_TYRE, A_LIFT, A_DELAY = AXLE.x, AXLE.inv_mu, AXLE.kt, AXLE.tyre, AXLE.lift, AXLE.delay
 A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = (AXLE.stroke, AXLE.top, AXLE.stop_c, AXLE.stop_r,
                                                             AXLE.inv_tyre, AXLE.strut)
 A_CONTROL, A_TWIN_K, A_TWIN_C = AXLE.control, AXLE.twin_k, AXLE.twin_c
 AXLE_SIZE = AXLE.size
-PITCH_PARAMS = Layout(
-    inv_m=1, inv_i=1,  # 1/M [1/kg], 1/I [1/(kg m²)]
-    driver=1,  # driver's seat position [m]
-    phi=1, q=1, sigma=1,  # the front road's recursion (as the quarter car's)
-    # Deterministic road under the front axle (docs/model.md §6), the quarter car's tables (core.kernel.table_value):
-    speed=1, prof_base=1, prof_n=1, prof_s0=1, prof_inv_ds=1, obs_base=1, obs_n=1, obs_s0=1, obs_inv_ds=1,
-    axles=MAX_AXLES * AXLE_SIZE,  # the axles' blocks, front first
-    filters=N_SECTIONS * N_COEF,  # the quarter car's filter sections (W_k, absorbed power, shock)
-)
 Q_INV_M, Q_INV_I, Q_DRIVER = PITCH_PARAMS.inv_m, PITCH_PARAMS.inv_i, PITCH_PARAMS.driver
 Q_PHI, Q_Q, Q_SIGMA = PITCH_PARAMS.phi, PITCH_PARAMS.q, PITCH_PARAMS.sigma
 Q_AXLE, Q_FILTERS, Q_SPEED = PITCH_PARAMS.axles, PITCH_PARAMS.filters, PITCH_PARAMS.speed
@@ -68,27 +43,6 @@ assert (Q_PROF_N, Q_PROF_S0, Q_PROF_INV_DS, Q_OBS_BASE, Q_OBS_N, Q_OBS_S0, Q_OBS
     range(Q_PROF_BASE + 1, Q_PROF_BASE + 8)), "deterministic_lanes reads the table slots in this order"
 N_PITCH_PARAM = PITCH_PARAMS.size
 
-# --- rows of the work array ---------------------------------------------------------------------------------
-PITCH_WORK = Layout(
-    z=1, vz=1, th=1, vth=1,  # heave, pitch and their rates
-    zu=2 * MAX_AXLES,  # z_u, ż_u of axle a at zu + 2a, zu + 2a + 1
-    f=MAX_AXLES,  # FSAL: each axle's strut force (passive kernel) or its spring part (controlled kernel) [N]
-    damper=MAX_AXLES, scale=MAX_AXLES, force=MAX_AXLES,  # controlled: F_d(v) [N], valve scale and F_a held, per axle
-    zr=1,  # front road (random part)
-    offset=1,  # the front axle's distance on the measured profile at t = 0 [m]
-    ba2=1, pitch2=1,  # sums of driver-seat acceleration², pitch acceleration²
-    # per axle: sum x², sum dtd², max |x|, samples |x| > stroke, airborne, on a stop, in top-out, sum (tyre dev/static)²
-    x2=MAX_AXLES, dtd2=MAX_AXLES, peak=MAX_AXLES, exceed=MAX_AXLES, lift=MAX_AXLES, stop=MAX_AXLES, top=MAX_AXLES,
-    tyre2=MAX_AXLES, rim=MAX_AXLES,  # ... and samples on the rim
-    filt=2 * N_SECTIONS,  # two states per filter section
-    wk2=1, wk4=1, wkpeak=1, ap2=1, shockpeak=1,  # at the driver's seat, as the quarter car's
-    scale_sum=MAX_AXLES, dpower=MAX_AXLES, apower=MAX_AXLES, force2=MAX_AXLES,  # per axle: sums of s, s F_d v, F_a v, F_a²
-    status=1,
-    # The linear twin (docs/model.md §1.6): z, ż, θ, θ̇ and per axle z_u, ż_u; its sums of the driver-seat and pitch
-    # accelerations², per axle x² and (z_u - z_r)²; its W_k and absorbed-power filters and their sums of a_w², AP².
-    twin=4 + 2 * MAX_AXLES, twin_ba2=1, twin_pitch2=1, twin_x2=MAX_AXLES, twin_dtd2=MAX_AXLES,
-    twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,
-)
 W = PITCH_WORK
 R_Z, R_VZ, R_TH, R_VTH, R_ZU, R_F, R_ZR, R_OFFSET = W.z, W.vz, W.th, W.vth, W.zu, W.f, W.zr, W.offset
 R_BA2, R_PITCH2, R_X2, R_DTD2, R_PEAK, R_EXCEED, R_LIFT = W.ba2, W.pitch2, W.x2, W.dtd2, W.peak, W.exceed, W.lift
@@ -102,26 +56,27 @@ assert (R_ZU, R_F, R_DAMPER, R_SCALE, R_FORCE) == (R_Z + 4, R_Z + 10, R_Z + 13, 
 N_PITCH_WORK = W.size
 del W
 PRE_ROAD_BLOCK = 2**60  # noise block index of the front road before t = 0 (far from any run's steps)
-OK, BOTTOMED_OUT, NON_FINITE = 0, 1, 2
+
+
+_read_strut, _read_tyre, _read_control = (record_reader(AXLE.record(slot)) for slot in ("strut", "tyre", "control"))
 
 
 @jit(inline="always")
 def _sp(prm, a):
-    s = Q_AXLE + a * AXLE_SIZE + A_STRUT
-    return (prm[s], prm[s + 1], prm[s + 2], prm[s + 3], prm[s + 4], prm[s + 5], prm[s + 6], prm[s + 7], prm[s + 8],
-            prm[s + 9], prm[s + 10], prm[s + 11], prm[s + 12])
+    """Axle ``a``'s :class:`~hpsweep.coefficients.StrutCoefficients`."""
+    return _read_strut(prm, Q_AXLE + a * AXLE_SIZE + A_STRUT)
 
 
 @jit(inline="always")
 def _tyre(prm, a):
-    t = Q_AXLE + a * AXLE_SIZE + A_TYRE
-    return prm[t], prm[t + 1], prm[t + 2]
+    """Axle ``a``'s :class:`~hpsweep.coefficients.TyreCoefficients`."""
+    return _read_tyre(prm, Q_AXLE + a * AXLE_SIZE + A_TYRE)
 
 
 @jit(inline="always")
 def _cp(prm, a):
-    c = Q_AXLE + a * AXLE_SIZE + A_CONTROL
-    return (prm[c], prm[c + 1], prm[c + 2], prm[c + 3], prm[c + 4], prm[c + 5], prm[c + 6])
+    """Axle ``a``'s :class:`~hpsweep.coefficients.ControlCoefficients`."""
+    return _read_control(prm, Q_AXLE + a * AXLE_SIZE + A_CONTROL)
 
 
 @jit(inline="always")
@@ -424,9 +379,9 @@ def _pitch_block(controlled):
                         lane[(R_TYRE2 + 0) * LANES + l] += y0 * y0 if use else 0.0
                         lane[(R_TYRE2 + 1) * LANES + l] += y1 * y1 if use else 0.0
                         lane[(R_TYRE2 + 2) * LANES + l] += y2 * y2 if use else 0.0
-                        lane[(R_RIM + 0) * LANES + l] += 1.0 if (use & (t0 < ty0[1])) else 0.0
-                        lane[(R_RIM + 1) * LANES + l] += 1.0 if (use & (t1 < ty1[1])) else 0.0
-                        lane[(R_RIM + 2) * LANES + l] += 1.0 if (use & (t2 < ty2[1])) else 0.0
+                        lane[(R_RIM + 0) * LANES + l] += 1.0 if (use & (t0 < ty0.d_rim)) else 0.0
+                        lane[(R_RIM + 1) * LANES + l] += 1.0 if (use & (t1 < ty1.d_rim)) else 0.0
+                        lane[(R_RIM + 2) * LANES + l] += 1.0 if (use & (t2 < ty2.d_rim)) else 0.0
                         # The struts' power at the step end, with the scale and force held over the step (docs/model.md §7).
                         w0 = (vzn + x0 * vthn) - vu0n
                         w1 = (vzn + x1 * vthn) - vu1n

@@ -5,12 +5,9 @@ the trace alike (the strut laws of :mod:`hpsweep.physics.strut` beside them). Si
 those of the strut: ``v = ż_s - ż_u`` (rebound positive) and the damper's force on the body is
 ``-s F_d(v)``, with ``s`` the valve's scale on both damping coefficients (``s = 1``: the passive strut).
 
-Coefficient tuple ``cp`` of a point's (or an axle's) controller, built by :func:`control_coefficients`::
-
-    (semi [1: semi-active valve, 0: active actuator], c [N s/m], alpha [-], s_min [-], s_max [-],
-     F_max [N], decay = exp(-dt / tau) [-])
-
-A passive strut is packed as a semi-active valve with ``s_min = s_max = 1`` and no gain: its scale
+The controller's coefficients ``cp`` are a :class:`~hpsweep.coefficients.ControlCoefficients` record, built by
+:func:`control_coefficients` and read by name. A passive strut is packed as
+:data:`~hpsweep.coefficients.NEUTRAL_CONTROL`, a semi-active valve with ``s_min = s_max = 1`` and no gain: its scale
 stays exactly 1 and its actuator force exactly 0, so a passive point run by the controlled kernel
 gives the passive kernel's numbers bit for bit.
 """
@@ -22,12 +19,10 @@ import math
 import numpy as np
 
 from .._numba import jit
+from ..coefficients import NEUTRAL_CONTROL, ControlCoefficients
 
 CONTROL_LAWS = ("passive", "skyhook", "groundhook", "hybrid", "active")
 SEMI_ACTIVE_LAWS = ("skyhook", "groundhook", "hybrid")
-CONTROL_COEFFICIENTS = ("semi", "gain", "alpha", "s_min", "s_max", "force_limit", "decay")  # the order of ``cp``
-N_CONTROL_COEFFICIENTS = len(CONTROL_COEFFICIENTS)
-NEUTRAL_CONTROL = (1.0, 0.0, 1.0, 1.0, 1.0, math.inf, 0.0)  # ``cp`` of a passive strut: s stays 1, F_a stays 0
 _TINY_FORCE = 1e-300  # [N] keeps |F_dem| / |F_d| finite at v = 0 (where the valve is at s_min anyway)
 
 
@@ -77,12 +72,11 @@ def control_laws(ftype):
         ``damper`` is ``F_d(v)`` [N] at the current state with the passive coefficients. A semi-active
         controller keeps the actuator force at 0; an active one keeps the valve at its passive scale.
         """
-        semi, gain, alpha, s_min, s_max, force_limit, decay = cp
-        f_dem = demanded_force(v_body, v_wheel, gain, alpha)
-        is_semi = semi > zero
-        s_target = semi_active_scale(f_dem, damper, s_min, s_max) if is_semi else scale
-        f_target = zero if is_semi else actuator_target(f_dem, force_limit)
-        return first_order_lag(scale, s_target, decay), first_order_lag(force, f_target, decay)
+        f_dem = demanded_force(v_body, v_wheel, cp.gain, cp.alpha)
+        is_semi = cp.semi > zero
+        s_target = semi_active_scale(f_dem, damper, cp.s_min, cp.s_max) if is_semi else scale
+        f_target = zero if is_semi else actuator_target(f_dem, cp.force_limit)
+        return first_order_lag(scale, s_target, cp.decay), first_order_lag(force, f_target, cp.decay)
 
     return demanded_force, semi_active_scale, actuator_target, first_order_lag, controller_update
 
@@ -104,9 +98,9 @@ def initial_scale(model) -> float:
     return 1.0
 
 
-def control_coefficients(model, dt: float) -> tuple:
-    """The coefficient tuple ``cp`` of a :class:`hpsweep.params.Model`'s controller at step ``dt`` [s]
-    (module docstring); a passive strut gets the neutral tuple."""
+def control_coefficients(model, dt: float) -> ControlCoefficients:
+    """The :class:`~hpsweep.coefficients.ControlCoefficients` of a :class:`hpsweep.params.Model`'s controller at step
+    ``dt`` [s]; a passive strut gets :data:`~hpsweep.coefficients.NEUTRAL_CONTROL`."""
     law = model.control
     if law == "passive":
         return NEUTRAL_CONTROL
@@ -114,5 +108,7 @@ def control_coefficients(model, dt: float) -> tuple:
     limit = math.inf if model.actuator_force_limit is None else model.actuator_force_limit
     decay = valve_decay(model.valve_time_constant, dt)
     if law == "active":
-        return (0.0, model.control_gain, alpha, 1.0, 1.0, limit, decay)
-    return (1.0, model.control_gain, alpha, model.scale_min, model.scale_max, limit, decay)
+        return ControlCoefficients(semi=0.0, gain=model.control_gain, alpha=alpha, s_min=1.0, s_max=1.0,
+                                   force_limit=limit, decay=decay)
+    return ControlCoefficients(semi=1.0, gain=model.control_gain, alpha=alpha, s_min=model.scale_min,
+                               s_max=model.scale_max, force_limit=limit, decay=decay)

@@ -8,10 +8,9 @@ limits moved to infinity: ``u_top = inf``, ``x_top = -inf``, ``k_oil = 0``,
 ``k_stop = 0``, stop travels ``inf``, tyre floor ``-inf``. Those limits then
 leave every intermediate result bit-identical to the law without them.
 
-Coefficient tuple ``sp`` of the strut (built by :func:`strut_coefficients`)::
-
-    (W [N], alpha = a/H0 [1/m], -r [-], u_top = H_c/H0 [-], x_top [m], k_oil [N/m],
-     k_stop [N/m], s_c [m], s_r [m], C_reb, C_com [N (s/m)^1.75], K_lin [N/m], C_lin [N s/m])
+The coefficients are the named records of :mod:`hpsweep.coefficients` (``sp``: a
+:class:`~hpsweep.coefficients.StrutCoefficients`, ``tyre``: a :class:`~hpsweep.coefficients.TyreCoefficients`),
+built by :func:`strut_coefficients` and :func:`tyre_coefficients` and read by name.
 """
 
 from __future__ import annotations
@@ -21,11 +20,8 @@ import math
 import numpy as np
 
 from .._numba import jit
+from ..coefficients import StrutCoefficients, TyreCoefficients
 from ..vecmath import pow_1_75, pow_positive, pow_positive_f32
-
-STRUT_COEFFICIENTS = ("w", "alpha", "neg_r", "u_top", "x_top", "k_oil", "k_stop", "s_c", "s_r",
-                      "c_reb", "c_com", "k_lin", "c_lin")  # the order of ``sp``
-N_STRUT_COEFFICIENTS = len(STRUT_COEFFICIENTS)
 
 
 def strut_laws(ftype, pow_positive, pow_1_75):
@@ -75,10 +71,9 @@ def strut_laws(ftype, pow_positive, pow_1_75):
         suspension force on the body is ``spring - damper`` (docs/model.md §1.3). Returns
         ``(spring, damper, collapsed)``.
         """
-        w, alpha, neg_r, u_top, x_top, k_oil, k_stop, s_c, s_r, c_reb, c_com, k_lin, c_lin = sp
-        gas, collapsed = gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil)
-        spring = gas + stop_force(x, k_stop, s_c, s_r) + k_lin * x
-        damper = blasius_damper_force(v, c_reb, c_com) + c_lin * v
+        gas, collapsed = gas_force_deviation(x, sp.w, sp.alpha, sp.neg_r, sp.u_top, sp.x_top, sp.k_oil)
+        spring = gas + stop_force(x, sp.k_stop, sp.s_c, sp.s_r) + sp.k_lin * x
+        damper = blasius_damper_force(v, sp.c_reb, sp.c_com) + sp.c_lin * v
         return spring, damper, collapsed
 
     @jit(inline="always")
@@ -86,20 +81,15 @@ def strut_laws(ftype, pow_positive, pow_1_75):
         """Tyre force on the wheel minus its static value [N], ``d = z_u - z_r`` [m] (docs/model.md §4.3):
         ``max(-K_t d + K_rim (max(d_rim - d, 0) - max(d_rim, 0)), floor)``.
 
-        ``tyre = (floor, d_rim, K_rim)`` (:func:`tyre_coefficients`): ``floor = -(m_s + m_u) g`` for a tyre
+        ``tyre``: a :class:`~hpsweep.coefficients.TyreCoefficients` (:func:`tyre_coefficients`): ``floor = -(m_s + m_u) g`` for a tyre
         that can leave the ground (it pushes, never pulls), ``-inf`` for the paper's linear tyre; the rim
         touches the ground at ``d = d_rim`` (the tyre compressed by its section height) and adds ``K_rim``
         beyond it. ``d_rim = -inf``, ``K_rim = 0``: a tyre that never bottoms, bit for bit ``max(-K_t d, floor)``.
         """
-        floor, d_rim, k_rim = tyre
-        rim = k_rim * (max(d_rim - d, zero) - max(d_rim, zero))
-        return max(-kt * d + rim, floor)
+        rim = tyre.k_rim * (max(tyre.d_rim - d, zero) - max(tyre.d_rim, zero))
+        return max(-kt * d + rim, tyre.floor)
 
     return gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation
-
-
-TYRE_COEFFICIENTS = ("floor", "d_rim", "k_rim")  # the order of ``tyre``
-N_TYRE_COEFFICIENTS = len(TYRE_COEFFICIENTS)
 
 
 def static_tyre_deflection(load: float, stiffness: float, section_height: float | None, rim_stiffness: float) -> float:
@@ -112,13 +102,14 @@ def static_tyre_deflection(load: float, stiffness: float, section_height: float 
 
 
 def tyre_coefficients(floor: float, load: float, stiffness: float, section_height: float | None,
-                      rim_stiffness: float) -> tuple[float, float, float]:
-    """``tyre = (floor, d_rim, K_rim)`` of :func:`tyre_force_deviation`: ``d_rim = δ0 - h`` [m] with ``δ0`` the static
+                      rim_stiffness: float) -> TyreCoefficients:
+    """The :class:`~hpsweep.coefficients.TyreCoefficients` ``(floor, d_rim, K_rim)`` of :func:`tyre_force_deviation`: ``d_rim = δ0 - h`` [m] with ``δ0`` the static
     deflection (:func:`static_tyre_deflection`), so that the rim touches when the tyre is compressed by its section
     height ``h`` [m]; ``(floor, -inf, 0)`` without a section height."""
     if section_height is None:
-        return floor, -math.inf, 0.0
-    return floor, static_tyre_deflection(load, stiffness, section_height, rim_stiffness) - section_height, rim_stiffness
+        return TyreCoefficients(floor=floor, d_rim=-math.inf, k_rim=0.0)
+    return TyreCoefficients(floor=floor, d_rim=static_tyre_deflection(load, stiffness, section_height, rim_stiffness)
+                            - section_height, k_rim=rim_stiffness)
 
 
 # float64, the default precision: the names every caller imports.
@@ -165,26 +156,26 @@ def _strut_force_loop(x, v, sp, spring, damper, collapsed):
         spring[i], damper[i], collapsed[i] = strut_forces(x[i], v[i], sp)
 
 
-def strut_coefficients(model) -> tuple:
-    """The coefficient tuple ``sp`` of a :class:`hpsweep.params.Model` (see the module docstring)."""
+def strut_coefficients(model) -> StrutCoefficients:
+    """The :class:`~hpsweep.coefficients.StrutCoefficients` of a :class:`hpsweep.params.Model`'s strut, by name."""
     inf = math.inf
     hydro = model.spring == "hydropneumatic"
     physical = model.strut == "physical"
     top = physical and hydro
-    return (
-        model.weight if hydro else 0.0,
-        model.area_ratio / model.gas_height if hydro else 0.0,
-        -model.polytropic_exponent,
-        model.charge_gas_height / model.gas_height if top else inf,
-        model.top_out_deflection if top else -inf,
-        model.oil_stiffness if top else 0.0,
-        model.stop_stiffness if physical else 0.0,
-        model.bump_stop_travel if physical else inf,
-        model.rebound_stop_travel if physical else inf,
-        model.rebound_coefficient if hydro else 0.0,
-        model.compression_coefficient if hydro else 0.0,
-        0.0 if hydro else model.effective_linear_stiffness,
-        0.0 if hydro else model.linear_damping,
+    return StrutCoefficients(
+        w=model.weight if hydro else 0.0,
+        alpha=model.area_ratio / model.gas_height if hydro else 0.0,
+        neg_r=-model.polytropic_exponent,
+        u_top=model.charge_gas_height / model.gas_height if top else inf,
+        x_top=model.top_out_deflection if top else -inf,
+        k_oil=model.oil_stiffness if top else 0.0,
+        k_stop=model.stop_stiffness if physical else 0.0,
+        s_c=model.bump_stop_travel if physical else inf,
+        s_r=model.rebound_stop_travel if physical else inf,
+        c_reb=model.rebound_coefficient if hydro else 0.0,
+        c_com=model.compression_coefficient if hydro else 0.0,
+        k_lin=0.0 if hydro else model.effective_linear_stiffness,
+        c_lin=0.0 if hydro else model.linear_damping,
     )
 
 

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
@@ -17,13 +14,13 @@ from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.executors import default_workers, parallel_point_twins  # noqa: E402
 from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
-from ..metrics import BY_NAME, TWIN_CONTROLS  # noqa: E402
+from ..metrics import BY_NAME, METRIC_SETS, TWIN_CONTROLS  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import PointSummaries  # noqa: E402
 from .tables import column_label, failure_lines, format_value, markdown_table, metric_cell, value_label  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
-PAPER_METRICS = ("ba_rms", "sws_rms", "dtd_rms")  # the paper's Tables 1-2, in its order
+PAPER_METRICS = METRIC_SETS["paper"]  # the paper's Tables 1-2, in its order
 METRIC_LABELS = {m: (BY_NAME[m].label, *BY_NAME[m].display) for m in PAPER_METRICS}  # label, unit, scale, digits
 
 
@@ -157,7 +154,7 @@ def generic_layout(summary: pd.DataFrame, columns: list[str]) -> str:
     return markdown_table(header, rows)
 
 
-STROKE_METRICS = ("stroke_exceedance", "lift_off", "stop_contact", "top_out", "sws_peak", "tyre_load_rms")
+STROKE_METRICS = METRIC_SETS["stroke"]
 
 
 def status_layout(summary: pd.DataFrame, columns: list[str]) -> str:
@@ -171,10 +168,10 @@ def status_layout(summary: pd.DataFrame, columns: list[str]) -> str:
 
 
 def comfort_layout(summary: pd.DataFrame, columns: list[str]) -> str:
-    header = ["point", *columns, "W_k RMS [m/s²]", "VDV [m/s^1.75]", "crest factor", "absorbed power [W]"]
+    shown = [BY_NAME[m] for m in METRIC_SETS["comfort"]]  # each in SI, to its display digits
+    header = ["point", *columns, *(m.heading for m in shown)]
     rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns),
-             *(_cell(r[m], r[m + "_ci"], 1.0, d) for m, d in
-               (("wk_rms", 3), ("vdv", 2), ("crest_factor", 2), ("absorbed_power", 3)))] for _, r in summary.iterrows()]
+             *(_cell(r[m.name], r[m.name + "_ci"], 1.0, m.display[2]) for m in shown)] for _, r in summary.iterrows()]
     return markdown_table(header, rows)
 
 

@@ -10,19 +10,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ..metrics import BY_NAME  # noqa: E402
+from ..metrics import BY_NAME, METRIC_SETS  # noqa: E402
 from ..sweep.spec import Sweep  # noqa: E402
 from .tables import column_label, format_value, markdown_table, metric_cell  # noqa: E402
 
 STRATEGY_COLUMNS = ("control", "damping_scale")
-METRICS = ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power", "valve_scale_mean", "damper_power")
-CHANGES = ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power")  # shown as % against passive x1 as well
+METRICS = METRIC_SETS["control"]
+CHANGES = METRIC_SETS["control_changes"]  # shown as % against passive x1 as well
 CONTROL_ORDER = ("passive", "skyhook", "groundhook", "hybrid", "active")
 
 
@@ -37,11 +34,6 @@ def strategy_label(row, columns) -> str:
     return control + (f" x{row['damping_scale']:g}" if "damping_scale" in columns else "")
 
 
-def _header(name: str) -> str:
-    m = BY_NAME[name]
-    return m.label + (f" [{m.display[0]}]" if m.display[0] else "")
-
-
 def _is_reference(row, columns) -> bool:
     """Passive at damping 1 (or passive, where damping is not swept)."""
     return (row.get("control", "passive") == "passive"
@@ -52,7 +44,7 @@ def strategy_layout(summary: pd.DataFrame, columns: list[str]) -> str:
     """One row per grid point: condition, strategy, the metrics with CIs, and the change against passive x1."""
     conditions = [c for c in columns if c not in STRATEGY_COLUMNS]
     reference = {tuple(r[c] for c in conditions): r for _, r in summary.iterrows() if _is_reference(r, columns)}
-    header = [*(column_label(c) for c in conditions), "strategy", *(_header(m) for m in METRICS),
+    header = [*(column_label(c) for c in conditions), "strategy", *(BY_NAME[m].heading for m in METRICS),
               *(f"{BY_NAME[m].label} vs passive x1" for m in CHANGES if reference)]
     rows = []
     order = {c: i for i, c in enumerate(CONTROL_ORDER)}

@@ -5,19 +5,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ..metrics import metric_of  # noqa: E402
+from ..metrics import METRIC_SETS, metric_of  # noqa: E402
 from .tables import column_label, format_value, markdown_table  # noqa: E402
 
 
 
-HEADLINE_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "absorbed_power")
+HEADLINE_METRICS = METRIC_SETS["design"]
 
 
 def _display(column: str) -> tuple[str, float]:
@@ -25,8 +22,7 @@ def _display(column: str) -> tuple[str, float]:
     if column == "limit_speed":
         return "limit speed [km/h]", 3.6
     m = metric_of(column)
-    unit, scale, _ = m.display
-    return (f"{m.label} [{unit}]" if unit else m.label), scale
+    return m.heading, m.display[1]
 
 
 def design_summary(design, result, out) -> str:

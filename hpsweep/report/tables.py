@@ -6,7 +6,7 @@ import math
 from typing import TYPE_CHECKING
 
 from ..metrics import metric_of
-from ..stats import STATUS_COUNTS
+from ..metrics import METRIC_SETS, STATUS_COUNTS
 
 if TYPE_CHECKING:  # rich is imported when a table is made: after a run's workers have forked, not before
     from rich.table import Table
@@ -55,8 +55,7 @@ def value_label(column: str, value) -> str:
     return f"{column.replace('_', ' ')} {format_value(column, value)}"
 
 
-SUMMARY_COLUMNS = ("ba_rms", "sws_rms", "dtd_rms", "sws_peak", "stroke_exceedance", "lift_off", "stop_contact",
-                   "top_out", "status")
+SUMMARY_COLUMNS = (*METRIC_SETS["summary"], "status")
 
 
 def summary_table(summaries: list[dict], columns: list[str], title: str = "") -> Table:

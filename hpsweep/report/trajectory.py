@@ -4,19 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
-from ..engine import simulate_history  # noqa: E402
+from ..engine import QUARTER_CAR, kind_of, simulate_history  # noqa: E402
 from ..physics.psd import welch_psd  # noqa: E402
 
-TRACE_UNITS = {"t": "s", "z_s": "m", "z_u": "m", "z_r": "m", "x": "m", "v": "m/s", "a_s": "m/s^2", "a_u": "m/s^2",
-               "spring_force": "N", "damper_force": "N", "tyre_force": "N",
-               "v_s": "m/s", "v_u": "m/s", "valve_scale": "1", "actuator_force": "N"}
 
 
 def _psd_panel(ax, hist, column: str, warmup: float, ylabel: str, title: str) -> None:
@@ -86,20 +80,14 @@ def plot_vehicle_trajectory(hist, warmup: float, title: str, path: Path, window:
 
 def write_trajectory(sweep, point: int, seed: int, folder: Path) -> tuple[Path, Path, str]:
     """Simulate one trajectory of a sweep; write its histories (Parquet) and figure (PNG)."""
-    from ..params import PitchPlane
-    from ..vehicle import VEHICLE_TRACE_UNITS, vehicle_history
-
     p = sweep.points[point]
-    vehicle = isinstance(p.model, PitchPlane)
-    if vehicle:
-        hist, status = vehicle_history(p.model, p.road, p.run, seed=seed)
-    else:
-        hist, status = simulate_history(p.model, p.road, p.run, seed=seed)
+    kind = kind_of(p.model)
+    hist, status = simulate_history(p.model, p.road, p.run, seed=seed)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     stem = f"{sweep.name}-point{point}-seed{seed}"
     table = pa.Table.from_pandas(hist.reset_index(), preserve_index=False)
-    units = {k: v for k, v in VEHICLE_TRACE_UNITS.items() if k in table.column_names} if vehicle else TRACE_UNITS
+    units = {k: v for k, v in kind.trace_units().items() if k in table.column_names}
     table = table.replace_schema_metadata({"units": str(units), "status": status})
     parquet = folder / f"{stem}.parquet"
     tmp = folder / f".{stem}.tmp"
@@ -110,8 +98,8 @@ def write_trajectory(sweep, point: int, seed: int, folder: Path) -> tuple[Path, 
     label = ", ".join(f"{k.replace('_', ' ')} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
     png = folder / f"{stem}.png"
     title = f"{sweep.title}: point {point} ({label}), seed {seed} [{status}]"
-    if vehicle:
-        plot_vehicle_trajectory(hist, p.run.warmup, title, png)
-    else:
+    if kind is QUARTER_CAR:
         plot_trajectory(hist, p.run.warmup, title, png, model=p.model)
+    else:
+        plot_vehicle_trajectory(hist, p.run.warmup, title, png)
     return parquet, png, status

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ..engine import simulate, simulate_history  # noqa: E402
-from ..metrics import BY_NAME  # noqa: E402
+from ..metrics import BY_NAME, METRIC_SETS  # noqa: E402
 from ..params import PitchPlane  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..physics.psd import welch_psd  # noqa: E402
@@ -21,15 +18,15 @@ from ..sweep.spec import Sweep  # noqa: E402
 from ..vehicle import seat_acceleration  # noqa: E402
 from .tables import format_value, markdown_table, metric_cell  # noqa: E402
 
-SEAT_METRICS = ("ba_rms", "wk_rms", "vdv", "absorbed_power", "peak_accel", "pitch_rms")
-AXLE_METRICS = ("sws_rms", "dtd_rms", "sws_peak", "tyre_load_rms")
+SEAT_METRICS = METRIC_SETS["seat"]
+AXLE_METRICS = METRIC_SETS["axle"]
 PSD_SEEDS = 8  # trajectories averaged in each PSD of the wheelbase-filtering figure
 
 
 def _header(name: str, axle: int | None = None) -> str:
+    """The metric's heading (:attr:`hpsweep.metrics.Metric.heading`), with the axle after its label."""
     m = BY_NAME[name]
-    unit = m.display[0]
-    return f"{m.label}{'' if axle is None else f' a{axle}'}" + (f" [{unit}]" if unit else "")
+    return m.heading if axle is None else m.heading.replace(m.label, f"{m.label} a{axle}", 1)
 
 
 def seat_layout(summary: pd.DataFrame, columns: list[str]) -> str:

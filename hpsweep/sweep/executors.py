@@ -86,13 +86,25 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def resolve_workers(workers: int | None) -> int:
+def resolve_workers(workers: int | None, on_warning: Callable[[str], None] | None = None) -> int:
     """``--workers`` (and ``workers=`` of the Python API), the same in every command: N >= 1 processes, 0 or None
-    one per CPU core (:func:`default_workers`); anything else is bad input."""
+    one per CPU core (:func:`default_workers`); anything else is bad input. More than the CPU cores are capped to
+    them (each worker is a CPU-bound process; 10,000 of them only exhaust the memory), with ``on_warning(message)``
+    saying so (default: a :class:`RuntimeWarning`)."""
     if workers is None or workers == 0:
         return default_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise SweepError(f"--workers = {workers!r}: must be >= 1 (or 0 for all CPU cores)")
+    cores = default_workers()
+    if workers > cores:
+        message = f"--workers = {workers}: this machine has {cores} CPU cores, so {cores} workers run"
+        if on_warning is None:
+            import warnings
+
+            warnings.warn(message, RuntimeWarning, stacklevel=2)
+        else:
+            on_warning(message)
+        return cores
     return workers
 
 

@@ -92,7 +92,7 @@ def compute_summaries(sweep: Sweep, out: str | Path | None = None, *, control_va
 
     from ..twin import PointTwins
 
-    workers = resolve_workers(options.get("workers"))
+    workers = resolve_workers(options.get("workers"), options.get("on_warning") or (lambda message: None))
     made = {}
 
     def twins(store):
@@ -118,10 +118,10 @@ def _computed(sweep: Sweep, out, finish, *, keep, before_run=None, workers: int 
     (True: all, False: none, a list: those). ``before_run(store)``, once the folder is ready: the points' linear
     twins where the caller makes them (:func:`tasks_for`)."""
     out = Path(out) if out is not None else Path("results") / sweep.name
-    workers = resolve_workers(workers)
+    warn = on_warning or (lambda message: None)
+    workers = resolve_workers(workers, warn)
     if executor not in ("local", "dask"):
         raise SweepError(f"--executor = {executor!r}: must be 'local' or 'dask'")
-    warn = on_warning or (lambda message: None)
     session = None
     if executor == "dask":
         from .dask_executor import DaskSession, check_dask
@@ -148,8 +148,9 @@ def _computed(sweep: Sweep, out, finish, *, keep, before_run=None, workers: int 
                 start()
                 results = session.run(list(tasks))
             else:
-                results = run_local(tasks, workers, lock_fd=store.lock_fd, on_start=start, on_compile=on_compile,
-                                    warm=kernel_kinds(sweep.points))
+                # no more processes than chunks to compute (a worker without a chunk costs a fork and its memory)
+                results = run_local(tasks, min(workers, max(1, len(sweep.plan) - len(done))), lock_fd=store.lock_fd,
+                                    on_start=start, on_compile=on_compile, warm=kernel_kinds(sweep.points))
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
             for chunk_id, rows in results:
                 path = store.write_part(chunk_id, rows, sweep)

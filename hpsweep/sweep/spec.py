@@ -1,408 +1,36 @@
 """Sweep files (docs/model.md §3.1): parse, validate every key before any work, expand the grid.
 
+The sweep is made here from the rooms beside it: the file's schema and units (:mod:`.schema`), the grid's points
+(:mod:`.grid`) and the chunk plan (:mod:`.plan`); their names are re-exported, so ``hpsweep.sweep.spec`` stays the
+one module callers import.
+
 Every failure is a :class:`SweepError` whose message names the file, the key,
 the value and what is allowed; the CLI prints it and exits with status 2.
 """
 
 from __future__ import annotations
 
-import difflib
 import functools
 import hashlib
 import itertools
 import json
-import math
-import operator
-import re
 import tomllib
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from .._version import RESULTS_VERSION
-from ..errors import InputError
-from ..params import (AXLE_KEYS, COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, PitchPlane, Road, Run, SpringStudy,
-                      check_enveloping, check_time_step, parameter_info, tyre_radius_of)
-from ..physics.orifice import DampingGeometry, Orifice
-
-SECTIONS = {"model": Model, "road": Road, "run": Run}
-TOP_LEVEL = ("name", "title", "model", "road", "run", "grid", "spring")
-SPRING_STUDY_TYPES = {"charge_pressures": "float_list", "frequencies": "float_list", "cycles": "int"}
-ORIFICE_KEYS = {"diameter": "float", "length": "float", "count": "int", "area": "float"}
-GEOMETRY_KEYS = ("oil_density", "oil_viscosity", "compression", "rebound", "tube")
-# Rod speeds [m/s] at which a geometry's Reynolds numbers are checked against the Blasius range:
-# RMS damper speed on a class D road (~0.3 m/s in the paper's configuration) up to peaks of 1 m/s.
-REYNOLDS_CHECK_SPEEDS = (0.3, 1.0)
-NOT_SWEEPABLE = {"run.seeds": "the number of trajectories is one per sweep", "run.seed": "the master seed is one per sweep",
-                 "run.comfort": "the metric set is one per sweep",
-                 "run.precision": "the precision is one per sweep (compare two sweeps)",
-                 "model.vehicle": "the vehicle model (and with it the metric columns) is one per sweep"}
-POINTS_PER_CHUNK = 8  # grid points per chunk; they share their seeds' road noise (common random numbers)
-SEEDS_PER_CHUNK = 32  # seeds per chunk: 2 kernel lane groups, ~0.1-1 s of work at 120 s
-# Plans of more than MANY_PARTS parts (many seeds of short runs) get seed blocks sized by work instead: a multiple of
-# SEEDS_PER_CHUNK holding about PART_STEPS trajectory-steps (about half a second of one core), so that the cost of a
-# run does not grow with its number of parts. Every plan of at most MANY_PARTS parts is what it always was.
-MANY_PARTS = 512
-PART_STEPS = 2e7
-MAX_PART_ROWS = 65536  # rows of one part at most (points x seeds), when a huge grid packs points into parts
-
-
-class SweepError(InputError):
-    """Bad sweep input; the message is complete and meant for the user."""
-
-
-# The [model] keys of the pitch-plane vehicle (docs/model.md §5) besides the strut and wheel keys of Model.
-VEHICLE_INFO = {k: v for k, v in parameter_info(PitchPlane).items() if k != "axle"}
-PARAMETER_INFO = {name: {**parameter_info(cls), **(VEHICLE_INFO if name == "model" else {})}
-                  for name, cls in SECTIONS.items()}
-FIELD_TYPES = {name: {k: v["type"] for k, v in info.items()} for name, info in PARAMETER_INFO.items()}
-
-
-def _did_you_mean(word: str, options) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _unit(key: str) -> str | None:
-    """The SI unit of sweep key ``key`` (``"road.speed"``, ``"grid.road.speed[0]"``, ``"model.unsprung_mass[1]"``)
-    from the parameter registry; None for keys without one (strings, counts)."""
-    parts = key.removeprefix("grid.").removeprefix("design.space.").split("[", 1)[0].split(".")
-    if len(parts) != 2 or parts[0] not in PARAMETER_INFO or parts[1] not in PARAMETER_INFO[parts[0]]:
-        return None
-    return PARAMETER_INFO[parts[0]][parts[1]]["unit"] or None
-
-
-_EXAMPLES = {"m/s": "45 km/h", "Pa": "7 MPa", "m": "150 mm", "kg": "3.12 t", "N/m": "600 kN/m", "s": "1 ms",
-             "Hz": "30 Hz", "m^2": "33.18 cm^2", "m^3": "1.5 L", "cycles/m": "0.01 cycles/m", "N": "30 kN"}
-
-
-def _example(unit: str) -> str:
-    return _EXAMPLES.get(unit, f"1 {unit}")
-
-
-def parse_value(file: str, key: str, value, kind: str = "float"):
-    """A sweep-file value of ``key`` checked and converted as :func:`load_sweep` does (units included)."""
-    return _check_type(file, key, value, kind)
-
-
-def _plausibility_warnings(file: str, data: dict) -> tuple[str, ...]:
-    """Remarks on bare numbers of ``data`` (the parsed TOML) far outside their key's physical range
-    (:data:`hpsweep.units.PLAUSIBLE`): the unit the user probably meant."""
-    from ..errors import is_number
-    from ..units import PLAUSIBLE, plausibility_warning
-
-    found = []
-    given = [(f"{section}.{k}", v) for section in SECTIONS for k, v in (data.get(section) or {}).items()
-             if isinstance(data.get(section), dict)]
-    grid = data.get("grid") if isinstance(data.get("grid"), dict) else {}
-    for k, values in grid.items():
-        if isinstance(values, list) and k in PLAUSIBLE:  # only values outside the key's range can make a remark
-            low, high, _ = PLAUSIBLE[k]
-            given += [(k, v) for v in values if not (is_number(v) and low <= v <= high)]
-    by_key: dict[str, list] = {}  # one remark per key, however many grid values share it
-    for key, value in given:
-        if key in PLAUSIBLE and is_number(value):
-            remark = plausibility_warning(key, float(value), _unit(key))
-            if remark:
-                by_key.setdefault(key, [remark, 0])[1] += 1
-    for key, (remark, count) in by_key.items():
-        found.append(f"{file}: {remark}" + (f" ({count - 1} more values of {key} alike)" if count > 1 else ""))
-    return tuple(found)
-
-
-def _check_type(file: str, key: str, value, kind: str):
-    """``value`` of ``key`` checked against ``kind`` (and converted): a number of a key with a unit may also be
-    given as a quantity string (``"45 km/h"``), which comes back in the key's SI unit."""
-    unit = _unit(key)
-    if isinstance(value, str) and unit and (kind == "float" or (kind == "offset" and value != "random")):
-        from ..units import UnitError, to_si
-
-        try:
-            return to_si(value, unit)
-        except UnitError as e:
-            raise SweepError(f"{file}: {key} = {value!r}: {e}") from None
-    if kind == "float_list" and isinstance(value, list) and unit:
-        return tuple(_check_type(file, f"{key}[{i}]", v, "float") for i, v in enumerate(value))
-    ok = {
-        "float": isinstance(value, (int, float)) and not isinstance(value, bool),
-        "offset": value == "random" or (isinstance(value, (int, float)) and not isinstance(value, bool)),
-        "int": isinstance(value, int) and not isinstance(value, bool),
-        "str": isinstance(value, str),
-        "bool": isinstance(value, bool),
-        "float_list": isinstance(value, list) and bool(value),
-    }[kind]
-    if not ok:
-        want = {"float": "a number" + (f' [{unit}], or a quantity such as "{_example(unit)}"' if unit else ""), "int": "an integer", "str": "a string", "bool": "true or false",
-                "offset": '"random" or a number', "float_list": "a non-empty list of numbers"}[kind]
-        raise SweepError(f"{file}: {key} = {value!r}: must be {want}")
-    if kind == "float_list":
-        return tuple(_check_type(file, f"{key}[{i}]", v, "float") for i, v in enumerate(value))
-    if key.removeprefix("grid.").split("[", 1)[0] == "road.iso_class":
-        return value.upper()  # ISO classes in any case; the resolved sweep (and its hash) has them upper case
-    return float(value) if kind == "float" or (kind == "offset" and value != "random") else value
-
-
-def _check_model_value(file: str, key: str, name: str, value, kind: str, pitch_plane: bool):
-    """A [model] value (``name``, given as ``key``): for the pitch-plane vehicle a strut or wheel key may list one
-    value per axle (a tuple)."""
-    if name in VEHICLE_INFO and name != "vehicle" and not pitch_plane:
-        raise SweepError(f'{file}: {key} = {value!r}: is only used with model.vehicle = "pitch_plane" (docs/model.md §5)')
-    if isinstance(value, list) and kind != "float_list":
-        if not pitch_plane:
-            raise SweepError(f"{file}: {key} = {value!r}: a list (one value per axle) needs model.vehicle = "
-                             '"pitch_plane"; the quarter car takes one value')
-        if name not in AXLE_KEYS or not value:
-            raise SweepError(f"{file}: {key} = {value!r}: must be one value" + (" or a non-empty list of one per axle"
-                                                                                if name in AXLE_KEYS else ""))
-        return tuple(_check_type(file, f"{key}[{i}]", v, kind) for i, v in enumerate(value))
-    return _check_type(file, key, value, kind)
-
-
-def _lists_axles(key: str, values) -> bool:
-    """Whether grid key ``key`` with ``values`` gives one column per axle: a [model] key with a per-axle value, or
-    a key whose values are lists by nature (``axle_positions``, ``axle_loads``)."""
-    section, name = key.split(".", 1)
-    return section == "model" and (any(isinstance(v, tuple) for v in values) or FIELD_TYPES["model"][name] == "float_list")
-
-
-def axle_columns(key: str, values, value, n_axles: int | None) -> dict:
-    """Parquet columns of ``value``, one of grid key ``key``'s ``values``: ``{name: value}``, or ``name_a1 ..
-    name_aN`` (a scalar repeated on every axle) when the key lists axles."""
-    name = key.split(".", 1)[1]
-    if n_axles is None or not _lists_axles(key, values):
-        return {name: value}
-    return {f"{name}_a{a + 1}": (value[a] if isinstance(value, tuple) else value) for a in range(n_axles)}
-
-
-@dataclass(frozen=True)
-class Point:
-    """One grid point: its index, swept values (by column name) and parameters."""
-
-    index: int
-    values: dict
-    model: Model
-    road: Road
-    run: Run
-
-
-# Distinct models, roads or runs of a grid kept once validated; a section swept over more values (a grid of 10^6
-# speeds has 10^6 roads) is remade on demand from its grid values, which costs microseconds and no memory.
-STORED_SECTIONS = 4096
-REMADE_CACHE = 1024  # ... of which the last ones asked for are kept (a chunk asks for its points' sections in turn)
-
-
-class GridPoints(Sequence):
-    """The points of a sweep's grid, in ``itertools.product`` order of its keys (the last key varies fastest), made on
-    demand from the grid's values: a grid of 10^6 points holds its 10^6 values, not 10^6 :class:`Point` objects.
-
-    Each distinct section (the ``[model]``, ``[road]`` or ``[run]`` of some points: one combination of that section's
-    grid values) is one object, built by the same code wherever and whenever it is asked for; ``run_changes``
-    replaces fields of every run (``seeds = 1`` on a deterministic road). :func:`_validate_points` builds every
-    distinct section once before any work.
-    """
-
-    def __init__(self, grid: dict, sections: dict, geometry: DampingGeometry | None, pitch_plane: bool,
-                 run_changes: dict | None = None):
-        self.grid = grid
-        self._given = sections
-        self._geometry = geometry
-        self._pitch_plane = pitch_plane
-        self._run_changes = dict(run_changes or {})
-        keys = list(grid)
-        sizes = [len(grid[k]) for k in keys]
-        self._len = math.prod(sizes)
-        strides = [math.prod(sizes[i + 1:]) for i in range(len(keys))]
-        self._digits = [(k, strides[i], sizes[i]) for i, k in enumerate(keys)]  # point index -> value index of key k
-        self._keys = {}  # section -> [(grid key, stride of its value index in the section's combination, size)]
-        for section in SECTIONS:
-            own = [(k, n) for k, n in zip(keys, sizes) if k.startswith(section + ".")]
-            self._keys[section] = [(k, math.prod(m for _, m in own[i + 1:]), n) for i, (k, n) in enumerate(own)]
-        self._stride = dict(zip(keys, strides))
-        self._stored: dict[str, list | None] = dict.fromkeys(SECTIONS)
-        self._remade: dict = {}
-        self._templates: dict = {}
-
-    def __getstate__(self):  # what a worker needs: the rule and the kept sections, not the cache of remade ones
-        return {**self.__dict__, "_remade": {}}
-
-    def __len__(self) -> int:
-        return self._len
-
-    def __getitem__(self, index):
-        if isinstance(index, slice):
-            return tuple(self[i] for i in range(*index.indices(self._len)))
-        index = operator.index(index)
-        if index < 0:
-            index += self._len
-        if not 0 <= index < self._len:
-            raise IndexError(f"grid point {index} out of range (the grid has {self._len})")
-        model = self.of("model", index)
-        n_axles = model.n_axles if self._pitch_plane else None
-        values = {}
-        for key, value in self.chosen(index).items():
-            values.update(axle_columns(key, self.grid[key], value, n_axles))
-        return Point(index, values, model, self.of("road", index), self.of("run", index))
-
-    def __eq__(self, other):
-        if not isinstance(other, GridPoints):
-            return NotImplemented
-        return len(self) == len(other) and all(a == b for a, b in zip(self, other))
-
-    __hash__ = None
-
-    def __repr__(self) -> str:
-        return f"GridPoints({self._len} points of {', '.join(self.grid) or 'no grid'})"
-
-    def chosen(self, index: int) -> dict:
-        """``{grid key: value}`` of point ``index``."""
-        return {k: self.grid[k][(index // stride) % size] for k, stride, size in self._digits}
-
-    def combinations(self, section: str) -> int:
-        """How many distinct ``section`` objects the grid has (the product of its keys' value counts)."""
-        return math.prod(n for _, _, n in self._keys[section])
-
-    def combination(self, section: str, index: int) -> int:
-        """Which of :meth:`combinations` point ``index`` has."""
-        return sum(((index // self._stride[k]) % n) * stride for k, stride, n in self._keys[section])
-
-    def first_index(self, combos: dict[str, int]) -> int:
-        """The first point with the section combinations ``combos`` (``{section: combination}``)."""
-        return sum((combo // stride) % n * self._stride[k]
-                   for section, combo in combos.items() for k, stride, n in self._keys[section])
-
-    def section_values(self, section: str, combo: int) -> dict:
-        """``{grid key: value}`` of combination ``combo`` of ``section``."""
-        return {k: self.grid[k][(combo // stride) % n] for k, stride, n in self._keys[section]}
-
-    def build(self, section: str, combo: int):
-        """Combination ``combo`` of ``section`` made (and validated: :class:`ParameterError`) from its values."""
-        chosen = self.section_values(section, combo)
-        if section == "model":  # the orifice geometry's coefficients depend on the values
-            kwargs = _section_kwargs(section, self._given[section], chosen, self._geometry)
-        else:  # what follows from the keys given (the road's alternatives) is the same at every combination
-            if section not in self._templates:
-                self._templates[section] = _section_kwargs(section, self._given[section], chosen, self._geometry)
-            kwargs = {**self._templates[section], **{k.split(".", 1)[1]: v for k, v in chosen.items()}}
-        obj = PitchPlane.from_keys(kwargs) if section == "model" and self._pitch_plane else SECTIONS[section](**kwargs)
-        return obj.replace(**self._run_changes) if section == "run" and self._run_changes else obj
-
-    def section(self, section: str, combo: int):
-        """Combination ``combo`` of ``section``: kept, or remade from its values."""
-        stored = self._stored[section]
-        if stored is not None:
-            return stored[combo]
-        key = (section, combo)
-        obj = self._remade.get(key)
-        if obj is None:
-            if len(self._remade) >= REMADE_CACHE:
-                self._remade.clear()
-            obj = self._remade[key] = self.build(section, combo)
-        return obj
-
-    def of(self, section: str, index: int):
-        """The ``section`` object of point ``index`` (without making the point)."""
-        return self.section(section, self.combination(section, index))
-
-    def with_runs(self, **changes) -> "GridPoints":
-        """These points with ``changes`` to every run (``seeds = 1``), the kept sections kept (runs changed alike)."""
-        out = GridPoints(self.grid, self._given, self._geometry, self._pitch_plane, {**self._run_changes, **changes})
-        out._stored = {**self._stored}
-        if self._stored["run"] is not None:
-            out._stored["run"] = [r.replace(**changes) for r in self._stored["run"]]
-        return out
-
-    def given(self, section: str, name: str) -> bool:
-        """Whether ``section.name`` is given in its section or swept (then every point has a value of it)."""
-        return name in self._given[section] or f"{section}.{name}" in self.grid
-
-    def distinct(self, section: str):
-        """Every distinct ``section`` object of the grid, in combination order (made on demand when not kept)."""
-        return (self.section(section, c) for c in range(self.combinations(section)))
-
-    def keep(self, section: str, objects: list) -> None:
-        """Keep the validated ``objects`` of ``section`` (all its combinations, in order)."""
-        self._stored[section] = list(objects)
-
-    def run_groups(self) -> list[list[int]]:
-        """The point indices of each distinct run, in order of first appearance (points of one run share a kernel
-        pass: the chunk plan groups them)."""
-        if not self._keys["run"]:
-            return [list(range(self._len))]
-        index = np.arange(self._len, dtype=np.int64)
-        combo = sum((index // self._stride[k]) % n * stride for k, stride, n in self._keys["run"])
-        order = np.argsort(combo, kind="stable")
-        counts = np.bincount(combo, minlength=self.combinations("run"))
-        return [group.tolist() for group in np.split(order, np.cumsum(counts)[:-1]) if len(group)]
-
-
-@dataclass(frozen=True)
-class Chunk:
-    """A unit of work and of storage: some points of one run group x a block of seeds."""
-
-    id: str
-    points: tuple[int, ...]
-    first_seed: int
-    stop_seed: int
-
-    @property
-    def trajectories(self) -> int:
-        return len(self.points) * (self.stop_seed - self.first_seed)
-
-
-_CHUNK_ID = re.compile(r"p(\d{5,})-(\d{5,})_s(\d{7,})-(\d{7,})")
-
-
-@dataclass(frozen=True)
-class ChunkPlan:
-    """Which chunks a sweep has, as a rule: point groups x blocks of ``seeds_per_chunk`` seeds.
-
-    Memory and the manifest stay small for any seed count; :meth:`chunk` turns a
-    chunk id back into its chunk, or None when the id is not in the plan.
-    """
-
-    groups: tuple[tuple[int, ...], ...]
-    seeds: int
-    seeds_per_chunk: int
-    points_per_chunk: int = 8
-
-    @functools.cached_property
-    def _by_first(self) -> dict[int, tuple[int, ...]]:  # a chunk id's points in O(1), for plans of 10^5 groups
-        return {g[0]: g for g in self.groups}
-
-    @staticmethod
-    def chunk_id(points: tuple[int, ...], first_seed: int, stop_seed: int) -> str:
-        return f"p{points[0]:05d}-{points[-1]:05d}_s{first_seed:07d}-{stop_seed - 1:07d}"
-
-    @property
-    def blocks(self) -> int:
-        return -(-self.seeds // self.seeds_per_chunk)
-
-    def __len__(self) -> int:
-        return len(self.groups) * self.blocks
-
-    def __iter__(self):
-        for points in self.groups:
-            for s in range(0, self.seeds, self.seeds_per_chunk):
-                stop = min(s + self.seeds_per_chunk, self.seeds)
-                yield Chunk(self.chunk_id(points, s, stop), points, s, stop)
-
-    def chunk(self, chunk_id: str) -> Chunk | None:
-        m = _CHUNK_ID.fullmatch(chunk_id)
-        if m is None:
-            return None
-        first, last, s, end = map(int, m.groups())
-        points = self._by_first.get(first)
-        if points is None or points[-1] != last or s % self.seeds_per_chunk or s >= self.seeds:
-            return None
-        stop = min(s + self.seeds_per_chunk, self.seeds)
-        if end != stop - 1 or chunk_id != self.chunk_id(points, s, stop):
-            return None
-        return Chunk(chunk_id, points, s, stop)
-
-    def rule(self) -> dict:
-        return {"groups": [list(g) for g in self.groups], "seeds": self.seeds, "seeds_per_chunk": self.seeds_per_chunk}
+from ..engine import kind_of
+from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, PitchPlane, SpringStudy, check_enveloping,
+                      check_time_step, tyre_radius_of)
+from ..physics.orifice import DampingGeometry
+
+from .grid import STORED_SECTIONS, GridPoints, Point  # noqa: F401 (re-exported, as the names below)
+from .plan import (MANY_PARTS, MAX_PART_ROWS, PART_STEPS, POINTS_PER_CHUNK, SEEDS_PER_CHUNK, Chunk,  # noqa: F401
+                   ChunkPlan, points_per_chunk, seeds_per_chunk)
+from .schema import (FIELD_TYPES, NOT_SWEEPABLE, PARAMETER_INFO, REYNOLDS_CHECK_SPEEDS, SECTIONS,  # noqa: F401
+                     TOP_LEVEL, SweepError, _check_model_value, _check_type, _did_you_mean, _parse_geometry,
+                     _parse_spring, _plausibility_warnings, _toml_value, _with_geometry, axle_columns, parse_value)
 
 
 @dataclass(frozen=True)
@@ -434,7 +62,7 @@ class Sweep:
     def n_axles(self) -> int | None:
         """Axles of the pitch-plane vehicle (the same at every point), None for the quarter car."""
         model = self.points[0].model
-        return model.n_axles if isinstance(model, PitchPlane) else None
+        return kind_of(model).n_axles(model)
 
     @property
     def swept_columns(self) -> list[str]:
@@ -511,132 +139,6 @@ class Sweep:
     def precision(self) -> str:
         """The float type the trajectories are integrated in (``run.precision``, not sweepable: one per sweep)."""
         return self.points[0].run.precision if self.points else "float64"
-
-
-def points_per_chunk(point_groups, points, seeds: int, per_seeds: int) -> int:
-    """Grid points per chunk (a rule of the sweep, part of its hash): :data:`POINTS_PER_CHUNK`, or, for a plan of more
-    than :data:`MANY_PARTS` parts whose chunks already hold every seed (:func:`seeds_per_chunk`), a multiple of it
-    whose chunks hold about :data:`PART_STEPS` trajectory-steps and at most :data:`MAX_PART_ROWS` rows: a huge grid
-    of short runs in parts of about a second, not of a few milliseconds."""
-    if len(point_groups) * -(-seeds // per_seeds) <= MANY_PARTS or per_seeds < seeds:
-        return POINTS_PER_CHUNK
-    steps = max(points.of("run", g[0]).n_steps for g in point_groups) * seeds  # trajectory-steps of one point of a chunk
-    k = min(int(PART_STEPS // (POINTS_PER_CHUNK * steps)), MAX_PART_ROWS // (POINTS_PER_CHUNK * seeds))
-    return POINTS_PER_CHUNK * max(1, k)
-
-
-def seeds_per_chunk(point_groups, points, seeds: int) -> int:
-    """Seeds per chunk of a plan (a rule of the sweep, part of its hash): :data:`SEEDS_PER_CHUNK`, or for a plan of
-    more than :data:`MANY_PARTS` parts the multiple of it whose chunks hold about :data:`PART_STEPS`
-    trajectory-steps (the costliest point group decides) and at most :data:`MAX_PART_ROWS` rows (runs of a few
-    hundred steps: a part's rows, not its work, bound the memory of the process that writes it)."""
-    blocks = -(-seeds // SEEDS_PER_CHUNK)
-    if len(point_groups) * blocks <= MANY_PARTS:
-        return SEEDS_PER_CHUNK
-    steps = max(len(g) * points.of("run", g[0]).n_steps for g in point_groups)  # trajectory-steps of one seed of a chunk
-    k = min(int(PART_STEPS // (SEEDS_PER_CHUNK * steps)), MAX_PART_ROWS // (SEEDS_PER_CHUNK * max(map(len, point_groups))))
-    return SEEDS_PER_CHUNK * min(max(1, k), blocks)
-
-
-def _with_geometry(model_kwargs: dict, geometry: DampingGeometry | None) -> dict:
-    """``[model]`` values with C_com, C_reb from the orifice geometry (eq. 13, this piston area), if any."""
-    if geometry is None:
-        return model_kwargs
-    area = model_kwargs.get("piston_area", Model.piston_area)
-    if isinstance(area, tuple):  # a pitch-plane vehicle with one piston area per axle
-        c_com, c_reb = (tuple(c) for c in zip(*(geometry.coefficients(a) for a in area)))
-    else:
-        c_com, c_reb = geometry.coefficients(area)
-    return {**model_kwargs, "c_compression": c_com, "c_rebound": c_reb}
-
-
-def _section_kwargs(section: str, given: dict, chosen: dict, geometry: DampingGeometry | None) -> dict:
-    """The keyword arguments of one section of one grid point: the file's ``[section]``, the grid values ``chosen``
-    for it, and what follows from them (the orifice geometry's coefficients, the road's alternatives)."""
-    kwargs = dict(given)
-    kwargs.update({k.split(".", 1)[1]: v for k, v in chosen.items() if k.startswith(section + ".")})
-    if section == "model":
-        kwargs = _with_geometry(kwargs, geometry)
-    if section == "road":
-        # Giving one of a pair of alternatives replaces the default of the other.
-        if "roughness" in kwargs and "iso_class" not in kwargs:
-            kwargs["iso_class"] = None
-        # A profile or an obstacle switches the random road off unless it is given too (docs/model.md §6).
-        if ("profile" in kwargs or "obstacle" in kwargs) and "iso_class" not in kwargs and "roughness" not in kwargs:
-            kwargs["iso_class"] = None
-        if "cutoff_wavenumber" in kwargs and "cutoff_frequency" not in kwargs:
-            kwargs["cutoff_frequency"] = None
-    return kwargs
-
-
-def _toml_value(value) -> str:
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return json.dumps(value)
-
-
-def _check_table(file: str, where: str, table, allowed, shape: str) -> None:
-    """``table`` must be a TOML table whose keys are all in ``allowed`` (else one message, with a suggestion)."""
-    if not isinstance(table, dict):
-        raise SweepError(f"{file}: {where} = {table!r}: must be {shape}")
-    for key in table:
-        if key not in allowed:
-            raise SweepError(f"{file}: unknown key {where}.{key}{_did_you_mean(key, allowed)}; "
-                             f"allowed: {', '.join(allowed)}")
-
-
-def _parse_orifice(file: str, where: str, table) -> tuple[Orifice, dict]:
-    _check_table(file, where, table, ORIFICE_KEYS, "a table such as {diameter = 3e-3, length = 5e-3, count = 2}")
-    for key in ("diameter", "length"):
-        if key not in table:
-            raise SweepError(f"{file}: {where}.{key} is missing: every orifice needs a diameter and a length (m)")
-    values = {k: _check_type(file, f"{where}.{k}", v, ORIFICE_KEYS[k]) for k, v in table.items()}
-    try:
-        return Orifice(**values), values
-    except ParameterError as e:
-        raise SweepError(f"{file}: {where}.{e.key} = {e.value!r}: {e.allowed}") from None
-
-
-def _parse_geometry(file: str, table) -> tuple[DampingGeometry, dict]:
-    where = "model.orifices"
-    _check_table(file, where, table, GEOMETRY_KEYS, "a [model.orifices] table")
-    kwargs, resolved = {}, {}
-    for key in ("oil_density", "oil_viscosity"):
-        if key in table:
-            kwargs[key] = resolved[key] = _check_type(file, f"{where}.{key}", table[key], "float")
-    for key in ("compression", "rebound"):
-        value = table.get(key)
-        if not isinstance(value, list) or not value:
-            raise SweepError(f"{file}: {where}.{key} = {value!r}: must be a non-empty list of orifice tables, "
-                             "e.g. [{diameter = 3e-3, length = 5e-3, count = 2}]")
-        parsed = [_parse_orifice(file, f"{where}.{key}[{i}]", v) for i, v in enumerate(value)]
-        kwargs[key] = tuple(o for o, _ in parsed)
-        resolved[key] = [r for _, r in parsed]
-    if "tube" in table:
-        kwargs["tube"], resolved["tube"] = _parse_orifice(file, f"{where}.tube", table["tube"])
-    try:
-        return DampingGeometry(**kwargs), resolved
-    except ParameterError as e:
-        raise SweepError(f"{file}: {where}.{e.key} = {e.value!r}: {e.allowed}") from None
-
-
-def _parse_spring(file: str, table) -> SpringStudy:
-    _check_table(file, "spring", table, list(SpringStudy.__dataclass_fields__), "a [spring] table")
-    kwargs = {}
-    for key, value in table.items():
-        kind = SPRING_STUDY_TYPES.get(key, "float")
-        if kind == "float_list":
-            if not isinstance(value, list) or not value:
-                raise SweepError(f"{file}: spring.{key} = {value!r}: must be a non-empty list of numbers")
-            kwargs[key] = tuple(_check_type(file, f"spring.{key}[{i}]", v, "float") for i, v in enumerate(value))
-        else:
-            kwargs[key] = _check_type(file, f"spring.{key}", value, kind)
-    try:
-        return SpringStudy(**kwargs)
-    except ParameterError as e:
-        raise SweepError(f"{file}: {e.key} = {e.value!r}: {e.allowed}") from None
 
 
 def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | None = None,
@@ -906,7 +408,7 @@ def _check_profiles(file: str, points) -> dict:
             hashes[road.profile] = read[road.profile].sha256
         profile = read[road.profile]
         model = p.model
-        span = model.axle_positions[0] - model.axle_positions[-1] if isinstance(model, PitchPlane) else 0.0
+        span = kind_of(model).wheelbase(model)
         radius = tyre_radius_of(model)
         needed = profile_needed(road, run, span, radius)
         start = 0.0 if road.profile_offset == "random" else float(road.profile_offset)

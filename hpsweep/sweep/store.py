@@ -144,6 +144,27 @@ class Scan:
     ignored: list[Path] = field(default_factory=list)  # files that are not parts of this plan
 
 
+@contextlib.contextmanager
+def folder_lock(directory: Path, wait: bool = False, what: str = "run", folder: str = "results folder"):
+    """Hold the writer lock ``directory/_lock`` of an hpsweep folder (an exclusive flock, with the holder's pid
+    written into the file) for the ``with`` block; yields its descriptor. One lock rule for every folder hpsweep
+    writes (results, designs). Held by another process: a :class:`SweepError` naming its pid, or with ``wait`` a
+    wait behind it."""
+    fd = os.open(Path(directory) / LOCK, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+            raise SweepError(f"{directory}: another hpsweep {what} (pid {holder}) is writing this {folder}; "
+                             "wait for it to finish, pass --wait to queue behind it, or choose another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield fd
+    finally:
+        os.close(fd)  # releases the flock
+
+
 class ResultStore:
     def __init__(self, directory: str | Path):
         self.dir = Path(directory)
@@ -163,23 +184,13 @@ class ResultStore:
             raise SweepError(f"{self.dir}: --out holds files hpsweep did not write ({names}) and no hpsweep results; "
                              "choose an empty or new folder, or pass --force to write beside them (they are kept)")
         self._make_folder()
-        path = self.dir / LOCK
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-        try:
+        with folder_lock(self.dir, wait) as fd:
             try:
-                fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
-            except BlockingIOError:
-                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
-                raise SweepError(f"{self.dir}: another hpsweep run (pid {holder}) is writing this results folder; "
-                                 "wait for it to finish, pass --wait to queue behind it, or choose another --out") from None
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-            self._lock_fd = fd
-            yield self
-            self._write_due_manifest()  # a run that wrote no part (nothing was missing) still leaves its manifest
-        finally:
-            self._lock_fd = None
-            os.close(fd)  # releases the flock
+                self._lock_fd = fd
+                yield self
+                self._write_due_manifest()  # a run that wrote no part (nothing was missing) still leaves its manifest
+            finally:
+                self._lock_fd = None
 
     @property
     def lock_fd(self) -> int | None:
