@@ -22,7 +22,10 @@ def main(argv: list[str] | None = None):
     """Run the CLI. As the console script (``argv`` None) it ends with ``os._exit``: see :func:`_fast_exit`."""
     signal.signal(signal.SIGINT, _quiet_exit)
     signal.signal(signal.SIGTERM, _quiet_exit)
-    from .cli import main as cli_main
+    try:
+        from .cli import main as cli_main
+    except Exception as e:  # an environment the package cannot start in: one line, exit 2, no traceback
+        _cannot_start(e)
 
     if argv is not None:  # called from Python: a normal SystemExit
         cli_main(argv)
@@ -32,6 +35,15 @@ def main(argv: list[str] | None = None):
     except SystemExit as e:
         _fast_exit(e.code)
     _fast_exit(0)
+
+
+def _cannot_start(error: Exception) -> None:
+    """The package failed while importing, before any command: almost always the environment (an invalid
+    ``HPSWEEP_*`` or ``NUMBA_*`` variable, an unwritable cache folder). One line naming it, and exit 2."""
+    settings = ", ".join(f"{k}={v}" for k, v in sorted(os.environ.items()) if k.startswith(("HPSWEEP_", "NUMBA_")))
+    sys.stderr.write(f"error: hpsweep cannot start: {type(error).__name__}: {error}"
+                     f"{f' (environment: {settings})' if settings else ''}\n")
+    _fast_exit(2)
 
 
 def _fast_exit(code) -> None:

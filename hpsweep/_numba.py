@@ -167,9 +167,33 @@ def options() -> dict:
 
 
 def jit(fn=None, **overrides):
-    """Decorator for every jitted function of the package (``@jit`` or ``@jit(inline="always")``)."""
-    decorate = numba.njit(**{**options(), **overrides})
+    """Decorator for every jitted function of the package (``@jit`` or ``@jit(inline="always")``).
+
+    Where numba finds no folder to cache in (a read-only install with an unwritable home and no
+    ``NUMBA_CACHE_DIR``: it raises "cannot cache function" at import), the function is compiled without its cache,
+    and one warning says so: every run then compiles the kernels afresh, with the same results."""
+    chosen = {**options(), **overrides}
+
+    def decorate(f):
+        try:
+            return numba.njit(**chosen)(f)
+        except RuntimeError as e:
+            if not (chosen.get("cache") and "cannot cache" in str(e)):
+                raise
+            _say_uncached(e)
+            return numba.njit(**{**chosen, "cache": False})(f)
+
     return decorate(fn) if fn is not None else decorate
+
+
+_UNCACHED: list[str] = []
+
+
+def _say_uncached(error: Exception) -> None:
+    if not _UNCACHED:
+        _UNCACHED.append(str(error))
+        warnings.warn(f"hpsweep: numba has no folder to cache the kernels in ({error}); they are compiled on every "
+                      "run (set NUMBA_CACHE_DIR to a writable folder to keep them)", RuntimeWarning, stacklevel=3)
 
 
 def record_reader(record, ftype=None):

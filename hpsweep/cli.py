@@ -121,6 +121,7 @@ def grid(
     from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table, write_summary_csv
     from .metrics import twin_columns
     from .sweep import compute_summaries, load_sweep
+    from .sweep.store import report_folder
 
     state = {"done": 0, "total": 0, "target": out}
     progress = None
@@ -171,7 +172,7 @@ def grid(
     shown = summaries
     if len(summaries) > SUMMARY_ROWS:  # longer than a screen: the whole table goes to a file, the console gets its head
         with reported():
-            written = write_summary_csv(summaries, Path(target) / "_report" / "summary.csv",
+            written = write_summary_csv(summaries, report_folder(target) / "summary.csv",
                                         loaded={*sweep.swept_columns, *loaded})
         shown = summaries[:SUMMARY_ROWS]
     console().print(summary_table(shown, sweep.swept_columns, title=f"{sweep.title} ({n_rows} trajectories"

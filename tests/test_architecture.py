@@ -311,15 +311,18 @@ def test_the_cpu_key_names_this_processor():
 # its parts do: its control-variate estimates subtract the twin's exact mean squares, sums of congruences of ill-
 # conditioned matrices (the W_k filter's poles far from the body's), which move by up to 4e-10 relative when one
 # entry of the state matrix moves by an ulp; between the Intel Xeon model 167 and the AMD EPYC the summary of the
-# committed Table 1 differed by 8.2e-9 relative. So the summaries compare to 1e-7 relative on every CPU: above what
-# the CPUs differ by, and 10^4 below a Monte Carlo CI (the narrowest committed half-width is 1e-3 of its estimate).
-SUMMARY_RTOL = 1e-7
-SUMMARY_CHECKED = ("ba_rms", "sws_rms", "dtd_rms", "ba_rms_ci", "ba_rms_plain", "ba_rms_plain_ci", "n", "ok")
+# committed vehicle results differed by 8.2e-9 relative. So the estimates compare to 1e-7 relative on every CPU:
+# above what the CPUs differ by, and 10^4 below a Monte Carlo CI (the narrowest committed half-width is 1e-3 of its
+# estimate). A CI half-width moves more (its control-variate term has the exact value's offset from the controls'
+# mean in it: 1.03e-7 relative at one vehicle point when the state matrix's wheel row moved by an ulp); it compares
+# to 1e-5, while a 64-seed half-width is itself uncertain by about 9 % (1 / sqrt(2 n)).
+SUMMARY_RTOL = {"ba_rms": 1e-7, "sws_rms": 1e-7, "dtd_rms": 1e-7, "ba_rms_plain": 1e-7, "ba_rms_ci": 1e-5,
+                "ba_rms_plain_ci": 1e-5, "n": 0.0, "ok": 0.0}
 
 
 def assert_summary_matches(summary: pd.DataFrame, saved: pd.DataFrame) -> None:
-    for column in SUMMARY_CHECKED:
-        np.testing.assert_allclose(summary[column].to_numpy(float), saved[column].to_numpy(float), rtol=SUMMARY_RTOL,
+    for column, rtol in SUMMARY_RTOL.items():
+        np.testing.assert_allclose(summary[column].to_numpy(float), saved[column].to_numpy(float), rtol=rtol,
                                    atol=0, err_msg=column)
 
 

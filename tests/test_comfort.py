@@ -76,6 +76,7 @@ def test_weighted_rms_and_vdv_of_a_sinusoid(freq):
     assert math.sqrt(2) * math.cos(math.pi * freq * dt) - 1e-12 <= crest <= math.sqrt(2) + 1e-12
 
 
+@pytest.mark.slow
 def test_kernel_columns_equal_the_filters_on_the_body_acceleration():
     model, road, run = Model(), Road(iso_class="E"), Run(duration=40.0, warmup=10.0, seeds=3)
     rows = simulate(model, road, run)

@@ -44,6 +44,7 @@ def test_dask_and_local_are_bit_identical(tmp_path, text):
     assert len(dask) == 4 * 96
 
 
+@pytest.mark.slow
 def test_a_killed_worker_does_not_lose_the_sweep(tmp_path):
     from dask.distributed import Client, LocalCluster
 

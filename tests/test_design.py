@@ -98,6 +98,7 @@ def _quadrature_indices(f, n=10):
     return np.array(s1), np.array(st)
 
 
+@pytest.mark.slow
 def test_sobol_indices_agree_with_the_exact_rms_by_quadrature(tmp_path):
     # Three parameters of the linear quarter car; the exact BA by a Lyapunov solve at each quadrature node gives the
     # indices without Monte Carlo; the design's indices come from the simulated, pooled BA (64 seeds per candidate,

@@ -171,6 +171,7 @@ def test_grid_points_are_made_on_demand_in_product_order(tmp_path):
     assert sweep.plan.groups == ((0, 2, 4, 6, 8, 10), (1, 3, 5, 7, 9, 11))
 
 
+@pytest.mark.slow
 def test_a_grid_of_many_points_holds_its_values_not_its_points(tmp_path):
     # 2 x 10^5 speeds: the sweep keeps its 2 x 10^5 values (and one chunk plan), not 2 x 10^5 points of ~1 KB each
     # with their roads (220 MB before the points were made on demand); a point far in is still the right one, and a
@@ -212,3 +213,92 @@ def test_a_huge_grid_of_short_runs_packs_points_into_parts_of_real_work(tmp_path
     assert sweep.resolved()["chunking"] == {"points_per_chunk": 624, "seeds_per_chunk": 32}
     small = load_sweep(write(tmp_path, TWO_POINTS, "small.toml"))
     assert small.plan.points_per_chunk == 8
+
+
+def test_workers_beyond_the_cpu_cores_are_capped_and_said_so(tmp_path):
+    # On 0fe447d --workers 10000 on a 16-seed sweep started 1,787 processes (6.7 GB in 15 s) before it had to be
+    # killed. Now the workers are capped to the CPU cores (a warning says so) and to the chunks there are to compute.
+    import os
+
+    from hpsweep.sweep.executors import resolve_workers
+
+    cores = len(os.sched_getaffinity(0))
+    said = []
+    assert resolve_workers(10000, said.append) == cores and "10000" in said[0] and str(cores) in said[0]
+    assert resolve_workers(cores, said.append) == cores and len(said) == 1
+    with pytest.warns(RuntimeWarning, match="CPU cores"):
+        assert resolve_workers(cores + 1) == cores
+    path = write(tmp_path, TWO_POINTS)
+    started = time.perf_counter()
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "out"), "--workers", "10000"])
+    assert result.exit_code == 0, result.output
+    assert "--workers = 10000" in result.stderr and f"{cores} workers run" in result.stderr
+    assert time.perf_counter() - started < 120
+
+
+def _rewrite_part(path, rename=None):
+    """Rewrite a part with the same footer metadata (hpsweep's, the sweep and chunk it names), one column renamed."""
+    import pyarrow as pa
+
+    table = pq.read_table(path)
+    names = [rename.get(n, n) for n in table.column_names]
+    table = pa.Table.from_arrays(table.columns, names=names).replace_schema_metadata(table.schema.metadata)
+    pq.write_table(table, path)
+
+
+def test_a_part_whose_column_was_renamed_in_its_footer_does_not_count(tmp_path):
+    # On 0fe447d 259 of 9,291 footer byte flips renamed a column and passed: read_results returned the renamed column,
+    # report showed BA "nan ± nan", grid asked for a re-run that never quarantined. Column names are now checked.
+    path = write(tmp_path, TWO_POINTS)
+    out = tmp_path / "out"
+    fresh = run_sweep(load_sweep(path), out, workers=1)
+    part = sorted(out.glob("part-*.parquet"))[0]
+    _rewrite_part(part, {"ba_rms": "bA_rms"})
+    with pytest.warns(RuntimeWarning, match=r"left out part-.*columns are not this sweep's \('bA_rms' where 'ba_rms'"):
+        rows = read_results(out)
+    assert "bA_rms" not in rows.columns and len(rows) == len(fresh) // 2
+    result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0 and "_quarantine" in result.stderr and "columns are not this sweep's" in result.stderr
+    pd.testing.assert_frame_equal(read_results(out), fresh, check_exact=True)
+
+
+def test_read_results_says_which_part_it_leaves_out_and_why(tmp_path):
+    # On 0fe447d a broken part was dropped without a word (64 of 128 rows came back).
+    path = write(tmp_path, TWO_POINTS)
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, workers=1)
+    part = sorted(out.glob("part-*.parquet"))[1]
+    flip_a_byte_in_a_data_page(part)
+    with pytest.warns(RuntimeWarning, match=f"left out {part.name}: unreadable"):
+        rows = read_results(out)
+    assert len(rows) == 64
+
+
+def test_force_never_deletes_a_users_file_that_was_quarantined(tmp_path):
+    # On 0fe447d a user's file named like a chunk was moved to _quarantine/ by --force, and the next --force deleted
+    # _quarantine/ and the file with it. What hpsweep did not write stays, wherever it was moved.
+    path = write(tmp_path, TWO_POINTS)
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, workers=1)
+    name = sorted(out.glob("part-*.parquet"))[0].name
+    mine = pd.DataFrame({"my": [1.0, 2.0]})
+    mine.to_parquet(out / name)  # the user's own table, under a chunk's name
+    for _ in range(2):
+        result = runner.invoke(app, ["grid", str(path), "--out", str(out), "--workers", "1", "--force"])
+        assert result.exit_code == 0, result.output
+    kept = [p for p in (out / "_quarantine").iterdir()]
+    assert len(kept) == 1 and pd.read_parquet(kept[0]).equals(mine)
+
+
+def test_a_report_folder_that_links_elsewhere_is_refused(tmp_path):
+    # On 0fe447d a _report that was a symbolic link to a user's folder had that folder's report.md overwritten.
+    path = write(tmp_path, TWO_POINTS)
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, workers=1)
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "report.md").write_text("my notes")
+    (out / "_report").symlink_to(theirs, target_is_directory=True)
+    result = runner.invoke(app, ["report", str(out)])
+    assert result.exit_code == 2 and "symbolic link" in result.stderr and "Traceback" not in result.output
+    assert (theirs / "report.md").read_text() == "my notes" and sorted(p.name for p in theirs.iterdir()) == ["report.md"]

@@ -68,6 +68,7 @@ def test_linear_model_matches_lyapunov(road, pooled):
         assert abs(rms - exact[c]) < 4 * se, (c, rms, exact[c], se)
 
 
+@pytest.mark.slow
 def test_road_variance_and_psd():
     road, run = Road(), Run(duration=200.0, warmup=10.0)
     sigma = road.sigma

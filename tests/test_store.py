@@ -25,8 +25,8 @@ from sample_sweeps import TWO_POINTS
 
 runner = CliRunner()
 SMALL = TWO_POINTS
-# About 8 s of work on this machine's 2 cores (2 points x 2048 seeds x 120 s): long enough to act on mid-run.
-LONG = SMALL.replace("duration = 2.0", "duration = 120.0").replace("seeds = 64", "seeds = 2048")
+# 2 points x 1024 seeds x 120 s, 32 chunks (about 8 s on 2 cores of the AMD EPYC): long enough to act on mid-run.
+LONG = SMALL.replace("duration = 2.0", "duration = 120.0").replace("seeds = 64", "seeds = 1024")
 
 
 def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
@@ -282,6 +282,7 @@ def test_the_manifest_stays_small_and_seeds_are_bounded(tmp_path):
 # --- one writer per folder -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_two_concurrent_sweeps_into_one_folder(tmp_path):
     a = write(tmp_path, LONG, "a.toml")
     b = write(tmp_path, LONG.replace("4.0e6", "3.0e6"), "b.toml")
@@ -294,7 +295,7 @@ def test_two_concurrent_sweeps_into_one_folder(tmp_path):
         assert f"pid {first.pid}" in second.stderr and "Traceback" not in second.stderr
         assert first.wait(timeout=300) == 0
     rows = read_results(out)
-    assert len(rows) == 2 * 2048 and set(rows.charge_pressure) == {7e6, 4e6}
+    assert len(rows) == 2 * 1024 and set(rows.charge_pressure) == {7e6, 4e6}
     assert not rows.duplicated(["point", "seed"]).any()
     # --wait queues behind a writer instead of failing; with the folder free it just runs.
     assert cli("grid", a, "--out", out, "--wait", "--workers", "1").returncode == 0
@@ -370,7 +371,8 @@ def test_workers_means_the_same_everywhere(tmp_path):
 # --- signals -------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("how", ["double-ctrl-c", "sigterm-to-parent", "one-ctrl-c"])
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["double-ctrl-c", "sigterm-to-parent", "one-ctrl-c", "sigterm-to-group"])
 def test_interrupts_end_the_whole_process_tree(tmp_path, how):
     path = write(tmp_path, LONG)
     out = tmp_path / "out"
@@ -382,10 +384,12 @@ def test_interrupts_end_the_whole_process_tree(tmp_path, how):
             os.killpg(proc.pid, signal.SIGINT)
         elif how == "one-ctrl-c":
             os.killpg(proc.pid, signal.SIGINT)
+        elif how == "sigterm-to-group":  # what timeout, systemd or a batch scheduler sends (on 0fe447d: exit 1,
+            os.killpg(proc.pid, signal.SIGTERM)  # BrokenProcessPool, the workers killed under the parent)
         else:
             os.kill(proc.pid, signal.SIGTERM)  # the parent alone
         _, err = proc.communicate(timeout=15)
-        assert proc.returncode == (143 if how == "sigterm-to-parent" else 130), err
+        assert proc.returncode == (143 if how.startswith("sigterm") else 130), err
         assert "Traceback" not in err and "Exception ignored" not in err
         if how != "double-ctrl-c":
             assert "run the same command again" in err
@@ -415,6 +419,7 @@ def test_sigkill_of_the_parent_leaves_no_orphan_worker(tmp_path):
 # --- Dask scheduler checks -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_fake_or_closed_scheduler_is_bad_input(tmp_path):
     pytest.importorskip("dask.distributed")
     path = write(tmp_path, SMALL)
@@ -438,6 +443,7 @@ def test_a_fake_or_closed_scheduler_is_bad_input(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_a_dask_run_is_quiet(tmp_path):
     pytest.importorskip("dask.distributed")
     path = write(tmp_path, LONG)
@@ -463,6 +469,7 @@ def test_ctrl_c_while_starting_prints_no_traceback(tmp_path, delay):
     assert "Traceback" not in err and "interrupted" in err
 
 
+@pytest.mark.slow
 def test_ctrl_c_before_anything_is_saved_ends_the_run_at_once_even_in_a_cold_compile(tmp_path):
     # Nothing to save yet (numba compiling the kernels from nothing, here in a cache folder of its own): one Ctrl-C
     # ends the run within a second, with one line, exit 130, and nothing in the results folder but what a later run

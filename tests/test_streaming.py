@@ -146,6 +146,7 @@ def _grid_peak_kb(tmp_path, seeds: int) -> int:
     return int(run.stdout.split("peak")[-1])
 
 
+@pytest.mark.slow
 def test_the_grid_process_memory_does_not_grow_with_the_number_of_trajectories(tmp_path):
     # 1,000, 131,072 and 655,360 trajectories of 0.2 s; the last two in parts of 65,536 seeds (MAX_PART_ROWS), 2
     # against 10 of them. The grid process summarises each part as it reads it back, so its peak is that of one

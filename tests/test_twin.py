@@ -110,6 +110,7 @@ def test_control_variate_covers_the_truth_and_beats_the_plain_mean():
     assert narrower == 400
 
 
+@pytest.mark.slow
 def test_control_variate_estimates_are_unbiased_and_cheaper_on_table_1():
     # Each Table 1 cell: the control-variate estimate on 256 seeds lies within the combined 95 % CI of the plain
     # estimate on 4096 seeds (independent seeds 256..4351 against 0..255: their difference has variance the sum),

@@ -2,6 +2,7 @@
 one name per metric, one output layout, the notebook API."""
 
 import math
+import time
 
 import numpy as np
 import subprocess
@@ -250,3 +251,41 @@ def test_a_summary_longer_than_a_screen_goes_to_a_file(tmp_path):
     table = pd.read_csv(tmp_path / "o" / "_report" / "summary.csv")
     assert len(table) == 50 and {"point", "damping_scale", "ba_rms", "ba_rms_ci"} <= set(table.columns)
     assert sum(1 for line in result.stdout.splitlines() if line.startswith("│")) == 40
+
+
+@pytest.mark.parametrize("text, unit, si", [
+    ("0.01 rad/m", "cycles/m", 0.01 / (2 * math.pi)),  # ISO 8608's angular wavenumber
+    ("60 rpm", "Hz", 1.0), ("1 rad/s", "Hz", 1 / (2 * math.pi)), ("360 deg/s", "Hz", 1.0),
+    ("0.1 cycles/m", "cycles/m", 0.1), ("0.5 1/m", "cycles/m", 0.5), ("2 Hz", "Hz", 2.0),
+    ("4000 N*(s/m)^1.75", "N (s/m)^1.75", 4000.0), ("45km/h", "m/s", 12.5), ("-5 mm", "m", -0.005),
+])
+def test_angles_on_a_key_counted_in_cycles_are_a_part_of_a_turn(text, unit, si):
+    # pint's radian is dimensionless: on 0fe447d "0.01 rad/m" on a cycles/m key read as 0.01 cycles/m (2 pi off),
+    # "60 rpm" on a Hz key as 6.28 Hz.
+    from hpsweep.units import to_si
+
+    assert to_si(text, unit) == pytest.approx(si, rel=1e-14)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("4,5 km/h", ["','", "decimal comma"]), ("7 MPa; 3", ["';'", "one value per key"]),
+    ("12.5 m/s 2", ["'2'", "one number, then its unit"]), ("9**9**9 Pa", ["power"]), ("10**10**10 Pa", ["power"]),
+    ("2**10000 Pa", ["power"]), ("1/0 m", ["'0'"]), ("0/0 Pa", ["'0'"]), ("(-1)**0.5 Pa", ["start with the number"]),
+    ("1e999 Pa", ["not a finite value"]), ("1 m**2**3", ["power"]),
+])
+def test_a_quantity_is_one_number_and_a_unit_refused_before_pint_evaluates_it(text, words):
+    # On 0fe447d "4,5 km/h" ran as 45 km/h, "7 MPa; 3" as 21 MPa, "12.5 m/s 2" as 25 m/s (pint multiplies), the power
+    # towers hung, and "1/0 m", "2**10000 Pa", "(-1)**0.5 Pa" ended in a traceback naming no key.
+    from hpsweep.units import UnitError, to_si
+
+    unit = "Pa" if "Pa" in text else "m/s" if "km" in text else "m"
+    started = time.perf_counter()
+    with pytest.raises(UnitError) as e:
+        to_si(text, unit)
+    assert time.perf_counter() - started < 5.0  # bounded: no power tower is evaluated
+    assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def test_a_bad_quantity_in_a_sweep_file_exits_2_naming_the_key(tmp_path, exits_2):
+    path = write(tmp_path, WITH_UNITS.replace('speed = "45 km/h"', 'speed = "4,5 km/h"'))
+    exits_2(path, ["road.speed", "decimal comma"])

@@ -37,6 +37,7 @@ def test_results_are_bit_identical_across_vector_widths():
     assert wide[2] == narrow[2]
 
 
+@pytest.mark.slow
 def test_results_are_bit_identical_across_interleave_counts():
     side_by_side, one_at_a_time = run_with("auto", "2"), run_with("auto", "1")
     assert (side_by_side[1], one_at_a_time[1]) == (2, 1)
@@ -78,3 +79,53 @@ def test_the_vector_width_choice():
     assert choose_cpu_features(avx512, "auto", "+avx2") == ("+avx2", 256)  # NUMBA_CPU_FEATURES wins
     with pytest.raises(ValueError, match="HPSWEEP_VECTOR_WIDTH"):
         choose_cpu_features(avx512, "1024", None)
+
+
+def test_without_a_folder_to_cache_in_the_kernels_compile_uncached_and_say_so_once(monkeypatch):
+    # A read-only install with an unwritable home: numba raises "cannot cache function" when a cached function is
+    # decorated, which on 0fe447d was a traceback at import, even for --help. Now: compiled without the cache, one
+    # warning.
+    import warnings
+
+    import numba
+
+    from hpsweep import _numba
+
+    real = numba.njit
+
+    def no_cache_folder(*args, **kwargs):
+        if kwargs.get("cache"):
+            def fail(fn):
+                raise RuntimeError(f"cannot cache function {fn.__name__!r}: no locator available for file 'x.py'")
+            return fail
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(numba, "njit", no_cache_folder)
+    monkeypatch.setattr(_numba, "_UNCACHED", [])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+
+        @_numba.jit
+        def twice(x):
+            return 2.0 * x
+
+        @_numba.jit(inline="always")
+        def thrice(x):
+            return 3.0 * x
+
+    assert twice(2.0) == 4.0 and thrice(1.0) == 3.0
+    said = [w for w in caught if "no folder to cache" in str(w.message)]
+    assert len(said) == 1 and "NUMBA_CACHE_DIR" in str(said[0].message)
+
+
+@pytest.mark.parametrize("variable, value, words", [("HPSWEEP_VECTOR_WIDTH", "300", ["auto, 512 or 256"]),
+                                                     ("HPSWEEP_INTERLEAVE", "x", ["1 to 8"]),
+                                                     ("NUMBA_NUM_THREADS", "0", ["threads", "NUMBA_NUM_THREADS=0"])])
+def test_an_invalid_environment_variable_is_one_line_and_exit_2(variable, value, words):
+    # On 0fe447d each was an import traceback, even for --help.
+    env = {**os.environ, variable: value}
+    out = subprocess.run([sys.executable, "-m", "hpsweep", "--help"], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr and out.stderr.count("\n") == 1
+    assert all(w in out.stderr for w in words) and variable in out.stderr

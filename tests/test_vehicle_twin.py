@@ -94,6 +94,7 @@ def covariance_by_propagation(vehicle, road, run, stiffness, damping):
     ((1.6, -1.6), 15.0, 1e-3, 2.0, 0.0),  # no warm-up: the transient from the rest pose is in the mean
     ((1.5, 0.2, -1.7), 11.0, 1e-3, 1.5, 0.3),
 ])
+@pytest.mark.slow
 def test_the_vehicle_twins_closed_form_is_the_step_by_step_covariance(axles, speed, dt, duration, warmup):
     vehicle = PitchPlane(axle_positions=axles)
     road = Road(iso_class="D", speed=speed, cutoff_frequency=None, cutoff_wavenumber=0.01)

@@ -13,7 +13,7 @@ from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.executors import default_workers, parallel_point_twins  # noqa: E402
-from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore  # noqa: E402
+from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore, report_folder  # noqa: E402
 from ..metrics import BY_NAME, METRIC_SETS, TWIN_CONTROLS  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import PointSummaries  # noqa: E402
@@ -290,8 +290,7 @@ def _folder_report(directory: Path, title: str, body: str) -> str:
     """A report of a folder of tables and figures: ``body`` and every figure of the folder."""
     figures = "\n".join(f"![{p.stem}](../{p.name})\n" for p in sorted(directory.glob("*.png")))
     text = f"# {title}\n\nFolder `{directory}`.\n\n{body}\n{figures}"
-    out = directory / REPORT_DIR
-    out.mkdir(exist_ok=True)
+    report_folder(directory)
     report_path(directory).write_text(text)
     return text
 
@@ -343,8 +342,7 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     for w in warnings:
         (on_warning or (lambda message: None))(w)
     columns = sweep.swept_columns
-    out = directory / REPORT_DIR
-    out.mkdir(exist_ok=True)
+    out = report_folder(directory)
     summary.to_csv(out / "summary.csv", index=False)
     paper = published_table(sweep)
     parts = [f"# {sweep.title}\n", f"Results folder `{directory}`: {n_rows} trajectories "

@@ -10,6 +10,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ..metrics import METRIC_SETS, metric_of  # noqa: E402
+from ..sweep.store import report_folder  # noqa: E402
 from .tables import column_label, format_value, markdown_table  # noqa: E402
 
 
@@ -44,8 +45,7 @@ def design_summary(design, result, out) -> str:
 def design_report(directory: Path) -> str:
     """``DIR/_report/report.md`` of a design folder with its figures; returns the Markdown."""
     directory = Path(directory)
-    out = directory / "_report"
-    out.mkdir(exist_ok=True)
+    out = report_folder(directory)
     evaluations = pd.read_parquet(directory / "evaluations.parquet")
     parts = [f"# Design `{directory.name}`\n", f"{len(evaluations)} evaluations, every candidate on the same seeds "
              "(common random numbers).\n"]

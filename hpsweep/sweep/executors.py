@@ -122,9 +122,14 @@ def die_with_parent() -> None:
 
 
 def _worker_init(lock_fd: int | None) -> None:
-    """Worker start-up: interrupts are the parent's business; die with it; let go of its folder lock."""
+    """Worker start-up: interrupts are the parent's business; die with it; let go of its folder lock.
+
+    SIGINT and SIGTERM are ignored: a terminal's Ctrl-C, and ``timeout``'s, systemd's or a batch scheduler's
+    SIGTERM, reach the whole process group, and a worker that died of it would break the pool under the parent
+    (exit 1, ``BrokenProcessPool``) before the parent could stop cleanly with 130 or 143. The parent ends its workers
+    with SIGKILL (:func:`stop_pool`), and they die with it (:func:`die_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     die_with_parent()
     if lock_fd is not None:
         with contextlib.suppress(OSError):

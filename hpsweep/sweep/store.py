@@ -68,6 +68,12 @@ def column_units(sweep: Sweep) -> dict[str, str]:
     return units
 
 
+def part_columns(sweep: Sweep) -> list[str]:
+    """The columns of every part of ``sweep``, in order: ``point``, the swept columns, ``seed``, the metrics
+    (:func:`hpsweep.metrics.metric_columns`), ``status`` (what :func:`hpsweep.sweep.executors.chunk_columns` makes)."""
+    return ["point", *sweep.swept_columns, "seed", *metric_columns(sweep.n_axles), "status"]
+
+
 def with_keys(columns: list[str] | None) -> list[str] | None:
     """``columns`` with the row keys ``point`` and ``seed`` first (None: every column)."""
     return None if columns is None else list(dict.fromkeys(["point", "seed", *columns]))
@@ -133,6 +139,27 @@ def _part_meta(path: Path) -> dict:
     if raw is None:
         raise ValueError("no hpsweep metadata")
     return json.loads(raw)
+
+
+def report_folder(directory: str | Path) -> Path:
+    """``directory/_report``, made if needed, where every command writes its report: refused (bad input) where it
+    is a symbolic link or not a folder, so that a report never writes through a link into a folder outside the
+    results (on 0fe447d a ``_report`` linked to a user's folder had its report.md overwritten)."""
+    out = Path(directory) / REPORT_DIR
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise SweepError(f"{out}: is {'a symbolic link' if out.is_symlink() else 'not a folder'}; hpsweep writes a "
+                         f"report only into a folder {REPORT_DIR}/ of its own: remove it, or choose another --out")
+    out.mkdir(exist_ok=True)
+    return out
+
+
+def _written_by_hpsweep(path: Path) -> bool:
+    """Whether the Parquet file's footer carries hpsweep's metadata (whatever its name)."""
+    try:
+        _part_meta(path)
+    except Exception:  # unreadable, or no hpsweep footer
+        return False
+    return True
 
 
 @dataclass
@@ -259,13 +286,7 @@ class ResultStore:
         metadata (another tool's ``part-0.parquet`` is not ours, whatever its name)."""
         if path.name in OWNED:
             return True
-        if not (cls._named_part(path) and path.is_file()):
-            return False
-        try:
-            _part_meta(path)
-        except Exception:  # unreadable, or no hpsweep footer
-            return False
-        return True
+        return cls._named_part(path) and path.is_file() and _written_by_hpsweep(path)
 
     def foreign_files(self) -> list[Path]:
         """What the folder holds that hpsweep did not write (hidden files included)."""
@@ -295,12 +316,20 @@ class ResultStore:
         return max(counts, key=counts.get) if counts else None
 
     def clear(self) -> None:
-        """Remove everything hpsweep wrote here (parts, manifest, report, quarantine, trajectories); nothing else:
-        a part counts as hpsweep's by its footer, not by its name."""
+        """Remove everything hpsweep wrote here (parts, manifest, report, trajectories, quarantined parts); nothing
+        else: a part counts as hpsweep's by its footer, not by its name. A file in ``_quarantine/`` whose footer does
+        not say hpsweep wrote it (a user's file that was named like a part, a truncated part) is kept."""
         for part in self.dir.glob("part-*.parquet"):
             if self._ours(part):
                 part.unlink()
-        for name in (MANIFEST, REPORT_DIR, QUARANTINE, TRAJECTORIES):
+        quarantine = self.dir / QUARANTINE
+        if quarantine.is_dir() and not quarantine.is_symlink():
+            for held in quarantine.iterdir():
+                if held.is_file() and not held.is_symlink() and _written_by_hpsweep(held):
+                    held.unlink()
+            with contextlib.suppress(OSError):
+                quarantine.rmdir()  # only if nothing is left in it
+        for name in (MANIFEST, REPORT_DIR, TRAJECTORIES):
             target = self.dir / name
             if target.is_dir():
                 shutil.rmtree(target)
@@ -385,7 +414,8 @@ class ResultStore:
 
         try:
             meta = _part_meta(path)
-            rows = pq.ParquetFile(path).metadata.num_rows
+            parquet = pq.ParquetFile(path)
+            rows, names = parquet.metadata.num_rows, parquet.schema_arrow.names
             for _ in _row_groups(path):  # every page's CRC (and its decompression) checked: a flipped byte is found
                 pass
         except Exception as e:  # truncated, not Parquet, unreadable, a page that fails its checksum
@@ -396,6 +426,11 @@ class ResultStore:
             return f"holds chunk {meta.get('chunk_id')!r}, not {chunk.id!r}"
         if rows != chunk.trajectories:
             return f"{rows} rows instead of {chunk.trajectories}"
+        expected = part_columns(sweep)
+        if names != expected:  # a flipped byte in the footer can rename a column and leave everything else intact
+            wrong = next((f"{n!r} where {e!r} belongs" for n, e in zip(names, expected) if n != e),
+                         f"{len(names)} columns instead of {len(expected)}")
+            return f"its columns are not this sweep's ({wrong})"
         return None
 
     def scan_warnings(self, scan: Scan) -> list[str]:
@@ -528,10 +563,18 @@ def read_results(directory: str | Path, columns: list[str] | None = None) -> pd.
     Unlike ``pandas.read_parquet(DIR)`` it reads only the parts of the folder's own chunk plan
     that verify (chunk id, sweep hash, row count), so stray or copied files are never counted.
     ``frame.attrs["units"]`` maps each column to its unit (SI), ``attrs["sweep"]`` / ``["sweep_hash"]`` say whose.
+    A part of the plan that does not verify is left out with a :class:`RuntimeWarning` naming it and why (``hpsweep
+    grid`` with the same sweep quarantines and recomputes it).
     """
+    import warnings
+
     store = ResultStore(directory)
     sweep = store.sweep()
-    return with_units(store.read(sweep, columns), sweep)
+    scan = store.scan(sweep, quarantine=False)
+    for line in scan.quarantined:
+        warnings.warn(f"{store.dir}: left out {line}; 'hpsweep grid' with the same sweep recomputes it", RuntimeWarning,
+                      stacklevel=2)
+    return with_units(store.read(sweep, columns, scan), sweep)
 
 
 def with_units(frame: pd.DataFrame, sweep: Sweep) -> pd.DataFrame:
