@@ -227,6 +227,7 @@ def simulate(
     """Write one trajectory's time histories (Parquet) and its figure (paper Figs. 9-12)."""
     from .report.trajectory import write_trajectory
     from .sweep import load_sweep
+    from .sweep.store import refuse_another_tools_folder
 
     with reported():
         sweep = load_sweep(sweep_file, duration=duration, warmup=warmup, dt=dt)
@@ -235,6 +236,7 @@ def simulate(
         if not 0 <= seed < sweep.seeds:
             raise SweepError(f"--seed = {seed}: must be in 0..{sweep.seeds - 1} (run.seeds = {sweep.seeds})")
         folder = _output_folder(out or Path("results") / sweep.name / "_trajectories")
+        refuse_another_tools_folder(folder, "simulate")
         parquet, png, status = write_trajectory(sweep, point, seed, folder)
     console().print(f"trajectory point {point}, seed {seed}: {status}\n  {parquet}\n  {png}")
 

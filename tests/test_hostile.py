@@ -15,6 +15,7 @@ from hpsweep.sweep import SweepError, load_sweep, run_sweep
 from sample_sweeps import TWO_POINTS
 
 runner = CliRunner()
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -302,3 +303,55 @@ def test_a_report_folder_that_links_elsewhere_is_refused(tmp_path):
     result = runner.invoke(app, ["report", str(out)])
     assert result.exit_code == 2 and "symbolic link" in result.stderr and "Traceback" not in result.output
     assert (theirs / "report.md").read_text() == "my notes" and sorted(p.name for p in theirs.iterdir()) == ["report.md"]
+
+
+def test_one_tools_folder_refuses_another_tools_output(tmp_path):
+    # On 0fe447d grid into a design folder was accepted (pd.read_parquet of it then mixed 47 rows of both), and
+    # simulate --out RESULTS_DIR wrote its .parquet and .png among a sweep's parts (pd.read_parquet raised ArrowInvalid,
+    # the next grid warned about them). Each tool's folder is its own now.
+    path = write(tmp_path, TWO_POINTS)
+    results = tmp_path / "results"
+    run_sweep(load_sweep(path), results, workers=1)
+    before = sorted(p.name for p in results.iterdir())
+    result = runner.invoke(app, ["simulate", str(path), "--out", str(results)])
+    assert result.exit_code == 2 and "results of a sweep" in result.stderr and "_trajectories" in result.stderr
+    assert sorted(p.name for p in results.iterdir()) == before
+    design = tmp_path / "design"
+    design.mkdir()
+    (design / "_design.json").write_text('{"format": "hpsweep-design/1", "design_hash": "x"}')
+    result = runner.invoke(app, ["grid", str(path), "--out", str(design), "--force"])
+    assert result.exit_code == 2 and "a design's evaluations" in result.stderr
+    assert sorted(p.name for p in design.iterdir()) == ["_design.json"]
+    from hpsweep.design import DesignStore, load_design
+    from hpsweep.sweep.store import SweepError as StoreError
+
+    spec = load_design(ROOT / "sweeps" / "design-paper.toml")
+    with pytest.raises(StoreError, match="results of a sweep"):
+        with DesignStore(results, spec).opened(force=True):
+            pass
+    assert sorted(p.name for p in results.iterdir()) == before
+
+
+def test_a_manifest_of_wrong_types_or_edited_is_rebuilt_from_the_parts(tmp_path):
+    # On 0fe447d a manifest with sweep_toml = 5 exited 1 with an AttributeError naming no file, and an edited manifest
+    # was believed. The manifest now carries the sha256 of its content; one that fails it, or has fields of the wrong
+    # type, is rebuilt from the parts' footers as a missing one is.
+    import json
+
+    from hpsweep.sweep.store import ResultStore
+
+    path = write(tmp_path, TWO_POINTS)
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, workers=1)
+    manifest = json.loads((out / "_manifest.json").read_text())
+    assert len(manifest["sha256"]) == 64
+    assert "recovered" not in ResultStore(out).read_manifest()
+    wrong = {**manifest, "sweep_toml": 5}
+    (out / "_manifest.json").write_text(json.dumps(wrong))
+    assert "must be text" in ResultStore(out).read_manifest()["recovered"]
+    result = runner.invoke(app, ["report", str(out)])
+    assert result.exit_code == 0 and "Traceback" not in result.output, result.output
+    edited = {**manifest, "sweep_toml": manifest["sweep_toml"].replace("seeds = 64", "seeds = 640")}
+    (out / "_manifest.json").write_text(json.dumps(edited))
+    recovered = ResultStore(out).read_manifest()
+    assert "does not match its sha256" in recovered["recovered"] and recovered["sweep_hash"] == load_sweep(path).hash

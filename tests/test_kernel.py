@@ -10,6 +10,7 @@ from scipy import linalg, signal
 from hpsweep import Model, Road, Run, simulate, simulate_history
 from hpsweep.core import kernel
 from hpsweep.engine import batch_frame, pack_point, run_batch
+from hpsweep.physics.strut import strut_coefficients
 from hpsweep.physics.road import road_psd
 
 METRICS3 = ("ba_rms", "sws_rms", "dtd_rms")
@@ -101,11 +102,11 @@ def test_road_variance_and_psd():
 
 def _smooth_trace(dt: float) -> np.ndarray:
     """z_s over 2 s on a smooth two-tone road, gas spring at 3 MPa (the most nonlinear of Table 1)."""
-    prm = pack_point(Model(charge_pressure=3e6), Road(), dt)
+    model = Model(charge_pressure=3e6)
+    prm = pack_point(model, Road(), dt)
     # Smooth damper for the order test: |v|^1.75 has an unbounded second
     # derivative at v = 0, which limits any fixed-step method below order 4.
-    prm[kernel.P_C_REB] = prm[kernel.P_C_COM] = 0.0
-    prm[kernel.P_C_LIN] = 6000.0
+    kernel.PARAMS.pack(prm, strut=strut_coefficients(model)._replace(c_reb=0.0, c_com=0.0, c_lin=6000.0))
     n = round(2.0 / dt)
     t = np.arange(n + 1) * dt
     road = lambda tt: 0.04 * np.sin(2 * np.pi * 1.3 * tt) + 0.02 * np.sin(2 * np.pi * 4.1 * tt + 0.3)

@@ -195,7 +195,7 @@ def test_workers_are_checked_in_one_place_for_every_entry_point(tmp_path):
             limit_study(sweep, Criterion.parse("ba-rms=1"), workers=bad)
         with pytest.raises(SweepError, match="--workers"):
             run_sweep(sweep, tmp_path / "o", workers=bad)
-    assert resolve_workers(0) == resolve_workers(None) == default_workers() and resolve_workers(3) == 3
+    assert resolve_workers(0) == resolve_workers(None) == default_workers() and resolve_workers(1) == 1
 
 
 def test_the_manifest_comes_before_the_first_part_and_with_the_lock_let_go(tmp_path):

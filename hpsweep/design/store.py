@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sweep.store import atomic_write, folder_lock
+from ..sweep.store import atomic_write, folder_lock, refuse_another_tools_folder
 from .spec import OWN, Design, DesignError
 
 class DesignStore:
@@ -26,6 +26,7 @@ class DesignStore:
         """Hold the folder's writer lock (:func:`hpsweep.sweep.store.folder_lock`, the results store's) for the
         ``with`` block, with the folder made ready for this design: a folder of another design is refused unless
         ``force``, which replaces its outputs."""
+        refuse_another_tools_folder(self.dir, "design")
         self.dir.mkdir(parents=True, exist_ok=True)
         manifest = self.dir / "_design.json"
         others = [p for p in self.dir.iterdir() if p.name not in OWN and not p.name.startswith(".")]

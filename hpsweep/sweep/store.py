@@ -141,6 +141,23 @@ def _part_meta(path: Path) -> dict:
     return json.loads(raw)
 
 
+FOLDER_MARKERS = {"grid": (MANIFEST, "the results of a sweep (hpsweep grid)"),
+                  "design": ("_design.json", "a design's evaluations (hpsweep design)")}
+"""The file that makes a folder one tool's: a folder of one is refused as --out by every other."""
+
+
+def refuse_another_tools_folder(directory: str | Path, tool: str) -> None:
+    """Bad input where ``directory`` is another hpsweep tool's output folder (:data:`FOLDER_MARKERS`): ``grid`` into
+    a design folder mixed their Parquet files (``pandas.read_parquet`` of it read both), ``simulate`` into a sweep's
+    folder wrote its files among the parts."""
+    for other, (marker, what) in FOLDER_MARKERS.items():
+        if other != tool and (Path(directory) / marker).is_file():
+            hint = (f"; its trajectories go to {Path(directory) / TRAJECTORIES}" if tool == "simulate" and other == "grid"
+                    else "")
+            raise SweepError(f"{directory}: --out holds {what}, and hpsweep {tool} writes into a folder of its own: "
+                             f"choose another --out{hint}")
+
+
 def report_folder(directory: str | Path) -> Path:
     """``directory/_report``, made if needed, where every command writes its report: refused (bad input) where it
     is a symbolic link or not a folder, so that a report never writes through a link into a folder outside the
@@ -151,6 +168,13 @@ def report_folder(directory: str | Path) -> Path:
                          f"report only into a folder {REPORT_DIR}/ of its own: remove it, or choose another --out")
     out.mkdir(exist_ok=True)
     return out
+
+
+def _digest(content: dict) -> str:
+    """The sha256 of a JSON object's canonical text (sorted keys): the checksum of a manifest hpsweep reads back."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
 
 
 def _written_by_hpsweep(path: Path) -> bool:
@@ -205,6 +229,7 @@ class ResultStore:
 
         A folder that holds files hpsweep did not write and no hpsweep results is refused unless ``force``, which
         writes beside those files and never touches them."""
+        refuse_another_tools_folder(self.dir, "grid")
         entries = self._entries()
         if entries and not force and not any(self._ours(p) for p in entries):
             names = ", ".join(p.name + ("/" if p.is_dir() else "") for p in entries[:4]) + (" ..." if len(entries) > 4 else "")
@@ -300,8 +325,15 @@ class ResultStore:
             return None, None
         try:
             manifest = json.loads(path.read_text())
+            if not isinstance(manifest, dict):
+                return None, f"{MANIFEST} is unreadable (not a JSON object)"
             if manifest.get("format") != FORMAT or "sweep_hash" not in manifest or "sweep_toml" not in manifest:
                 return None, f"{MANIFEST} is of another format ({manifest.get('format')!r}, expected {FORMAT})"
+            if not (isinstance(manifest["sweep_hash"], str) and isinstance(manifest["sweep_toml"], str)):
+                return None, f"{MANIFEST} is unreadable (its sweep_hash and sweep_toml must be text)"
+            sealed = manifest.pop("sha256", None)  # manifests before the checksum have none: read as they are
+            if sealed is not None and sealed != _digest(manifest):
+                return None, f"{MANIFEST} is unreadable (its content does not match its sha256: edited or damaged)"
             return manifest, None
         except (OSError, ValueError, AttributeError) as e:
             return None, f"{MANIFEST} is unreadable ({type(e).__name__})"
@@ -362,6 +394,7 @@ class ResultStore:
             "units": column_units(sweep),
             "versions": versions(),
         }
+        manifest["sha256"] = _digest(manifest)
         atomic_write(self.dir / MANIFEST, json.dumps(manifest, indent=2).encode())
 
     def read_manifest(self) -> dict:
