@@ -35,6 +35,35 @@ MODEL, ROAD = Model(), Road()
 F32 = "hpsweep kernel float32 (1 core, 1 point x 256 seeds)"  # run.precision = "float32"
 
 
+PROBE = ROOT.parent / "shared" / "bench" / "probe.py"  # the reference probe beside the checkout, where there is one
+
+
+def reference_probe(contract: bool, seeds: int = 512, seconds: float = 20.0) -> dict | None:
+    """``../shared/bench/probe.py SEEDS SECONDS [--contract]`` in a process of its own (1 core, compile excluded):
+    the plain vectorised quarter car (no twin, no comfort filters, 3 metrics) the kernel's speed is quoted against.
+    None where the probe is not there."""
+    if not PROBE.exists():
+        return None
+    out = subprocess.run([sys.executable, str(PROBE), str(seeds), str(seconds), *(["--contract"] if contract else [])],
+                         capture_output=True, text=True, check=True, env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+    m = re.search(r"([\d.]+) s\s+([\d.]+) M traj-steps/s", out.stdout)
+    return {"wall_s": float(m.group(1)), "traj_steps_per_s": float(m.group(2)) * 1e6, "seeds": seeds,
+            "seconds": seconds, "fastmath": "contract" if contract else "True", "stdout": out.stdout.strip()}
+
+
+def probe_ratios(kernel_rate: float, rounds: int = 3) -> dict:
+    """The kernel's rate [trajectory-steps/s] over the probe's, with fastmath=True and with the project's contract,
+    each probe the best of ``rounds`` runs."""
+    out = {}
+    for contract in (False, True):
+        runs = [reference_probe(contract) for _ in range(rounds)]
+        if runs[0] is None:
+            return {"skipped": f"no reference probe at {PROBE}"}
+        best = max(runs, key=lambda r: r["traj_steps_per_s"])
+        out["contract" if contract else "fastmath"] = {**best, "kernel_over_probe": kernel_rate / best["traj_steps_per_s"]}
+    return out
+
+
 def cpu_times() -> list[int]:
     """Aggregate CPU jiffies from /proc/stat (user, nice, system, idle, iowait, irq, softirq, steal)."""
     try:
@@ -311,6 +340,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small workloads (smoke test)")
     ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks" / "benchmarks.json"))
     ap.add_argument("--table", action="store_true", help="print the README's Markdown table from --out, run nothing")
+    ap.add_argument("--probe", action="store_true", help="only the kernel lines and the reference probe beside them "
+                    "(../shared/bench/probe.py), into results/benchmarks/probe_<cpu>.json; a couple of minutes")
     args = ap.parse_args(argv)
     if args.table:
         print(markdown_table(json.loads(Path(args.out).read_text())))
@@ -356,6 +387,20 @@ def main(argv=None):
         lanes = VECTOR_WIDTH // 64
         res["machine"]["cycles_per_traj_step"] = res["machine"]["clock_hz"] / base
         res["machine"]["cycles_per_vector_step"] = lanes * res["machine"]["clock_hz"] / base
+    print("reference probe (../shared/bench/probe.py 512 20), 1 core ...", flush=True)
+    res["probe"] = probe_ratios(base)
+    if args.probe:
+        tag = re.sub(r"[^a-z0-9]+", "-", res["machine"]["cpu"].lower()).strip("-")
+        path = ROOT / "results" / "benchmarks" / f"probe_{tag}.json"
+        path.write_text(json.dumps(res, indent=2))
+        for name in kernel_lines:
+            print(f"{C[name]['traj_steps_per_s'] / 1e6:8.2f} M traj-steps/s  {name}")
+        for kind, line in res["probe"].items():
+            if isinstance(line, dict):
+                print(f"{line['traj_steps_per_s'] / 1e6:8.2f} M traj-steps/s  probe, fastmath={line['fastmath']}: "
+                      f"kernel / probe = {line['kernel_over_probe']:.3f}")
+        print(f"-> {path}")
+        return
 
     print("pitch-plane vehicle, 1 core ...", flush=True)
     from hpsweep.vehicle import PitchPlane, run_vehicle

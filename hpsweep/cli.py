@@ -15,11 +15,13 @@ from typing import TYPE_CHECKING, Optional, Tuple
 import typer
 
 from ._version import __version__
-from .errors import ParameterError
+from .engine import COMPILING
+from .errors import ParameterError, check_memory
 from .exits import (STOP, Interrupted, check_interrupted, console, escape, exit_interrupted, fail,  # noqa: F401
                     interruptible, reported, warn)  # (Interrupted: hpsweep.cli.Interrupted, as before)
 from .metrics import BY_NAME, METRIC_SETS, TWIN_CONTROLS, TWIN_METRICS, criterion_help
 from .sweep.spec import SweepError
+from .sweep.store import dangling_link
 
 if TYPE_CHECKING:
     from rich.progress import Progress
@@ -70,6 +72,7 @@ def _progress_bar() -> Progress:
 def _output_folder(folder: Path) -> Path:
     """``--out`` of a command that writes a few files, checked before any work: a folder, or a path where one can
     be made (its writer creates it); bad input otherwise."""
+    dangling_link(folder)
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"{folder}: --out must be a folder, and this is a file")
     for parent in folder.parents:
@@ -94,8 +97,9 @@ SCHEDULER_OPTION = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT",
 def _say_compiling() -> None:
     """numba is compiling the kernels (a timer thread calls this during the warm-up): say so, it takes a while."""
     console(stderr=True).print(COMPILING, highlight=False, markup=False)
+
+
 CRITERION_HELP = criterion_help()  # the metric registry's (hpsweep.metrics imports no numba)
-COMPILING = "compiling the kernels for this CPU (the first run only; numba keeps them in its cache) ..."
 
 
 @app.command(short_help="Run a sweep file: every grid point x every seed, into Parquet.")
@@ -128,7 +132,7 @@ def grid(
 
     def kept() -> str:
         if not state["total"]:
-            return "nothing was written"
+            return "no results were saved"
         return (f"{state['done']} of {state['total']} trajectories are saved in {state['target']}; "
                 "run the same command again to compute the rest")
 
@@ -369,12 +373,15 @@ def design(
     or a Latin hypercube; the front is confirmed on fresh seeds. Resumable: the same command continues."""
     interruptible()
     from .design import load_design, need_libraries, run_design
+    from .design.store import stored_evaluations
 
     state = {"done": 0, "total": 0}
 
     def kept() -> str:
-        return (f"{state['done']} evaluations are saved in {out or 'results/<name>'}; run the same command again to "
-                "continue" if state["done"] else "nothing was written")
+        # counted on disk: the search's, the confirmation's and the paper settings' batches alike
+        saved = stored_evaluations(out) if out is not None else 0
+        return (f"{saved} evaluations are saved in {out}; run the same command again to continue" if saved
+                else "no results were saved")
 
     def on_batch(done, total, computed):
         state.update(done=done, total=total)
@@ -392,7 +399,7 @@ def design(
         if executor == "dask":  # a Dask cluster must be closed: signals wait for a safe point
             STOP.keeping = True
         result = run_design(spec, out, workers=workers, force=force, wait=wait, executor=executor, scheduler=scheduler,
-                            on_batch=on_batch, on_compile=_say_compiling)
+                            on_batch=on_batch, on_compile=_say_compiling, on_warning=warn)
     from .report.design import design_report, design_summary
 
     with reported():
@@ -426,6 +433,10 @@ def road(
                 raise SweepError(f"--iso-class = {iso_class!r}: must be one of {', '.join(CLASS_LETTERS)}")
             if not (length > 0 and 0 < spacing < length / 100):
                 raise SweepError(f"--length = {length!r}, --spacing = {spacing!r}: need length > 0 and 0 < spacing < length / 100")
+            if seed < 0:
+                raise SweepError(f"--seed = {seed}: must be >= 0")
+            # the profile, its noise and Welch's segments: a few float64 arrays of length / spacing samples
+            check_memory("--length", length, 6 * 8.0 * length / spacing, f"a profile sampled every {spacing:g} m")
             distance, elevation = synthetic_profile(iso_class, length, spacing, seed)
             name = f"synthetic class {iso_class}, {length:g} m"
         else:

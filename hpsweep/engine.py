@@ -18,6 +18,7 @@ from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine
 from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
 from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
+from .errors import check_memory
 from .kinds import VehicleKind, wheel_fields
 from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accumulators
 from .params import Model, PitchPlane, Road, Run, check_enveloping, check_time_step
@@ -46,6 +47,18 @@ def pack_point(model: Model, road: Road, dt: float, shock_cutoff: float = 30.0,
         prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0,
         filters=comfort_filters(dt, shock_cutoff).reshape(-1),
     )
+
+
+COMPILING = "compiling the kernels for this CPU (the first run only; numba keeps them in its cache) ..."
+
+
+def say_compiling() -> None:
+    """The notice that numba is compiling (a first run on a CPU takes tens of seconds): one line on stderr, from the
+    Python API as from the command line."""
+    import sys
+
+    sys.stderr.write(f"hpsweep: {COMPILING}\n")
+    sys.stderr.flush()
 
 
 def warm_up(model: Model | PitchPlane, road: Road, run: Run, on_slow: Callable[[], None] | None = None,
@@ -223,6 +236,7 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
     seeds = range(run.seeds) if seeds is None else seeds
     if seeds.step != 1:
         raise ValueError("seeds must be a contiguous range")
+    warm_up(model, road, run, on_slow=say_compiling)  # a first call on this CPU compiles: say so, as the CLI does
     result = run_batch([(model, road)], run, seeds.start, seeds.stop)
     frame = batch_frame(result, seeds.start).drop(columns="point")
     frame.attrs["units"] = {c: metric_of(c).unit for c in frame.columns if metric_of(c) is not None}
@@ -245,7 +259,11 @@ def simulate_history(model: Model | PitchPlane | None = None, road: Road | None 
     :func:`hpsweep.vehicle.vehicle_history`'s. ``kind_of(model).trace_units()`` gives every column's unit.
     """
     model, road, run = model or Model(), road or Road(), run or Run()
-    return kind_of(model).history(model, road, run, seed)
+    kind = kind_of(model)
+    # every channel as float64 twice (the kernel's rows, the table), the road's series beside them
+    check_memory("run.duration", run.duration, (run.n_steps + 1) * 8.0 * (2 * len(kind.trace_units()) + 4),
+                 "one trajectory's time histories")
+    return kind.history(model, road, run, seed)
 
 
 def _quarter_car_history(model: Model, road: Road, run: Run, seed: int) -> tuple[pd.DataFrame, str]:

@@ -77,7 +77,7 @@ class Stop:
 
     signum: int | None = None
     keeping = False
-    nothing_saved = "nothing was written"  # the line for an exit at once
+    nothing_saved = "no results were saved"  # the line for an exit at once (a folder and its lock may exist)
 
 
 STOP = Stop()
@@ -115,7 +115,7 @@ def exit_interrupted(signum: int, message: str):
 
 
 @contextlib.contextmanager
-def reported(interrupted: Callable[[], str] = lambda: "nothing was written", os_error: int = 1):
+def reported(interrupted: Callable[[], str] = lambda: "no results were saved", os_error: int = 1):
     """The one mapping of a command's failures to exit codes: bad input 2 (its message), a signal 128 + N (one line:
     ``interrupted()`` says what is kept), anything else 1 (a failure while running; ``os_error`` for an OSError,
     2 where the command only reads the user's files)."""

@@ -53,6 +53,11 @@ RENAMED_KEYS = {  # old key -> the key that replaces it (docs/model.md §1.1)
 }
 # Largest accepted omega * dt of the stiffest linearised mode (docs/model.md §1.5): about 12 steps per period.
 MAX_OMEGA_DT = 0.5
+MAX_TYRE_SIZE = 10.0  # [m] the largest tyre radius or section height accepted
+MAX_AXLE_POSITION = 50.0  # [m] the farthest an axle may be from the centre of gravity
+MAX_OBSTACLE_HEIGHT, MAX_OBSTACLE_LENGTH = 10.0, 1000.0  # [m] the largest obstacle accepted
+MAX_RATE_DT = 2.0  # rate dt of the fastest damped decay RK4 integrates (its real stability limit is 2.785)
+MAX_HELD_RATE_DT = 1.0  # ... of a force held over the step (explicit: overshoots past 1, diverges past 2)
 # With comfort metrics on, a step beyond this [s] no longer resolves the W_k weighting: its 12.5 Hz
 # and 100 Hz corners are prewarped at most to 0.45 of the sampling rate (core.filters.discretise).
 COMFORT_MAX_DT = 4.4e-3
@@ -62,6 +67,22 @@ MAX_SEEDS = 2**24  # trajectories per grid point: keeps the chunk plan and the n
 def _param(default, unit: str, doc: str, **extra):
     """A dataclass field carrying its unit and one-line doc (the parameter registry)."""
     return field(default=default, metadata={"unit": unit, "doc": doc, **extra})
+
+
+def _read_units(obj, section: str) -> None:
+    """A number given as a string with its unit (``"7 MPa"``, ``"45 km/h"``) in a float field of a frozen parameter
+    dataclass, converted to the field's SI unit in place: the Python API takes the sweep file's unit strings, with the
+    same conversion (:func:`hpsweep.units.to_si`) and a :class:`ParameterError` naming the key when it is no quantity
+    of the field's dimension."""
+    for f in dataclasses.fields(obj):
+        value, unit = getattr(obj, f.name), f.metadata.get("unit")
+        if isinstance(value, str) and unit and f.metadata.get("toml_type", f.type.split("|")[0].strip()) == "float":
+            from .units import UnitError, to_si
+
+            try:
+                object.__setattr__(obj, f.name, to_si(value, unit))
+            except UnitError as e:
+                raise ParameterError(f"{section}.{f.name}", value, str(e)) from None
 
 
 def parameter_info(cls) -> dict[str, dict]:
@@ -122,6 +143,7 @@ class Model:
     _section = "model"
 
     def __post_init__(self):
+        _read_units(self, "model")
         if self.spring not in SPRING_LAWS:
             raise ParameterError("model.spring", self.spring, f"must be one of {', '.join(map(repr, SPRING_LAWS))}")
         if self.strut not in STRUT_KINDS:
@@ -178,6 +200,9 @@ class Model:
         for name in ("tyre_section_height", "tyre_radius"):
             if getattr(self, name) is not None:
                 _positive(self, name)
+                if getattr(self, name) > MAX_TYRE_SIZE:  # the enveloping window (and its cost) grows with the radius
+                    raise ParameterError(f"model.{name}", getattr(self, name),
+                                         f"must be at most {MAX_TYRE_SIZE:g} m (an off-road tyre is under 2 m)")
         r = self.rim_stiffness_ratio
         if not (_is_number(r) and r >= 1.0):
             raise ParameterError("model.rim_stiffness_ratio", r, "must be >= 1 (the rim is no softer than the tyre)")
@@ -289,6 +314,39 @@ class Model:
                                                                     self.sprung_mass, self.unsprung_mass)
         return modes
 
+    def damped_rates(self) -> dict[str, tuple[float, float, str, float]]:
+        """The fastest decays the time step must keep stable: ``{mode: (rate [1/s], bound, key, value)}``, stable
+        while ``rate dt <= bound``, with the key that sets the rate and its value (docs/model.md §1.5, §7).
+
+        RK4 integrates a decay ``exp(-rate t)`` stably only inside its real stability interval (``rate dt`` < 2.785;
+        bound :data:`MAX_RATE_DT`): the damper's slope ``1.75 C |v|^0.75`` at 1 m/s relative speed, times the valve's
+        largest scale for a semi-active strut, over the two masses. An active force is held over the step (a
+        zero-order hold), an explicit update that overshoots once ``rate dt`` passes 1 and diverges past 2 (bound
+        :data:`MAX_HELD_RATE_DT`): ``alpha c / m_s`` on the body, ``(1 - alpha) c / m_u`` on the wheel.
+        """
+        reduced = 1.0 / self.sprung_mass + 1.0 / self.unsprung_mass
+        if self.spring == "linear":
+            slope, key, value = self.linear_damping, "model.linear_damping", self.linear_damping
+        else:
+            side = "rebound" if self.rebound_coefficient >= self.compression_coefficient else "compression"
+            slope = 1.75 * max(self.rebound_coefficient, self.compression_coefficient)
+            # the key that made it large: of the factors of that side's coefficient, the largest relative to its default
+            factors = {f"{side}_scale": getattr(self, f"{side}_scale"), "damping_scale": self.damping_scale,
+                       f"c_{side}": getattr(self, f"c_{side}") / getattr(_DEFAULTS, f"c_{side}")}
+            name = max(factors, key=factors.get)
+            key, value = f"model.{name}", getattr(self, name)
+        rates = {"strut damping": (slope * reduced, MAX_RATE_DT, key, value)}
+        if self.control in ("skyhook", "groundhook", "hybrid") and self.scale_max > 1.0:
+            rates["strut damping at the valve's largest scale"] = (slope * self.scale_max * reduced, MAX_RATE_DT,
+                                                                   "model.scale_max", self.scale_max)
+        if self.control == "active":
+            alpha, c = self.hybrid_weight, self.control_gain
+            rates["the active force on the body"] = (alpha * c / self.sprung_mass, MAX_HELD_RATE_DT,
+                                                     "model.control_gain", c)
+            rates["the active force on the wheel"] = ((1.0 - alpha) * c / self.unsprung_mass, MAX_HELD_RATE_DT,
+                                                      "model.control_gain", c)
+        return rates
+
     def max_stable_dt(self) -> tuple[float, str, float]:
         """``(largest accepted dt [s], stiffest mode's name, its omega [rad/s])``: omega dt <= 0.5 (docs/model.md §1.5)."""
         name, omega = max(self.stiff_modes().items(), key=lambda item: item[1])
@@ -296,6 +354,16 @@ class Model:
 
     def replace(self, **changes) -> "Model":
         return dataclasses.replace(self, **changes)
+
+
+class _Defaults:
+    """The default values of Model's fields, read without making a Model (for damped_rates)."""
+
+    def __getattr__(self, name):
+        return Model.__dataclass_fields__[name].default
+
+
+_DEFAULTS = _Defaults()
 
 
 def _two_mass_top_frequency(k_strut: float, k_tyre: float, m_s: float, m_u: float) -> float:
@@ -322,6 +390,12 @@ def check_enveloping(model, road: "Road") -> None:
 def check_time_step(model: Model, dt: float, key: str = "run.dt", shock_cutoff: float | None = None) -> None:
     """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (docs/model.md §1.5), or the
     ``shock_cutoff`` [Hz] of peak_accel lies beyond what the sampling rate resolves."""
+    for wheel in getattr(model, "axles", (model,)):  # a vehicle's every axle, or the quarter car
+        for mode, (rate, bound, cause, value) in wheel.damped_rates().items():
+            if rate * dt > bound:
+                raise ParameterError(cause, value, f"makes {mode} too fast for {key} = {dt:g} s: its decay rate "
+                                                   f"{rate:.4g} 1/s times dt is {rate * dt:.3g} > {bound:g} (the step "
+                                                   f"would be unstable; the largest accepted dt is {bound / rate:.4g} s)")
     limit, name, omega = model.max_stable_dt()
     if dt > limit:
         cause = _stiffening_parameter(model, name, omega)
@@ -406,6 +480,7 @@ class PitchPlane:
         return cls(**{k: v for k, v in keys.items() if k in own}, axle=tuple((k, v) for k, v in keys.items() if k not in own))
 
     def __post_init__(self):
+        _read_units(self, "model")
         if self.vehicle != "pitch_plane":
             raise ParameterError("model.vehicle", self.vehicle, f"must be one of {', '.join(map(repr, VEHICLE_KINDS))}")
         values = dict(self.axle.items() if isinstance(self.axle, dict) else self.axle)
@@ -423,6 +498,9 @@ class PitchPlane:
             raise ParameterError("model.axle_positions", x, f"must list 1 to {MAX_AXLES} positions [m]")
         if any(b > a for a, b in zip(x, x[1:])):
             raise ParameterError("model.axle_positions", list(x), "must be front first (non-increasing)")
+        if any(abs(v) > MAX_AXLE_POSITION for v in x):  # the road's ring buffer grows with the wheelbase
+            raise ParameterError("model.axle_positions", list(x), f"must lie within {MAX_AXLE_POSITION:g} m of the centre "
+                                                                  "of gravity (the longest trucks are 25 m)")
         if not is_number(self.driver_position):
             raise ParameterError("model.driver_position", self.driver_position, "must be a finite number [m]")
         for key, v in values.items():
@@ -524,6 +602,7 @@ class Road:
     _section = "road"
 
     def __post_init__(self):
+        _read_units(self, "road")
         if self.iso_class is not None and self.roughness is not None:
             raise ParameterError("road.roughness", self.roughness, "give either road.iso_class or road.roughness, not both")
         if self.iso_class is None and self.roughness is None and not self.deterministic_input:
@@ -546,6 +625,10 @@ class Road:
         if self.obstacle is not None and self.obstacle not in OBSTACLES:
             raise ParameterError("road.obstacle", self.obstacle, f"must be one of {', '.join(map(repr, OBSTACLES))}")
         _positive(self, "obstacle_height", "obstacle_length")
+        for name, most in (("obstacle_height", MAX_OBSTACLE_HEIGHT), ("obstacle_length", MAX_OBSTACLE_LENGTH)):
+            if getattr(self, name) > most:  # the obstacle's table grows with its extent
+                raise ParameterError(f"road.{name}", getattr(self, name), f"must be at most {most:g} m (an obstacle a "
+                                                                          "vehicle drives over, not terrain)")
         _non_negative(self, "contact_length")
         if self.obstacle_position is not None:
             _non_negative(self, "obstacle_position")
@@ -605,6 +688,7 @@ class Run:
     _section = "run"
 
     def __post_init__(self):
+        _read_units(self, "run")
         _positive(self, "dt", "duration")
         _non_negative(self, "warmup")
         for name in ("seeds", "seed"):

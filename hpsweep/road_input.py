@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .core import kernel
-from .errors import RunError
+from .errors import RunError, check_memory
 from .params import Road, Run, tyre_radius_of
 from .physics.profile import Profile, envelope_margin, enveloped, obstacle_elevation, read_profile
 
@@ -84,6 +84,9 @@ def road_tables(road: Road, run: Run, tyre_radius: float | None = None
         start = obstacle_start(road, run)
         m = envelope_margin(ds, road.contact_length, tyre_radius)
         margin = (m + 4) * ds
+        check_memory(f"road.{'obstacle_length' if road.obstacle == 'cosine_bump' else 'obstacle_height'}",
+                     road.obstacle_length if road.obstacle == "cosine_bump" else road.obstacle_height,
+                     4 * 8.0 * ((extent + 2.0 * margin) / ds + 2 * m), f"the obstacle's table (every {ds:.3g} m)")
         s = (start - margin) + ds * np.arange(-m, int(math.ceil((extent + 2.0 * margin) / ds)) + 1 + m)
         z = obstacle_elevation(s - start, road.obstacle, road.obstacle_height, road.obstacle_length)
         obs = (enveloped(z, ds, road.contact_length, tyre_radius), float(s[m]), 1.0 / ds)

@@ -26,7 +26,7 @@ LAYERS = {
     "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.kinds": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4,
     "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5, "hpsweep.design": 5,
     "hpsweep.report": 6,
-    "hpsweep.exits": 7, "hpsweep.cli": 7, "hpsweep._entry": 7, "hpsweep.__main__": 7, "hpsweep": 7,  # the package itself: the facade
+    "hpsweep.exits": 7, "hpsweep.cli": 7, "hpsweep._entry": 7, "hpsweep._precompile": 7, "hpsweep.__main__": 7, "hpsweep": 7,  # the package itself: the facade
 }
 
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
@@ -242,8 +243,60 @@ def test_ctrl_c_and_the_same_command_again_give_the_uninterrupted_front(tmp_path
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "run the same command again" in err
+    # The count said is what the folder keeps (on 0fe447d an interrupt in the confirmation said 7 of 87).
+    from hpsweep.design.store import stored_evaluations
+
+    assert f"interrupted (SIGINT): {stored_evaluations(out)} evaluations are saved" in err and stored_evaluations(out) >= 16
     assert not (out / "front.parquet").exists()
     again = runner.invoke(app, ["design", str(path), "--out", str(out), "--workers", "1"])
     assert again.exit_code == 0, again.output
     whole = run_design(load_design(path), tmp_path / "whole", workers=1)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "front.parquet"), whole.front, check_exact=True)
+
+
+def test_a_users_file_under_a_designs_name_is_never_deleted(tmp_path):
+    # On 0fe447d `hpsweep design` deleted a user's evaluations.parquet (front.parquet, ...) in --out without --force:
+    # it checked names, never who wrote the file. Now such a file is refused, with or without --force.
+    path = linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0)
+    out = tmp_path / "out"
+    out.mkdir()
+    mine = pd.DataFrame({"my": [1.0, 2.0, 3.0]})
+    mine.to_parquet(out / "evaluations.parquet")
+    for force in ([], ["--force"]):
+        result = runner.invoke(app, ["design", str(path), "--out", str(out), "--workers", "1", *force])
+        assert result.exit_code == 2, result.output
+        assert "evaluations.parquet, which hpsweep did not write" in " ".join(result.stderr.split())
+    assert pd.read_parquet(out / "evaluations.parquet").equals(mine)
+    # Its own tables carry their design in the footer, and --force replaces only those.
+    done = tmp_path / "done"
+    run_design(load_design(path), done, workers=1)
+    assert b"hpsweep" in pq.read_schema(done / "evaluations.parquet").metadata
+    assert run_design(load_design(path), done, workers=1, force=True).evaluations is not None
+
+
+def test_a_damaged_batch_is_named_quarantined_and_recomputed(tmp_path):
+    # On 0fe447d an edited or NaN metric in _batches/*.json was reused ("kept") and changed the front from 7 settings
+    # to 1, exit 0; [] or null exited 1 with a TypeError naming no file, and a re-run never recovered.
+    import json
+
+    path = linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0)
+    design = load_design(path)
+    clean = run_design(design, tmp_path / "clean", workers=1)
+    out = tmp_path / "out"
+    run_design(design, out, workers=1)
+    batch = out / "_batches" / "batch-0000.json"
+    sealed = json.loads(batch.read_text())
+    assert sealed["format"] == "hpsweep-design-batch/1" and len(sealed["sha256"]) == 64
+    edited, nan = json.loads(batch.read_text()), json.loads(batch.read_text())
+    edited["rows"][0]["ba_rms"] *= 0.5
+    nan["rows"][0]["ba_rms"] = None
+    damages = {"edited": json.dumps(edited), "nan": json.dumps(nan), "empty list": "[]", "null": "null",
+               "wrong rows": '{"design_hash": "x", "unit_rows": [[1]], "rows": 5}'}
+    for n, (damage, text) in enumerate(damages.items(), start=1):
+        batch.write_text(text)
+        said = []
+        again = run_design(design, out, workers=1, on_warning=said.append)
+        assert any(str(batch) in s and "_quarantine" in s and "recomputed" in s for s in said), (damage, said)
+        pd.testing.assert_frame_equal(again.evaluations, clean.evaluations, check_exact=True)
+        pd.testing.assert_frame_equal(again.front, clean.front, check_exact=True)
+        assert len(list((out / "_quarantine").iterdir())) == n  # each damaged file kept there, none deleted

@@ -355,3 +355,86 @@ def test_a_manifest_of_wrong_types_or_edited_is_rebuilt_from_the_parts(tmp_path)
     (out / "_manifest.json").write_text(json.dumps(edited))
     recovered = ResultStore(out).read_manifest()
     assert "does not match its sha256" in recovered["recovered"] and recovered["sweep_hash"] == load_sweep(path).hash
+
+
+@pytest.mark.parametrize("args, words", [
+    (["road", "--iso-class", "D", "--length", "1e8"], ["--length", "memory", "quarter of this machine's memory"]),
+    (["road", "--iso-class", "D", "--length", "1e12"], ["--length", "memory"]),
+    (["road", "--iso-class", "D", "--length", "inf"], ["--length"]),
+    (["road", "--iso-class", "D", "--spacing", "1e-300"], ["--length", "memory"]),
+    (["road", "--iso-class", "D", "--seed", "-1"], ["--seed", ">= 0"]),
+])
+def test_sizes_are_refused_before_they_are_allocated(tmp_path, args, words):
+    # On 0fe447d --length 1e8 grew to 24 GB and was killed by the OOM killer; the others ended in MemoryError,
+    # OverflowError or ValueError, exit 1. One rule: an array over a quarter of the machine's memory is bad input.
+    started = time.perf_counter()
+    result = runner.invoke(app, [*args, "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2, result.output
+    message = " ".join(result.stderr.split())
+    assert all(w in message for w in words) and "Traceback" not in result.output, message
+    assert time.perf_counter() - started < 10 and not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("model.axle_positions", "[1e6, 0.0, -1e6]", ["model.axle_positions", "within 50 m"]),
+    ("model.tyre_radius", "1e6", ["model.tyre_radius", "at most 10 m"]),
+    ("road.obstacle_height", '"1 ly"', ["road.obstacle_height", "at most 10 m"]),
+    ("road.obstacle_length", "1e300", ["road.obstacle_length", "at most 1000 m"]),
+])
+def test_a_vehicle_or_obstacle_beyond_any_physical_size_is_bad_input(tmp_path, exits_2, key, value, words):
+    # On 0fe447d each allocated 4.8-60 GiB (a ring buffer, an enveloping window, an obstacle table), then MemoryError
+    # naming no key.
+    section, name = key.split(".")
+    text = TWO_POINTS.replace("[run]", f"[{section}]\n{name} = {value}\n" + ('vehicle = "pitch_plane"\n' if "axle" in name
+                              else 'obstacle = "cosine_bump"\n' if section == "road" else "") + "[run]", 1)
+    exits_2(write(tmp_path, text), words)
+
+
+def test_a_history_that_cannot_fit_in_memory_is_refused_naming_the_duration(tmp_path):
+    # On 0fe447d simulate --duration 2e5 allocated 4.8-60 GiB before a MemoryError.
+    from hpsweep import Model, Road, Run, simulate_history
+    from hpsweep.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="run.duration = 200000.0: needs .* of memory for one trajectory's"):
+        simulate_history(Model(), Road(), Run(duration=2e5, warmup=1.0))
+    path = write(tmp_path, TWO_POINTS)
+    result = runner.invoke(app, ["simulate", str(path), "--duration", "2e5", "--out", str(tmp_path / "t")])
+    assert result.exit_code == 2 and "run.duration" in result.stderr and "memory" in result.stderr
+
+
+def test_a_design_budget_beyond_a_million_evaluations_is_refused(tmp_path):
+    # On 0fe447d budget = 1e9 was accepted by every method: lhs allocated its samples first, sobol reached 8.6 GB.
+    from hpsweep.design import DesignError, load_design
+
+    design = (ROOT / "sweeps" / "design-paper.toml").read_text()
+    for method in ("nsga2", "lhs", "sobol", "morris"):
+        text = design.replace('method = "nsga2"', f'method = "{method}"')
+        if method in ("sobol", "morris"):  # they take no constraints
+            text = text.replace('constraints = ["stroke_exceedance <= 0.01"]\n', "")
+        text = text[:text.index("budget")] + "budget = 1000000000\n" + text[text.index("\n", text.index("budget")) + 1:]
+        with pytest.raises(DesignError, match="design.budget = 1000000000: at most 1,000,000"):
+            load_design(write(tmp_path, text, f"{method}.toml"))
+
+
+def test_a_folder_whose_only_part_is_corrupt_is_named_not_called_empty(tmp_path):
+    # On 0fe447d report said "holds no finished chunks yet" of a folder whose one part was damaged.
+    path = write(tmp_path, TWO_POINTS.replace("seeds = 64", "seeds = 32"))
+    out = tmp_path / "out"
+    run_sweep(load_sweep(path), out, workers=1)
+    (part,) = out.glob("part-*.parquet")
+    flip_a_byte_in_a_data_page(part)
+    result = runner.invoke(app, ["report", str(out)])
+    message = " ".join(result.stderr.split())
+    assert result.exit_code == 2 and f"no part verifies ({part.name}: unreadable" in message, message
+
+
+@pytest.mark.parametrize("command", [["grid"], ["simulate"], ["limit-speed", "--criterion", "ba-rms=1"], ["spring"]])
+def test_an_out_that_is_a_symlink_loop_is_named_as_one(tmp_path, command):
+    # On 0fe447d a symlink loop as --out: grid said "a part of its path is a file", the others exited 1 "File exists".
+    path = write(tmp_path, TWO_POINTS.replace("seeds = 64", "seeds = 8"))
+    loop = tmp_path / "loop"
+    loop.symlink_to(loop)
+    args = [command[0], *([] if command == ["spring"] else [str(path)]), *command[1:], "--out", str(loop)]
+    result = runner.invoke(app, args)
+    message = " ".join(result.stderr.split())
+    assert result.exit_code == 2 and "symbolic link that leads nowhere" in message and "Traceback" not in result.output, message

@@ -394,10 +394,24 @@ def test_interrupts_end_the_whole_process_tree(tmp_path, how):
         if how != "double-ctrl-c":
             assert "run the same command again" in err
         assert_group_ends(proc.pid, 10)
-    # What was saved is kept and a re-run completes it, bit-identical to an uninterrupted run.
-    assert cli("grid", path, "--out", out, "--workers", "2").returncode == 0
-    fresh = run_sweep(load_sweep(path), tmp_path / "fresh", workers=2)
-    pd.testing.assert_frame_equal(read_results(out), fresh, check_exact=True)
+    # What was saved is kept, bit for bit what an uninterrupted run computes for those chunks; for one way of
+    # stopping (the others stop the same parent the same way), a re-run completes it, bit-identical to an
+    # uninterrupted run.
+    from hpsweep.sweep.executors import compute_chunk
+    from hpsweep.sweep.runner import tasks_for
+
+    sweep = load_sweep(path)
+    saved = {p.name[len("part-"):-len(".parquet")] for p in out.glob("part-*.parquet")}
+    assert saved
+    for task in tasks_for(sweep):
+        if task.chunk_id in saved:
+            _, rows = compute_chunk(task)
+            pd.testing.assert_frame_equal(pd.read_parquet(out / f"part-{task.chunk_id}.parquet"), rows,
+                                          check_exact=True, check_dtype=False, check_categorical=False)
+    if how == "one-ctrl-c":
+        assert cli("grid", path, "--out", out, "--workers", "2").returncode == 0
+        fresh = run_sweep(sweep, tmp_path / "fresh", workers=2)
+        pd.testing.assert_frame_equal(read_results(out), fresh, check_exact=True)
 
 
 def test_sigkill_of_the_parent_leaves_no_orphan_worker(tmp_path):
@@ -487,7 +501,7 @@ def test_ctrl_c_before_anything_is_saved_ends_the_run_at_once_even_in_a_cold_com
         ended = time.time() - sent
     assert proc.returncode == 130, err
     assert ended < 1.0, ended
-    assert "Traceback" not in err and err.strip().splitlines()[-1] == "interrupted (SIGINT): nothing was written"
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "interrupted (SIGINT): no results were saved"
     assert not list((tmp_path / "o").glob("part-*.parquet"))
 
 

@@ -289,3 +289,49 @@ def test_a_quantity_is_one_number_and_a_unit_refused_before_pint_evaluates_it(te
 def test_a_bad_quantity_in_a_sweep_file_exits_2_naming_the_key(tmp_path, exits_2):
     path = write(tmp_path, WITH_UNITS.replace('speed = "45 km/h"', 'speed = "4,5 km/h"'))
     exits_2(path, ["road.speed", "decimal comma"])
+
+
+@pytest.mark.parametrize("keys, named", [
+    ('control = "skyhook"\nscale_max = 1e6\n', ["model.scale_max", "valve's largest scale", "unstable"]),
+    ('control = "active"\ncontrol_gain = 1e300\n', ["model.control_gain", "active force", "unstable"]),
+    ("rebound_scale = 1e4\n", ["model.rebound_scale", "strut damping", "largest accepted dt"]),
+])
+def test_the_dt_guard_covers_the_damping_and_the_controller(tmp_path, exits_2, keys, named):
+    # On 0fe447d scale_max = 1e6 or an active control_gain = 1e300 ran, blew up numerically and labelled 12 of 16
+    # trajectories bottomed_out: the guard looked at the stiff modes only.
+    text = SI.replace("[model]\n", "[model]\n" + keys)
+    exits_2(write(tmp_path, text), named)
+
+
+def test_the_python_api_says_when_it_is_compiling(tmp_path):
+    # The CLI said so; a first simulate() in a notebook compiled for tens of seconds in silence.
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    code = ("from hpsweep import Model, Road, Run, simulate\n"
+            "simulate(Model(), Road(), Run(seeds=16, duration=0.2, warmup=0.1, comfort=False))\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                            env=env, start_new_session=True)
+    try:
+        line = proc.stderr.readline()
+        while line and "compiling" not in line:
+            line = proc.stderr.readline()
+        assert line.startswith("hpsweep: compiling the kernels for this CPU"), line
+    finally:
+        os.killpg(proc.pid, __import__("signal").SIGKILL)
+        proc.wait()
+
+
+def test_the_python_api_takes_the_sweep_files_unit_strings():
+    # On 0fe447d Model(charge_pressure="7 MPa") failed with a false message ("must lie in (0, p0) ...").
+    from hpsweep import Model, PitchPlane, Road, Run
+    from hpsweep.params import ParameterError
+
+    assert Model(charge_pressure="7 MPa", bump_stop_travel="150 mm") == Model(charge_pressure=7e6, bump_stop_travel=0.15)
+    assert Road(speed="45 km/h", cutoff_wavenumber="0.01 cycles/m", cutoff_frequency=None).speed == 12.5
+    assert Run(duration="2 s", warmup="500 ms", dt="1 ms") == Run(duration=2.0, warmup=0.5, dt=1e-3)
+    assert PitchPlane(body_mass="9.36 t", axle={"charge_pressure": "6 MPa"}).axles[0].charge_pressure == 6e6
+    with pytest.raises(ParameterError, match=r"model.charge_pressure = '7 kg': kg is a mass .* a pressure"):
+        Model(charge_pressure="7 kg")
+    with pytest.raises(ParameterError, match=r"road.speed = '4,5 km/h': .*decimal comma"):
+        Road(speed="4,5 km/h")

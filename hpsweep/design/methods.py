@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +14,7 @@ from ..stats import Z95
 from ..sweep.executors import resolve_workers
 from .evaluator import Evaluator, constraint_values, objective_values
 from .spec import BATCH, POOLED, Design, need_libraries
-from .store import DesignStore
+from .store import DesignStore, write_output
 
 @dataclass
 class DesignResult:
@@ -27,15 +26,17 @@ class DesignResult:
 def run_design(design: Design, out: str | Path | None = None, *, workers: int | None = None, force: bool = False,
                wait: bool = False, executor: str = "local", scheduler: str | None = None,
                on_batch: Callable[[int, int, bool], None] | None = None,
-               on_compile: Callable[[], None] | None = None) -> DesignResult:
+               on_compile: Callable[[], None] | None = None,
+               on_warning: Callable[[str], None] | None = None) -> DesignResult:
     """Run ``design`` into ``out`` (default ``results/<name>``): evaluations, the confirmed front or the indices,
     written as Parquet; resumable. Candidates run on local workers or a Dask cluster (``executor``, ``scheduler``:
     as ``hpsweep grid``), with the same results; ``wait``: queue behind another process writing ``out``.
-    ``on_batch(done, total, computed)`` reports progress."""
+    ``on_batch(done, total, computed)`` reports progress, ``on_warning(message)`` what the user should know (a
+    batch that failed its checksum, --workers capped to the CPU cores)."""
     need_libraries()
     out = Path(out) if out is not None else Path("results") / design.name
-    workers = resolve_workers(workers)
-    store = DesignStore(out, design)
+    workers = resolve_workers(workers, on_warning)
+    store = DesignStore(out, design, on_warning)
     with store.opened(force=force, wait=wait), contextlib.closing(
             Evaluator(design, workers, lock_fd=store.lock_fd, on_compile=on_compile, executor=executor,
                       scheduler=scheduler)) as evaluator:
@@ -48,21 +49,15 @@ def run_design(design: Design, out: str | Path | None = None, *, workers: int | 
             front = _confirm(design, evaluations, evaluator, seed, on_batch, store)
             references = _paper_settings(design, evaluator, seed, store)
             if references is not None:
-                _write_parquet(out / "paper_settings.parquet", references)
+                write_output(out / "paper_settings.parquet", references, design.hash)
         else:
             indices = extra(evaluations)
-        _write_parquet(out / "evaluations.parquet", evaluations)
+        write_output(out / "evaluations.parquet", evaluations, design.hash)
         if front is not None:
-            _write_parquet(out / "front.parquet", front)
+            write_output(out / "front.parquet", front, design.hash)
         if indices is not None:
-            _write_parquet(out / "indices.parquet", indices)
+            write_output(out / "indices.parquet", indices, design.hash)
     return DesignResult(evaluations, front, indices)
-
-
-def _write_parquet(path: Path, frame) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    frame.to_parquet(tmp, index=False)
-    os.replace(tmp, path)
 
 
 def _nsga2(design: Design, store: DesignStore, evaluate, on_batch):

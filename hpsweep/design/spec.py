@@ -20,8 +20,9 @@ METHODS = ("nsga2", "sobol", "morris", "lhs")
 DESIGN_KEYS = ("method", "objectives", "constraints", "budget", "population", "seed", "confirm_seeds", "speeds",
                "space")
 POOLED = tuple(m.name for m in METRICS)  # the pooled metrics every evaluation reports
-OWN = ("_design.json", "_lock", "_batches", "_report", "evaluations.parquet", "front.parquet", "indices.parquet",
-       "paper_settings.parquet")
+OWN = ("_design.json", "_lock", "_batches", "_report", "_quarantine", "evaluations.parquet", "front.parquet",
+       "indices.parquet", "paper_settings.parquet")
+MAX_BUDGET = 1_000_000  # evaluations of one design at most: its unit samples are held at once (lhs, sobol, morris)
 BATCH = 64  # candidates per stored batch of a sampling method (nsga2 stores one generation per batch)
 
 
@@ -182,6 +183,11 @@ def design_from_dict(data: dict, file: str = "<design>") -> Design:
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= (0 if key == "seed" else 1)):
             raise DesignError(f"{file}: design.{key} = {value!r}: must be an integer >= {0 if key == 'seed' else 1}")
         ints[key] = value
+    if ints["budget"] > MAX_BUDGET:
+        raise DesignError(f"{file}: design.budget = {ints['budget']}: at most {MAX_BUDGET:,} evaluations (each is a "
+                          f"batch of {base.seeds} trajectories; the samples are made before the first runs)")
+    if ints["population"] > MAX_BUDGET:
+        raise DesignError(f"{file}: design.population = {ints['population']}: at most {MAX_BUDGET:,}")
     if method in ("nsga2", "lhs") and ints["budget"] < ints["population"]:
         raise DesignError(f"{file}: design.budget = {ints['budget']}: smaller than one population "
                           f"(design.population = {ints['population']})")

@@ -38,6 +38,11 @@ def load_summary(directory: str | Path) -> tuple[Sweep, pd.DataFrame, int, dict,
     warnings = [w.replace("it will be recomputed", "it is not counted; 'hpsweep grid' will recompute it")
                 for w in store.scan_warnings(scan)]
     if not scan.parts:
+        if scan.quarantined:  # parts there are, but none verifies: say which and why, not "no chunks yet"
+            shown = "; ".join(scan.quarantined[:3]) + (f"; and {len(scan.quarantined) - 3} more" if len(scan.quarantined) > 3
+                                                       else "")
+            raise SweepError(f"{directory}: no part verifies ({shown}); 'hpsweep grid' with the same sweep "
+                             "quarantines and recomputes them")
         raise SweepError(f"{directory}: holds no finished chunks yet; run 'hpsweep grid' first")
     twins = parallel_point_twins(sweep.points, default_workers())
     summary = PointSummaries(sweep.swept_columns, twins, seeds=sweep.seeds)

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from ..engine import say_compiling
 from .executors import Task, kernel_kinds, resolve_workers, run_local
 from .spec import Sweep, SweepError
 from .store import ResultStore, with_keys
@@ -150,7 +151,8 @@ def _computed(sweep: Sweep, out, finish, *, keep, before_run=None, workers: int 
             else:
                 # no more processes than chunks to compute (a worker without a chunk costs a fork and its memory)
                 results = run_local(tasks, min(workers, max(1, len(sweep.plan) - len(done))), lock_fd=store.lock_fd,
-                                    on_start=start, on_compile=on_compile, warm=kernel_kinds(sweep.points))
+                                    on_start=start, on_compile=on_compile or say_compiling,
+                                    warm=kernel_kinds(sweep.points))
             written = {}  # the new parts, kept in memory (the columns asked for) instead of read back
             for chunk_id, rows in results:
                 path = store.write_part(chunk_id, rows, sweep)

@@ -158,6 +158,15 @@ def refuse_another_tools_folder(directory: str | Path, tool: str) -> None:
                              f"choose another --out{hint}")
 
 
+def dangling_link(folder: Path) -> None:
+    """Bad input where ``--out`` (or a folder above it) is a symbolic link that leads nowhere: a loop, or a target
+    that does not exist (on 0fe447d grid said "a part of its path is a file", the other commands exited 1)."""
+    for path in (folder, *folder.parents):
+        if path.is_symlink() and not path.exists():
+            raise SweepError(f"{folder}: --out cannot be used: {path} is a symbolic link that leads nowhere (a loop "
+                             "or a missing target)")
+
+
 def report_folder(directory: str | Path) -> Path:
     """``directory/_report``, made if needed, where every command writes its report: refused (bad input) where it
     is a symbolic link or not a folder, so that a report never writes through a link into a folder outside the
@@ -250,6 +259,7 @@ class ResultStore:
         return self._lock_fd
 
     def _make_folder(self) -> None:
+        dangling_link(self.dir)
         if self.dir.exists() and not self.dir.is_dir():
             raise SweepError(f"{self.dir}: --out must be a folder, and this is a file")
         try:
