@@ -316,7 +316,8 @@ class Model:
 
     def damped_rates(self) -> dict[str, tuple[float, float, str, float]]:
         """The fastest decays the time step must keep stable: ``{mode: (rate [1/s], bound, key, value)}``, stable
-        while ``rate dt <= bound``, with the key that sets the rate and its value (docs/model.md §1.5, §7).
+        while ``rate dt <= bound``, with the key that sets the rate and its value (docs/model.md §1.5, §7; key None
+        where nothing was raised above its default, so that the time step is what is too coarse).
 
         RK4 integrates a decay ``exp(-rate t)`` stably only inside its real stability interval (``rate dt`` < 2.785;
         bound :data:`MAX_RATE_DT`): the damper's slope ``1.75 C |v|^0.75`` at 1 m/s relative speed, times the valve's
@@ -334,7 +335,8 @@ class Model:
             factors = {f"{side}_scale": getattr(self, f"{side}_scale"), "damping_scale": self.damping_scale,
                        f"c_{side}": getattr(self, f"c_{side}") / getattr(_DEFAULTS, f"c_{side}")}
             name = max(factors, key=factors.get)
-            key, value = f"model.{name}", getattr(self, name)
+            # nothing raised above its default: the step is what is too coarse (check_time_step names dt then)
+            key, value = (f"model.{name}", getattr(self, name)) if factors[name] > 1.0 else (None, None)
         rates = {"strut damping": (slope * reduced, MAX_RATE_DT, key, value)}
         if self.control in ("skyhook", "groundhook", "hybrid") and self.scale_max > 1.0:
             rates["strut damping at the valve's largest scale"] = (slope * self.scale_max * reduced, MAX_RATE_DT,
@@ -388,20 +390,23 @@ def check_enveloping(model, road: "Road") -> None:
 
 
 def check_time_step(model: Model, dt: float, key: str = "run.dt", shock_cutoff: float | None = None) -> None:
-    """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (docs/model.md §1.5), or the
-    ``shock_cutoff`` [Hz] of peak_accel lies beyond what the sampling rate resolves."""
-    for wheel in getattr(model, "axles", (model,)):  # a vehicle's every axle, or the quarter car
-        for mode, (rate, bound, cause, value) in wheel.damped_rates().items():
-            if rate * dt > bound:
-                raise ParameterError(cause, value, f"makes {mode} too fast for {key} = {dt:g} s: its decay rate "
-                                                   f"{rate:.4g} 1/s times dt is {rate * dt:.3g} > {bound:g} (the step "
-                                                   f"would be unstable; the largest accepted dt is {bound / rate:.4g} s)")
+    """Raise :class:`ParameterError` when ``dt`` [s] under-resolves the stiffest mode (docs/model.md §1.5), leaves a
+    damped decay unstable (:meth:`Model.damped_rates`, naming the key that made it fast), or the ``shock_cutoff``
+    [Hz] of peak_accel lies beyond what the sampling rate resolves."""
     limit, name, omega = model.max_stable_dt()
     if dt > limit:
         cause = _stiffening_parameter(model, name, omega)
         raise ParameterError(key, dt, f"too coarse for the stiffest mode ({name}, omega = {omega:.1f} rad/s, "
                                       f"{omega / (2 * math.pi):.1f} Hz): omega dt = {omega * dt:.2f} > {MAX_OMEGA_DT}; "
                                       f"the largest accepted dt is {limit:.4g} s" + (f"; {cause}" if cause else ""))
+    for wheel in getattr(model, "axles", (model,)):  # a vehicle's every axle, or the quarter car
+        for mode, (rate, bound, cause, value) in wheel.damped_rates().items():
+            if rate * dt > bound:
+                why = (f"its decay rate {rate:.4g} 1/s times dt is {rate * dt:.3g} > {bound:g} (the step would be "
+                       f"unstable; the largest accepted dt is {bound / rate:.4g} s)")
+                if cause is None:
+                    raise ParameterError(key, dt, f"too coarse for {mode}: {why}")
+                raise ParameterError(cause, value, f"makes {mode} too fast for {key} = {dt:g} s: {why}")
     if shock_cutoff is not None and shock_cutoff >= 0.45 / dt:
         raise ParameterError("run.shock_cutoff", shock_cutoff,
                              f"must be below 0.45 / dt = {0.45 / dt:g} Hz (the sampling rate resolves no more)")

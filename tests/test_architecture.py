@@ -348,7 +348,7 @@ def committed_and_fresh(name: str):
     return fresh, committed, summary, pd.read_csv(folder / "_report" / "summary.csv")
 
 
-@pytest.mark.parametrize("name", ["pressure", "vehicle"])
+@pytest.mark.parametrize("name", ["pressure", pytest.param("vehicle", marks=pytest.mark.slow)])
 def test_committed_results_match_a_fresh_run(name):
     # The first chunk of the committed Table 1 (and vehicle) results, recomputed now: bit for bit on the CPU they
     # were made on, to 1e-9 relative elsewhere (see the golden frames above); and the committed summary.csv is

@@ -33,6 +33,7 @@ VEHICLE_SWEEP = SWEEP.replace('name = "dasky"', 'name = "dasky"\n[model]\nvehicl
     '"model.charge_pressure" = [7.0e6, 4.0e6]', '"model.charge_pressure" = [7.0e6, [7.0e6, 6.0e6, 7.0e6]]')
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text", [SWEEP, VEHICLE_SWEEP], ids=["quarter car", "pitch plane"])
 def test_dask_and_local_are_bit_identical(tmp_path, text):
     path = tmp_path / "s.toml"

@@ -55,6 +55,7 @@ def exact(k, c):
     return stationary_rms(m.sprung_mass, m.unsprung_mass, m.tyre_stiffness, k, c, r.G0, r.speed, r.f0)
 
 
+@pytest.mark.slow
 def test_an_nsga2_front_of_the_linear_quarter_car_lies_on_its_exact_front(tmp_path):
     result = run_design(load_design(linear(tmp_path)), tmp_path / "out", workers=2)
     front = result.front
@@ -209,6 +210,7 @@ def test_the_design_command_writes_its_tables_and_report(tmp_path):
     assert again.exit_code == 0 and "(kept)" in again.stderr  # nothing recomputed
 
 
+@pytest.mark.slow
 def test_a_design_on_dask_gives_the_local_result(tmp_path):
     pytest.importorskip("dask.distributed")
     design = load_design(linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0))
@@ -218,6 +220,7 @@ def test_a_design_on_dask_gives_the_local_result(tmp_path):
     pd.testing.assert_frame_equal(dask.front, local.front, check_exact=True)
 
 
+@pytest.mark.slow
 def test_ctrl_c_and_the_same_command_again_give_the_uninterrupted_front(tmp_path):
     # A real interrupt: Ctrl-C once the first generation is saved; exit 130 with one line saying what is kept; the
     # same command again continues and ends with the front of an uninterrupted run, bit for bit.

@@ -155,6 +155,7 @@ def test_report_of_a_sweep_without_grid_renders(tmp_path):
         assert len(set(widths)) == 1, widths
 
 
+@pytest.mark.slow
 def test_the_report_of_a_long_grid_shows_its_head_and_keeps_every_point_in_the_csv(tmp_path):
     # 260 speeds: each per-point table of report.md stops at REPORT_ROWS rows and says where the rest is (the Markdown
     # of a 10^5-point grid was 53 MB); summary.csv has every point; the metrics figure draws a line with a CI band.

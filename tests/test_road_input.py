@@ -39,6 +39,7 @@ def write_csv(path, d, z):
     return path
 
 
+@pytest.mark.slow
 def test_hpsweep_road_recovers_a_known_psd(tmp_path):
     # Class D roughness, n00 = 0.001 cycles/m (far below the fit band, so the PSD is G0 (n/n0)^-2 there within 1 %),
     # 0.02 m spacing (aliasing near the band's top, 2.83 cycles/m, is < 0.5 %), 20 km.

@@ -556,6 +556,7 @@ def test_arrow_columns_round_trip_like_pyarrows_own_conversion():
     assert to_arrow(floats).null_count == 4
 
 
+@pytest.mark.slow
 def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
     # `hpsweep grid` (fresh, 1 and 2 workers, and resumed with parts on disk) never imports pandas; on 1 worker not
     # multiprocessing (nothing forks); its parts are the rows that the pandas API returns, bit for bit.

@@ -144,6 +144,7 @@ def test_resume_and_refusal(tmp_path):
     assert before.keys() == after.keys() and all(after[k] > before[k] for k in before)  # recomputed
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_gives_the_uninterrupted_rows(tmp_path):
     text = SMALL.replace("duration = 2.0", "duration = 12.0").replace("seeds = 40", "seeds = 256")
     path = write(tmp_path, text)  # 4 points x 256 seeds: 8 chunks of 4 x 32
