@@ -9,7 +9,8 @@ the type of the validated model (:data:`hpsweep.engine.KINDS`). A new vehicle ki
 - :meth:`run_batch`: simulate seeds at points, per-trajectory metric arrays ``[P, S]`` and ``status``
   (its kernel call, the initial state, how its lanes reduce to the registry's columns);
 - :meth:`history`: one trajectory's time histories, and :meth:`trace_units` for their columns;
-- :meth:`n_axles` and :meth:`wheelbase`, which the sweep's columns and the profile's length follow from;
+- :meth:`n_axles` and :meth:`wheelbase`, which the sweep's columns (:func:`hpsweep.metrics.metric_columns`) and the
+  profile's length follow from;
 - its linear twin is :func:`hpsweep.twin.twin_of`'s (the twin's exact values are below this layer).
 
 The strut, tyre and controller of each wheel are packed by :func:`wheel_fields`, one function for every kind:
@@ -27,7 +28,6 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from .coefficients import NEUTRAL_CONTROL, TyreCoefficients
-from .metrics import metric_columns
 from .physics.control import control_coefficients
 from .physics.strut import strut_coefficients
 
@@ -84,7 +84,3 @@ class VehicleKind(ABC):
     def wheelbase(self, model) -> float:
         """Front to rear axle [m]: what a measured profile must hold beyond the front wheel's path."""
         return 0.0
-
-    def columns(self, model) -> tuple[str, ...]:
-        """The metric columns of its rows, in Parquet order (:func:`hpsweep.metrics.metric_columns`)."""
-        return metric_columns(self.n_axles(model))
