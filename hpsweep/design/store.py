@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sweep.store import atomic_write, folder_lock, refuse_another_tools_folder
+from ..sweep.store import (atomic_write, content_digest, folder_lock, refuse_another_tools_folder,
+                           written_by_hpsweep)
 from .spec import OWN, Design, DesignError
 
 BATCH_FORMAT = "hpsweep-design-batch/1"
@@ -33,31 +34,14 @@ def write_output(path: Path, frame, design_hash: str) -> None:
     os.replace(tmp, path)
 
 
-def _output_of_hpsweep(path: Path) -> bool:
-    """Whether a design table's footer says hpsweep wrote it (tables of designs before the footer: their folder's
-    manifest vouches for them, see :meth:`DesignStore.opened`)."""
-    import pyarrow.parquet as pq
-
-    try:
-        return b"hpsweep" in (pq.read_schema(path).metadata or {})
-    except Exception:  # unreadable, not Parquet
-        return False
-
-
 def _sealed(blob: dict) -> bytes:
     """A batch file's bytes: its content and the sha256 of that content's canonical JSON."""
-    import hashlib
-
-    body = json.dumps(blob, sort_keys=True)
-    return json.dumps({"format": BATCH_FORMAT, "sha256": hashlib.sha256(body.encode()).hexdigest(),
-                       **blob}).encode()
+    return json.dumps({"format": BATCH_FORMAT, "sha256": content_digest(blob), **blob}).encode()
 
 
 def _unsealed(text: str) -> tuple[dict | None, str | None]:
     """``(content, None)`` of a batch file that verifies, ``(None, why)`` of one that does not. A batch of a design
     before the checksum (no ``format``) is read as it is if its fields have the right types."""
-    import hashlib
-
     try:
         stored = json.loads(text)
     except ValueError as e:
@@ -69,7 +53,7 @@ def _unsealed(text: str) -> tuple[dict | None, str | None]:
     if form is not None:
         if form != BATCH_FORMAT:
             return None, f"of another format ({form!r})"
-        if sealed != hashlib.sha256(json.dumps(stored, sort_keys=True).encode()).hexdigest():
+        if sealed != content_digest(stored):
             return None, "its content does not match its sha256 (edited or damaged)"
     rows, unit = stored.get("rows"), stored.get("unit_rows")
     if not (isinstance(stored.get("design_hash"), str) and isinstance(rows, list) and isinstance(unit, list)
@@ -94,7 +78,7 @@ class DesignStore:
         design manifest vouches for the folder; a _batches that is not a folder)."""
         foreign = [name for name in OUTPUTS if (self.dir / name).exists() and not (
             (self.dir / name).is_file() and not (self.dir / name).is_symlink()
-            and (manifest_ok or _output_of_hpsweep(self.dir / name)))]
+            and (manifest_ok or written_by_hpsweep(self.dir / name)))]
         batches = self.dir / "_batches"
         if batches.exists() and (batches.is_symlink() or not batches.is_dir()):
             foreign.append("_batches")

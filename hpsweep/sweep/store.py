@@ -179,15 +179,16 @@ def report_folder(directory: str | Path) -> Path:
     return out
 
 
-def _digest(content: dict) -> str:
-    """The sha256 of a JSON object's canonical text (sorted keys): the checksum of a manifest hpsweep reads back."""
+def content_digest(content: dict) -> str:
+    """The sha256 of a JSON object's canonical text (sorted keys): the checksum of every JSON file hpsweep reads back
+    (a results manifest, a design's batches)."""
     import hashlib
 
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
 
 
-def _written_by_hpsweep(path: Path) -> bool:
-    """Whether the Parquet file's footer carries hpsweep's metadata (whatever its name)."""
+def written_by_hpsweep(path: Path) -> bool:
+    """Whether the Parquet file's footer carries hpsweep's metadata (whatever its name): a part, or a design's table."""
     try:
         _part_meta(path)
     except Exception:  # unreadable, or no hpsweep footer
@@ -321,7 +322,7 @@ class ResultStore:
         metadata (another tool's ``part-0.parquet`` is not ours, whatever its name)."""
         if path.name in OWNED:
             return True
-        return cls._named_part(path) and path.is_file() and _written_by_hpsweep(path)
+        return cls._named_part(path) and path.is_file() and written_by_hpsweep(path)
 
     def foreign_files(self) -> list[Path]:
         """What the folder holds that hpsweep did not write (hidden files included)."""
@@ -342,7 +343,7 @@ class ResultStore:
             if not (isinstance(manifest["sweep_hash"], str) and isinstance(manifest["sweep_toml"], str)):
                 return None, f"{MANIFEST} is unreadable (its sweep_hash and sweep_toml must be text)"
             sealed = manifest.pop("sha256", None)  # manifests before the checksum have none: read as they are
-            if sealed is not None and sealed != _digest(manifest):
+            if sealed is not None and sealed != content_digest(manifest):
                 return None, f"{MANIFEST} is unreadable (its content does not match its sha256: edited or damaged)"
             return manifest, None
         except (OSError, ValueError, AttributeError) as e:
@@ -367,7 +368,7 @@ class ResultStore:
         quarantine = self.dir / QUARANTINE
         if quarantine.is_dir() and not quarantine.is_symlink():
             for held in quarantine.iterdir():
-                if held.is_file() and not held.is_symlink() and _written_by_hpsweep(held):
+                if held.is_file() and not held.is_symlink() and written_by_hpsweep(held):
                     held.unlink()
             with contextlib.suppress(OSError):
                 quarantine.rmdir()  # only if nothing is left in it
@@ -404,7 +405,7 @@ class ResultStore:
             "units": column_units(sweep),
             "versions": versions(),
         }
-        manifest["sha256"] = _digest(manifest)
+        manifest["sha256"] = content_digest(manifest)
         atomic_write(self.dir / MANIFEST, json.dumps(manifest, indent=2).encode())
 
     def read_manifest(self) -> dict:
