@@ -19,10 +19,10 @@ _LAZY = {
     "Model": "params", "Road": "params", "Run": "params", "ParameterError": "errors",
     "read_results": "sweep.store",
     "load_sweep": "sweep", "make_sweep": "sweep", "sweep_from_dict": "sweep", "run_sweep": "sweep",
-    "summarize": "stats", "limit_speed": "limit", "Criterion": "limit", "PitchPlane": "params",
+    "summarize": "stats", "limit_speed": "limit", "Criterion": "limit", "PitchPlane": "params", "FullVehicle": "params",
 }
 
-__all__ = ["Criterion", "METRICS", "Model", "ParameterError", "PitchPlane", "Road", "Run", "limit_speed", "load_sweep",
+__all__ = ["Criterion", "FullVehicle", "METRICS", "Model", "ParameterError", "PitchPlane", "Road", "Run", "limit_speed", "load_sweep",
            "make_sweep", "read_results", "run_sweep", "simulate", "simulate_history", "summarize", "sweep_from_dict",
            "__version__"]
 

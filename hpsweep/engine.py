@@ -3,7 +3,8 @@
 ``simulate(model, road, run)`` is the notebook entry point; :func:`run_batch`
 is what the sweep engine calls for one chunk (several points, a range of seeds). Both dispatch through the
 vehicle contract (:class:`hpsweep.kinds.VehicleKind`): :class:`QuarterCar` below and
-:class:`hpsweep.vehicle.PitchPlaneKind`, registered by model type in :data:`KINDS`.
+:class:`hpsweep.vehicle.PitchPlaneKind` and :class:`hpsweep.full_vehicle.FullVehicleKind`, registered by model type in
+:data:`KINDS`.
 """
 
 from __future__ import annotations
@@ -21,12 +22,13 @@ from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
 from .errors import check_memory
 from .kinds import VehicleKind, wheel_fields
 from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accumulators
-from .params import Model, PitchPlane, Road, Run, check_enveloping, check_time_step
+from .params import FullVehicle, Model, PitchPlane, Road, Run, check_enveloping, check_time_step
 from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import initial_scale
 from .twin import twin_parameters
 from .vehicle import PITCH_PLANE
+from .full_vehicle import FULL
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
     import pandas as pd
@@ -174,7 +176,7 @@ class QuarterCar(VehicleKind):
 
 
 QUARTER_CAR = QuarterCar()
-KINDS: dict[type, VehicleKind] = {Model: QUARTER_CAR, PitchPlane: PITCH_PLANE}
+KINDS: dict[type, VehicleKind] = {Model: QUARTER_CAR, PitchPlane: PITCH_PLANE, FullVehicle: FULL}
 """The vehicle kinds, by the type of their validated parameters."""
 
 
@@ -195,8 +197,10 @@ def batch_columns(result: dict[str, np.ndarray], first_seed: int, point_index: S
         "point": np.repeat(points, n_seeds).astype(np.int64),
         "seed": np.tile(np.arange(first_seed, first_seed + n_seeds), n_points).astype(np.int64),
     }
-    n_axles = sum(1 for name in result if name.startswith("sws_rms_a")) or None  # a vehicle's per-axle columns
-    for name in metric_columns(n_axles):
+    suffixes = tuple(name.removeprefix("sws_rms_") for name in result if name.startswith("sws_rms_a"))
+    # a vehicle's per-axle columns (a1, a2, ...), or the whole vehicle's per-wheel ones (a1l, a1r, ...)
+    wheels = (suffixes if suffixes[0].endswith(("l", "r")) else len(suffixes)) if suffixes else None
+    for name in metric_columns(wheels):
         columns[name] = result[name].reshape(-1)
     columns["status"] = _STATUS_ARRAY[result["status"].reshape(-1)]
     return columns

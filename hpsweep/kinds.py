@@ -81,6 +81,11 @@ class VehicleKind(ABC):
         """Axles with their own columns (``sws_rms_a1``, ...), None where the kind has one wheel."""
         return None
 
+    def wheels(self, model) -> int | tuple[str, ...] | None:
+        """What the metric columns follow from (:func:`hpsweep.metrics.metric_columns`): None for the quarter car, the
+        axle count of a pitch plane, the wheel labels of the whole vehicle."""
+        return self.n_axles(model)
+
     def wheelbase(self, model) -> float:
         """Front to rear axle [m]: what a measured profile must hold beyond the front wheel's path."""
         return 0.0

@@ -37,7 +37,7 @@ import re
 
 import numpy as np
 
-from .core.layout import PITCH_WORK, STATUS_NAMES, WORK
+from .core.layout import FULL_WORK, PITCH_WORK, STATUS_NAMES, WORK
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,7 @@ class Metric:
     per_axle: bool = False  # the vehicle has one column per axle and reports the worst axle unsuffixed
     axles: str = "max"  # the unsuffixed column of a per-axle metric: the worst ("max") axle, the "sum" or the "mean"
     twin: str | None = None  # the linear twin's column that controls it (docs/model.md §1.6; per axle: that axle's)
+    full_row: int | None = None  # ... of the whole vehicle's (docs/model.md §9; per wheel: the first wheel's, wheel w at + w)
 
     @property
     def heading(self) -> str:
@@ -73,56 +74,56 @@ class Metric:
 
 METRICS: tuple[Metric, ...] = (
     Metric("ba_rms", "m/s^2", "BA", WORK.ba2, "rms", "rms", "RMS body acceleration (paper: BA)",
-           criterion="ba-rms", display=("m/s²", 1.0, 3), pitch_row=PITCH_WORK.ba2, twin="twin_ba_ms"),
+           criterion="ba-rms", display=("m/s²", 1.0, 3), pitch_row=PITCH_WORK.ba2, twin="twin_ba_ms", full_row=FULL_WORK.ba2),
     Metric("sws_rms", "m", "SWS", WORK.x2, "rms", "rms", "RMS suspension deflection x = z_u - z_s (paper: SWS)",
-           display=("mm", 1e3, 2), pitch_row=PITCH_WORK.x2, per_axle=True, twin="twin_sws_ms"),
+           display=("mm", 1e3, 2), pitch_row=PITCH_WORK.x2, per_axle=True, twin="twin_sws_ms", full_row=FULL_WORK.x2),
     Metric("dtd_rms", "m", "DTD", WORK.dtd2, "rms", "rms", "RMS dynamic tyre deflection z_u - z_r (paper: DTD)",
-           display=("mm", 1e3, 2), pitch_row=PITCH_WORK.dtd2, per_axle=True, twin="twin_dtd_ms"),
+           display=("mm", 1e3, 2), pitch_row=PITCH_WORK.dtd2, per_axle=True, twin="twin_dtd_ms", full_row=FULL_WORK.dtd2),
     Metric("sws_peak", "m", "peak |x|", WORK.peak, "max", "mean", "max |x|", criterion="sws-peak",
-           display=("mm", 1e3, 1), pitch_row=PITCH_WORK.peak, per_axle=True),
+           display=("mm", 1e3, 1), pitch_row=PITCH_WORK.peak, per_axle=True, full_row=FULL_WORK.peak),
     Metric("stroke_exceedance", "1", "|x| > stroke", WORK.exceed, "fraction", "mean",
            "fraction of samples with |x| > stroke_limit", display=("%", 100.0, 3), pitch_row=PITCH_WORK.exceed,
-           per_axle=True),
+           per_axle=True, full_row=FULL_WORK.exceed),
     Metric("lift_off", "1", "lift-off", WORK.lift, "fraction", "mean",
            "fraction of samples with the wheel off the ground (K_t (z_u - z_r) > (m_s + m_u) g)", display=("%", 100.0, 4),
-           pitch_row=PITCH_WORK.lift, per_axle=True),
+           pitch_row=PITCH_WORK.lift, per_axle=True, full_row=FULL_WORK.lift),
     Metric("stop_contact", "1", "on a stop", WORK.stop, "fraction", "mean",
            "fraction of samples with an end stop engaged (0 for the paper's strut)", display=("%", 100.0, 4),
-           pitch_row=PITCH_WORK.stop, per_axle=True),
+           pitch_row=PITCH_WORK.stop, per_axle=True, full_row=FULL_WORK.stop),
     Metric("top_out", "1", "top-out", WORK.top, "fraction", "mean",
            "fraction of samples with x < x_top (paper strut: eq. 6 extrapolated past the piston stop)",
-           display=("%", 100.0, 4), pitch_row=PITCH_WORK.top, per_axle=True),
+           display=("%", 100.0, 4), pitch_row=PITCH_WORK.top, per_axle=True, full_row=FULL_WORK.top),
     Metric("tyre_load_rms", "1", "DLC", WORK.tyre2, "rms", "rms",
            "RMS dynamic tyre force / static tyre force (dynamic load coefficient)", criterion="tyre-load",
-           display=("", 1.0, 4), pitch_row=PITCH_WORK.tyre2, per_axle=True),
+           display=("", 1.0, 4), pitch_row=PITCH_WORK.tyre2, per_axle=True, full_row=FULL_WORK.tyre2),
     Metric("rim_contact", "1", "on the rim", WORK.rim, "fraction", "mean",
            "fraction of samples with the tyre compressed beyond model.tyre_section_height (0 without one)",
-           display=("%", 100.0, 4), pitch_row=PITCH_WORK.rim, per_axle=True),
+           display=("%", 100.0, 4), pitch_row=PITCH_WORK.rim, per_axle=True, full_row=FULL_WORK.rim),
     Metric("peak_accel", "m/s^2", "peak accel", WORK.shockpeak, "max", "mean",
            "max |body acceleration| after a 2nd-order low-pass at run.shock_cutoff (obstacle shock, docs/model.md §6)",
-           criterion="peak-accel", display=("m/s²", 1.0, 2), pitch_row=PITCH_WORK.shockpeak),
+           criterion="peak-accel", display=("m/s²", 1.0, 2), pitch_row=PITCH_WORK.shockpeak, full_row=FULL_WORK.shockpeak),
     Metric("wk_rms", "m/s^2", "W_k RMS", WORK.wk2, "rms", "rms", "ISO 2631-1 W_k-weighted RMS body acceleration",
-           comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3), pitch_row=PITCH_WORK.wk2, twin="twin_wk_ms"),
+           comfort=True, criterion="wk-rms", display=("m/s²", 1.0, 3), pitch_row=PITCH_WORK.wk2, twin="twin_wk_ms", full_row=FULL_WORK.wk2),
     Metric("vdv", "m/s^1.75", "VDV", WORK.wk4, "vdv", "mean", "vibration dose value over the sampled period",
-           comfort=True, display=("m/s^1.75", 1.0, 2), pitch_row=PITCH_WORK.wk4),
+           comfort=True, display=("m/s^1.75", 1.0, 2), pitch_row=PITCH_WORK.wk4, full_row=FULL_WORK.wk4),
     Metric("crest_factor", "1", "crest factor", WORK.wkpeak, "crest", "mean", "max |a_w| / wk_rms",
-           comfort=True, display=("", 1.0, 2), pitch_row=PITCH_WORK.wkpeak),
+           comfort=True, display=("", 1.0, 2), pitch_row=PITCH_WORK.wkpeak, full_row=FULL_WORK.wkpeak),
     Metric("absorbed_power", "W", "absorbed power", WORK.ap2, "mean", "mean",
            "vertical absorbed power (Pradko & Lee), mean over the sampled period", comfort=True,
-           criterion="absorbed-power", display=("W", 1.0, 3), pitch_row=PITCH_WORK.ap2, twin="twin_ap_ms"),
+           criterion="absorbed-power", display=("W", 1.0, 3), pitch_row=PITCH_WORK.ap2, twin="twin_ap_ms", full_row=FULL_WORK.ap2),
     # The controlled strut (docs/model.md §7); a passive strut has s = 1 and no actuator.
     Metric("valve_scale_mean", "1", "valve scale", WORK.scale_sum, "mean", "mean",
            "mean valve scale s on the damping coefficients (1 for a passive or active strut)", display=("", 1.0, 3),
-           pitch_row=PITCH_WORK.scale_sum, per_axle=True, axles="mean"),
+           pitch_row=PITCH_WORK.scale_sum, per_axle=True, axles="mean", full_row=FULL_WORK.scale_sum),
     Metric("damper_power", "W", "damper power", WORK.dpower, "mean", "mean",
            "mean power the damper dissipates, s F_d(v) v >= 0", display=("W", 1.0, 1), pitch_row=PITCH_WORK.dpower,
-           per_axle=True, axles="sum"),
+           per_axle=True, axles="sum", full_row=FULL_WORK.dpower),
     Metric("actuator_power", "W", "actuator power", WORK.apower, "mean", "mean",
            "mean mechanical power the actuator delivers, F_a (v_s - v_u) (0 unless control = \"active\")",
-           display=("W", 1.0, 1), pitch_row=PITCH_WORK.apower, per_axle=True, axles="sum"),
+           display=("W", 1.0, 1), pitch_row=PITCH_WORK.apower, per_axle=True, axles="sum", full_row=FULL_WORK.apower),
     Metric("actuator_force_rms", "N", "actuator force", WORK.force2, "rms", "rms",
            "RMS actuator force F_a (0 unless control = \"active\")", display=("kN", 1e-3, 3), pitch_row=PITCH_WORK.force2,
-           per_axle=True),
+           per_axle=True, full_row=FULL_WORK.force2),
     # The linear twin's mean squares (docs/model.md §1.6): the controls of the control-variate estimates of BA, SWS,
     # DTD, W_k, absorbed power and pitch (TWIN_CONTROLS); the estimators use them, the rows keep them. The vehicle's
     # per-axle twin columns are unsuffixed as their mean over the axles (whose exact value is the mean of theirs).
@@ -142,7 +143,15 @@ METRICS: tuple[Metric, ...] = (
            "the linear twin's absorbed power (control variate of absorbed_power)", comfort=True, display=("W", 1.0, 3),
            pitch_row=PITCH_WORK.twin_ap2),
     Metric("pitch_rms", "rad/s^2", "pitch", None, "rms", "rms", "RMS pitch acceleration of the body (pitch-plane vehicle)",
-           display=("rad/s²", 1.0, 3), pitch_row=PITCH_WORK.pitch2, twin="twin_pitch_ms"),
+           display=("rad/s²", 1.0, 3), pitch_row=PITCH_WORK.pitch2, twin="twin_pitch_ms", full_row=FULL_WORK.pitch2),
+    Metric("roll_rms", "rad/s^2", "roll", None, "rms", "rms", "RMS roll acceleration of the body (full vehicle)",
+           display=("rad/s²", 1.0, 3), full_row=FULL_WORK.roll2),
+    Metric("seat_travel_rms", "m", "seat travel", None, "rms", "rms",
+           "RMS travel of the suspended seat on its suspension (full vehicle with model.seat_mass; 0 without)",
+           display=("mm", 1e3, 2), full_row=FULL_WORK.seat_x2),
+    Metric("seat_stop_contact", "1", "seat on a stop", None, "fraction", "mean",
+           "fraction of samples with the seat beyond model.seat_travel, on its stops (full vehicle)",
+           display=("%", 100.0, 4), full_row=FULL_WORK.seat_stop),
     Metric("twin_pitch_ms", "rad^2/s^4", "twin pitch²", None, "mean", "mean",
            "the linear twin's mean square pitch acceleration (control variate of pitch_rms; pitch-plane vehicle)",
            display=("rad²/s⁴", 1.0, 5), pitch_row=PITCH_WORK.twin_pitch2),
@@ -156,11 +165,12 @@ METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS)  # th
 TWIN_CONTROLS: dict[str, str] = {m.name: m.twin for m in METRICS if m.twin}
 TWIN_METRICS: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS if m.twin)  # the quarter car's twin's
 VEHICLE_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in QUARTER_CAR_METRICS if m.pitch_row is not None)
-VEHICLE_ONLY_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS if m.row is None)  # pitch_rms, twin_pitch_ms
+VEHICLE_ONLY_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS if m.row is None and m.pitch_row is not None)
+FULL_METRIC_NAMES: tuple[str, ...] = tuple(m.name for m in METRICS if m.full_row is not None)  # the whole vehicle's
 METRIC_UNITS: dict[str, str] = {m.name: m.unit for m in METRICS}
 COMFORT_METRICS: tuple[str, ...] = tuple(m.name for m in METRICS if m.comfort)
 CRITERIA: dict[str, Metric] = {m.criterion: m for m in METRICS if m.criterion}
-_AXLE_SUFFIX = re.compile(r"(.+)_a([1-9][0-9]*)")
+_AXLE_SUFFIX = re.compile(r"(.+)_a([1-9][0-9]*[lr]?)")  # a per-axle (a2) or, on the whole vehicle, per-wheel (a2l) column
 STATUS_COUNTS: tuple[str, ...] = STATUS_NAMES  # a summary row counts each status (docs/model.md §1.5)
 METRIC_SETS: dict[str, tuple[str, ...]] = {  # the metrics each report table or figure shows, in its order
     "paper": ("ba_rms", "sws_rms", "dtd_rms"),  # the paper's Tables 1-2
@@ -176,12 +186,21 @@ METRIC_SETS: dict[str, tuple[str, ...]] = {  # the metrics each report table or 
 }
 
 
-def metric_columns(n_axles: int | None = None) -> tuple[str, ...]:
-    """Metric column names of a quarter-car sweep (``None``) or of a vehicle with ``n_axles`` axles, in order."""
-    if n_axles is None:
+def metric_columns(wheels: int | tuple[str, ...] | None = None) -> tuple[str, ...]:
+    """Metric column names of a quarter-car sweep (``None``), of a pitch-plane vehicle with ``wheels`` axles, or of the
+    whole vehicle with the wheel labels ``wheels`` (``("a1l", "a1r", ...)``, :func:`wheel_labels`), in order."""
+    if wheels is None:
         return METRIC_NAMES
-    axle = tuple(f"{m.name}_a{a + 1}" for m in METRICS if m.per_axle for a in range(n_axles))
+    if isinstance(wheels, tuple):
+        per_wheel = tuple(f"{m.name}_{w}" for m in METRICS if m.per_axle and m.full_row is not None for w in wheels)
+        return (*FULL_METRIC_NAMES, *per_wheel)
+    axle = tuple(f"{m.name}_a{a + 1}" for m in METRICS if m.per_axle and m.pitch_row is not None for a in range(wheels))
     return (*VEHICLE_METRIC_NAMES, *VEHICLE_ONLY_NAMES, *axle)
+
+
+def wheel_labels(n_axles: int) -> tuple[str, ...]:
+    """The whole vehicle's wheel suffixes, axle by axle, left first: ``a1l, a1r, a2l, ...`` (docs/model.md §9)."""
+    return tuple(f"a{a + 1}{side}" for a in range(n_axles) for side in "lr")
 
 
 def twin_column(column: str) -> str | None:
@@ -194,10 +213,10 @@ def twin_column(column: str) -> str | None:
     return None
 
 
-def twin_columns(n_axles: int | None = None) -> tuple[str, ...]:
-    """The twin's columns of a quarter-car sweep (``None``) or of a vehicle with ``n_axles`` axles."""
+def twin_columns(wheels: int | tuple[str, ...] | None = None) -> tuple[str, ...]:
+    """The twin's columns of a quarter-car sweep (``None``) or of a vehicle (``wheels``: :func:`metric_columns`)."""
     twins = set(TWIN_CONTROLS.values())
-    return tuple(c for c in metric_columns(n_axles) if c in twins or _AXLE_SUFFIX.fullmatch(c) and
+    return tuple(c for c in metric_columns(wheels) if c in twins or _AXLE_SUFFIX.fullmatch(c) and
                  _AXLE_SUFFIX.fullmatch(c).group(1) in twins)
 
 

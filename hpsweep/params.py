@@ -382,7 +382,14 @@ def tyre_radius_of(model) -> float | None:
 
 
 def check_enveloping(model, road: "Road") -> None:
-    """Raise :class:`ParameterError` when a point asks for both kinds of tyre enveloping (docs/model.md §6)."""
+    """Raise :class:`ParameterError` when a point asks for both kinds of tyre enveloping (docs/model.md §6), or gives
+    a one-track vehicle (the quarter car, the pitch plane) the second track's keys of docs/model.md §9."""
+    if not isinstance(model, FullVehicle):
+        for key, default in (("obstacle_side", "both"), ("track_correlation", 1.0)):
+            if getattr(road, key) != default:
+                raise ParameterError(f"road.{key}", getattr(road, key), 'needs model.vehicle = "full" (two wheel '
+                                     f"tracks); the {'quarter car' if isinstance(model, Model) else 'pitch plane'} "
+                                     "rides one")
     if tyre_radius_of(model) is not None and road.contact_length > 0.0:
         raise ParameterError("road.contact_length", road.contact_length,
                              f"give either road.contact_length (a moving average) or model.tyre_radius = "
@@ -437,8 +444,10 @@ def _stiffening_parameter(model, mode: str, omega: float) -> str | None:
             f"would be {MAX_OMEGA_DT / relaxed:.4g} s)")
 
 
-VEHICLE_KINDS = ("quarter_car", "pitch_plane")
+VEHICLE_KINDS = ("quarter_car", "pitch_plane", "full")
 MAX_AXLES = 3  # what the pitch-plane kernel has written out (hpsweep.core.pitch_kernel.MAX_AXLES)
+MAX_FULL_AXLES = 6  # the whole vehicle's (hpsweep.core.body_kernel.MAX_AXLES; docs/model.md §9)
+SEAT_STOP_RATIO = 20.0  # the seat's end stops: an elastic bumper of this many times seat_stiffness (docs/model.md §9)
 # Model keys that a pitch-plane vehicle takes per axle (one value for all, or a list of one per axle).
 AXLE_KEYS = tuple(f.name for f in dataclasses.fields(Model) if f.name != "sprung_mass")
 
@@ -477,6 +486,9 @@ class PitchPlane:
     axle: tuple = field(default=(), metadata={"toml": False})  # ((Model key, value or per-axle tuple), ...)
 
     _section = "model"
+    _kind = "pitch_plane"  # model.vehicle
+    _max_axles = MAX_AXLES
+    _wheels_per_axle = 1  # struts per axle load: one (a side), two (both sides: FullVehicle)
 
     @classmethod
     def from_keys(cls, keys: dict) -> "PitchPlane":
@@ -486,7 +498,7 @@ class PitchPlane:
 
     def __post_init__(self):
         _read_units(self, "model")
-        if self.vehicle != "pitch_plane":
+        if self.vehicle != self._kind:
             raise ParameterError("model.vehicle", self.vehicle, f"must be one of {', '.join(map(repr, VEHICLE_KINDS))}")
         values = dict(self.axle.items() if isinstance(self.axle, dict) else self.axle)
         values = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in values.items()}
@@ -499,8 +511,9 @@ class PitchPlane:
         if isinstance(x, list):
             x = tuple(x)
             object.__setattr__(self, "axle_positions", x)
-        if not (isinstance(x, tuple) and 1 <= len(x) <= MAX_AXLES and all(is_number(v) for v in x)):
-            raise ParameterError("model.axle_positions", x, f"must list 1 to {MAX_AXLES} positions [m]")
+        if not (isinstance(x, tuple) and 1 <= len(x) <= self._max_axles and all(is_number(v) for v in x)):
+            raise ParameterError("model.axle_positions", x, f"must list 1 to {self._max_axles} positions [m]" + (
+                ' (model.vehicle = "full" takes up to 6)' if self._max_axles < MAX_FULL_AXLES else ""))
         if any(b > a for a, b in zip(x, x[1:])):
             raise ParameterError("model.axle_positions", list(x), "must be front first (non-increasing)")
         if any(abs(v) > MAX_AXLE_POSITION for v in x):  # the road's ring buffer grows with the wheelbase
@@ -510,8 +523,8 @@ class PitchPlane:
             raise ParameterError("model.driver_position", self.driver_position, "must be a finite number [m]")
         for key, v in values.items():
             if key == "sprung_mass":
-                raise ParameterError("model.sprung_mass", v, 'is replaced by model.body_mass when vehicle = "pitch_plane" '
-                                     "(each strut carries its axle load)")
+                raise ParameterError("model.sprung_mass", v, f'is replaced by model.body_mass when vehicle = "{self._kind}" '
+                                     "(each strut carries its share of its axle load)")
             if key not in AXLE_KEYS:
                 raise ParameterError(f"model.{key}", v, "is not a strut or wheel key")
             if isinstance(v, tuple) and len(v) != len(x):
@@ -560,12 +573,13 @@ class PitchPlane:
 
     @functools.cached_property
     def axles(self) -> tuple[Model, ...]:
-        """The strut and wheel of each axle as a quarter-car Model carrying that axle's load (validated once)."""
+        """The strut and wheel of each axle as a quarter-car Model carrying that axle's load (the whole vehicle's: half
+        of it, one wheel's share; validated once)."""
         out = []
         for i, w in enumerate(self.loads):
             kwargs = {k: (v[i] if isinstance(v, tuple) else v) for k, v in self.axle}
             try:
-                out.append(Model(**kwargs, sprung_mass=float(w) / gas_spring.GRAVITY))
+                out.append(Model(**kwargs, sprung_mass=float(w) / (self._wheels_per_axle * gas_spring.GRAVITY)))
             except ParameterError as e:
                 raise ParameterError(e.key, e.value, f"{e.allowed} [at axle {i + 1} of {self.n_axles}, load {w:.6g} N]") \
                     from None
@@ -583,6 +597,147 @@ class PitchPlane:
 
     def replace(self, **changes) -> "PitchPlane":
         return dataclasses.replace(self, **changes)
+
+
+OBSTACLE_SIDES = ("both", "left", "right")
+# n_c of the tracks' coherence rho / (1 + (n/n_c)^2): where the isotropic road (Kamash & Robson 1978) of waviness 2
+# has its coherence 2 pi n B K_1(2 pi n B) fall to one half for a track B = 2 m (tests/test_full_vehicle.py computes it)
+DEFAULT_COHERENCE_WAVENUMBER = 0.1
+FULL_AXLE_KEYS = ("track_width", "anti_roll_stiffness")  # the whole vehicle's own keys given per axle
+SEAT_KEYS = ("seat_stiffness", "seat_damping", "seat_travel")  # ... that need model.seat_mass
+
+
+@dataclass(frozen=True)
+class FullVehicle(PitchPlane):
+    """The whole vehicle on two wheel tracks (docs/model.md §9): a rigid body in heave, pitch and roll on
+    ``len(axle_positions)`` axles (1 to 6) of two wheels each, per-axle track width and anti-roll bar, and an optional
+    suspended seat at the driver's point.
+
+    Every strut and wheel key of :class:`Model` is one value or one per axle (both wheels of an axle alike); each
+    wheel's strut carries half its axle's load. ``body_mass`` is the whole sprung mass, the seat's included (its weight
+    reaches the struts either way); with a seat the rigid body is ``M - m_s`` with ``I - m_s x_d²`` and
+    ``I_x - m_s y_d²``.
+    """
+
+    vehicle: str = _param("full", "", '"quarter_car", "pitch_plane" or "full" (docs/model.md §9)')
+    body_mass: float = _param(18720.0, "kg", "the whole sprung mass M (seat included)")
+    pitch_inertia: float = _param(4.8e4, "kg m^2", "pitch moment of inertia I_y about the CG")
+    roll_inertia: float = _param(8.0e3, "kg m^2", "roll moment of inertia I_x about the CG (full vehicle)")
+    driver_offset: float = _param(0.5, "m", "driver's seat y_d from the centre line, left positive (full vehicle)")
+    track_width: float | tuple = _param(2.0, "m", "B_i, wheel centre to wheel centre across an axle: one value or one "
+                                        "per axle (full vehicle)")
+    anti_roll_stiffness: float | tuple = _param(0.0, "N m/rad", "k_arb,i of each axle's anti-roll bar (0: none): one "
+                                                "value or one per axle (full vehicle)")
+    seat_mass: float | None = _param(None, "kg", "m_s of a suspended seat with its driver (default: a rigid seat)")
+    seat_stiffness: float | None = _param(None, "N/m", "k_s of the seat's suspension (required with seat_mass)")
+    seat_damping: float | None = _param(None, "N s/m", "c_s of the seat's suspension (required with seat_mass)")
+    seat_travel: float | None = _param(None, "m", "the seat's travel to its end stops, +/- (default: no stops)")
+
+    _kind = "full"
+    _max_axles = MAX_FULL_AXLES
+    _wheels_per_axle = 2
+
+    def __post_init__(self):
+        for key in FULL_AXLE_KEYS:  # lists to tuples before the units are read (a tuple keeps its numbers)
+            if isinstance(getattr(self, key), list):
+                object.__setattr__(self, key, tuple(getattr(self, key)))
+        for key in FULL_AXLE_KEYS:  # a unit string per axle, or one for all
+            v = getattr(self, key)
+            unit = FullVehicle.__dataclass_fields__[key].metadata["unit"]
+            if isinstance(v, str) or (isinstance(v, tuple) and any(isinstance(u, str) for u in v)):
+                from .units import UnitError, to_si
+
+                try:
+                    v = tuple(to_si(u, unit) if isinstance(u, str) else u for u in v) if isinstance(v, tuple) \
+                        else to_si(v, unit)
+                except UnitError as e:
+                    raise ParameterError(f"model.{key}", getattr(self, key), str(e)) from None
+                object.__setattr__(self, key, v)
+        super().__post_init__()
+        n = self.n_axles
+        if not (is_number(self.roll_inertia) and self.roll_inertia > 0):
+            raise ParameterError("model.roll_inertia", self.roll_inertia, "must be a finite number > 0 [kg m²]")
+        for key, low in (("track_width", "> 0"), ("anti_roll_stiffness", ">= 0")):
+            v = getattr(self, key)
+            values = v if isinstance(v, tuple) else (v,)
+            if isinstance(v, tuple) and len(v) != n:
+                raise ParameterError(f"model.{key}", list(v), f"must be one value or a list of {n} (one per axle)")
+            ok = all(is_number(u) and (u > 0 if low == "> 0" else u >= 0) for u in values)
+            if not ok:
+                raise ParameterError(f"model.{key}", list(v) if isinstance(v, tuple) else v, f"must be {low}" +
+                                     (" [m]" if key == "track_width" else " [N m/rad]"))
+            if key == "track_width" and max(values) > 2 * MAX_TYRE_SIZE:
+                raise ParameterError(f"model.{key}", list(v) if isinstance(v, tuple) else v,
+                                     "must be at most 20 m (a vehicle's track, not its length)")
+        if not is_number(self.driver_offset):
+            raise ParameterError("model.driver_offset", self.driver_offset, "must be a finite number [m]")
+        # The driver sits on the body: within its wheels' footprint, with an overhang of one track width fore and aft
+        # (a cab over the front axle), and within half the widest track of the centre line.
+        b = max(self.track_widths)
+        x = self.axle_positions
+        if not x[-1] - b <= self.driver_position <= x[0] + b:
+            raise ParameterError("model.driver_position", self.driver_position,
+                                 f"must lie on the body: between {x[-1] - b:g} and {x[0] + b:g} m (the axles from "
+                                 f"{x[-1]:g} to {x[0]:g} m, with an overhang of one track width, {b:g} m)")
+        if abs(self.driver_offset) > b / 2:
+            raise ParameterError("model.driver_offset", self.driver_offset,
+                                 f"must lie on the body: within half the widest track, +/- {b / 2:g} m")
+        if self.seat_mass is None:
+            for key in SEAT_KEYS:
+                if getattr(self, key) is not None:
+                    raise ParameterError(f"model.{key}", getattr(self, key), "needs model.seat_mass (a suspended seat); "
+                                         "without it the seat is rigid")
+        else:
+            if not (is_number(self.seat_mass) and 0 < self.seat_mass < 0.5 * self.body_mass):
+                raise ParameterError("model.seat_mass", self.seat_mass,
+                                     f"must be > 0 and below half the body mass ({0.5 * self.body_mass:g} kg) [kg]")
+            for key in ("seat_stiffness", "seat_damping"):
+                v = getattr(self, key)
+                if v is None:
+                    raise ParameterError(f"model.{key}", v, "is required with model.seat_mass")
+                if not (is_number(v) and (v > 0 if key == "seat_stiffness" else v >= 0)):
+                    raise ParameterError(f"model.{key}", v, "must be a finite number " +
+                                         ("> 0 [N/m]" if key == "seat_stiffness" else ">= 0 [N s/m]"))
+            if self.seat_travel is not None and not (is_number(self.seat_travel) and self.seat_travel > 0):
+                raise ParameterError("model.seat_travel", self.seat_travel, "must be a finite number > 0 [m]")
+            for name, i, r in (("model.pitch_inertia", self.pitch_inertia, self.driver_position),
+                               ("model.roll_inertia", self.roll_inertia, self.driver_offset)):
+                if i - self.seat_mass * r * r <= 0.1 * i:
+                    raise ParameterError(name, i, f"must exceed the seat's share m_s r² = {self.seat_mass * r * r:g} "
+                                         "kg m² by far (the seat mass is part of the body's inertia)")
+
+    @property
+    def track_widths(self) -> tuple[float, ...]:
+        """B_i [m] of every axle."""
+        v = self.track_width
+        return tuple(float(u) for u in v) if isinstance(v, tuple) else (float(v),) * self.n_axles
+
+    @property
+    def anti_roll_stiffnesses(self) -> tuple[float, ...]:
+        """k_arb,i [N m/rad] of every axle."""
+        v = self.anti_roll_stiffness
+        return tuple(float(u) for u in v) if isinstance(v, tuple) else (float(v),) * self.n_axles
+
+    @property
+    def seated(self) -> bool:
+        """A suspended seat (docs/model.md §9)."""
+        return self.seat_mass is not None
+
+    def seat_modes(self) -> dict[str, float]:
+        """The seat's angular frequency [rad/s] on its spring, and on its stops (for the time-step check)."""
+        if not self.seated:
+            return {}
+        w = math.sqrt(self.seat_stiffness / self.seat_mass)
+        out = {"seat": w}
+        if self.seat_travel is not None:
+            out["seat on its stops"] = w * math.sqrt(1.0 + SEAT_STOP_RATIO)
+        return out
+
+    def max_stable_dt(self) -> tuple[float, str, float]:
+        """The axles' :meth:`Model.max_stable_dt` and the seat's modes, the smallest."""
+        candidates = [super().max_stable_dt()]
+        candidates += [(MAX_OMEGA_DT / w, name, w) for name, w in self.seat_modes().items()]
+        return min(candidates)
 
 
 @dataclass(frozen=True)
@@ -603,11 +758,29 @@ class Road:
     obstacle_length: float = _param(0.50, "m", "cosine_bump length (half_round is 2 x height long)")
     obstacle_position: float | None = _param(None, "m", "obstacle start along the road (default: 1 m after the warm-up ends)")
     contact_length: float = _param(0.0, "m", "tyre enveloping: profile averaged over this length (0: point contact)")
+    # The two wheel tracks of the whole vehicle (docs/model.md §9)
+    track_correlation: float = _param(1.0, "1", "rho, the left and right tracks' correlation at long wavelengths, "
+                                      "0 to 1 (full vehicle)")
+    coherence_wavenumber: float = _param(DEFAULT_COHERENCE_WAVENUMBER, "cycles/m",
+                                         'n_c of the coherence rho / (1 + (n/n_c)^2), or "inf": rho at every '
+                                         "wavenumber (full vehicle; default: the isotropic road for a 2 m track)")
+    obstacle_side: str = _param("both", "", '"both", "left" or "right": the wheels the obstacle is under (full vehicle)')
 
     _section = "road"
 
     def __post_init__(self):
+        if isinstance(self.coherence_wavenumber, str) and self.coherence_wavenumber.strip().lower() in ("inf", "infinity"):
+            object.__setattr__(self, "coherence_wavenumber", math.inf)
         _read_units(self, "road")
+        if not (isinstance(self.track_correlation, (int, float)) and not isinstance(self.track_correlation, bool)
+                and 0.0 <= self.track_correlation <= 1.0):
+            raise ParameterError("road.track_correlation", self.track_correlation, "must be a number from 0 to 1")
+        n_c = self.coherence_wavenumber
+        if not (isinstance(n_c, (int, float)) and not isinstance(n_c, bool) and n_c > 0 and not math.isnan(n_c)):
+            raise ParameterError("road.coherence_wavenumber", n_c, 'must be a number > 0 [cycles/m], or "inf"')
+        if self.obstacle_side not in OBSTACLE_SIDES:
+            raise ParameterError("road.obstacle_side", self.obstacle_side,
+                                 f"must be one of {', '.join(map(repr, OBSTACLE_SIDES))}")
         if self.iso_class is not None and self.roughness is not None:
             raise ParameterError("road.roughness", self.roughness, "give either road.iso_class or road.roughness, not both")
         if self.iso_class is None and self.roughness is None and not self.deterministic_input:
@@ -795,5 +968,5 @@ def _document_fields(cls) -> None:
     cls.__doc__ = (cls.__doc__ or cls.__name__).rstrip() + "\n".join(lines) + "\n"
 
 
-for _cls in (Model, Road, Run, PitchPlane):
+for _cls in (Model, Road, Run, PitchPlane, FullVehicle):
     _document_fields(_cls)

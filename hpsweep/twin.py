@@ -23,7 +23,7 @@ from .core.filters import comfort_filters, digital_state_space
 from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
 from .metrics import TWIN_METRICS  # noqa: F401 (re-exported: hpsweep.twin.TWIN_METRICS)
-from .params import Model, PitchPlane, Road, Run
+from .params import FullVehicle, Model, PitchPlane, Road, Run
 from .physics.linear import body_on_wheels, state_space, stationary_covariance
 from .physics.road import road_update_coefficients
 
@@ -199,7 +199,7 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
 def twin_of(model: Model | PitchPlane, road: Road, run: Run) -> Twin | None:
     """The twin of a point (quarter car or pitch-plane vehicle) and its exact mean squares, or None where no exact
     value exists: a measured profile or an obstacle (a deterministic input), or no random road."""
-    if road.deterministic_input or road.G0 <= 0.0:
+    if road.deterministic_input or road.G0 <= 0.0 or isinstance(model, FullVehicle):  # (no twin of §9's vehicle yet)
         return None
     if isinstance(model, PitchPlane):
         k, c = vehicle_twin_parameters(model, road)

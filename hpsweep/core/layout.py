@@ -172,3 +172,63 @@ PITCH_WORK = Layout(
     twin=4 + 2 * MAX_AXLES, twin_ba2=1, twin_pitch2=1, twin_x2=MAX_AXLES, twin_dtd2=MAX_AXLES,
     twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,
 )
+
+# --- the whole vehicle on two tracks (core.body_kernel; docs/model.md §9) --------------------------------------------
+FULL_MAX_AXLES = 6  # = hpsweep.params.MAX_FULL_AXLES (a test checks)
+FULL_MAX_WHEELS = 2 * FULL_MAX_AXLES  # wheel 2 i is axle i's left wheel, 2 i + 1 its right
+N_STREAMS = 4  # noise streams of the two tracks: z_1 (the one-track road's), z_2, and their filters y_1, y_2
+
+# --- parameters of one point --------------------------------------------------------------------------------
+WHEEL = Layout(  # one wheel's block
+    x=1, y=1,  # position from the CG [m]: forward, left positive
+    side=1,  # 0: the left track, 1: the right
+    inv_mu=1, kt=1,  # 1/m_u [1/kg], K_t [N/m]
+    tyre=TyreCoefficients,
+    lift=1,  # tyre deflection at lift-off [m]
+    delay=1,  # road delay behind the front axle [steps]
+    stroke=1, top=1, stop_c=1, stop_r=1,  # for the metrics only: design stroke, x_top, stop travels [m]
+    inv_tyre=1,  # 1 / static tyre force [1/N]
+    strut=StrutCoefficients,
+    control=ControlCoefficients,  # the wheel's controller, reading the body point above it
+    twin_k=1, twin_c=1,  # a linear twin's strut (not integrated by the whole vehicle yet: docs/model.md §9)
+)
+FULL_PARAMS = Layout(
+    inv_m=1, inv_iy=1, inv_ix=1,  # 1 / the rigid body's mass [1/kg], pitch and roll inertia [1/(kg m²)]
+    n_axles=1,  # axles in use (as a float)
+    driver_x=1, driver_y=1,  # the driver's point [m]
+    inv_seat=1, seat_k=1, seat_c=1, seat_travel=1, seat_stop_k=1,  # 1/m_s (0: rigid seat), k_s, c_s, travel, stop k
+    phi=1, q=1, sigma=1,  # each track process's recursion (the quarter car's), its standard deviation
+    # the coherence filters' exact update (hpsweep.physics.road.coherence_filter): y' = c_z0 z_k + c_y y_k + c_z1 z_k+1
+    # + c_h eta_k; the tracks' half-sum s = s_z z_1 + s_y y_1 and half-difference d = d_z z_2 + d_y y_2
+    c_z0=1, c_y=1, c_z1=1, c_h=1, s_z=1, s_y=1, d_z=1, d_y=1,
+    streams=1,  # noise streams in use: 1 (identical tracks), 2 (n_c = inf) or 4
+    speed=1,
+    # Deterministic road under the front axle (docs/model.md §6, §9): the left and right profiles and the obstacle
+    # (core.kernel.table_value), the obstacle's share on each side (0 or 1)
+    prof_base=1, prof_n=1, prof_s0=1, prof_inv_ds=1, obs_base=1, obs_n=1, obs_s0=1, obs_inv_ds=1,
+    rprof_base=1, rprof_n=1, rprof_s0=1, rprof_inv_ds=1,
+    obs_left=1, obs_right=1,
+    arb=FULL_MAX_AXLES,  # each axle's anti-roll stiffness [N m/rad]
+    inv_track=FULL_MAX_AXLES,  # 1 / its track width [1/m]
+    wheels=FULL_MAX_WHEELS * WHEEL.size,
+    filters=N_SECTIONS * N_COEF,
+)
+# --- rows of the work array ---------------------------------------------------------------------------------
+FULL_WORK = Layout(
+    z=1, vz=1, th=1, vth=1, ph=1, vph=1, zs=1, vs=1,  # heave, pitch, roll, the seat, with their rates
+    zu=FULL_MAX_WHEELS, vu=FULL_MAX_WHEELS,  # each wheel's z_u, ż_u
+    spring=FULL_MAX_WHEELS, damper=FULL_MAX_WHEELS,  # FSAL: each strut's spring and damper parts [N]
+    scale=FULL_MAX_WHEELS, force=FULL_MAX_WHEELS,  # the valve scale and actuator force held, per wheel
+    road=N_STREAMS,  # z_1, z_2, y_1, y_2 (random parts)
+    offset=1,  # the front axle's distance on the measured profile at t = 0 [m]
+    ba2=1, pitch2=1, roll2=1,  # sums of the seat's (or driver point's) acceleration², pitch and roll acceleration²
+    seat_x2=1, seat_stop=1,  # sums of the seat's travel², samples on its stops
+    # per wheel: sum x², sum dtd², max |x|, samples |x| > stroke, airborne, on a stop, in top-out, sum (tyre dev/static)²,
+    # on the rim; sums of s, s F_d v, F_a v, F_a²
+    x2=FULL_MAX_WHEELS, dtd2=FULL_MAX_WHEELS, peak=FULL_MAX_WHEELS, exceed=FULL_MAX_WHEELS, lift=FULL_MAX_WHEELS,
+    stop=FULL_MAX_WHEELS, top=FULL_MAX_WHEELS, tyre2=FULL_MAX_WHEELS, rim=FULL_MAX_WHEELS,
+    scale_sum=FULL_MAX_WHEELS, dpower=FULL_MAX_WHEELS, apower=FULL_MAX_WHEELS, force2=FULL_MAX_WHEELS,
+    filt=2 * N_SECTIONS, wk2=1, wk4=1, wkpeak=1, ap2=1, shockpeak=1,  # at the seat, as the quarter car's
+    twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,  # (the comfort loop's twin rows: no twin here yet)
+    status=1,
+)

@@ -29,6 +29,8 @@ from ..vecmath import log_positive
 
 LANES = 16  # trajectories per group (the kernel's SIMD width); see core.kernel
 FIRST_STEP_NORMAL = 4  # index of the normal of step 0 in a trajectory's stream
+PRE_ROAD_BLOCK = 2**60  # noise block index of a vehicle's front road before t = 0 (far from any run's steps)
+STREAM_BLOCK = 2**56  # the whole vehicle's noise stream j (docs/model.md §9) starts at block j * STREAM_BLOCK
 
 # Philox4x64 constants (Random123; numpy/random/src/philox/philox.h).
 _M0 = np.uint64(0xD2E7470EE14C6C93)

@@ -25,7 +25,7 @@ from .kernel import (controlled_force, deterministic_lanes, linear_strut_force, 
                      settle_status, store_states)
 from .layout import AXLE, MAX_AXLES, OK, PITCH_PARAMS, PITCH_WORK, BOTTOMED_OUT, NON_FINITE  # noqa: F401
 from .rk4 import rk4_combine
-from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
+from .noise import FIRST_STEP_NORMAL, LANES, PRE_ROAD_BLOCK, fill_normals  # noqa: F401
 
 A_X, A_INV_MU, A_KT, A_TYRE, A_LIFT, A_DELAY = AXLE.x, AXLE.inv_mu, AXLE.kt, AXLE.tyre, AXLE.lift, AXLE.delay
 A_STROKE, A_TOP, A_STOP_C, A_STOP_R, A_INV_TYRE, A_STRUT = (AXLE.stroke, AXLE.top, AXLE.stop_c, AXLE.stop_r,
@@ -55,7 +55,6 @@ R_TWIN_FILT, R_TWIN_WK2, R_TWIN_AP2 = W.twin_filt, W.twin_wk2, W.twin_ap2
 assert (R_ZU, R_F, R_DAMPER, R_SCALE, R_FORCE) == (R_Z + 4, R_Z + 10, R_Z + 13, R_Z + 16, R_Z + 19), "store_states order"
 N_PITCH_WORK = W.size
 del W
-PRE_ROAD_BLOCK = 2**60  # noise block index of the front road before t = 0 (far from any run's steps)
 
 
 _read_strut, _read_tyre, _read_control = (record_reader(AXLE.record(slot)) for slot in ("strut", "tyre", "control"))

@@ -42,12 +42,12 @@ class GridPoints(Sequence):
     distinct section once before any work.
     """
 
-    def __init__(self, grid: dict, sections: dict, geometry: DampingGeometry | None, pitch_plane: bool,
+    def __init__(self, grid: dict, sections: dict, geometry: DampingGeometry | None, vehicle: type | None,
                  run_changes: dict | None = None):
         self.grid = grid
         self._given = sections
         self._geometry = geometry
-        self._pitch_plane = pitch_plane
+        self._vehicle = vehicle  # the vehicle's parameter class (PitchPlane, FullVehicle), None for the quarter car
         self._run_changes = dict(run_changes or {})
         keys = list(grid)
         sizes = [len(grid[k]) for k in keys]
@@ -78,7 +78,7 @@ class GridPoints(Sequence):
         if not 0 <= index < self._len:
             raise IndexError(f"grid point {index} out of range (the grid has {self._len})")
         model = self.of("model", index)
-        n_axles = model.n_axles if self._pitch_plane else None
+        n_axles = model.n_axles if self._vehicle is not None else None
         values = {}
         for key, value in self.chosen(index).items():
             values.update(axle_columns(key, self.grid[key], value, n_axles))
@@ -124,7 +124,8 @@ class GridPoints(Sequence):
             if section not in self._templates:
                 self._templates[section] = _section_kwargs(section, self._given[section], chosen, self._geometry)
             kwargs = {**self._templates[section], **{k.split(".", 1)[1]: v for k, v in chosen.items()}}
-        obj = PitchPlane.from_keys(kwargs) if section == "model" and self._pitch_plane else SECTIONS[section](**kwargs)
+        obj = (self._vehicle.from_keys(kwargs) if section == "model" and self._vehicle is not None
+               else SECTIONS[section](**kwargs))
         return obj.replace(**self._run_changes) if section == "run" and self._run_changes else obj
 
     def section(self, section: str, combo: int):
@@ -146,7 +147,7 @@ class GridPoints(Sequence):
 
     def with_runs(self, **changes) -> "GridPoints":
         """These points with ``changes`` to every run (``seeds = 1``), the kept sections kept (runs changed alike)."""
-        out = GridPoints(self.grid, self._given, self._geometry, self._pitch_plane, {**self._run_changes, **changes})
+        out = GridPoints(self.grid, self._given, self._geometry, self._vehicle, {**self._run_changes, **changes})
         out._stored = {**self._stored}
         if self._stored["run"] is not None:
             out._stored["run"] = [r.replace(**changes) for r in self._stored["run"]]

@@ -8,7 +8,8 @@ import json
 
 
 from ..errors import InputError
-from ..params import AXLE_KEYS, Model, ParameterError, PitchPlane, Road, Run, SpringStudy, parameter_info
+from ..params import (AXLE_KEYS, FULL_AXLE_KEYS, FullVehicle, Model, ParameterError, PitchPlane, Road, Run,
+                      SpringStudy, parameter_info)
 from ..physics.orifice import DampingGeometry, Orifice
 
 SECTIONS = {"model": Model, "road": Road, "run": Run}
@@ -27,8 +28,11 @@ class SweepError(InputError):
     """Bad sweep input; the message is complete and meant for the user."""
 
 
-# The [model] keys of the pitch-plane vehicle (docs/model.md §5) besides the strut and wheel keys of Model.
-VEHICLE_INFO = {k: v for k, v in parameter_info(PitchPlane).items() if k != "axle"}
+# The [model] keys of the vehicles (docs/model.md §5, §9) besides the strut and wheel keys of Model; those of the whole
+# vehicle only; the vehicle classes by model.vehicle.
+VEHICLE_INFO = {k: v for cls in (PitchPlane, FullVehicle) for k, v in parameter_info(cls).items() if k != "axle"}
+FULL_ONLY = tuple(k for k in parameter_info(FullVehicle) if k not in parameter_info(PitchPlane))
+VEHICLE_CLASSES = {"pitch_plane": PitchPlane, "full": FullVehicle}
 PARAMETER_INFO = {name: {**parameter_info(cls), **(VEHICLE_INFO if name == "model" else {})}
                   for name, cls in SECTIONS.items()}
 FIELD_TYPES = {name: {k: v["type"] for k, v in info.items()} for name, info in PARAMETER_INFO.items()}
@@ -90,6 +94,9 @@ def _check_type(file: str, key: str, value, kind: str):
     """``value`` of ``key`` checked against ``kind`` (and converted): a number of a key with a unit may also be
     given as a quantity string (``"45 km/h"``), which comes back in the key's SI unit."""
     unit = _unit(key)
+    if key.removeprefix("grid.").split("[", 1)[0] == "road.coherence_wavenumber" and (
+            value == float("inf") or (isinstance(value, str) and value.strip().lower() in ("inf", "infinity"))):
+        return "inf"  # a constant correlation (docs/model.md §9); kept as the string, which TOML and JSON both hold
     if isinstance(value, str) and unit and (kind == "float" or (kind == "offset" and value != "random")):
         from ..units import UnitError, to_si
 
@@ -118,18 +125,22 @@ def _check_type(file: str, key: str, value, kind: str):
     return float(value) if kind == "float" or (kind == "offset" and value != "random") else value
 
 
-def _check_model_value(file: str, key: str, name: str, value, kind: str, pitch_plane: bool):
-    """A [model] value (``name``, given as ``key``): for the pitch-plane vehicle a strut or wheel key may list one
-    value per axle (a tuple)."""
-    if name in VEHICLE_INFO and name != "vehicle" and not pitch_plane:
-        raise SweepError(f'{file}: {key} = {value!r}: is only used with model.vehicle = "pitch_plane" (docs/model.md §5)')
+def _check_model_value(file: str, key: str, name: str, value, kind: str, vehicle: str):
+    """A [model] value (``name``, given as ``key``) of the ``vehicle`` (model.vehicle): for a vehicle a strut or wheel
+    key may list one value per axle (a tuple), as may the whole vehicle's track width and anti-roll bar."""
+    if name in VEHICLE_INFO and name != "vehicle" and vehicle not in VEHICLE_CLASSES:
+        raise SweepError(f'{file}: {key} = {value!r}: is only used with model.vehicle = "pitch_plane" or "full" '
+                         "(docs/model.md §5, §9)")
+    if name in FULL_ONLY and vehicle != "full":
+        raise SweepError(f'{file}: {key} = {value!r}: is only used with model.vehicle = "full" (docs/model.md §9)')
     if isinstance(value, list) and kind != "float_list":
-        if not pitch_plane:
+        if vehicle not in VEHICLE_CLASSES:
             raise SweepError(f"{file}: {key} = {value!r}: a list (one value per axle) needs model.vehicle = "
-                             '"pitch_plane"; the quarter car takes one value')
-        if name not in AXLE_KEYS or not value:
+                             '"pitch_plane" or "full"; the quarter car takes one value')
+        per_axle = name in AXLE_KEYS or name in FULL_AXLE_KEYS
+        if not per_axle or not value:
             raise SweepError(f"{file}: {key} = {value!r}: must be one value" + (" or a non-empty list of one per axle"
-                                                                                if name in AXLE_KEYS else ""))
+                                                                                if per_axle else ""))
         return tuple(_check_type(file, f"{key}[{i}]", v, kind) for i, v in enumerate(value))
     return _check_type(file, key, value, kind)
 

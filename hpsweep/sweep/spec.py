@@ -28,7 +28,7 @@ from ..physics.orifice import DampingGeometry
 from .grid import STORED_SECTIONS, GridPoints, Point  # noqa: F401 (re-exported, as the names below)
 from .plan import (MANY_PARTS, MAX_PART_ROWS, PART_STEPS, POINTS_PER_CHUNK, SEEDS_PER_CHUNK, Chunk,  # noqa: F401
                    ChunkPlan, points_per_chunk, seeds_per_chunk)
-from .schema import (FIELD_TYPES, NOT_SWEEPABLE, PARAMETER_INFO, REYNOLDS_CHECK_SPEEDS, SECTIONS,  # noqa: F401
+from .schema import (FIELD_TYPES, NOT_SWEEPABLE, VEHICLE_CLASSES, PARAMETER_INFO, REYNOLDS_CHECK_SPEEDS, SECTIONS,  # noqa: F401
                      TOP_LEVEL, SweepError, _check_model_value, _check_type, _did_you_mean, _parse_geometry,
                      _parse_spring, _plausibility_warnings, _toml_value, _with_geometry, axle_columns, parse_value)
 
@@ -54,15 +54,20 @@ class Sweep:
     def base_model(self) -> Model:
         """The ``[model]`` section alone (no grid values), damping geometry applied; a vehicle's front axle."""
         keys = _with_geometry(self.sections["model"], self.orifices)
-        if self.n_axles is not None:
-            return PitchPlane.from_keys(keys).axles[0]
-        return Model(**keys)
+        vehicle = self.points._vehicle
+        return vehicle.from_keys(keys).axles[0] if vehicle is not None else Model(**keys)
 
     @property
     def n_axles(self) -> int | None:
-        """Axles of the pitch-plane vehicle (the same at every point), None for the quarter car."""
+        """Axles of a vehicle (the same at every point), None for the quarter car."""
         model = self.points[0].model
         return kind_of(model).n_axles(model)
+
+    @property
+    def wheels(self) -> int | tuple[str, ...] | None:
+        """What the metric columns follow from (:meth:`hpsweep.kinds.VehicleKind.wheels`)."""
+        model = self.points[0].model
+        return kind_of(model).wheels(model)
 
     @property
     def swept_columns(self) -> list[str]:
@@ -190,7 +195,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
     geometry = geometry_table = None
     model_table = data.get("model", {})
     vehicle = model_table.get("vehicle", "quarter_car") if isinstance(model_table, dict) else "quarter_car"
-    pitch_plane = vehicle == "pitch_plane"
+    vehicle_class = VEHICLE_CLASSES.get(vehicle) if isinstance(vehicle, str) else None
     for section, types in FIELD_TYPES.items():
         table = data.get(section, {})
         if not isinstance(table, dict):
@@ -211,17 +216,17 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
                 raise SweepError(f"{file}: unknown key {section}.{key}{_did_you_mean(key, types)}; "
                                  f"allowed in [{section}]: {', '.join(types)}")
             if section == "model":
-                resolved[key] = _check_model_value(file, f"model.{key}", key, value, types[key], pitch_plane)
+                resolved[key] = _check_model_value(file, f"model.{key}", key, value, types[key], vehicle)
             else:
                 resolved[key] = _check_type(file, f"{section}.{key}", value, types[key])
         sections[section] = resolved
-    if "vehicle" in sections["model"] and vehicle not in ("quarter_car", "pitch_plane"):
-        raise SweepError(f"{file}: model.vehicle = {vehicle!r}: must be 'quarter_car' or 'pitch_plane'")
+    if "vehicle" in sections["model"] and vehicle not in ("quarter_car", *VEHICLE_CLASSES):
+        raise SweepError(f"{file}: model.vehicle = {vehicle!r}: must be 'quarter_car', 'pitch_plane' or 'full'")
     if vehicle == "quarter_car":
         sections["model"].pop("vehicle", None)  # the default: the quarter car's sweep hash stays what it was
-    if pitch_plane and sections["run"].get("precision", "float64") != "float64":
-        raise SweepError(f"{file}: run.precision = {sections['run']['precision']!r}: the pitch-plane vehicle "
-                         "(model.vehicle = 'pitch_plane') integrates in float64 only; leave run.precision out")
+    if vehicle_class is not None and sections["run"].get("precision", "float64") != "float64":
+        raise SweepError(f"{file}: run.precision = {sections['run']['precision']!r}: the vehicles "
+                         f"(model.vehicle = {vehicle!r}) integrate in float64 only; leave run.precision out")
     overrides = {"seeds": seeds, "duration": duration, "warmup": warmup, "dt": dt}
     for key, value in overrides.items():
         if value is not None:
@@ -256,12 +261,12 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         kind = FIELD_TYPES[section][name_]
         if kind == "float" and all(type(v) is float or type(v) is int for v in values):
             # Plain numbers (a machine-made grid of 10^6): the first checked as any value is, the rest converted.
-            (_check_model_value(file, f"grid.{key}[0]", name_, values[0], kind, pitch_plane) if section == "model"
+            (_check_model_value(file, f"grid.{key}[0]", name_, values[0], kind, vehicle) if section == "model"
              else _check_type(file, f"grid.{key}[0]", values[0], kind))
             grid[key] = [float(v) for v in values]
         elif section == "model":
             grid[key] = [_check_model_value(file, f"grid.{key}[{i}]", name_, v, FIELD_TYPES[section][name_],
-                                            pitch_plane)
+                                            vehicle)
                          for i, v in enumerate(values)]
         else:
             grid[key] = [_check_type(file, f"grid.{key}[{i}]", v, FIELD_TYPES[section][name_]) for i, v in enumerate(values)]
@@ -270,7 +275,7 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         if len(set(grid[key])) != len(grid[key]):  # as numbers: 0.0 == -0.0, 1 == 1.0
             raise SweepError(f"{file}: grid.{key} = {values!r}: values must be distinct")
 
-    points = GridPoints(grid, sections, geometry, pitch_plane)
+    points = GridPoints(grid, sections, geometry, vehicle_class)
     _validate_points(file, data, points, overrides, given_overrides)
     _check_control_keys(file, sections["model"], grid, points)
     profiles = _check_profiles(file, points)
@@ -352,7 +357,7 @@ def _validate_points(file: str, data: dict, points: GridPoints, overrides: dict,
                 check_enveloping(points.section("model", radius), points.section("road", length))
             except ParameterError as e:
                 fail(e, points.first_index({"model": radius, "road": length}))
-    if points._pitch_plane:
+    if points._vehicle is not None:
         axles = points.section("model", 0).n_axles
         for m in models:
             n_axles = points.section("model", m).n_axles

@@ -63,7 +63,7 @@ def column_units(sweep: Sweep) -> dict[str, str]:
     for column, key in sweep.column_keys.items():
         section, name = key.split(".", 1)
         units[column] = PARAMETER_INFO[section][name]["unit"]
-    units.update({name: metric_of(name).unit for name in metric_columns(sweep.n_axles)})
+    units.update({name: metric_of(name).unit for name in metric_columns(sweep.wheels)})
     units["status"] = ""
     return units
 
@@ -71,7 +71,7 @@ def column_units(sweep: Sweep) -> dict[str, str]:
 def part_columns(sweep: Sweep) -> list[str]:
     """The columns of every part of ``sweep``, in order: ``point``, the swept columns, ``seed``, the metrics
     (:func:`hpsweep.metrics.metric_columns`), ``status`` (what :func:`hpsweep.sweep.executors.chunk_columns` makes)."""
-    return ["point", *sweep.swept_columns, "seed", *metric_columns(sweep.n_axles), "status"]
+    return ["point", *sweep.swept_columns, "seed", *metric_columns(sweep.wheels), "status"]
 
 
 def with_keys(columns: list[str] | None) -> list[str] | None:

@@ -1,0 +1,330 @@
+"""The whole vehicle on two tracks of docs/model.md §9: pack a :class:`hpsweep.params.FullVehicle`, drive its kernel
+(:mod:`hpsweep.core.body_kernel`), reduce.
+
+Each wheel's strut is the quarter car's :class:`hpsweep.params.Model` carrying half its axle's load, so
+``p0 = W_i / (2 A1)`` follows from the quarter car's own laws. :class:`FullVehicleKind` is the vehicle contract's
+implementation (:mod:`hpsweep.kinds`), so sweeps, the store, ``limit-speed`` and ``simulate`` run it like the others.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .core import body_kernel as bk
+from .core.filters import comfort_filters
+from .core.kernel import STATUS_NAMES, group_keys
+from .core.noise import LANES, PRE_ROAD_BLOCK, STREAM_BLOCK, fill_normals, stream_keys
+from .kinds import VehicleKind, wheel_fields
+from .metrics import METRICS, metric_columns, reduce_accumulators, wheel_labels
+from .params import FullVehicle, ParameterError, Road, Run, check_enveloping, check_time_step, tyre_radius_of
+from .physics.control import initial_scale
+from .physics.road import coherence_filter, road_update_coefficients, track_mixing
+from .road_input import pack_tables, profile_offsets, uniform_of
+from .vehicle import ring_at
+
+L = LANES
+
+
+def wheel_positions(vehicle: FullVehicle) -> tuple[np.ndarray, np.ndarray]:
+    """``x_w, y_w`` [m] of every wheel, axle by axle, left (``+B_i/2``) first."""
+    x = np.repeat(np.asarray(vehicle.axle_positions, dtype=float), 2)
+    half = 0.5 * np.asarray(vehicle.track_widths)
+    y = np.column_stack([half, -half]).reshape(-1)
+    return x, y
+
+
+def streams_of(road: Road) -> int:
+    """Noise streams the tracks need: 1 (identical tracks, ``rho = 1`` and ``n_c = inf``), 2 (``n_c = inf``), 4."""
+    if math.isinf(road.coherence_wavenumber):
+        return 1 if road.track_correlation == 1.0 else 2
+    return 4
+
+
+def rigid_body(vehicle: FullVehicle) -> tuple[float, float, float]:
+    """The rigid body's mass [kg], pitch and roll inertia [kg m²]: the vehicle's less the suspended seat's share."""
+    ms = vehicle.seat_mass or 0.0
+    return (vehicle.body_mass - ms, vehicle.pitch_inertia - ms * vehicle.driver_position**2,
+            vehicle.roll_inertia - ms * vehicle.driver_offset**2)
+
+
+def pack_full(vehicle: FullVehicle, road: Road, run: Run) -> np.ndarray:
+    """Unit-free parameter vector of one point (slots: :data:`hpsweep.core.layout.FULL_PARAMS`)."""
+    phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
+    streams = streams_of(road)
+    c_z0 = c_y = c_z1 = c_h = 0.0
+    if streams == 4:
+        c_z0, c_y, c_z1, c_h, _, _ = coherence_filter(road.sigma, road.f0, road.coherence_wavenumber, road.speed, run.dt)
+    s_z, s_y, d_z, d_y = track_mixing(road.track_correlation, road.coherence_wavenumber)
+    x, y = wheel_positions(vehicle)
+    delays = vehicle.delays(road.speed) / run.dt
+    blocks = []
+    for w in range(bk.MW):
+        if w < 2 * vehicle.n_axles:
+            a = w // 2
+            blocks.append(bk.WHEEL.new(x=x[w], y=y[w], side=float(w % 2), delay=delays[a],
+                                       **wheel_fields(vehicle.axles[a], run.dt, (1.0, 1.0))))
+        else:  # an unused wheel: the kernel's wheel loops stop before it
+            blocks.append(bk.WHEEL.new())
+    m, iy, ix = rigid_body(vehicle)
+    arb = np.zeros(bk.FULL_MAX_AXLES)
+    arb[:vehicle.n_axles] = vehicle.anti_roll_stiffnesses
+    inv_track = np.ones(bk.FULL_MAX_AXLES)
+    inv_track[:vehicle.n_axles] = 1.0 / np.asarray(vehicle.track_widths)
+    seat = dict(inv_seat=0.0, seat_k=0.0, seat_c=0.0, seat_travel=math.inf, seat_stop_k=0.0)
+    if vehicle.seated:
+        from .params import SEAT_STOP_RATIO
+
+        travel = vehicle.seat_travel
+        seat = dict(inv_seat=1.0 / vehicle.seat_mass, seat_k=vehicle.seat_stiffness, seat_c=vehicle.seat_damping,
+                    seat_travel=math.inf if travel is None else travel,
+                    seat_stop_k=0.0 if travel is None else SEAT_STOP_RATIO * vehicle.seat_stiffness)
+    side = road.obstacle_side
+    return bk.FULL_PARAMS.new(
+        inv_m=1.0 / m, inv_iy=1.0 / iy, inv_ix=1.0 / ix, n_axles=float(vehicle.n_axles),
+        driver_x=vehicle.driver_position, driver_y=vehicle.driver_offset, **seat,
+        phi=phi, q=q, sigma=road.sigma, c_z0=c_z0, c_y=c_y, c_z1=c_z1, c_h=c_h, s_z=s_z, s_y=s_y, d_z=d_z, d_y=d_y,
+        streams=float(streams), speed=road.speed, prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0, rprof_base=0.0,
+        rprof_n=2.0, obs_left=float(side in ("both", "left")), obs_right=float(side in ("both", "right")),
+        arb=arb, inv_track=inv_track, wheels=np.concatenate(blocks),
+        filters=comfort_filters(run.dt, run.shock_cutoff).reshape(-1))
+
+
+def _pack_tables(prm: np.ndarray, vehicle: FullVehicle, road: Road, run: Run) -> np.ndarray:
+    """The deterministic road's tables; the right track reads the left's profile (a one-column profile drives both)."""
+    tables = pack_tables(prm[None, :], [(vehicle, road)], run, bk.FULL_PARAMS)
+    bk.FULL_PARAMS.pack(prm, rprof_base=prm[bk.P_PROF], rprof_n=prm[bk.P_PROF + 1], rprof_s0=prm[bk.P_PROF + 2],
+                        rprof_inv_ds=prm[bk.P_PROF + 3])
+    return tables
+
+
+def equilibrium_pose(x: np.ndarray, y: np.ndarray, road_heights: np.ndarray) -> np.ndarray:
+    """Heave, pitch and roll [m, rad, rad] of the body closest (least squares) to rest on ``road_heights``
+    [wheels, lanes] (one axle: no pitch; one track: no roll)."""
+    a = np.column_stack([np.ones_like(x), x, y])
+    sol, *_ = np.linalg.lstsq(a, road_heights, rcond=None)
+    return sol
+
+
+def _pre_road(gk: np.ndarray, stream: int, n_pre: int, phi: float, q: float, sigma: float):
+    """A track process's value at t = 0 (normal 0 of its stream) and its values at ``-j dt``, ``j = 1 .. n_pre``,
+    backwards (the stationary process is time-reversible): ``(z0[L], before[n_pre, L], the stream's first normals)``;
+    stream 0 is the one-track vehicles' front road, the same numbers."""
+    z0 = np.empty(4 * L)
+    fill_normals(gk, stream * STREAM_BLOCK, z0)
+    pre = np.empty(4 * (-(-n_pre // 4)) * L)
+    fill_normals(gk, PRE_ROAD_BLOCK + stream * STREAM_BLOCK, pre)
+    pre = pre.reshape(-1, L)
+    z = sigma * z0[:L]
+    out = np.empty((n_pre, L))
+    for j in range(n_pre):
+        z = phi * z + q * pre[j]
+        out[j] = z
+    return sigma * z0[:L], out, z0
+
+
+def _filter_history(gk: np.ndarray, stream: int, z_path: np.ndarray, coefficients) -> np.ndarray:
+    """The low-pass ``y`` of a track process along ``z_path[n_pre + 1, L]`` (oldest first), forward from its
+    stationary value given the oldest ``z``: the exact conditional update (:func:`hpsweep.physics.road.coherence_filter`)."""
+    c_z0, c_y, c_z1, c_h, g, e = coefficients
+    n = z_path.shape[0]
+    eta = np.empty(4 * (-(-(n + 1) // 4)) * L)
+    fill_normals(gk, PRE_ROAD_BLOCK + stream * STREAM_BLOCK, eta)
+    eta = eta.reshape(-1, L)
+    y = np.empty_like(z_path)
+    y[0] = g * z_path[0] + e * eta[0]
+    for j in range(1, n):
+        y[j] = c_z0 * z_path[j - 1] + c_y * y[j - 1] + c_z1 * z_path[j] + c_h * eta[j]
+    return y
+
+
+def run_full(vehicle: FullVehicle, road: Road, run: Run, first_seed: int, stop_seed: int, record=None,
+             block: int = 8192) -> dict[str, np.ndarray]:
+    """Simulate seeds ``first_seed .. stop_seed-1``: per-trajectory metric arrays and status.
+
+    ``record(step, accel, work, rings)``, if given, is called after each kernel call of ``block`` steps from ``step`` on
+    with the seat's acceleration ``accel[steps, lanes]`` [m/s²], the state ``work[N_FULL_WORK, lanes]`` and the
+    tracks' ring buffers ``rings[2, n_hist, lanes]`` at its end (runs of one lane group only). Results do not depend
+    on ``block``.
+    """
+    if run.precision != "float64":
+        raise ParameterError("run.precision", run.precision, "the whole vehicle integrates in float64 only")
+    check_time_step(vehicle, run.dt)
+    check_enveloping(vehicle, road)
+    prm = pack_full(vehicle, road, run)
+    tables = _pack_tables(prm, vehicle, road, run)
+    x, y = wheel_positions(vehicle)
+    n_wheels = x.size
+    span = vehicle.axle_positions[0] - vehicle.axle_positions[-1]
+    delays = vehicle.delays(road.speed) / run.dt
+    n_pre = int(math.ceil(delays.max())) + 2
+    n_hist = n_pre + 2
+    n_seeds = stop_seed - first_seed
+    n_groups = -(-n_seeds // L)
+    if record is not None and n_groups != 1:
+        raise ValueError("record needs at most one lane group (16 seeds)")
+    keys = np.zeros((n_groups * L, 2), dtype=np.uint64)
+    keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
+    keys = group_keys(keys)
+    work = np.zeros((1, n_groups, bk.N_FULL_WORK, L))
+    hist = np.zeros((1, n_groups, 2, n_hist, L))
+    phi, q, sigma = prm[bk.P_PHI], prm[bk.P_Q], prm[bk.P_SIGMA]
+    streams = int(prm[bk.P_STREAMS])
+    s_z, s_y, d_z, d_y = (prm[bk.P_SZ], prm[bk.P_SY], prm[bk.P_DZ], prm[bk.P_DY_])
+    filt = coherence_filter(road.sigma, road.f0, road.coherence_wavenumber, road.speed, run.dt) if streams == 4 else None
+    for g in range(n_groups):
+        gk = keys[g * 2 * L:(g + 1) * 2 * L]
+        paths = np.zeros((2, n_pre + 1, L))  # z_1, z_2 from t = -n_pre dt (row 0) to t = 0 (row n_pre)
+        filters = np.zeros((2, n_pre + 1, L))
+        z0_normals = None
+        for j in range(min(streams, 2)):
+            z0, before, normals0 = _pre_road(gk, j, n_pre, phi, q, sigma)
+            paths[j, n_pre] = z0
+            paths[j, :n_pre] = before[::-1]
+            z0_normals = normals0 if j == 0 else z0_normals
+        if streams == 4:
+            for j in range(2):
+                filters[j] = _filter_history(gk, 2 + j, paths[j], filt)
+        s = s_z * paths[0] + s_y * filters[0]
+        d = d_z * paths[1] + d_y * filters[1]
+        for side, track in enumerate((s + d, s - d)):
+            for j in range(n_pre + 1):  # row n_pre - j is t = -j dt, ring slot -j mod n_hist
+                hist[0, g, side, (-j) % n_hist] = track[n_pre - j]
+        work[0, g, bk.R_ROAD] = paths[0, n_pre]
+        work[0, g, bk.R_ROAD + 1] = paths[1, n_pre]
+        work[0, g, bk.R_ROAD + 2] = filters[0, n_pre]
+        work[0, g, bk.R_ROAD + 3] = filters[1, n_pre]
+        if road.deterministic_input:  # docs/model.md §6 under the front axle; the rear axle starts at the offset
+            offsets = profile_offsets(road, run, uniform_of(z0_normals[L:2 * L]), span, tyre_radius_of(vehicle)) + span
+            work[0, g, bk.R_OFFSET] = offsets
+            bk.add_track_history(hist[0, g, 0].reshape(-1), hist[0, g, 1].reshape(-1), tables, prm,
+                                 work[0, g].reshape(-1), run.dt, n_pre, n_hist)
+        # Equilibrium over the initial road heights: wheels on their roads, the body fitted to them, the seat on it.
+        under = np.empty((n_wheels, L))
+        for w in range(n_wheels):
+            under[w] = ring_at(hist[0, g, w % 2], -delays[w // 2])
+        work[0, g, bk.R_ZU:bk.R_ZU + n_wheels] = under
+        zb, th, ph = equilibrium_pose(x, y, under)
+        work[0, g, bk.R_Z], work[0, g, bk.R_Z + 2], work[0, g, bk.R_Z + 4] = zb, th, ph
+        work[0, g, bk.R_ZS] = zb + vehicle.driver_position * th + vehicle.driver_offset * ph if vehicle.seated else 0.0
+        deflection = under - (zb + x[:, None] * th + y[:, None] * ph)
+        spring, damper = np.empty(n_wheels * L), np.empty(n_wheels * L)
+        bk.start_strut_parts(prm, deflection.reshape(-1), spring, damper)
+        work[0, g, bk.R_SPRING:bk.R_SPRING + n_wheels] = spring.reshape(n_wheels, L)
+        work[0, g, bk.R_DAMPER:bk.R_DAMPER + n_wheels] = damper.reshape(n_wheels, L)
+        work[0, g, bk.R_SCALE:bk.R_SCALE + bk.MW] = 1.0
+        work[0, g, bk.R_SCALE:bk.R_SCALE + n_wheels] = np.repeat([initial_scale(m) for m in vehicle.axles], 2)[:, None]
+    flat, hflat = work.reshape(-1), hist.reshape(-1)
+    normals = np.empty(bk.N_STREAMS * 4 * (block // 4 + 2) * L)
+    accel = np.empty(2 * block * L)
+    for step in range(0, run.n_steps, block):
+        steps = min(block, run.n_steps - step)
+        bk.advance_full_block(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals,
+                              accel, run.comfort, tables)
+        if record is not None:
+            record(step, accel[:2 * steps * L].reshape(steps, 2, L)[:, 0], work[0, 0], hist[0, 0])
+    rows = work.transpose(2, 0, 1, 3).reshape(bk.N_FULL_WORK, n_groups * L)[:, :n_seeds]
+    return reduce_full_rows(rows, vehicle.n_axles, run)
+
+
+def reduce_full_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, np.ndarray]:
+    """Metric columns from the kernel's rows with the registry's reductions (:mod:`hpsweep.metrics`): per-wheel metrics
+    one column per wheel (``_a1l``, ``_a1r``, ...) and, unsuffixed, the worst wheel (or the sum or mean: ``axles``)."""
+    labels = wheel_labels(n_axles)
+    accumulators = {}
+    for m in METRICS:
+        if m.full_row is None:
+            continue
+        if m.per_axle:
+            accumulators.update({f"{m.name}_{w}": rows[m.full_row + i] for i, w in enumerate(labels)})
+        else:
+            accumulators[m.name] = rows[m.full_row]
+    out = reduce_accumulators(accumulators, run.n_steps - run.warmup_steps, run.dt, run.comfort)
+    for m in METRICS:
+        if m.per_axle and m.full_row is not None:
+            per_wheel = [out[f"{m.name}_{w}"] for w in labels]
+            out[m.name] = {"max": np.max, "sum": np.sum, "mean": np.mean}[m.axles](per_wheel, axis=0)
+    out = {name: out[name] for name in metric_columns(labels)}
+    status = rows[bk.R_STATUS].astype(np.int8)
+    for v in out.values():
+        v[status != bk.OK] = np.nan
+    out["status"] = status
+    return out
+
+
+_BODY_TRACE = {"z": "m", "theta": "rad", "phi": "rad", "z_seat": "m", "a_seat": "m/s^2"}
+_WHEEL_TRACE = {"z_r": "m", "z_u": "m", "x": "m", "strut_force": "N", "valve_scale": "1", "actuator_force": "N"}
+
+
+def full_trace_units(n_axles: int = 6) -> dict[str, str]:
+    """:func:`full_history`'s columns and units."""
+    return {"t": "s", **_BODY_TRACE, **{f"{c}_{w}": u for c, u in _WHEEL_TRACE.items() for w in wheel_labels(n_axles)}}
+
+
+def full_history(vehicle: FullVehicle, road: Road, run: Run, seed: int = 0):
+    """Time histories of trajectory ``seed`` (the batch kernel, one step per call: the batch's numbers).
+
+    ``(DataFrame indexed by t [s], status name)`` with the body heave ``z`` [m], pitch ``theta`` (nose up) and roll
+    ``phi`` (left side up) [rad], the seat ``z_seat`` [m] (the driver's point without a suspended seat), its
+    acceleration ``a_seat`` [m/s²], and per wheel (``_a1l``, ``_a1r``, ...) the road under it ``z_r``, the wheel
+    ``z_u``, the strut deflection ``x`` [m], the strut force on the body ``strut_force`` [N] (minus its static value),
+    the valve scale and actuator force held over the step.
+    """
+    import pandas as pd
+
+    labels = wheel_labels(vehicle.n_axles)
+    nw = len(labels)
+    x, y = wheel_positions(vehicle)
+    delays = vehicle.delays(road.speed) / run.dt
+    out = np.full((run.n_steps + 1, len(_BODY_TRACE) + len(_WHEEL_TRACE) * nw), np.nan)
+    xd, yd = vehicle.driver_position, vehicle.driver_offset
+
+    def keep(step, accel, work, rings):
+        k = step + 1
+        z, th, ph = work[bk.R_Z, 0], work[bk.R_Z + 2, 0], work[bk.R_Z + 4, 0]
+        zs = work[bk.R_ZS, 0] if vehicle.seated else z + xd * th + yd * ph
+        zu = work[bk.R_ZU:bk.R_ZU + nw, 0]
+        out[k, :5] = z, th, ph, zs, accel[-1, 0]
+        c = 5
+        out[k, c:c + nw] = [ring_at(rings[w % 2, :, 0], k - delays[w // 2]) for w in range(nw)]
+        out[k, c + nw:c + 2 * nw] = zu
+        out[k, c + 2 * nw:c + 3 * nw] = zu - (z + x * th + y * ph)
+        scale, force = work[bk.R_SCALE:bk.R_SCALE + nw, 0], work[bk.R_FORCE:bk.R_FORCE + nw, 0]
+        out[k, c + 3 * nw:c + 4 * nw] = work[bk.R_SPRING:bk.R_SPRING + nw, 0] - scale * work[bk.R_DAMPER:bk.R_DAMPER + nw, 0] + force
+        out[k, c + 4 * nw:c + 5 * nw], out[k, c + 5 * nw:] = scale, force
+
+    result = run_full(vehicle, road, run, seed, seed + 1, record=keep, block=1)
+    columns = [*_BODY_TRACE, *(f"{c}_{w}" for c in _WHEEL_TRACE for w in labels)]
+    frame = pd.DataFrame(out, columns=columns)
+    frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
+    return frame.iloc[1:], STATUS_NAMES[int(result["status"][0])]
+
+
+class FullVehicleKind(VehicleKind):
+    """The whole vehicle on two tracks (docs/model.md §9): :class:`hpsweep.params.FullVehicle` on
+    :mod:`hpsweep.core.body_kernel` (float64; every strut and control law)."""
+
+    name, model_type = "full", FullVehicle
+
+    def run_batch(self, points, run, first_seed, stop_seed, block_steps=8192, twins=None):
+        results = [run_full(v, r, run, first_seed, stop_seed) for v, r in points]
+        return {k: np.stack([res[k] for res in results]) for k in results[0]}
+
+    def history(self, model, road, run, seed):
+        return full_history(model, road, run, seed)
+
+    def trace_units(self):
+        return full_trace_units()
+
+    def n_axles(self, model):
+        return model.n_axles
+
+    def wheels(self, model):
+        return wheel_labels(model.n_axles)
+
+    def wheelbase(self, model):
+        return model.axle_positions[0] - model.axle_positions[-1]
+
+
+FULL = FullVehicleKind()
