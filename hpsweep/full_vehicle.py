@@ -36,7 +36,10 @@ def wheel_positions(vehicle: FullVehicle) -> tuple[np.ndarray, np.ndarray]:
 
 
 def streams_of(road: Road) -> int:
-    """Noise streams the tracks need: 1 (identical tracks, ``rho = 1`` and ``n_c = inf``), 2 (``n_c = inf``), 4."""
+    """Noise streams the tracks need: 1 (identical tracks, ``rho = 1`` and ``n_c = inf``, or no random road),
+    2 (``n_c = inf``), 4."""
+    if road.G0 <= 0.0:
+        return 1
     if math.isinf(road.coherence_wavenumber):
         return 1 if road.track_correlation == 1.0 else 2
     return 4
