@@ -47,7 +47,7 @@ def streams_of(road: Road) -> int:
 
 def rigid_body(vehicle: FullVehicle) -> tuple[float, float, float]:
     """The rigid body's mass [kg], pitch and roll inertia [kg m²]: the vehicle's less the suspended seat's share."""
-    ms = vehicle.seat_mass or 0.0
+    ms = vehicle.seat_mass if vehicle.seated else 0.0
     return (vehicle.body_mass - ms, vehicle.pitch_inertia - ms * vehicle.driver_position**2,
             vehicle.roll_inertia - ms * vehicle.driver_offset**2)
 

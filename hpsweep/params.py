@@ -628,7 +628,7 @@ class FullVehicle(PitchPlane):
                                         "per axle (full vehicle)")
     anti_roll_stiffness: float | tuple = _param(0.0, "N m/rad", "k_arb,i of each axle's anti-roll bar (0: none): one "
                                                 "value or one per axle (full vehicle)")
-    seat_mass: float | None = _param(None, "kg", "m_s of a suspended seat with its driver (default: a rigid seat)")
+    seat_mass: float | None = _param(None, "kg", "m_s of a suspended seat with its driver (default, or 0: a rigid seat)")
     seat_stiffness: float | None = _param(None, "N/m", "k_s of the seat's suspension (required with seat_mass)")
     seat_damping: float | None = _param(None, "N s/m", "c_s of the seat's suspension (required with seat_mass)")
     seat_travel: float | None = _param(None, "m", "the seat's travel to its end stops, +/- (default: no stops)")
@@ -687,10 +687,11 @@ class FullVehicle(PitchPlane):
                 if getattr(self, key) is not None:
                     raise ParameterError(f"model.{key}", getattr(self, key), "needs model.seat_mass (a suspended seat); "
                                          "without it the seat is rigid")
-        else:
-            if not (is_number(self.seat_mass) and 0 < self.seat_mass < 0.5 * self.body_mass):
-                raise ParameterError("model.seat_mass", self.seat_mass,
-                                     f"must be > 0 and below half the body mass ({0.5 * self.body_mass:g} kg) [kg]")
+        elif not (is_number(self.seat_mass) and 0 <= self.seat_mass < 0.5 * self.body_mass):
+            raise ParameterError("model.seat_mass", self.seat_mass,
+                                 f"must be >= 0 (0: a rigid seat, so that a grid can compare both) and below half the "
+                                 f"body mass ({0.5 * self.body_mass:g} kg) [kg]")
+        if self.seated:
             for key in ("seat_stiffness", "seat_damping"):
                 v = getattr(self, key)
                 if v is None:
@@ -720,8 +721,8 @@ class FullVehicle(PitchPlane):
 
     @property
     def seated(self) -> bool:
-        """A suspended seat (docs/model.md §9)."""
-        return self.seat_mass is not None
+        """A suspended seat (docs/model.md §9): ``seat_mass`` given and > 0 (0 is the rigid seat, the seat keys unused)."""
+        return self.seat_mass is not None and self.seat_mass > 0
 
     def seat_modes(self) -> dict[str, float]:
         """The seat's angular frequency [rad/s] on its spring, and on its stops (for the time-step check)."""

@@ -54,21 +54,25 @@ def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float =
 
 
 def plot_vehicle_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0) -> None:
-    """The pitch-plane vehicle's histories for a ``window`` after the warm-up, plus the driver-seat PSD."""
+    """A vehicle's histories (the pitch plane's, the whole vehicle's with its roll and every wheel) for a ``window``
+    after the warm-up, plus the seat's PSD."""
     part = hist[(hist.index >= warmup) & (hist.index <= warmup + window)]
     axles = [c for c in hist.columns if c.startswith("x_a")]
     fig, axes = plt.subplots(5, 1, figsize=(9, 12), constrained_layout=True)
     axes[0].plot(part.index, part.a_seat, lw=0.7)
     axes[0].set_ylabel("driver-seat acceleration [m/s²]")
-    axes[1].plot(part.index, part.theta * 1e3, lw=0.7)
-    axes[1].set_ylabel("pitch θ [mrad]")
+    axes[1].plot(part.index, part.theta * 1e3, lw=0.7, label="pitch θ (nose up)")
+    if "phi" in part:  # the whole vehicle (docs/model.md §9)
+        axes[1].plot(part.index, part.phi * 1e3, lw=0.7, label="roll φ (left side up)")
+        axes[1].legend(loc="upper right", fontsize=8)
+    axes[1].set_ylabel("pitch θ, roll φ [mrad]" if "phi" in part else "pitch θ [mrad]")
     for column in axles:
         axle = column.split("_")[-1]
         axes[2].plot(part.index, part[column] * 1e3, lw=0.7, label=axle)
         axes[3].plot(part.index, part[f"strut_force_{axle}"] * 1e-3, lw=0.7, label=axle)
     axes[2].set_ylabel("strut deflection x [mm]")
     axes[3].set_ylabel("strut force - static [kN]")
-    axes[2].legend(loc="upper right", fontsize=8, ncol=len(axles))
+    axes[2].legend(loc="upper right", fontsize=8, ncol=min(len(axles), 6))
     axes[3].set_xlabel("time [s]")
     for ax in axes[:4]:
         ax.grid(alpha=0.3)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import math
 
 
 from ..errors import InputError
@@ -96,7 +97,7 @@ def _check_type(file: str, key: str, value, kind: str):
     unit = _unit(key)
     if key.removeprefix("grid.").split("[", 1)[0] == "road.coherence_wavenumber" and (
             value == float("inf") or (isinstance(value, str) and value.strip().lower() in ("inf", "infinity"))):
-        return "inf"  # a constant correlation (docs/model.md §9); kept as the string, which TOML and JSON both hold
+        return float("inf")  # a constant correlation (docs/model.md §9); a float, so the grid's column is one type
     if isinstance(value, str) and unit and (kind == "float" or (kind == "offset" and value != "random")):
         from ..units import UnitError, to_si
 
@@ -195,8 +196,10 @@ def _section_kwargs(section: str, given: dict, chosen: dict, geometry: DampingGe
 def _toml_value(value) -> str:
     if isinstance(value, dict):
         return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, float) and not math.isfinite(value):  # TOML's own inf and nan (JSON has none)
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return json.dumps(value)
 
 

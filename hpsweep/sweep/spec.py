@@ -106,7 +106,7 @@ class Sweep:
             lines.append(f"\n[{section}]")
             for key, value in data.items():
                 k = json.dumps(key) if section == "grid" else key
-                lines.append(f"{k} = {json.dumps(value)}")
+                lines.append(f"{k} = {_toml_value(value)}")
             if section == "model" and self.orifices_table is not None:
                 lines.append("\n[model.orifices]")
                 lines += [f"{k} = {_toml_value(v)}" for k, v in self.orifices_table.items()]
@@ -225,8 +225,9 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
     if vehicle == "quarter_car":
         sections["model"].pop("vehicle", None)  # the default: the quarter car's sweep hash stays what it was
     if vehicle_class is not None and sections["run"].get("precision", "float64") != "float64":
-        raise SweepError(f"{file}: run.precision = {sections['run']['precision']!r}: the vehicles "
-                         f"(model.vehicle = {vehicle!r}) integrate in float64 only; leave run.precision out")
+        raise SweepError(f"{file}: run.precision = {sections['run']['precision']!r}: the "
+                         f"{'pitch-plane' if vehicle == 'pitch_plane' else 'whole'} vehicle (model.vehicle = "
+                         f"{vehicle!r}) integrates in float64 only; leave run.precision out")
     overrides = {"seeds": seeds, "duration": duration, "warmup": warmup, "dt": dt}
     for key, value in overrides.items():
         if value is not None:
