@@ -22,6 +22,7 @@ from .params import FullVehicle, ParameterError, Road, Run, check_enveloping, ch
 from .physics.control import initial_scale
 from .physics.road import coherence_filter, road_update_coefficients, track_mixing
 from .road_input import pack_tables, profile_offsets, uniform_of
+from .twin import vehicle_twin_parameters
 from .vehicle import ring_at
 
 L = LANES
@@ -62,12 +63,13 @@ def pack_full(vehicle: FullVehicle, road: Road, run: Run) -> np.ndarray:
     s_z, s_y, d_z, d_y = track_mixing(road.track_correlation, road.coherence_wavenumber)
     x, y = wheel_positions(vehicle)
     delays = vehicle.delays(road.speed) / run.dt
+    twin_k, twin_c = vehicle_twin_parameters(vehicle, road)
     blocks = []
     for w in range(bk.MW):
         if w < 2 * vehicle.n_axles:
             a = w // 2
             blocks.append(bk.WHEEL.new(x=x[w], y=y[w], side=float(w % 2), delay=delays[a],
-                                       **wheel_fields(vehicle.axles[a], run.dt, (1.0, 1.0))))
+                                       **wheel_fields(vehicle.axles[a], run.dt, (twin_k[a], twin_c[a]))))
         else:  # an unused wheel: the kernel's wheel loops stop before it
             blocks.append(bk.WHEEL.new())
     m, iy, ix = rigid_body(vehicle)
@@ -216,6 +218,9 @@ def run_full(vehicle: FullVehicle, road: Road, run: Run, first_seed: int, stop_s
         bk.start_strut_parts(prm, deflection.reshape(-1), spring, damper)
         work[0, g, bk.R_SPRING:bk.R_SPRING + n_wheels] = spring.reshape(n_wheels, L)
         work[0, g, bk.R_DAMPER:bk.R_DAMPER + n_wheels] = damper.reshape(n_wheels, L)
+        # The linear twin starts there too (docs/model.md §1.6).
+        work[0, g, bk.R_TWIN:bk.R_TWIN + 8] = work[0, g, bk.R_Z:bk.R_Z + 8]
+        work[0, g, bk.R_TWIN_ZU:bk.R_TWIN_ZU + n_wheels] = under
         work[0, g, bk.R_SCALE:bk.R_SCALE + bk.MW] = 1.0
         work[0, g, bk.R_SCALE:bk.R_SCALE + n_wheels] = np.repeat([initial_scale(m) for m in vehicle.axles], 2)[:, None]
     flat, hflat = work.reshape(-1), hist.reshape(-1)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core.filters import comfort_filters, digital_state_space
+from .core.filters import comfort_filters, digital_response, digital_state_space
 from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
 from .metrics import TWIN_METRICS  # noqa: F401 (re-exported: hpsweep.twin.TWIN_METRICS)
@@ -199,8 +199,12 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
 def twin_of(model: Model | PitchPlane, road: Road, run: Run) -> Twin | None:
     """The twin of a point (quarter car or pitch-plane vehicle) and its exact mean squares, or None where no exact
     value exists: a measured profile or an obstacle (a deterministic input), or no random road."""
-    if road.deterministic_input or road.G0 <= 0.0 or isinstance(model, FullVehicle):  # (no twin of §9's vehicle yet)
+    if road.deterministic_input or road.G0 <= 0.0:
         return None
+    if isinstance(model, FullVehicle):
+        k, c = vehicle_twin_parameters(model, road)
+        squares = full_sampled_mean_squares(model, road, run, k, c)
+        return None if squares is None else Twin(k, c, squares)
     if isinstance(model, PitchPlane):
         k, c = vehicle_twin_parameters(model, road)
         return Twin(k, c, vehicle_sampled_mean_squares(model, road, run, k, c))
@@ -426,3 +430,159 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
         count = last - lo + 1
         total += count * output_squares(p_inf, x_inf) + np.einsum("ij,jk,ik->i", h, summed, h)
     return dict(zip(names, (total / (last - first + 1)).tolist()))
+
+
+# --- the whole vehicle's twin (docs/model.md §1.6, §9) ---------------------------------------------------------------
+TRANSIENT_BIAS = 1e-6  # the largest relative bias the start's transient may leave in a stationary expectation
+
+
+def full_twin_matrices(vehicle: FullVehicle, stiffness, damping) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``(A, B, rows)`` of the whole vehicle's linear twin ``dx/dt = A x + B r``: ``x = (q, q̇)`` with the coordinates
+    ``q = (z, θ, φ, [z_s,] z_u,1L, z_u,1R, …)`` (the seat's only with a suspended seat), ``r`` the road under each wheel.
+    Built from the energies: each strut ``k_i (z_u - p_w)²/2`` and ``c_i`` alike (``p_w = z + x_w θ + y_w φ``), each tyre
+    ``K_t (z_u - z_r)²/2``, each anti-roll bar ``k_arb (φ - (z_uL - z_uR)/B)²/2``, the seat ``k_s (z_s - p_d)²/2``
+    and ``c_s``, on the rigid body of :func:`hpsweep.full_vehicle.rigid_body`. ``rows``: the seat's (or the driver's
+    point's) acceleration ``"ba_rms"``, ``"pitch_rms"``, ``"roll_rms"``, each wheel's deflection ``"sws_rms_a1l"`` and
+    position ``"zu_a1l"``, … (rows of ``x``: no input reaches them directly)."""
+    from .full_vehicle import rigid_body, wheel_positions
+    from .metrics import wheel_labels
+
+    labels = wheel_labels(vehicle.n_axles)
+    nw = len(labels)
+    x, y = wheel_positions(vehicle)
+    seated = vehicle.seated
+    s0 = 4 if seated else 3  # the first wheel's coordinate
+    n = s0 + nw
+    m_body, iy, ix = rigid_body(vehicle)
+    axles = vehicle.axles
+    mass = np.diag([m_body, iy, ix, *([vehicle.seat_mass] if seated else []),
+                    *(axles[w // 2].unsprung_mass for w in range(nw))])
+    kk, cc, bq = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, nw))
+    xd, yd = vehicle.driver_position, vehicle.driver_offset
+    for w in range(nw):
+        a = np.zeros(n)
+        a[s0 + w], a[:3] = 1.0, (-1.0, -x[w], -y[w])
+        kk += stiffness[w // 2] * np.outer(a, a)
+        cc += damping[w // 2] * np.outer(a, a)
+        kt = axles[w // 2].tyre_stiffness
+        kk[s0 + w, s0 + w] += kt
+        bq[s0 + w, w] = kt
+    for i, (karb, b) in enumerate(zip(vehicle.anti_roll_stiffnesses, vehicle.track_widths)):
+        a = np.zeros(n)
+        a[2], a[s0 + 2 * i], a[s0 + 2 * i + 1] = 1.0, -1.0 / b, 1.0 / b
+        kk += karb * np.outer(a, a)
+    if seated:
+        a = np.zeros(n)
+        a[3], a[:3] = 1.0, (-1.0, -xd, -yd)
+        kk += vehicle.seat_stiffness * np.outer(a, a)
+        cc += vehicle.seat_damping * np.outer(a, a)
+    inv = np.linalg.inv(mass)
+    big = np.zeros((2 * n, 2 * n))
+    big[:n, n:] = np.eye(n)
+    big[n:, :n], big[n:, n:] = -inv @ kk, -inv @ cc
+    b_in = np.zeros((2 * n, nw))
+    b_in[n:] = inv @ bq
+    accel = big[n:]  # q̈ = (its rows) x, with no input on the body's and the seat's rows
+    rows = {"ba_rms": accel[3] if seated else accel[0] + xd * accel[1] + yd * accel[2],
+            "pitch_rms": accel[1], "roll_rms": accel[2]}
+    for w, label in enumerate(labels):
+        pos = np.zeros(2 * n)
+        pos[s0 + w] = 1.0
+        rows[f"zu_{label}"] = pos
+        rows[f"sws_rms_{label}"] = pos - np.concatenate([[1.0, x[w], y[w]], np.zeros(2 * n - 3)])
+    return big, b_in, rows
+
+
+def _track_spectra(road: Road, run: Run, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sampled tracks' spectral densities ``(S_LL = S_RR, S_LR)`` at normalised frequencies ``omega`` [rad/sample]
+    (``var = (1/2π) ∫ S dω`` over ``[-π, π]``), exactly as the kernel makes them (docs/model.md §9): each track
+    process's sampled Gauss-Markov recursion, the half-sum and half-difference of two independent ones."""
+    from .full_vehicle import streams_of
+    from .physics.road import coherence_filter, track_mixing
+
+    phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
+    e = np.exp(1j * omega)
+    s_z, s_y, d_z, d_y = track_mixing(road.track_correlation, road.coherence_wavenumber)
+    if streams_of(road) < 4:
+        single = q * q / np.abs(e - phi) ** 2
+        ss, sd = s_z**2 * single, d_z**2 * single
+    else:
+        c_z0, c_y, c_z1, c_h, _, _ = coherence_filter(road.sigma, road.f0, road.coherence_wavenumber, road.speed,
+                                                      run.dt)
+        f = np.array([[phi, 0.0], [c_z0 + c_z1 * phi, c_y]])
+        g = np.array([[q, 0.0], [c_z1 * q, c_h]])
+        det = (e - f[0, 0]) * (e - f[1, 1]) - f[0, 1] * f[1, 0]
+        inv = np.empty((omega.size, 2, 2), dtype=complex)  # (e I - F)^-1
+        inv[:, 0, 0], inv[:, 1, 1] = (e - f[1, 1]) / det, (e - f[0, 0]) / det
+        inv[:, 0, 1], inv[:, 1, 0] = f[0, 1] / det, f[1, 0] / det
+        h = inv @ g  # the pair's response to its two unit normals
+
+        def mixed(a, b):
+            r = a * h[:, 0, :] + b * h[:, 1, :]
+            return np.sum(np.abs(r) ** 2, axis=1)
+
+        ss, sd = mixed(s_z, s_y), mixed(d_z, d_y)
+    return ss + sd, ss - sd
+
+
+def full_sampled_mean_squares(vehicle: FullVehicle, road: Road, run: Run, stiffness, damping) -> dict | None:
+    """The whole vehicle's twin's expected mean squares over the sampled steps, as the kernel integrates and filters
+    it, from the frequency domain of the sampled system: its RK4 step ``x_k+1 = M x_k + Σ_θ N_θ r(k + θ)`` reads each
+    wheel's track linearly interpolated at ``k + θ - D_i`` (``θ = 0, 1/2, 1``), so each output's response to a track's
+    samples ``e^{jωk}`` is ``C (e^{jω} - M)^-1 Σ_θ N_θ φ_θ(ω) + E(ω)`` exactly; with the tracks' sampled spectra
+    (:func:`_track_spectra`) the stationary mean square is ``(1/π) ∫_0^π Re Σ_ab Y_a S_ab Y_b* dω`` (a log-spaced
+    trapezoid of 40,000 nodes: below 1e-7 relative on the lightly damped body modes). The kernel starts at rest on
+    the initial roads, not from the stationary distribution: the transient's share of the sampled mean decays as
+    ``ρ^(2 W)`` (ρ the twin's and the comfort filters' slowest pole, ``W`` the warm-up steps); where it could exceed
+    :data:`TRANSIENT_BIAS`, None (the plain estimates stand). Returns ``{"ba_rms", "pitch_rms", "roll_rms", "wk_rms",
+    "absorbed_power", "sws_rms_a1l", "dtd_rms_a1l", …}``."""
+    from .metrics import wheel_labels
+
+    a, b, rows = full_twin_matrices(vehicle, stiffness, damping)
+    labels = wheel_labels(vehicle.n_axles)
+    nw = len(labels)
+    m, start, mid, end = rk4_stage_map(a, b, run.dt)
+    lam, vec = np.linalg.eig(m)
+    wk, ap = _comfort_state_spaces(run.dt, run.shock_cutoff)
+    radius = max(np.abs(lam).max(), *(np.abs(np.linalg.eigvals(space[0])).max() for space in (wk, ap)))
+    sampled = run.n_steps - run.warmup_steps
+    if not radius < 1.0 or radius ** (2 * run.warmup_steps) / ((1.0 - radius**2) * sampled) > TRANSIENT_BIAS:
+        return None
+    omega = np.concatenate([np.linspace(0.0, 1e-5, 64, endpoint=False), np.geomspace(1e-5, math.pi, 40000)])
+    e = np.exp(1j * omega)
+    delays = np.repeat(vehicle.delays(road.speed) / run.dt, 2)
+    side = np.tile([0, 1], vehicle.n_axles)
+
+    def phase(node):  # φ_w(ω): wheel w's interpolation of its track at k + node - D
+        pos = node - delays
+        i0 = np.floor(pos)
+        w = pos - i0
+        return np.exp(1j * omega[:, None] * i0[None, :]) * ((1.0 - w)[None, :] + w[None, :] * e[:, None])
+
+    vinv = np.linalg.inv(vec)
+    maps = [(vinv @ start, phase(0.0)), (vinv @ mid, phase(0.5)), (vinv @ end, phase(1.0))]
+    end_phase = phase(0.0)  # the tyre deflection's road at the sample
+    resolvent = 1.0 / (e[:, None] - lam[None, :])  # (e^{jω} - Λ)^-1
+    names = ["ba_rms", "pitch_rms", "roll_rms", *(f"sws_rms_{w}" for w in labels), *(f"dtd_rms_{w}" for w in labels)]
+    c = np.array([rows[n] if not n.startswith("dtd") else rows["zu_" + n.removeprefix("dtd_rms_")] for n in names])
+    cv = c @ vec
+    s_same, s_cross = _track_spectra(road, run, omega)
+    f_hz = omega / (2.0 * math.pi * run.dt)
+    sections = comfort_filters(run.dt, run.shock_cutoff)
+    h_wk = digital_response(sections[:N_WK_SECTIONS], f_hz, run.dt)
+    h_ap = digital_response(sections[N_WK_SECTIONS:N_WK_SECTIONS + N_AP_SECTIONS], f_hz, run.dt)
+    responses = []
+    for a_side in (0, 1):
+        on = (side == a_side).astype(float)
+        drive = sum((maps_i @ (ph * on[None, :]).T).T for maps_i, ph in maps)  # V^-1 g_a(ω), [nf, n]
+        y = (resolvent * drive) @ cv.T  # [nf, outputs]
+        for j, name in enumerate(names):
+            if name.startswith("dtd"):
+                w = labels.index(name.removeprefix("dtd_rms_"))
+                y[:, j] -= end_phase[:, w] * on[w]
+        y = np.column_stack([y, h_wk * y[:, 0], h_ap * y[:, 0]])
+        responses.append(y)
+    yl, yr = responses
+    density = (np.abs(yl) ** 2 + np.abs(yr) ** 2) * s_same[:, None] + 2.0 * np.real(yl * np.conj(yr)) * s_cross[:, None]
+    values = np.trapezoid(density, omega, axis=0) / math.pi
+    return dict(zip([*names, "wk_rms", "absorbed_power"], values.tolist()))

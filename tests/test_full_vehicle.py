@@ -273,3 +273,51 @@ def test_a_stiff_seat_is_the_rigid_seat_and_the_seat_shares_the_body():
     assert 0 < b.seat_travel_rms.mean() < 1e-3 and (b.seat_stop_contact == 0).all()  # (no stops: travel inf)
     with pytest.raises(ParameterError, match="model.seat_damping"):
         FullVehicle(seat_mass=100.0, seat_stiffness=1e4)
+
+
+# --- check (5): the linear twin ---------------------------------------------------------------------------------------
+def test_the_twins_exact_values_on_identical_tracks_are_the_pitch_planes():
+    """The whole vehicle's exact twin values (the frequency domain of the sampled system, stationary) against the pitch
+    plane's (exact over the sampled steps, in the time domain: hpsweep.twin.vehicle_sampled_mean_squares) on identical
+    tracks with half the body per side: two independent computations of one quantity, within 1e-6 (the quadrature's
+    error is about 2e-8, the transient's share after 20 s below 1e-9)."""
+    from hpsweep.twin import twin_of
+
+    run = Run(duration=60.0, warmup=20.0)
+    road = Road(iso_class="E", coherence_wavenumber="inf")
+    half = PitchPlane(axle={"strut": "physical"})
+    whole = FullVehicle(body_mass=2 * half.body_mass, pitch_inertia=2 * half.pitch_inertia, driver_offset=0.0,
+                        axle={"strut": "physical"})
+    a, b = twin_of(whole, road, run).mean_squares, twin_of(half, road, run).mean_squares
+    for name, value in b.items():
+        assert a[name + "l" if name[-1].isdigit() else name] == pytest.approx(value, rel=1e-6), name
+    assert a["roll_rms"] < 1e-12 * a["pitch_rms"]  # (rounding: the symmetric wheels cancel)
+
+
+@pytest.mark.slow
+def test_the_kernels_twin_columns_match_the_twins_exact_values():
+    """Check (5): on coherent tracks with a seat, anti-roll bars and the driver off the centre line, the pooled twin
+    columns of 64 trajectories (the kernel's linear twin, RK4 on the model's roads) within 4 standard errors of the
+    exact expectations, and the control-variate estimates they give lie within the plain ones' CIs, tighter. (With a
+    warm-up of 5 s the start's transient would bias the stationary values by 1e-3: hpsweep.twin gives none then.)"""
+    from hpsweep.stats import summarize
+    from hpsweep.twin import twin_of
+
+    assert twin_of(FullVehicle(), Road(), Run(duration=25.0, warmup=5.0)) is None
+    vehicle = FullVehicle(axle={"strut": "physical"}, anti_roll_stiffness=[2e5, 0.0, 1e5], seat_mass=100.0,
+                          seat_stiffness=8883.0, seat_damping=565.0)
+    road = Road(iso_class="E", speed=15.0, track_correlation=0.9, coherence_wavenumber=0.1)
+    run = Run(duration=40.0, warmup=20.0, seeds=64)  # the twin's roll decays at 0.4 /s: 20 s leave it a 1e-8 share
+    frame = simulate(vehicle, road, run)
+    exact = twin_of(vehicle, road, run).mean_squares
+    for column, name in (("twin_ba_ms", "ba_rms"), ("twin_pitch_ms", "pitch_rms"), ("twin_roll_ms", "roll_rms"),
+                         ("twin_wk_ms", "wk_rms"), ("twin_ap_ms", "absorbed_power"), ("twin_sws_ms_a1l", "sws_rms_a1l"),
+                         ("twin_sws_ms_a3r", "sws_rms_a3r"), ("twin_dtd_ms_a2r", "dtd_rms_a2r")):
+        values = frame[column].to_numpy()
+        se = values.std(ddof=1) / math.sqrt(values.size)
+        assert abs(values.mean() - exact[name]) < 4 * se, (column, values.mean(), exact[name], se)
+    frame.insert(0, "point", 0)
+    row = summarize(frame, ["point"], twins={0: exact}).iloc[0]
+    for metric in ("ba_rms", "roll_rms", "absorbed_power"):
+        assert row[f"{metric}_ci"] < row[f"{metric}_plain_ci"]
+        assert abs(row[metric] - row[f"{metric}_plain"]) < row[f"{metric}_plain_ci"]

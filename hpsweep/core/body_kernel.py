@@ -31,7 +31,7 @@ from .._numba import jit, record_reader
 from ..physics.control import controller_update
 from ..physics.strut import strut_forces, tyre_force_deviation
 from .filters import comfort_and_twin_loop, shock_peak_loop
-from .kernel import controlled_force, road_update, settle_status, table_value
+from .kernel import controlled_force, linear_strut_force, road_update, settle_status, table_value
 from .layout import (BOTTOMED_OUT, FULL_MAX_AXLES, FULL_MAX_WHEELS, FULL_PARAMS, FULL_WORK, N_STREAMS,  # noqa: F401
                      NON_FINITE, OK, WHEEL)
 from .noise import FIRST_STEP_NORMAL, LANES, PRE_ROAD_BLOCK, STREAM_BLOCK, fill_normals  # noqa: F401
@@ -52,7 +52,7 @@ WS = WHEEL.size
 W_X, W_Y, W_SIDE, W_INV_MU, W_KT, W_TYRE, W_LIFT, W_DELAY = (WHEEL.x, WHEEL.y, WHEEL.side, WHEEL.inv_mu, WHEEL.kt,
                                                               WHEEL.tyre, WHEEL.lift, WHEEL.delay)
 W_STROKE, W_TOP, W_STOP_C, W_STOP_R, W_INV_TYRE = WHEEL.stroke, WHEEL.top, WHEEL.stop_c, WHEEL.stop_r, WHEEL.inv_tyre
-W_STRUT, W_CONTROL = WHEEL.strut, WHEEL.control
+W_STRUT, W_CONTROL, W_TWIN_K, W_TWIN_C = WHEEL.strut, WHEEL.control, WHEEL.twin_k, WHEEL.twin_c
 R = FULL_WORK
 R_Z, R_ZS, R_ZU, R_VU, R_SPRING, R_DAMPER, R_SCALE, R_FORCE = R.z, R.zs, R.zu, R.vu, R.spring, R.damper, R.scale, R.force
 R_ROAD, R_OFFSET, R_BA2, R_PITCH2, R_ROLL2, R_SEAT_X2, R_SEAT_STOP = (R.road, R.offset, R.ba2, R.pitch2, R.roll2,
@@ -62,6 +62,9 @@ R_X2, R_DTD2, R_PEAK, R_EXCEED, R_LIFT, R_STOP, R_TOP, R_TYRE2, R_RIM = (R.x2, R
 R_SCALE_SUM, R_DPOWER, R_APOWER, R_FORCE2 = R.scale_sum, R.dpower, R.apower, R.force2
 R_FILT, R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK = R.filt, R.wk2, R.wk4, R.wkpeak, R.ap2, R.shockpeak
 R_TWIN_FILT, R_TWIN_WK2, R_TWIN_AP2, R_STATUS = R.twin_filt, R.twin_wk2, R.twin_ap2, R.status
+R_TWIN, R_TWIN_ZU, R_TWIN_VU, R_TWIN_BA2, R_TWIN_PITCH2, R_TWIN_ROLL2 = (R.twin, R.twin_zu, R.twin_vu, R.twin_ba2,
+                                                                        R.twin_pitch2, R.twin_roll2)
+R_TWIN_X2, R_TWIN_DTD2 = R.twin_x2, R.twin_dtd2
 N_FULL_WORK = R.size
 N_BODY = 8  # body states: z, ż, θ, θ̇, φ, φ̇, z_s, ż_s
 assert R.zs == R_Z + 6 and R.vs == R_Z + 7, "the body's eight states are consecutive rows"
@@ -70,10 +73,12 @@ del R, P
 _read_strut, _read_tyre, _read_control = (record_reader(WHEEL.record(slot)) for slot in ("strut", "tyre", "control"))
 
 
-def _rates_law(fsal):
+def _rates_law(fsal, linear=False):
     """The rates of every state at a stage: ``fsal`` (a compile-time constant) reads each strut's spring and damper
     parts from the work rows (the step's first stage: they were computed at this state at the end of the last step),
-    else evaluates the strut law and keeps the parts in ``parts_s, parts_d``."""
+    else evaluates the strut law and keeps the parts in ``parts_s, parts_d``. ``linear``: the linear twin's laws
+    instead (docs/model.md §1.6): the strut ``k x - c v``, a tyre ``K_t (z_r - z_u)`` that never leaves the ground, the
+    seat without stops (the anti-roll bars are linear already)."""
 
     @jit(inline="always")
     def rates(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, parts_s, parts_d, ob, ozu, ovu, fz, my, mx, coll):
@@ -89,7 +94,20 @@ def _rates_law(fsal):
             x, y, inv_mu, kt = prm[base + W_X], prm[base + W_Y], prm[base + W_INV_MU], prm[base + W_KT]
             ty = _read_tyre(prm, base + W_TYRE)
             sp = _read_strut(prm, base + W_STRUT)
+            tk, tc = prm[base + W_TWIN_K], prm[base + W_TWIN_C]
             o = w * L
+            if linear:
+                for l in range(L):
+                    zu, vu = szu[o + l], svu[o + l]
+                    p = sb[l] + x * sb[2 * L + l] + y * sb[4 * L + l]
+                    pv = sb[L + l] + x * sb[3 * L + l] + y * sb[5 * L + l]
+                    f = linear_strut_force(zu - p, pv - vu, tk, tc)
+                    ozu[o + l] = vu
+                    ovu[o + l] = (kt * (rd[r0 + o + l] - zu) - f) * inv_mu
+                    fz[l] += f
+                    my[l] += x * f
+                    mx[l] += y * f
+                continue
             for l in range(L):
                 zu, vu = szu[o + l], svu[o + l]
                 if fsal:
@@ -119,6 +137,8 @@ def _rates_law(fsal):
                 ovu[orr + l] += t * gr
         xd, yd, inv_m, inv_iy, inv_ix = prm[P_DX], prm[P_DY], prm[P_INV_M], prm[P_INV_IY], prm[P_INV_IX]
         ks, cs, kst, trav, inv_seat = prm[P_SEAT_K], prm[P_SEAT_C], prm[P_SEAT_STOP_K], prm[P_SEAT_TRAVEL], prm[P_INV_SEAT]
+        if linear:
+            kst = 0.0
         for l in range(L):  # the seat on the driver's point (at rest, with no forces, without one), and the body
             pd = sb[l] + xd * sb[2 * L + l] + yd * sb[4 * L + l]
             pdv = sb[L + l] + xd * sb[3 * L + l] + yd * sb[5 * L + l]
@@ -136,7 +156,7 @@ def _rates_law(fsal):
     return rates
 
 
-_rates_fsal, _rates = _rates_law(True), _rates_law(False)
+_rates_fsal, _rates, _twin_rates = _rates_law(True), _rates_law(False), _rates_law(False, linear=True)
 
 
 @jit(inline="always")
@@ -360,7 +380,6 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                     else:
                         ad = be[L + l] + xd * be[3 * L + l] + yd * be[5 * L + l]
                     accel[(2 * (k - first_step)) * L + l] = ad if alive[l] else 0.0
-                    accel[(2 * (k - first_step) + 1) * L + l] = 0.0
                     lane[R_BA2 * L + l] += ad * ad if use else 0.0
                     lane[R_PITCH2 * L + l] += be[3 * L + l] * be[3 * L + l] if use else 0.0
                     lane[R_ROLL2 * L + l] += be[5 * L + l] * be[5 * L + l] if use else 0.0
@@ -403,7 +422,51 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                         s_old = zu0[o + l] - (b0[l] + x * b0[2 * L + l] + y * b0[4 * L + l])
                         lane[(R_APOWER + w) * L + l] += fa * ((s_old - s) * inv_dt) if use else 0.0
                         lane[(R_FORCE2 + w) * L + l] += fa * fa if use else 0.0
-            # The quarter car's ride filters on the seat's acceleration (rows 2 k).
+                # The linear twin on the same roads (a control variate, docs/model.md §1.6): RK4 through the linear laws.
+                # It never fails, so it runs on in a failed lane (whose columns are NaN).
+                for i in range(N_BODY * L):
+                    b0[i] = lane[R_TWIN * L + i]
+                for i in range(nw * L):
+                    zu0[i] = lane[R_TWIN_ZU * L + i]
+                    vu0[i] = lane[R_TWIN_VU * L + i]
+                _twin_rates(b0, zu0, vu0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], fz, my, mx, coll)
+                for st in range(1, 4):
+                    a = dt if st == 3 else h
+                    _offset_states(sb, b0, a, kb[st - 1], N_BODY * L)
+                    _offset_states(szu, zu0, a, kzu[st - 1], nw * L)
+                    _offset_states(svu, vu0, a, kvu[st - 1], nw * L)
+                    r0 = (2 if st == 3 else 1) * MW * L
+                    _twin_rates(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], fz, my,
+                                mx, coll)
+                for i in range(N_BODY * L):
+                    nbody[i] = rk4_combine(b0[i], kb[0, i], kb[1, i], kb[2, i], kb[3, i], dt)
+                    lane[R_TWIN * L + i] = nbody[i]
+                for i in range(nw * L):
+                    nzu[i] = rk4_combine(zu0[i], kzu[0, i], kzu[1, i], kzu[2, i], kzu[3, i], dt)
+                    nvu[i] = rk4_combine(vu0[i], kvu[0, i], kvu[1, i], kvu[2, i], kvu[3, i], dt)
+                    lane[R_TWIN_ZU * L + i] = nzu[i]
+                    lane[R_TWIN_VU * L + i] = nvu[i]
+                _twin_rates(nbody, nzu, nvu, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, fz, my, mx,
+                            coll)
+                for l in range(L):
+                    if seated:
+                        ad = be[7 * L + l]
+                    else:
+                        ad = be[L + l] + xd * be[3 * L + l] + yd * be[5 * L + l]
+                    accel[(2 * (k - first_step) + 1) * L + l] = ad
+                    lane[R_TWIN_BA2 * L + l] += ad * ad if sampled else 0.0
+                    lane[R_TWIN_PITCH2 * L + l] += be[3 * L + l] * be[3 * L + l] if sampled else 0.0
+                    lane[R_TWIN_ROLL2 * L + l] += be[5 * L + l] * be[5 * L + l] if sampled else 0.0
+                for w in range(nw):
+                    base = P_WHEELS + w * WS
+                    x, y = prm[base + W_X], prm[base + W_Y]
+                    o = w * L
+                    for l in range(L):
+                        s = nzu[o + l] - (nbody[l] + x * nbody[2 * L + l] + y * nbody[4 * L + l])
+                        t = nzu[o + l] - rd[2 * MW * L + o + l]
+                        lane[(R_TWIN_X2 + w) * L + l] += s * s if sampled else 0.0
+                        lane[(R_TWIN_DTD2 + w) * L + l] += t * t if sampled else 0.0
+            # The quarter car's ride filters on the seat's acceleration (rows 2 k) and the twin's (rows 2 k + 1).
             shock_peak_loop(lane, accel, prm, P_FILTERS, R_FILT, R_SHOCKPEAK, first_step, n_steps, warmup_steps, 2)
             if comfort:
                 comfort_and_twin_loop(lane, accel, prm, P_FILTERS, R_FILT, R_WK2, R_WK4, R_WKPEAK, R_AP2, R_TWIN_FILT,

@@ -190,7 +190,7 @@ WHEEL = Layout(  # one wheel's block
     inv_tyre=1,  # 1 / static tyre force [1/N]
     strut=StrutCoefficients,
     control=ControlCoefficients,  # the wheel's controller, reading the body point above it
-    twin_k=1, twin_c=1,  # a linear twin's strut (not integrated by the whole vehicle yet: docs/model.md §9)
+    twin_k=1, twin_c=1,  # the linear twin's strut stiffness [N/m] and damping [N s/m] at this wheel (docs/model.md §1.6)
 )
 FULL_PARAMS = Layout(
     inv_m=1, inv_iy=1, inv_ix=1,  # 1 / the rigid body's mass [1/kg], pitch and roll inertia [1/(kg m²)]
@@ -229,6 +229,10 @@ FULL_WORK = Layout(
     stop=FULL_MAX_WHEELS, top=FULL_MAX_WHEELS, tyre2=FULL_MAX_WHEELS, rim=FULL_MAX_WHEELS,
     scale_sum=FULL_MAX_WHEELS, dpower=FULL_MAX_WHEELS, apower=FULL_MAX_WHEELS, force2=FULL_MAX_WHEELS,
     filt=2 * N_SECTIONS, wk2=1, wk4=1, wkpeak=1, ap2=1, shockpeak=1,  # at the seat, as the quarter car's
-    twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,  # (the comfort loop's twin rows: no twin here yet)
     status=1,
+    # The linear twin (docs/model.md §1.6, §9): the body's eight states, each wheel's z_u and ż_u; its sums of the seat's,
+    # pitch and roll accelerations², per wheel x² and (z_u - z_r)²; its W_k and absorbed-power filters and their sums.
+    twin=8, twin_zu=FULL_MAX_WHEELS, twin_vu=FULL_MAX_WHEELS, twin_ba2=1, twin_pitch2=1, twin_roll2=1,
+    twin_x2=FULL_MAX_WHEELS, twin_dtd2=FULL_MAX_WHEELS,
+    twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,
 )
