@@ -113,6 +113,69 @@ def compile_times() -> dict:
     return out
 
 
+KIND_COMPILES = {  # the first call of each vehicle kind (docs/model.md §5, §9), as a user's first run meets it
+    "quarter car (float64, passive)": "warm_up(Model(), Road(), Run())",
+    "pitch plane (passive)": "warm_up(PitchPlane(), Road(), Run())",
+    "whole vehicle (every strut and control law: one kernel)": "warm_up(FullVehicle(), Road(), Run())",
+}
+
+
+def kind_compile_times() -> dict:
+    """Cold (an empty numba cache) and cached first-call times [s] of each vehicle kind, each in a fresh process."""
+    out = {}
+    for name, call in KIND_COMPILES.items():
+        code = textwrap.dedent(f"""
+            import time; t = time.perf_counter()
+            from hpsweep import FullVehicle, Model, PitchPlane, Road, Run
+            from hpsweep.engine import warm_up; {call}
+            print(time.perf_counter() - t)
+        """)
+        with tempfile.TemporaryDirectory() as cache:
+            times = {}
+            for label in ("cold", "cached"):
+                proc = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                                      cwd=ROOT, env={**os.environ, "NUMBA_CACHE_DIR": cache})
+                times[label + "_s"] = float(proc.stdout.strip().splitlines()[-1])
+        out[name] = times
+    return out
+
+
+def vehicle_kinds(steps: int = 10_000, seeds: int = 256) -> dict:
+    """The vehicles side by side on one core, one run (docs/benchmarks.md): the pitch plane (3 axles) per axle-step
+    against the whole vehicle (3, 4 and 6 axles of two wheels) per wheel-step, both with their linear twins, on
+    class D at 45 km/h; best of 3 each, interleaved so that a disturbance cannot favour one."""
+    from hpsweep import FullVehicle, PitchPlane
+    from hpsweep.full_vehicle import run_full
+    from hpsweep.vehicle import run_vehicle
+
+    run = Run(dt=DT, duration=steps * DT, warmup=DT, seeds=seeds, comfort=True)
+
+    def full(n):
+        x = [0.8 * (n - 1) - 1.6 * i for i in range(n)]
+        return FullVehicle(body_mass=6240.0 * n, pitch_inertia=1.6e4 * n, roll_inertia=2.7e3 * n, axle_positions=x,
+                           driver_position=x[0] - 0.4)
+
+    cases = {"pitch plane, 3 axles": (3, lambda: run_vehicle(PitchPlane(), ROAD, run, 0, seeds)),
+             **{f"whole vehicle, {n} axles ({2 * n} wheels)": (2 * n, (lambda v: lambda: run_full(v, ROAD, run, 0, seeds))(full(n)))
+                for n in (3, 4, 6)}}
+    for _, fn in cases.values():
+        fn()  # compile or load
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(3):
+        for name, (_, fn) in cases.items():
+            best[name] = min(best[name], timed(fn, 1))
+    out = {}
+    for name, (wheels, _) in cases.items():
+        line = rate(seeds, steps, best[name])
+        line["wheel_steps_per_s"] = wheels * line["traj_steps_per_s"]
+        line["ns_per_wheel_step"] = 1e9 / line["wheel_steps_per_s"]
+        out[name] = line
+    pitch = out["pitch plane, 3 axles"]["ns_per_wheel_step"]
+    for line in out.values():
+        line["per_wheel_step_over_pitch_plane_axle_step"] = line["ns_per_wheel_step"] / pitch
+    return out
+
+
 def grid_end_to_end(workers: int, seeds: int, duration: float, sweeps=("pressure", "damping"), warm=True,
                     comfort=True) -> dict:
     """`hpsweep grid` on Tables 1 and 2 (7 grid points) in fresh processes, warm numba cache.
@@ -342,7 +405,29 @@ def main(argv=None):
     ap.add_argument("--table", action="store_true", help="print the README's Markdown table from --out, run nothing")
     ap.add_argument("--probe", action="store_true", help="only the kernel lines and the reference probe beside them "
                     "(../shared/bench/probe.py), into results/benchmarks/probe_<cpu>.json; a couple of minutes")
+    ap.add_argument("--vehicles", action="store_true", help="only the vehicle kinds side by side (the pitch plane per "
+                    "axle-step, the whole vehicle with 3, 4, 6 axles per wheel-step) and each kind's first-call compile "
+                    "time, into results/benchmarks/vehicles_<cpu>.json; a few minutes")
     args = ap.parse_args(argv)
+    if args.vehicles:
+        with open("/proc/cpuinfo") as f:
+            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+        cpu = names[0] if names else platform.machine()
+        res = {"machine": {"cpu": cpu, "cores": os.cpu_count(), "clock_hz": cpu_clock_hz()}}
+        print("vehicle kinds, 1 core ...", flush=True)
+        res["kinds"] = vehicle_kinds(2_000 if args.quick else 10_000)
+        for name, line in res["kinds"].items():
+            print(f"{line['traj_steps_per_s'] / 1e6:7.3f} M traj-steps/s, {line['ns_per_wheel_step']:6.1f} ns per "
+                  f"wheel-step ({line['per_wheel_step_over_pitch_plane_axle_step']:.2f}x the pitch plane's): {name}")
+        print("first-call compile of each kind (empty numba cache) ...", flush=True)
+        res["compile"] = kind_compile_times()
+        for name, t in res["compile"].items():
+            print(f"  {name}: cold {t['cold_s']:.1f} s, cached {t['cached_s']:.2f} s")
+        tag = re.sub(r"[^a-z0-9]+", "-", cpu.lower()).strip("-")
+        path = ROOT / "results" / "benchmarks" / f"vehicles_{tag}.json"
+        path.write_text(json.dumps(res, indent=2))
+        print(f"-> {path}")
+        return
     if args.table:
         print(markdown_table(json.loads(Path(args.out).read_text())))
         return

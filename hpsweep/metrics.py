@@ -183,6 +183,8 @@ METRIC_SETS: dict[str, tuple[str, ...]] = {  # the metrics each report table or 
     "comfort": ("wk_rms", "vdv", "crest_factor", "absorbed_power"),
     "seat": ("ba_rms", "wk_rms", "vdv", "absorbed_power", "peak_accel", "pitch_rms"),  # a vehicle's driver's seat
     "axle": ("sws_rms", "dtd_rms", "sws_peak", "tyre_load_rms"),  # a vehicle's per-axle table
+    "full_seat": ("ba_rms", "wk_rms", "absorbed_power", "peak_accel", "pitch_rms", "roll_rms", "seat_travel_rms"),
+    "wheel": ("sws_rms", "dtd_rms"),  # the whole vehicle's per-wheel table
     "control": ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power", "valve_scale_mean", "damper_power"),
     "control_changes": ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power"),  # as % against the passive reference
     "design": ("ba_rms", "sws_rms", "dtd_rms", "absorbed_power"),  # a design's headline

@@ -8,10 +8,11 @@
 # (results/vehicle-sensitivity-limit, results/vehicle-two-axles-limit), and the design studies (results/design-paper,
 # results/design-terrain, results/sensitivity), and the controlled strut: the semi-active valve against passive damping
 # (results/semi-active) and its 6 W limit speeds for the quarter car and the vehicle (results/semi-active-class-e-limit,
-# results/semi-active-vehicle-limit). About 9 minutes on 2 cores.
+# results/semi-active-vehicle-limit), and the whole vehicle on two tracks (results/full, results/full-8x8,
+# results/full-roll, results/full-class-e-limit, results/quarter-car-class-e-limit). About 40 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-for sweep in pressure damping speed rough shock vehicle semi-active; do
+for sweep in pressure damping speed rough shock vehicle semi-active full full-8x8 full-roll; do
   hpsweep grid "sweeps/$sweep.toml" --force
   hpsweep report "results/$sweep" > /dev/null
 done
@@ -27,6 +28,9 @@ hpsweep limit-speed sweeps/vehicle-two-axles.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/vehicle-shock.toml --criterion peak-accel=24.5 --speeds 0.5 6 --out results/vehicle-shock-limit
 hpsweep limit-speed sweeps/semi-active-class-e.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/semi-active-vehicle.toml --criterion absorbed-power=6
+hpsweep limit-speed sweeps/quarter-car-class-e.toml --criterion absorbed-power=6
+hpsweep limit-speed sweeps/full-class-e.toml --criterion absorbed-power=6
+hpsweep simulate sweeps/full-roll.toml --point 2
 hpsweep road --iso-class D --length 2000 --out results/road
 for design in design-paper design-terrain sensitivity; do
   hpsweep design "sweeps/$design.toml" --force

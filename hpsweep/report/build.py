@@ -368,7 +368,11 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts.append(paper_layout(summary, *paper))
         if paper[0] == "Table 1":
             parts.append(linear_reference_layout(sweep, summary))
-    if sweep.n_axles is not None:
+    full = isinstance(sweep.wheels, tuple)  # the whole vehicle (docs/model.md §9)
+    if full:
+        parts.append("The whole vehicle on two tracks (docs/model.md §9): BA and the comfort columns are taken at the "
+                     "seat, SWS, DTD and the stroke columns are the worst wheel; each wheel is in the section below.\n")
+    elif sweep.n_axles is not None:
         parts.append("The vehicle in bounce and pitch (docs/model.md §5): BA and the comfort columns are taken at the driver's "
                      "seat, SWS, DTD and the stroke columns are the worst axle; each axle is in the section below.\n")
     # A table per point is read, not searched: beyond REPORT_ROWS points it shows the first ones, and summary.csv has all.
@@ -392,20 +396,19 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
 
     if is_controlled(sweep):
         parts += control_section(sweep, summary, out)
-    if sweep.n_axles is not None:  # the pitch-plane vehicle: its own section instead of a quarter-car trajectory
-        from .vehicle import vehicle_section
+    if sweep.n_axles is not None:  # a vehicle: its own section instead of a quarter-car trajectory
+        from .vehicle import full_section, vehicle_section
 
-        from ..vehicle import vehicle_history
         from .trajectory import plot_vehicle_trajectory
 
-        parts += vehicle_section(sweep, summary, out)
+        parts += full_section(sweep, summary, out) if full else vehicle_section(sweep, summary, out)
         p = sweep.points[0]
-        hist, status = vehicle_history(p.model, p.road, p.run, seed=trajectory_seed)
+        hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
         label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
         plot_vehicle_trajectory(hist, p.run.warmup, f"point 0 ({label}), seed {trajectory_seed} [{status}]",
                                 out / "trajectory.png")
-        parts.append(f"Representative trajectory (point 0, seed {trajectory_seed}): driver's seat, pitch, each strut, "
-                     "and the seat PSD.\n\n![trajectory](trajectory.png)\n")
+        parts.append(f"Representative trajectory (point 0, seed {trajectory_seed}): the seat, pitch{' and roll' if full else ''}, "
+                     "each strut, and the seat PSD.\n\n![trajectory](trajectory.png)\n")
         text = "\n".join(parts)
         (out / "report.md").write_text(text)
         return text

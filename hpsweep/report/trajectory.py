@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib.pyplot as plt  # noqa: E402
@@ -20,6 +21,9 @@ def _psd_panel(ax, hist, column: str, warmup: float, ylabel: str, title: str) ->
     f, p = welch_psd(after[column].to_numpy(), 1.0 / dt, nperseg=min(8192, len(after)))
     ax.loglog(f[1:], p[1:], lw=0.8)
     ax.set_xlim(0.1, 50)
+    shown = p[1:][(f[1:] >= 0.1) & (f[1:] <= 50)]
+    if shown.size and shown.max() > 0:  # seven decades below the peak: the axis ends where the data's content does
+        ax.set_ylim(max(shown[shown > 0].min(), shown.max() * 1e-7), shown.max() * 3)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel(ylabel)
     ax.set_title(title, loc="left", fontsize=9)
@@ -77,7 +81,7 @@ def plot_vehicle_trajectory(hist, warmup: float, title: str, path: Path, window:
     for ax in axes[:4]:
         ax.grid(alpha=0.3)
     _psd_panel(axes[4], hist, "a_seat", warmup, "seat PSD [(m/s²)²/Hz]", "driver-seat acceleration PSD (Welch, Hann)")
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=10)  # a swept point's label can be long
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

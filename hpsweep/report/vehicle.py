@@ -171,3 +171,62 @@ def vehicle_section(sweep: Sweep, summary: pd.DataFrame, out: Path) -> list[str]
             "and they move with the driver's position, the pitch inertia and the strut law (docs/validation.md of the "
             "hpsweep repository: the vehicle's sensitivity table).\n")
     return parts
+
+
+FULL_SEAT_METRICS = METRIC_SETS["full_seat"]
+WHEEL_METRICS = METRIC_SETS["wheel"]
+
+
+def wheel_layout(summary: pd.DataFrame, columns: list[str], labels: tuple[str, ...]) -> str:
+    """Each wheel's SWS and DTD (``_a1l``, ``_a1r``, …) at every point."""
+    names = [(m, w) for m in WHEEL_METRICS for w in labels]
+    header = ["point", *columns, *(BY_NAME[m].heading.replace(BY_NAME[m].label, f"{BY_NAME[m].label} {w}", 1)
+                                   for m, w in names)]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(metric_cell(r, f"{m}_{w}") for m, w in names)]
+            for _, r in summary.iterrows()]
+    return markdown_table(header, rows)
+
+
+def full_section(sweep: Sweep, summary: pd.DataFrame, out: Path) -> list[str]:
+    """Markdown parts of the whole vehicle's section (docs/model.md §9)."""
+    from ..metrics import wheel_labels
+
+    columns = sweep.swept_columns
+    shown = [c for c in columns if not c.startswith("anti_roll_stiffness_a") or summary[c].nunique() > 1]
+    vehicle = sweep.points[0].model
+    road = sweep.points[0].road
+    seat = (f"a suspended seat of {vehicle.seat_mass:g} kg on {vehicle.seat_stiffness:g} N/m and {vehicle.seat_damping:g} "
+            f"N s/m" + (f" with stops at ±{vehicle.seat_travel * 1e3:g} mm" if vehicle.seat_travel else "")
+            if vehicle.seated else "a rigid seat")
+    coherence = ("identical tracks" if road.coherence_wavenumber == float("inf") and road.track_correlation == 1.0
+                 else f"tracks of correlation ρ = {road.track_correlation:g} and coherence wavenumber "
+                      f"n_c = {road.coherence_wavenumber:g} cycles/m")
+    coherence = f"; {coherence}" if road.G0 > 0 else (f"; the obstacle under the {road.obstacle_side} wheels"
+                                                       if road.obstacle else "")
+    parts = [f"## The whole vehicle on two tracks\n\n{vehicle.n_axles} axles at "
+             f"{', '.join(f'{x:+g}' for x in vehicle.axle_positions)} m from the CG, track "
+             f"{', '.join(f'{b:g}' for b in sorted(set(vehicle.track_widths)))} m (axle loads "
+             f"{', '.join(f'{w:,.0f}' for w in vehicle.loads)} N, half on each wheel), body {vehicle.body_mass:g} kg, "
+             f"pitch and roll inertia {vehicle.pitch_inertia:g} and {vehicle.roll_inertia:g} kg m², the driver at "
+             f"x = {vehicle.driver_position:+g} m, y = {vehicle.driver_offset:+g} m on {seat} (at point 0"
+             f"{coherence}; every swept value is in the tables). Metrics at the seat (mean ± 95 % CI, RMS "
+             "pooled), the body's pitch and roll acceleration and the seat's travel:\n",
+             seat_layout_of(summary, shown, FULL_SEAT_METRICS),
+             "Each wheel (a1 = front, l/r = left/right; the unsuffixed columns above are the worst wheel):\n",
+             wheel_layout(summary, shown, wheel_labels(vehicle.n_axles))]
+    if "speed" in columns and summary["speed"].nunique() > 1 and not road.deterministic_input:
+        quarter = [mean_ci(simulate(p.model.axles[0], p.road.replace(track_correlation=1.0), p.run)["absorbed_power"])
+                   for p in sweep.points]
+        parts += [f"Ride-limiting speed ({ABSORBED_POWER_LIMIT:g} W absorbed power), interpolated between the grid's "
+                  "speeds: at the vehicle's seat and for the quarter car of axle 1 (its strut, wheel and a wheel's "
+                  "load; same seeds, its one track). `hpsweep limit-speed` bisects it with a confidence interval.\n",
+                  limit_layout(sweep, summary, quarter)]
+    return parts
+
+
+def seat_layout_of(summary: pd.DataFrame, columns: list[str], metrics) -> str:
+    """:func:`seat_layout` with the metrics ``metrics``."""
+    header = ["point", *columns, *(_header(m) for m in metrics)]
+    rows = [[str(int(r["point"])), *(format_value(c, r[c]) for c in columns), *(metric_cell(r, m) for m in metrics)]
+            for _, r in summary.iterrows()]
+    return markdown_table(header, rows)
