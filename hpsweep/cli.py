@@ -160,7 +160,7 @@ def grid(
             state["target"] = out or Path("results") / sweep.name
             for w in sweep.warnings:
                 warn(w)
-            loaded = [*SUMMARY_COLUMNS, *twin_columns(sweep.wheels)]  # the linear twin's, for the control variates
+            loaded = [*SUMMARY_COLUMNS, *(c for c in sweep.metric_columns if c in twin_columns(sweep.wheels, True))]  # the linear twin's, for the control variates
             # Each part is summarised as it is read back (memory flat in the number of trajectories), with the linear
             # twin's exact values for the control variates (docs/model.md §1.6)
             summaries, n_rows, twins = compute_summaries(

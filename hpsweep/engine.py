@@ -28,7 +28,7 @@ from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import initial_scale
 from .twin import twin_parameters
 from .vehicle import PITCH_PLANE
-from .full_vehicle import FULL
+from .full_vehicle import FULL, full_history, full_trace_units, run_body_batch, uses_body
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
     import pandas as pd
@@ -110,6 +110,8 @@ class QuarterCar(VehicleKind):
     name, model_type = "quarter_car", Model
 
     def run_batch(self, points, run, first_seed, stop_seed, block_steps=BLOCK_STEPS, twins=None):
+        if uses_body(points[0][0]):  # a suspended seat: the body kernel's one wheel (docs/model.md §9)
+            return run_body_batch(points, run, first_seed, stop_seed)
         twins = twins or [None] * len(points)
         params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff, t) for (m, r), t in zip(points, twins, strict=True)])
         tables = pack_tables(params, points, run)
@@ -169,10 +171,10 @@ class QuarterCar(VehicleKind):
         return out
 
     def history(self, model, road, run, seed):
-        return _quarter_car_history(model, road, run, seed)
+        return full_history(model, road, run, seed) if uses_body(model) else _quarter_car_history(model, road, run, seed)
 
     def trace_units(self):
-        return {"t": "s", **kernel.TRACE_CHANNELS}
+        return {"t": "s", **kernel.TRACE_CHANNELS, **full_trace_units(("a1",))}  # (with a seat: the body's histories)
 
 
 QUARTER_CAR = QuarterCar()
@@ -200,7 +202,7 @@ def batch_columns(result: dict[str, np.ndarray], first_seed: int, point_index: S
     suffixes = tuple(name.removeprefix("sws_rms_") for name in result if name.startswith("sws_rms_a"))
     # a vehicle's per-axle columns (a1, a2, ...), or the whole vehicle's per-wheel ones (a1l, a1r, ...)
     wheels = (suffixes if suffixes[0].endswith(("l", "r")) else len(suffixes)) if suffixes else None
-    for name in metric_columns(wheels):
+    for name in metric_columns(wheels, "seat_travel_rms" in result):
         columns[name] = result[name].reshape(-1)
     columns["status"] = _STATUS_ARRAY[result["status"].reshape(-1)]
     return columns

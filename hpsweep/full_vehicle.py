@@ -1,9 +1,11 @@
-"""The whole vehicle on two tracks of docs/model.md §9: pack a :class:`hpsweep.params.FullVehicle`, drive its kernel
-(:mod:`hpsweep.core.body_kernel`), reduce.
+"""A rigid body on wheels (docs/model.md §9): the whole vehicle on two tracks, and every kind with a suspended seat.
 
-Each wheel's strut is the quarter car's :class:`hpsweep.params.Model` carrying half its axle's load, so
-``p0 = W_i / (2 A1)`` follows from the quarter car's own laws. :class:`FullVehicleKind` is the vehicle contract's
-implementation (:mod:`hpsweep.kinds`), so sweeps, the store, ``limit-speed`` and ``simulate`` run it like the others.
+:class:`Body` describes what :mod:`hpsweep.core.body_kernel` integrates: the rigid body, its wheels (each the quarter
+car's :class:`hpsweep.params.Model` carrying its share of its axle's load, so ``p0`` follows from the quarter car's own
+laws), anti-roll bars, the driver's point and the seat. :func:`body_of` makes it of a
+:class:`hpsweep.params.FullVehicle` (two wheels an axle, two tracks) and of a quarter car or pitch plane with a seat
+(``seat_mass`` given: one wheel an axle, one track, no roll), so one kernel carries the seat for every kind.
+:class:`FullVehicleKind` is the whole vehicle's implementation of the vehicle contract (:mod:`hpsweep.kinds`).
 """
 
 from __future__ import annotations
@@ -18,22 +20,108 @@ from .core.kernel import STATUS_NAMES, group_keys
 from .core.noise import LANES, PRE_ROAD_BLOCK, STREAM_BLOCK, fill_normals, stream_keys
 from .kinds import VehicleKind, wheel_fields
 from .metrics import METRICS, metric_columns, reduce_accumulators, wheel_labels
-from .params import FullVehicle, ParameterError, Road, Run, check_enveloping, check_time_step, tyre_radius_of
+from dataclasses import dataclass
+
+from .params import (SEAT_STOP_RATIO, FullVehicle, Model, ParameterError, PitchPlane, Road, Run, check_enveloping,
+                     check_time_step, tyre_radius_of)
 from .physics.control import initial_scale
 from .physics.road import coherence_filter, road_update_coefficients, track_mixing
 from .road_input import pack_tables, profile_offsets, uniform_of
-from .twin import vehicle_twin_parameters
-from .vehicle import ring_at
+from .twin import twin_parameters, vehicle_twin_parameters
 
 L = LANES
 
 
+def ring_at(ring: np.ndarray, position: float):
+    """The road of ``ring[n_hist, ...]`` (slot ``k mod n_hist`` holds step ``k``) at fractional step ``position``,
+    interpolated linearly with the kernels' arithmetic."""
+    i0 = math.floor(position)
+    w = position - i0
+    n = ring.shape[0]
+    return ring[i0 % n] * (1.0 - w) + ring[(i0 + 1) % n] * w
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """A rigid body on wheels, as the body kernel integrates it (SI units).
+
+    mass, pitch_inertia, roll_inertia : the rigid body's (the seat's share removed) [kg, kg m²]
+    x, y : each wheel's position from the CG [m] (forward, left); side : its track (0 left, 1 right)
+    axle_of : each wheel's axle; axles : each axle's wheel (a :class:`Model` carrying a wheel's load)
+    axle_positions : [m], front first (the delays); bars : ``(k_arb [N m/rad], B [m])`` of axles ``0 ..`` whose wheels are
+    ``2 i, 2 i + 1`` (the whole vehicle's; none on one track); driver : ``(x_d, y_d)`` [m]
+    seat : ``(m_s, k_s, c_s, travel or None)`` or None (a rigid seat)
+    """
+
+    mass: float
+    pitch_inertia: float
+    roll_inertia: float
+    x: np.ndarray
+    y: np.ndarray
+    side: np.ndarray
+    axle_of: np.ndarray
+    axles: tuple
+    axle_positions: tuple
+    bars: tuple
+    driver: tuple
+    seat: tuple | None
+
+    @property
+    def n_wheels(self) -> int:
+        return int(self.x.size)
+
+    def delays(self, speed: float) -> np.ndarray:
+        """Each axle's ``tau_i = (x_1 - x_i) / v`` [s]."""
+        x = np.asarray(self.axle_positions, dtype=float)
+        return (x[0] - x) / speed
+
+
+def uses_body(model) -> bool:
+    """Whether ``model`` runs on the body kernel: the whole vehicle, or a quarter car or pitch plane with
+    ``seat_mass`` given (0 included: a grid comparing a rigid and a suspended seat runs on one kernel)."""
+    return isinstance(model, FullVehicle) or getattr(model, "seat_mass", None) is not None
+
+
+def _seat_of(model):
+    return ((model.seat_mass, model.seat_stiffness, model.seat_damping, model.seat_travel) if model.seated else None)
+
+
+def body_of(model) -> Body:
+    """The :class:`Body` of a whole vehicle, or of a quarter car or pitch plane (with a seat): docs/model.md §9."""
+    ms = model.seat_mass if model.seated else 0.0
+    if isinstance(model, FullVehicle):
+        x = np.repeat(np.asarray(model.axle_positions, dtype=float), 2)
+        half = 0.5 * np.asarray(model.track_widths)
+        y = np.column_stack([half, -half]).reshape(-1)
+        xd, yd = model.driver_position, model.driver_offset
+        return Body(model.body_mass - ms, model.pitch_inertia - ms * xd**2, model.roll_inertia - ms * yd**2, x, y,
+                    np.tile([0, 1], model.n_axles), np.repeat(np.arange(model.n_axles), 2), model.axles,
+                    tuple(model.axle_positions), tuple(zip(model.anti_roll_stiffnesses, model.track_widths)), (xd, yd),
+                    _seat_of(model))
+    if isinstance(model, PitchPlane):  # one side, one track: no roll (every wheel on the centre line)
+        n = model.n_axles
+        xd = model.driver_position
+        return Body(model.body_mass - ms, model.pitch_inertia - ms * xd**2, 1.0,
+                    np.asarray(model.axle_positions, dtype=float), np.zeros(n), np.zeros(n, dtype=int), np.arange(n),
+                    model.axles, tuple(model.axle_positions), (), (xd, 0.0), _seat_of(model))
+    # the quarter car: one wheel under the body's centre, the seat on it (no pitch, no roll)
+    return Body(model.sprung_mass - ms, 1.0, 1.0, np.zeros(1), np.zeros(1), np.zeros(1, dtype=int), np.zeros(1, dtype=int),
+                (model,), (0.0,), (), (0.0, 0.0), _seat_of(model))
+
+
+def twin_struts(model, road: Road) -> tuple[tuple, tuple]:
+    """The linear twin's strut stiffness [N/m] and damping [N s/m] of each axle of :func:`body_of`'s body."""
+    if isinstance(model, PitchPlane):
+        return vehicle_twin_parameters(model, road)
+    k, c = twin_parameters(model.replace(**dict.fromkeys(("seat_mass", "seat_stiffness", "seat_damping",
+                                                         "seat_travel"))), road)
+    return (k,), (c,)
+
+
 def wheel_positions(vehicle: FullVehicle) -> tuple[np.ndarray, np.ndarray]:
     """``x_w, y_w`` [m] of every wheel, axle by axle, left (``+B_i/2``) first."""
-    x = np.repeat(np.asarray(vehicle.axle_positions, dtype=float), 2)
-    half = 0.5 * np.asarray(vehicle.track_widths)
-    y = np.column_stack([half, -half]).reshape(-1)
-    return x, y
+    body = body_of(vehicle)
+    return body.x, body.y
 
 
 def streams_of(road: Road) -> int:
@@ -46,57 +134,47 @@ def streams_of(road: Road) -> int:
     return 4
 
 
-def rigid_body(vehicle: FullVehicle) -> tuple[float, float, float]:
-    """The rigid body's mass [kg], pitch and roll inertia [kg m²]: the vehicle's less the suspended seat's share."""
-    ms = vehicle.seat_mass if vehicle.seated else 0.0
-    return (vehicle.body_mass - ms, vehicle.pitch_inertia - ms * vehicle.driver_position**2,
-            vehicle.roll_inertia - ms * vehicle.driver_offset**2)
-
-
-def pack_full(vehicle: FullVehicle, road: Road, run: Run) -> np.ndarray:
+def pack_body(model, road: Road, run: Run) -> np.ndarray:
     """Unit-free parameter vector of one point (slots: :data:`hpsweep.core.layout.FULL_PARAMS`)."""
+    body = body_of(model)
+    two_tracks = isinstance(model, FullVehicle)
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
-    streams = streams_of(road)
+    streams = streams_of(road) if two_tracks else 1
     c_z0 = c_y = c_z1 = c_h = 0.0
     if streams == 4:
         c_z0, c_y, c_z1, c_h, _, _ = coherence_filter(road.sigma, road.f0, road.coherence_wavenumber, road.speed, run.dt)
-    s_z, s_y, d_z, d_y = track_mixing(road.track_correlation, road.coherence_wavenumber)
-    x, y = wheel_positions(vehicle)
-    delays = vehicle.delays(road.speed) / run.dt
-    twin_k, twin_c = vehicle_twin_parameters(vehicle, road)
+    s_z, s_y, d_z, d_y = track_mixing(road.track_correlation, road.coherence_wavenumber) if two_tracks else (1.0, 0, 0, 0)
+    delays = body.delays(road.speed) / run.dt
+    twin_k, twin_c = twin_struts(model, road)
     blocks = []
     for w in range(bk.MW):
-        if w < 2 * vehicle.n_axles:
-            a = w // 2
-            blocks.append(bk.WHEEL.new(x=x[w], y=y[w], side=float(w % 2), delay=delays[a],
-                                       **wheel_fields(vehicle.axles[a], run.dt, (twin_k[a], twin_c[a]))))
+        if w < body.n_wheels:
+            a = int(body.axle_of[w])
+            blocks.append(bk.WHEEL.new(x=body.x[w], y=body.y[w], side=float(body.side[w]), delay=delays[a],
+                                       **wheel_fields(body.axles[a], run.dt, (twin_k[a], twin_c[a]))))
         else:  # an unused wheel: the kernel's wheel loops stop before it
             blocks.append(bk.WHEEL.new())
-    m, iy, ix = rigid_body(vehicle)
     arb = np.zeros(bk.FULL_MAX_AXLES)
-    arb[:vehicle.n_axles] = vehicle.anti_roll_stiffnesses
     inv_track = np.ones(bk.FULL_MAX_AXLES)
-    inv_track[:vehicle.n_axles] = 1.0 / np.asarray(vehicle.track_widths)
+    for i, (k, b) in enumerate(body.bars):
+        arb[i], inv_track[i] = k, 1.0 / b
     seat = dict(inv_seat=0.0, seat_k=0.0, seat_c=0.0, seat_travel=math.inf, seat_stop_k=0.0)
-    if vehicle.seated:
-        from .params import SEAT_STOP_RATIO
-
-        travel = vehicle.seat_travel
-        seat = dict(inv_seat=1.0 / vehicle.seat_mass, seat_k=vehicle.seat_stiffness, seat_c=vehicle.seat_damping,
-                    seat_travel=math.inf if travel is None else travel,
-                    seat_stop_k=0.0 if travel is None else SEAT_STOP_RATIO * vehicle.seat_stiffness)
+    if body.seat is not None:
+        m_s, k_s, c_s, travel = body.seat
+        seat = dict(inv_seat=1.0 / m_s, seat_k=k_s, seat_c=c_s, seat_travel=math.inf if travel is None else travel,
+                    seat_stop_k=0.0 if travel is None else SEAT_STOP_RATIO * k_s)
     side = road.obstacle_side
     return bk.FULL_PARAMS.new(
-        inv_m=1.0 / m, inv_iy=1.0 / iy, inv_ix=1.0 / ix, n_axles=float(vehicle.n_axles),
-        driver_x=vehicle.driver_position, driver_y=vehicle.driver_offset, **seat,
-        phi=phi, q=q, sigma=road.sigma, c_z0=c_z0, c_y=c_y, c_z1=c_z1, c_h=c_h, s_z=s_z, s_y=s_y, d_z=d_z, d_y=d_y,
-        streams=float(streams), speed=road.speed, prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0, rprof_base=0.0,
-        rprof_n=2.0, obs_left=float(side in ("both", "left")), obs_right=float(side in ("both", "right")),
+        inv_m=1.0 / body.mass, inv_iy=1.0 / body.pitch_inertia, inv_ix=1.0 / body.roll_inertia,
+        n_wheels=float(body.n_wheels), n_arb=float(len(body.bars)), driver_x=body.driver[0], driver_y=body.driver[1],
+        **seat, phi=phi, q=q, sigma=road.sigma, c_z0=c_z0, c_y=c_y, c_z1=c_z1, c_h=c_h, s_z=s_z, s_y=s_y, d_z=d_z,
+        d_y=d_y, streams=float(streams), speed=road.speed, prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0,
+        rprof_base=0.0, rprof_n=2.0, obs_left=float(side in ("both", "left")), obs_right=float(side in ("both", "right")),
         arb=arb, inv_track=inv_track, wheels=np.concatenate(blocks),
         filters=comfort_filters(run.dt, run.shock_cutoff).reshape(-1))
 
 
-def _pack_tables(prm: np.ndarray, vehicle: FullVehicle, road: Road, run: Run) -> np.ndarray:
+def _pack_tables(prm: np.ndarray, vehicle, road: Road, run: Run) -> np.ndarray:
     """The deterministic road's tables; the right track reads the left's profile (a one-column profile drives both)."""
     tables = pack_tables(prm[None, :], [(vehicle, road)], run, bk.FULL_PARAMS)
     bk.FULL_PARAMS.pack(prm, rprof_base=prm[bk.P_PROF], rprof_n=prm[bk.P_PROF + 1], rprof_s0=prm[bk.P_PROF + 2],
@@ -144,9 +222,10 @@ def _filter_history(gk: np.ndarray, stream: int, z_path: np.ndarray, coefficient
     return y
 
 
-def run_full(vehicle: FullVehicle, road: Road, run: Run, first_seed: int, stop_seed: int, record=None,
-             block: int = 8192) -> dict[str, np.ndarray]:
-    """Simulate seeds ``first_seed .. stop_seed-1``: per-trajectory metric arrays and status.
+def run_body(model, road: Road, run: Run, first_seed: int, stop_seed: int, record=None,
+             block: int = 8192) -> np.ndarray:
+    """Simulate seeds ``first_seed .. stop_seed-1`` of a model on the body kernel (:func:`uses_body`): the kernel's
+    rows ``[N_FULL_WORK, seeds]``.
 
     ``record(step, accel, work, rings)``, if given, is called after each kernel call of ``block`` steps from ``step`` on
     with the seat's acceleration ``accel[steps, lanes]`` [m/s²], the state ``work[N_FULL_WORK, lanes]`` and the
@@ -154,12 +233,13 @@ def run_full(vehicle: FullVehicle, road: Road, run: Run, first_seed: int, stop_s
     on ``block``.
     """
     if run.precision != "float64":
-        raise ParameterError("run.precision", run.precision, "the whole vehicle integrates in float64 only")
-    check_time_step(vehicle, run.dt)
-    check_enveloping(vehicle, road)
-    prm = pack_full(vehicle, road, run)
-    tables = _pack_tables(prm, vehicle, road, run)
-    x, y = wheel_positions(vehicle)
+        raise ParameterError("run.precision", run.precision, "the vehicles and the seat integrate in float64 only")
+    check_time_step(model, run.dt)
+    check_enveloping(model, road)
+    vehicle = body_of(model)
+    prm = pack_body(model, road, run)
+    tables = _pack_tables(prm, model, road, run)
+    x, y = vehicle.x, vehicle.y
     n_wheels = x.size
     span = vehicle.axle_positions[0] - vehicle.axle_positions[-1]
     delays = vehicle.delays(road.speed) / run.dt
@@ -201,18 +281,18 @@ def run_full(vehicle: FullVehicle, road: Road, run: Run, first_seed: int, stop_s
         work[0, g, bk.R_ROAD + 2] = filters[0, n_pre]
         work[0, g, bk.R_ROAD + 3] = filters[1, n_pre]
         if road.deterministic_input:  # docs/model.md §6 under the front axle; the rear axle starts at the offset
-            offsets = profile_offsets(road, run, uniform_of(z0_normals[L:2 * L]), span, tyre_radius_of(vehicle)) + span
+            offsets = profile_offsets(road, run, uniform_of(z0_normals[L:2 * L]), span, tyre_radius_of(model)) + span
             work[0, g, bk.R_OFFSET] = offsets
             bk.add_track_history(hist[0, g, 0].reshape(-1), hist[0, g, 1].reshape(-1), tables, prm,
                                  work[0, g].reshape(-1), run.dt, n_pre, n_hist)
         # Equilibrium over the initial road heights: wheels on their roads, the body fitted to them, the seat on it.
         under = np.empty((n_wheels, L))
         for w in range(n_wheels):
-            under[w] = ring_at(hist[0, g, w % 2], -delays[w // 2])
+            under[w] = ring_at(hist[0, g, vehicle.side[w]], -delays[vehicle.axle_of[w]])
         work[0, g, bk.R_ZU:bk.R_ZU + n_wheels] = under
         zb, th, ph = equilibrium_pose(x, y, under)
         work[0, g, bk.R_Z], work[0, g, bk.R_Z + 2], work[0, g, bk.R_Z + 4] = zb, th, ph
-        work[0, g, bk.R_ZS] = zb + vehicle.driver_position * th + vehicle.driver_offset * ph if vehicle.seated else 0.0
+        work[0, g, bk.R_ZS] = zb + vehicle.driver[0] * th + vehicle.driver[1] * ph if vehicle.seat is not None else 0.0
         deflection = under - (zb + x[:, None] * th + y[:, None] * ph)
         spring, damper = np.empty(n_wheels * L), np.empty(n_wheels * L)
         bk.start_strut_parts(prm, deflection.reshape(-1), spring, damper)
@@ -222,7 +302,8 @@ def run_full(vehicle: FullVehicle, road: Road, run: Run, first_seed: int, stop_s
         work[0, g, bk.R_TWIN:bk.R_TWIN + 8] = work[0, g, bk.R_Z:bk.R_Z + 8]
         work[0, g, bk.R_TWIN_ZU:bk.R_TWIN_ZU + n_wheels] = under
         work[0, g, bk.R_SCALE:bk.R_SCALE + bk.MW] = 1.0
-        work[0, g, bk.R_SCALE:bk.R_SCALE + n_wheels] = np.repeat([initial_scale(m) for m in vehicle.axles], 2)[:, None]
+        work[0, g, bk.R_SCALE:bk.R_SCALE + n_wheels] = np.array([initial_scale(vehicle.axles[a])
+                                                                 for a in vehicle.axle_of])[:, None]
     flat, hflat = work.reshape(-1), hist.reshape(-1)
     normals = np.empty(bk.N_STREAMS * 4 * (block // 4 + 2) * L)
     accel = np.empty(2 * block * L)
@@ -232,14 +313,31 @@ def run_full(vehicle: FullVehicle, road: Road, run: Run, first_seed: int, stop_s
                               accel, run.comfort, tables)
         if record is not None:
             record(step, accel[:2 * steps * L].reshape(steps, 2, L)[:, 0], work[0, 0], hist[0, 0])
-    rows = work.transpose(2, 0, 1, 3).reshape(bk.N_FULL_WORK, n_groups * L)[:, :n_seeds]
-    return reduce_full_rows(rows, vehicle.n_axles, run)
+    return work.transpose(2, 0, 1, 3).reshape(bk.N_FULL_WORK, n_groups * L)[:, :n_seeds]
 
 
-def reduce_full_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, np.ndarray]:
-    """Metric columns from the kernel's rows with the registry's reductions (:mod:`hpsweep.metrics`): per-wheel metrics
-    one column per wheel (``_a1l``, ``_a1r``, ...) and, unsuffixed, the worst wheel (or the sum or mean: ``axles``)."""
-    labels = wheel_labels(n_axles)
+def body_labels(model) -> tuple[str, ...]:
+    """The suffixes of the body's per-wheel columns: the whole vehicle's ``a1l, a1r, …``, the pitch plane's ``a1, …``
+    (one wheel an axle), the quarter car's one wheel ``a1`` (whose unsuffixed columns are what it reports)."""
+    if isinstance(model, FullVehicle):
+        return wheel_labels(model.n_axles)
+    return tuple(f"a{a + 1}" for a in range(model.n_axles if isinstance(model, PitchPlane) else 1))
+
+
+def run_full(model, road: Road, run: Run, first_seed: int, stop_seed: int, record=None,
+             block: int = 8192) -> dict[str, np.ndarray]:
+    """Simulate seeds ``first_seed .. stop_seed-1`` of a model on the body kernel: its metric columns (the kind's,
+    :meth:`hpsweep.kinds.VehicleKind.columns`) and status. ``record``: :func:`run_body`'s."""
+    from .engine import kind_of
+
+    rows = run_body(model, road, run, first_seed, stop_seed, record, block)
+    return reduce_body_rows(rows, body_labels(model), run, kind_of(model).columns(model))
+
+
+def reduce_body_rows(rows: np.ndarray, labels: tuple[str, ...], run: Run, columns) -> dict[str, np.ndarray]:
+    """The metric ``columns`` from the body kernel's rows with the registry's reductions (:mod:`hpsweep.metrics`):
+    per-wheel metrics one column per wheel (suffixes ``labels``) and, unsuffixed, the worst wheel (or the sum or mean:
+    ``axles``)."""
     accumulators = {}
     for m in METRICS:
         if m.full_row is None:
@@ -253,7 +351,7 @@ def reduce_full_rows(rows: np.ndarray, n_axles: int, run: Run) -> dict[str, np.n
         if m.per_axle and m.full_row is not None:
             per_wheel = [out[f"{m.name}_{w}"] for w in labels]
             out[m.name] = {"max": np.max, "sum": np.sum, "mean": np.mean}[m.axles](per_wheel, axis=0)
-    out = {name: out[name] for name in metric_columns(labels)}
+    out = {name: out[name] for name in columns}
     status = rows[bk.R_STATUS].astype(np.int8)
     for v in out.values():
         v[status != bk.OK] = np.nan
@@ -265,48 +363,56 @@ _BODY_TRACE = {"z": "m", "theta": "rad", "phi": "rad", "z_seat": "m", "a_seat": 
 _WHEEL_TRACE = {"z_r": "m", "z_u": "m", "x": "m", "strut_force": "N", "valve_scale": "1", "actuator_force": "N"}
 
 
-def full_trace_units(n_axles: int = 6) -> dict[str, str]:
-    """:func:`full_history`'s columns and units."""
-    return {"t": "s", **_BODY_TRACE, **{f"{c}_{w}": u for c, u in _WHEEL_TRACE.items() for w in wheel_labels(n_axles)}}
+def full_trace_units(labels=wheel_labels(6)) -> dict[str, str]:
+    """:func:`full_history`'s columns and units (per wheel: the suffixes ``labels``)."""
+    return {"t": "s", **_BODY_TRACE, **{f"{c}_{w}": u for c, u in _WHEEL_TRACE.items() for w in labels}}
 
 
-def full_history(vehicle: FullVehicle, road: Road, run: Run, seed: int = 0):
-    """Time histories of trajectory ``seed`` (the batch kernel, one step per call: the batch's numbers).
+def full_history(model, road: Road, run: Run, seed: int = 0):
+    """Time histories of trajectory ``seed`` of a model on the body kernel (the batch kernel, one step per call: the
+    batch's numbers).
 
     ``(DataFrame indexed by t [s], status name)`` with the body heave ``z`` [m], pitch ``theta`` (nose up) and roll
     ``phi`` (left side up) [rad], the seat ``z_seat`` [m] (the driver's point without a suspended seat), its
-    acceleration ``a_seat`` [m/s²], and per wheel (``_a1l``, ``_a1r``, ...) the road under it ``z_r``, the wheel
-    ``z_u``, the strut deflection ``x`` [m], the strut force on the body ``strut_force`` [N] (minus its static value),
-    the valve scale and actuator force held over the step.
+    acceleration ``a_seat`` [m/s²], and per wheel (``_a1l``, ``_a1r``, … ; one track: ``_a1``, …) the road under it
+    ``z_r``, the wheel ``z_u``, the strut deflection ``x`` [m], the strut force on the body ``strut_force`` [N] (minus
+    its static value), the valve scale and actuator force held over the step.
     """
     import pandas as pd
 
-    labels = wheel_labels(vehicle.n_axles)
+    body = body_of(model)
+    labels = body_labels(model)
     nw = len(labels)
-    x, y = wheel_positions(vehicle)
-    delays = vehicle.delays(road.speed) / run.dt
+    x, y = body.x, body.y
+    delays = body.delays(road.speed) / run.dt
     out = np.full((run.n_steps + 1, len(_BODY_TRACE) + len(_WHEEL_TRACE) * nw), np.nan)
-    xd, yd = vehicle.driver_position, vehicle.driver_offset
+    xd, yd = body.driver
 
     def keep(step, accel, work, rings):
         k = step + 1
         z, th, ph = work[bk.R_Z, 0], work[bk.R_Z + 2, 0], work[bk.R_Z + 4, 0]
-        zs = work[bk.R_ZS, 0] if vehicle.seated else z + xd * th + yd * ph
+        zs = work[bk.R_ZS, 0] if body.seat is not None else z + xd * th + yd * ph
         zu = work[bk.R_ZU:bk.R_ZU + nw, 0]
         out[k, :5] = z, th, ph, zs, accel[-1, 0]
         c = 5
-        out[k, c:c + nw] = [ring_at(rings[w % 2, :, 0], k - delays[w // 2]) for w in range(nw)]
+        out[k, c:c + nw] = [ring_at(rings[body.side[w], :, 0], k - delays[body.axle_of[w]]) for w in range(nw)]
         out[k, c + nw:c + 2 * nw] = zu
         out[k, c + 2 * nw:c + 3 * nw] = zu - (z + x * th + y * ph)
         scale, force = work[bk.R_SCALE:bk.R_SCALE + nw, 0], work[bk.R_FORCE:bk.R_FORCE + nw, 0]
         out[k, c + 3 * nw:c + 4 * nw] = work[bk.R_SPRING:bk.R_SPRING + nw, 0] - scale * work[bk.R_DAMPER:bk.R_DAMPER + nw, 0] + force
         out[k, c + 4 * nw:c + 5 * nw], out[k, c + 5 * nw:] = scale, force
 
-    result = run_full(vehicle, road, run, seed, seed + 1, record=keep, block=1)
+    rows = run_body(model, road, run, seed, seed + 1, record=keep, block=1)
     columns = [*_BODY_TRACE, *(f"{c}_{w}" for c in _WHEEL_TRACE for w in labels)]
     frame = pd.DataFrame(out, columns=columns)
     frame.index = pd.Index(np.arange(run.n_steps + 1) * run.dt, name="t")
-    return frame.iloc[1:], STATUS_NAMES[int(result["status"][0])]
+    return frame.iloc[1:], STATUS_NAMES[int(rows[bk.R_STATUS][0])]
+
+
+def run_body_batch(points, run: Run, first_seed: int, stop_seed: int) -> dict[str, np.ndarray]:
+    """:func:`run_full` at each ``(model, road)`` point, stacked ``[P, S]`` like :func:`hpsweep.engine.run_batch`."""
+    results = [run_full(m, r, run, first_seed, stop_seed) for m, r in points]
+    return {k: np.stack([res[k] for res in results]) for k in results[0]}
 
 
 class FullVehicleKind(VehicleKind):
@@ -316,8 +422,7 @@ class FullVehicleKind(VehicleKind):
     name, model_type = "full", FullVehicle
 
     def run_batch(self, points, run, first_seed, stop_seed, block_steps=8192, twins=None):
-        results = [run_full(v, r, run, first_seed, stop_seed) for v, r in points]
-        return {k: np.stack([res[k] for res in results]) for k in results[0]}
+        return run_body_batch(points, run, first_seed, stop_seed)
 
     def history(self, model, road, run, seed):
         return full_history(model, road, run, seed)

@@ -86,6 +86,12 @@ class VehicleKind(ABC):
         axle count of a pitch plane, the wheel labels of the whole vehicle."""
         return self.n_axles(model)
 
+    def columns(self, model) -> tuple[str, ...]:
+        """The metric columns of its rows (:func:`hpsweep.metrics.metric_columns`): the sweep's Parquet layout."""
+        from .metrics import metric_columns
+
+        return metric_columns(self.wheels(model), getattr(model, "seat_mass", None) is not None)
+
     def wheelbase(self, model) -> float:
         """Front to rear axle [m]: what a measured profile must hold beyond the front wheel's path."""
         return 0.0

@@ -191,16 +191,22 @@ METRIC_SETS: dict[str, tuple[str, ...]] = {  # the metrics each report table or 
 }
 
 
-def metric_columns(wheels: int | tuple[str, ...] | None = None) -> tuple[str, ...]:
+SEAT_METRIC_NAMES: tuple[str, ...] = ("seat_travel_rms", "seat_stop_contact")  # a suspended seat's (docs/model.md §9)
+
+
+def metric_columns(wheels: int | tuple[str, ...] | None = None, seat: bool = False) -> tuple[str, ...]:
     """Metric column names of a quarter-car sweep (``None``), of a pitch-plane vehicle with ``wheels`` axles, or of the
-    whole vehicle with the wheel labels ``wheels`` (``("a1l", "a1r", ...)``, :func:`wheel_labels`), in order."""
+    whole vehicle with the wheel labels ``wheels`` (``("a1l", "a1r", ...)``, :func:`wheel_labels`), in order.
+    ``seat``: a quarter car's or pitch plane's with ``model.seat_mass`` given, which adds the seat's columns (the
+    whole vehicle has them always)."""
+    extra = SEAT_METRIC_NAMES if seat else ()
     if wheels is None:
-        return METRIC_NAMES
+        return (*METRIC_NAMES, *extra)
     if isinstance(wheels, tuple):
         per_wheel = tuple(f"{m.name}_{w}" for m in METRICS if m.per_axle and m.full_row is not None for w in wheels)
         return (*FULL_METRIC_NAMES, *per_wheel)
     axle = tuple(f"{m.name}_a{a + 1}" for m in METRICS if m.per_axle and m.pitch_row is not None for a in range(wheels))
-    return (*VEHICLE_METRIC_NAMES, *VEHICLE_ONLY_NAMES, *axle)
+    return (*VEHICLE_METRIC_NAMES, *VEHICLE_ONLY_NAMES, *extra, *axle)
 
 
 def wheel_labels(n_axles: int) -> tuple[str, ...]:
@@ -218,10 +224,10 @@ def twin_column(column: str) -> str | None:
     return None
 
 
-def twin_columns(wheels: int | tuple[str, ...] | None = None) -> tuple[str, ...]:
-    """The twin's columns of a quarter-car sweep (``None``) or of a vehicle (``wheels``: :func:`metric_columns`)."""
+def twin_columns(wheels: int | tuple[str, ...] | None = None, seat: bool = False) -> tuple[str, ...]:
+    """The twin's columns of a quarter-car sweep (``None``) or of a vehicle (``wheels``, ``seat``: :func:`metric_columns`)."""
     twins = set(TWIN_CONTROLS.values())
-    return tuple(c for c in metric_columns(wheels) if c in twins or _AXLE_SUFFIX.fullmatch(c) and
+    return tuple(c for c in metric_columns(wheels, seat) if c in twins or _AXLE_SUFFIX.fullmatch(c) and
                  _AXLE_SUFFIX.fullmatch(c).group(1) in twins)
 
 

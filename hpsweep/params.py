@@ -91,6 +91,57 @@ def parameter_info(cls) -> dict[str, dict]:
                      "type": f.metadata.get("toml_type", f.type.split("|")[0].strip())} for f in dataclasses.fields(cls)}
 
 
+SEAT_FIELDS = ("seat_mass", "seat_stiffness", "seat_damping", "seat_travel")  # every kind's (docs/model.md §9)
+SEAT_KEYS = SEAT_FIELDS[1:]  # ... that need model.seat_mass
+SEAT_STOP_RATIO = 20.0  # the seat's end stops: an elastic bumper of this many times seat_stiffness (docs/model.md §9)
+
+
+def _seated(obj) -> bool:
+    return obj.seat_mass is not None and obj.seat_mass > 0
+
+
+def _check_seat(obj, body_mass: float, inertias) -> None:
+    """Raise :class:`ParameterError` for a bad seat of ``obj`` (a Model or a vehicle) on a body of ``body_mass`` [kg];
+    ``inertias``: ``(key, inertia [kg m²], the driver's lever [m])`` that must keep most of their value without the
+    seat's share."""
+    if obj.seat_mass is None:
+        for key in SEAT_KEYS:
+            if getattr(obj, key) is not None:
+                raise ParameterError(f"model.{key}", getattr(obj, key), "needs model.seat_mass (a suspended seat); "
+                                     "without it the seat is rigid")
+        return
+    if not (is_number(obj.seat_mass) and 0 <= obj.seat_mass < 0.5 * body_mass):
+        raise ParameterError("model.seat_mass", obj.seat_mass,
+                             f"must be >= 0 (0: a rigid seat, so that a grid can compare both) and below half the "
+                             f"body mass ({0.5 * body_mass:g} kg) [kg]")
+    if not _seated(obj):
+        return
+    for key in ("seat_stiffness", "seat_damping"):
+        v = getattr(obj, key)
+        if v is None:
+            raise ParameterError(f"model.{key}", v, "is required with model.seat_mass")
+        if not (is_number(v) and (v > 0 if key == "seat_stiffness" else v >= 0)):
+            raise ParameterError(f"model.{key}", v, "must be a finite number " +
+                                 ("> 0 [N/m]" if key == "seat_stiffness" else ">= 0 [N s/m]"))
+    if obj.seat_travel is not None and not (is_number(obj.seat_travel) and obj.seat_travel > 0):
+        raise ParameterError("model.seat_travel", obj.seat_travel, "must be a finite number > 0 [m]")
+    for key, inertia, r in inertias:
+        if inertia - obj.seat_mass * r * r <= 0.1 * inertia:
+            raise ParameterError(key, inertia, f"must exceed the seat's share m_s r² = {obj.seat_mass * r * r:g} "
+                                 "kg m² by far (the seat mass is part of the body's inertia)")
+
+
+def seat_modes(obj) -> dict[str, float]:
+    """The seat's angular frequency [rad/s] on its spring, and on its stops (for the time-step check)."""
+    if not _seated(obj):
+        return {}
+    w = math.sqrt(obj.seat_stiffness / obj.seat_mass)
+    out = {"seat": w}
+    if obj.seat_travel is not None:
+        out["seat on its stops"] = w * math.sqrt(1.0 + SEAT_STOP_RATIO)
+    return out
+
+
 @dataclass(frozen=True)
 class Model:
     """Quarter car with a hydropneumatic strut (paper §4 data as defaults; docs/model.md §1, §4)."""
@@ -139,11 +190,22 @@ class Model:
     bump_stop_travel: float = _param(0.150, "m", "compression at which the bump stop engages (physical; < H0/a)")
     rebound_stop_travel: float = _param(0.150, "m", "extension at which the rebound stop engages (physical)")
     stop_stiffness: float = _param(2.0e6, "N/m", "end-stop stiffness (physical strut)")
+    # A suspended seat at the driver's point (docs/model.md §9): every vehicle kind; the ride metrics are then the seat's
+    seat_mass: float | None = _param(None, "kg", "m_s of a suspended seat with its driver (default, or 0: a rigid seat)")
+    seat_stiffness: float | None = _param(None, "N/m", "k_s of the seat's suspension (required with seat_mass)")
+    seat_damping: float | None = _param(None, "N s/m", "c_s of the seat's suspension (required with seat_mass)")
+    seat_travel: float | None = _param(None, "m", "the seat's travel to its end stops, +/- (default: no stops)")
 
     _section = "model"
 
+    @property
+    def seated(self) -> bool:
+        """A suspended seat (docs/model.md §9): ``seat_mass`` given and > 0 (0 is the rigid seat, the seat keys unused)."""
+        return _seated(self)
+
     def __post_init__(self):
         _read_units(self, "model")
+        _check_seat(self, self.sprung_mass, ())
         if self.spring not in SPRING_LAWS:
             raise ParameterError("model.spring", self.spring, f"must be one of {', '.join(map(repr, SPRING_LAWS))}")
         if self.strut not in STRUT_KINDS:
@@ -350,8 +412,9 @@ class Model:
         return rates
 
     def max_stable_dt(self) -> tuple[float, str, float]:
-        """``(largest accepted dt [s], stiffest mode's name, its omega [rad/s])``: omega dt <= 0.5 (docs/model.md §1.5)."""
-        name, omega = max(self.stiff_modes().items(), key=lambda item: item[1])
+        """``(largest accepted dt [s], stiffest mode's name, its omega [rad/s])``: omega dt <= 0.5 (docs/model.md §1.5),
+        the seat's modes included."""
+        name, omega = max({**self.stiff_modes(), **seat_modes(self)}.items(), key=lambda item: item[1])
         return MAX_OMEGA_DT / omega, name, omega
 
     def replace(self, **changes) -> "Model":
@@ -449,7 +512,7 @@ MAX_AXLES = 3  # what the pitch-plane kernel has written out (hpsweep.core.pitch
 MAX_FULL_AXLES = 6  # the whole vehicle's (hpsweep.core.body_kernel.MAX_AXLES; docs/model.md §9)
 SEAT_STOP_RATIO = 20.0  # the seat's end stops: an elastic bumper of this many times seat_stiffness (docs/model.md §9)
 # Model keys that a pitch-plane vehicle takes per axle (one value for all, or a list of one per axle).
-AXLE_KEYS = tuple(f.name for f in dataclasses.fields(Model) if f.name != "sprung_mass")
+AXLE_KEYS = tuple(f.name for f in dataclasses.fields(Model) if f.name != "sprung_mass" and f.name not in SEAT_FIELDS)
 
 
 def default_axle_loads(body_mass: float, positions) -> np.ndarray:
@@ -483,6 +546,10 @@ class PitchPlane:
     axle_loads: tuple[float, ...] | None = _param(None, "N", "static axle loads W_i (default: least squares to equal)",
                                                   toml_type="float_list")
     driver_position: float = _param(1.2, "m", "driver's seat x_d from the CG, forward positive (pitch plane)")
+    seat_mass: float | None = _param(None, "kg", "m_s of a suspended seat with its driver (default, or 0: a rigid seat)")
+    seat_stiffness: float | None = _param(None, "N/m", "k_s of the seat's suspension (required with seat_mass)")
+    seat_damping: float | None = _param(None, "N s/m", "c_s of the seat's suspension (required with seat_mass)")
+    seat_travel: float | None = _param(None, "m", "the seat's travel to its end stops, +/- (default: no stops)")
     axle: tuple = field(default=(), metadata={"toml": False})  # ((Model key, value or per-axle tuple), ...)
 
     _section = "model"
@@ -550,6 +617,17 @@ class PitchPlane:
             raise ParameterError("model.axle_positions", list(x), "give a load > 0 at every axle (the default loads "
                                  f"would be {[round(float(w), 1) for w in loads]} N): place the CG between the axles")
         self.axles  # validates every axle's strut at its load
+        if type(self) is PitchPlane:  # (the whole vehicle checks its seat after its own keys)
+            _check_seat(self, self.body_mass, self._seat_inertias())
+
+    def _seat_inertias(self) -> tuple:
+        """The inertias the seat shares (:func:`_check_seat`)."""
+        return (("model.pitch_inertia", self.pitch_inertia, self.driver_position),)
+
+    @property
+    def seated(self) -> bool:
+        """A suspended seat (docs/model.md §9): ``seat_mass`` given and > 0 (0 is the rigid seat, the seat keys unused)."""
+        return _seated(self)
 
     @property
     def n_axles(self) -> int:
@@ -586,9 +664,11 @@ class PitchPlane:
         return tuple(out)
 
     def max_stable_dt(self) -> tuple[float, str, float]:
-        """The smallest :meth:`Model.max_stable_dt` of the axles (wheel hop and stops dominate; the body modes are slower)."""
-        limit, name, omega = min(m.max_stable_dt() for m in self.axles)
-        return limit, name, omega
+        """The smallest :meth:`Model.max_stable_dt` of the axles (wheel hop and stops dominate; the body modes are
+        slower) and of the seat's modes."""
+        candidates = [m.max_stable_dt() for m in self.axles]
+        candidates += [(MAX_OMEGA_DT / w, name, w) for name, w in seat_modes(self).items()]
+        return min(candidates)
 
     def delays(self, speed: float) -> np.ndarray:
         """``tau_i = (x_1 - x_i) / v`` [s] at speed ``v`` [m/s]."""
@@ -604,7 +684,6 @@ OBSTACLE_SIDES = ("both", "left", "right")
 # has its coherence 2 pi n B K_1(2 pi n B) fall to one half for a track B = 2 m (tests/test_full_vehicle.py computes it)
 DEFAULT_COHERENCE_WAVENUMBER = 0.1
 FULL_AXLE_KEYS = ("track_width", "anti_roll_stiffness")  # the whole vehicle's own keys given per axle
-SEAT_KEYS = ("seat_stiffness", "seat_damping", "seat_travel")  # ... that need model.seat_mass
 
 
 @dataclass(frozen=True)
@@ -628,10 +707,6 @@ class FullVehicle(PitchPlane):
                                         "per axle (full vehicle)")
     anti_roll_stiffness: float | tuple = _param(0.0, "N m/rad", "k_arb,i of each axle's anti-roll bar (0: none): one "
                                                 "value or one per axle (full vehicle)")
-    seat_mass: float | None = _param(None, "kg", "m_s of a suspended seat with its driver (default, or 0: a rigid seat)")
-    seat_stiffness: float | None = _param(None, "N/m", "k_s of the seat's suspension (required with seat_mass)")
-    seat_damping: float | None = _param(None, "N s/m", "c_s of the seat's suspension (required with seat_mass)")
-    seat_travel: float | None = _param(None, "m", "the seat's travel to its end stops, +/- (default: no stops)")
 
     _kind = "full"
     _max_axles = MAX_FULL_AXLES
@@ -682,30 +757,11 @@ class FullVehicle(PitchPlane):
         if abs(self.driver_offset) > b / 2:
             raise ParameterError("model.driver_offset", self.driver_offset,
                                  f"must lie on the body: within half the widest track, +/- {b / 2:g} m")
-        if self.seat_mass is None:
-            for key in SEAT_KEYS:
-                if getattr(self, key) is not None:
-                    raise ParameterError(f"model.{key}", getattr(self, key), "needs model.seat_mass (a suspended seat); "
-                                         "without it the seat is rigid")
-        elif not (is_number(self.seat_mass) and 0 <= self.seat_mass < 0.5 * self.body_mass):
-            raise ParameterError("model.seat_mass", self.seat_mass,
-                                 f"must be >= 0 (0: a rigid seat, so that a grid can compare both) and below half the "
-                                 f"body mass ({0.5 * self.body_mass:g} kg) [kg]")
-        if self.seated:
-            for key in ("seat_stiffness", "seat_damping"):
-                v = getattr(self, key)
-                if v is None:
-                    raise ParameterError(f"model.{key}", v, "is required with model.seat_mass")
-                if not (is_number(v) and (v > 0 if key == "seat_stiffness" else v >= 0)):
-                    raise ParameterError(f"model.{key}", v, "must be a finite number " +
-                                         ("> 0 [N/m]" if key == "seat_stiffness" else ">= 0 [N s/m]"))
-            if self.seat_travel is not None and not (is_number(self.seat_travel) and self.seat_travel > 0):
-                raise ParameterError("model.seat_travel", self.seat_travel, "must be a finite number > 0 [m]")
-            for name, i, r in (("model.pitch_inertia", self.pitch_inertia, self.driver_position),
-                               ("model.roll_inertia", self.roll_inertia, self.driver_offset)):
-                if i - self.seat_mass * r * r <= 0.1 * i:
-                    raise ParameterError(name, i, f"must exceed the seat's share m_s r² = {self.seat_mass * r * r:g} "
-                                         "kg m² by far (the seat mass is part of the body's inertia)")
+        _check_seat(self, self.body_mass, self._seat_inertias())
+
+    def _seat_inertias(self) -> tuple:
+        return (("model.pitch_inertia", self.pitch_inertia, self.driver_position),
+                ("model.roll_inertia", self.roll_inertia, self.driver_offset))
 
     @property
     def track_widths(self) -> tuple[float, ...]:
@@ -718,27 +774,6 @@ class FullVehicle(PitchPlane):
         """k_arb,i [N m/rad] of every axle."""
         v = self.anti_roll_stiffness
         return tuple(float(u) for u in v) if isinstance(v, tuple) else (float(v),) * self.n_axles
-
-    @property
-    def seated(self) -> bool:
-        """A suspended seat (docs/model.md §9): ``seat_mass`` given and > 0 (0 is the rigid seat, the seat keys unused)."""
-        return self.seat_mass is not None and self.seat_mass > 0
-
-    def seat_modes(self) -> dict[str, float]:
-        """The seat's angular frequency [rad/s] on its spring, and on its stops (for the time-step check)."""
-        if not self.seated:
-            return {}
-        w = math.sqrt(self.seat_stiffness / self.seat_mass)
-        out = {"seat": w}
-        if self.seat_travel is not None:
-            out["seat on its stops"] = w * math.sqrt(1.0 + SEAT_STOP_RATIO)
-        return out
-
-    def max_stable_dt(self) -> tuple[float, str, float]:
-        """The axles' :meth:`Model.max_stable_dt` and the seat's modes, the smallest."""
-        candidates = [super().max_stable_dt()]
-        candidates += [(MAX_OMEGA_DT / w, name, w) for name, w in self.seat_modes().items()]
-        return min(candidates)
 
 
 @dataclass(frozen=True)

@@ -201,10 +201,17 @@ def twin_of(model: Model | PitchPlane, road: Road, run: Run) -> Twin | None:
     value exists: a measured profile or an obstacle (a deterministic input), or no random road."""
     if road.deterministic_input or road.G0 <= 0.0:
         return None
-    if isinstance(model, FullVehicle):
-        k, c = vehicle_twin_parameters(model, road)
+    if isinstance(model, FullVehicle) or getattr(model, "seat_mass", None) is not None:  # the body kernel's
+        from .full_vehicle import twin_struts
+
+        k, c = twin_struts(model, road)
         squares = full_sampled_mean_squares(model, road, run, k, c)
-        return None if squares is None else Twin(k, c, squares)
+        if squares is None:
+            return None
+        if isinstance(model, Model):  # the quarter car's one wheel is its unsuffixed columns
+            squares = {name.removesuffix("_a1"): v for name, v in squares.items() if name in (
+                "ba_rms", "wk_rms", "absorbed_power", "sws_rms_a1", "dtd_rms_a1")}
+        return Twin(k, c, squares)
     if isinstance(model, PitchPlane):
         k, c = vehicle_twin_parameters(model, road)
         return Twin(k, c, vehicle_sampled_mean_squares(model, road, run, k, c))
@@ -286,7 +293,7 @@ def point_twins(points) -> PointTwins:
     index, stiffness, damping, squares = [], [], [], []
     vehicles = {}
     for p in points:
-        if isinstance(p.model, PitchPlane):
+        if isinstance(p.model, PitchPlane) or getattr(p.model, "seat_mass", None) is not None:  # (held as dicts)
             twin = twin_of(p.model, p.road, p.run)
             if twin is not None:
                 vehicles[p.index] = twin.mean_squares
@@ -436,46 +443,47 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
 TRANSIENT_BIAS = 1e-6  # the largest relative bias the start's transient may leave in a stationary expectation
 
 
-def full_twin_matrices(vehicle: FullVehicle, stiffness, damping) -> tuple[np.ndarray, np.ndarray, dict]:
-    """``(A, B, rows)`` of the whole vehicle's linear twin ``dx/dt = A x + B r``: ``x = (q, q̇)`` with the coordinates
-    ``q = (z, θ, φ, [z_s,] z_u,1L, z_u,1R, …)`` (the seat's only with a suspended seat), ``r`` the road under each wheel.
-    Built from the energies: each strut ``k_i (z_u - p_w)²/2`` and ``c_i`` alike (``p_w = z + x_w θ + y_w φ``), each tyre
-    ``K_t (z_u - z_r)²/2``, each anti-roll bar ``k_arb (φ - (z_uL - z_uR)/B)²/2``, the seat ``k_s (z_s - p_d)²/2``
-    and ``c_s``, on the rigid body of :func:`hpsweep.full_vehicle.rigid_body`. ``rows``: the seat's (or the driver's
-    point's) acceleration ``"ba_rms"``, ``"pitch_rms"``, ``"roll_rms"``, each wheel's deflection ``"sws_rms_a1l"`` and
-    position ``"zu_a1l"``, … (rows of ``x``: no input reaches them directly)."""
-    from .full_vehicle import rigid_body, wheel_positions
-    from .metrics import wheel_labels
+def full_twin_matrices(vehicle, stiffness, damping) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``(A, B, rows)`` of the linear twin ``dx/dt = A x + B r`` of a model on the body kernel
+    (:func:`hpsweep.full_vehicle.body_of`: the whole vehicle, or a quarter car or pitch plane with a seat): ``x = (q, q̇)``
+    with the coordinates ``q = (z, θ, φ, [z_s,] z_u,1, …)`` (the seat's only with a suspended seat), ``r`` the road
+    under each wheel. Built from the energies: each strut ``k_i (z_u - p_w)²/2`` and ``c_i`` alike
+    (``p_w = z + x_w θ + y_w φ``; ``stiffness``, ``damping`` per axle), each tyre ``K_t (z_u - z_r)²/2``, each anti-roll
+    bar ``k_arb (φ - (z_uL - z_uR)/B)²/2``, the seat ``k_s (z_s - p_d)²/2`` and ``c_s``, on the body's rigid mass and
+    inertias. ``rows``: the seat's (or the driver's point's) acceleration ``"ba_rms"``, ``"pitch_rms"``, ``"roll_rms"``,
+    each wheel's deflection ``"sws_rms_a1l"`` and position ``"zu_a1l"``, … (:func:`hpsweep.full_vehicle.body_labels`;
+    rows of ``x``: no input reaches them directly)."""
+    from .full_vehicle import body_labels, body_of
 
-    labels = wheel_labels(vehicle.n_axles)
-    nw = len(labels)
-    x, y = wheel_positions(vehicle)
-    seated = vehicle.seated
+    body = body_of(vehicle)
+    labels = body_labels(vehicle)
+    nw = body.n_wheels
+    x, y = body.x, body.y
+    seated = body.seat is not None
     s0 = 4 if seated else 3  # the first wheel's coordinate
     n = s0 + nw
-    m_body, iy, ix = rigid_body(vehicle)
-    axles = vehicle.axles
-    mass = np.diag([m_body, iy, ix, *([vehicle.seat_mass] if seated else []),
-                    *(axles[w // 2].unsprung_mass for w in range(nw))])
+    axles = [body.axles[a] for a in body.axle_of]
+    mass = np.diag([body.mass, body.pitch_inertia, body.roll_inertia, *([body.seat[0]] if seated else []),
+                    *(m.unsprung_mass for m in axles)])
     kk, cc, bq = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, nw))
-    xd, yd = vehicle.driver_position, vehicle.driver_offset
+    xd, yd = body.driver
     for w in range(nw):
         a = np.zeros(n)
         a[s0 + w], a[:3] = 1.0, (-1.0, -x[w], -y[w])
-        kk += stiffness[w // 2] * np.outer(a, a)
-        cc += damping[w // 2] * np.outer(a, a)
-        kt = axles[w // 2].tyre_stiffness
+        kk += stiffness[body.axle_of[w]] * np.outer(a, a)
+        cc += damping[body.axle_of[w]] * np.outer(a, a)
+        kt = axles[w].tyre_stiffness
         kk[s0 + w, s0 + w] += kt
         bq[s0 + w, w] = kt
-    for i, (karb, b) in enumerate(zip(vehicle.anti_roll_stiffnesses, vehicle.track_widths)):
+    for i, (karb, b) in enumerate(body.bars):
         a = np.zeros(n)
         a[2], a[s0 + 2 * i], a[s0 + 2 * i + 1] = 1.0, -1.0 / b, 1.0 / b
         kk += karb * np.outer(a, a)
     if seated:
         a = np.zeros(n)
         a[3], a[:3] = 1.0, (-1.0, -xd, -yd)
-        kk += vehicle.seat_stiffness * np.outer(a, a)
-        cc += vehicle.seat_damping * np.outer(a, a)
+        kk += body.seat[1] * np.outer(a, a)
+        cc += body.seat[2] * np.outer(a, a)
     inv = np.linalg.inv(mass)
     big = np.zeros((2 * n, 2 * n))
     big[:n, n:] = np.eye(n)
@@ -490,7 +498,14 @@ def full_twin_matrices(vehicle: FullVehicle, stiffness, damping) -> tuple[np.nda
         pos[s0 + w] = 1.0
         rows[f"zu_{label}"] = pos
         rows[f"sws_rms_{label}"] = pos - np.concatenate([[1.0, x[w], y[w]], np.zeros(2 * n - 3)])
-    return big, b_in, rows
+    # A one-track body does not roll, the quarter car's does not pitch either: those coordinates have no stiffness (they
+    # would be free integrators) and nothing couples them to the others, so they are left out with their outputs.
+    dropped = {FullVehicle: (), PitchPlane: (2,)}.get(type(vehicle), (1, 2))
+    keep = [i for i in range(n) if i not in dropped]
+    keep += [n + i for i in keep]
+    gone = {1: "pitch_rms", 2: "roll_rms"}
+    rows = {k: v[keep] for k, v in rows.items() if k not in {gone[i] for i in dropped}}
+    return big[np.ix_(keep, keep)], b_in[keep], rows
 
 
 def _track_spectra(road: Road, run: Run, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -525,7 +540,7 @@ def _track_spectra(road: Road, run: Run, omega: np.ndarray) -> tuple[np.ndarray,
     return ss + sd, ss - sd
 
 
-def full_sampled_mean_squares(vehicle: FullVehicle, road: Road, run: Run, stiffness, damping) -> dict | None:
+def full_sampled_mean_squares(vehicle, road: Road, run: Run, stiffness, damping) -> dict | None:
     """The whole vehicle's twin's expected mean squares over the sampled steps, as the kernel integrates and filters
     it, from the frequency domain of the sampled system: its RK4 step ``x_k+1 = M x_k + Σ_θ N_θ r(k + θ)`` reads each
     wheel's track linearly interpolated at ``k + θ - D_i`` (``θ = 0, 1/2, 1``), so each output's response to a track's
@@ -536,11 +551,11 @@ def full_sampled_mean_squares(vehicle: FullVehicle, road: Road, run: Run, stiffn
     ``ρ^(2 W)`` (ρ the twin's and the comfort filters' slowest pole, ``W`` the warm-up steps); where it could exceed
     :data:`TRANSIENT_BIAS`, None (the plain estimates stand). Returns ``{"ba_rms", "pitch_rms", "roll_rms", "wk_rms",
     "absorbed_power", "sws_rms_a1l", "dtd_rms_a1l", …}``."""
-    from .metrics import wheel_labels
+    from .full_vehicle import body_labels, body_of
 
     a, b, rows = full_twin_matrices(vehicle, stiffness, damping)
-    labels = wheel_labels(vehicle.n_axles)
-    nw = len(labels)
+    body = body_of(vehicle)
+    labels = body_labels(vehicle)
     m, start, mid, end = rk4_stage_map(a, b, run.dt)
     lam, vec = np.linalg.eig(m)
     wk, ap = _comfort_state_spaces(run.dt, run.shock_cutoff)
@@ -550,8 +565,8 @@ def full_sampled_mean_squares(vehicle: FullVehicle, road: Road, run: Run, stiffn
         return None
     omega = np.concatenate([np.linspace(0.0, 1e-5, 64, endpoint=False), np.geomspace(1e-5, math.pi, 40000)])
     e = np.exp(1j * omega)
-    delays = np.repeat(vehicle.delays(road.speed) / run.dt, 2)
-    side = np.tile([0, 1], vehicle.n_axles)
+    delays = (body.delays(road.speed) / run.dt)[body.axle_of]
+    side = body.side
 
     def phase(node):  # φ_w(ω): wheel w's interpolation of its track at k + node - D
         pos = node - delays
@@ -563,10 +578,12 @@ def full_sampled_mean_squares(vehicle: FullVehicle, road: Road, run: Run, stiffn
     maps = [(vinv @ start, phase(0.0)), (vinv @ mid, phase(0.5)), (vinv @ end, phase(1.0))]
     end_phase = phase(0.0)  # the tyre deflection's road at the sample
     resolvent = 1.0 / (e[:, None] - lam[None, :])  # (e^{jω} - Λ)^-1
-    names = ["ba_rms", "pitch_rms", "roll_rms", *(f"sws_rms_{w}" for w in labels), *(f"dtd_rms_{w}" for w in labels)]
+    names = [name for name in ("ba_rms", "pitch_rms", "roll_rms") if name in rows]
+    names += [*(f"sws_rms_{w}" for w in labels), *(f"dtd_rms_{w}" for w in labels)]
     c = np.array([rows[n] if not n.startswith("dtd") else rows["zu_" + n.removeprefix("dtd_rms_")] for n in names])
     cv = c @ vec
-    s_same, s_cross = _track_spectra(road, run, omega)
+    s_same, s_cross = _track_spectra(road if isinstance(vehicle, FullVehicle) else
+                                     road.replace(track_correlation=1.0, coherence_wavenumber=math.inf), run, omega)
     f_hz = omega / (2.0 * math.pi * run.dt)
     sections = comfort_filters(run.dt, run.shock_cutoff)
     h_wk = digital_response(sections[:N_WK_SECTIONS], f_hz, run.dt)

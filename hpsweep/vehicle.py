@@ -25,6 +25,7 @@ from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import initial_scale
 from .twin import vehicle_twin_parameters
+from .full_vehicle import full_history, full_trace_units, ring_at, run_body_batch, uses_body  # noqa: F401
 
 
 def equilibrium_pose(vehicle: PitchPlane, road_heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -38,15 +39,6 @@ def equilibrium_pose(vehicle: PitchPlane, road_heights: np.ndarray) -> tuple[np.
 def delay_steps(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
     """Each axle's road delay behind the front axle in steps, ``tau_i / dt`` (docs/model.md §5)."""
     return vehicle.delays(road.speed) / run.dt
-
-
-def ring_at(ring: np.ndarray, position: float):
-    """The front road of ``ring[n_hist, ...]`` (slot ``k mod n_hist`` holds step ``k``) at fractional step
-    ``position``, interpolated linearly with the kernel's arithmetic."""
-    i0 = math.floor(position)
-    w = position - i0
-    n = ring.shape[0]
-    return ring[i0 % n] * (1.0 - w) + ring[(i0 + 1) % n] * w
 
 
 def pack_vehicle(vehicle: PitchPlane, road: Road, run: Run) -> np.ndarray:
@@ -74,6 +66,9 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     and the front road's ring buffer ``ring[n_hist, lanes]`` at its end (lanes = seeds in order, padded
     to 16; only for runs of one lane group). Results do not depend on ``block``.
     """
+    if vehicle.seat_mass is not None:
+        raise ValueError("run_vehicle: a pitch plane with model.seat_mass runs on the body kernel "
+                         "(hpsweep.full_vehicle.run_full; hpsweep.engine.run_batch dispatches it)")
     if run.precision != "float64":
         raise ParameterError("run.precision", run.precision, "the pitch-plane vehicle integrates in float64 only")
     check_time_step(vehicle, run.dt)
@@ -254,13 +249,15 @@ class PitchPlaneKind(VehicleKind):
     name, model_type = "pitch_plane", PitchPlane
 
     def run_batch(self, points, run, first_seed, stop_seed, block_steps=8192, twins=None):
+        if uses_body(points[0][0]):  # a suspended seat: the body kernel's one-track case (docs/model.md §9)
+            return run_body_batch(points, run, first_seed, stop_seed)
         return run_vehicle_batch(points, run, first_seed, stop_seed)
 
     def history(self, model, road, run, seed):
-        return vehicle_history(model, road, run, seed)
+        return full_history(model, road, run, seed) if uses_body(model) else vehicle_history(model, road, run, seed)
 
     def trace_units(self):
-        return VEHICLE_TRACE_UNITS
+        return {**VEHICLE_TRACE_UNITS, **full_trace_units(tuple(f"a{a}" for a in range(1, pk.MAX_AXLES + 1)))}
 
     def n_axles(self, model):
         return model.n_axles

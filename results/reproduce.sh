@@ -30,6 +30,7 @@ hpsweep limit-speed sweeps/semi-active-class-e.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/semi-active-vehicle.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/quarter-car-class-e.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/full-class-e.toml --criterion absorbed-power=6
+hpsweep limit-speed sweeps/full-seat-class-e.toml --criterion absorbed-power=6
 hpsweep simulate sweeps/full-roll.toml --point 2
 hpsweep road --iso-class D --length 2000 --out results/road
 for design in design-paper design-terrain sensitivity; do

@@ -321,3 +321,78 @@ def test_the_kernels_twin_columns_match_the_twins_exact_values():
     for metric in ("ba_rms", "roll_rms", "absorbed_power"):
         assert row[f"{metric}_ci"] < row[f"{metric}_plain_ci"]
         assert abs(row[metric] - row[f"{metric}_plain"]) < row[f"{metric}_plain_ci"]
+
+
+def test_limit_speed_runs_on_the_whole_vehicle():
+    """``limit-speed`` through the vehicle contract: the seat's 6 W speed on class E is found inside the range with an
+    interval, and on identical tracks with the driver on the centre line it is the pitch plane's, evaluation for
+    evaluation (the same trajectories to 1e-9)."""
+    from hpsweep.limit import Criterion, limit_speed
+
+    run = Run(duration=8.0, warmup=2.0, seeds=8)
+    road = Road(iso_class="E", cutoff_frequency=None, cutoff_wavenumber=0.01, coherence_wavenumber="inf")
+    half = PitchPlane()
+    whole = FullVehicle(body_mass=2 * half.body_mass, pitch_inertia=2 * half.pitch_inertia, driver_offset=0.0)
+    criterion = Criterion.parse("absorbed-power=6")
+    a = limit_speed(whole, road, run, criterion, 5.0, 40.0, tolerance=0.5)
+    b = limit_speed(half, road, run, criterion, 5.0, 40.0, tolerance=0.5)
+    assert a.status == "found" and 5.0 < a.speed < 40.0 and a.half_width > 0
+    assert a.speed == pytest.approx(b.speed, rel=1e-9)
+
+
+# --- the seat on every vehicle kind ---------------------------------------------------------------------------------
+def test_a_rigid_seat_on_the_body_kernel_is_the_quarter_car_and_the_pitch_plane():
+    """``seat_mass = 0`` (a rigid seat, so that a grid can compare both) runs the quarter car and the pitch plane on the
+    body kernel, as its one-track case: their own kernels' metrics and twin columns per trajectory to 1e-9, and the
+    seat's columns beside them (zero)."""
+    from hpsweep import Model
+
+    run = Run(duration=3.0, warmup=1.0, seeds=16)
+    road = Road(iso_class="E")
+    for plain, seated in ((Model(strut="physical"), Model(strut="physical", seat_mass=0.0)),
+                          (PitchPlane(axle={"control": "skyhook"}), PitchPlane(axle={"control": "skyhook"}, seat_mass=0.0))):
+        a, b = simulate(plain, road, run), simulate(seated, road, run)
+        assert set(b.columns) == set(a.columns) | {"seat_travel_rms", "seat_stop_contact"}
+        for column in a.columns:
+            if column not in ("seed", "status"):
+                np.testing.assert_allclose(b[column], a[column], rtol=1e-9, atol=1e-300, err_msg=column)
+        assert (b.seat_travel_rms == 0).all()
+
+
+@pytest.mark.slow
+def test_the_seat_on_the_quarter_car_matches_its_frequency_domain_rms_and_its_twin():
+    """The linear quarter car with a seat (linear strut and tyre, the seat 1.2 Hz, damping ratio 0.3) against its
+    exact stationary RMS from the frequency domain, written here: the seat's acceleration, the suspension deflection
+    and the seat's travel within 4 standard errors of 64 trajectories; and the twin's exact mean square of the seat's
+    acceleration against the kernel's twin column, within 4 of theirs."""
+    from hpsweep import Model
+    from hpsweep.twin import twin_of
+
+    k, c, kt, mu, ms_, m = 200e3, 8e3, 600e3, 615.0, 80.0, 3120.0
+    ks = ms_ * (2 * math.pi * 1.2) ** 2
+    cs = 2 * 0.3 * math.sqrt(ks * ms_)
+    model = Model(spring="linear", linear_stiffness=k, linear_damping=c, seat_mass=ms_, seat_stiffness=ks, seat_damping=cs)
+    road = Road(iso_class="D", speed=15.0)
+    run = Run(duration=42.0, warmup=20.0, seeds=64, comfort=False)
+    frame = simulate(model, road, run)
+    f = np.concatenate([np.linspace(1e-3, 2.0, 4000), np.geomspace(2.0, 200.0, 6000)[1:]])
+    g = road.G0 * 0.1**2 * road.speed / (f**2 + road.f0**2)
+    # DOFs: the rigid body (m - m_s), the seat, the wheel: M q'' + C q' + K q = (0, 0, K_t) z_r
+    mass = np.diag([m - ms_, ms_, mu])
+    kk = np.array([[k + ks, -ks, -k], [-ks, ks, 0.0], [-k, 0.0, k + kt]])
+    cc = np.array([[c + cs, -cs, -c], [-cs, cs, 0.0], [-c, 0.0, c]])
+    seat, sws, travel = np.empty(f.size), np.empty(f.size), np.empty(f.size)
+    for i, fi in enumerate(f):
+        om = 2 * math.pi * fi
+        h = np.linalg.solve(kk - om**2 * mass + 1j * om * cc, np.array([0.0, 0.0, kt]))
+        seat[i] = abs(om**2 * h[1]) ** 2 * g[i]
+        sws[i] = abs(h[2] - h[0]) ** 2 * g[i]
+        travel[i] = abs(h[1] - h[0]) ** 2 * g[i]
+    for column, density in (("ba_rms", seat), ("sws_rms", sws), ("seat_travel_rms", travel)):
+        ms = frame[column].to_numpy() ** 2
+        rms = math.sqrt(ms.mean())
+        se = ms.std(ddof=1) / math.sqrt(ms.size) / (2 * rms)
+        assert abs(rms - math.sqrt(np.trapezoid(density, f))) < 4 * se, (column, rms, math.sqrt(np.trapezoid(density, f)))
+    exact = twin_of(model, road, run).mean_squares["ba_rms"]
+    values = frame.twin_ba_ms.to_numpy()
+    assert abs(values.mean() - exact) < 4 * values.std(ddof=1) / math.sqrt(values.size)

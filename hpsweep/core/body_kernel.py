@@ -1,8 +1,9 @@
 """Fixed-step RK4 for a rigid body on n wheels: the whole vehicle on two tracks (docs/model.md §9).
 
 States per lane: body heave ``z``, pitch ``th`` (nose up), roll ``ph`` (left side up) with their rates, a seat
-``z_s, ż_s`` (at rest without one) and per wheel ``z_u, ż_u``, up to :data:`FULL_MAX_WHEELS` (wheel ``2 i`` is axle
-``i``'s left wheel, ``2 i + 1`` its right). Wheel ``w`` at ``(x_w, y_w)`` has the strut of
+``z_s, ż_s`` (at rest without one) and per wheel ``z_u, ż_u``, up to :data:`FULL_MAX_WHEELS` (on two tracks wheel
+``2 i`` is axle ``i``'s left wheel, ``2 i + 1`` its right; a one-track body, the pitch plane's or the quarter car's
+with a seat, has one wheel per axle on the left track and no bars). Wheel ``w`` at ``(x_w, y_w)`` has the strut of
 :mod:`hpsweep.physics.strut` and the controller of :mod:`hpsweep.physics.control` (the quarter car's laws, the same
 functions) between the body point ``z + x_w th + y_w ph`` and its wheel, and reads its track's road delayed by its
 axle's ``D_i`` steps from a per-lane ring buffer of each track (linearly interpolated, also inside the RK4 stages).
@@ -40,7 +41,7 @@ from .rk4 import rk4_combine
 L = LANES
 MW = FULL_MAX_WHEELS
 P = FULL_PARAMS
-P_INV_M, P_INV_IY, P_INV_IX, P_N_AXLES = P.inv_m, P.inv_iy, P.inv_ix, P.n_axles
+P_INV_M, P_INV_IY, P_INV_IX, P_N_WHEELS, P_N_ARB = P.inv_m, P.inv_iy, P.inv_ix, P.n_wheels, P.n_arb
 P_DX, P_DY = P.driver_x, P.driver_y
 P_INV_SEAT, P_SEAT_K, P_SEAT_C, P_SEAT_TRAVEL, P_SEAT_STOP_K = P.inv_seat, P.seat_k, P.seat_c, P.seat_travel, P.seat_stop_k
 P_PHI, P_Q, P_SIGMA, P_STREAMS, P_SPEED = P.phi, P.q, P.sigma, P.streams, P.speed
@@ -260,8 +261,8 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
             hb = (p * n_groups + g) * (2 * n_hist * L)
             ring_l = hist[hb: hb + n_hist * L]
             ring_r = hist[hb + n_hist * L: hb + 2 * n_hist * L]
-            n_axles = int(prm[P_N_AXLES])
-            nw = 2 * n_axles
+            n_axles = int(prm[P_N_ARB])  # the anti-roll bars' axles: wheels 2 i, 2 i + 1
+            nw = int(prm[P_N_WHEELS])
             streams = int(prm[P_STREAMS])
             phi, q, v = prm[P_PHI], prm[P_Q], prm[P_SPEED]
             c_z0, c_y, c_z1, c_h = prm[P_CZ0], prm[P_CY], prm[P_CZ1], prm[P_CH]

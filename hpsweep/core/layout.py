@@ -194,7 +194,7 @@ WHEEL = Layout(  # one wheel's block
 )
 FULL_PARAMS = Layout(
     inv_m=1, inv_iy=1, inv_ix=1,  # 1 / the rigid body's mass [1/kg], pitch and roll inertia [1/(kg m²)]
-    n_axles=1,  # axles in use (as a float)
+    n_wheels=1, n_arb=1,  # wheels in use, axles with an anti-roll bar slot in use (as floats; one-track bodies: 0)
     driver_x=1, driver_y=1,  # the driver's point [m]
     inv_seat=1, seat_k=1, seat_c=1, seat_travel=1, seat_stop_k=1,  # 1/m_s (0: rigid seat), k_s, c_s, travel, stop k
     phi=1, q=1, sigma=1,  # each track process's recursion (the quarter car's), its standard deviation

@@ -396,12 +396,15 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
 
     if is_controlled(sweep):
         parts += control_section(sweep, summary, out)
-    if sweep.n_axles is not None:  # a vehicle: its own section instead of a quarter-car trajectory
+    from ..full_vehicle import uses_body
+
+    if sweep.n_axles is not None or uses_body(sweep.points[0].model):  # a vehicle or a seat: the body's histories
         from .vehicle import full_section, vehicle_section
 
         from .trajectory import plot_vehicle_trajectory
 
-        parts += full_section(sweep, summary, out) if full else vehicle_section(sweep, summary, out)
+        if sweep.n_axles is not None:
+            parts += full_section(sweep, summary, out) if full else vehicle_section(sweep, summary, out)
         p = sweep.points[0]
         hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
         label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"

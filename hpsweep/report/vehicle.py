@@ -153,6 +153,7 @@ def vehicle_section(sweep: Sweep, summary: pd.DataFrame, out: Path) -> list[str]
                   "speeds: at the vehicle's driver's seat and for the quarter car of axle 1 (its strut, wheel and load; "
                   "same seeds and road). `hpsweep limit-speed` bisects it with a confidence interval.\n",
                   limit_layout(sweep, summary, quarter)]
+    if "speed" in columns and summary["speed"].nunique() > 1 and vehicle.seat_mass is None:  # (the pitch kernel's PSD)
         low, high = plot_seat_psd(sweep, out / "seat_psd.png")
         span = vehicle.axle_positions[0] - vehicle.axle_positions[-1]
         parts.append(

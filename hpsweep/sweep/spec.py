@@ -70,6 +70,12 @@ class Sweep:
         return kind_of(model).wheels(model)
 
     @property
+    def metric_columns(self) -> tuple[str, ...]:
+        """The metric columns of the rows (:meth:`hpsweep.kinds.VehicleKind.columns`; the same at every point)."""
+        model = self.points[0].model
+        return kind_of(model).columns(model)
+
+    @property
     def swept_columns(self) -> list[str]:
         """The Parquet columns of the swept values, in grid order (per-axle keys: one column per axle)."""
         return list(self.column_keys)
@@ -276,6 +282,10 @@ def sweep_from_dict(data: dict, file: str = "<sweep>", *, seeds=None, duration=N
         if len(set(grid[key])) != len(grid[key]):  # as numbers: 0.0 == -0.0, 1 == 1.0
             raise SweepError(f"{file}: grid.{key} = {values!r}: values must be distinct")
 
+    seat = "seat_mass" in sections["model"] or "model.seat_mass" in grid
+    if seat and (sections["run"].get("precision", "float64") != "float64" or "run.precision" in grid):
+        raise SweepError(f"{file}: run.precision = {sections['run'].get('precision')!r}: a suspended seat "
+                         "(model.seat_mass) integrates in float64 only; leave run.precision out")
     points = GridPoints(grid, sections, geometry, vehicle_class)
     _validate_points(file, data, points, overrides, given_overrides)
     _check_control_keys(file, sections["model"], grid, points)

@@ -42,7 +42,7 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import RunError
-from ..metrics import metric_columns, metric_of
+from ..metrics import metric_of
 from .spec import PARAMETER_INFO, Sweep, SweepError, sweep_from_dict
 
 if TYPE_CHECKING:  # pandas and pyarrow are imported where a part is read or written, not at start-up
@@ -63,7 +63,7 @@ def column_units(sweep: Sweep) -> dict[str, str]:
     for column, key in sweep.column_keys.items():
         section, name = key.split(".", 1)
         units[column] = PARAMETER_INFO[section][name]["unit"]
-    units.update({name: metric_of(name).unit for name in metric_columns(sweep.wheels)})
+    units.update({name: metric_of(name).unit for name in sweep.metric_columns})
     units["status"] = ""
     return units
 
@@ -71,7 +71,7 @@ def column_units(sweep: Sweep) -> dict[str, str]:
 def part_columns(sweep: Sweep) -> list[str]:
     """The columns of every part of ``sweep``, in order: ``point``, the swept columns, ``seed``, the metrics
     (:func:`hpsweep.metrics.metric_columns`), ``status`` (what :func:`hpsweep.sweep.executors.chunk_columns` makes)."""
-    return ["point", *sweep.swept_columns, "seed", *metric_columns(sweep.wheels), "status"]
+    return ["point", *sweep.swept_columns, "seed", *sweep.metric_columns, "status"]
 
 
 def with_keys(columns: list[str] | None) -> list[str] | None:
