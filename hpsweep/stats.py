@@ -102,6 +102,9 @@ class _JointMoments:
             return self.plain()
         sxx, sxy, syy = self.comoment[:p, :p], self.comoment[:p, p], self.comoment[p, p]
         d = self.mean[:p] - np.asarray(mu, dtype=float)
+        scale = np.sqrt(np.diag(sxx))
+        if not (scale > 0).all() or np.linalg.cond(sxx / np.outer(scale, scale)) > 1e12:
+            return self.plain()  # a control without variance, or two that are one: no fit
         try:
             beta = np.linalg.solve(sxx, sxy)
             leverage = float(d @ np.linalg.solve(sxx, d))

@@ -202,12 +202,15 @@ def twin_of(model: Model | PitchPlane, road: Road, run: Run) -> Twin | None:
     if road.deterministic_input or road.G0 <= 0.0:
         return None
     if isinstance(model, FullVehicle) or getattr(model, "seat_mass", None) is not None:  # the body kernel's
-        from .full_vehicle import twin_struts
-
         k, c = twin_struts(model, road)
         squares = full_sampled_mean_squares(model, road, run, k, c)
         if squares is None:
             return None
+        # A body nothing excites in roll (identical tracks, no seat off the centre line) has a roll of rounding only:
+        # such a control would make the regression singular, so an output numerically zero beside the seat's
+        # acceleration is no control.
+        scale = max(squares.get("ba_rms", 0.0), squares.get("pitch_rms", 0.0))
+        squares = {name: v for name, v in squares.items() if not v < 1e-14 * scale}
         if isinstance(model, Model):  # the quarter car's one wheel is its unsuffixed columns
             squares = {name.removesuffix("_a1"): v for name, v in squares.items() if name in (
                 "ba_rms", "wk_rms", "absorbed_power", "sws_rms_a1", "dtd_rms_a1")}
@@ -445,15 +448,15 @@ TRANSIENT_BIAS = 1e-6  # the largest relative bias the start's transient may lea
 
 def full_twin_matrices(vehicle, stiffness, damping) -> tuple[np.ndarray, np.ndarray, dict]:
     """``(A, B, rows)`` of the linear twin ``dx/dt = A x + B r`` of a model on the body kernel
-    (:func:`hpsweep.full_vehicle.body_of`: the whole vehicle, or a quarter car or pitch plane with a seat): ``x = (q, q̇)``
+    (:func:`hpsweep.bodies.body_of`: the whole vehicle, or a quarter car or pitch plane with a seat): ``x = (q, q̇)``
     with the coordinates ``q = (z, θ, φ, [z_s,] z_u,1, …)`` (the seat's only with a suspended seat), ``r`` the road
     under each wheel. Built from the energies: each strut ``k_i (z_u - p_w)²/2`` and ``c_i`` alike
     (``p_w = z + x_w θ + y_w φ``; ``stiffness``, ``damping`` per axle), each tyre ``K_t (z_u - z_r)²/2``, each anti-roll
     bar ``k_arb (φ - (z_uL - z_uR)/B)²/2``, the seat ``k_s (z_s - p_d)²/2`` and ``c_s``, on the body's rigid mass and
     inertias. ``rows``: the seat's (or the driver's point's) acceleration ``"ba_rms"``, ``"pitch_rms"``, ``"roll_rms"``,
-    each wheel's deflection ``"sws_rms_a1l"`` and position ``"zu_a1l"``, … (:func:`hpsweep.full_vehicle.body_labels`;
+    each wheel's deflection ``"sws_rms_a1l"`` and position ``"zu_a1l"``, … (:func:`hpsweep.bodies.body_labels`;
     rows of ``x``: no input reaches them directly)."""
-    from .full_vehicle import body_labels, body_of
+    from .bodies import body_labels, body_of
 
     body = body_of(vehicle)
     labels = body_labels(vehicle)
@@ -512,7 +515,7 @@ def _track_spectra(road: Road, run: Run, omega: np.ndarray) -> tuple[np.ndarray,
     """The sampled tracks' spectral densities ``(S_LL = S_RR, S_LR)`` at normalised frequencies ``omega`` [rad/sample]
     (``var = (1/2π) ∫ S dω`` over ``[-π, π]``), exactly as the kernel makes them (docs/model.md §9): each track
     process's sampled Gauss-Markov recursion, the half-sum and half-difference of two independent ones."""
-    from .full_vehicle import streams_of
+    from .bodies import streams_of
     from .physics.road import coherence_filter, track_mixing
 
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
@@ -551,7 +554,7 @@ def full_sampled_mean_squares(vehicle, road: Road, run: Run, stiffness, damping)
     ``ρ^(2 W)`` (ρ the twin's and the comfort filters' slowest pole, ``W`` the warm-up steps); where it could exceed
     :data:`TRANSIENT_BIAS`, None (the plain estimates stand). Returns ``{"ba_rms", "pitch_rms", "roll_rms", "wk_rms",
     "absorbed_power", "sws_rms_a1l", "dtd_rms_a1l", …}``."""
-    from .full_vehicle import body_labels, body_of
+    from .bodies import body_labels, body_of
 
     a, b, rows = full_twin_matrices(vehicle, stiffness, damping)
     body = body_of(vehicle)
@@ -603,3 +606,13 @@ def full_sampled_mean_squares(vehicle, road: Road, run: Run, stiffness, damping)
     density = (np.abs(yl) ** 2 + np.abs(yr) ** 2) * s_same[:, None] + 2.0 * np.real(yl * np.conj(yr)) * s_cross[:, None]
     values = np.trapezoid(density, omega, axis=0) / math.pi
     return dict(zip([*names, "wk_rms", "absorbed_power"], values.tolist()))
+
+
+def twin_struts(model, road: Road) -> tuple[tuple, tuple]:
+    """The linear twin's strut stiffness [N/m] and damping [N s/m] of each axle of
+    :func:`hpsweep.bodies.body_of`'s body."""
+    if isinstance(model, PitchPlane):
+        return vehicle_twin_parameters(model, road)
+    k, c = twin_parameters(model.replace(**dict.fromkeys(("seat_mass", "seat_stiffness", "seat_damping",
+                                                         "seat_travel"))), road)
+    return (k,), (c,)

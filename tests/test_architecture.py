@@ -22,7 +22,7 @@ LAYERS = {
     "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0, "hpsweep.coefficients": 0,
     "hpsweep.physics": 1,
     "hpsweep.core": 2,
-    "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3, "hpsweep.twin": 3,
+    "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3, "hpsweep.twin": 3, "hpsweep.bodies": 3,
     "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.kinds": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4, "hpsweep.full_vehicle": 4,
     "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5, "hpsweep.design": 5,
     "hpsweep.report": 6,

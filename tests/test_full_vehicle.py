@@ -291,7 +291,7 @@ def test_the_twins_exact_values_on_identical_tracks_are_the_pitch_planes():
     a, b = twin_of(whole, road, run).mean_squares, twin_of(half, road, run).mean_squares
     for name, value in b.items():
         assert a[name + "l" if name[-1].isdigit() else name] == pytest.approx(value, rel=1e-6), name
-    assert a["roll_rms"] < 1e-12 * a["pitch_rms"]  # (rounding: the symmetric wheels cancel)
+    assert "roll_rms" not in a  # nothing rolls it: rounding only (1e-17), which is no control (hpsweep.twin.twin_of)
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Model, PitchPlane, Road, Run
+from ..params import Model, Road, Run
 from ..physics.orifice import DampingGeometry
 
 from .schema import SECTIONS, _section_kwargs, axle_columns

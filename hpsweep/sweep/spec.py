@@ -21,7 +21,7 @@ from pathlib import Path
 
 from .._version import RESULTS_VERSION
 from ..engine import kind_of
-from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, PitchPlane, SpringStudy, check_enveloping,
+from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, SpringStudy, check_enveloping,
                       check_time_step, tyre_radius_of)
 from ..physics.orifice import DampingGeometry
 
