@@ -16,16 +16,16 @@ import time
 
 # Each variant a two-step warm-up (hpsweep.engine.warm_up) or history, balanced over two processes by their
 # cold-compile times (AMD EPYC: each pitch-plane variant about 2 minutes, each quarter-car pair 1.5, the whole vehicle's
-# one kernel 40 s).
-VARIANTS = {
+# one kernel 45 s).
+VARIANTS = {  # in this order two processes get about 250 and 235 s of the times above
     "pitch plane, passive": "warm_up(PitchPlane(), Road(), RUN)",
     "quarter car float64, passive and controlled": "warm_up(Model(), Road(), RUN); "
                                                    "warm_up(Model(control='skyhook'), Road(), RUN)",
-    "whole vehicle": "warm_up(FullVehicle(), Road(), RUN)",
-    "quarter car trace": "simulate_history(Model(control='skyhook'), Road(), RUN)",
-    "pitch plane, controlled": "warm_up(PitchPlane(axle={'control': 'skyhook'}), Road(), RUN)",
     "quarter car float32, passive and controlled": "warm_up(Model(), Road(), RUN32); "
                                                    "warm_up(Model(control='skyhook'), Road(), RUN32)",
+    "pitch plane, controlled": "warm_up(PitchPlane(axle={'control': 'skyhook'}), Road(), RUN)",
+    "whole vehicle": "warm_up(FullVehicle(), Road(), RUN)",
+    "quarter car trace": "simulate_history(Model(control='skyhook'), Road(), RUN)",
 }
 PRELUDE = ("import time\n"
            "from hpsweep import FullVehicle, Model, PitchPlane, Road, Run, simulate_history\n"

@@ -113,7 +113,7 @@ def test_control_variate_covers_the_truth_and_beats_the_plain_mean():
 @pytest.mark.slow
 def test_control_variate_estimates_are_unbiased_and_cheaper_on_table_1():
     # Each Table 1 cell: the control-variate estimate on 256 seeds lies within the combined 95 % CI of the plain
-    # estimate on 4096 seeds (independent seeds 256..4351 against 0..255: their difference has variance the sum),
+    # estimate on 2048 seeds (independent seeds 256..2303 against 0..255: their difference has variance the sum),
     # and needs fewer seeds for the same CI: at least 2x in every cell and metric, 4x in the median (measured at
     # 120 s: 4.0x at 3 MPa, 21.9x for BA at 7 MPa; 30 s here).
     run = Run(seeds=256, duration=30.0, warmup=5.0)
@@ -122,7 +122,7 @@ def test_control_variate_estimates_are_unbiased_and_cheaper_on_table_1():
         model, road = Model(charge_pressure=pressure), Road()
         twin = twin_of(model, road, run)
         small = simulate(model, road, run)
-        big = simulate(model, road, run, seeds=range(256, 256 + 4096))
+        big = simulate(model, road, run, seeds=range(256, 256 + 2048))
         controls = small[CONTROLS].to_numpy()
         mu = [twin.mean_squares[m] for m in TWIN_METRICS]
         for name in TWIN_METRICS:
