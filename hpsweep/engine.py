@@ -18,7 +18,7 @@ import numpy as np
 from ._version import RESULTS_VERSION  # noqa: F401 (re-exported: hpsweep.engine.RESULTS_VERSION)
 from .core import kernel
 from .core.filters import comfort_filters  # noqa: F401 (re-exported: hpsweep.engine.comfort_filters)
-from .core.noise import FIRST_STEP_NORMAL, stream_keys, trajectory_normals
+from .core.noise import FIRST_STEP_NORMAL, trajectory_normals
 from .errors import check_memory
 from .kinds import VehicleKind, wheel_fields
 from .metrics import QUARTER_CAR_METRICS, metric_columns, metric_of, reduce_accumulators
@@ -116,12 +116,7 @@ class QuarterCar(VehicleKind):
         params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff, t) for (m, r), t in zip(points, twins, strict=True)])
         tables = pack_tables(params, points, run)
         n_points, n_seeds = len(points), stop_seed - first_seed
-        n_groups = -(-n_seeds // kernel.LANES)
-        width = n_groups * kernel.LANES
-        # Padding lanes get key (0, 0): a valid stream whose results are discarded.
-        keys = np.zeros((width, 2), dtype=np.uint64)
-        keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
-        keys = kernel.group_keys(keys)
+        n_groups, keys = kernel.seed_group_keys(run.seed, first_seed, stop_seed)
         z0 = np.empty((n_groups, 4 * kernel.LANES))
         for g in range(n_groups):
             kernel.fill_normals(keys[g * 2 * kernel.LANES:(g + 1) * 2 * kernel.LANES], 0, z0[g])

@@ -15,8 +15,8 @@ import numpy as np
 
 from .core import pitch_kernel as pk
 from .core.filters import comfort_filters
-from .core.kernel import STATUS_NAMES, group_keys
-from .core.noise import LANES, stream_keys
+from .core.kernel import STATUS_NAMES, seed_group_keys
+from .core.noise import LANES
 from .kinds import IDLE_WHEEL, VehicleKind, wheel_fields
 from .metrics import METRICS, metric_columns, reduce_accumulators
 from .params import (ParameterError, PitchPlane, Road, Run, check_enveloping, check_time_step,  # noqa: F401
@@ -85,12 +85,9 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     n_pre = int(math.ceil(delays.max())) + 2
     n_hist = n_pre + 2
     n_seeds = stop_seed - first_seed
-    n_groups = -(-n_seeds // LANES)
+    n_groups, keys = seed_group_keys(run.seed, first_seed, stop_seed)
     if record is not None and n_groups != 1:
         raise ValueError("record needs at most one lane group (16 seeds)")
-    keys = np.zeros((n_groups * LANES, 2), dtype=np.uint64)
-    keys[:n_seeds] = stream_keys(run.seed, first_seed, stop_seed)
-    keys = group_keys(keys)
     work = np.zeros((1, n_groups, pk.N_PITCH_WORK, LANES))
     hist = np.zeros((1, n_groups, n_hist, LANES))
     phi, q, sigma = prm[pk.Q_PHI], prm[pk.Q_Q], prm[pk.Q_SIGMA]

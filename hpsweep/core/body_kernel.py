@@ -160,6 +160,34 @@ def _rates_law(fsal, linear=False):
 _rates_fsal, _rates, _twin_rates = _rates_law(True), _rates_law(False), _rates_law(False, linear=True)
 
 
+def _rk4_law(first, rest):
+    """One classical RK4 step (:mod:`hpsweep.core.rk4`) of the body and its wheels from the start state ``b0, zu0, vu0``
+    to ``nbody, nzu, nvu``, stage 1 through ``first`` (the model's FSAL rates, or the twin's), stages 2-4 through
+    ``rest``: one source for the model and its linear twin."""
+
+    @jit(inline="always")
+    def rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h, dt, nbody,
+            nzu, nvu):
+        first(b0, zu0, vu0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], fz, my, mx, coll)
+        for st in range(1, 4):
+            a = dt if st == 3 else h
+            _offset_states(sb, b0, a, kb[st - 1], N_BODY * L)
+            _offset_states(szu, zu0, a, kzu[st - 1], nw * L)
+            _offset_states(svu, vu0, a, kvu[st - 1], nw * L)
+            r0 = (2 if st == 3 else 1) * MW * L
+            rest(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], fz, my, mx, coll)
+        for i in range(N_BODY * L):
+            nbody[i] = rk4_combine(b0[i], kb[0, i], kb[1, i], kb[2, i], kb[3, i], dt)
+        for i in range(nw * L):
+            nzu[i] = rk4_combine(zu0[i], kzu[0, i], kzu[1, i], kzu[2, i], kzu[3, i], dt)
+            nvu[i] = rk4_combine(vu0[i], kvu[0, i], kvu[1, i], kvu[2, i], kvu[3, i], dt)
+
+    return rk4
+
+
+_model_rk4, _twin_rk4 = _rk4_law(_rates_fsal, _rates), _rk4_law(_twin_rates, _twin_rates)
+
+
 @jit(inline="always")
 def _offset_states(out, base, a, k, n):
     """``out = base + a k`` over the first ``n`` entries."""
@@ -341,21 +369,8 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                     vu0[i] = lane[R_VU * L + i]
                 for l in range(L):
                     coll[l] = False
-                _rates_fsal(b0, zu0, vu0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], fz, my, mx,
-                            coll)
-                for st in range(1, 4):
-                    a = dt if st == 3 else h
-                    _offset_states(sb, b0, a, kb[st - 1], N_BODY * L)
-                    _offset_states(szu, zu0, a, kzu[st - 1], nw * L)
-                    _offset_states(svu, vu0, a, kvu[st - 1], nw * L)
-                    r0 = (2 if st == 3 else 1) * MW * L
-                    _rates(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], fz, my, mx,
-                           coll)
-                for i in range(N_BODY * L):
-                    nbody[i] = rk4_combine(b0[i], kb[0, i], kb[1, i], kb[2, i], kb[3, i], dt)
-                for i in range(nw * L):
-                    nzu[i] = rk4_combine(zu0[i], kzu[0, i], kzu[1, i], kzu[2, i], kzu[3, i], dt)
-                    nvu[i] = rk4_combine(vu0[i], kvu[0, i], kvu[1, i], kvu[2, i], kvu[3, i], dt)
+                _model_rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h,
+                           dt, nbody, nzu, nvu)
                 # The rates at the step end: the FSAL parts of the next step and the accelerations sampled now.
                 _rates(nbody, nzu, nvu, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, fz, my, mx, coll)
                 for l in range(L):
@@ -430,21 +445,11 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                 for i in range(nw * L):
                     zu0[i] = lane[R_TWIN_ZU * L + i]
                     vu0[i] = lane[R_TWIN_VU * L + i]
-                _twin_rates(b0, zu0, vu0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], fz, my, mx, coll)
-                for st in range(1, 4):
-                    a = dt if st == 3 else h
-                    _offset_states(sb, b0, a, kb[st - 1], N_BODY * L)
-                    _offset_states(szu, zu0, a, kzu[st - 1], nw * L)
-                    _offset_states(svu, vu0, a, kvu[st - 1], nw * L)
-                    r0 = (2 if st == 3 else 1) * MW * L
-                    _twin_rates(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], fz, my,
-                                mx, coll)
+                _twin_rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h,
+                          dt, nbody, nzu, nvu)
                 for i in range(N_BODY * L):
-                    nbody[i] = rk4_combine(b0[i], kb[0, i], kb[1, i], kb[2, i], kb[3, i], dt)
                     lane[R_TWIN * L + i] = nbody[i]
                 for i in range(nw * L):
-                    nzu[i] = rk4_combine(zu0[i], kzu[0, i], kzu[1, i], kzu[2, i], kzu[3, i], dt)
-                    nvu[i] = rk4_combine(vu0[i], kvu[0, i], kvu[1, i], kvu[2, i], kvu[3, i], dt)
                     lane[R_TWIN_ZU * L + i] = nzu[i]
                     lane[R_TWIN_VU * L + i] = nvu[i]
                 _twin_rates(nbody, nzu, nvu, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, fz, my, mx,

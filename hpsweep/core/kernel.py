@@ -26,7 +26,7 @@ from .filters import N_COEF, comfort_and_twin_loop, shock_peak_loop  # noqa: F40
 from .layout import (BOTTOMED_OUT, N_AP_SECTIONS, N_COMFORT_SECTIONS, N_SECTIONS, N_SHOCK_SECTIONS,  # noqa: F401
                      N_WK_SECTIONS, NON_FINITE, OK, PARAMS, STATUS_NAMES, WORK)
 from .rk4 import rk4_combine, rk4_combine_f32
-from .noise import FIRST_STEP_NORMAL, LANES, fill_normals
+from .noise import FIRST_STEP_NORMAL, LANES, fill_normals, stream_keys
 from ..physics.control import CONTROL_LAWS_F32, controller_update
 from ..physics.strut import STRUT_LAWS_F32, strut_forces, tyre_force_deviation
 
@@ -164,6 +164,17 @@ def work_rows(work: np.ndarray, n_seeds: int) -> np.ndarray:
     """The work array as ``[N_WORK, P, seeds]``: row ``W_*`` of every trajectory, padding lanes dropped."""
     n_points, n_groups = work.shape[:2]
     return work.transpose(2, 0, 1, 3).reshape(N_WORK, n_points, n_groups * LANES)[:, :, :n_seeds]
+
+
+def seed_group_keys(seed: int, first_seed: int, stop_seed: int) -> tuple[int, np.ndarray]:
+    """``(lane groups, their noise keys)`` of trajectories ``first_seed .. stop_seed-1`` under master seed ``seed``, in
+    the kernels' flat ``[G, 2, LANES]`` order (:func:`group_keys`). Padding lanes get key (0, 0): a valid stream whose
+    results are discarded."""
+    n_seeds = stop_seed - first_seed
+    n_groups = -(-n_seeds // LANES)
+    keys = np.zeros((n_groups * LANES, 2), dtype=np.uint64)
+    keys[:n_seeds] = stream_keys(seed, first_seed, stop_seed)
+    return n_groups, group_keys(keys)
 
 
 def group_keys(keys: np.ndarray) -> np.ndarray:
