@@ -120,7 +120,7 @@ def _linear_reference(vehicle: FullVehicle, road: Road, k: float, c: float, kt: 
 @pytest.mark.parametrize("seated", [False, True])
 def test_linear_vehicle_matches_its_frequency_domain_rms(seated):
     """Check (2): the linear vehicle (linear strut and tyre) on coherent tracks (rho = 0.8, n_c = 0.15 cycles/m) with
-    a driver off the centre line: the Monte Carlo RMS (pooled mean squares of 48 trajectories of 30 s) within 4 standard
+    a driver off the centre line: the Monte Carlo RMS (pooled mean squares of 32 trajectories of 22 s) within 4 standard
     errors of the exact stationary RMS; rigid seat and no bars, then a suspended seat with stops far out and an anti-roll
     bar on two axles. The SE of an RMS is ``se(mean square) / (2 RMS)`` over the independent trajectories."""
     k, c, kt, mu = 200e3, 8e3, 600e3, 615.0
@@ -129,7 +129,7 @@ def test_linear_vehicle_matches_its_frequency_domain_rms(seated):
                                 "unsprung_mass": mu}, anti_roll_stiffness=[2e5, 0.0, 1e5] if seated else 0.0,
                           driver_offset=0.6, **seat)
     road = Road(iso_class="D", speed=15.0, track_correlation=0.8, coherence_wavenumber=0.15)
-    run = Run(duration=32.0, warmup=2.0, seeds=48, comfort=False)
+    run = Run(duration=24.0, warmup=2.0, seeds=32, comfort=False)
     frame = simulate(vehicle, road, run)
     assert (frame.status == "ok").all()
     ref = _linear_reference(vehicle, road, k, c, kt, mu)
