@@ -16,9 +16,9 @@ import numpy as np
 
 from .core import body_kernel as bk
 from .core.filters import comfort_filters
-from .core.kernel import STATUS_NAMES, seed_group_keys
+from .core.kernel import STATUS_NAMES
 from .core.noise import LANES, PRE_ROAD_BLOCK, STREAM_BLOCK, fill_normals
-from .kinds import VehicleKind, wheel_fields
+from .kinds import VehicleKind, delayed_batch, wheel_fields
 from .metrics import METRICS, reduce_accumulators, wheel_labels
 from .params import SEAT_STOP_RATIO, FullVehicle, ParameterError, Road, Run, check_enveloping, check_time_step, tyre_radius_of
 from .physics.control import initial_scale
@@ -154,12 +154,7 @@ def run_body(model, road: Road, run: Run, first_seed: int, stop_seed: int, recor
     n_wheels = x.size
     span = vehicle.axle_positions[0] - vehicle.axle_positions[-1]
     delays = vehicle.delays(road.speed) / run.dt
-    n_pre = int(math.ceil(delays.max())) + 2
-    n_hist = n_pre + 2
-    n_seeds = stop_seed - first_seed
-    n_groups, keys = seed_group_keys(run.seed, first_seed, stop_seed)
-    if record is not None and n_groups != 1:
-        raise ValueError("record needs at most one lane group (16 seeds)")
+    n_pre, n_hist, n_seeds, n_groups, keys = delayed_batch(delays, run, first_seed, stop_seed, record)
     work = np.zeros((1, n_groups, bk.N_FULL_WORK, L))
     hist = np.zeros((1, n_groups, 2, n_hist, L))
     phi, q, sigma = prm[bk.P_PHI], prm[bk.P_Q], prm[bk.P_SIGMA]

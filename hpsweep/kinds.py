@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from .coefficients import NEUTRAL_CONTROL, TyreCoefficients
+from .core.kernel import seed_group_keys
 from .physics.control import control_coefficients
 from .physics.strut import strut_coefficients
 
@@ -49,6 +50,18 @@ def wheel_fields(model, dt: float, twin: tuple[float, float]) -> dict:
         lift=model.static_tyre_deflection, top=model.top_out_deflection,
         stop_c=model.bump_stop_travel if physical else math.inf, stop_r=model.rebound_stop_travel if physical else math.inf,
     )
+
+
+def delayed_batch(delays, run, first_seed: int, stop_seed: int, record) -> tuple[int, int, int, int, "np.ndarray"]:
+    """What a vehicle batch whose rear wheels read the front road ``delays`` [steps] later needs:
+    ``(n_pre, n_hist, n_seeds, n_groups, keys)``, the road's history before t = 0 in steps, its ring buffer's length,
+    the seeds, lane groups and noise keys (:func:`hpsweep.core.kernel.seed_group_keys`). ``record`` (a history's
+    callback) needs a single lane group."""
+    n_pre = int(math.ceil(max(delays))) + 2
+    n_groups, keys = seed_group_keys(run.seed, first_seed, stop_seed)
+    if record is not None and n_groups != 1:
+        raise ValueError("record needs at most one lane group (16 seeds)")
+    return n_pre, n_pre + 2, stop_seed - first_seed, n_groups, keys
 
 
 IDLE_WHEEL = dict(inv_mu=1.0, stroke=1.0, lift=math.inf, stop_c=math.inf, stop_r=math.inf, top=-math.inf,

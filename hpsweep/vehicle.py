@@ -9,15 +9,14 @@ like the quarter car.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from .core import pitch_kernel as pk
 from .core.filters import comfort_filters
-from .core.kernel import STATUS_NAMES, seed_group_keys
+from .core.kernel import STATUS_NAMES
 from .core.noise import LANES
-from .kinds import IDLE_WHEEL, VehicleKind, wheel_fields
+from .kinds import IDLE_WHEEL, VehicleKind, delayed_batch, wheel_fields
 from .metrics import METRICS, metric_columns, reduce_accumulators
 from .params import (ParameterError, PitchPlane, Road, Run, check_enveloping, check_time_step,  # noqa: F401
                      default_axle_loads, tyre_radius_of)
@@ -82,12 +81,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
         for a in range(pk.MAX_AXLES):
             prm[pk.Q_AXLE + a * pk.AXLE_SIZE + pk.A_DELAY] = 0.0
     delays = np.array([prm[pk.Q_AXLE + a * pk.AXLE_SIZE + pk.A_DELAY] for a in range(n_axles)])
-    n_pre = int(math.ceil(delays.max())) + 2
-    n_hist = n_pre + 2
-    n_seeds = stop_seed - first_seed
-    n_groups, keys = seed_group_keys(run.seed, first_seed, stop_seed)
-    if record is not None and n_groups != 1:
-        raise ValueError("record needs at most one lane group (16 seeds)")
+    n_pre, n_hist, n_seeds, n_groups, keys = delayed_batch(delays, run, first_seed, stop_seed, record)
     work = np.zeros((1, n_groups, pk.N_PITCH_WORK, LANES))
     hist = np.zeros((1, n_groups, n_hist, LANES))
     phi, q, sigma = prm[pk.Q_PHI], prm[pk.Q_Q], prm[pk.Q_SIGMA]
