@@ -39,12 +39,6 @@ def ring_at(ring: np.ndarray, position: float):
     return ring[i0 % n] * (1.0 - w) + ring[(i0 + 1) % n] * w
 
 
-def wheel_positions(vehicle: FullVehicle) -> tuple[np.ndarray, np.ndarray]:
-    """``x_w, y_w`` [m] of every wheel, axle by axle, left (``+B_i/2``) first."""
-    body = body_of(vehicle)
-    return body.x, body.y
-
-
 def pack_body(model, road: Road, run: Run) -> np.ndarray:
     """Unit-free parameter vector of one point (slots: :data:`hpsweep.core.layout.FULL_PARAMS`)."""
     body = body_of(model)
