@@ -23,7 +23,7 @@ from .metrics import METRICS, reduce_accumulators, wheel_labels
 from .params import SEAT_STOP_RATIO, FullVehicle, ParameterError, Road, Run, check_enveloping, check_time_step, tyre_radius_of
 from .physics.control import initial_scale
 from .physics.road import coherence_filter, road_update_coefficients, track_mixing
-from .road_input import pack_tables, profile_offsets, uniform_of
+from .road_input import pack_tables, profile_offsets, right_track_table, uniform_of
 from .bodies import Body, body_columns, body_labels, body_of, streams_of, uses_body  # noqa: F401 (re-exported)
 from .twin import twin_struts
 
@@ -80,11 +80,18 @@ def pack_body(model, road: Road, run: Run) -> np.ndarray:
 
 
 def _pack_tables(prm: np.ndarray, vehicle, road: Road, run: Run) -> np.ndarray:
-    """The deterministic road's tables; the right track reads the left's profile (a one-column profile drives both)."""
-    tables = pack_tables(prm[None, :], [(vehicle, road)], run, bk.FULL_PARAMS)
-    bk.FULL_PARAMS.pack(prm, rprof_base=prm[bk.P_PROF], rprof_n=prm[bk.P_PROF + 1], rprof_s0=prm[bk.P_PROF + 2],
-                        rprof_inv_ds=prm[bk.P_PROF + 3])
-    return tables
+    """The deterministic road's tables: a two-track profile's right track in its own table, else the right track
+    reads the left's (a one-column profile drives both)."""
+    two_tracks = isinstance(vehicle, FullVehicle)  # a seated quarter car or pitch plane rides one track
+    tables = pack_tables(prm[None, :], [(vehicle, road)], run, bk.FULL_PARAMS, two_tracks)
+    right = right_track_table(road, tyre_radius_of(vehicle)) if two_tracks else None
+    if right is None:
+        bk.FULL_PARAMS.pack(prm, rprof_base=prm[bk.P_PROF], rprof_n=prm[bk.P_PROF + 1], rprof_s0=prm[bk.P_PROF + 2],
+                            rprof_inv_ds=prm[bk.P_PROF + 3])
+        return tables
+    table, s0, inv_ds = right
+    bk.FULL_PARAMS.pack(prm, rprof_base=float(tables.size), rprof_n=float(table.size), rprof_s0=s0, rprof_inv_ds=inv_ds)
+    return np.concatenate([tables, table])
 
 
 def equilibrium_pose(x: np.ndarray, y: np.ndarray, road_heights: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .core import kernel
-from .errors import RunError, check_memory
+from .errors import ParameterError, RunError, check_memory
 from .params import Road, Run, tyre_radius_of
 from .physics.profile import Profile, envelope_margin, enveloped, obstacle_elevation, read_profile
 
@@ -56,7 +56,24 @@ def obstacle_start(road: Road, run: Run) -> float:
     return road.obstacle_position if road.obstacle_position is not None else road.speed * run.warmup + 1.0
 
 
-def road_tables(road: Road, run: Run, tyre_radius: float | None = None
+def check_tracks(profile: Profile, two_tracks: bool) -> None:
+    """Raise :class:`ParameterError` naming ``road.profile`` when a two-track profile (``distance,left,right``) is
+    given to a vehicle that rides one track."""
+    if profile.two_track and not two_tracks:
+        raise ParameterError("road.profile", profile.path, 'has two tracks (distance,left,right): it needs model.vehicle = '
+                             '"full"; the quarter car and the pitch plane ride one (give distance,elevation)')
+
+
+def right_track_table(road: Road, tyre_radius: float | None = None) -> tuple[np.ndarray, float, float] | None:
+    """The right track's profile table of a two-track profile, as :func:`road_tables`' first (same lead and spacing),
+    or None (no profile, or one track: it drives both)."""
+    if road.profile is None or not load_profile(road.profile).two_track:
+        return None
+    p = load_profile(road.profile)
+    return enveloped(p.right, p.spacing, road.contact_length, tyre_radius), profile_lead(road, tyre_radius), 1.0 / p.spacing
+
+
+def road_tables(road: Road, run: Run, tyre_radius: float | None = None, two_tracks: bool = False
                 ) -> tuple[tuple[np.ndarray, float, float], tuple[np.ndarray, float, float]] | None:
     """The deterministic road of docs/model.md §6 as ``((profile, s0, 1/ds), (obstacle, s0, 1/ds))`` tables, or None.
 
@@ -65,7 +82,8 @@ def road_tables(road: Road, run: Run, tyre_radius: float | None = None
     the samples whose window lies inside the profile: it starts :func:`profile_lead` into it. The obstacle table
     covers the obstacle with a margin of the window plus 4 samples, enveloped over the road beyond it (0 before,
     0 or the step height after), and the kernel holds its end values beyond. The obstacle grid resolves a quarter of
-    a time step's travel, 1/200 of the obstacle and 1/20 of the contact length.
+    a time step's travel, 1/200 of the obstacle and 1/20 of the contact length. A two-track profile's first table is
+    its left track (:func:`right_track_table` the right one), and only for ``two_tracks`` (:func:`check_tracks`).
     """
     if not road.deterministic_input:
         return None
@@ -73,6 +91,7 @@ def road_tables(road: Road, run: Run, tyre_radius: float | None = None
     prof = zero
     if road.profile is not None:
         p = load_profile(road.profile)
+        check_tracks(p, two_tracks)
         lead = profile_lead(road, tyre_radius)
         prof = (enveloped(p.elevation, p.spacing, road.contact_length, tyre_radius), lead, 1.0 / p.spacing)
     obs = zero
@@ -93,7 +112,8 @@ def road_tables(road: Road, run: Run, tyre_radius: float | None = None
     return prof, obs
 
 
-def pack_tables(params: np.ndarray, points: Sequence, run: Run, layout=kernel.PARAMS) -> np.ndarray:
+def pack_tables(params: np.ndarray, points: Sequence, run: Run, layout=kernel.PARAMS, two_tracks: bool = False
+                ) -> np.ndarray:
     """The flat ``tables`` array of a batch; writes each point's table slots into its row of ``params``.
 
     ``layout`` is the kernel's parameter layout, with the slots ``prof_base, prof_n, prof_s0,
@@ -103,7 +123,7 @@ def pack_tables(params: np.ndarray, points: Sequence, run: Run, layout=kernel.PA
     chunks, size = [np.zeros(2)], 2
     for prm, (model, road) in zip(params, points):
         layout.pack(prm, prof_base=0.0, prof_n=2.0, obs_base=0.0, obs_n=2.0)
-        tables = road_tables(road, run, tyre_radius_of(model))
+        tables = road_tables(road, run, tyre_radius_of(model), two_tracks)
         if tables is None:
             continue
         for (table, s0, inv_ds), kind in zip(tables, ("prof", "obs")):

@@ -221,6 +221,54 @@ def test_a_left_side_bump_rolls_the_body_left_side_up_first():
     assert left.sws_peak_a1l.iloc[0] == pytest.approx(right.sws_peak_a1r.iloc[0], rel=1e-6)  # the mirror image
 
 
+def _two_track_csv(path, d, left, right):
+    path.write_text("distance,left,right\n" + "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in zip(d.tolist(), left.tolist(), right.tolist())))
+    return str(path)
+
+
+def test_a_two_track_profile_drives_each_side_and_mirrors_the_roll(tmp_path):
+    """A ``distance,left,right`` profile: equal columns are the one-column profile bit for bit (the right track reads
+    its own table of the same numbers); a random left track beside a flat right one rolls the symmetric vehicle, and
+    swapping the columns mirrors it: heave and pitch identical, roll negated, each wheel's stroke its mirror wheel's.
+    A kernel that read the left column for both tracks (or swapped them) fails the second half."""
+    rng = np.random.default_rng(5)
+    d = 0.05 * np.arange(4001)
+    bumpy = np.cumsum(rng.normal(0.0, 2e-3, d.size))
+    bumpy -= np.linspace(bumpy[0], bumpy[-1], d.size)  # no drift across the 200 m
+    flat = np.zeros_like(d)
+    one = tmp_path / "one.csv"
+    one.write_text("distance,elevation\n" + "".join(f"{a!r},{b!r}\n" for a, b in zip(d.tolist(), bumpy.tolist())))
+    run = Run(duration=4.0, warmup=1.0, seeds=2)
+    vehicle = FullVehicle(driver_offset=0.0, anti_roll_stiffness=5e4)
+    same = dict(iso_class=None, speed=10.0, profile_offset=5.0)
+    a, _ = full_history(vehicle, Road(profile=str(one), **same), run)
+    b, _ = full_history(vehicle, Road(profile=_two_track_csv(tmp_path / "same.csv", d, bumpy, bumpy), **same), run)
+    np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
+    left, _ = full_history(vehicle, Road(profile=_two_track_csv(tmp_path / "l.csv", d, bumpy, flat), **same), run)
+    right, _ = full_history(vehicle, Road(profile=_two_track_csv(tmp_path / "r.csv", d, flat, bumpy), **same), run)
+    assert left.phi.abs().max() > 1e-3  # it rolls (rad)
+    np.testing.assert_allclose(right.phi, -left.phi, atol=1e-9 * left.phi.abs().max())
+    np.testing.assert_allclose(right.z, left.z, atol=1e-9 * left.z.abs().max())
+    np.testing.assert_allclose(right.x_a2r, left.x_a2l, atol=1e-9 * left.x_a2l.abs().max())
+
+
+def test_a_two_track_profile_is_refused_on_a_one_track_vehicle(tmp_path):
+    d = 0.1 * np.arange(2001)
+    path = _two_track_csv(tmp_path / "two.csv", d, np.zeros_like(d), np.zeros_like(d))
+    for model in (PitchPlane(), None):
+        with pytest.raises(ParameterError, match="road.profile"):
+            simulate(model or __import__("hpsweep").Model(), Road(iso_class=None, profile=path, profile_offset=0.0),
+                     Run(duration=2.0, warmup=0.5, seeds=1))
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[model]\nvehicle = "pitch_plane"\n[road]\nprofile = "two.csv"\nprofile_offset = 0.0\n'
+                     '[run]\nduration = 2.0\nwarmup = 0.5\nseeds = 1\n')
+    from hpsweep.cli import main
+    with pytest.raises(SystemExit) as e:
+        main(["grid", str(sweep), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2
+    assert not (tmp_path / "out").exists()
+
+
 # --- bad input ------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("section, key, value", [
     ("model", "track_width", 0.0), ("model", "track_width", -2.0), ("model", "axle_positions", [3, 2, 1, 0, -1, -2, -3]),

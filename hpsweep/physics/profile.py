@@ -1,6 +1,7 @@
 """Deterministic road inputs (docs/model.md §6): measured profiles, discrete obstacles, tyre enveloping, ISO 8608 fits.
 
-A measured profile is a table ``distance, elevation`` [m]. Obstacles are analytic
+A measured profile is a table ``distance, elevation`` [m], or ``distance, left, right`` [m] for the two wheel
+tracks of the whole vehicle (docs/model.md §9). Obstacles are analytic
 shapes placed at a distance along the road. The tyre's enveloping is a moving
 average of the elevation over the contact length (a point contact follows every
 sharp edge exactly, so it overstates obstacle shocks: a real tyre bridges them).
@@ -38,12 +39,26 @@ class ProfileError(InputError):
 
 @dataclass(frozen=True)
 class Profile:
-    """A measured road profile on a uniform grid (resampled linearly if the file's spacing varies)."""
+    """A measured road profile on a uniform grid (resampled linearly if the file's spacing varies).
+
+    A two-track profile (columns ``distance, left, right``) holds the left track in ``elevation`` and the right one in
+    ``right``; a one-track profile has ``right = None`` and drives both tracks of a two-track vehicle.
+    """
 
     path: str
     distance: np.ndarray  # [m], increasing, uniform
-    elevation: np.ndarray  # [m]
+    elevation: np.ndarray  # [m], the left track of a two-track profile
     sha256: str  # of the file's bytes: results of a changed file are not resumed
+    right: np.ndarray | None = None  # [m], the right track (None: one track)
+
+    @property
+    def two_track(self) -> bool:
+        return self.right is not None
+
+    @property
+    def tracks(self) -> tuple[np.ndarray, ...]:
+        """The elevations [m], one per track: ``(elevation,)`` or ``(left, right)``."""
+        return (self.elevation,) if self.right is None else (self.elevation, self.right)
 
     @property
     def length(self) -> float:
@@ -58,8 +73,24 @@ def _file_hash(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _columns_of(path: Path, names: list[str], found: str | None = None) -> tuple[str, ...]:
+    """The columns a profile table must have, from the ones it has: ``distance, elevation`` or ``distance, left, right``
+    (``found``: how the message quotes what the file has)."""
+    if "distance" in names and ("left" in names or "right" in names) and "elevation" not in names:
+        wanted = ("distance", "left", "right")
+    else:
+        wanted = ("distance", "elevation")
+    missing = [c for c in wanted if c not in names]
+    if missing:
+        found = found or f"found {', '.join(names) or 'none'}"
+        raise ProfileError(f"{path}: {found} lacks column(s) {', '.join(missing)}; needs distance,elevation (or "
+                           "distance,left,right for two tracks) [m]")
+    return wanted
+
+
 def read_profile(path: str | Path) -> Profile:
-    """Read a ``distance,elevation`` CSV (header required) or a Parquet file with those columns.
+    """Read a ``distance,elevation`` (one track) or ``distance,left,right`` (two tracks) CSV (header required) or a
+    Parquet file with those columns.
 
     Raises :class:`ProfileError` naming the file and, where it applies, the 1-based data row:
     missing columns, non-numeric or NaN values, non-increasing distance, fewer than 2 rows.
@@ -72,19 +103,15 @@ def read_profile(path: str | Path) -> Profile:
             import pyarrow.parquet as pq
 
             table = pq.read_table(path)
-            names = table.column_names
-            missing = [c for c in ("distance", "elevation") if c not in names]
-            if missing:
-                raise ProfileError(f"{path}: missing column(s) {', '.join(missing)}; found {', '.join(names) or 'none'}")
-            d = np.asarray(table.column("distance").to_numpy(zero_copy_only=False), dtype=float)
-            z = np.asarray(table.column("elevation").to_numpy(zero_copy_only=False), dtype=float)
+            wanted = _columns_of(path, table.column_names)
+            d, *zs = (np.asarray(table.column(c).to_numpy(zero_copy_only=False), dtype=float) for c in wanted)
         else:
-            d, z = _read_csv(path)
+            wanted, (d, *zs) = _read_csv(path)
     except ProfileError:
         raise
     except Exception as e:  # not a table at all
         raise ProfileError(f"{path}: not a readable profile table ({type(e).__name__}: {e})") from None
-    for name, values in (("distance", d), ("elevation", z)):
+    for name, values in zip(wanted, (d, *zs)):
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             raise ProfileError(f"{path}: row {bad[0] + 1}: {name} = {values[bad[0]]!r} is not a finite number")
@@ -103,11 +130,11 @@ def read_profile(path: str | Path) -> Profile:
                                f"would be {samples:.3g} samples (at most {MAX_PROFILE_SAMPLES:.0e}); the spacing is very "
                                "uneven: resample the profile evenly")
         grid = d[0] + spacing * np.arange(int(math.floor((d[-1] - d[0]) / spacing)) + 1)
-        z, d = np.interp(grid, d, z), grid
-    return Profile(str(path), d, z, _file_hash(path))
+        zs, d = [np.interp(grid, d, z) for z in zs], grid
+    return Profile(str(path), d, zs[0], _file_hash(path), zs[1] if len(zs) > 1 else None)
 
 
-def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def _read_csv(path: Path) -> tuple[tuple[str, ...], list[np.ndarray]]:
     try:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
@@ -116,19 +143,17 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not lines:
         raise ProfileError(f"{path}: empty; needs a header distance,elevation and rows")
     header = [h.strip().lower() for h in lines[0].split(",")]
-    missing = [c for c in ("distance", "elevation") if c not in header]
-    if missing:
-        raise ProfileError(f"{path}: header {lines[0]!r} lacks column(s) {', '.join(missing)}; "
-                           "needs distance,elevation [m]")
-    i_d, i_z = header.index("distance"), header.index("elevation")
-    d, z = np.empty(len(lines) - 1), np.empty(len(lines) - 1)
+    wanted = _columns_of(path, header, f"header {lines[0]!r}")
+    index = [header.index(c) for c in wanted]
+    values = np.empty((len(wanted), len(lines) - 1))
     for row, line in enumerate(lines[1:], start=1):
         cells = line.split(",")
         try:
-            d[row - 1], z[row - 1] = float(cells[i_d]), float(cells[i_z])
+            values[:, row - 1] = [float(cells[i]) for i in index]
         except (ValueError, IndexError):
-            raise ProfileError(f"{path}: row {row}: {line.strip()!r} is not two numbers distance,elevation") from None
-    return d, z
+            raise ProfileError(f"{path}: row {row}: {line.strip()!r} is not {('two', 'three')[len(wanted) - 2]} numbers "
+                               f"{','.join(wanted)}") from None
+    return wanted, list(values)
 
 
 def obstacle_elevation(s, shape: str, height: float, length: float):

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from .._version import RESULTS_VERSION
 from ..engine import kind_of
-from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, Model, ParameterError, SpringStudy, check_enveloping,
+from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, FullVehicle, Model, ParameterError, SpringStudy, check_enveloping,
                       check_time_step, tyre_radius_of)
 from ..physics.orifice import DampingGeometry
 
@@ -404,7 +404,7 @@ def _resolve_profile(base_dir: Path, value: str) -> str:
 def _check_profiles(file: str, points) -> dict:
     """Read every profile once (exit 2 naming file and row when malformed) and check each run fits on it."""
     from ..physics.profile import ProfileError, read_profile
-    from ..road_input import profile_needed
+    from ..road_input import check_tracks, profile_needed
 
     read, hashes = {}, {}
     if not points.given("road", "profile"):
@@ -424,6 +424,11 @@ def _check_profiles(file: str, points) -> dict:
             hashes[road.profile] = read[road.profile].sha256
         profile = read[road.profile]
         model = p.model
+        try:
+            check_tracks(profile, isinstance(model, FullVehicle))
+        except ParameterError as e:
+            where = f" [at grid point {p.index}]" if p.values else ""
+            raise SweepError(f"{file}: {e}{where}") from None
         span = kind_of(model).wheelbase(model)
         radius = tyre_radius_of(model)
         needed = profile_needed(road, run, span, radius)
