@@ -2,9 +2,12 @@
 
 __version__ = "0.4.0"
 
-RESULTS_VERSION = 10
+RESULTS_VERSION = 11
 """Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.
 
+11: the semi-active hybrid demands each component under its own condition (docs/model.md §7, §11) instead of summing
+them before the valve's clip (which at hybrid_weight 0.5 was the passive linear damper -(c/2) v): "hybrid" points move;
+skyhook, groundhook, active and passive points unchanged bit for bit, as are the new strut keys at their defaults;
 10: the pitch-plane vehicle integrates its linear twin (twin_* columns at the seat, twin_pitch_ms, per-axle twin
 columns) and its summaries, limits and design objectives are control-variate estimates; every v9 column unchanged bit
 for bit; the quarter car twin's exact W_k mean square moves by about 1e-11 relative (one RK4 map for both models);

@@ -451,7 +451,10 @@ def road(
                       f"spatial PSD: Welch (Hann, 50 % overlap), averaged in {len(fit.band_centres)} third-octave bands and fitted "
                       f"over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
                       f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
-                      f"figure: {figure}", highlight=False, markup=False)
+                      + (f"two-line fit (ISO 8608, w1 below and w2 above n0 = 0.1 cycles/m): w1 = {fit.waviness_low:.3f}, "
+                         f"w2 = {fit.waviness_high:.3f}, G_d(n0) = {fit.two_slope_roughness:.4g} m³, class "
+                         f"{fit.two_slope_class}\n" if fit.two_slope_roughness is not None else "")
+                      + f"figure: {figure}", highlight=False, markup=False)
 
 
 def main(argv: list[str] | None = None):

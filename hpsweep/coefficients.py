@@ -36,6 +36,12 @@ class StrutCoefficients(NamedTuple):
     c_com: float  # compression coefficient C_com [N (s/m)^1.75]
     k_lin: float  # linear spring stiffness K_lin [N/m] (0: gas spring)
     c_lin: float  # linear damping C_lin [N s/m]
+    vb_reb: float  # rebound blow-off velocity v_b [m/s] (inf: no blow-off valve)
+    vb_com: float  # compression blow-off velocity [m/s] (inf: none)
+    kb_reb: float  # the rebound force's slope beyond v_b, r_b F_d'(v_b) [N s/m] (0: none)
+    kb_com: float  # the compression force's slope beyond its v_b [N s/m] (0: none)
+    f_c: float  # seal friction F_c [N] (0: none)
+    inv_v_eps: float  # 1 / v_eps, the friction's tanh scale [s/m]
 
 
 class TyreCoefficients(NamedTuple):

@@ -48,7 +48,8 @@ def wheel_fields(model, dt: float, twin: tuple[float, float]) -> dict:
         inv_tyre=1.0 / model.tyre_static_load, strut=strut_coefficients(model),
         control=control_coefficients(model, dt), twin_k=twin[0], twin_c=twin[1], stroke=model.stroke_limit,
         lift=model.static_tyre_deflection, top=model.top_out_deflection,
-        stop_c=model.bump_stop_travel if physical else math.inf, stop_r=model.rebound_stop_travel if physical else math.inf,
+        stop_c=model.bump_stop_position if physical else math.inf,
+        stop_r=model.rebound_stop_position if physical else math.inf,
     )
 
 

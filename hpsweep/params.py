@@ -47,6 +47,7 @@ STRUT_KINDS = ("paper", "physical")
 # H_c: the gas column at charge (docs/model.md §1.1), chosen so that H0 = 0.180 m exactly at 7 MPa under the
 # paper's 3120 kg on A1 = 0.003318 m² (H0 = H_c p_c / p0).
 DEFAULT_CHARGE_GAS_HEIGHT = 0.180 * gas_spring.static_pressure(3120.0, 0.003318) / 7.0e6
+NOMINAL_LOAD = 3120.0 * gas_spring.GRAVITY  # [N] the paper's strut load: where fixed stops sit by default (§11)
 RENAMED_KEYS = {  # old key -> the key that replaces it (docs/model.md §1.1)
     "reference_charge_pressure": "charge_gas_height",
     "reference_gas_height": "charge_gas_height",
@@ -190,6 +191,18 @@ class Model:
     bump_stop_travel: float = _param(0.150, "m", "compression at which the bump stop engages (physical; < H0/a)")
     rebound_stop_travel: float = _param(0.150, "m", "extension at which the rebound stop engages (physical)")
     stop_stiffness: float = _param(2.0e6, "N/m", "end-stop stiffness (physical strut)")
+    # The strut as built (docs/model.md §11): each off by default
+    seal_friction: float = _param(0.0, "N", "Coulomb seal friction F_c: F_c tanh(v / v_eps) beside the damper (0: none)")
+    friction_velocity: float = _param(0.01, "m/s", "v_eps, the friction's tanh velocity scale")
+    blowoff_velocity_compression: float | None = _param(None, "m/s", "the compression blow-off valve opens beyond "
+                                                        "this strut speed (default: no valve)")
+    blowoff_velocity_rebound: float | None = _param(None, "m/s", "the rebound blow-off valve's opening speed "
+                                                    "(default: no valve)")
+    blowoff_slope_ratio: float = _param(0.1, "1", "r_b: the damper's slope beyond the blow-off knee over its slope there")
+    levelling: bool = _param(True, "", "true: the stops sit about the equilibrium at every load (self-levelling); "
+                             "false: fixed stops, placed for model.design_load", toml_type="bool")
+    design_load: float | None = _param(None, "N", "the static load the stops are placed for when levelling = false "
+                                       "(default: the nominal 3120 kg x g; unused with levelling)")
     # A suspended seat at the driver's point (docs/model.md §9): every vehicle kind; the ride metrics are then the seat's
     seat_mass: float | None = _param(None, "kg", "m_s of a suspended seat with its driver (default, or 0: a rigid seat)")
     seat_stiffness: float | None = _param(None, "N/m", "k_s of the seat's suspension (required with seat_mass)")
@@ -215,6 +228,7 @@ class Model:
             "stroke_limit", "oil_bulk_modulus", "oil_volume", "bump_stop_travel", "rebound_stop_travel", "stop_stiffness",
         )
         _non_negative(self, "c_compression", "c_rebound", "damping_scale", "compression_scale", "rebound_scale")
+        self._check_as_built()
         self._check_control()
         self._check_tyre()
         r = self.polytropic_exponent
@@ -238,12 +252,47 @@ class Model:
             for name in ("linear_stiffness", "linear_damping"):
                 if getattr(self, name) is not None:
                     raise ParameterError(f"model.{name}", getattr(self, name), 'is only used with spring = "linear"')
-            if self.strut == "physical" and not self.bump_stop_travel < self.collapse_deflection:
+            self._check_levelling()
+            if self.strut == "physical" and not self.bump_stop_position < self.collapse_deflection:
+                key, value = (("model.bump_stop_travel", self.bump_stop_travel) if self.levelling
+                              else ("model.design_load", self.design_load))
                 raise ParameterError(
-                    "model.bump_stop_travel", self.bump_stop_travel,
-                    f"must be < H0/a = {self.collapse_deflection:.4g} m (the gas collapses there) at charge pressure "
+                    key, value,
+                    f"the bump stop at {self.bump_stop_position:.4g} m from the equilibrium must be < H0/a = "
+                    f"{self.collapse_deflection:.4g} m (the gas collapses there) at charge pressure "
                     f"{pc / 1e6:g} MPa: the stop must engage first")
 
+    def _check_as_built(self):
+        """The seal friction, the blow-off valves and the levelling keys of docs/model.md §11."""
+        _non_negative(self, "seal_friction")
+        _positive(self, "friction_velocity", "blowoff_slope_ratio")
+        for side in ("compression", "rebound"):
+            key = f"blowoff_velocity_{side}"
+            if getattr(self, key) is not None:
+                _positive(self, key)
+                if self.spring == "linear":
+                    raise ParameterError(f"model.{key}", getattr(self, key), 'is a valve of the Blasius damper: it '
+                                         'needs spring = "hydropneumatic" (the linear damper has no knee)')
+        if self.blowoff_slope_ratio > 1.0:
+            raise ParameterError("model.blowoff_slope_ratio", self.blowoff_slope_ratio,
+                                 "must be in (0, 1]: an open valve makes the damper softer, not harder")
+        if not isinstance(self.levelling, bool):
+            raise ParameterError("model.levelling", self.levelling, "must be true or false")
+        if self.design_load is not None:  # a self-levelling strut ignores it (a grid may compare both)
+            _positive(self, "design_load")
+
+    def _check_levelling(self):
+        """Fixed stops (``levelling = false``): the equilibrium at this load must lie between them."""
+        if self.levelling or self.strut != "physical" or self.spring != "hydropneumatic":
+            return
+        x_e = self.equilibrium_shift
+        if not (-self.rebound_stop_travel < x_e < self.bump_stop_travel):
+            stop = "bump" if x_e >= self.bump_stop_travel else "rebound"
+            raise ParameterError("model.design_load", self.design_load if self.design_load is not None else
+                                 self.nominal_load, f"places the stops for a load that moves the equilibrium at "
+                                 f"{self.weight:.6g} N by {x_e * 1e3:.1f} mm, beyond the {stop} stop "
+                                 f"({self.bump_stop_travel if stop == 'bump' else self.rebound_stop_travel:g} m): "
+                                 "the strut would rest on it")
     def _check_control(self):
         if self.control not in CONTROL_LAWS:
             raise ParameterError("model.control", self.control, f"must be one of {', '.join(map(repr, CONTROL_LAWS))}")
@@ -320,6 +369,31 @@ class Model:
         return gas_spring.top_out_deflection(self.charge_gas_height, self.gas_height, self.area_ratio)
 
     @property
+    def nominal_load(self) -> float:
+        """The load [N] fixed stops are placed for: ``design_load``, else the nominal 3120 kg x g (docs/model.md §11)."""
+        return self.design_load if self.design_load is not None else NOMINAL_LOAD
+
+    @property
+    def equilibrium_shift(self) -> float:
+        """How far [m] (compression positive) this load's equilibrium lies from the one the stops were placed for:
+        ``(H0(design_load) - H0(W)) / a`` with fixed stops (``levelling = false``), 0 for a self-levelling strut or a
+        linear spring (docs/model.md §11)."""
+        if self.levelling or self.spring != "hydropneumatic":
+            return 0.0
+        design = gas_spring.gas_height(self.charge_pressure, self.charge_gas_height, self.nominal_load / self.piston_area)
+        return (design - self.gas_height) / self.area_ratio
+
+    @property
+    def bump_stop_position(self) -> float:
+        """The bump stop's compression from this load's equilibrium [m]: ``bump_stop_travel`` less the shift."""
+        return self.bump_stop_travel - self.equilibrium_shift
+
+    @property
+    def rebound_stop_position(self) -> float:
+        """The rebound stop's extension from this load's equilibrium [m]: ``rebound_stop_travel`` plus the shift."""
+        return self.rebound_stop_travel + self.equilibrium_shift
+
+    @property
     def oil_stiffness(self) -> float:
         """Oil-column stiffness k_oil = beta_e A1² / V_oil [N/m] (docs/model.md §4.1)."""
         return self.oil_bulk_modulus * self.piston_area**2 / self.oil_volume
@@ -364,8 +438,9 @@ class Model:
                 k_bump = k_reb = k_eq
             else:
                 args = (self.weight, self.area_ratio, self.gas_height, self.polytropic_exponent)
-                k_bump = float(gas_spring.gas_spring_stiffness(self.bump_stop_travel, *args))
-                k_reb = float(gas_spring.gas_spring_stiffness(max(-self.rebound_stop_travel, self.top_out_deflection), *args))
+                k_bump = float(gas_spring.gas_spring_stiffness(self.bump_stop_position, *args))
+                k_reb = float(gas_spring.gas_spring_stiffness(max(-self.rebound_stop_position, self.top_out_deflection),
+                                                              *args))
                 regimes["oil column (top-out)"] = self.oil_stiffness
             regimes["bump stop"] = k_bump + self.stop_stiffness
             regimes["rebound stop"] = k_reb + self.stop_stiffness
@@ -400,6 +475,9 @@ class Model:
             # nothing raised above its default: the step is what is too coarse (check_time_step names dt then)
             key, value = (f"model.{name}", getattr(self, name)) if factors[name] > 1.0 else (None, None)
         rates = {"strut damping": (slope * reduced, MAX_RATE_DT, key, value)}
+        if self.seal_friction > 0.0:  # the friction's slope at v = 0, F_c / v_eps, is a damper too (docs/model.md §11)
+            rates["seal friction near rest"] = (self.seal_friction / self.friction_velocity * reduced, MAX_RATE_DT,
+                                                "model.seal_friction", self.seal_friction)
         if self.control in ("skyhook", "groundhook", "hybrid") and self.scale_max > 1.0:
             rates["strut damping at the valve's largest scale"] = (slope * self.scale_max * reduced, MAX_RATE_DT,
                                                                    "model.scale_max", self.scale_max)

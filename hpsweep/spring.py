@@ -123,8 +123,8 @@ def strut_curves(model: Model, charge_pressures, deflection) -> pd.DataFrame:
             spring, _, collapsed = strut_force_curve(m, x)
             rows.append(pd.DataFrame({"strut": kind, "charge_pressure": float(pc), "deflection": x,
                                       "force": np.where(collapsed, np.nan, m.weight + spring),
-                                      "top_out": m.top_out_deflection, "bump_stop": m.bump_stop_travel,
-                                      "rebound_stop": -m.rebound_stop_travel}))
+                                      "top_out": m.top_out_deflection, "bump_stop": m.bump_stop_position,
+                                      "rebound_stop": -m.rebound_stop_position}))
     return pd.concat(rows, ignore_index=True)
 
 
@@ -183,6 +183,26 @@ class SpringCharacteristics:
     struts: pd.DataFrame  # paper vs physical strut: strut, charge_pressure, deflection, force, top_out, stops
     loops: pd.DataFrame  # Figs. 6-7: frequency, oil ("incompressible"/"compressible"), t, deflection, velocity, force
     energy: pd.DataFrame  # per frequency and oil model: energy per cycle, closed form (incompressible damper)
+    damper: pd.DataFrame | None = None  # docs/model.md §11: velocity, blasius, damper (with its knees), friction, total
+
+
+def damper_curve(model: Model, velocity=None) -> pd.DataFrame:
+    """The strut's force against its speed (docs/model.md §1.2, §11): ``velocity`` [m/s] (rebound +, default -2..2),
+    ``blasius`` (the §1.2 law without valves), ``damper`` (with the blow-off knees), ``friction`` (``F_c
+    tanh(v / v_eps)``) and ``total`` = damper + friction [N], the force that resists the stroke; the knees
+    ``vb_rebound``, ``vb_compression`` [m/s] (NaN: no valve)."""
+    v = np.linspace(-2.0, 2.0, 801) if velocity is None else np.asarray(velocity, dtype=float)
+    zero = np.zeros_like(v)
+    spring, damper, _ = strut_force_curve(model, zero, v)
+    ideal = model.replace(blowoff_velocity_compression=None, blowoff_velocity_rebound=None, seal_friction=0.0)
+    _, blasius, _ = strut_force_curve(ideal, zero, v)
+    friction = -spring  # at x = 0 the spring part is minus the friction alone
+    nan = float("nan")
+    return pd.DataFrame({"velocity": v, "blasius": blasius, "damper": damper, "friction": friction,
+                         "total": damper + friction,
+                         "vb_rebound": nan if model.blowoff_velocity_rebound is None else model.blowoff_velocity_rebound,
+                         "vb_compression": nan if model.blowoff_velocity_compression is None
+                         else -model.blowoff_velocity_compression})
 
 
 def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> SpringCharacteristics:
@@ -211,9 +231,11 @@ def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> Spr
             loops.append(frame)
             energy.append({"frequency": float(f), "oil": oil, "peak_velocity": study.amplitude * 2 * math.pi * f,
                            "energy_per_cycle": loop_energy(frame), "closed_form_damper": closed[f],
+                           "closed_form_friction": 4.0 * model.seal_friction * study.amplitude,
                            "peak_force": float(frame["force"].max()), "min_force": float(frame["force"].min())})
     struts = strut_curves(model, pressures, np.linspace(min(study.deflection_min, -0.25), max(study.deflection_max, 0.20), 901))
-    return SpringCharacteristics(curves, struts, pd.concat(loops, ignore_index=True), pd.DataFrame(energy))
+    return SpringCharacteristics(curves, struts, pd.concat(loops, ignore_index=True), pd.DataFrame(energy),
+                                 damper_curve(model))
 
 
 def write_tables(result: SpringCharacteristics, out: Path) -> list[Path]:
@@ -225,7 +247,9 @@ def write_tables(result: SpringCharacteristics, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, frame in (("force_deflection", result.curves), ("strut_force_deflection", result.struts),
-                        ("loops", result.loops), ("energy", result.energy)):
+                        ("loops", result.loops), ("energy", result.energy), ("damper_force_velocity", result.damper)):
+        if frame is None:
+            continue
         path = out / f"{name}.parquet"
         tmp = path.with_suffix(".parquet.tmp")
         frame.to_parquet(tmp, index=False)

@@ -50,24 +50,45 @@ def equivalent_damping(model: Model, road: Road, iterations: int = 50) -> float:
 
     For ``F_d = C_reb v^1.75`` (rebound), ``-C_com |v|^1.75`` (compression) and a centred normal ``v`` of standard
     deviation ``s``: ``c = E[F_d v] / E[v²] = (C_reb + C_com)/2 · 2^1.375 Γ(1.875)/√π · s^0.75``. The linear spring's
-    damper is linear already: its own ``C_s``.
+    damper is linear already: its own ``C_s``. With seal friction or blow-off valves (docs/model.md §11) the same
+    ``E[F v] / E[v²]`` is taken by quadrature of the whole law (:func:`_gaussian_damping`): friction adds about
+    ``F_c sqrt(2/π) / s``, an open valve lowers the damper's share.
     """
-    if model.spring == "linear":
+    as_built = model.seal_friction > 0.0 or model.blowoff_velocity_compression is not None or \
+        model.blowoff_velocity_rebound is not None
+    if model.spring == "linear" and not as_built:
         return float(model.linear_damping)
-    k = model.gas_stiffness
-    c_mean = 0.5 * (model.rebound_coefficient + model.compression_coefficient)
-    c = max(c_mean, 1.0)  # a start: the velocity scale 1 m/s
+    k = twin_stiffness(model)
+    c_mean = 0.5 * (model.rebound_coefficient + model.compression_coefficient) if model.spring != "linear" else 0.0
+    c = max(c_mean, 1.0) if model.spring != "linear" else float(model.linear_damping)  # a start
     for _ in range(iterations):
         a, b = state_space(model.sprung_mass, model.unsprung_mass, model.tyre_stiffness, k, c, road.G0, road.speed,
                            road.f0)
         p = stationary_covariance(a, b)
         v = np.array([0.0, 1.0, 0.0, -1.0, 0.0])
         sigma = math.sqrt(max(v @ p @ v, 0.0))
-        new = max(c_mean * _BLASIUS_MOMENT * sigma**0.75, 1.0)
+        new = max(_gaussian_damping(model, sigma) if as_built else c_mean * _BLASIUS_MOMENT * sigma**0.75, 1.0)
         if abs(new - c) < 1e-10 * c:
             return new
         c = 0.5 * (c + new)  # damped: the map is a contraction, the average converges without oscillating
     return c
+
+
+_GRID = np.linspace(-9.0, 9.0, 18001)  # the standard normal's support on a fine grid (the friction's knee is sharp)
+_GRID_WEIGHTS = np.exp(-0.5 * _GRID**2) * (_GRID[1] - _GRID[0]) / math.sqrt(2.0 * math.pi)
+
+
+def _gaussian_damping(model: Model, sigma: float) -> float:
+    """``E[F(v) v] / E[v²]`` [N s/m] for ``v ~ N(0, sigma²)``, ``F`` the strut's whole damping law (Blasius with its
+    blow-off knees, the linear damper, the seal friction; docs/model.md §11), by a 0.001-sigma rectangle rule over
+    ±9 sigma (the friction's tanh has its knee at ``v_eps``, which may be far below sigma: the rule resolves knees
+    down to about 0.003 sigma, and a sharper one is a sign function to 1e-4 of its moment)."""
+    from .physics.strut import strut_force_curve
+
+    v = sigma * _GRID
+    spring, damper, _ = strut_force_curve(model, np.zeros_like(v), v)
+    force = damper - spring  # the friction is in the spring part (a valve does not scale it); at x = 0 the rest is 0
+    return float(np.sum(_GRID_WEIGHTS * force * v) / sigma**2)
 
 
 def twin_stiffness(model: Model) -> float:

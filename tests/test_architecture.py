@@ -170,14 +170,19 @@ def test_the_contract_checker_sees_an_upward_import_and_a_cycle(tmp_path):
 GOLDEN_DIR = Path(__file__).parent / "golden"
 PINNED_CPU = "GenuineIntel family 6 model 167, 512-bit vectors"  # Intel Xeon (Sapphire Rapids flags, AVX-512)
 EPYC_CPU = "AuthenticAMD family 23 model 1, 256-bit vectors"  # AMD EPYC (AVX2), the project's other machine
+ZEN3_CPU = "AuthenticAMD family 25 model 1, 256-bit vectors"  # AMD EPYC (Zen 3, AVX2): v10's hashes were the EPYC's
 GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
-    10: {PINNED_CPU: "3fba26c5ce6345b44b5c9502ccba71bd", EPYC_CPU: "85249bd0d7794cb1588bdeac196deee1"},
+    11: {ZEN3_CPU: "36f90fa8b410cf0f0a8e4aa13fd1e24d"},
 }
-GOLDEN_F32 = {10: {PINNED_CPU: "75856595c568175d277b2734824d69be",  # run.precision = "float32"
-                   EPYC_CPU: "6f231d02329e70cf877397236e1402e3"}}
-GOLDEN_VEHICLE = {10: {PINNED_CPU: "45679089be128d0bc76a4d31b905f251",  # the pitch-plane kernel
-                       EPYC_CPU: "e532ece264b9f1f2486885703af36517"}}
+GOLDEN_F32 = {11: {ZEN3_CPU: "533d67dbd31642ffbf409d27bfda08a0"}}  # run.precision = "float32"
+# The pitch-plane kernel's frame has no hybrid: v11 left it bit for bit, so v10's hashes hold on every CPU.
+GOLDEN_VEHICLE = {11: {PINNED_CPU: "45679089be128d0bc76a4d31b905f251", EPYC_CPU: "e532ece264b9f1f2486885703af36517",
+                       ZEN3_CPU: "e532ece264b9f1f2486885703af36517"}}
+# v11 moved the quarter car's hybrid (case 3) only; its float64 and float32 hashes on the Xeon and on the older EPYC
+# are to be pinned there (v10's: Xeon 3fba26c5… / 75856595…, EPYC 85249bd0… / 6f231d02…, the Zen 3's the same as
+# the EPYC's). Until then those CPUs check the numbers to RTOL against the frame.
 RTOL = {"float64": 1e-9, "float32": 1e-5}
+HYBRID_CASE = 3  # golden_frame's semi-active hybrid
 
 
 def cpu_key(cpuinfo: str | None = None, width: int | None = None) -> str:
@@ -281,6 +286,9 @@ def test_the_v9_columns_left_every_v8_number_where_it_was(case):
     make, _, precision = GOLDEN_CASES[case]
     frame = make()
     v8 = pd.read_parquet(GOLDEN_DIR / f"v8-{case}.parquet")
+    # v11 changed the semi-active hybrid's law (case 3): its rows are no v8 numbers any more
+    keep = (v8["case"] != HYBRID_CASE).to_numpy() if "case" in v8.columns else np.ones(len(v8), bool)
+    frame, v8 = frame[keep].reset_index(drop=True), v8[keep].reset_index(drop=True)
     new = [c for c in v8.columns if c.startswith("twin_") and precision == "float32"]
     columns = [c for c in v8.columns if c != "status" and c not in new]
     assert (frame.status.astype(str) == v8.status.astype(str)).all()
@@ -288,7 +296,8 @@ def test_the_v9_columns_left_every_v8_number_where_it_was(case):
     np.testing.assert_allclose(frame[columns].to_numpy(float), v8[columns].to_numpy(float), rtol=rtol, atol=0)
     assert v8[new].isna().all().all()
     if new:
-        np.testing.assert_allclose(frame[new].to_numpy(float), golden_frame("float64")[new].to_numpy(float), rtol=1e-5)
+        np.testing.assert_allclose(frame[new].to_numpy(float), golden_frame("float64")[new][keep].to_numpy(float),
+                                   rtol=1e-5)
 
 
 def test_the_cpu_key_names_this_processor():

@@ -271,6 +271,39 @@ def test_the_iso_fit_in_third_octave_bands_recovers_the_roughness_of_a_profile_w
     assert plain.roughness == pytest.approx(1.02e-3, rel=0.05) and plain.waviness == pytest.approx(2.0, abs=0.05)
 
 
+def test_the_two_line_fit_recovers_a_road_whose_waviness_changes_at_n0(tmp_path):
+    """The physics review's case: w = 2.5 below n0 and 1.5 above, true G_d(n0) = 1.024e-3 m³ (the D/E boundary's
+    class D). One straight line through the bands misfits it (the review measured +83 %; here +88 %); ISO
+    8608's two lines meeting at n0 recover G_d(n0) and w2 within 3 standard errors (from the bands' scatter about the
+    two lines), w1 within 0.15, and `hpsweep road` prints the two-line class D."""
+    from hpsweep.physics.profile import fit_iso_8608
+
+    m, spacing, g0 = 1_000_000, 0.02, 1.024e-3
+    n = np.fft.rfftfreq(m, spacing)
+    n_pos = np.maximum(n, n[1])
+    g = np.where(n_pos < N0, g0 * (n_pos / N0) ** -2.5, g0 * (n_pos / N0) ** -1.5)
+    g[0] = 0.0
+    rng = np.random.default_rng(4)
+    z = np.fft.irfft(np.sqrt(g * (n[1] - n[0]) / 4.0) * m * (rng.standard_normal(n.size) + 1j * rng.standard_normal(n.size)), m)
+    d = spacing * np.arange(m)
+    fit = fit_iso_8608(d, z)
+    assert fit.roughness > 1.4 * g0  # 1.92e-3 here: the top of class D, at the D/E boundary
+    u, y = np.log(fit.band_centres / N0), np.log(fit.band_psd)
+    design = np.column_stack([np.ones_like(u), np.minimum(u, 0), np.maximum(u, 0)])
+    coef, residual, *_ = np.linalg.lstsq(design, y, rcond=None)
+    se = np.sqrt(residual[0] / (u.size - 3) * np.diag(np.linalg.inv(design.T @ design)))  # intercept, w1, w2
+    assert abs(math.log(fit.two_slope_roughness / g0)) < 3 * se[0] + 0.02, (fit.two_slope_roughness, se)
+    # The long-wave bands (0.011-0.1 cycles/m) hold 1-3 Welch bins each (0.005 cycles/m apart) and lean the slope
+    # there steeper: w1 came out 2.52-2.63 over seeds 0-4 (mean 2.58), beyond its scatter's 3 SE (0.09): 0.15 allowed.
+    assert abs(fit.waviness_low - 2.5) < 0.15, (fit.waviness_low, se)
+    assert abs(fit.waviness_high - 1.5) < 3 * se[2] + 0.02, (fit.waviness_high, se)
+    assert fit.two_slope_class == "D"
+    path = write_csv(tmp_path / "knee.csv", d, z)
+    result = runner.invoke(app, ["road", str(path), "--out", str(tmp_path / "fig")])
+    assert result.exit_code == 0, result.output
+    assert re.search(r"two-line fit .* class D$", result.output, re.M), result.output
+
+
 # --- enveloping (docs/model.md §6) ---------------------------------------------------------------------------------
 
 

@@ -29,7 +29,8 @@ _TINY_FORCE = 1e-300  # [N] keeps |F_dem| / |F_d| finite at v = 0 (where the val
 def control_laws(ftype):
     """The laws below in the float type ``ftype`` (one source for float64 and float32, as the strut laws).
 
-    Returns ``(demanded_force, semi_active_scale, actuator_target, first_order_lag, controller_update)``.
+    Returns ``(demanded_force, semi_active_scale, actuator_target, first_order_lag, controller_update,
+    semi_active_demand)``.
     """
     zero, one, tiny = ftype(0.0), ftype(1.0), ftype(_TINY_FORCE if ftype == np.float64 else 1e-30)
 
@@ -40,6 +41,19 @@ def control_laws(ftype):
         v_body [m/s] the body point above the strut, v_wheel [m/s] its wheel, gain ``c`` [N s/m], alpha [-].
         """
         return -(alpha * gain) * v_body + ((one - alpha) * gain) * v_wheel
+
+    @jit(inline="always")
+    def semi_active_demand(v_body, v_wheel, damper, gain, alpha):
+        """The semi-active hybrid's demand on the body [N] (docs/model.md §11): each component only where the damper
+        can produce it, ``F_sky = -c ż_s`` when ``ż_s v > 0`` else 0, ``F_gnd = c ż_u`` when ``ż_u v < 0`` else 0,
+        ``F_dem = alpha F_sky + (1 - alpha) F_gnd``. ``damper = F_d(v)`` carries the sign of ``v``, and the damper's
+        force on the body is ``-F_d``: a component it can produce has the sign of ``-F_d``. Skyhook (alpha = 1) and
+        groundhook (0) are :func:`demanded_force` to the bit where the valve follows it."""
+        sky = -gain * v_body
+        ground = gain * v_wheel
+        sky = sky if sky * damper < zero else zero
+        ground = ground if ground * damper < zero else zero
+        return alpha * sky + (one - alpha) * ground
 
     @jit(inline="always")
     def semi_active_scale(f_dem, damper, s_min, s_max):
@@ -70,18 +84,21 @@ def control_laws(ftype):
         to hold over the step (zero-order hold), from their values over the last step and the state now.
 
         ``damper`` is ``F_d(v)`` [N] at the current state with the passive coefficients. A semi-active
-        controller keeps the actuator force at 0; an active one keeps the valve at its passive scale.
+        controller (demand :func:`semi_active_demand`) keeps the actuator force at 0; an active one (demand
+        :func:`demanded_force`, any sign it likes) keeps the valve at its passive scale.
         """
-        f_dem = demanded_force(v_body, v_wheel, cp.gain, cp.alpha)
         is_semi = cp.semi > zero
-        s_target = semi_active_scale(f_dem, damper, cp.s_min, cp.s_max) if is_semi else scale
+        f_semi = semi_active_demand(v_body, v_wheel, damper, cp.gain, cp.alpha)
+        f_dem = demanded_force(v_body, v_wheel, cp.gain, cp.alpha)
+        s_target = semi_active_scale(f_semi, damper, cp.s_min, cp.s_max) if is_semi else scale
         f_target = zero if is_semi else actuator_target(f_dem, cp.force_limit)
         return first_order_lag(scale, s_target, cp.decay), first_order_lag(force, f_target, cp.decay)
 
-    return demanded_force, semi_active_scale, actuator_target, first_order_lag, controller_update
+    return demanded_force, semi_active_scale, actuator_target, first_order_lag, controller_update, semi_active_demand
 
 
-demanded_force, semi_active_scale, actuator_target, first_order_lag, controller_update = control_laws(np.float64)
+(demanded_force, semi_active_scale, actuator_target, first_order_lag, controller_update,
+ semi_active_demand) = control_laws(np.float64)
 CONTROL_LAWS_F32 = control_laws(np.float32)
 """The same laws in float32 (``run.precision = "float32"``)."""
 

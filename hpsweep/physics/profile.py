@@ -241,6 +241,15 @@ class RoadFit:
     iso_class: str
     band_centres: np.ndarray | None = None  # [cycles/m] the third-octave bands the line is fitted to
     band_psd: np.ndarray | None = None  # [m³] the PSD averaged in each of them
+    # ISO 8608's fit by two lines meeting at n0 (waviness w1 below, w2 above; None: too few bands on one side)
+    two_slope_roughness: float | None = None  # G_d(n0) of the two-line fit [m³]
+    waviness_low: float | None = None  # w1 below n0 [-]
+    waviness_high: float | None = None  # w2 above n0 [-]
+
+    @property
+    def two_slope_class(self) -> str | None:
+        """The ISO 8608 class of the two-line fit's ``G_d(n0)`` (None without that fit)."""
+        return None if self.two_slope_roughness is None else iso_class_of(self.two_slope_roughness)
 
 
 def iso_class_of(roughness: float) -> str:
@@ -285,10 +294,24 @@ def fit_iso_8608(distance, elevation, segment_length: float = 200.0) -> RoadFit:
         raise ProfileError(f"profile of {d[-1] - d[0]:.1f} m at {spacing:g} m spacing resolves too little of the "
                            f"ISO 8608 band {ISO_FIT_BAND[0]}..{ISO_FIT_BAND[1]} cycles/m for a fit")
     centres, values = np.array(centres), np.array(values)
-    slope, intercept = np.polyfit(np.log(centres / REFERENCE_WAVENUMBER), np.log(values), 1)
+    u = np.log(centres / REFERENCE_WAVENUMBER)
+    slope, intercept = np.polyfit(u, np.log(values), 1)
     roughness = float(math.exp(intercept))
+    two = two_slope_fit(u, np.log(values))
     return RoadFit(float(d[-1] - d[0]), spacing, n, g, roughness, float(-slope), (lo, hi), iso_class_of(roughness),
-                   centres, values)
+                   centres, values, *(two or (None, None, None)))
+
+
+def two_slope_fit(u: np.ndarray, log_g: np.ndarray) -> tuple[float, float, float] | None:
+    """ISO 8608's fit by two straight lines in log-log that meet at ``n0``: ``log G = log G_d(n0) - w1 min(u, 0) -
+    w2 max(u, 0)``, ``u = log(n / n0)``, by least squares over the band centres (one weight per band). Returns
+    ``(G_d(n0) [m³], w1, w2)``, or None with fewer than two bands on either side of ``n0``."""
+    below, above = np.count_nonzero(u < 0), np.count_nonzero(u > 0)
+    if below < 2 or above < 2:
+        return None
+    design = np.column_stack([np.ones_like(u), np.minimum(u, 0.0), np.maximum(u, 0.0)])
+    (c0, c1, c2), *_ = np.linalg.lstsq(design, log_g, rcond=None)
+    return float(math.exp(c0)), float(-c1), float(-c2)
 
 
 def synthetic_profile(iso_class: str, length: float, spacing: float = 0.05, seed: int = 0,

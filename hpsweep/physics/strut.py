@@ -21,18 +21,18 @@ import numpy as np
 
 from .._numba import jit
 from ..coefficients import StrutCoefficients, TyreCoefficients
-from ..vecmath import pow_1_75, pow_positive, pow_positive_f32
+from ..vecmath import exp_bounded, exp_bounded_f32, pow_1_75, pow_positive, pow_positive_f32
 
 
-def strut_laws(ftype, pow_positive, pow_1_75):
+def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
     """The force laws below in the float type ``ftype`` (``np.float64`` or ``np.float32``), one source for both.
 
     Every constant is an ``ftype`` scalar (numba freezes closure constants with their type), so float32
-    arguments give float32 arithmetic throughout; ``pow_positive`` and ``pow_1_75`` are that type's
-    :mod:`hpsweep.vecmath` functions. Returns ``(gas_force_deviation, stop_force, blasius_damper_force,
+    arguments give float32 arithmetic throughout; ``pow_positive``, ``pow_1_75`` and ``exp_bounded`` are that
+    type's :mod:`hpsweep.vecmath` functions. Returns ``(gas_force_deviation, stop_force, blasius_damper_force,
     strut_forces, tyre_force_deviation)``.
     """
-    zero, one = ftype(0.0), ftype(1.0)
+    zero, one, two = ftype(0.0), ftype(1.0), ftype(2.0)
 
     @jit(inline="always")
     def gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil):
@@ -57,23 +57,41 @@ def strut_laws(ftype, pow_positive, pow_1_75):
         return k_stop * (max(zero, x - s_c) + min(zero, x + s_r))
 
     @jit(inline="always")
-    def blasius_damper_force(v, c_reb, c_com):
-        """``F_d = +C_reb v^1.75`` (v >= 0, rebound), ``-C_com |v|^1.75`` (compression) [N] (docs/model.md §1.2)."""
-        coefficient = c_reb if v >= zero else -c_com
-        return coefficient * pow_1_75(abs(v))
+    def blasius_damper_force(v, c_reb, c_com, vb_reb, vb_com, kb_reb, kb_com):
+        """``F_d = +C_reb v^1.75`` (v >= 0, rebound), ``-C_com |v|^1.75`` (compression) [N] (docs/model.md §1.2), with
+        the blow-off valves of docs/model.md §11: beyond ``v_b`` [m/s] the force grows linearly,
+        ``F_d(v_b) + k_b (|v| - v_b)``, ``k_b = r_b F_d'(v_b)`` [N s/m]. ``v_b = inf``, ``k_b = 0``: no valve, the
+        Blasius law bit for bit."""
+        rebound = v >= zero
+        coefficient = c_reb if rebound else -c_com
+        speed = abs(v)
+        knee = vb_reb if rebound else vb_com
+        slope = kb_reb if rebound else -kb_com
+        return coefficient * pow_1_75(min(speed, knee)) + slope * max(speed - knee, zero)
+
+    @jit(inline="always")
+    def seal_friction_force(v, f_c, inv_v_eps):
+        """Seal friction ``F_c tanh(v / v_eps)`` [N] in the damper's direction (docs/model.md §11), as
+        ``sign(v) (1 - e) / (1 + e)``, ``e = exp(-2 |v| / v_eps)``: the vectorised exponential of
+        :mod:`hpsweep.vecmath`, exact 0 at ``F_c = 0``."""
+        e = exp_bounded(-two * abs(v) * inv_v_eps)
+        t = (one - e) / (one + e)
+        return f_c * (t if v >= zero else -t)
 
     @jit(inline="always")
     def strut_forces(x, v, sp):
         """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s].
 
-        The spring part is ``F_gas - W + F_stop + K_lin x`` (one of gas and linear
-        spring has zero coefficients), the damper part ``F_d + C_lin v``; the
-        suspension force on the body is ``spring - damper`` (docs/model.md §1.3). Returns
-        ``(spring, damper, collapsed)``.
+        The spring part is ``F_gas - W + F_stop + K_lin x - F_f`` (one of gas and linear
+        spring has zero coefficients; ``F_f`` the seal friction, which a valve does not scale), the damper part
+        ``F_d + C_lin v`` (the valve's); the suspension force on the body is ``spring - damper``
+        (docs/model.md §1.3, §11). Returns ``(spring, damper, collapsed)``.
         """
         gas, collapsed = gas_force_deviation(x, sp.w, sp.alpha, sp.neg_r, sp.u_top, sp.x_top, sp.k_oil)
         spring = gas + stop_force(x, sp.k_stop, sp.s_c, sp.s_r) + sp.k_lin * x
-        damper = blasius_damper_force(v, sp.c_reb, sp.c_com) + sp.c_lin * v
+        spring = spring - seal_friction_force(v, sp.f_c, sp.inv_v_eps)
+        damper = (blasius_damper_force(v, sp.c_reb, sp.c_com, sp.vb_reb, sp.vb_com, sp.kb_reb, sp.kb_com)
+                  + sp.c_lin * v)
         return spring, damper, collapsed
 
     @jit(inline="always")
@@ -114,8 +132,8 @@ def tyre_coefficients(floor: float, load: float, stiffness: float, section_heigh
 
 # float64, the default precision: the names every caller imports.
 gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation = strut_laws(
-    np.float64, pow_positive, pow_1_75)
-STRUT_LAWS_F32 = strut_laws(np.float32, pow_positive_f32, pow_1_75)
+    np.float64, pow_positive, pow_1_75, exp_bounded)
+STRUT_LAWS_F32 = strut_laws(np.float32, pow_positive_f32, pow_1_75, exp_bounded_f32)
 """The same laws in float32 (``run.precision = "float32"``), in the order :func:`strut_laws` returns them."""
 
 
@@ -129,7 +147,7 @@ def _gas_force_loop(x, w, alpha, neg_r, out):
 @jit
 def _damper_force_loop(v, c_reb, c_com, out):
     for i in range(v.size):
-        out[i] = blasius_damper_force(v[i], c_reb, c_com)
+        out[i] = blasius_damper_force(v[i], c_reb, c_com, math.inf, math.inf, 0.0, 0.0)
 
 
 def _elementwise(loop, values, *args):
@@ -170,13 +188,28 @@ def strut_coefficients(model) -> StrutCoefficients:
         x_top=model.top_out_deflection if top else -inf,
         k_oil=model.oil_stiffness if top else 0.0,
         k_stop=model.stop_stiffness if physical else 0.0,
-        s_c=model.bump_stop_travel if physical else inf,
-        s_r=model.rebound_stop_travel if physical else inf,
+        s_c=model.bump_stop_position if physical else inf,
+        s_r=model.rebound_stop_position if physical else inf,
         c_reb=model.rebound_coefficient if hydro else 0.0,
         c_com=model.compression_coefficient if hydro else 0.0,
         k_lin=0.0 if hydro else model.effective_linear_stiffness,
         c_lin=0.0 if hydro else model.linear_damping,
+        **blowoff_coefficients(model), f_c=model.seal_friction, inv_v_eps=1.0 / model.friction_velocity,
     )
+
+
+def blowoff_coefficients(model) -> dict:
+    """The blow-off valves' knees ``vb_reb, vb_com`` [m/s] and slopes ``kb_reb, kb_com = r_b F_d'(v_b)`` [N s/m],
+    ``F_d' = 1.75 C v^0.75`` (docs/model.md §11); ``inf`` and 0 for a side without a valve (or a linear spring)."""
+    hydro = model.spring == "hydropneumatic"
+    out = {}
+    for side, c in (("reb", model.rebound_coefficient), ("com", model.compression_coefficient)):
+        vb = getattr(model, "blowoff_velocity_" + {"reb": "rebound", "com": "compression"}[side])
+        if vb is None or not hydro:
+            out[f"vb_{side}"], out[f"kb_{side}"] = math.inf, 0.0
+        else:
+            out[f"vb_{side}"], out[f"kb_{side}"] = vb, model.blowoff_slope_ratio * 1.75 * c * vb**0.75
+    return out
 
 
 def strut_force_curve(model, deflection, velocity=0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -93,7 +93,36 @@ def spring_figures(result, model, study, out: Path) -> list[Path]:
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
+    if result.damper is not None:
+        paths.append(_damper_figure(result.damper, model, out / "damper_force_velocity.png"))
     return paths
+
+
+def _damper_figure(d, model, path: Path) -> Path:
+    """The strut's force against its speed (docs/model.md §11): the §1.2 law, the blow-off knees, the friction."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
+    v = d["velocity"]
+    ax.plot(v, d["blasius"] * 1e-3, ":", color="0.4", lw=1.2, label="Blasius law (§1.2, no valves)")
+    ax.plot(v, d["damper"] * 1e-3, "-", lw=1.4, label="damper with blow-off")
+    if (d["friction"] != 0).any():
+        ax.plot(v, d["friction"] * 1e-3, "--", lw=1.0, label=f"seal friction ±{model.seal_friction:g} N")
+        ax.plot(v, d["total"] * 1e-3, "-", lw=1.8, label="damper + friction")
+    for column, name in (("vb_rebound", "rebound"), ("vb_compression", "compression")):
+        knee = d[column].iloc[0]
+        if np.isfinite(knee):
+            ax.axvline(knee, color="0.6", lw=0.8, ls="--")
+            ax.annotate(f"{name} blow-off {abs(knee):g} m/s", (knee, 0.0), rotation=90, fontsize=7, ha="right",
+                        va="bottom")
+    ax.axhline(0, color="0.7", lw=0.8)
+    ax.axvline(0, color="0.7", lw=0.8)
+    ax.set_xlabel("strut speed v = ż_s - ż_u [m/s] (rebound +)")
+    ax.set_ylabel("force resisting the stroke [kN]")
+    ax.set_title("The strut's damping as built (docs/model.md §11)", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion, path) -> None:
@@ -149,6 +178,11 @@ def plot_road_fit(fit, path, title: str) -> None:
     band = np.geomspace(*fit.band, 50)
     ax.loglog(band, fit.roughness * (band / REFERENCE_WAVENUMBER) ** -fit.waviness, "r-", lw=2,
               label=f"fit: G_d(n0) = {fit.roughness:.3g} m³, w = {fit.waviness:.2f} -> class {fit.iso_class}")
+    if fit.two_slope_roughness is not None:
+        w = np.where(band < REFERENCE_WAVENUMBER, fit.waviness_low, fit.waviness_high)
+        ax.loglog(band, fit.two_slope_roughness * (band / REFERENCE_WAVENUMBER) ** -w, "--", color="tab:blue", lw=1.6,
+                  label=f"two lines: G_d(n0) = {fit.two_slope_roughness:.3g} m³, w1 = {fit.waviness_low:.2f}, "
+                        f"w2 = {fit.waviness_high:.2f} -> class {fit.two_slope_class}")
     lines = np.geomspace(n.min(), n.max(), 50)
     for k, letter in enumerate(CLASS_LETTERS):
         upper = 32e-6 * 4.0**k  # band limits at the geometric mean between neighbouring classes

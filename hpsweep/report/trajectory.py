@@ -45,8 +45,8 @@ def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float =
     axes[2].axhline(100, color="r", ls="--", lw=0.8)
     axes[2].axhline(-100, color="r", ls="--", lw=0.8, label="±100 mm design stroke")
     if model is not None and model.strut == "physical":
-        axes[2].axhline(model.bump_stop_travel * 1e3, color="k", lw=1.0, label="end stops")
-        axes[2].axhline(-model.rebound_stop_travel * 1e3, color="k", lw=1.0)
+        axes[2].axhline(model.bump_stop_position * 1e3, color="k", lw=1.0, label="end stops")
+        axes[2].axhline(-model.rebound_stop_position * 1e3, color="k", lw=1.0)
         if model.spring == "hydropneumatic":
             axes[2].axhline(model.top_out_deflection * 1e3, color="tab:purple", ls=":", lw=1.0, label="top-out")
     axes[2].legend(loc="upper right", fontsize=8)
