@@ -54,10 +54,9 @@ def test_the_blowoff_curve_has_its_knee_and_the_blasius_law_below(side):
     np.testing.assert_array_equal(damper[below], plain[below])
     expected = c * vb**1.75 + rb * 1.75 * c * vb**0.75 * (speed - vb)
     np.testing.assert_allclose(sign * damper[~below], expected[~below], rtol=1e-12)
-    other = "compression" if side == "rebound" else "rebound"
     _, other_side, _ = strut_force_curve(model, np.zeros_like(speed), -sign * speed)
     _, other_plain, _ = strut_force_curve(Model(), np.zeros_like(speed), -sign * speed)
-    np.testing.assert_array_equal(other_side, other_plain)  # the other valve is closed: no knee on the {other} side
+    np.testing.assert_array_equal(other_side, other_plain)  # the other side's valve is closed: no knee there
 
 
 def _reference_quarter_car(model: Model, height: float, length: float, start: float, speed: float, t_end: float,

@@ -21,6 +21,7 @@ STRATEGY_COLUMNS = ("control", "damping_scale")
 METRICS = METRIC_SETS["control"]
 CHANGES = METRIC_SETS["control_changes"]  # shown as % against passive x1 as well
 CONTROL_ORDER = ("passive", "skyhook", "groundhook", "hybrid", "active")
+BEST_CHANGES = ("ba_rms", "dtd_rms")  # against the best passive damping (lowest BA) under the same condition
 
 
 def is_controlled(sweep: Sweep) -> bool:
@@ -40,12 +41,27 @@ def _is_reference(row, columns) -> bool:
             and ("damping_scale" not in columns or row["damping_scale"] == 1.0))
 
 
+def best_passive(summary: pd.DataFrame, columns: list[str]) -> dict:
+    """``{condition: the passive row with the lowest BA}`` where the passive damping is swept (else empty): the honest
+    baseline of a semi-active strategy is the best passive setting on the same seeds, not the paper's x1."""
+    if "damping_scale" not in columns or "control" not in columns:
+        return {}
+    conditions = [c for c in columns if c not in STRATEGY_COLUMNS]
+    passive = summary[summary["control"] == "passive"]
+    if passive["damping_scale"].nunique() < 2:
+        return {}
+    groups = passive.groupby(conditions) if conditions else [((), passive)]
+    return {(key if isinstance(key, tuple) else (key,)): g.loc[g["ba_rms"].idxmin()] for key, g in groups}
+
+
 def strategy_layout(summary: pd.DataFrame, columns: list[str]) -> str:
     """One row per grid point: condition, strategy, the metrics with CIs, and the change against passive x1."""
     conditions = [c for c in columns if c not in STRATEGY_COLUMNS]
     reference = {tuple(r[c] for c in conditions): r for _, r in summary.iterrows() if _is_reference(r, columns)}
+    best = best_passive(summary, columns)
     header = [*(column_label(c) for c in conditions), "strategy", *(BY_NAME[m].heading for m in METRICS),
-              *(f"{BY_NAME[m].label} vs passive x1" for m in CHANGES if reference)]
+              *(f"{BY_NAME[m].label} vs passive x1" for m in CHANGES if reference),
+              *(f"{BY_NAME[m].label} vs best passive" for m in BEST_CHANGES if best)]
     rows = []
     order = {c: i for i, c in enumerate(CONTROL_ORDER)}
     ordered = summary.assign(_order=summary.get("control", pd.Series("passive", index=summary.index)).map(order))
@@ -54,6 +70,10 @@ def strategy_layout(summary: pd.DataFrame, columns: list[str]) -> str:
         changes = []
         if reference:
             changes = [f"{100 * (r[m] / ref[m] - 1):+.1f} %" if ref is not None and ref[m] else "-" for m in CHANGES]
+        if best:
+            top = best.get(tuple(r[c] for c in conditions))
+            changes += [f"{100 * (r[m] / top[m] - 1):+.1f} %" if top is not None and top[m] else "-"
+                        for m in BEST_CHANGES]
         rows.append([*(format_value(c, r[c]) for c in conditions), strategy_label(r, columns),
                      *(metric_cell(r, m) for m in METRICS), *changes])
     return markdown_table(header, rows)
@@ -99,7 +119,9 @@ def control_section(sweep: Sweep, summary: pd.DataFrame, out: Path) -> list[str]
     plot_trade_off(summary, columns, out / "trade_off.png", sweep.title)
     return [
         "## The controlled strut (docs/model.md §7)\n",
-        "Each strategy on the same seeds as passive at the paper's damping (x1, the reference of the last columns). "
+        "Each strategy on the same seeds as passive at the paper's damping (x1) and, where the passive damping is "
+        "swept, as the best passive setting under the same condition (the one with the lowest BA: the honest "
+        "baseline, since x1 is under-damped, ζ ≈ 0.09). "
         "The valve scale is the mean of s (the valve's duty: 1 is the passive strut); the damper power is the mean "
         "power the damper dissipates, s F_d(v) v. An ideal sensor, the valve's first-order lag and a zero-order "
         "hold at the integration rate; a semi-active valve never adds energy (damper power >= 0 in every "
