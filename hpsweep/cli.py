@@ -122,7 +122,7 @@ def grid(
     are missing (e.g. after an interrupted run).
     """
     interruptible()
-    from .report.tables import SUMMARY_COLUMNS, failure_lines, summary_table, write_summary_csv
+    from .report.tables import SUMMARY_COLUMNS, failure_lines, interval_lines, summary_table, write_summary_csv
     from .metrics import twin_columns
     from .sweep import compute_summaries, load_sweep
     from .sweep.store import report_folder
@@ -192,6 +192,12 @@ def grid(
                          f"control-variate estimates with the linear twin (docs/model.md §1.6), as are {', '.join(also)} "
                          "in 'hpsweep report', which puts the plain ones beside them", highlight=False, markup=False)
     lines, all_failed = failure_lines(summaries, sweep.swept_columns)
+    skewed = interval_lines(summaries, sweep.swept_columns)
+    for line in skewed[:SUMMARY_ROWS]:
+        warn(line)
+    if len(skewed) > SUMMARY_ROWS:
+        warn(f"... and {len(skewed) - SUMMARY_ROWS} more grid points whose intervals may cover less (ci_warning in "
+             "the summary)")
     for line in lines[:SUMMARY_ROWS]:
         warn(line)
     if len(lines) > SUMMARY_ROWS:

@@ -217,6 +217,10 @@ class Model:
         return _seated(self)
 
     def __post_init__(self):
+        for key in ("blowoff_velocity_compression", "blowoff_velocity_rebound"):  # "inf": a valve that never opens
+            value = getattr(self, key)
+            if isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
+                object.__setattr__(self, key, math.inf)
         _read_units(self, "model")
         _check_seat(self, self.sprung_mass, ())
         if self.spring not in SPRING_LAWS:
@@ -268,8 +272,10 @@ class Model:
         _positive(self, "friction_velocity", "blowoff_slope_ratio")
         for side in ("compression", "rebound"):
             key = f"blowoff_velocity_{side}"
+            value = getattr(self, key)
+            if value is not None and not ((_is_number(value) and value > 0) or value == math.inf):
+                raise ParameterError(f"model.{key}", value, 'must be a number > 0 [m/s], or "inf" (no valve)')
             if getattr(self, key) is not None:
-                _positive(self, key)
                 if self.spring == "linear":
                     raise ParameterError(f"model.{key}", getattr(self, key), 'is a valve of the Blasius damper: it '
                                          'needs spring = "hydropneumatic" (the linear damper has no knee)')

@@ -9,6 +9,8 @@ trajectories is summarised the same way whether its rows come at once (:func:`su
 from __future__ import annotations
 
 import array
+import functools
+import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
@@ -20,8 +22,53 @@ from .metrics import METRICS, STATUS_COUNTS, metric_of, twin_column
 if TYPE_CHECKING:  # pandas is imported where a table is made
     import pandas as pd
 
-Z95 = 1.959963984540054
+Z95 = 1.959963984540054  # the normal's 97.5 % quantile: the limit of t95 for many degrees of freedom
 BLOCK_ROWS = 4096  # trajectories per block of moments: the blocks, not the parts or chunks, fix the rounding
+SKEW_RULE = 25.0  # Cochran's rule: the normal interval of a mean needs n >= 25 g1² (g1 the values' skewness)
+SKEW_METRICS = ("ba_rms", "sws_rms", "dtd_rms", "wk_rms", "absorbed_power")  # whose summary says when n is too few
+
+
+def _t_two_sided(t: float, df: int) -> float:
+    """``P(|T| <= t)`` for Student's t with an integer ``df`` (Abramowitz & Stegun 26.7.3-4: finite sums in
+    ``θ = atan(t / sqrt(df))``)."""
+    theta = math.atan(t / math.sqrt(df))
+    c2, s = math.cos(theta) ** 2, math.sin(theta)
+    if df % 2:  # odd
+        term, total = math.cos(theta), 0.0
+        for k in range(1, (df - 1) // 2 + 1):
+            total += term
+            term *= c2 * (2 * k) / (2 * k + 1)
+        return 2.0 / math.pi * (theta + s * total) if df > 1 else 2.0 * theta / math.pi
+    term, total = 1.0, 0.0
+    for k in range(1, df // 2 + 1):
+        total += term
+        term *= c2 * (2 * k - 1) / (2 * k)
+    return s * total
+
+
+@functools.lru_cache(maxsize=4096)
+def t95(df: int) -> float:
+    """The 97.5 % quantile of Student's t with ``df`` degrees of freedom: the factor of a 95 % interval of a mean of
+    ``df + 1`` values (or of a regression's intercept on ``df`` residual degrees of freedom). Exact (Newton on the
+    t distribution's closed-form CDF) up to 400 degrees of freedom, Cornish-Fisher's expansion to ``df^-4`` beyond
+    (error < 1e-10 there); ``inf`` for ``df < 1``."""
+    if df < 1:
+        return math.inf
+    z = Z95
+    t = z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2) + \
+        (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3) + \
+        (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / (92160 * df**4)
+    if df == 1:
+        return math.tan(0.95 * math.pi / 2)
+    if df > 400:
+        return t
+    log_c = math.lgamma((df + 1) / 2) - math.lgamma(df / 2) - 0.5 * math.log(df * math.pi)
+    for _ in range(50):
+        step = (_t_two_sided(t, df) - 0.95) / (2.0 * math.exp(log_c - (df + 1) / 2 * math.log1p(t * t / df)))
+        t -= step
+        if abs(step) < 1e-14 * t:
+            break
+    return t
 
 
 class _ColumnMoments:
@@ -32,21 +79,33 @@ class _ColumnMoments:
         self.n = np.zeros(k, np.int64)
         self.mean = np.full(k, np.nan)
         self.m2 = np.zeros(k)
+        self.m3 = np.zeros(k)
 
     def add_block(self, v: np.ndarray) -> None:
         """Merge the moments of the rows of ``v`` [rows, k] (at most one block)."""
         k = v.shape[1]
-        n, mean, m2 = np.empty(k, np.int64), np.empty(k), np.empty(k)
-        column_moments(v, n, mean, m2)
+        n, mean, m2, m3 = np.empty(k, np.int64), np.empty(k), np.empty(k), np.empty(k)
+        column_moments(v, n, mean, m2, m3)
         first, both = (self.n == 0) & (n > 0), (self.n > 0) & (n > 0)
-        self.mean[first], self.m2[first] = mean[first], m2[first]
+        self.mean[first], self.m2[first], self.m3[first] = mean[first], m2[first], m3[first]
         if both.any():
             na, nb = self.n[both].astype(float), n[both].astype(float)
             total = na + nb
             delta = mean[both] - self.mean[both]
+            # Pébay's update of the third central moment (before m2 is updated: it uses both halves' m2)
+            self.m3[both] += m3[both] + delta**3 * (na * nb * (na - nb) / total**2) + \
+                3.0 * delta * (na * m2[both] - nb * self.m2[both]) / total
             self.mean[both] += delta * (nb / total)
             self.m2[both] += m2[both] + delta * delta * (na * nb / total)
         self.n += n
+
+    def skewness(self, j: int) -> float:
+        """The sample skewness ``g1 = (m3 / n) / (m2 / n)^1.5`` of column ``j`` (NaN with fewer than 3 values or none
+        spread)."""
+        n = int(self.n[j])
+        if n < 3 or not self.m2[j] > 0:
+            return float("nan")
+        return float((self.m3[j] / n) / (self.m2[j] / n) ** 1.5)
 
     def rms(self, j: int) -> tuple[float, float]:
         """Column ``j`` holds mean squares: the pooled RMS ``sqrt(mean)`` and the half-width of its 95 % CI."""
@@ -56,14 +115,15 @@ class _ColumnMoments:
         rms = float(np.sqrt(ms))
         if n < 2 or rms == 0.0:
             return rms, float("nan") if n < 2 else 0.0
-        return rms, float(Z95 * np.sqrt(self.m2[j] / (n - 1)) / np.sqrt(n) / (2.0 * rms))
+        return rms, float(t95(n - 1) * np.sqrt(self.m2[j] / (n - 1)) / np.sqrt(n) / (2.0 * rms))
 
     def mean_ci(self, j: int) -> tuple[float, float]:
         """The mean of column ``j`` and the half-width of its 95 % CI."""
         n = int(self.n[j])
         if n == 0:
             return float("nan"), float("nan")
-        return float(self.mean[j]), float(Z95 * np.sqrt(self.m2[j] / (n - 1)) / np.sqrt(n)) if n > 1 else float("nan")
+        return float(self.mean[j]), float(t95(n - 1) * np.sqrt(self.m2[j] / (n - 1)) / np.sqrt(n)) if n > 1 else \
+            float("nan")
 
 
 class _JointMoments:
@@ -112,7 +172,7 @@ class _JointMoments:
             return self.plain()
         s2 = float(syy - sxy @ beta) / (n - p - 1)
         var0 = s2 * (1.0 / n + leverage)  # [(Z'Z)^-1]_00 of the fit on [1, x - mu]
-        return float(self.mean[p] - beta @ d), float(Z95 * np.sqrt(max(var0, 0.0)))
+        return float(self.mean[p] - beta @ d), float(t95(n - p - 1) * np.sqrt(max(var0, 0.0)))
 
 
 def _blocks(n: int):
@@ -136,8 +196,9 @@ def pooled_rms(rms_values) -> tuple[float, float]:
     """Pooled RMS ``sqrt(mean(rms_i²))`` and the half-width of its 95 % CI.
 
     Trajectories have independent road noise, so the per-trajectory mean
-    squares are i.i.d.; the CI of their mean (normal approximation) is carried
-    to the RMS by the delta method: half-width = 1.96 SE(mean square) / (2 RMS).
+    squares are i.i.d.; the CI of their mean (Student's t on n - 1 degrees of
+    freedom, :func:`t95`) is carried to the RMS by the delta method:
+    half-width = t SE(mean square) / (2 RMS).
     NaN values (failed trajectories) are excluded; NaN when fewer than 2 remain.
     """
     return _column_moments(np.asarray(rms_values, dtype=float) ** 2).rms(0)
@@ -283,6 +344,17 @@ class GroupSummary:
             y = values[m] ** 2 if rms[m] else values[m]
             self._joint.setdefault((m, having), _JointMoments(len(having) + 1)).add_block(np.column_stack([*x, y]))
 
+    def _skew_warning(self) -> str:
+        """``""``, or which ride metrics have per-trajectory values too skewed for a 95 % interval from this many
+        trajectories (Cochran's rule ``n < 25 g1²``; docs/validation.md measures the coverage that costs)."""
+        notes = []
+        for j, (c, _) in enumerate(self._metrics):
+            if c in SKEW_METRICS:
+                g1 = self._plain.skewness(j)
+                if g1 == g1 and self._plain.n[j] < SKEW_RULE * g1 * g1:
+                    notes.append(f"{c} (skewness {g1:.1f}: needs {int(math.ceil(SKEW_RULE * g1 * g1))} trajectories)")
+        return ("95 % CI may cover less: " + ", ".join(notes)) if notes else ""
+
     def row(self) -> dict:
         """The summary row (computed once)."""
         if self._row is not None:
@@ -295,6 +367,7 @@ class GroupSummary:
                      for j, (c, rms) in enumerate(self._metrics)}
         for c in self._all:
             row[c], row[c + "_ci"] = estimates.get(c, (float("nan"), float("nan")))
+        row["ci_warning"] = self._skew_warning()
         if self.control_variates:
             used = tuple(m for m in self._candidates if m in self._with_values)  # the twin columns with a value in the group
             mu = [self.twin[m] for m in used]

@@ -54,8 +54,8 @@ def equivalent_damping(model: Model, road: Road, iterations: int = 50) -> float:
     ``E[F v] / E[v²]`` is taken by quadrature of the whole law (:func:`_gaussian_damping`): friction adds about
     ``F_c sqrt(2/π) / s``, an open valve lowers the damper's share.
     """
-    as_built = model.seal_friction > 0.0 or model.blowoff_velocity_compression is not None or \
-        model.blowoff_velocity_rebound is not None
+    as_built = model.seal_friction > 0.0 or any(v is not None and v < math.inf for v in (
+        model.blowoff_velocity_compression, model.blowoff_velocity_rebound))
     if model.spring == "linear" and not as_built:
         return float(model.linear_damping)
     k = twin_stiffness(model)

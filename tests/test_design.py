@@ -194,6 +194,38 @@ def test_a_charge_pressure_bound_at_or_above_p0_is_refused(tmp_path):
     assert "not allowed" in " ".join(result.stderr.split())
 
 
+def test_front_settings_at_a_bound_of_the_space_are_marked(tmp_path):
+    """A setting within 2 % of its range (in the sampled scale: log for these two) of a bound is marked with the
+    parameter and the side; the console and the report say how many, so a front set by the search box is seen."""
+    from hpsweep.design.methods import at_bound
+    from hpsweep.report.design import bound_summary
+
+    design = load_design(linear(tmp_path))
+    k, c = design.space
+    assert k.bound_of(40e3) == "low" and k.bound_of(400e3) == "high" and k.bound_of(120e3) == ""
+    assert k.bound_of(40e3 * (10.0 ** 0.019)) == "low" and k.bound_of(40e3 * (10.0 ** 0.021)) == ""  # 2 % of one decade
+    assert at_bound(design, {"linear_stiffness": 41e3, "linear_damping": 29.9e3}) == \
+        "linear_stiffness=low, linear_damping=high"
+    assert at_bound(design, {"linear_stiffness": 1e5, "linear_damping": 8e3}) == ""
+    front = pd.DataFrame({"at_bound": ["linear_stiffness=low", "", "linear_stiffness=low, linear_damping=high"]})
+    text = bound_summary(front)
+    assert text.startswith("2 of 3 front settings") and "linear_stiffness at its low bound: 2" in text
+    assert bound_summary(front.assign(at_bound="")) is None
+
+
+def test_a_paper_setting_is_dominated_only_beyond_both_intervals(tmp_path):
+    """dominated_by names the front settings better on every objective by more than the two estimates' combined
+    half-widths: a setting worse by less than that on one objective is not called dominated."""
+    from hpsweep.design.methods import dominated_by
+
+    design = load_design(linear(tmp_path))
+    front = pd.DataFrame({"ba_rms": [1.0, 1.2], "ba_rms_ci": [0.01, 0.01], "dtd_rms": [0.020, 0.015],
+                          "dtd_rms_ci": [1e-4, 1e-4]})
+    paper = pd.DataFrame({"ba_rms": [1.3, 1.3, 1.005], "ba_rms_ci": [0.01] * 3, "dtd_rms": [0.025, 0.0155, 0.03],
+                          "dtd_rms_ci": [1e-4] * 3})
+    assert dominated_by(design, paper, front) == ["#1, #2", "#2", ""]
+
+
 def test_the_design_command_writes_its_tables_and_report(tmp_path):
     path = linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0)
     result = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1"])
@@ -202,7 +234,7 @@ def test_the_design_command_writes_its_tables_and_report(tmp_path):
     assert len(evaluations) == 16 and {"linear_stiffness", "linear_damping", "ba_rms", "ba_rms_se", "generation",
                                        "feasible"} <= set(evaluations.columns)
     front = pd.read_parquet(tmp_path / "out" / "front.parquet")
-    assert {"ba_rms_ci", "dtd_rms_ci", "ba_rms_search"} <= set(front.columns)
+    assert {"ba_rms_ci", "dtd_rms_ci", "ba_rms_search", "at_bound"} <= set(front.columns)
     assert (tmp_path / "out" / "_report" / "conflict.png").stat().st_size > 0
     report = runner.invoke(app, ["report", str(tmp_path / "out")])
     assert report.exit_code == 0 and "report.md" in report.stdout

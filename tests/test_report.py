@@ -12,7 +12,7 @@ from hpsweep import Model, Road, Run
 from hpsweep.cli import app
 from hpsweep.engine import run_batch
 from hpsweep.report.build import paper_layout
-from hpsweep.stats import Z95, summarize
+from hpsweep.stats import summarize
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,22 +33,23 @@ def test_pivot_of_a_synthetic_table():
     })
     s = summarize(frame, ["point", "charge_pressure"]).set_index("point")
     # Point 0 by hand: mean squares 1 and 4 (the bottomed-out row is excluded), pooled RMS sqrt(2.5);
-    # SE of the mean square = std([1, 4], ddof=1)/sqrt(2) = 1.5; CI = 1.96 * 1.5 / (2 sqrt(2.5)).
+    # SE of the mean square = std([1, 4], ddof=1)/sqrt(2) = 1.5; CI = t(1) * 1.5 / (2 sqrt(2.5)), Student's t on
+    # n - 1 = 1 degree of freedom: 12.7062 (tables), not 1.96.
     assert s.loc[0, "ba_rms"] == pytest.approx(math.sqrt(2.5))
-    assert s.loc[0, "ba_rms_ci"] == pytest.approx(Z95 * 1.5 / (2 * math.sqrt(2.5)))
+    assert s.loc[0, "ba_rms_ci"] == pytest.approx(12.7062047361747 * 1.5 / (2 * math.sqrt(2.5)), rel=1e-12)
     assert (s.loc[0, "ok"], s.loc[0, "bottomed_out"], s.loc[0, "n"]) == (2, 1, 3)
     assert s.loc[0, "sws_rms"] == pytest.approx(math.sqrt((1e-4 + 9e-4) / 2))
     assert s.loc[0, "stroke_exceedance"] == pytest.approx(0.25)
     # Point 1: mean squares 9, 9, 16 -> sqrt(34/3); SE = std([9, 9, 16])/sqrt(3).
     se = np.std([9, 9, 16], ddof=1) / math.sqrt(3)
     assert s.loc[1, "ba_rms"] == pytest.approx(math.sqrt(34 / 3))
-    assert s.loc[1, "ba_rms_ci"] == pytest.approx(Z95 * se / (2 * math.sqrt(34 / 3)))
+    assert s.loc[1, "ba_rms_ci"] == pytest.approx(4.30265272974946 * se / (2 * math.sqrt(34 / 3)), rel=1e-12)  # t(2)
     assert s.loc[1, "sws_rms_ci"] == 0.0  # identical values
     # The paper's layout: each cell with the published value and the relative deviation.
     table = paper_layout(s.reset_index(), "Table 1", "charge_pressure",
                          {7e6: (1.357, 31.36, 13.39), 3e6: (2.6727, 29.51, 16.54)})
     ba_row = next(line for line in table.splitlines() if line.startswith("| BA"))
-    assert f"{math.sqrt(2.5):.3f} ± {Z95 * 1.5 / (2 * math.sqrt(2.5)):.3f} | 1.357 | {100 * (math.sqrt(2.5) / 1.357 - 1):+.1f} %" in ba_row
+    assert f"{math.sqrt(2.5):.3f} ± {12.7062047361747 * 1.5 / (2 * math.sqrt(2.5)):.3f} | 1.357 | {100 * (math.sqrt(2.5) / 1.357 - 1):+.1f} %" in ba_row
     assert "| 7 MPa |" in table.splitlines()[2] or "7 MPa" in table.splitlines()[2]
 
 

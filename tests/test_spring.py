@@ -183,6 +183,26 @@ def test_spring_command_writes_curves_figures_and_energy(tmp_path):
     inc = energy[energy["oil"] == "incompressible"]
     np.testing.assert_allclose(inc["energy_per_cycle"], inc["closed_form_damper"], rtol=1e-7)
     assert "Energy dissipated per cycle" in result.output
+    assert (out / "damper_force_velocity.png").stat().st_size > 0
+    damper = pd.read_parquet(out / "damper_force_velocity.parquet")  # the ideal strut: no knee, no friction
+    np.testing.assert_array_equal(damper["damper"], damper["blasius"])
+    assert (damper["friction"] == 0).all()
+
+
+def test_the_spring_study_draws_the_strut_as_built(tmp_path):
+    """With seal friction and a rebound valve (docs/model.md §11): the damper curve bends at the knee and the total
+    carries ±F_c; the incompressible loop's energy per cycle gains the friction's 4 F_c X (beside a damper that the
+    valve softens, so the loop is compared with the valve's own strut without friction)."""
+    from hpsweep.spring import damper_curve
+
+    model = Model(seal_friction=500.0, friction_velocity=1e-3, blowoff_velocity_rebound=0.2)
+    d = damper_curve(model)
+    fast = d["velocity"] > 0.5
+    assert (d.loc[fast, "damper"] < d.loc[fast, "blasius"]).all() and d["vb_rebound"].iloc[0] == 0.2
+    np.testing.assert_allclose(d.loc[fast, "friction"], 500.0, rtol=1e-9)
+    with_friction = loop_energy(loop_incompressible(model, 0.05, 2.0))
+    without = loop_energy(loop_incompressible(model.replace(seal_friction=0.0), 0.05, 2.0))
+    assert with_friction - without == pytest.approx(4 * 500.0 * 0.05, rel=1e-3)
 
 
 @pytest.mark.parametrize("text,words", [

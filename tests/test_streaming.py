@@ -16,7 +16,12 @@ from hpsweep.sweep import compute_summaries, compute_sweep, load_sweep
 from hpsweep.twin import point_twins
 from sample_sweeps import SMALL
 
-Z95 = 1.959963984540054
+from scipy.stats import t as student_t  # noqa: E402
+
+
+def T95(df):  # Student's 97.5 % quantile: the intervals' factor on df degrees of freedom
+    return float(student_t.ppf(0.975, df))
+
 
 
 def _values(n, seed=3):
@@ -34,9 +39,10 @@ def test_pooled_estimates_are_the_textbook_formulas():
     x, y = _values(3 * BLOCK_ROWS + 17)
     ms = y[np.isfinite(y)] ** 2
     rms = math.sqrt(ms.mean())
-    assert pooled_rms(y) == pytest.approx((rms, Z95 * ms.std(ddof=1) / math.sqrt(ms.size) / (2 * rms)), rel=1e-12)
+    t = T95(ms.size - 1)
+    assert pooled_rms(y) == pytest.approx((rms, t * ms.std(ddof=1) / math.sqrt(ms.size) / (2 * rms)), rel=1e-12)
     v = y[np.isfinite(y)]
-    assert mean_ci(y) == pytest.approx((v.mean(), Z95 * v.std(ddof=1) / math.sqrt(v.size)), rel=1e-12)
+    assert mean_ci(y) == pytest.approx((v.mean(), T95(v.size - 1) * v.std(ddof=1) / math.sqrt(v.size)), rel=1e-12)
     # The control variate: the intercept of the least-squares fit of y on [1, x - mu] and its standard error, from
     # the design matrix (numpy's lstsq and the inverse of Z'Z), against the fit from the moments.
     mu = np.array([1.0, 1.0, 1.0])
@@ -45,7 +51,7 @@ def test_pooled_estimates_are_the_textbook_formulas():
     coef, *_ = np.linalg.lstsq(z, y[keep], rcond=None)
     residual = y[keep] - z @ coef
     var0 = residual @ residual / (len(z) - 4) * np.linalg.inv(z.T @ z)[0, 0]
-    assert control_variate(y, x, mu) == pytest.approx((coef[0], Z95 * math.sqrt(var0)), rel=1e-9)
+    assert control_variate(y, x, mu) == pytest.approx((coef[0], T95(len(z) - 4) * math.sqrt(var0)), rel=1e-9)
     assert control_variate(y, x, mu)[1] < mean_ci(y)[1] / 3  # the controls explain most of y's variance
     # Fewer rows than controls + 3, or a control without variance: the plain mean of the rows kept.
     assert control_variate(y[:5], x[:5], mu) == pytest.approx(mean_ci(y[:5]), rel=1e-12)
@@ -87,7 +93,10 @@ def test_a_group_summarised_in_any_pieces_is_the_same_bits():
             stop = min(n, at + sizes())
             pieces.add({c: v[at:stop] for c, v in group.items()})
             at = stop
-        np.testing.assert_array_equal(np.array(list(pieces.row().values()), float), np.array(list(whole.values()), float))
+        row = pieces.row()
+        assert row.pop("ci_warning") == whole["ci_warning"]  # the one text column (empty, or which metrics are skewed)
+        np.testing.assert_array_equal(np.array(list(row.values()), float),
+                                      np.array([v for k, v in whole.items() if k != "ci_warning"], float))
     used = ["ba_rms", "sws_rms", "dtd_rms", "wk_rms"]
     controls = np.column_stack([group[TWIN_CONTROLS[m]] for m in used])
     for m in ("ba_rms", "sws_rms", "dtd_rms", "wk_rms"):

@@ -14,9 +14,9 @@ from .._numba import jit
 
 
 @jit(fastmath=False)
-def column_moments(v, count, mean, m2):
-    """Per column ``j`` of ``v`` [n, k], over its finite values: ``count[j]``, ``mean[j]`` (NaN without any) and
-    ``m2[j]``, the sum of squared deviations from that mean (two passes: no cancellation)."""
+def column_moments(v, count, mean, m2, m3):
+    """Per column ``j`` of ``v`` [n, k], over its finite values: ``count[j]``, ``mean[j]`` (NaN without any),
+    ``m2[j]`` and ``m3[j]``, the sums of squared and cubed deviations from that mean (two passes: no cancellation)."""
     n, k = v.shape
     for j in range(k):
         c = 0
@@ -30,16 +30,20 @@ def column_moments(v, count, mean, m2):
         if c == 0:
             mean[j] = np.nan
             m2[j] = 0.0
+            m3[j] = 0.0
             continue
         mu = s / c
         q = 0.0
+        r = 0.0
         for i in range(n):
             x = v[i, j]
             if np.isfinite(x):
                 d = x - mu
                 q += d * d
+                r += d * d * d
         mean[j] = mu
         m2[j] = q
+        m3[j] = r
 
 
 @jit(fastmath=False)

@@ -49,6 +49,7 @@ def run_design(design: Design, out: str | Path | None = None, *, workers: int | 
             front = _confirm(design, evaluations, evaluator, seed, on_batch, store)
             references = _paper_settings(design, evaluator, seed, store)
             if references is not None:
+                references["dominated_by"] = dominated_by(design, references, front)
                 write_output(out / "paper_settings.parquet", references, design.hash)
         else:
             indices = extra(evaluations)
@@ -196,6 +197,22 @@ def _paper_settings(design: Design, evaluator: Evaluator, seed: int, store: Desi
     return pd.DataFrame(records)
 
 
+def dominated_by(design: Design, settings, front) -> list[str]:
+    """For each row of ``settings`` (the paper's, on the confirmation seeds), the front settings (also confirmed) that
+    are better on every objective by more than both estimates' combined 95 % half-widths, as ``"#3, #4"`` (front rows
+    numbered from 1, in the front's order), ``""`` where none is: the dominance claim made from the data."""
+    out = []
+    for _, r in settings.iterrows():
+        hits = []
+        if front is not None:
+            for k, (_, f) in enumerate(front.iterrows(), start=1):
+                if all(o.sense * (r[o.column] - f[o.column]) > float(np.hypot(r[o.column + "_ci"], f[o.column + "_ci"]))
+                       for o in design.objectives):
+                    hits.append(f"#{k}")
+        out.append(", ".join(hits))
+    return out
+
+
 def _metric_fields(row: dict, spread: str) -> dict:
     """The pooled metrics of a summary row (and the limit speed, if searched) with their spread beside each:
     ``"_se"`` (standard error) for evaluations, ``"_ci"`` (95 % half-width) for confirmed settings."""
@@ -225,6 +242,14 @@ def _evaluations_frame(design: Design, batches):
     return pd.DataFrame(records)
 
 
+def at_bound(design: Design, record) -> str:
+    """The parameters of a setting that sit at a bound of the design space, ``"compression_scale=high, ..."``
+    (``""``: none): there the front is set by the search box, not by the physics (docs/model.md §8)."""
+    hits = [f"{p.column}={p.bound_of(float(record[p.column]))}" for p in design.space
+            if p.bound_of(float(record[p.column]))]
+    return ", ".join(hits)
+
+
 def non_dominated(F: np.ndarray) -> np.ndarray:
     """Indices of the non-dominated rows of ``F`` (minimised), by pymoo's sorting."""
     from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
@@ -252,6 +277,7 @@ def _confirm(design: Design, evaluations, evaluator: Evaluator, seed: int, on_ba
         for o in design.objectives:  # how far confirmation moved each objective from its search value
             rec[o.column + "_search"] = float(searched[o.column])
         rec["feasible"] = all(c.violation(row[c.metric]) <= 0 for c in design.constraints)
+        rec["at_bound"] = at_bound(design, rec)
         records.append(rec)
     if on_batch:
         on_batch(len(records), len(records), True)

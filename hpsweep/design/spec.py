@@ -47,6 +47,9 @@ def _importable(module: str) -> bool:
         return False
 
 
+BOUND_MARGIN = 0.02  # a value within 2 % of its range of a bound is "at" it (docs/model.md §8)
+
+
 @dataclass(frozen=True)
 class Parameter:
     """One dimension of ``[design.space]``: ``key`` (``"model.charge_pressure"``) between ``low`` and ``high``
@@ -66,6 +69,12 @@ class Parameter:
         if self.log:
             return float(math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low))))
         return float(self.low + u * (self.high - self.low))
+
+    def bound_of(self, value: float, margin: float = BOUND_MARGIN) -> str:
+        """``"low"`` or ``"high"`` when ``value`` lies within ``margin`` of the range (in the sampled scale) of that
+        bound, else ``""``: a candidate there may want a value beyond the space."""
+        u = self.unit_of(value)
+        return "low" if u <= margin else ("high" if u >= 1.0 - margin else "")
 
     def unit_of(self, value: float) -> float:
         """The inverse of :meth:`value`."""

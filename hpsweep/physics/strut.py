@@ -200,12 +200,13 @@ def strut_coefficients(model) -> StrutCoefficients:
 
 def blowoff_coefficients(model) -> dict:
     """The blow-off valves' knees ``vb_reb, vb_com`` [m/s] and slopes ``kb_reb, kb_com = r_b F_d'(v_b)`` [N s/m],
-    ``F_d' = 1.75 C v^0.75`` (docs/model.md §11); ``inf`` and 0 for a side without a valve (or a linear spring)."""
+    ``F_d' = 1.75 C v^0.75`` (docs/model.md §11); ``inf`` and 0 for a side without a valve (none, ``inf``, or a
+    linear spring)."""
     hydro = model.spring == "hydropneumatic"
     out = {}
     for side, c in (("reb", model.rebound_coefficient), ("com", model.compression_coefficient)):
         vb = getattr(model, "blowoff_velocity_" + {"reb": "rebound", "com": "compression"}[side])
-        if vb is None or not hydro:
+        if vb is None or not hydro or math.isinf(vb):
             out[f"vb_{side}"], out[f"kb_{side}"] = math.inf, 0.0
         else:
             out[f"vb_{side}"], out[f"kb_{side}"] = vb, model.blowoff_slope_ratio * 1.75 * c * vb**0.75

@@ -17,7 +17,7 @@ from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore, report_folder  # no
 from ..metrics import BY_NAME, METRIC_SETS, TWIN_CONTROLS  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import PointSummaries  # noqa: E402
-from .tables import column_label, failure_lines, format_value, markdown_table, metric_cell, value_label  # noqa: E402
+from .tables import column_label, failure_lines, format_value, interval_lines, markdown_table, metric_cell, value_label  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
 PAPER_METRICS = METRIC_SETS["paper"]  # the paper's Tables 1-2, in its order
@@ -358,8 +358,16 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     if n_rows < sweep.trajectories:
         parts.append(f"**Incomplete**: {n_rows} of {sweep.trajectories} trajectories are finished.\n")
     parts.append("Pooled RMS over trajectories, ± the half-width of the 95 % confidence interval "
-                 "(delta method on the per-trajectory mean squares). Failed trajectories are excluded and counted below.\n")
-    failures, _ = failure_lines(summary.to_dict("records"), columns)
+                 "(Student's t, delta method on the per-trajectory mean squares). Failed trajectories are excluded and "
+                 "counted below.\n")
+    records = summary.to_dict("records")
+    skewed = interval_lines(records, columns)
+    if skewed:
+        parts.append("**Intervals that may cover less than 95 %** (per-trajectory values too skewed for the number "
+                     "of trajectories, Cochran's rule n >= 25 g1²: more seeds or longer runs; docs/validation.md):\n\n"
+                     + "\n".join(f"- {line}" for line in skewed[:REPORT_ROWS])
+                     + (f"\n- ... and {len(skewed) - REPORT_ROWS} more" if len(skewed) > REPORT_ROWS else "") + "\n")
+    failures, _ = failure_lines(records, columns)
     if failures:
         parts.append("**Failed trajectories** (their metrics are NaN; pooled values describe the survivors):\n\n"
                      + "\n".join(f"- {line}" for line in failures) + "\n")

@@ -18,6 +18,20 @@ from .tables import column_label, format_value, markdown_table  # noqa: E402
 HEADLINE_METRICS = METRIC_SETS["design"]
 
 
+def bound_summary(front) -> str | None:
+    """One sentence on how many front settings sit at a bound of the space, by parameter and side; None if none."""
+    if front is None or not len(front) or "at_bound" not in front:
+        return None
+    hits = [h for cell in front["at_bound"] for h in cell.split(", ") if h]
+    if not hits:
+        return None
+    counts = {h: hits.count(h) for h in dict.fromkeys(hits)}
+    on = sum(1 for cell in front["at_bound"] if cell)
+    return (f"{on} of {len(front)} front settings sit at a bound of the design space ("
+            + ", ".join(f"{h.replace('=', ' at its ')} bound: {n}" for h, n in counts.items())
+            + "): the optimum there may lie beyond; widen [design.space] on that side")
+
+
 def _display(column: str) -> tuple[str, float]:
     """Axis label and scale of a metric column in its display unit."""
     if column == "limit_speed":
@@ -34,7 +48,10 @@ def design_summary(design, result, out) -> str:
         for _, r in result.front.iterrows():
             params = ", ".join(f"{c} {format_value(c, r[c])}" for c in design.columns)
             objs = ", ".join(f"{o.column} {r[o.column]:.4g} ± {r[o.column + '_ci']:.2g}" for o in design.objectives)
-            lines.append(f"  {params}: {objs}")
+            lines.append(f"  {params}: {objs}" + (f"  [at bound: {r['at_bound']}]" if r.get("at_bound") else ""))
+        bounds = bound_summary(result.front)
+        if bounds:
+            lines.append(bounds)
     if result.indices is not None and len(result.indices):
         shown = result.indices[result.indices["metric"].isin(HEADLINE_METRICS)]
         lines.append(f"sensitivity indices of {', '.join(HEADLINE_METRICS)} (every metric in indices.parquet):")
@@ -64,17 +81,28 @@ def design_report(directory: Path) -> str:
             if paper is not None and len(paper):
                 rows = [[r["setting"], *(f"{r[o]:.4g} ± {r[o + '_ci']:.2g}" for o in objectives[:2])]
                         for _, r in paper.iterrows()]
-                parts.append("The paper's settings on the confirmation seeds:\n\n"
-                             + markdown_table(["setting", *objectives[:2]], rows))
+                header = ["setting", *objectives[:2]]
+                if "dominated_by" in paper:
+                    header.append("dominated by (front #, beyond both CIs)")
+                    for row, (_, r) in zip(rows, paper.iterrows()):
+                        row.append(r["dominated_by"] or "none")
+                parts.append("The paper's settings on the confirmation seeds:\n\n" + markdown_table(header, rows))
         if len(front):
             front_parameters(front, params, objectives[0], out / "front_parameters.png")
             parts.append("The parameters along the front:\n\n![front parameters](front_parameters.png)\n")
-            header = [*params, *(f"{o} (confirmed)" for o in objectives), *(f"{o} (search)" for o in objectives)]
-            rows = [[format_value(c, r[c]) for c in params]
+            header = ["#", *params, *(f"{o} (confirmed)" for o in objectives), *(f"{o} (search)" for o in objectives)]
+            rows = [[str(k)] + [format_value(c, r[c]) for c in params]
                     + [f"{r[o]:.4g} ± {r[o + '_ci']:.2g}" for o in objectives] + [f"{r[o + '_search']:.4g}" for o in objectives]
-                    for _, r in front.iterrows()]
+                    for k, (_, r) in enumerate(front.iterrows(), start=1)]
+            if "at_bound" in front:
+                header.append("at a bound")
+                for row, (_, r) in zip(rows, front.iterrows()):
+                    row.append(r["at_bound"] or "-")
             parts.append("Confirmed front (re-run on fresh seeds; the search values beside show how far confirmation "
                          "moved them):\n\n" + markdown_table(header, rows))
+            bounds = bound_summary(front)
+            if bounds:
+                parts.append(f"**{bounds}.**\n")
     if indices_path.exists():
         indices = pd.read_parquet(indices_path)
         if len(indices):

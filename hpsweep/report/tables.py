@@ -132,6 +132,19 @@ def failure_lines(summaries: list[dict], columns: list[str]) -> tuple[list[str],
     return lines, all_failed
 
 
+def interval_lines(summaries, columns: list[str]) -> list[str]:
+    """One line per point whose summary says its 95 % intervals may cover less (``ci_warning``: per-trajectory values
+    too skewed for this many trajectories, :meth:`hpsweep.stats.GroupSummary.row`)."""
+    lines = []
+    for r in summaries:
+        note = r.get("ci_warning")
+        if isinstance(note, str) and note:
+            where = f"point {int(r['point'])}" + (" (" + ", ".join(f"{c} = {format_value(c, r[c])}" for c in columns)
+                                                   + ")" if columns else "")
+            lines.append(f"{where}: {note}")
+    return lines
+
+
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     """A Markdown table whose separator always has as many columns as its header."""
     def escape(cell: str) -> str:  # a literal pipe (e.g. "|x|") would split the cell

@@ -91,13 +91,18 @@ def _plausibility_warnings(file: str, data: dict) -> tuple[str, ...]:
     return tuple(found)
 
 
+# keys whose value may be infinite, written inf (TOML) or "inf": a constant track correlation, a blow-off valve that
+# never opens (so that a grid can compare it with one that does)
+INFINITE_KEYS = ("road.coherence_wavenumber", "model.blowoff_velocity_compression", "model.blowoff_velocity_rebound")
+
+
 def _check_type(file: str, key: str, value, kind: str):
     """``value`` of ``key`` checked against ``kind`` (and converted): a number of a key with a unit may also be
     given as a quantity string (``"45 km/h"``), which comes back in the key's SI unit."""
     unit = _unit(key)
-    if key.removeprefix("grid.").split("[", 1)[0] == "road.coherence_wavenumber" and (
+    if key.removeprefix("grid.").split("[", 1)[0] in INFINITE_KEYS and (
             value == float("inf") or (isinstance(value, str) and value.strip().lower() in ("inf", "infinity"))):
-        return float("inf")  # a constant correlation (docs/model.md §9); a float, so the grid's column is one type
+        return float("inf")  # no coherence drop, no valve (docs/model.md §9, §11); a float: the grid's column is one type
     if isinstance(value, str) and unit and (kind == "float" or (kind == "offset" and value != "random")):
         from ..units import UnitError, to_si
 
