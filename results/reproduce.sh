@@ -9,10 +9,11 @@
 # results/design-terrain, results/sensitivity), and the controlled strut: the semi-active valve against passive damping
 # (results/semi-active) and its 6 W limit speeds for the quarter car and the vehicle (results/semi-active-class-e-limit,
 # results/semi-active-vehicle-limit), and the whole vehicle on two tracks (results/full, results/full-8x8,
-# results/full-roll, results/full-class-e-limit, results/quarter-car-class-e-limit). About 40 minutes on 2 cores.
+# results/full-roll, results/full-class-e-limit, results/quarter-car-class-e-limit), and the strut as built
+# (results/strut-as-built, results/strut-as-built-class-e-limit). About an hour on 2 cores (AMD EPYC, family 25).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-for sweep in pressure damping speed rough shock vehicle semi-active full full-8x8 full-roll; do
+for sweep in pressure damping speed rough shock vehicle semi-active full full-8x8 full-roll strut-as-built; do
   hpsweep grid "sweeps/$sweep.toml" --force
   hpsweep report "results/$sweep" > /dev/null
 done
@@ -31,6 +32,7 @@ hpsweep limit-speed sweeps/semi-active-vehicle.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/quarter-car-class-e.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/full-class-e.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/full-seat-class-e.toml --criterion absorbed-power=6
+hpsweep limit-speed sweeps/strut-as-built-class-e.toml --criterion absorbed-power=6
 hpsweep simulate sweeps/full-roll.toml --point 2
 hpsweep road --iso-class D --length 2000 --out results/road
 for design in design-paper design-terrain sensitivity; do

@@ -182,6 +182,7 @@ GOLDEN_VEHICLE = {11: {PINNED_CPU: "45679089be128d0bc76a4d31b905f251", EPYC_CPU:
 # are to be pinned there (v10's: Xeon 3fba26c5… / 75856595…, EPYC 85249bd0… / 6f231d02…, the Zen 3's the same as
 # the EPYC's). Until then those CPUs check the numbers to RTOL against the frame.
 RTOL = {"float64": 1e-9, "float32": 1e-5}
+RESULTS_CPU = ZEN3_CPU  # where the committed results/ were made (regenerated at RESULTS_VERSION 11)
 HYBRID_CASE = 3  # golden_frame's semi-active hybrid
 
 
@@ -360,10 +361,10 @@ def committed_and_fresh(name: str):
 @pytest.mark.parametrize("name", ["pressure", pytest.param("vehicle", marks=pytest.mark.slow)])
 def test_committed_results_match_a_fresh_run(name):
     # The first chunk of the committed Table 1 (and vehicle) results, recomputed now: bit for bit on the CPU they
-    # were made on, to 1e-9 relative elsewhere (see the golden frames above); and the committed summary.csv is
+    # were made on (RESULTS_CPU), to 1e-9 relative elsewhere (see the golden frames above); and the committed summary.csv is
     # what the committed parts pool to (to SUMMARY_RTOL).
     fresh, committed, summary, saved = committed_and_fresh(name)
-    exact = cpu_key() == PINNED_CPU
+    exact = cpu_key() == RESULTS_CPU
     pd.testing.assert_frame_equal(fresh.reset_index(drop=True), committed.reset_index(drop=True), check_exact=exact,
                                   rtol=RTOL["float64"], atol=0, check_dtype=False, check_categorical=False)
     assert_summary_matches(summary, saved)
