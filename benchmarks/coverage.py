@@ -1,11 +1,13 @@
 """How often the 95 % intervals of the pooled estimates cover the value they estimate (docs/validation.md).
 
-The quarter car on class F at 45 km/h, where the per-trajectory mean squares of DTD are skewed: ``R`` replicate
+The quarter car on class F at 45 km/h, where with the physical strut (a tyre that leaves the ground) the
+per-trajectory mean squares of DTD are skewed: ``R`` replicate
 estimates of ``n`` trajectories each (independent seeds), plain and with the linear twin as control variate, for
 runs of 15 s and 60 s. The value estimated is the control-variate estimate over all ``R n`` trajectories (its own
 interval is about ``sqrt(R)`` times narrower than a replicate's). A replicate covers when its interval holds it.
+The runs sample 15 s and 60 s after a 10 s warm-up.
 
-    python -m benchmarks.coverage [--replicates 200] [--seeds 32]
+    python -m benchmarks.coverage [--replicates 200] [--seeds 32] [--strut physical|paper]
 
 Prints one row per (duration, metric, estimator): the coverage with its binomial standard error, the mean
 skewness of the per-trajectory values and how many replicates carried a ``ci_warning``.
@@ -23,10 +25,11 @@ from hpsweep.stats import GroupSummary
 from hpsweep.twin import twin_of
 
 METRICS = ("ba_rms", "sws_rms", "dtd_rms")
+WARMUP = 10.0  # [s] before the sampled period (15 s or 60 s)
 
 
 def coverage(duration: float, replicates: int, seeds: int, road: Road, model: Model) -> list[dict]:
-    run = Run(duration=duration, warmup=20.0, seeds=replicates * seeds, seed=2026)
+    run = Run(duration=WARMUP + duration, warmup=WARMUP, seeds=replicates * seeds, seed=2026)
     frame = simulate(model, road, run)
     frame = frame[frame.status == "ok"]
     twin = twin_of(model, road, run).mean_squares
@@ -53,9 +56,11 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--replicates", type=int, default=200)
     parser.add_argument("--seeds", type=int, default=32)
+    parser.add_argument("--strut", choices=("paper", "physical"), default="physical")
     args = parser.parse_args(argv)
-    road, model = Road(iso_class="F", speed=12.5), Model()
-    print(f"class F, 45 km/h, the paper's quarter car; {args.replicates} replicates x {args.seeds} seeds")
+    road, model = Road(iso_class="F", speed=12.5), Model(strut=args.strut)
+    print(f"class F, 45 km/h, the quarter car with the {args.strut} strut; {args.replicates} replicates x {args.seeds} "
+          "seeds")
     print(f"{'duration':>8} {'metric':>8} {'estimate':>16} {'coverage':>9} {'SE':>6} {'warned':>7}")
     for duration in (15.0, 60.0):
         for r in coverage(duration, args.replicates, args.seeds, road, model):
