@@ -417,7 +417,8 @@ def design(
 @app.command(short_help="A road profile's PSD, ISO 8608 fit and class.")
 def road(
     profile: Optional[Path] = typer.Argument(None, metavar="PROFILE", help="Measured profile: CSV with header "
-                                             "distance,elevation [m], or Parquet with those columns."),
+                                             "distance,elevation (or distance,left,right: two tracks) [m], or Parquet "
+                                             "with those columns."),
     iso_class: Optional[str] = typer.Option(None, "--iso-class", metavar="A..H", help="Instead of a file: generate a "
                                             "synthetic profile of this ISO 8608 class (docs/model.md §1.4 in distance) and classify it."),
     length: float = typer.Option(2000.0, "--length", metavar="M", help="Length of the synthetic profile [m]."),
@@ -426,7 +427,8 @@ def road(
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Folder for the figure [default: results/road]."),
 ):
     """Characterise a road profile: length, spacing, spatial PSD (Welch), the fitted ISO 8608 G_d(n0) and
-    waviness w, and its class; writes the PSD figure with the A-H class bands."""
+    waviness w (one line, and two lines meeting at n0), and its class; each track of a two-track profile; writes the
+    PSD figure with the A-H class bands."""
     from .physics.profile import CLASS_LETTERS, fit_iso_8608, read_profile, synthetic_profile
     from .report.figures import plot_road_fit
 
@@ -445,22 +447,30 @@ def road(
             check_memory("--length", length, 6 * 8.0 * length / spacing, f"a profile sampled every {spacing:g} m")
             distance, elevation = synthetic_profile(iso_class, length, spacing, seed)
             name = f"synthetic class {iso_class}, {length:g} m"
+            tracks = [(name, f"synthetic-{iso_class}", elevation)]
         else:
             p = read_profile(profile)
-            distance, elevation, name = p.distance, p.elevation, str(profile)
-        fit = fit_iso_8608(distance, elevation)
+            distance, name = p.distance, str(profile)
+            stem = Path(name).stem
+            tracks = ([(name, stem, p.elevation)] if not p.two_track else
+                      [(f"{name}, {side} track", f"{stem}_{side}", z) for side, z in zip(("left", "right"), p.tracks)])
         folder = _output_folder(out or Path("results") / "road")
         folder.mkdir(parents=True, exist_ok=True)
-        figure = folder / f"{Path(name).stem if profile else f'synthetic-{iso_class}'}_psd.png".replace(" ", "_")
-        plot_road_fit(fit, figure, f"{name}: ISO 8608 fit over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m")
-    console().print(f"profile: {name}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
-                      f"spatial PSD: Welch (Hann, 50 % overlap), averaged in {len(fit.band_centres)} third-octave bands and fitted "
-                      f"over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
-                      f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
-                      + (f"two-line fit (ISO 8608, w1 below and w2 above n0 = 0.1 cycles/m): w1 = {fit.waviness_low:.3f}, "
-                         f"w2 = {fit.waviness_high:.3f}, G_d(n0) = {fit.two_slope_roughness:.4g} m³, class "
-                         f"{fit.two_slope_class}\n" if fit.two_slope_roughness is not None else "")
-                      + f"figure: {figure}", highlight=False, markup=False)
+        fits = []
+        for label, stem, elevation in tracks:
+            fit = fit_iso_8608(distance, elevation)
+            figure = folder / f"{stem}_psd.png".replace(" ", "_")
+            plot_road_fit(fit, figure, f"{label}: ISO 8608 fit over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m")
+            fits.append((label, fit, figure))
+    for label, fit, figure in fits:
+        console().print(f"profile: {label}\nlength: {fit.length:.2f} m\nspacing: {fit.spacing:g} m\n"
+                          f"spatial PSD: Welch (Hann, 50 % overlap), averaged in {len(fit.band_centres)} third-octave bands and "
+                          f"fitted over {fit.band[0]:.3g}..{fit.band[1]:.3g} cycles/m\n"
+                          f"waviness w = {fit.waviness:.3f}\nG_d(n0) = {fit.roughness:.4g} m³\nISO 8608 class: {fit.iso_class}\n"
+                          + (f"two-line fit (ISO 8608, w1 below and w2 above n0 = 0.1 cycles/m): w1 = {fit.waviness_low:.3f}, "
+                             f"w2 = {fit.waviness_high:.3f}, G_d(n0) = {fit.two_slope_roughness:.4g} m³, class "
+                             f"{fit.two_slope_class}\n" if fit.two_slope_roughness is not None else "")
+                          + f"figure: {figure}", highlight=False, markup=False)
 
 
 def main(argv: list[str] | None = None):

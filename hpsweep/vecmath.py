@@ -63,6 +63,37 @@ def _bitcast(source: str, target: str, doc: str):
     return intrinsic(typer)
 
 
+@intrinsic
+def to_int64(typingctx, x):
+    """``int(x)`` of a float64 or float32 in the int64 range (an int64 as it is): truncation towards zero (one ``fptosi``), as
+    Python's ``int`` does, without the call numba's ``int`` overload compiles to (a call in a lane loop blocks its
+    vectorisation)."""
+    from numba.core import types
+
+    if x in (types.float64, types.float32):
+        def codegen(context, builder, signature, args):
+            return builder.fptosi(args[0], context.get_value_type(types.int64))
+    elif x == types.int64:  # numba's math.floor of a float is an int64 already
+        def codegen(context, builder, signature, args):
+            return args[0]
+    else:
+        return None
+    return types.int64(x), codegen
+
+
+@jit(inline="always")
+def max2(a, b):
+    """``max(a, b)`` with Python's (and numba's) rule, ``b if b > a else a``, inlined: numba's ``max`` is an
+    overload that LLVM leaves as a call in the largest kernels, and a call blocks a lane loop's vectorisation."""
+    return b if b > a else a
+
+
+@jit(inline="always")
+def min2(a, b):
+    """``min(a, b)``: ``b if b < a else a``, inlined (:func:`max2`)."""
+    return b if b < a else a
+
+
 float_bits = _bitcast("float64", "int64", "The IEEE-754 bit pattern of a float64 as an int64.")
 bits_float = _bitcast("int64", "float64", "The float64 whose IEEE-754 bit pattern is the int64 ``i``.")
 
@@ -77,7 +108,7 @@ def log_positive(x):
     in ``t²`` (error < 2**-58.45 on this interval). Subnormal ``x`` is taken
     as the smallest normal number. ``log_positive(1.0) == 0.0``.
     """
-    bits = float_bits(max(x, _TINY))
+    bits = float_bits(max2(x, _TINY))
     m = float((bits >> 52) - 1023)
     w = bits_float((bits & _MANTISSA) | _ONE_BITS)  # in [1, 2)
     high = w > _SQRT_TWO
@@ -101,7 +132,7 @@ def exp_bounded(y):
     to ±1150 stays representable and the product over- or underflows
     correctly). ``exp_bounded(0) == 1``.
     """
-    y = min(max(y, -800.0), 800.0)
+    y = min2(max2(y, -800.0), 800.0)
     k = math.floor(y * _INV_LN2 + 0.5)
     f = (y - k * _LN2_HI) - k * _LN2_LO
     p = 1.0 / 6227020800.0
@@ -118,7 +149,7 @@ def exp_bounded(y):
     p = p * f + 0.5
     p = p * f + 1.0
     p = p * f + 1.0
-    ki = int(k)
+    ki = to_int64(k)
     k1 = ki >> 1
     k2 = ki - k1
     return p * bits_float((k1 + 1023) << 52) * bits_float((k2 + 1023) << 52)
@@ -185,7 +216,7 @@ _E2, _E3, _E4, _E5, _E6, _E7 = (_F32(1.0 / math.factorial(n)) for n in range(2, 
 @jit(inline="always")
 def log_positive_f32(x):
     """Natural logarithm of a positive float32 ``x`` (a few ulp): :func:`log_positive` in float32."""
-    x = max(x, _TINY_F)
+    x = max2(x, _TINY_F)
     m = exponent_f32(x)
     w = mantissa_f32(x)
     high = w > _SQRT_TWO_F
@@ -208,7 +239,7 @@ def exp_bounded_f32(y):
     1.7e38, never 0 or inf): one power of two instead of float64's two, 5-8 % of the float32 kernel, and
     the float32 gas law stays far inside (``|y| = r |ln u| < 5`` for any strut that has not collapsed).
     """
-    y = min(max(y, _EXP_LOW_F), _EXP_HIGH_F)
+    y = min2(max2(y, _EXP_LOW_F), _EXP_HIGH_F)
     k = np.floor(y * _INV_LN2_F + _HALF_F)  # np.floor keeps float32 (math.floor would go through int64)
     f = (y - k * _LN2_HI_F) - k * _LN2_LO_F
     p = ((((((_E7 * f + _E6) * f + _E5) * f + _E4) * f + _E3) * f + _E2) * f + _ONE_F) * f + _ONE_F

@@ -383,3 +383,17 @@ def test_tyre_radius_and_contact_length_together_are_refused(tmp_path):
     assert result.exit_code == 2 and "road.contact_length = 0.2" in message and "model.tyre_radius" in message, message
     assert not (tmp_path / "o").exists()
 
+
+
+def test_hpsweep_road_fits_each_track_of_a_two_track_profile(tmp_path):
+    """A ``distance,left,right`` profile: one fit and one figure per track, the right track four times rougher in
+    G_d(n0) than the left (amplitude x2), as the two fits say."""
+    d, z = ar1_profile(1024e-6, 0.001, 0.05, 4_000.0, seed=7)
+    path = tmp_path / "two.csv"
+    path.write_text("distance,left,right\n" + "".join(f"{a!r},{b!r},{2 * b!r}\n" for a, b in zip(d.tolist(), z.tolist())))
+    result = runner.invoke(app, ["road", str(path), "--out", str(tmp_path / "fig")])
+    assert result.exit_code == 0, result.output
+    g = [float(v) for v in re.findall(r"^G_d\(n0\) = ([\d.eE+-]+) m³", result.output, re.M)]
+    assert len(g) == 2 and g[1] / g[0] == pytest.approx(4.0, rel=1e-9)
+    assert "left track" in result.output and "right track" in result.output
+    assert (tmp_path / "fig" / "two_left_psd.png").exists() and (tmp_path / "fig" / "two_right_psd.png").exists()

@@ -111,3 +111,27 @@ def test_float32_exact_at_one():
     assert log_positive_f32(np.float32(1.0)) == 0.0
     assert exp_bounded_f32(np.float32(0.0)) == 1.0
     assert pow_positive_f32(np.float32(1.0), np.float32(-1.4)) == 1.0
+
+
+def test_max2_min2_and_to_int64_are_the_builtins_bit_for_bit():
+    """The inlined ``max2``/``min2``/``to_int64`` the kernels use in place of numba's ``max``, ``min`` and ``int``
+    (whose overloads LLVM left as calls in the largest lane loops): the same results as the builtins in numba, NaN
+    placement, signed zeros and truncation towards zero included."""
+    from hpsweep._numba import jit
+    from hpsweep.vecmath import max2, min2, to_int64
+
+    @jit
+    def both(a, b):
+        return max2(a, b), max(a, b), min2(a, b), min(a, b)
+
+    @jit
+    def ints(x):
+        return to_int64(x), int(x)
+
+    values = [0.0, -0.0, 1.5, -2.5, math.inf, -math.inf, math.nan, 1e300, -1e-300]
+    for a in values:
+        for b in values:
+            m2, m, n2, n = both(a, b)
+            assert np.array([m2, n2]).tobytes() == np.array([m, n]).tobytes(), (a, b)
+    for x in (0.0, -0.0, 0.99, -0.99, 2.5, -2.5, 1e15 + 0.5, -7.0):
+        assert ints(x)[0] == ints(x)[1] == int(x)

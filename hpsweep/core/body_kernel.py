@@ -37,6 +37,7 @@ from .layout import (BOTTOMED_OUT, FULL_MAX_AXLES, FULL_MAX_WHEELS, FULL_PARAMS,
                      NON_FINITE, OK, WHEEL)
 from .noise import FIRST_STEP_NORMAL, LANES, PRE_ROAD_BLOCK, STREAM_BLOCK, fill_normals  # noqa: F401
 from .rk4 import rk4_combine
+from ..vecmath import max2, min2, to_int64
 
 L = LANES
 MW = FULL_MAX_WHEELS
@@ -144,7 +145,7 @@ def _rates_law(fsal, linear=False):
             pd = sb[l] + xd * sb[2 * L + l] + yd * sb[4 * L + l]
             pdv = sb[L + l] + xd * sb[3 * L + l] + yd * sb[5 * L + l]
             u = sb[6 * L + l] - pd
-            fs = ks * u + cs * (sb[7 * L + l] - pdv) + kst * (max(u - trav, 0.0) + min(u + trav, 0.0))
+            fs = ks * u + cs * (sb[7 * L + l] - pdv) + kst * (max2(u - trav, 0.0) + min2(u + trav, 0.0))
             ob[l] = sb[L + l]
             ob[L + l] = (fz[l] + fs) * inv_m
             ob[2 * L + l] = sb[3 * L + l]
@@ -198,7 +199,7 @@ def _offset_states(out, base, a, k, n):
 @jit(inline="always")
 def _slots(position, n_hist):
     """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""
-    i0 = int(math.floor(position))
+    i0 = to_int64(math.floor(position))
     return (i0 % n_hist) * L, ((i0 + 1) % n_hist) * L, position - i0
 
 

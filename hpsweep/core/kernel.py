@@ -29,6 +29,7 @@ from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals, stream_keys
 from ..physics.control import CONTROL_LAWS_F32, controller_update
 from ..physics.strut import STRUT_LAWS_F32, strut_forces, tyre_force_deviation
+from ..vecmath import max2, min2, to_int64
 
 P_INV_MS, P_INV_MU, P_KT = PARAMS.inv_ms, PARAMS.inv_mu, PARAMS.kt
 P_TYRE, P_INV_TYRE = PARAMS.tyre, PARAMS.inv_tyre
@@ -193,8 +194,8 @@ def road_update(z, xi, phi, q):
 def table_value(tables, base, n, s0, inv_ds, s):
     """Linear interpolation of the uniform table ``tables[base : base + n]`` (first sample at ``s0`` [m],
     spacing ``1 / inv_ds`` [m]) at distance ``s`` [m]; held at the end values outside the table."""
-    u = min(max((s - s0) * inv_ds, 0.0), n - 1.0)
-    j = min(int(u), int(n) - 2)
+    u = min2(max2((s - s0) * inv_ds, 0.0), n - 1.0)
+    j = min(to_int64(u), to_int64(n) - 2)
     f = u - j
     a = tables[base + j]
     return a + f * (tables[base + j + 1] - a)
@@ -346,7 +347,7 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                 i = W_DTD2 * lanes + l
                 lane[i] = lane[i] + (d * d if use else zero)
                 i = W_PEAK * lanes + l
-                lane[i] = max(lane[i], ax if use else zero)  # ax >= 0 and the peak starts at 0
+                lane[i] = max2(lane[i], ax if use else zero)  # ax >= 0 and the peak starts at 0
                 i = W_EXCEED * lanes + l
                 lane[i] = lane[i] + (one if (use & (ax > stroke)) else zero)
                 i = W_LIFT * lanes + l

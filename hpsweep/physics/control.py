@@ -20,6 +20,7 @@ import numpy as np
 
 from .._numba import jit
 from ..coefficients import NEUTRAL_CONTROL, ControlCoefficients
+from ..vecmath import max2, min2
 
 CONTROL_LAWS = ("passive", "skyhook", "groundhook", "hybrid", "active")
 SEMI_ACTIVE_LAWS = ("skyhook", "groundhook", "hybrid")
@@ -64,13 +65,13 @@ def control_laws(ftype):
         ``clip(|F_dem| / |F_d|, s_min, s_max)``; elsewhere it can only dissipate, and opens to ``s_min``.
         """
         same_sign = f_dem * damper < zero
-        ratio = abs(f_dem) / max(abs(damper), tiny)
-        return min(max(ratio, s_min), s_max) if same_sign else s_min
+        ratio = abs(f_dem) / max2(abs(damper), tiny)
+        return min2(max2(ratio, s_min), s_max) if same_sign else s_min
 
     @jit(inline="always")
     def actuator_target(f_dem, force_limit):
         """The ideal actuator's force on the body, ``clip(F_dem, +-F_max)`` [N] (``F_max = inf``: no limit)."""
-        return min(max(f_dem, -force_limit), force_limit)
+        return min2(max2(f_dem, -force_limit), force_limit)
 
     @jit(inline="always")
     def first_order_lag(y, target, decay):

@@ -21,7 +21,7 @@ import numpy as np
 
 from .._numba import jit
 from ..coefficients import StrutCoefficients, TyreCoefficients
-from ..vecmath import exp_bounded, exp_bounded_f32, pow_1_75, pow_positive, pow_positive_f32
+from ..vecmath import exp_bounded, exp_bounded_f32, max2, min2, pow_1_75, pow_positive, pow_positive_f32
 
 
 def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
@@ -48,13 +48,13 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         u = one - alpha * x
         collapsed = u <= zero
         u = one if collapsed else u
-        gas = w * (pow_positive(min(u, u_top), neg_r) - one) + k_oil * min(zero, x - x_top)
-        return max(gas, -w), collapsed
+        gas = w * (pow_positive(min2(u, u_top), neg_r) - one) + k_oil * min2(zero, x - x_top)
+        return max2(gas, -w), collapsed
 
     @jit(inline="always")
     def stop_force(x, k_stop, s_c, s_r):
         """Elastomer end stops ``k_stop (max(0, x - s_c) + min(0, x + s_r))`` [N] (docs/model.md §4.2), up on the body."""
-        return k_stop * (max(zero, x - s_c) + min(zero, x + s_r))
+        return k_stop * (max2(zero, x - s_c) + min2(zero, x + s_r))
 
     @jit(inline="always")
     def blasius_damper_force(v, c_reb, c_com, vb_reb, vb_com, kb_reb, kb_com):
@@ -67,7 +67,7 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         speed = abs(v)
         knee = vb_reb if rebound else vb_com
         slope = kb_reb if rebound else -kb_com
-        return coefficient * pow_1_75(min(speed, knee)) + slope * max(speed - knee, zero)
+        return coefficient * pow_1_75(min2(speed, knee)) + slope * max2(speed - knee, zero)
 
     @jit(inline="always")
     def seal_friction_force(v, f_c, inv_v_eps):
@@ -104,8 +104,8 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         touches the ground at ``d = d_rim`` (the tyre compressed by its section height) and adds ``K_rim``
         beyond it. ``d_rim = -inf``, ``K_rim = 0``: a tyre that never bottoms, bit for bit ``max(-K_t d, floor)``.
         """
-        rim = tyre.k_rim * (max(tyre.d_rim - d, zero) - max(tyre.d_rim, zero))
-        return max(-kt * d + rim, tyre.floor)
+        rim = tyre.k_rim * (max2(tyre.d_rim - d, zero) - max2(tyre.d_rim, zero))
+        return max2(-kt * d + rim, tyre.floor)
 
     return gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation
 
