@@ -81,17 +81,29 @@ def to_int64(typingctx, x):
     return types.int64(x), codegen
 
 
-@jit(inline="always")
-def max2(a, b):
-    """``max(a, b)`` with Python's (and numba's) rule, ``b if b > a else a``, inlined: numba's ``max`` is an
-    overload that LLVM leaves as a call in the largest kernels, and a call blocks a lane loop's vectorisation."""
-    return b if b > a else a
+def _select_intrinsic(predicate: str, doc: str):
+    """A two-float intrinsic ``b if b <predicate> a else a`` (one ``fcmp`` and one ``select`` in place: numba's ``max``
+    and ``min`` are overloads that LLVM leaves as calls in the largest kernels, and a call blocks a lane loop's
+    vectorisation; numba-level inlining of a jitted helper instead multiplies the kernels' compile time)."""
+
+    def typer(typingctx, a, b):
+        from numba.core import types
+
+        if a != b or a not in (types.float64, types.float32):
+            return None
+
+        def codegen(context, builder, signature, args):
+            x, y = args
+            return builder.select(builder.fcmp_ordered(predicate, y, x), y, x)
+
+        return a(a, b), codegen
+
+    typer.__doc__ = doc
+    return intrinsic(typer)
 
 
-@jit(inline="always")
-def min2(a, b):
-    """``min(a, b)``: ``b if b < a else a``, inlined (:func:`max2`)."""
-    return b if b < a else a
+max2 = _select_intrinsic(">", "``max(a, b)`` of two floats of one type by Python's (and numba's) rule, ``b if b > a else a``.")
+min2 = _select_intrinsic("<", "``min(a, b)`` of two floats of one type: ``b if b < a else a``.")
 
 
 float_bits = _bitcast("float64", "int64", "The IEEE-754 bit pattern of a float64 as an int64.")

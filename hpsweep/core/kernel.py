@@ -195,7 +195,8 @@ def table_value(tables, base, n, s0, inv_ds, s):
     """Linear interpolation of the uniform table ``tables[base : base + n]`` (first sample at ``s0`` [m],
     spacing ``1 / inv_ds`` [m]) at distance ``s`` [m]; held at the end values outside the table."""
     u = min2(max2((s - s0) * inv_ds, 0.0), n - 1.0)
-    j = min(to_int64(u), to_int64(n) - 2)
+    j, last = to_int64(u), to_int64(n) - 2
+    j = last if last < j else j  # min(int(u), int(n) - 2), with no call in a lane loop
     f = u - j
     a = tables[base + j]
     return a + f * (tables[base + j + 1] - a)
