@@ -1,6 +1,7 @@
 """A careful, then a hostile user: nothing of theirs lost, nothing mixed, nothing that runs forever, one exit code
 per kind of failure."""
 
+import re
 import time
 
 import numpy as np
@@ -410,7 +411,7 @@ def test_a_design_budget_beyond_a_million_evaluations_is_refused(tmp_path):
     for method in ("nsga2", "lhs", "sobol", "morris"):
         text = design.replace('method = "nsga2"', f'method = "{method}"')
         if method in ("sobol", "morris"):  # they take no constraints
-            text = text.replace('constraints = ["stroke_exceedance <= 0.01"]\n', "")
+            text = re.sub(r"(?m)^constraints = .*\n", "", text)
         text = text[:text.index("budget")] + "budget = 1000000000\n" + text[text.index("\n", text.index("budget")) + 1:]
         with pytest.raises(DesignError, match="design.budget = 1000000000: at most 1,000,000"):
             load_design(write(tmp_path, text, f"{method}.toml"))

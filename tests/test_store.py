@@ -590,5 +590,6 @@ def test_grid_imports_no_pandas_and_writes_what_pandas_reads(tmp_path):
     for mine, theirs in zip(point_summaries(rows, ["charge_pressure"]),
                             summarize(api, ["point", "charge_pressure"]).to_dict("records"), strict=True):
         assert mine.keys() == theirs.keys()
+        assert mine.pop("ci_warning") == theirs.pop("ci_warning")  # the one text column
         np.testing.assert_array_equal(np.array(list(mine.values()), dtype=float),
                                       np.array(list(theirs.values()), dtype=float))
