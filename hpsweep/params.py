@@ -275,10 +275,9 @@ class Model:
             value = getattr(self, key)
             if value is not None and not ((_is_number(value) and value > 0) or value == math.inf):
                 raise ParameterError(f"model.{key}", value, 'must be a number > 0 [m/s], or "inf" (no valve)')
-            if getattr(self, key) is not None:
-                if self.spring == "linear":
-                    raise ParameterError(f"model.{key}", getattr(self, key), 'is a valve of the Blasius damper: it '
-                                         'needs spring = "hydropneumatic" (the linear damper has no knee)')
+            if value is not None and self.spring == "linear":
+                raise ParameterError(f"model.{key}", value, 'is a valve of the Blasius damper: it needs spring = '
+                                     '"hydropneumatic" (the linear damper has no knee)')
         if self.blowoff_slope_ratio > 1.0:
             raise ParameterError("model.blowoff_slope_ratio", self.blowoff_slope_ratio,
                                  "must be in (0, 1]: an open valve makes the damper softer, not harder")
@@ -299,6 +298,7 @@ class Model:
                                  f"{self.weight:.6g} N by {x_e * 1e3:.1f} mm, beyond the {stop} stop "
                                  f"({self.bump_stop_travel if stop == 'bump' else self.rebound_stop_travel:g} m): "
                                  "the strut would rest on it")
+
     def _check_control(self):
         if self.control not in CONTROL_LAWS:
             raise ParameterError("model.control", self.control, f"must be one of {', '.join(map(repr, CONTROL_LAWS))}")
