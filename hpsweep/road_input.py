@@ -67,9 +67,9 @@ def check_tracks(profile: Profile, two_tracks: bool) -> None:
 def right_track_table(road: Road, tyre_radius: float | None = None) -> tuple[np.ndarray, float, float] | None:
     """The right track's profile table of a two-track profile, as :func:`road_tables`' first (same lead and spacing),
     or None (no profile, or one track: it drives both)."""
-    if road.profile is None or not load_profile(road.profile).two_track:
+    p = load_profile(road.profile) if road.profile is not None else None
+    if p is None or not p.two_track:
         return None
-    p = load_profile(road.profile)
     return enveloped(p.right, p.spacing, road.contact_length, tyre_radius), profile_lead(road, tyre_radius), 1.0 / p.spacing
 
 

@@ -54,8 +54,10 @@ def equivalent_damping(model: Model, road: Road, iterations: int = 50) -> float:
     ``E[F v] / E[v²]`` is taken by quadrature of the whole law (:func:`_gaussian_damping`): friction adds about
     ``F_c sqrt(2/π) / s``, an open valve lowers the damper's share.
     """
-    as_built = model.seal_friction > 0.0 or any(v is not None and v < math.inf for v in (
-        model.blowoff_velocity_compression, model.blowoff_velocity_rebound))
+    from .physics.strut import strut_coefficients
+
+    sp = strut_coefficients(model)  # the law's own record says whether friction or an open valve is there
+    as_built = sp.f_c > 0.0 or sp.kb_reb > 0.0 or sp.kb_com > 0.0
     if model.spring == "linear" and not as_built:
         return float(model.linear_damping)
     k = twin_stiffness(model)
