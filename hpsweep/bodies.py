@@ -50,8 +50,12 @@ class Body:
 
 def uses_body(model) -> bool:
     """Whether ``model`` runs on the body kernel: the whole vehicle, or a quarter car or pitch plane with
-    ``seat_mass`` given (0 included: a grid comparing a rigid and a suspended seat runs on one kernel)."""
-    return isinstance(model, FullVehicle) or getattr(model, "seat_mass", None) is not None
+    ``seat_mass`` given (0 included: a grid comparing a rigid and a suspended seat runs on one kernel) or a strut with
+    the thermal gas law (its temperature state, docs/model.md §11, is the body kernel's only)."""
+    if isinstance(model, FullVehicle) or getattr(model, "seat_mass", None) is not None:
+        return True
+    struts = model.axles if isinstance(model, PitchPlane) else (model,)
+    return any(m.gas_law == "thermal" for m in struts)
 
 
 def _seat_of(model):
@@ -101,7 +105,7 @@ def body_labels(model) -> tuple[str, ...]:
 
 def body_columns(model) -> tuple[str, ...]:
     """The metric columns of a model on the body kernel: its kind's (:meth:`hpsweep.kinds.VehicleKind.columns`), the
-    seat's included."""
+    seat's included where ``seat_mass`` is given."""
     if isinstance(model, FullVehicle):
         return metric_columns(wheel_labels(model.n_axles))
-    return metric_columns(model.n_axles if isinstance(model, PitchPlane) else None, seat=True)
+    return metric_columns(model.n_axles if isinstance(model, PitchPlane) else None, seat=model.seat_mass is not None)

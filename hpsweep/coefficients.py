@@ -42,6 +42,8 @@ class StrutCoefficients(NamedTuple):
     kb_com: float  # the compression force's slope beyond its v_b [N s/m] (0: none)
     f_c: float  # seal friction F_c [N] (0: none)
     inv_v_eps: float  # 1 / v_eps, the friction's tanh scale [s/m]
+    inv_tau: float  # 1 / tau, the gas's thermal time constant's inverse [1/s] (0: the polytropic law)
+    gm1: float  # gamma - 1 of the thermal law's gas [-] (0: the polytropic law, whose gas temperature ratio stays 1)
 
 
 class TyreCoefficients(NamedTuple):

@@ -28,7 +28,7 @@ from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import initial_scale
 from .twin import twin_parameters
 from .vehicle import PITCH_PLANE
-from .full_vehicle import FULL, full_history, full_trace_units, run_body_batch, uses_body
+from .full_vehicle import FULL, full_history, full_trace_units, run_each_on_its_kernel, uses_body
 
 if TYPE_CHECKING:  # pandas is imported where a table is made, not at start-up
     import pandas as pd
@@ -110,9 +110,14 @@ class QuarterCar(VehicleKind):
     name, model_type = "quarter_car", Model
 
     def run_batch(self, points, run, first_seed, stop_seed, block_steps=BLOCK_STEPS, twins=None):
-        if uses_body(points[0][0]):  # a suspended seat: the body kernel's one wheel (docs/model.md §9)
-            return run_body_batch(points, run, first_seed, stop_seed)
+        # a suspended seat or the thermal gas law: the body kernel's one wheel (docs/model.md §9, §11)
         twins = twins or [None] * len(points)
+        return run_each_on_its_kernel(
+            points, lambda at: self._run_own([points[i] for i in at], run, first_seed, stop_seed, block_steps,
+                                             [twins[i] for i in at]), run, first_seed, stop_seed)
+
+    def _run_own(self, points, run, first_seed, stop_seed, block_steps, twins):
+        """The quarter car's kernels at ``points``."""
         params = np.stack([pack_point(m, r, run.dt, run.shock_cutoff, t) for (m, r), t in zip(points, twins, strict=True)])
         tables = pack_tables(params, points, run)
         n_points, n_seeds = len(points), stop_seed - first_seed

@@ -194,6 +194,7 @@ def run_body(model, road: Road, run: Run, first_seed: int, stop_seed: int, recor
         for w in range(n_wheels):
             under[w] = ring_at(hist[0, g, vehicle.side[w]], -delays[vehicle.axle_of[w]])
         work[0, g, bk.R_ZU:bk.R_ZU + n_wheels] = under
+        work[0, g, bk.R_TEMP:bk.R_TEMP + bk.MW] = 1.0  # each gas at its wall temperature (docs/model.md §11)
         zb, th, ph = equilibrium_pose(x, y, under)
         work[0, g, bk.R_Z], work[0, g, bk.R_Z + 2], work[0, g, bk.R_Z + 4] = zb, th, ph
         work[0, g, bk.R_ZS] = zb + vehicle.driver[0] * th + vehicle.driver[1] * ph if vehicle.seat is not None else 0.0
@@ -307,6 +308,30 @@ def run_body_batch(points, run: Run, first_seed: int, stop_seed: int) -> dict[st
     """:func:`run_full` at each ``(model, road)`` point, stacked ``[P, S]`` like :func:`hpsweep.engine.run_batch`."""
     results = [run_full(m, r, run, first_seed, stop_seed) for m, r in points]
     return {k: np.stack([res[k] for res in results]) for k in results[0]}
+
+
+def run_each_on_its_kernel(points, own, run: Run, first_seed: int, stop_seed: int) -> dict[str, np.ndarray]:
+    """A one-track kind's batch with each point on its kernel: the body kernel where :func:`uses_body` (a seat, the
+    thermal gas law), else ``own(indices)`` (the kind's kernel at those points); stacked ``[P, S]`` in the points'
+    order. A point's kernel follows from its own parameters, so its numbers do not depend on its chunk's others."""
+    on_body = [i for i, (m, _) in enumerate(points) if uses_body(m)]
+    if len(on_body) == len(points):
+        return run_body_batch(points, run, first_seed, stop_seed)
+    rest = [i for i in range(len(points)) if i not in set(on_body)]
+    if not on_body:
+        return own(rest)
+    parts = ((on_body, run_body_batch([points[i] for i in on_body], run, first_seed, stop_seed)), (rest, own(rest)))
+    names = parts[1][1].keys()
+    if set(names) != set(parts[0][1]):
+        raise ValueError("run_each_on_its_kernel: the kernels' columns differ "
+                         f"({sorted(set(names) ^ set(parts[0][1]))})")
+    out = {}
+    for name in names:
+        first = parts[1][1][name]
+        out[name] = np.empty((len(points), *first.shape[1:]), dtype=first.dtype)
+        for index, result in parts:
+            out[name][index] = result[name]
+    return out
 
 
 class FullVehicleKind(VehicleKind):

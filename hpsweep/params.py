@@ -44,6 +44,10 @@ def _non_negative(obj, *names):
 
 SPRING_LAWS = ("hydropneumatic", "linear")
 STRUT_KINDS = ("paper", "physical")
+GAS_LAWS = ("polytropic", "thermal")
+DEFAULT_THERMAL_TIME_CONSTANT = 1.0
+"""tau [s] of the thermal law (docs/model.md §11): measured thermal time constants of gas-charged accumulators of a
+few litres are of the order of seconds (Pourmovahed & Otis 1990); the strut's gas volume is about 1.1 L at 7 MPa."""
 # H_c: the gas column at charge (docs/model.md §1.1), chosen so that H0 = 0.180 m exactly at 7 MPa under the
 # paper's 3120 kg on A1 = 0.003318 m² (H0 = H_c p_c / p0).
 DEFAULT_CHARGE_GAS_HEIGHT = 0.180 * gas_spring.static_pressure(3120.0, 0.003318) / 7.0e6
@@ -163,6 +167,11 @@ class Model:
     piston_area: float = _param(0.003318, "m^2", "main piston area A1")
     area_ratio: float = _param(0.5216, "1", "a = A1/A2")
     polytropic_exponent: float = _param(1.4, "1", "r, 1.0 (isothermal) to 2.0; not published")
+    gas_law: str = _param("polytropic", "", '"polytropic" (p V^r constant, eq. 6) or "thermal" (heat transfer to the '
+                          'wall with time constant tau; docs/model.md §11)')
+    heat_capacity_ratio: float = _param(1.4, "1", "gamma of the thermal law's gas (nitrogen: 1.4)")
+    thermal_time_constant: float = _param(DEFAULT_THERMAL_TIME_CONSTANT, "s", 'tau of the thermal law (0+: isothermal, '
+                                          '"inf": adiabatic)')
     charge_gas_height: float = _param(DEFAULT_CHARGE_GAS_HEIGHT, "m", "H_c, gas column at charge (H0 = H_c p_c / p0)")
     charge_pressure: float = _param(7.0e6, "Pa", "charge pressure p_c, in (0, p0)")
     # The Blasius damper (docs/model.md §1.2)
@@ -217,7 +226,8 @@ class Model:
         return _seated(self)
 
     def __post_init__(self):
-        for key in ("blowoff_velocity_compression", "blowoff_velocity_rebound"):  # "inf": a valve that never opens
+        for key in ("blowoff_velocity_compression", "blowoff_velocity_rebound", "thermal_time_constant"):
+            # "inf": a valve that never opens, a gas that exchanges no heat
             value = getattr(self, key)
             if isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
                 object.__setattr__(self, key, math.inf)
@@ -278,6 +288,17 @@ class Model:
             if value is not None and self.spring == "linear":
                 raise ParameterError(f"model.{key}", value, 'is a valve of the Blasius damper: it needs spring = '
                                      '"hydropneumatic" (the linear damper has no knee)')
+        if self.gas_law not in GAS_LAWS:
+            raise ParameterError("model.gas_law", self.gas_law, f"must be one of {', '.join(map(repr, GAS_LAWS))}")
+        if self.gas_law == "thermal" and self.spring == "linear":
+            raise ParameterError("model.gas_law", self.gas_law, 'is a law of the gas spring: it needs spring = '
+                                 '"hydropneumatic"')
+        g = self.heat_capacity_ratio
+        if not (_is_number(g) and 1.0 < g <= 5.0 / 3.0):
+            raise ParameterError("model.heat_capacity_ratio", g, "must be in (1, 5/3] (a diatomic gas: 1.4)")
+        tau = self.thermal_time_constant
+        if not ((_is_number(tau) and tau > 0.0) or tau == math.inf):
+            raise ParameterError("model.thermal_time_constant", tau, 'must be a number > 0 [s], or "inf" (adiabatic)')
         if self.blowoff_slope_ratio > 1.0:
             raise ParameterError("model.blowoff_slope_ratio", self.blowoff_slope_ratio,
                                  "must be in (0, 1]: an open valve makes the damper softer, not harder")
@@ -410,9 +431,15 @@ class Model:
         return (self.sprung_mass + self.unsprung_mass) * gas_spring.GRAVITY
 
     @property
+    def gas_exponent(self) -> float:
+        """The exponent of the gas's fastest stiffness [-]: the polytropic ``r``, or the thermal law's adiabatic
+        ``gamma`` (its stiffness well above ``1 / tau``; docs/model.md §11)."""
+        return self.heat_capacity_ratio if self.gas_law == "thermal" else self.polytropic_exponent
+
+    @property
     def gas_stiffness(self) -> float:
-        """Linearised gas-spring stiffness k_s = W r a / H0 [N/m]."""
-        return gas_spring.linearised_stiffness(self.weight, self.area_ratio, self.gas_height, self.polytropic_exponent)
+        """Linearised gas-spring stiffness k_s = W r a / H0 [N/m] (the thermal law's: its adiabatic limit, r = gamma)."""
+        return gas_spring.linearised_stiffness(self.weight, self.area_ratio, self.gas_height, self.gas_exponent)
 
     @property
     def compression_coefficient(self) -> float:
@@ -443,7 +470,7 @@ class Model:
             if self.spring == "linear":
                 k_bump = k_reb = k_eq
             else:
-                args = (self.weight, self.area_ratio, self.gas_height, self.polytropic_exponent)
+                args = (self.weight, self.area_ratio, self.gas_height, self.gas_exponent)
                 k_bump = float(gas_spring.gas_spring_stiffness(self.bump_stop_position, *args))
                 k_reb = float(gas_spring.gas_spring_stiffness(max(-self.rebound_stop_position, self.top_out_deflection),
                                                               *args))
@@ -484,6 +511,9 @@ class Model:
         if self.seal_friction > 0.0:  # the friction's slope at v = 0, F_c / v_eps, is a damper too (docs/model.md §11)
             rates["seal friction near rest"] = (self.seal_friction / self.friction_velocity * reduced, MAX_RATE_DT,
                                                 "model.seal_friction", self.seal_friction)
+        if self.gas_law == "thermal" and self.spring == "hydropneumatic" and self.thermal_time_constant < math.inf:
+            rates["gas heat transfer"] = (1.0 / self.thermal_time_constant, MAX_RATE_DT, "model.thermal_time_constant",
+                                          self.thermal_time_constant)
         if self.control in ("skyhook", "groundhook", "hybrid") and self.scale_max > 1.0:
             rates["strut damping at the valve's largest scale"] = (slope * self.scale_max * reduced, MAX_RATE_DT,
                                                                    "model.scale_max", self.scale_max)

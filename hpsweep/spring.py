@@ -21,7 +21,7 @@ import pandas as pd
 from .core import strut_loop
 from .params import Model, ParameterError, SpringStudy  # noqa: F401 (SpringStudy re-exported)
 from .physics.damper import BLASIUS_EXPONENT
-from .physics.gas_spring import gas_spring_force, gas_spring_stiffness
+from .physics.gas_spring import gas_spring_force, gas_spring_stiffness, thermal_dynamic_stiffness
 from .physics.strut import strut_force_curve
 
 SAMPLES_PER_CYCLE = 2000
@@ -184,6 +184,7 @@ class SpringCharacteristics:
     loops: pd.DataFrame  # Figs. 6-7: frequency, oil ("incompressible"/"compressible"), t, deflection, velocity, force
     energy: pd.DataFrame  # per frequency and oil model: energy per cycle, closed form (incompressible damper)
     damper: pd.DataFrame | None = None  # docs/model.md §11: velocity, blasius, damper (with its knees), friction, total
+    thermal: pd.DataFrame | None = None  # docs/model.md §11: the thermal law's |k| and loss angle against frequency
 
 
 def damper_curve(model: Model, velocity=None) -> pd.DataFrame:
@@ -203,6 +204,37 @@ def damper_curve(model: Model, velocity=None) -> pd.DataFrame:
                          "vb_rebound": nan if model.blowoff_velocity_rebound is None else model.blowoff_velocity_rebound,
                          "vb_compression": nan if model.blowoff_velocity_compression is None
                          else -model.blowoff_velocity_compression})
+
+
+def thermal_stiffness(model: Model, frequencies=None, amplitude: float = 1e-3, steps_per_cycle: int = 2000,
+                      cycles: int | None = None) -> pd.DataFrame:
+    """The thermal gas law's dynamic stiffness against frequency (docs/model.md §11), from a sinusoidal stroke of
+    ``amplitude`` [m] through the kernel's laws (:func:`hpsweep.physics.strut.thermal_stroke_harmonic`) beside the
+    closed form :func:`hpsweep.physics.gas_spring.thermal_dynamic_stiffness`: per ``frequency`` [Hz] (default 0.01-30
+    Hz) ``stiffness`` = |k| [N/m] and ``loss_angle`` [deg] of the stroke, ``closed_form_stiffness`` and
+    ``closed_form_loss_angle``, ``energy_per_cycle`` ∮ F dx [J] and its closed form ``π X² Im k``. The model's own
+    ``gas_law`` need not be thermal: the study uses its ``heat_capacity_ratio`` and ``thermal_time_constant``. Enough
+    cycles for the temperature's transient (``e^{-t/τ}``) to die out, at least 4 steps a ``τ`` (RK4's stability): ``cycles`` default ``max(3, 12 τ f)`` (3 if
+    adiabatic)."""
+    from .physics.strut import strut_coefficients, thermal_stroke_harmonic
+
+    f = np.geomspace(0.01, 30.0, 61) if frequencies is None else np.asarray(frequencies, dtype=float)
+    m = model.replace(gas_law="thermal", strut="paper")  # no stops or top-out in a small stroke
+    sp = strut_coefficients(m)
+    tau, gamma = m.thermal_time_constant, m.heat_capacity_ratio
+    k_iso = m.weight * m.area_ratio / m.gas_height
+    rows = []
+    out = np.empty(3)
+    for fi in f:
+        n = cycles or (3 if math.isinf(tau) else int(min(max(3, math.ceil(12.0 * tau * fi) + 1), 2000)))
+        steps = steps_per_cycle if math.isinf(tau) else max(steps_per_cycle, math.ceil(4.0 / (fi * tau)))  # dt <= tau/4
+        thermal_stroke_harmonic(sp, 2.0 * math.pi * fi, amplitude, steps, n, out)
+        k = complex(out[0], out[1]) / amplitude
+        kc = complex(thermal_dynamic_stiffness(2.0 * math.pi * fi, k_iso, gamma, tau))
+        rows.append({"frequency": float(fi), "stiffness": abs(k), "loss_angle": math.degrees(math.atan2(k.imag, k.real)),
+                     "closed_form_stiffness": abs(kc), "closed_form_loss_angle": math.degrees(math.atan2(kc.imag, kc.real)),
+                     "energy_per_cycle": float(out[2]), "closed_form_energy": math.pi * amplitude**2 * kc.imag})
+    return pd.DataFrame(rows)
 
 
 def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> SpringCharacteristics:
@@ -235,7 +267,7 @@ def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> Spr
                            "peak_force": float(frame["force"].max()), "min_force": float(frame["force"].min())})
     struts = strut_curves(model, pressures, np.linspace(min(study.deflection_min, -0.25), max(study.deflection_max, 0.20), 901))
     return SpringCharacteristics(curves, struts, pd.concat(loops, ignore_index=True), pd.DataFrame(energy),
-                                 damper_curve(model))
+                                 damper_curve(model), thermal_stiffness(model))
 
 
 def write_tables(result: SpringCharacteristics, out: Path) -> list[Path]:
@@ -247,7 +279,8 @@ def write_tables(result: SpringCharacteristics, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, frame in (("force_deflection", result.curves), ("strut_force_deflection", result.struts),
-                        ("loops", result.loops), ("energy", result.energy), ("damper_force_velocity", result.damper)):
+                        ("loops", result.loops), ("energy", result.energy), ("damper_force_velocity", result.damper),
+                        ("thermal_stiffness", result.thermal)):
         if frame is None:
             continue
         path = out / f"{name}.parquet"

@@ -24,6 +24,7 @@ from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
 from .metrics import TWIN_METRICS  # noqa: F401 (re-exported: hpsweep.twin.TWIN_METRICS)
 from .params import FullVehicle, Model, PitchPlane, Road, Run
+from .physics.gas_spring import thermal_dynamic_stiffness
 from .physics.linear import body_on_wheels, state_space, stationary_covariance
 from .physics.road import road_update_coefficients
 
@@ -94,8 +95,25 @@ def _gaussian_damping(model: Model, sigma: float) -> float:
 
 
 def twin_stiffness(model: Model) -> float:
-    """The strut's tangent stiffness at static equilibrium [N/m] (the gas spring's ``k_s``, or ``K_s``)."""
-    return model.effective_linear_stiffness if model.spring == "linear" else model.gas_stiffness
+    """The strut's tangent stiffness at static equilibrium [N/m] (the gas spring's ``k_s``, or ``K_s``); the thermal
+    gas law's: the real part of its dynamic stiffness at the body's frequency (:func:`thermal_equivalent`)."""
+    if model.spring == "linear":
+        return model.effective_linear_stiffness
+    return thermal_equivalent(model)[0] if model.gas_law == "thermal" else model.gas_stiffness
+
+
+def thermal_equivalent(model: Model, iterations: int = 8) -> tuple[float, float]:
+    """The thermal gas law's linear spring and damper [N/m, N s/m] at the body's frequency ω (docs/model.md §11):
+    ``Re k(ω)`` and ``Im k(ω) / ω`` of :func:`hpsweep.physics.gas_spring.thermal_dynamic_stiffness`, ω = √(Re k /
+    m_s) iterated from the isothermal stiffness (the heat exchange's loss is a damper that acts near that frequency;
+    the twin's damping adds it)."""
+    k_iso = model.weight * model.area_ratio / model.gas_height
+    k = complex(k_iso)
+    omega = math.sqrt(k_iso / model.sprung_mass)
+    for _ in range(iterations):
+        k = complex(thermal_dynamic_stiffness(omega, k_iso, model.heat_capacity_ratio, model.thermal_time_constant))
+        omega = math.sqrt(k.real / model.sprung_mass)
+    return k.real, k.imag / omega
 
 
 def rk4_linear_map(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -250,7 +268,8 @@ def twin_parameters(model: Model, road: Road) -> tuple[float, float]:
     """The twin's stiffness [N/m] and damping [N s/m] at a point (damping 1 N s/m without a random road: the twin
     then runs, but no estimate uses it)."""
     k = twin_stiffness(model)
-    return k, (equivalent_damping(model, road) if road.G0 > 0.0 else 1.0)
+    thermal = thermal_equivalent(model)[1] if model.spring != "linear" and model.gas_law == "thermal" else 0.0
+    return k, (equivalent_damping(model, road) + thermal if road.G0 > 0.0 else 1.0)
 
 
 def vehicle_twin_parameters(vehicle: PitchPlane, road: Road) -> tuple[tuple[float, ...], tuple[float, ...]]:

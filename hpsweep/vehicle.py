@@ -24,7 +24,7 @@ from .physics.road import road_update_coefficients
 from .road_input import pack_tables, profile_offsets, uniform_of
 from .physics.control import initial_scale
 from .twin import vehicle_twin_parameters
-from .full_vehicle import full_history, full_trace_units, ring_at, run_body_batch, uses_body  # noqa: F401
+from .full_vehicle import full_history, full_trace_units, ring_at, run_body_batch, run_each_on_its_kernel, uses_body  # noqa: F401
 
 
 def equilibrium_pose(vehicle: PitchPlane, road_heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -65,8 +65,8 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     and the front road's ring buffer ``ring[n_hist, lanes]`` at its end (lanes = seeds in order, padded
     to 16; only for runs of one lane group). Results do not depend on ``block``.
     """
-    if vehicle.seat_mass is not None:
-        raise ValueError("run_vehicle: a pitch plane with model.seat_mass runs on the body kernel "
+    if uses_body(vehicle):
+        raise ValueError("run_vehicle: a pitch plane with model.seat_mass or the thermal gas law runs on the body kernel "
                          "(hpsweep.full_vehicle.run_full; hpsweep.engine.run_batch dispatches it)")
     if run.precision != "float64":
         raise ParameterError("run.precision", run.precision, "the pitch-plane vehicle integrates in float64 only")
@@ -240,9 +240,9 @@ class PitchPlaneKind(VehicleKind):
     name, model_type = "pitch_plane", PitchPlane
 
     def run_batch(self, points, run, first_seed, stop_seed, block_steps=8192, twins=None):
-        if uses_body(points[0][0]):  # a suspended seat: the body kernel's one-track case (docs/model.md §9)
-            return run_body_batch(points, run, first_seed, stop_seed)
-        return run_vehicle_batch(points, run, first_seed, stop_seed)
+        # a suspended seat or the thermal gas law: the body kernel's one-track case (docs/model.md §9, §11)
+        return run_each_on_its_kernel(points, lambda at: run_vehicle_batch([points[i] for i in at], run, first_seed,
+                                                                           stop_seed), run, first_seed, stop_seed)
 
     def history(self, model, road, run, seed):
         return full_history(model, road, run, seed) if uses_body(model) else vehicle_history(model, road, run, seed)

@@ -162,7 +162,9 @@ def test_a_load_that_puts_the_equilibrium_beyond_a_stop_is_refused():
 
 @pytest.mark.parametrize("key, value", [("seal_friction", -1.0), ("friction_velocity", 0.0),
                                         ("blowoff_velocity_rebound", 0.0), ("blowoff_slope_ratio", 1.5),
-                                        ("blowoff_slope_ratio", 0.0), ("levelling", "yes")])
+                                        ("blowoff_slope_ratio", 0.0), ("levelling", "yes"),
+                                        ("gas_law", "adiabatic"), ("heat_capacity_ratio", 0.9),
+                                        ("heat_capacity_ratio", 1.8), ("thermal_time_constant", 0.0)])
 def test_bad_as_built_values_exit_2_naming_the_key(tmp_path, key, value):
     from hpsweep.cli import main
 
@@ -245,3 +247,141 @@ def test_as_built_keys_sweep_per_axle_and_at_their_defaults_change_nothing():
     np.testing.assert_array_equal(base.drop(columns="status").to_numpy(float), same.drop(columns="status").to_numpy(float))
     rough = simulate(PitchPlane(axle={"seal_friction": [0.0, 0.0, 1500.0]}), Road(iso_class="E"), run)
     assert (rough.sws_rms_a3 < base.sws_rms_a3).all() and (rough.sws_rms_a1 != base.sws_rms_a1).any()
+
+
+# --- the thermal gas law (docs/model.md §11) ------------------------------------------------------------------------
+
+def _thermal_k(omega, k_iso, gamma, tau):
+    """SPEC §11's small-amplitude dynamic stiffness, written here: k_iso (1 + j w gamma tau) / (1 + j w tau)."""
+    return k_iso * (1 + 1j * omega * gamma * tau) / (1 + 1j * omega * tau)
+
+
+@pytest.mark.parametrize("tau", [0.3, 2.0])
+def test_the_thermal_stiffness_of_a_stroke_is_the_closed_form(tau):
+    """A 1 mm stroke through the kernel's laws (the temperature by RK4, the force of the strut law) against SPEC §11's
+    ``k(ω)``, its loss angle and the energy per cycle ``π X² Im k``. The stroke's own nonlinearity is of order
+    ``(a X / H0)² ≈ 1e-5`` (measured: 1e-5 in |k|, 2e-5 deg): 1e-4 and 1e-3 deg allowed; a law without the heat
+    exchange (polytropic) misses the loss angle by degrees."""
+    from hpsweep.spring import thermal_stiffness
+
+    model = Model(gas_law="thermal", thermal_time_constant=tau)
+    f = np.array([0.02, 0.1, 0.5, 2.0, 8.0])
+    d = thermal_stiffness(model, frequencies=f)
+    k_iso = model.sprung_mass * G * model.area_ratio / model.gas_height
+    k = _thermal_k(2 * np.pi * f, k_iso, 1.4, tau)
+    np.testing.assert_allclose(d.stiffness, np.abs(k), rtol=1e-4)
+    np.testing.assert_allclose(d.loss_angle, np.degrees(np.angle(k)), rtol=0, atol=1e-3)
+    np.testing.assert_allclose(d.energy_per_cycle, np.pi * 1e-6 * k.imag, rtol=1e-3)
+    # the loss angle peaks at w tau = 1 / sqrt(gamma) with tan = (gamma - 1) / (2 sqrt(gamma)) (9.6 deg for gamma 1.4)
+    peak = thermal_stiffness(model, frequencies=[1 / (2 * np.pi * tau * math.sqrt(1.4))])
+    assert peak.loss_angle[0] == pytest.approx(math.degrees(math.atan(0.4 / (2 * math.sqrt(1.4)))), abs=1e-3)
+
+
+def test_the_thermal_law_has_its_isothermal_and_adiabatic_limits():
+    """tau -> 0 (here w tau = 6e-4) is the isothermal spring ``W a / H0``; tau = inf the adiabatic ``gamma W a / H0``,
+    the polytropic spring with r = gamma, without loss."""
+    from hpsweep.spring import thermal_stiffness
+
+    model = Model()
+    k_iso = model.sprung_mass * G * model.area_ratio / model.gas_height
+    slow = thermal_stiffness(model.replace(thermal_time_constant=1e-3), frequencies=[0.1])
+    assert slow.stiffness[0] == pytest.approx(k_iso, rel=1e-4) and abs(slow.loss_angle[0]) < 0.02
+    fast = thermal_stiffness(model.replace(thermal_time_constant=math.inf, heat_capacity_ratio=1.3), frequencies=[0.1, 5])
+    np.testing.assert_allclose(fast.stiffness, 1.3 * k_iso, rtol=1e-4)
+    np.testing.assert_allclose(fast.loss_angle, 0.0, atol=1e-9)
+
+
+def _thermal_reference(model: Model, height, length, start, speed, t_end):
+    """The paper's quarter car with SPEC §11's thermal gas (``p = p0 theta / u``, ``theta' = (1 - theta)/tau - (gamma -
+    1) theta u'/u``) over a cosine bump from rest, by DOP853 at 1e-11: written from SPEC §1 and §11."""
+    ms, mu, kt = model.sprung_mass, model.unsprung_mass, model.tyre_stiffness
+    w, a, h0 = ms * G, model.area_ratio, model.gas_height
+    tau, gamma = model.thermal_time_constant, model.heat_capacity_ratio
+    c_reb, c_com = model.rebound_coefficient, model.compression_coefficient
+    dt = 1e-3
+
+    def bump(t):
+        s = speed * t - start
+        return 0.5 * height * (1.0 - math.cos(2 * math.pi * s / length)) if 0.0 <= s <= length else 0.0
+
+    ends = np.array([bump(k * dt) for k in range(int(round(t_end / dt)) + 1)])
+
+    def rates(t, y):
+        zs, vs, zu, vu, theta = y
+        x, v = zu - zs, vs - vu
+        u = 1.0 - a * x / h0
+        damper = c_reb * v**1.75 if v >= 0 else -c_com * (-v) ** 1.75
+        f = w * (theta / u - 1.0) - damper
+        du = -(a / h0) * (vu - vs)
+        road = float(np.interp(t, dt * np.arange(ends.size), ends))
+        return [vs, f / ms, vu, (kt * (road - zu) - f) / mu, (1.0 - theta) / tau - (gamma - 1.0) * theta * du / u]
+
+    sol = solve_ivp(rates, (0.0, t_end), [0.0, 0.0, 0.0, 0.0, 1.0], method="DOP853", rtol=1e-11, atol=1e-13,
+                    t_eval=np.linspace(0.0, t_end, ends.size), max_step=2e-4)
+    return sol.y[0], sol.y[2]
+
+
+def test_the_kernel_runs_the_thermal_gas_as_an_independent_integration():
+    """The quarter car with the thermal gas (tau 0.3 s, so that the heat exchange acts at the body's frequency) over an
+    8 cm, 1 m cosine bump at 5 m/s: the body kernel's trace (RK4 at 1 ms) against the reference, which also shows it
+    at rest before the bump (statics: the gas at its wall temperature holds the load). Allowed 1e-5 of the peak
+    (RK4's error at 1 ms on this smooth law, measured 4.3e-7); the polytropic gas (r = 1.4) misses by over 2 %."""
+    model = Model(gas_law="thermal", thermal_time_constant=0.3)
+    road = Road(iso_class=None, obstacle="cosine_bump", obstacle_height=0.08, obstacle_length=1.0, speed=5.0)
+    run = Run(duration=4.0, warmup=1.0, seeds=1)
+    trace, status = simulate_history(model, road, run)
+    assert status == "ok"
+    start = road.speed * run.warmup + 1.0
+    zs, zu = _thermal_reference(model, 0.08, 1.0, start, road.speed, run.duration)
+    peak = np.abs(zs).max()
+    assert peak > 0.02
+    # the body kernel's trace starts at the first step's end (t = dt)
+    np.testing.assert_allclose(trace.z.to_numpy(), zs[1:], rtol=0, atol=1e-5 * peak)
+    np.testing.assert_allclose(trace.z_u_a1.to_numpy(), zu[1:], rtol=0, atol=1e-5 * np.abs(zu).max())
+    assert np.all(trace.z.to_numpy()[trace.index < 1.1] == 0.0)  # at rest before the bump, exactly
+    polytropic, _ = simulate_history(Model(), road, run)
+    assert np.abs(polytropic.z_s.to_numpy() - zs).max() > 0.02 * peak
+
+
+def test_an_adiabatic_thermal_gas_rides_as_the_polytropic_gas_with_r_gamma():
+    """tau = inf: ``theta = u^(1 - gamma)`` solves the temperature's equation, so the thermal gas is the polytropic one
+    with r = gamma; the two discretisations differ by RK4's error on the temperature only (measured 5e-5 of the BA on
+    16 seeds of class D): 1e-3 per trajectory."""
+    run = Run(duration=12.0, warmup=2.0, seeds=8)
+    a = simulate(Model(strut="physical", gas_law="thermal", thermal_time_constant=math.inf), Road(), run)
+    b = simulate(Model(strut="physical", polytropic_exponent=1.4, seat_mass=0.0), Road(), run)
+    for c in ("ba_rms", "sws_rms", "dtd_rms"):
+        np.testing.assert_allclose(a[c], b[c], rtol=1e-3)
+    iso = simulate(Model(strut="physical", gas_law="thermal", thermal_time_constant=0.3), Road(), run)
+    assert (np.abs(iso.ba_rms / a.ba_rms - 1) > 0.02).all()  # the heat exchange is not a rounding
+
+
+def test_thermal_points_run_on_the_body_kernel_and_leave_the_others_bit_for_bit():
+    """A batch mixing the polytropic and the thermal gas runs each point on its kernel: the polytropic point's
+    trajectories are those of a batch without the thermal one, bit for bit, and carry the kind's own columns."""
+    from hpsweep.engine import run_batch
+
+    run = Run(duration=3.0, warmup=1.0, seeds=4)
+    road = Road()
+    alone = run_batch([(Model(), road)], run, 0, 4)
+    mixed = run_batch([(Model(gas_law="thermal"), road), (Model(), road)], run, 0, 4)
+    assert set(alone) == set(mixed)
+    for name in alone:
+        np.testing.assert_array_equal(alone[name][0], mixed[name][1])
+    assert np.isfinite(mixed["ba_rms"][0]).all() and (mixed["ba_rms"][0] != mixed["ba_rms"][1]).all()
+
+
+def test_the_thermal_twin_is_what_the_kernel_integrates():
+    """The thermal strut's linear twin (its spring and heat-loss damper at the body's frequency) runs in the body
+    kernel; its exact mean squares (:func:`hpsweep.twin.twin_of`) are its pooled mean within 4 SE (a false alarm ~6e-5
+    per metric), so the control-variate estimates stay unbiased."""
+    from hpsweep.twin import twin_of
+
+    model, road, run = Model(gas_law="thermal", thermal_time_constant=0.5), Road(), Run(seeds=64, duration=40.0,
+                                                                                         warmup=10.0)
+    twin = twin_of(model, road, run)
+    df = simulate(model, road, run)
+    for name, column in (("ba_rms", "twin_ba_ms"), ("sws_rms", "twin_sws_ms"), ("dtd_rms", "twin_dtd_ms")):
+        x = df[column].to_numpy()
+        se = x.std(ddof=1) / math.sqrt(x.size)
+        assert abs(x.mean() - twin.mean_squares[name]) < 4 * se, (name, x.mean(), twin.mean_squares[name], se)

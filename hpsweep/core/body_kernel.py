@@ -30,7 +30,7 @@ import numpy as np
 
 from .._numba import jit, record_reader
 from ..physics.control import controller_update
-from ..physics.strut import strut_forces, tyre_force_deviation
+from ..physics.strut import gas_temperature_rate, strut_forces, strut_forces_at, tyre_force_deviation
 from .filters import comfort_and_twin_loop, shock_peak_loop
 from .kernel import controlled_force, linear_strut_force, road_update, settle_status, table_value
 from .layout import (BOTTOMED_OUT, FULL_MAX_AXLES, FULL_MAX_WHEELS, FULL_PARAMS, FULL_WORK, N_STREAMS,  # noqa: F401
@@ -57,6 +57,7 @@ W_STROKE, W_TOP, W_STOP_C, W_STOP_R, W_INV_TYRE = WHEEL.stroke, WHEEL.top, WHEEL
 W_STRUT, W_CONTROL, W_TWIN_K, W_TWIN_C = WHEEL.strut, WHEEL.control, WHEEL.twin_k, WHEEL.twin_c
 R = FULL_WORK
 R_Z, R_ZS, R_ZU, R_VU, R_SPRING, R_DAMPER, R_SCALE, R_FORCE = R.z, R.zs, R.zu, R.vu, R.spring, R.damper, R.scale, R.force
+R_TEMP = R.temp
 R_ROAD, R_OFFSET, R_BA2, R_PITCH2, R_ROLL2, R_SEAT_X2, R_SEAT_STOP = (R.road, R.offset, R.ba2, R.pitch2, R.roll2,
                                                                     R.seat_x2, R.seat_stop)
 R_X2, R_DTD2, R_PEAK, R_EXCEED, R_LIFT, R_STOP, R_TOP, R_TYRE2, R_RIM = (R.x2, R.dtd2, R.peak, R.exceed, R.lift, R.stop,
@@ -80,13 +81,13 @@ def _rates_law(fsal, linear=False):
     parts from the work rows (the step's first stage: they were computed at this state at the end of the last step),
     else evaluates the strut law and keeps the parts in ``parts_s, parts_d``. ``linear``: the linear twin's laws
     instead (docs/model.md §1.6): the strut ``k x - c v``, a tyre ``K_t (z_r - z_u)`` that never leaves the ground, the
-    seat without stops (the anti-roll bars are linear already)."""
+    seat without stops (the anti-roll bars are linear already), and no gas temperature (``sth, oth`` unused)."""
 
     @jit(inline="always")
-    def rates(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, parts_s, parts_d, ob, ozu, ovu, fz, my, mx, coll):
-        """Rates ``ob`` (body), ``ozu, ovu`` (wheels) at the body state ``sb[N_BODY L]`` and wheel states ``szu, svu``
-        ``[nw L]`` on the roads ``rd[r0 + w L + l]``; ``fz, my, mx``: scratch sums of the forces and moments;
-        ``coll``: set where a strut collapsed."""
+    def rates(sb, szu, svu, sth, rd, r0, prm, nw, n_axles, lane, parts_s, parts_d, ob, ozu, ovu, oth, fz, my, mx, coll):
+        """Rates ``ob`` (body), ``ozu, ovu, oth`` (wheels) at the body state ``sb[N_BODY L]`` and wheel states
+        ``szu, svu, sth`` ``[nw L]`` (``sth``: each strut's gas temperature ratio) on the roads ``rd[r0 + w L + l]``;
+        ``fz, my, mx``: scratch sums of the forces and moments; ``coll``: set where a strut collapsed."""
         for l in range(L):
             fz[l] = 0.0
             my[l] = 0.0
@@ -117,7 +118,7 @@ def _rates_law(fsal, linear=False):
                 else:
                     p = sb[l] + x * sb[2 * L + l] + y * sb[4 * L + l]
                     pv = sb[L + l] + x * sb[3 * L + l] + y * sb[5 * L + l]
-                    spring, damper, c = strut_forces(zu - p, pv - vu, sp)
+                    spring, damper, c = strut_forces_at(zu - p, pv - vu, sth[o + l], sp)
                     parts_s[o + l] = spring
                     parts_d[o + l] = damper
                 f = controlled_force(spring, damper, lane[(R_SCALE + w) * L + l], lane[(R_FORCE + w) * L + l])
@@ -127,6 +128,14 @@ def _rates_law(fsal, linear=False):
                 my[l] += x * f
                 mx[l] += y * f
                 coll[l] = coll[l] | c
+            if sp.inv_tau > 0.0 or sp.gm1 > 0.0:  # the thermal gas law's temperature (docs/model.md §11)
+                for l in range(L):
+                    p = sb[l] + x * sb[2 * L + l] + y * sb[4 * L + l]
+                    pv = sb[L + l] + x * sb[3 * L + l] + y * sb[5 * L + l]
+                    oth[o + l] = gas_temperature_rate(szu[o + l] - p, pv - svu[o + l], sth[o + l], sp)
+            else:  # the polytropic law's: T = T_w throughout
+                for l in range(L):
+                    oth[o + l] = 0.0
         for i in range(n_axles):  # the anti-roll bars: T_i = -k_i (φ - (z_uL - z_uR) / B_i), on the body and wheels
             k, ib = prm[P_ARB + i], prm[P_INV_TRACK + i]
             gl = ib * prm[P_WHEELS + 2 * i * WS + W_INV_MU]
@@ -161,32 +170,39 @@ def _rates_law(fsal, linear=False):
 _rates_fsal, _rates, _twin_rates = _rates_law(True), _rates_law(False), _rates_law(False, linear=True)
 
 
-def _rk4_law(first, rest):
-    """One classical RK4 step (:mod:`hpsweep.core.rk4`) of the body and its wheels from the start state ``b0, zu0, vu0``
-    to ``nbody, nzu, nvu``, stage 1 through ``first`` (the model's FSAL rates, or the twin's), stages 2-4 through
-    ``rest``: one source for the model and its linear twin."""
+def _rk4_law(first, rest, thermal):
+    """One classical RK4 step (:mod:`hpsweep.core.rk4`) of the body and its wheels from the start state ``b0, zu0, vu0,
+    th0`` to ``nbody, nzu, nvu, nth``, stage 1 through ``first`` (the model's FSAL rates, or the twin's), stages 2-4
+    through ``rest``: one source for the model and its linear twin. ``thermal`` (a compile-time constant): integrate
+    the gas temperatures ``th`` too (the model; the twin has none)."""
 
     @jit(inline="always")
-    def rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h, dt, nbody,
-            nzu, nvu):
-        first(b0, zu0, vu0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], fz, my, mx, coll)
+    def rk4(b0, zu0, vu0, th0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, sth, kb, kzu, kvu, kth, fz, my, mx, coll,
+            h, dt, nbody, nzu, nvu, nth):
+        first(b0, zu0, vu0, th0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], kth[0], fz, my, mx, coll)
         for st in range(1, 4):
             a = dt if st == 3 else h
             _offset_states(sb, b0, a, kb[st - 1], N_BODY * L)
             _offset_states(szu, zu0, a, kzu[st - 1], nw * L)
             _offset_states(svu, vu0, a, kvu[st - 1], nw * L)
+            if thermal:
+                _offset_states(sth, th0, a, kth[st - 1], nw * L)
             r0 = (2 if st == 3 else 1) * MW * L
-            rest(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], fz, my, mx, coll)
+            rest(sb, szu, svu, sth, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], kth[st], fz, my, mx,
+                 coll)
         for i in range(N_BODY * L):
             nbody[i] = rk4_combine(b0[i], kb[0, i], kb[1, i], kb[2, i], kb[3, i], dt)
         for i in range(nw * L):
             nzu[i] = rk4_combine(zu0[i], kzu[0, i], kzu[1, i], kzu[2, i], kzu[3, i], dt)
             nvu[i] = rk4_combine(vu0[i], kvu[0, i], kvu[1, i], kvu[2, i], kvu[3, i], dt)
+        if thermal:
+            for i in range(nw * L):
+                nth[i] = rk4_combine(th0[i], kth[0, i], kth[1, i], kth[2, i], kth[3, i], dt)
 
     return rk4
 
 
-_model_rk4, _twin_rk4 = _rk4_law(_rates_fsal, _rates), _rk4_law(_twin_rates, _twin_rates)
+_model_rk4, _twin_rk4 = _rk4_law(_rates_fsal, _rates, True), _rk4_law(_twin_rates, _twin_rates, False)
 
 
 @jit(inline="always")
@@ -274,6 +290,8 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                                     np.empty(MW * L), np.empty(MW * L))
     kzu, kvu = np.empty((4, MW * L)), np.empty((4, MW * L))
     ezu, evu, ps, pd_ = np.empty(MW * L), np.empty(MW * L), np.empty(MW * L), np.empty(MW * L)
+    th0, sth, nth, eth = np.empty(MW * L), np.empty(MW * L), np.empty(MW * L), np.empty(MW * L)
+    kth = np.empty((4, MW * L))
     rd = np.empty(3 * MW * L)  # the road under each wheel at t_k, t_k + dt/2, t_k + dt
     fz, my, mx = np.empty(L), np.empty(L), np.empty(L)
     coll = np.empty(L, dtype=np.bool_)
@@ -368,12 +386,14 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                 for i in range(nw * L):
                     zu0[i] = lane[R_ZU * L + i]
                     vu0[i] = lane[R_VU * L + i]
+                    th0[i] = lane[R_TEMP * L + i]
                 for l in range(L):
                     coll[l] = False
-                _model_rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h,
-                           dt, nbody, nzu, nvu)
+                _model_rk4(b0, zu0, vu0, th0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, sth, kb, kzu, kvu, kth, fz,
+                           my, mx, coll, h, dt, nbody, nzu, nvu, nth)
                 # The rates at the step end: the FSAL parts of the next step and the accelerations sampled now.
-                _rates(nbody, nzu, nvu, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, fz, my, mx, coll)
+                _rates(nbody, nzu, nvu, nth, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, eth, fz, my, mx,
+                       coll)
                 for l in range(L):
                     total[l] = 0.0
                 for i in range(N_BODY):
@@ -381,7 +401,7 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                         total[l] += nbody[i * L + l]
                 for w in range(nw):
                     for l in range(L):
-                        total[l] += nzu[w * L + l] + nvu[w * L + l] + ps[w * L + l]
+                        total[l] += nzu[w * L + l] + nvu[w * L + l] + ps[w * L + l] + nth[w * L + l]
                 for l in range(L):
                     s_, ok_ = settle_status(lane[R_STATUS * L + l], coll[l], total[l])
                     lane[R_STATUS * L + l] = s_
@@ -417,6 +437,7 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                         zn, vn = nzu[o + l], nvu[o + l]
                         lane[(R_ZU + w) * L + l] = zn if ok else 0.0
                         lane[(R_VU + w) * L + l] = vn if ok else 0.0
+                        lane[(R_TEMP + w) * L + l] = nth[o + l] if ok else 1.0
                         lane[(R_SPRING + w) * L + l] = ps[o + l] if ok else 0.0
                         lane[(R_DAMPER + w) * L + l] = pd_[o + l] if ok else 0.0
                         s = zn - (nbody[l] + x * nbody[2 * L + l] + y * nbody[4 * L + l])
@@ -446,15 +467,15 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                 for i in range(nw * L):
                     zu0[i] = lane[R_TWIN_ZU * L + i]
                     vu0[i] = lane[R_TWIN_VU * L + i]
-                _twin_rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h,
-                          dt, nbody, nzu, nvu)
+                _twin_rk4(b0, zu0, vu0, th0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, sth, kb, kzu, kvu, kth, fz, my,
+                          mx, coll, h, dt, nbody, nzu, nvu, nth)
                 for i in range(N_BODY * L):
                     lane[R_TWIN * L + i] = nbody[i]
                 for i in range(nw * L):
                     lane[R_TWIN_ZU * L + i] = nzu[i]
                     lane[R_TWIN_VU * L + i] = nvu[i]
-                _twin_rates(nbody, nzu, nvu, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, fz, my, mx,
-                            coll)
+                _twin_rates(nbody, nzu, nvu, nth, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, eth, fz, my,
+                            mx, coll)
                 for l in range(L):
                     if seated:
                         ad = be[7 * L + l]

@@ -217,6 +217,7 @@ FULL_PARAMS = Layout(
 FULL_WORK = Layout(
     z=1, vz=1, th=1, vth=1, ph=1, vph=1, zs=1, vs=1,  # heave, pitch, roll, the seat, with their rates
     zu=FULL_MAX_WHEELS, vu=FULL_MAX_WHEELS,  # each wheel's z_u, ż_u
+    temp=FULL_MAX_WHEELS,  # each strut's gas temperature ratio T / T_w (1 for the polytropic law; docs/model.md §11)
     spring=FULL_MAX_WHEELS, damper=FULL_MAX_WHEELS,  # FSAL: each strut's spring and damper parts [N]
     scale=FULL_MAX_WHEELS, force=FULL_MAX_WHEELS,  # the valve scale and actuator force held, per wheel
     road=N_STREAMS,  # z_1, z_2, y_1, y_2 (random parts)

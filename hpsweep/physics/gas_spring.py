@@ -95,3 +95,26 @@ def linearised_stiffness(weight, area_ratio, gas_height, polytropic_exponent):
     Returns k_s [N/m].
     """
     return weight * polytropic_exponent * area_ratio / gas_height
+
+
+def thermal_dynamic_stiffness(angular_frequency, isothermal_stiffness, heat_capacity_ratio, thermal_time_constant):
+    """Small-amplitude dynamic stiffness of the thermal gas law ``k(ω) = k_iso (1 + jωγτ) / (1 + jωτ)`` [N/m], complex
+    (docs/model.md §11; the thermal time-constant model of gas-charged accumulators, Pourmovahed & Otis 1990).
+
+    Parameters
+    ----------
+    angular_frequency : ω [rad/s]
+    isothermal_stiffness : k_iso = W a / H0 [N/m] (the polytropic stiffness with r = 1)
+    heat_capacity_ratio : γ [-]
+    thermal_time_constant : τ [s]; ``inf`` gives the adiabatic ``γ k_iso`` at every ω > 0
+
+    Returns
+    -------
+    complex k [N/m]: ``k_iso`` at ω τ → 0 (isothermal), ``γ k_iso`` at ω τ → ∞ (adiabatic); its loss angle
+    ``arg k`` peaks at ``ω τ = 1/√γ``, and a stroke ``X sin ωt`` loses ``π X² Im k`` per cycle.
+    """
+    w = np.asarray(angular_frequency, dtype=float)
+    if np.isinf(thermal_time_constant):
+        return isothermal_stiffness * heat_capacity_ratio * np.where(w > 0.0, 1.0, 1.0 / heat_capacity_ratio) + 0j
+    wt = 1j * w * thermal_time_constant
+    return isothermal_stiffness * (1.0 + heat_capacity_ratio * wt) / (1.0 + wt)

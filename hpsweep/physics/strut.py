@@ -30,13 +30,15 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
     Every constant is an ``ftype`` scalar (numba freezes closure constants with their type), so float32
     arguments give float32 arithmetic throughout; ``pow_positive``, ``pow_1_75`` and ``exp_bounded`` are that
     type's :mod:`hpsweep.vecmath` functions. Returns ``(gas_force_deviation, stop_force, blasius_damper_force,
-    strut_forces, tyre_force_deviation)``.
+    strut_forces, tyre_force_deviation, strut_forces_at, gas_temperature_rate)``.
     """
     zero, one, two = ftype(0.0), ftype(1.0), ftype(2.0)
 
     @jit(inline="always")
-    def gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil):
-        """``F_gas(x) - W`` [N]: eq. (6) (docs/model.md §1.1) with the top-out of docs/model.md §4.1.
+    def gas_force_deviation(x, w, alpha, neg_r, u_top, x_top, k_oil, theta):
+        """``F_gas(x) - W`` [N]: eq. (6) (docs/model.md §1.1) with the top-out of docs/model.md §4.1, times the gas's
+        temperature ratio ``theta = T / T_w`` (1 for the polytropic law; the thermal law of docs/model.md §11 has
+        ``neg_r = -1``: ``p = p0 theta / u``).
 
         ``u = 1 - a x / H0`` is the relative gas volume. Beyond the top-out point
         (``u > u_top``, ``x < x_top``) the gas stays at its charge state and the oil
@@ -48,8 +50,19 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         u = one - alpha * x
         collapsed = u <= zero
         u = one if collapsed else u
-        gas = w * (pow_positive(min2(u, u_top), neg_r) - one) + k_oil * min2(zero, x - x_top)
+        gas = w * (pow_positive(min2(u, u_top), neg_r) * theta - one) + k_oil * min2(zero, x - x_top)
         return max2(gas, -w), collapsed
+
+    @jit(inline="always")
+    def gas_temperature_rate(x, v, theta, sp):
+        """``d theta / dt`` [1/s] of the gas's temperature ratio ``theta = T / T_w`` (docs/model.md §11, the thermal
+        time-constant model): ``(1 - theta) / tau - (gamma - 1) theta (dV/dt) / V`` with ``V / V0 = u = 1 - a x / H0``
+        and ``du/dt = (a / H0) v`` (``v`` rebound positive); in top-out (``u > u_top``) the gas volume is fixed. Exact
+        0 for the polytropic law (``inv_tau = gm1 = 0``)."""
+        u = one - sp.alpha * x
+        u = one if u <= zero else u
+        expansion = sp.alpha * v / u if u < sp.u_top else zero
+        return (one - theta) * sp.inv_tau - sp.gm1 * theta * expansion
 
     @jit(inline="always")
     def stop_force(x, k_stop, s_c, s_r):
@@ -79,20 +92,27 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         return f_c * (t if v >= zero else -t)
 
     @jit(inline="always")
-    def strut_forces(x, v, sp):
-        """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s].
+    def strut_forces_at(x, v, theta, sp):
+        """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s] and the gas's temperature
+        ratio ``theta`` [-] (1 for the polytropic law; :func:`gas_temperature_rate`).
 
         The spring part is ``F_gas - W + F_stop + K_lin x - F_f`` (one of gas and linear
         spring has zero coefficients; ``F_f`` the seal friction, which a valve does not scale), the damper part
         ``F_d + C_lin v`` (the valve's); the suspension force on the body is ``spring - damper``
         (docs/model.md §1.3, §11). Returns ``(spring, damper, collapsed)``.
         """
-        gas, collapsed = gas_force_deviation(x, sp.w, sp.alpha, sp.neg_r, sp.u_top, sp.x_top, sp.k_oil)
+        gas, collapsed = gas_force_deviation(x, sp.w, sp.alpha, sp.neg_r, sp.u_top, sp.x_top, sp.k_oil, theta)
         spring = gas + stop_force(x, sp.k_stop, sp.s_c, sp.s_r) + sp.k_lin * x
         spring = spring - seal_friction_force(v, sp.f_c, sp.inv_v_eps)
         damper = (blasius_damper_force(v, sp.c_reb, sp.c_com, sp.vb_reb, sp.vb_com, sp.kb_reb, sp.kb_com)
                   + sp.c_lin * v)
         return spring, damper, collapsed
+
+    @jit(inline="always")
+    def strut_forces(x, v, sp):
+        """:func:`strut_forces_at` with the gas at its wall temperature (``theta = 1``): the polytropic law's strut,
+        the quarter car's and the pitch plane's (docs/model.md §1.3). Returns ``(spring, damper, collapsed)``."""
+        return strut_forces_at(x, v, one, sp)
 
     @jit(inline="always")
     def tyre_force_deviation(d, kt, tyre):
@@ -107,7 +127,8 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         rim = tyre.k_rim * (max2(tyre.d_rim - d, zero) - max2(tyre.d_rim, zero))
         return max2(-kt * d + rim, tyre.floor)
 
-    return gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation
+    return (gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation, strut_forces_at,
+            gas_temperature_rate)
 
 
 def static_tyre_deflection(load: float, stiffness: float, section_height: float | None, rim_stiffness: float) -> float:
@@ -131,8 +152,8 @@ def tyre_coefficients(floor: float, load: float, stiffness: float, section_heigh
 
 
 # float64, the default precision: the names every caller imports.
-gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation = strut_laws(
-    np.float64, pow_positive, pow_1_75, exp_bounded)
+(gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation, strut_forces_at,
+ gas_temperature_rate) = strut_laws(np.float64, pow_positive, pow_1_75, exp_bounded)
 STRUT_LAWS_F32 = strut_laws(np.float32, pow_positive_f32, pow_1_75, exp_bounded_f32)
 """The same laws in float32 (``run.precision = "float32"``), in the order :func:`strut_laws` returns them."""
 
@@ -140,7 +161,7 @@ STRUT_LAWS_F32 = strut_laws(np.float32, pow_positive_f32, pow_1_75, exp_bounded_
 @jit
 def _gas_force_loop(x, w, alpha, neg_r, out):
     for i in range(x.size):
-        deviation, collapsed = gas_force_deviation(x[i], w, alpha, neg_r, math.inf, -math.inf, 0.0)
+        deviation, collapsed = gas_force_deviation(x[i], w, alpha, neg_r, math.inf, -math.inf, 0.0, 1.0)
         out[i] = math.inf if collapsed else w + deviation
 
 
@@ -174,16 +195,50 @@ def _strut_force_loop(x, v, sp, spring, damper, collapsed):
         spring[i], damper[i], collapsed[i] = strut_forces(x[i], v[i], sp)
 
 
+@jit
+def thermal_stroke_harmonic(sp, omega, amplitude, steps_per_cycle, cycles, out):
+    """The gas force's first harmonic under a stroke ``x = X sin ωt`` [m] (compression positive) from static
+    equilibrium, the gas temperature ratio integrated by RK4 through :func:`gas_temperature_rate` and the force from
+    :func:`strut_forces_at` (the kernel's laws; docs/model.md §11), ``steps_per_cycle`` steps a cycle: ``out[0], out[1]``
+    = ``(2/T) ∫ F sin ωt dt`` and ``(2/T) ∫ F cos ωt dt`` [N] over the last of ``cycles`` cycles (the dynamic
+    stiffness is ``(out[0] + j out[1]) / X``), ``out[2]`` = ``∮ F dx`` [J] over that cycle (the energy the gas takes)."""
+    dt = 2.0 * math.pi / (omega * steps_per_cycle)
+    theta = 1.0
+    a, b, e = 0.0, 0.0, 0.0
+    n = steps_per_cycle * cycles
+    for k in range(n):
+        t = k * dt
+        k1 = gas_temperature_rate(amplitude * math.sin(omega * t), -amplitude * omega * math.cos(omega * t), theta, sp)
+        th = t + 0.5 * dt
+        xh, vh = amplitude * math.sin(omega * th), -amplitude * omega * math.cos(omega * th)
+        k2 = gas_temperature_rate(xh, vh, theta + 0.5 * dt * k1, sp)
+        k3 = gas_temperature_rate(xh, vh, theta + 0.5 * dt * k2, sp)
+        te = t + dt
+        k4 = gas_temperature_rate(amplitude * math.sin(omega * te), -amplitude * omega * math.cos(omega * te),
+                                  theta + dt * k3, sp)
+        theta += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if k >= n - steps_per_cycle:  # the last cycle: the force at the step's end, a rectangle rule (exact for harmonics)
+            x, v = amplitude * math.sin(omega * te), -amplitude * omega * math.cos(omega * te)
+            spring, _, _ = strut_forces_at(x, v, theta, sp)
+            a += spring * math.sin(omega * te)
+            b += spring * math.cos(omega * te)
+            e += spring * (-v) * dt  # dx = -v dt: the gas's force on the body times the compression
+    out[0] = 2.0 * a / steps_per_cycle
+    out[1] = 2.0 * b / steps_per_cycle
+    out[2] = e
+
+
 def strut_coefficients(model) -> StrutCoefficients:
     """The :class:`~hpsweep.coefficients.StrutCoefficients` of a :class:`hpsweep.params.Model`'s strut, by name."""
     inf = math.inf
     hydro = model.spring == "hydropneumatic"
     physical = model.strut == "physical"
     top = physical and hydro
+    thermal = hydro and model.gas_law == "thermal"
     return StrutCoefficients(
         w=model.weight if hydro else 0.0,
         alpha=model.area_ratio / model.gas_height if hydro else 0.0,
-        neg_r=-model.polytropic_exponent,
+        neg_r=-1.0 if thermal else -model.polytropic_exponent,
         u_top=model.charge_gas_height / model.gas_height if top else inf,
         x_top=model.top_out_deflection if top else -inf,
         k_oil=model.oil_stiffness if top else 0.0,
@@ -195,6 +250,8 @@ def strut_coefficients(model) -> StrutCoefficients:
         k_lin=0.0 if hydro else model.effective_linear_stiffness,
         c_lin=0.0 if hydro else model.linear_damping,
         **blowoff_coefficients(model), f_c=model.seal_friction, inv_v_eps=1.0 / model.friction_velocity,
+        inv_tau=1.0 / model.thermal_time_constant if thermal else 0.0,
+        gm1=model.heat_capacity_ratio - 1.0 if thermal else 0.0,
     )
 
 

@@ -95,7 +95,35 @@ def spring_figures(result, model, study, out: Path) -> list[Path]:
         paths.append(path)
     if result.damper is not None:
         paths.append(_damper_figure(result.damper, model, out / "damper_force_velocity.png"))
+    if getattr(result, "thermal", None) is not None:
+        paths.append(_thermal_figure(result.thermal, model, out / "thermal_stiffness.png"))
     return paths
+
+
+def _thermal_figure(d, model, path: Path) -> Path:
+    """The thermal gas law's dynamic stiffness and loss angle against frequency (docs/model.md §11): the stroke through
+    the kernel's laws (markers) on the closed form (line), the isothermal and adiabatic limits dotted."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, constrained_layout=True)
+    f = d["frequency"]
+    k_iso = model.weight * model.area_ratio / model.gas_height
+    a1.semilogx(f, d["closed_form_stiffness"] * 1e-3, "-", lw=1.4, label="k_iso (1 + jωγτ) / (1 + jωτ)")
+    a1.semilogx(f, d["stiffness"] * 1e-3, "o", ms=3, mfc="none", label="stroke through the kernel's law, X = 1 mm")
+    for value, name in ((k_iso, "isothermal"), (model.heat_capacity_ratio * k_iso, "adiabatic")):
+        a1.axhline(value * 1e-3, color="0.5", ls=":", lw=0.9)
+        a1.annotate(name, (f.iloc[0], value * 1e-3), fontsize=7, va="bottom")
+    a1.set_ylabel("|k| [kN/m]")
+    a1.set_title(f"Gas spring with heat transfer, τ = {model.thermal_time_constant:g} s, γ = "
+                 f"{model.heat_capacity_ratio:g}, {model.charge_pressure / 1e6:g} MPa (docs/model.md §11)", fontsize=9)
+    a1.legend(fontsize=8)
+    a1.grid(alpha=0.3, which="both")
+    a2.semilogx(f, d["closed_form_loss_angle"], "-", lw=1.4)
+    a2.semilogx(f, d["loss_angle"], "o", ms=3, mfc="none")
+    a2.set_xlabel("stroke frequency [Hz]")
+    a2.set_ylabel("loss angle arg k [deg]")
+    a2.grid(alpha=0.3, which="both")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _damper_figure(d, model, path: Path) -> Path:

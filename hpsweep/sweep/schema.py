@@ -92,8 +92,9 @@ def _plausibility_warnings(file: str, data: dict) -> tuple[str, ...]:
 
 
 # keys whose value may be infinite, written inf (TOML) or "inf": a constant track correlation, a blow-off valve that
-# never opens (so that a grid can compare it with one that does)
-INFINITE_KEYS = ("road.coherence_wavenumber", "model.blowoff_velocity_compression", "model.blowoff_velocity_rebound")
+# never opens, an adiabatic gas (so that a grid can compare it with one that does)
+INFINITE_KEYS = ("road.coherence_wavenumber", "model.blowoff_velocity_compression", "model.blowoff_velocity_rebound",
+                 "model.thermal_time_constant")
 
 
 def _check_type(file: str, key: str, value, kind: str):
