@@ -10,7 +10,7 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional, Tuple
+from typing import TYPE_CHECKING, List, Optional, Tuple
 
 import typer
 
@@ -90,6 +90,9 @@ WORKERS_OPTION = typer.Option(None, "--workers", metavar="N", help="Worker proce
 EXECUTOR_OPTION = typer.Option("local", "--executor", metavar="local|dask",
                                help="'local' (process pool) or 'dask' (dask.distributed).")
 WAIT_OPTION = typer.Option(False, "--wait", help="If another run is writing --out, wait for it instead of exiting.")
+SET_OPTION = typer.Option(None, "--set", metavar="SECTION.KEY=VALUE",
+                          help="Set one key of the file, with units (repeatable): --set road.speed='50 km/h' "
+                               "--set model.charge_pressure='5 MPa'. A swept key becomes that one value.")
 SCHEDULER_OPTION = typer.Option(None, "--scheduler", metavar="tcp://HOST:PORT",
                                 help="Dask scheduler address [default: a LocalCluster of --workers processes].")
 
@@ -110,6 +113,7 @@ def grid(
     duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s], warm-up included."),
     warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s], not sampled."),
     dt: Optional[float] = typer.Option(None, "--dt", metavar="S", help="Override run.dt: the RK4 time step [s]."),
+    settings: Optional[List[str]] = SET_OPTION,
     workers: Optional[int] = WORKERS_OPTION,
     executor: str = EXECUTOR_OPTION,
     scheduler: Optional[str] = SCHEDULER_OPTION,
@@ -156,7 +160,7 @@ def grid(
     started = time.perf_counter()
     try:
         with reported(kept):
-            sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, dt=dt)
+            sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, dt=dt, settings=settings)
             state["target"] = out or Path("results") / sweep.name
             for w in sweep.warnings:
                 warn(w)
@@ -233,6 +237,7 @@ def simulate(
     duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s]."),
     warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s]."),
     dt: Optional[float] = typer.Option(None, "--dt", metavar="S", help="Override run.dt [s]."),
+    settings: Optional[List[str]] = SET_OPTION,
 ):
     """Write one trajectory's time histories (Parquet) and its figure (paper Figs. 9-12)."""
     from .report.trajectory import write_trajectory
@@ -240,7 +245,7 @@ def simulate(
     from .sweep.store import refuse_another_tools_folder
 
     with reported():
-        sweep = load_sweep(sweep_file, duration=duration, warmup=warmup, dt=dt)
+        sweep = load_sweep(sweep_file, duration=duration, warmup=warmup, dt=dt, settings=settings)
         if not 0 <= point < len(sweep.points):
             raise SweepError(f"--point = {point}: must be in 0..{len(sweep.points) - 1} for {sweep_file}")
         if not 0 <= seed < sweep.seeds:
@@ -313,6 +318,7 @@ def limit_speed(
     seeds: Optional[int] = typer.Option(None, "--seeds", metavar="N", help="Override run.seeds."),
     duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s]."),
     warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s]."),
+    settings: Optional[List[str]] = SET_OPTION,
     workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Processes, one configuration each [default: 0 = all CPU cores]."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>-limit]."),
 ):
@@ -325,7 +331,7 @@ def limit_speed(
 
     with reported():
         crit = Criterion.parse(criterion)
-        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup)
+        sweep = load_sweep(sweep_file, seeds=seeds, duration=duration, warmup=warmup, settings=settings)
         for w in sweep.warnings:
             warn(w)
         folder = _output_folder(out or Path("results") / f"{sweep.name}-limit")  # before the work, not after it
@@ -369,6 +375,11 @@ def design(
     design_file: Path = typer.Argument(..., metavar="DESIGN.toml", help="Design file: a sweep file without [grid], "
                                        "plus [design] and [design.space] (docs/model.md §8)."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>]."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", metavar="N", help="Override run.seeds: trajectories per evaluation."),
+    duration: Optional[float] = typer.Option(None, "--duration", metavar="S", help="Override run.duration [s]."),
+    warmup: Optional[float] = typer.Option(None, "--warmup", metavar="S", help="Override run.warmup [s]."),
+    budget: Optional[int] = typer.Option(None, "--budget", metavar="N", help="Override design.budget: evaluations."),
+    settings: Optional[List[str]] = SET_OPTION,
     workers: Optional[int] = WORKERS_OPTION,
     executor: str = EXECUTOR_OPTION,
     scheduler: Optional[str] = SCHEDULER_OPTION,
@@ -398,7 +409,9 @@ def design(
 
     with reported(kept):
         need_libraries()
-        spec = load_design(design_file)
+        given = [f"{k}={v}" for k, v in (("run.seeds", seeds), ("run.duration", duration), ("run.warmup", warmup),
+                                         ("design.budget", budget)) if v is not None]
+        spec = load_design(design_file, settings=[*given, *(settings or ())])
         for w in spec.sweep.warnings:
             warn(w)
         out = out or Path("results") / spec.name

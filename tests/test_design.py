@@ -227,8 +227,10 @@ def test_a_paper_setting_is_dominated_only_beyond_both_intervals(tmp_path):
 
 
 def test_the_design_command_writes_its_tables_and_report(tmp_path):
-    path = linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0)
-    result = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1"])
+    """The file asks for 48 evaluations of 32 seeds x 12 s; the command line's overrides make it 16 of 16 x 3 s."""
+    path = linear(tmp_path, population=8, confirm=16)
+    flags = ["--budget", "16", "--seeds", "16", "--duration", "3", "--set", "run.warmup=1.0"]
+    result = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1", *flags])
     assert result.exit_code == 0, result.output
     evaluations = pd.read_parquet(tmp_path / "out" / "evaluations.parquet")
     assert len(evaluations) == 16 and {"linear_stiffness", "linear_damping", "ba_rms", "ba_rms_se", "generation",
@@ -238,7 +240,8 @@ def test_the_design_command_writes_its_tables_and_report(tmp_path):
     assert (tmp_path / "out" / "_report" / "conflict.png").stat().st_size > 0
     report = runner.invoke(app, ["report", str(tmp_path / "out")])
     assert report.exit_code == 0 and "report.md" in report.stdout
-    again = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1"])
+    assert len(pd.read_parquet(tmp_path / "out" / "evaluations.parquet").columns) > 0
+    again = runner.invoke(app, ["design", str(path), "--out", str(tmp_path / "out"), "--workers", "1", *flags])
     assert again.exit_code == 0 and "(kept)" in again.stderr  # nothing recomputed
 
 

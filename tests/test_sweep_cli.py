@@ -76,6 +76,40 @@ def test_missing_file_and_bad_overrides(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_set_changes_one_key_with_units_and_fixes_a_swept_one(tmp_path):
+    """``--set SECTION.KEY=VALUE``: a value with units, a bare word, a TOML number; a swept key becomes that one value
+    (its grid axis goes); the sweep is the file's with those keys written in it (the same hash)."""
+    path = write(tmp_path, 'name = "s"\n[run]\nseeds = 2\nduration = 3.0\nwarmup = 1.0\n[grid]\n'
+                           '"road.speed" = ["30 km/h", "60 km/h"]\n"model.charge_pressure" = ["5 MPa", "7 MPa"]\n')
+    sweep = load_sweep(path, settings=["road.speed=50 km/h", "model.gas_law=thermal", "run.seeds=3"])
+    assert len(sweep.points) == 2 and sweep.swept_columns == ["charge_pressure"] and sweep.seeds == 3
+    assert sweep.points[0].road.speed == pytest.approx(50 / 3.6) and sweep.points[0].model.gas_law == "thermal"
+    same = write(tmp_path, 'name = "s"\n[model]\ngas_law = "thermal"\n[road]\nspeed = "50 km/h"\n[run]\nseeds = 3\nduration = 3.0\n'
+                           'warmup = 1.0\n[grid]\n"model.charge_pressure" = ["5 MPa", "7 MPa"]\n', "same.toml")
+    assert load_sweep(same).hash == sweep.hash
+    result = runner.invoke(app, ["grid", str(path), "--out", str(tmp_path / "o"), "--set", "road.speed='45 km/h'",
+                                 "--set", "model.charge_pressure=7e6"])
+    assert result.exit_code == 0, result.output
+    frame = pd.read_parquet(tmp_path / "o")  # one point (no axis left): the file's run at 45 km/h and 7 MPa
+    from hpsweep import Model, Road, Run, simulate
+
+    alone = simulate(Model(charge_pressure=7e6), Road(speed=45 / 3.6), Run(seeds=2, duration=3.0, warmup=1.0))
+    np.testing.assert_array_equal(frame.sort_values("seed").ba_rms.to_numpy(), alone.ba_rms.to_numpy())
+
+
+@pytest.mark.parametrize("setting, words", [("road.speed", ["SECTION.KEY=VALUE"]), ("wheel.x=1", ["'wheel'", "allowed"]),
+                                            ("model.charge_presure=5e6", ["model.charge_presure", "did you mean"]),
+                                            ("road.speed=50 kmh", ["road.speed", "kmh"])])
+def test_a_bad_set_exits_2_naming_it(tmp_path, setting, words):
+    path = write(tmp_path, SMALL)
+    for command in (["grid", str(path), "--out", str(tmp_path / "o")], ["limit-speed", str(path), "--criterion",
+                                                                        "ba-rms=1", "--out", str(tmp_path / "o")]):
+        result = runner.invoke(app, [*command, "--set", setting])
+        assert result.exit_code == 2, result.output
+        assert all(w in result.stderr for w in words), result.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_real_entry_point_has_no_traceback(tmp_path):
     path = write(tmp_path, "[model]\nsprung_mass = -1.0\n")
     proc = subprocess.run([sys.executable, "-m", "hpsweep", "grid", str(path), "--out", str(tmp_path / "o")],

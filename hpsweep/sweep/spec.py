@@ -152,9 +152,55 @@ class Sweep:
         return self.points[0].run.precision if self.points else "float64"
 
 
+SETTABLE_SECTIONS = ("model", "road", "run", "design")
+"""The tables a ``--set SECTION.KEY=VALUE`` may change (``design``: a design file's own keys, e.g. ``budget``)."""
+
+
+def apply_settings(data: dict, settings, file: str) -> dict:
+    """``data`` (a parsed sweep or design file) with the command line's ``--set SECTION.KEY=VALUE`` settings applied,
+    in order: each sets ``[SECTION] KEY`` and takes the key out of ``[grid]`` (a swept key becomes that one value) and
+    out of ``[design.space]`` (a designed one becomes fixed). ``VALUE`` is read as a TOML value where it is one (``45``,
+    ``true``, ``[5, 7]``, ``"7 MPa"``) and as a string otherwise (``7 MPa``, ``thermal``), so units work as in the file.
+    A malformed setting is a :class:`SweepError` naming it; the keys themselves are then validated as the file's are.
+    """
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for setting in settings or ():
+        key, sep, text = str(setting).partition("=")
+        key, text = key.strip(), text.strip()
+        section, dot, name = key.partition(".")
+        if not sep or not dot or not name or not text:
+            raise SweepError(f"{file}: --set {setting!r}: must be SECTION.KEY=VALUE, e.g. --set road.speed=\"50 km/h\" "
+                             "or --set model.charge_pressure=5e6")
+        if section not in SETTABLE_SECTIONS:
+            raise SweepError(f"{file}: --set {setting!r}: unknown section {section!r}{_did_you_mean(section, SETTABLE_SECTIONS)}; "
+                             f"allowed: {', '.join(SETTABLE_SECTIONS)}")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text  # a bare quantity or word: "7 MPa", thermal
+        table = data.get(section)
+        if table is not None and not isinstance(table, dict):
+            raise SweepError(f"{file}: --set {setting!r}: {section} is not a table in the file")
+        table = dict(table or {})
+        if section == "design" and "." in name:
+            raise SweepError(f"{file}: --set {setting!r}: only design's own keys (budget, seed, ...) can be set; "
+                             "[design.space] and the objectives are the file's")
+        table[name] = value
+        data[section] = table
+        if isinstance(data.get("grid"), dict):
+            data["grid"] = {k: v for k, v in data["grid"].items() if k != key}
+            if not data["grid"]:
+                del data["grid"]
+        design = data.get("design")
+        if section != "design" and isinstance(design, dict) and isinstance(design.get("space"), dict):
+            data["design"] = {**design, "space": {k: v for k, v in design["space"].items() if k != key}}
+    return data
+
+
 def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | None = None,
-               dt: float | None = None, warmup: float | None = None) -> Sweep:
-    """Read and fully validate a sweep file; CLI overrides replace ``[run]`` keys."""
+               dt: float | None = None, warmup: float | None = None, settings=()) -> Sweep:
+    """Read and fully validate a sweep file; CLI overrides replace ``[run]`` keys, and ``settings`` (``--set
+    SECTION.KEY=VALUE``, :func:`apply_settings`) any key."""
     path = Path(path)
     file = str(path)
     if path.is_dir():
@@ -169,7 +215,8 @@ def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | 
         raise SweepError(f"{file}: not a UTF-8 text file") from None
     except OSError as e:
         raise SweepError(f"{file}: cannot be read ({e.strerror or e})") from None
-    return sweep_from_dict(data, file, seeds=seeds, duration=duration, dt=dt, warmup=warmup)
+    return sweep_from_dict(apply_settings(data, settings, file), file, seeds=seeds, duration=duration, dt=dt,
+                           warmup=warmup)
 
 
 def make_sweep(name: str = "sweep", title: str | None = None, *, model: dict | None = None, road: dict | None = None,
