@@ -323,6 +323,9 @@ def write_limit_tables(study: LimitStudy, folder) -> tuple[pd.DataFrame, pd.Data
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     limits, evals = study.frames()
+    at = limits.columns.get_loc("limit_speed_ci") + 1  # the speeds in km/h beside the SI ones (m/s)
+    limits.insert(at, "limit_speed_kmh", limits["limit_speed"] * 3.6)
+    limits.insert(at + 1, "limit_speed_ci_kmh", limits["limit_speed_ci"] * 3.6)
     limits.to_csv(folder / "limits.csv", index=False)
     evals.to_parquet(folder / "evaluations.parquet", index=False)
     return limits, evals

@@ -62,18 +62,53 @@ def to_si(text: str, unit: str) -> float:
         quantity = registry.Quantity(_CYCLES.sub("1", text.strip()))
     except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, ValueError, TypeError,
             AttributeError, SyntaxError) as e:
-        raise UnitError(f"is neither a number nor a quantity with a unit such as \"12.5 m/s\" ({e})") from None
+        hint = _unit_suggestion(text, unit)
+        raise UnitError(f"is neither a number nor a quantity with a unit such as \"12.5 m/s\" ({e})"
+                        + (f"; did you mean \"{hint}\"?" if hint else "")) from None
     target = registry.Unit(pint_unit(unit))
     if not isinstance(quantity, registry.Quantity):  # a bare number written as a string: "12.5"
         quantity = registry.Quantity(float(quantity), "dimensionless")
     if quantity.dimensionality != target.dimensionality:
         given = f"{quantity.units:~}" or "no unit"
+        hint = _unit_suggestion(text, unit)
         raise UnitError(f"{given} is {_dimension(quantity.dimensionality)}, but this key takes "
-                        f"{_dimension(target.dimensionality)} in {unit if unit != '1' else 'no unit (a plain number)'}")
+                        f"{_dimension(target.dimensionality)} in {unit if unit != '1' else 'no unit (a plain number)'}"
+                        + (f"; did you mean \"{hint}\"?" if hint else ""))
     value = float(quantity.to(registry.Unit(_CYCLE_UNITS[unit]) if angular else target).magnitude)
     if not math.isfinite(value):
         raise UnitError(f"is {value} in {unit}: not a finite value")
     return float(f"{value:.15g}")
+
+
+# Units a sweep file's keys are commonly given in, by the SI unit of the key: what a misspelt unit is matched against.
+_COMMON_UNITS = {
+    "Pa": ("Pa", "kPa", "MPa", "bar"), "N": ("N", "kN"), "m": ("m", "mm", "cm", "km"), "m/s": ("m/s", "km/h", "mm/s"),
+    "kg": ("kg", "t", "g"), "s": ("s", "ms", "min", "h"), "Hz": ("Hz",), "N/m": ("N/m", "kN/m", "N/mm"),
+    "N s/m": ("N s/m", "kN s/m"), "m^2": ("m^2", "cm^2", "mm^2"), "m^3": ("m^3", "L", "cm^3"),
+    "kg m^2": ("kg m^2",), "N m/rad": ("N m/rad", "kN m/rad"), "cycles/m": ("cycles/m", "rad/m"),
+}
+
+
+def _unit_suggestion(text: str, unit: str) -> str | None:
+    """``text`` with its unit replaced by the key's common unit it most likely means (``"7 Mpa"`` -> ``"7 MPa"``,
+    ``"50 kmh"`` -> ``"50 km/h"``): equal ignoring case, spaces and slashes, else the closest such spelling; None
+    where nothing is close."""
+    import difflib
+
+    number = _NUMBER.match(text)
+    if number is None:
+        return None
+    given = text[number.end():].strip()
+
+    def squash(u):
+        return "".join(ch for ch in u.lower() if ch.isalnum() or ch == "^")
+
+    candidates = {squash(u): u for u in _COMMON_UNITS.get(unit, ())}
+    match = candidates.get(squash(given))
+    if match is None:
+        close = difflib.get_close_matches(squash(given), list(candidates), n=1, cutoff=0.6)
+        match = candidates[close[0]] if close else None
+    return f"{text[:number.end()].strip()} {match}" if match and match != given else None
 
 
 def _check_form(text: str) -> None:

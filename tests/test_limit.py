@@ -73,6 +73,9 @@ def test_limit_speed_command(tmp_path):
     assert list(limits["iso_class"]) == ["A", "E"]
     assert list(limits["status"]) == ["above", "found"]  # class A: 1 m/s^2 is not reached by 72 km/h
     assert 1.5 < limits["limit_speed"].iloc[1] < 20.0
+    # the speeds also in km/h, named so (the SI column is m/s)
+    assert limits["limit_speed_kmh"].iloc[1] == pytest.approx(3.6 * limits["limit_speed"].iloc[1], rel=1e-12)
+    assert limits["limit_speed_ci_kmh"].iloc[1] == pytest.approx(3.6 * limits["limit_speed_ci"].iloc[1], rel=1e-12)
     evals = pd.read_parquet(out / "evaluations.parquet")
     assert set(evals["configuration"]) == {0, 1} and (evals["ok"] == 16).all()
     assert (out / "limit_speed.png").stat().st_size > 0

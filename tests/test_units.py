@@ -69,6 +69,10 @@ def test_quantities_with_units_are_the_same_sweep_as_si_numbers(tmp_path):
     ("charge_pressure", '"7 kg"', ["model.charge_pressure", "kg", "a mass", "a pressure", "Pa"]),
     ("bump_stop_travel", '"150 s"', ["model.bump_stop_travel", "a time", "a length"]),
     ("charge_pressure", '"7 blorps"', ["model.charge_pressure", "neither a number nor"]),
+    # a misspelt unit gets the key's unit it most likely means (case, spaces and slashes aside)
+    ("charge_pressure", '"7 Mpa"', ["model.charge_pressure", 'did you mean "7 MPa"?']),
+    ("bump_stop_travel", '"150 MM"', ["model.bump_stop_travel", 'did you mean "150 mm"?']),
+    ("tyre_stiffness", '"600 kn/m"', ["model.tyre_stiffness", 'did you mean "600 kN/m"?']),
 ])
 def test_a_unit_of_the_wrong_dimension_is_bad_input_naming_the_key(tmp_path, exits_2, key, value, words):
     text = WITH_UNITS.replace('charge_pressure = "5 MPa"', "").replace('bump_stop_travel = "150 mm"', "")
