@@ -187,6 +187,11 @@ def test_spring_command_writes_curves_figures_and_energy(tmp_path):
     damper = pd.read_parquet(out / "damper_force_velocity.parquet")  # the ideal strut: no knee, no friction
     np.testing.assert_array_equal(damper["damper"], damper["blasius"])
     assert (damper["friction"] == 0).all()
+    # the thermal gas's dynamic stiffness at the model's tau (default 1 s): the stroke on the closed form (the closed
+    # form's own check is tests/test_as_built.py)
+    assert (out / "thermal_stiffness.png").stat().st_size > 0
+    thermal = pd.read_parquet(out / "thermal_stiffness.parquet")
+    np.testing.assert_allclose(thermal["stiffness"], thermal["closed_form_stiffness"], rtol=1e-4)
 
 
 def test_the_spring_study_draws_the_strut_as_built(tmp_path):
