@@ -427,6 +427,46 @@ def design(
     console().print(f"report: {out / '_report' / 'report.md'}", highlight=False, markup=False)
 
 
+@app.command(short_help="Fit unknown parameters to measured ride metrics (weighted least squares).")
+def calibrate(
+    calibration_file: Path = typer.Argument(..., metavar="CAL.toml", help="Calibration file: a sweep file without "
+                                            "[grid], plus [calibrate] (docs/model.md §10)."),
+    out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>]."),
+    settings: Optional[List[str]] = SET_OPTION,
+    workers: Optional[int] = WORKERS_OPTION,
+    executor: str = EXECUTOR_OPTION,
+    scheduler: Optional[str] = SCHEDULER_OPTION,
+    force: bool = typer.Option(False, "--force", help="Discard what --out holds of another calibration."),
+    wait: bool = WAIT_OPTION,
+):
+    """Weighted least squares of the model's pooled metrics against measurements, every trial on the same seeds:
+    estimates with 95 % CIs, unidentified parameters said so, out-of-sample predictions. Resumable."""
+    interruptible()
+    from .calibration import load_calibration, run_calibration
+    from .report.calibration import calibration_report, calibration_summary
+
+    with reported(lambda: "the evaluations done are kept; run the same command again to continue"):
+        spec = load_calibration(calibration_file, settings=settings or ())
+        for w in spec.sweep.warnings:
+            warn(w)
+        out = out or Path("results") / spec.name
+        if executor == "dask":
+            STOP.keeping = True
+
+        def on_batch(done, computed):
+            STOP.keeping = True
+            check_interrupted()
+            console(stderr=True).print(f"{calibration_file.name}: {done} evaluations" + ("" if computed else " (kept)"),
+                                        highlight=False, markup=False)
+
+        run_calibration(spec, out, workers=workers, force=force, wait=wait, executor=executor, scheduler=scheduler,
+                        on_batch=on_batch, on_compile=_say_compiling, on_warning=warn)
+    with reported():
+        calibration_report(out)
+    console().print(calibration_summary(out), highlight=False, markup=False)
+    console().print(f"report: {out / '_report' / 'report.md'}", highlight=False, markup=False)
+
+
 @app.command(short_help="A road profile's PSD, ISO 8608 fit and class.")
 def road(
     profile: Optional[Path] = typer.Argument(None, metavar="PROFILE", help="Measured profile: CSV with header "

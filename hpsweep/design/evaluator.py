@@ -48,13 +48,23 @@ class Evaluator:
             self._points[frozen] = sweep_from_dict(_with_values(self.design.base, values), self.design.file).points[0]
         return self._points[frozen]
 
+    def _label(self, values: dict) -> dict:
+        """A point's label in its chunk: its designed parameters' columns (every key of ``values`` if none)."""
+        if self.design.space and all(p.key in values for p in self.design.space):
+            return {p.column: values[p.key] for p in self.design.space}
+        return {key.split(".", 1)[1]: value for key, value in values.items()}
+
     def values(self, unit_rows: np.ndarray) -> list[dict]:
         return [{p.key: p.value(float(u)) for p, u in zip(self.design.space, row)} for row in unit_rows]
 
     def __call__(self, unit_rows: np.ndarray, seed: int, seeds: int) -> list[dict]:
         """Summary rows (:class:`hpsweep.stats.GroupSummary`) of each candidate over seeds ``0 .. seeds-1`` of master
         seed ``seed``; with a ``limit_speed`` objective, its search's ``limit_speed`` and ``limit_speed_ci`` too."""
-        values = self.values(unit_rows)
+        return self.evaluate(self.values(unit_rows), seed, seeds)
+
+    def evaluate(self, values: list[dict], seed: int, seeds: int) -> list[dict]:
+        """:meth:`__call__` at points given by their values (``{"section.key": value}`` over the base tables, a value
+        in SI or with its unit), each labelled in its chunk by the design space's columns (or by its own keys)."""
         points = [self.point(v) for v in values]
         runs = [dataclasses.replace(p.run, seed=seed, seeds=seeds) for p in points]
         # The linear twin (docs/model.md §1.6): BA, SWS, DTD, W_k, absorbed power (and pitch) as control variates.
@@ -69,7 +79,7 @@ class Evaluator:
             for run, members in groups.items():
                 for first in range(0, seeds, SEEDS_PER_CHUNK):
                     tasks.append(Task(f"c{members[0]:05d}-{first:07d}", tuple(members),
-                                      tuple({p.column: values[i][p.key] for p in self.design.space} for i in members),
+                                      tuple(self._label(values[i]) for i in members),
                                       tuple(points[i].model for i in members), tuple(points[i].road for i in members),
                                       run, first, min(first + SEEDS_PER_CHUNK, seeds), columns,
                                       tuple(sorted((self.design.sweep.profiles or {}).items()))))

@@ -277,6 +277,10 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     shock-limiting speed study (``limits.csv``), a spring study (``energy.parquet``) or road figures; written to
     ``DIR/_report/report.md`` (:func:`report_path`), the Markdown returned."""
     directory = Path(directory)
+    if directory.is_dir() and (directory / "_calibration.json").is_file() and (directory / "fit.parquet").is_file():
+        from .calibration import calibration_report
+
+        return calibration_report(directory)
     if directory.is_dir() and (directory / "_design.json").is_file() and (directory / "evaluations.parquet").is_file():
         from .design import design_report
 

@@ -142,7 +142,8 @@ def _part_meta(path: Path) -> dict:
 
 
 FOLDER_MARKERS = {"grid": (MANIFEST, "the results of a sweep (hpsweep grid)"),
-                  "design": ("_design.json", "a design's evaluations (hpsweep design)")}
+                  "design": ("_design.json", "a design's evaluations (hpsweep design)"),
+                  "calibrate": ("_calibration.json", "a calibration (hpsweep calibrate)")}
 """The file that makes a folder one tool's: a folder of one is refused as --out by every other."""
 
 
