@@ -430,7 +430,7 @@ def design(
 @app.command(short_help="Fit unknown parameters to measured ride metrics (weighted least squares).")
 def calibrate(
     calibration_file: Path = typer.Argument(..., metavar="CAL.toml", help="Calibration file: a sweep file without "
-                                            "[grid], plus [calibrate] (docs/model.md §10)."),
+                                            "[grid], plus [calibrate] (docs/model.md §12)."),
     out: Optional[Path] = typer.Option(None, "--out", metavar="DIR", help="Output folder [default: results/<name>]."),
     settings: Optional[List[str]] = SET_OPTION,
     workers: Optional[int] = WORKERS_OPTION,

@@ -24,7 +24,7 @@ LAYERS = {
     "hpsweep.core": 2,
     "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3, "hpsweep.twin": 3, "hpsweep.bodies": 3,
     "hpsweep.stats": 4, "hpsweep.road_input": 4, "hpsweep.kinds": 4, "hpsweep.engine": 4, "hpsweep.vehicle": 4, "hpsweep.full_vehicle": 4,
-    "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5, "hpsweep.design": 5,
+    "hpsweep.sweep": 5, "hpsweep.spring": 5, "hpsweep.limit": 5, "hpsweep.design": 5, "hpsweep.calibration": 5,
     "hpsweep.report": 6,
     "hpsweep.exits": 7, "hpsweep.cli": 7, "hpsweep._entry": 7, "hpsweep._precompile": 7, "hpsweep.__main__": 7, "hpsweep": 7,  # the package itself: the facade
 }

@@ -1,4 +1,4 @@
-"""Weighted least squares of a stochastic ride model on common random numbers (docs/model.md §10).
+"""Weighted least squares of a stochastic ride model on common random numbers (docs/model.md §12).
 
 Every trial parameter vector runs every case on the same seeds (master seed ``[calibrate] seed``), so the misfit
 is a smooth function of the parameters and finite differences work; ``scipy.optimize.least_squares`` (trust region
@@ -146,7 +146,7 @@ def run_calibration(calibration: Calibration, out: str | Path | None = None, *, 
                     force: bool = False, wait: bool = False, executor: str = "local", scheduler: str | None = None,
                     on_batch: Callable[[int, bool], None] | None = None, on_compile: Callable[[], None] | None = None,
                     on_warning: Callable[[str], None] | None = None) -> CalibrationResult:
-    """Fit ``calibration``'s unknowns to its cases (weighted least squares, docs/model.md §10) into ``out`` (default
+    """Fit ``calibration``'s unknowns to its cases (weighted least squares, docs/model.md §12) into ``out`` (default
     ``results/<name>``): ``fit.parquet``, ``cases.parquet``, ``predictions.parquet`` and ``_calibration.json``'s
     χ²; resumable (the kept batches are reused)."""
     from scipy.optimize import least_squares

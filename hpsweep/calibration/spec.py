@@ -1,4 +1,4 @@
-"""Calibration files (docs/model.md §10): a sweep file without ``[grid]`` plus ``[calibrate]``, parsed and validated
+"""Calibration files (docs/model.md §12): a sweep file without ``[grid]`` plus ``[calibrate]``, parsed and validated
 before any run. Every failure is a :class:`CalibrationError` naming the file and the key (exit status 2)."""
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ class Calibration:
 
 
 def load_calibration(path: str | Path, settings=()) -> Calibration:
-    """Read and validate a calibration file (docs/model.md §10); ``settings``: the command line's ``--set``."""
+    """Read and validate a calibration file (docs/model.md §12); ``settings``: the command line's ``--set``."""
     file = str(path)
     path = Path(path)
     if not path.is_file():
@@ -119,7 +119,7 @@ def calibration_from_dict(data: dict, file: str = "<calibration>") -> Calibratio
     table = data.pop("calibrate", None)
     if not isinstance(table, dict):
         raise CalibrationError(f"{file}: no [calibrate] table; a calibration file is a sweep file plus [calibrate] "
-                               "(docs/model.md §10)")
+                               "(docs/model.md §12)")
     for key in table:
         if key not in CALIBRATE_KEYS:
             raise CalibrationError(f"{file}: unknown key calibrate.{key}; allowed: {', '.join(CALIBRATE_KEYS)}")

@@ -1,4 +1,4 @@
-"""The report of a calibration folder (docs/model.md §10): the fit, measured against fitted, the predictions."""
+"""The report of a calibration folder (docs/model.md §12): the fit, measured against fitted, the predictions."""
 
 from __future__ import annotations
 
