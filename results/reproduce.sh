@@ -35,6 +35,7 @@ hpsweep limit-speed sweeps/full-seat-class-e.toml --criterion absorbed-power=6
 hpsweep limit-speed sweeps/strut-as-built-class-e.toml --criterion absorbed-power=6
 hpsweep simulate sweeps/full-roll.toml --point 2
 hpsweep road --iso-class D --length 2000 --out results/road
+hpsweep calibrate sweeps/calibrate-paper.toml --force
 for design in design-paper design-terrain sensitivity; do
   hpsweep design "sweeps/$design.toml" --force
 done

@@ -47,7 +47,7 @@ def test_noise_free_targets_are_recovered_and_predicted(tmp_path):
     predicts 45 km/h within 0.1 %. (The model is the sampled system: its road is the discrete AR(1) process, whose
     metrics differ from continuous time by up to 4e-4 (DTD, measured); that moves the damping by 0.3 %, a tenth of
     its standard error.)"""
-    result = run_calibration(_calibration([_exact(s) for s in SPEEDS]), out=tmp_path, workers=1)
+    result = run_calibration(_calibration([_exact(s) for s in SPEEDS]), out=tmp_path, workers=1, landscape=False)
     fit = result.fit.set_index("parameter")
     for key, value in TRUE.items():
         assert fit.loc[key, "estimate"] == pytest.approx(value, rel=5e-3)
@@ -67,7 +67,8 @@ def test_the_intervals_cover_the_true_parameters_95_percent_of_the_time(tmp_path
     repeats = 40
     for i in range(repeats):
         targets = [{m: v * (1 + 0.02 * rng.standard_normal()) for m, v in _exact(s).items()} for s in SPEEDS]
-        fit = run_calibration(_calibration(targets), out=tmp_path / f"r{i}", workers=1).fit.set_index("parameter")
+        fit = run_calibration(_calibration(targets), out=tmp_path / f"r{i}", workers=1,
+                              landscape=False).fit.set_index("parameter")
         for key, value in TRUE.items():
             covered[key] += bool(fit.loc[key, "ci_low"] <= value <= fit.loc[key, "ci_high"])
     print("coverage of 40:", covered)
@@ -80,7 +81,8 @@ def test_a_parameter_the_targets_cannot_see_is_unidentified(tmp_path):
     space = {"model.linear_stiffness": {"low": 60e3, "high": 400e3, "log": True},
              "model.linear_damping": {"low": 3000.0, "high": 30000.0, "log": True},
              "model.stroke_limit": [0.05, 0.2]}
-    fit = run_calibration(_calibration([_exact(s) for s in SPEEDS], space), out=tmp_path, workers=1).fit
+    fit = run_calibration(_calibration([_exact(s) for s in SPEEDS], space), out=tmp_path, workers=1,
+                          landscape=False).fit
     fit = fit.set_index("parameter")
     assert not fit.loc["model.stroke_limit", "identified"] and math.isnan(fit.loc["model.stroke_limit", "ci_low"])
     assert fit.loc["model.linear_stiffness", "identified"]
@@ -96,8 +98,16 @@ def test_two_collinear_parameters_are_reported_so(tmp_path):
                           "uncertainty": {"ba_rms": "2 %", "sws_rms": "2 %"},
                           "space": {"model.c_compression": {"low": 1000.0, "high": 8000.0, "log": True},
                                     "model.compression_scale": {"low": 0.5, "high": 4.0, "log": True}}}}
-    fit = run_calibration(calibration_from_dict(data), out=tmp_path, workers=1).fit
+    fit = run_calibration(calibration_from_dict(data), out=tmp_path, workers=1, landscape=False).fit
     assert fit.collinear.all() and not fit.identified.any()
+
+
+def test_a_folder_with_files_hpsweep_did_not_write_is_refused(tmp_path):
+    """A user's fit.parquet in --out (no calibration's manifest beside it) is neither overwritten nor deleted."""
+    (tmp_path / "fit.parquet").write_text("mine")
+    with pytest.raises(CalibrationError, match="did not write"):
+        run_calibration(_calibration([_exact(s) for s in SPEEDS]), out=tmp_path, workers=1)
+    assert (tmp_path / "fit.parquet").read_text() == "mine"
 
 
 def test_the_same_calibration_is_bit_identical_on_1_and_2_workers_and_when_resumed(tmp_path):
@@ -130,6 +140,10 @@ def test_the_calibrate_command_writes_its_tables_and_report(tmp_path):
     cases_ = pd.read_parquet(tmp_path / "out" / "cases.parquet")
     assert {"case", "metric", "measured", "fitted", "residual"} <= set(cases_.columns) and len(cases_) == 4
     assert (tmp_path / "out" / "_report" / "measured_fitted.png").stat().st_size > 0
+    land = pd.read_parquet(tmp_path / "out" / "landscape.parquet")  # 7 x 7 nodes, least near the fit
+    assert len(land) == 49 and land.chi2.min() >= 0.99 * pd.read_json(tmp_path / "out" / "_calibration.json",
+                                                                        typ="series")["chi2"] - 1e-12
+    assert (tmp_path / "out" / "_report" / "chi2_landscape.png").stat().st_size > 0
     assert "model.linear_stiffness" in result.stdout and "95 % CI" in result.stdout
     report = runner.invoke(app, ["report", str(tmp_path / "out")])
     assert report.exit_code == 0 and "report.md" in report.stdout

@@ -57,8 +57,10 @@ class _Store:
     def opened(self, force: bool = False, wait: bool = False):
         refuse_another_tools_folder(self.dir, "calibrate")
         self.dir.mkdir(parents=True, exist_ok=True)
-        others = [p for p in self.dir.iterdir() if p.name not in OWN and p.name != "_lock" and not p.name.startswith(".")]
         manifest = self.dir / "_calibration.json"
+        # without a calibration's manifest nothing in the folder is hpsweep's: a file under one of its names too
+        others = [p for p in self.dir.iterdir() if p.name != "_lock" and not p.name.startswith(".")
+                  and (p.name not in OWN or not manifest.exists())]
         if others and not manifest.exists():
             raise CalibrationError(f"{self.dir}: --out holds files hpsweep did not write ({others[0].name}, ...); "
                                    "choose an empty or new folder")
@@ -145,10 +147,11 @@ def _sigma(calibration: Calibration) -> np.ndarray:
 def run_calibration(calibration: Calibration, out: str | Path | None = None, *, workers: int | None = None,
                     force: bool = False, wait: bool = False, executor: str = "local", scheduler: str | None = None,
                     on_batch: Callable[[int, bool], None] | None = None, on_compile: Callable[[], None] | None = None,
-                    on_warning: Callable[[str], None] | None = None) -> CalibrationResult:
+                    on_warning: Callable[[str], None] | None = None, landscape: bool = True) -> CalibrationResult:
     """Fit ``calibration``'s unknowns to its cases (weighted least squares, docs/model.md §12) into ``out`` (default
     ``results/<name>``): ``fit.parquet``, ``cases.parquet``, ``predictions.parquet`` and ``_calibration.json``'s
-    χ²; resumable (the kept batches are reused)."""
+    χ², with ``landscape`` the χ² over the first two parameters (``landscape.parquet``, 49 more evaluations);
+    resumable (the kept batches are reused)."""
     from scipy.optimize import least_squares
 
     import pandas as pd
@@ -247,14 +250,42 @@ def run_calibration(calibration: Calibration, out: str | Path | None = None, *, 
                 k += 1
         cases_frame = pd.DataFrame(case_rows)
         predictions_frame = _predictions(calibration, model, u_hat, cov_u, identified, quantile)
+        chi2_map = _landscape(calibration, model, u_hat, sigma_meas) if landscape and p >= 2 else None
         summary = {"hash": calibration.hash, "chi2": chi2, "dof": dof, "chi2_dof": chi2_dof, "ci_scaled": scale > 1.0,
                    "evaluations": model.evaluations, "optimizer": fit.message, "status": int(fit.status),
                    "seeds": calibration.seeds, "seed": calibration.seed}
         write_output(out / "fit.parquet", fit_frame, calibration.hash)
         write_output(out / "cases.parquet", cases_frame, calibration.hash)
         write_output(out / "predictions.parquet", predictions_frame, calibration.hash)
+        if chi2_map is not None:
+            write_output(out / "landscape.parquet", chi2_map, calibration.hash)
         _atomic(out / "_calibration.json", json.dumps({**summary, "file": calibration.file}, indent=1))
     return CalibrationResult(fit_frame, cases_frame, predictions_frame, summary)
+
+
+LANDSCAPE = 7
+"""Nodes a side of the χ² landscape over the first two parameters (the others at their estimates)."""
+
+
+def _landscape(calibration: Calibration, model: _Model, u_hat, sigma_meas):
+    """χ² over a ``LANDSCAPE`` x ``LANDSCAPE`` grid of the first two parameters' whole ranges, the others at the fit,
+    in one batch: columns the two parameters' values, ``chi2``."""
+    import pandas as pd
+
+    nodes = np.linspace(0.0, 1.0, LANDSCAPE)
+    units = []
+    for a in nodes:
+        for b in nodes:
+            u = u_hat.copy()
+            u[0], u[1] = a, b
+            units.append(u)
+    rows = []
+    for u, case_rows in zip(units, model.rows(units, calibration.cases)):
+        m, se, y = _values_sigmas(calibration, case_rows)
+        r = (m - y) / np.sqrt(sigma_meas**2 + se**2)
+        rows.append({calibration.space[0].key: calibration.space[0].value(float(u[0])),
+                     calibration.space[1].key: calibration.space[1].value(float(u[1])), "chi2": float(r @ r)})
+    return pd.DataFrame(rows)
 
 
 def _predictions(calibration: Calibration, model: _Model, u_hat, cov_u, identified, quantile):

@@ -16,7 +16,8 @@ from ..metrics import METRIC_UNITS
 from ..sweep.spec import SweepError, apply_settings, parse_value, sweep_from_dict
 
 CALIBRATE_KEYS = ("seed", "case", "uncertainty", "space", "predict")
-OWN = ("_calibration.json", "_evaluations", "_report", "fit.parquet", "cases.parquet", "predictions.parquet")
+OWN = ("_calibration.json", "_evaluations", "_report", "fit.parquet", "cases.parquet", "predictions.parquet",
+       "landscape.parquet")
 
 
 class CalibrationError(SweepError):

@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ..metrics import BY_NAME  # noqa: E402
@@ -71,6 +72,12 @@ def calibration_report(directory: Path) -> str:
                      f"{r.residual:+.2f} |")
     _figure(cases, out / "measured_fitted.png", "measured", "fitted", "Calibration: measured against fitted")
     parts += ["", "![measured against fitted](measured_fitted.png)", ""]
+    if (directory / "landscape.parquet").is_file():
+        land = pd.read_parquet(directory / "landscape.parquet")
+        _landscape_figure(land, fit, out / "chi2_landscape.png")
+        keys = [c for c in land.columns if c != "chi2"]
+        parts += ["## The χ² landscape\n", f"χ² over the whole ranges of `{keys[0]}` and `{keys[1]}`, the other "
+                  "parameters at their estimates (the fit marked):\n", "![chi2 landscape](chi2_landscape.png)", ""]
     if len(predictions):
         parts += ["## Predictions (out of sample)\n", "| case | metric | predicted (95 % CI) | measured | error |",
                   "|---|---|---|---|---|"]
@@ -86,6 +93,31 @@ def calibration_report(directory: Path) -> str:
     text = "\n".join(parts) + "\n"
     (out / "report.md").write_text(text)
     return text
+
+
+def _landscape_figure(land: pd.DataFrame, fit: pd.DataFrame, path: Path) -> None:
+    import numpy as np
+
+    kx, ky = [c for c in land.columns if c != "chi2"]
+    xs, ys = np.unique(land[kx]), np.unique(land[ky])
+    z = land.pivot_table(index=ky, columns=kx, values="chi2").reindex(index=ys, columns=xs).to_numpy()
+    fig, ax = plt.subplots(figsize=(5.6, 4.4), constrained_layout=True)
+    cs = ax.contourf(xs, ys, np.log10(np.maximum(z, 1e-3)), levels=12, cmap="viridis_r")
+    fig.colorbar(cs, ax=ax, label="log10 χ²")
+    est = fit.set_index("parameter")["estimate"]
+    ax.plot(est[kx], est[ky], "r*", ms=12, label="fit")
+    ax.set_xlabel(kx)
+    ax.set_ylabel(ky)
+    if (land[kx] > 0).all() and land[kx].max() / land[kx].min() > 5:
+        ax.set_xscale("log")
+    if (land[ky] > 0).all() and land[ky].max() / land[ky].min() > 5:
+        ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):  # no labels on the minor ticks of a log axis
+        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_title("χ² of the calibration over two parameters", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _figure(frame: pd.DataFrame, path: Path, x: str, y: str, title: str) -> None:
