@@ -152,8 +152,10 @@ def run_calibration(calibration: Calibration, out: str | Path | None = None, *, 
     ``results/<name>``): ``fit.parquet``, ``cases.parquet``, ``predictions.parquet`` and ``_calibration.json``'s
     χ², with ``landscape`` the χ² over the first two parameters (``landscape.parquet``, 49 more evaluations);
     resumable (the kept batches are reused)."""
-    from scipy.optimize import least_squares
-
+    try:
+        from scipy.optimize import least_squares
+    except ImportError:
+        raise CalibrationError("hpsweep calibrate needs scipy: pip install 'hpsweep[calibrate]'") from None
     import pandas as pd
 
     from ..design.store import write_output
