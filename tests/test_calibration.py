@@ -110,7 +110,7 @@ def test_a_folder_with_files_hpsweep_did_not_write_is_refused(tmp_path):
     assert (tmp_path / "fit.parquet").read_text() == "mine"
 
 
-def test_the_same_calibration_is_bit_identical_on_1_and_2_workers_and_when_resumed(tmp_path):
+def test_the_same_calibration_is_bit_identical_on_1_and_2_workers_and_after_an_interruption(tmp_path):
     targets = [{m: v * 1.03 for m, v in _exact(s).items()} for s in SPEEDS]
     one = run_calibration(_calibration(targets, seeds=32), out=tmp_path / "one", workers=1)
     two = run_calibration(_calibration(targets, seeds=32), out=tmp_path / "two", workers=2)
@@ -121,6 +121,21 @@ def test_the_same_calibration_is_bit_identical_on_1_and_2_workers_and_when_resum
                             on_batch=lambda done, computed: seen.append(computed))
     assert seen and not any(seen)  # every batch kept: nothing recomputed
     pd.testing.assert_frame_equal(one.fit, again.fit)
+
+    class Stop(Exception):
+        pass
+
+    def interrupt(done, computed):  # as a Ctrl-C would, after the third batch is kept
+        calls.append(done)
+        if len(calls) == 3:
+            raise Stop
+
+    calls = []
+    with pytest.raises(Stop):
+        run_calibration(_calibration(targets, seeds=32), out=tmp_path / "cut", workers=2, on_batch=interrupt)
+    resumed = run_calibration(_calibration(targets, seeds=32), out=tmp_path / "cut", workers=1)
+    pd.testing.assert_frame_equal(one.fit, resumed.fit)
+    pd.testing.assert_frame_equal(one.predictions, resumed.predictions)
 
 
 def test_the_calibrate_command_writes_its_tables_and_report(tmp_path):
