@@ -70,10 +70,49 @@ R_TWIN, R_TWIN_ZU, R_TWIN_VU, R_TWIN_BA2, R_TWIN_PITCH2, R_TWIN_ROLL2 = (R.twin,
 R_TWIN_X2, R_TWIN_DTD2 = R.twin_x2, R.twin_dtd2
 N_FULL_WORK = R.size
 N_BODY = 8  # body states: z, ż, θ, θ̇, φ, φ̇, z_s, ż_s
+TH = MW * L  # where each strut's gas temperature ratio starts in the wheels' z_u scratch rows (see _rates_law)
 assert R.zs == R_Z + 6 and R.vs == R_Z + 7, "the body's eight states are consecutive rows"
 del R, P
 
 _read_strut, _read_tyre, _read_control = (record_reader(WHEEL.record(slot)) for slot in ("strut", "tyre", "control"))
+
+
+def _wheel_lanes_law(fsal, thermal):
+    """One wheel's strut, tyre and controller over the ``L`` lanes (the rates of :func:`_rates_law`): ``fsal`` reads
+    the strut's parts from the work rows, else the strut law runs at the lanes' states, with the gas temperature of
+    ``szu[TH + ...]`` where ``thermal``, at ``T = T_w`` otherwise. Both compile-time constants: the polytropic loop
+    reads no temperature (reading one costs this loop its vectorisation: 314 against 185 ns per wheel-step of the
+    whole vehicle, measured), so each law gets its own loop and a wheel picks one."""
+
+    @jit(inline="always")
+    def lanes(sb, szu, svu, rd, r0, lane, parts_s, parts_d, ozu, ovu, fz, my, mx, coll, w, x, y, kt, inv_mu, ty, sp):
+        o = w * L
+        for l in range(L):
+            zu, vu = szu[o + l], svu[o + l]
+            if fsal:
+                spring, damper, c = lane[(R_SPRING + w) * L + l], lane[(R_DAMPER + w) * L + l], False
+            else:
+                p = sb[l] + x * sb[2 * L + l] + y * sb[4 * L + l]
+                pv = sb[L + l] + x * sb[3 * L + l] + y * sb[5 * L + l]
+                if thermal:
+                    spring, damper, c = strut_forces_at(zu - p, pv - vu, szu[TH + o + l], sp)
+                else:
+                    spring, damper, c = strut_forces(zu - p, pv - vu, sp)
+                parts_s[o + l] = spring
+                parts_d[o + l] = damper
+            f = controlled_force(spring, damper, lane[(R_SCALE + w) * L + l], lane[(R_FORCE + w) * L + l])
+            ozu[o + l] = vu
+            ovu[o + l] = (tyre_force_deviation(zu - rd[r0 + o + l], kt, ty) - f) * inv_mu
+            fz[l] += f
+            my[l] += x * f
+            mx[l] += y * f
+            coll[l] = coll[l] | c
+
+    return lanes
+
+
+_wheel_lanes_fsal, _wheel_lanes, _wheel_lanes_thermal = (_wheel_lanes_law(True, False), _wheel_lanes_law(False, False),
+                                                         _wheel_lanes_law(False, True))
 
 
 def _rates_law(fsal, linear=False):
@@ -81,13 +120,14 @@ def _rates_law(fsal, linear=False):
     parts from the work rows (the step's first stage: they were computed at this state at the end of the last step),
     else evaluates the strut law and keeps the parts in ``parts_s, parts_d``. ``linear``: the linear twin's laws
     instead (docs/model.md §1.6): the strut ``k x - c v``, a tyre ``K_t (z_r - z_u)`` that never leaves the ground, the
-    seat without stops (the anti-roll bars are linear already), and no gas temperature (``sth, oth`` unused)."""
+    seat without stops (the anti-roll bars are linear already), and no gas temperature."""
 
     @jit(inline="always")
-    def rates(sb, szu, svu, sth, rd, r0, prm, nw, n_axles, lane, parts_s, parts_d, ob, ozu, ovu, oth, fz, my, mx, coll):
-        """Rates ``ob`` (body), ``ozu, ovu, oth`` (wheels) at the body state ``sb[N_BODY L]`` and wheel states
-        ``szu, svu, sth`` ``[nw L]`` (``sth``: each strut's gas temperature ratio) on the roads ``rd[r0 + w L + l]``;
-        ``fz, my, mx``: scratch sums of the forces and moments; ``coll``: set where a strut collapsed."""
+    def rates(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, parts_s, parts_d, ob, ozu, ovu, fz, my, mx, coll):
+        """Rates ``ob`` (body), ``ozu, ovu`` (wheels) at the body state ``sb[N_BODY L]`` and wheel states ``szu, svu``
+        ``[nw L]`` on the roads ``rd[r0 + w L + l]``; ``fz, my, mx``: scratch sums of the forces and moments;
+        ``coll``: set where a strut collapsed. Each strut's gas temperature ratio rides in ``szu``'s second half
+        (``szu[TH + w L + l]``, its rate in ``ozu``'s; :func:`_wheel_lanes_law`)."""
         for l in range(L):
             fz[l] = 0.0
             my[l] = 0.0
@@ -111,31 +151,24 @@ def _rates_law(fsal, linear=False):
                     my[l] += x * f
                     mx[l] += y * f
                 continue
-            for l in range(L):
-                zu, vu = szu[o + l], svu[o + l]
-                if fsal:
-                    spring, damper, c = lane[(R_SPRING + w) * L + l], lane[(R_DAMPER + w) * L + l], False
-                else:
-                    p = sb[l] + x * sb[2 * L + l] + y * sb[4 * L + l]
-                    pv = sb[L + l] + x * sb[3 * L + l] + y * sb[5 * L + l]
-                    spring, damper, c = strut_forces_at(zu - p, pv - vu, sth[o + l], sp)
-                    parts_s[o + l] = spring
-                    parts_d[o + l] = damper
-                f = controlled_force(spring, damper, lane[(R_SCALE + w) * L + l], lane[(R_FORCE + w) * L + l])
-                ozu[o + l] = vu
-                ovu[o + l] = (tyre_force_deviation(zu - rd[r0 + o + l], kt, ty) - f) * inv_mu
-                fz[l] += f
-                my[l] += x * f
-                mx[l] += y * f
-                coll[l] = coll[l] | c
-            if sp.inv_tau > 0.0 or sp.gm1 > 0.0:  # the thermal gas law's temperature (docs/model.md §11)
+            thermal = sp.inv_tau > 0.0 or sp.gm1 > 0.0  # the thermal gas law (docs/model.md §11)
+            if fsal:
+                _wheel_lanes_fsal(sb, szu, svu, rd, r0, lane, parts_s, parts_d, ozu, ovu, fz, my, mx, coll, w, x, y, kt,
+                                  inv_mu, ty, sp)
+            elif thermal:
+                _wheel_lanes_thermal(sb, szu, svu, rd, r0, lane, parts_s, parts_d, ozu, ovu, fz, my, mx, coll, w, x, y,
+                                     kt, inv_mu, ty, sp)
+            else:
+                _wheel_lanes(sb, szu, svu, rd, r0, lane, parts_s, parts_d, ozu, ovu, fz, my, mx, coll, w, x, y, kt,
+                             inv_mu, ty, sp)
+            if thermal:
                 for l in range(L):
                     p = sb[l] + x * sb[2 * L + l] + y * sb[4 * L + l]
                     pv = sb[L + l] + x * sb[3 * L + l] + y * sb[5 * L + l]
-                    oth[o + l] = gas_temperature_rate(szu[o + l] - p, pv - svu[o + l], sth[o + l], sp)
+                    ozu[TH + o + l] = gas_temperature_rate(szu[o + l] - p, pv - svu[o + l], szu[TH + o + l], sp)
             else:  # the polytropic law's: T = T_w throughout
                 for l in range(L):
-                    oth[o + l] = 0.0
+                    ozu[TH + o + l] = 0.0
         for i in range(n_axles):  # the anti-roll bars: T_i = -k_i (φ - (z_uL - z_uR) / B_i), on the body and wheels
             k, ib = prm[P_ARB + i], prm[P_INV_TRACK + i]
             gl = ib * prm[P_WHEELS + 2 * i * WS + W_INV_MU]
@@ -171,33 +204,33 @@ _rates_fsal, _rates, _twin_rates = _rates_law(True), _rates_law(False), _rates_l
 
 
 def _rk4_law(first, rest, thermal):
-    """One classical RK4 step (:mod:`hpsweep.core.rk4`) of the body and its wheels from the start state ``b0, zu0, vu0,
-    th0`` to ``nbody, nzu, nvu, nth``, stage 1 through ``first`` (the model's FSAL rates, or the twin's), stages 2-4
+    """One classical RK4 step (:mod:`hpsweep.core.rk4`) of the body and its wheels from the start state ``b0, zu0, vu0``
+    to ``nbody, nzu, nvu``, stage 1 through ``first`` (the model's FSAL rates, or the twin's), stages 2-4
     through ``rest``: one source for the model and its linear twin. ``thermal`` (a compile-time constant): integrate
-    the gas temperatures ``th`` too (the model; the twin has none)."""
+    the gas temperatures (``zu``'s second half, from ``TH``) too (the model; the twin has none), where ``hot`` (some
+    strut has the thermal law; the polytropic law's stay at 1)."""
 
     @jit(inline="always")
-    def rk4(b0, zu0, vu0, th0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, sth, kb, kzu, kvu, kth, fz, my, mx, coll,
-            h, dt, nbody, nzu, nvu, nth):
-        first(b0, zu0, vu0, th0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], kth[0], fz, my, mx, coll)
+    def rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h, dt, nbody,
+            nzu, nvu, hot):
+        first(b0, zu0, vu0, rd, 0, prm, nw, n_axles, lane, ps, pd_, kb[0], kzu[0], kvu[0], fz, my, mx, coll)
         for st in range(1, 4):
             a = dt if st == 3 else h
-            _offset_states(sb, b0, a, kb[st - 1], N_BODY * L)
-            _offset_states(szu, zu0, a, kzu[st - 1], nw * L)
-            _offset_states(svu, vu0, a, kvu[st - 1], nw * L)
-            if thermal:
-                _offset_states(sth, th0, a, kth[st - 1], nw * L)
+            _offset_states(sb, b0, a, kb[st - 1], 0, N_BODY * L)
+            _offset_states(szu, zu0, a, kzu[st - 1], 0, nw * L)
+            _offset_states(svu, vu0, a, kvu[st - 1], 0, nw * L)
+            if thermal and hot:
+                _offset_states(szu, zu0, a, kzu[st - 1], TH, nw * L)
             r0 = (2 if st == 3 else 1) * MW * L
-            rest(sb, szu, svu, sth, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], kth[st], fz, my, mx,
-                 coll)
+            rest(sb, szu, svu, rd, r0, prm, nw, n_axles, lane, ps, pd_, kb[st], kzu[st], kvu[st], fz, my, mx, coll)
         for i in range(N_BODY * L):
             nbody[i] = rk4_combine(b0[i], kb[0, i], kb[1, i], kb[2, i], kb[3, i], dt)
         for i in range(nw * L):
             nzu[i] = rk4_combine(zu0[i], kzu[0, i], kzu[1, i], kzu[2, i], kzu[3, i], dt)
             nvu[i] = rk4_combine(vu0[i], kvu[0, i], kvu[1, i], kvu[2, i], kvu[3, i], dt)
-        if thermal:
-            for i in range(nw * L):
-                nth[i] = rk4_combine(th0[i], kth[0, i], kth[1, i], kth[2, i], kth[3, i], dt)
+        if thermal and hot:
+            for i in range(TH, TH + nw * L):
+                nzu[i] = rk4_combine(zu0[i], kzu[0, i], kzu[1, i], kzu[2, i], kzu[3, i], dt)
 
     return rk4
 
@@ -206,9 +239,9 @@ _model_rk4, _twin_rk4 = _rk4_law(_rates_fsal, _rates, True), _rk4_law(_twin_rate
 
 
 @jit(inline="always")
-def _offset_states(out, base, a, k, n):
-    """``out = base + a k`` over the first ``n`` entries."""
-    for i in range(n):
+def _offset_states(out, base, a, k, start, n):
+    """``out = base + a k`` over the ``n`` entries from ``start``."""
+    for i in range(start, start + n):
         out[i] = base[i] + a * k[i]
 
 
@@ -286,12 +319,11 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
     # scratch rows of one group: the step's start state, the stage state, four stages' rates, the end state and rates
     b0, sb, nbody, be = np.empty(N_BODY * L), np.empty(N_BODY * L), np.empty(N_BODY * L), np.empty(N_BODY * L)
     kb = np.empty((4, N_BODY * L))
-    zu0, vu0, szu, svu, nzu, nvu = (np.empty(MW * L), np.empty(MW * L), np.empty(MW * L), np.empty(MW * L),
-                                    np.empty(MW * L), np.empty(MW * L))
-    kzu, kvu = np.empty((4, MW * L)), np.empty((4, MW * L))
-    ezu, evu, ps, pd_ = np.empty(MW * L), np.empty(MW * L), np.empty(MW * L), np.empty(MW * L)
-    th0, sth, nth, eth = np.empty(MW * L), np.empty(MW * L), np.empty(MW * L), np.empty(MW * L)
-    kth = np.empty((4, MW * L))
+    # each wheel's z_u, then (from TH) its strut's gas temperature ratio, in one row (see _rates_law)
+    zu0, vu0, szu, svu, nzu, nvu = (np.empty(2 * MW * L), np.empty(MW * L), np.empty(2 * MW * L), np.empty(MW * L),
+                                    np.empty(2 * MW * L), np.empty(MW * L))
+    kzu, kvu = np.empty((4, 2 * MW * L)), np.empty((4, MW * L))
+    ezu, evu, ps, pd_ = np.empty(2 * MW * L), np.empty(MW * L), np.empty(MW * L), np.empty(MW * L)
     rd = np.empty(3 * MW * L)  # the road under each wheel at t_k, t_k + dt/2, t_k + dt
     fz, my, mx = np.empty(L), np.empty(L), np.empty(L)
     coll = np.empty(L, dtype=np.bool_)
@@ -318,6 +350,10 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
             seated = prm[P_INV_SEAT] > 0.0
             xd, yd = prm[P_DX], prm[P_DY]
             trav = prm[P_SEAT_TRAVEL]
+            hot = False  # some strut with the thermal gas law (docs/model.md §11)
+            for w in range(nw):
+                sp = _read_strut(prm, P_WHEELS + w * WS + W_STRUT)
+                hot = hot or sp.inv_tau > 0.0 or sp.gm1 > 0.0
             for k in range(first_step, stop):
                 sampled = k >= warmup_steps
                 row = (offset + k - first_step) * L
@@ -386,14 +422,13 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                 for i in range(nw * L):
                     zu0[i] = lane[R_ZU * L + i]
                     vu0[i] = lane[R_VU * L + i]
-                    th0[i] = lane[R_TEMP * L + i]
+                    zu0[TH + i] = lane[R_TEMP * L + i]
                 for l in range(L):
                     coll[l] = False
-                _model_rk4(b0, zu0, vu0, th0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, sth, kb, kzu, kvu, kth, fz,
-                           my, mx, coll, h, dt, nbody, nzu, nvu, nth)
+                _model_rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h,
+                           dt, nbody, nzu, nvu, hot)
                 # The rates at the step end: the FSAL parts of the next step and the accelerations sampled now.
-                _rates(nbody, nzu, nvu, nth, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, eth, fz, my, mx,
-                       coll)
+                _rates(nbody, nzu, nvu, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, fz, my, mx, coll)
                 for l in range(L):
                     total[l] = 0.0
                 for i in range(N_BODY):
@@ -401,7 +436,10 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                         total[l] += nbody[i * L + l]
                 for w in range(nw):
                     for l in range(L):
-                        total[l] += nzu[w * L + l] + nvu[w * L + l] + ps[w * L + l] + nth[w * L + l]
+                        total[l] += nzu[w * L + l] + nvu[w * L + l] + ps[w * L + l]
+                if hot:
+                    for i in range(nw * L):
+                        total[i % L] += nzu[TH + i]
                 for l in range(L):
                     s_, ok_ = settle_status(lane[R_STATUS * L + l], coll[l], total[l])
                     lane[R_STATUS * L + l] = s_
@@ -423,6 +461,9 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                     u = nbody[6 * L + l] - (nbody[l] + xd * nbody[2 * L + l] + yd * nbody[4 * L + l])
                     lane[R_SEAT_X2 * L + l] += u * u if (use & seated) else 0.0
                     lane[R_SEAT_STOP * L + l] += 1.0 if (use & seated & (abs(u) > trav)) else 0.0
+                if hot:  # each strut's gas temperature (the polytropic law's stays 1)
+                    for i in range(nw * L):
+                        lane[R_TEMP * L + i] = nzu[TH + i] if alive[i % L] else 1.0
                 # Each wheel: its state, FSAL parts and metrics.
                 for w in range(nw):
                     base = P_WHEELS + w * WS
@@ -437,7 +478,6 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                         zn, vn = nzu[o + l], nvu[o + l]
                         lane[(R_ZU + w) * L + l] = zn if ok else 0.0
                         lane[(R_VU + w) * L + l] = vn if ok else 0.0
-                        lane[(R_TEMP + w) * L + l] = nth[o + l] if ok else 1.0
                         lane[(R_SPRING + w) * L + l] = ps[o + l] if ok else 0.0
                         lane[(R_DAMPER + w) * L + l] = pd_[o + l] if ok else 0.0
                         s = zn - (nbody[l] + x * nbody[2 * L + l] + y * nbody[4 * L + l])
@@ -467,15 +507,15 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                 for i in range(nw * L):
                     zu0[i] = lane[R_TWIN_ZU * L + i]
                     vu0[i] = lane[R_TWIN_VU * L + i]
-                _twin_rk4(b0, zu0, vu0, th0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, sth, kb, kzu, kvu, kth, fz, my,
-                          mx, coll, h, dt, nbody, nzu, nvu, nth)
+                _twin_rk4(b0, zu0, vu0, rd, prm, nw, n_axles, lane, ps, pd_, sb, szu, svu, kb, kzu, kvu, fz, my, mx, coll, h,
+                          dt, nbody, nzu, nvu, False)
                 for i in range(N_BODY * L):
                     lane[R_TWIN * L + i] = nbody[i]
                 for i in range(nw * L):
                     lane[R_TWIN_ZU * L + i] = nzu[i]
                     lane[R_TWIN_VU * L + i] = nvu[i]
-                _twin_rates(nbody, nzu, nvu, nth, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, eth, fz, my,
-                            mx, coll)
+                _twin_rates(nbody, nzu, nvu, rd, 2 * MW * L, prm, nw, n_axles, lane, ps, pd_, be, ezu, evu, fz, my, mx,
+                            coll)
                 for l in range(L):
                     if seated:
                         ad = be[7 * L + l]
