@@ -7,13 +7,12 @@ import dataclasses
 import functools
 import hashlib
 import json
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..design.spec import POOLED, Design, Parameter, _parse_space, _with_values
 from ..metrics import METRIC_UNITS
-from ..sweep.spec import SweepError, apply_settings, parse_value, sweep_from_dict
+from ..sweep.spec import SweepError, parse_value, read_tables, sweep_from_dict
 
 CALIBRATE_KEYS = ("seed", "case", "uncertainty", "space", "predict")
 OWN = ("_calibration.json", "_evaluations", "_report", "fit.parquet", "cases.parquet", "predictions.parquet",
@@ -99,17 +98,7 @@ def load_calibration(path: str | Path, settings=()) -> Calibration:
     path = Path(path)
     if not path.is_file():
         raise CalibrationError(f"{file}: no such calibration file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
-    except tomllib.TOMLDecodeError as e:
-        raise CalibrationError(f"{file}: not valid TOML ({e})") from None
-    except OSError as e:
-        raise CalibrationError(f"{file}: cannot be read ({e.strerror or e})") from None
-    try:
-        data = apply_settings(data, settings, file)
-    except SweepError as e:
-        raise CalibrationError(str(e)) from None
-    return calibration_from_dict(data, file)
+    return calibration_from_dict(read_tables(path, settings, CalibrationError), file)
 
 
 def calibration_from_dict(data: dict, file: str = "<calibration>") -> Calibration:

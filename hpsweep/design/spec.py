@@ -8,13 +8,12 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..limit import Criterion, CriterionError
 from ..metrics import METRICS, metric_of
-from ..sweep.spec import NOT_SWEEPABLE, PARAMETER_INFO, SweepError, apply_settings, parse_value, sweep_from_dict
+from ..sweep.spec import NOT_SWEEPABLE, PARAMETER_INFO, SweepError, parse_value, read_tables, sweep_from_dict
 
 METHODS = ("nsga2", "sobol", "morris", "lhs")
 DESIGN_KEYS = ("method", "objectives", "constraints", "budget", "population", "seed", "confirm_seeds", "speeds",
@@ -153,18 +152,7 @@ def load_design(path: str | Path, settings=()) -> Design:
     """Read and validate a design file (docs/model.md §8): every bad input is a :class:`DesignError` naming the
     file and the key, before any run. ``settings``: the command line's ``--set SECTION.KEY=VALUE``
     (:func:`hpsweep.sweep.spec.apply_settings`; ``design.budget=80``, ``run.seeds=16``)."""
-    file = str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))
-    except tomllib.TOMLDecodeError as e:
-        raise DesignError(f"{file}: not valid TOML ({e})") from None
-    except OSError as e:
-        raise DesignError(f"{file}: cannot be read ({e.strerror or e})") from None
-    try:
-        data = apply_settings(data, settings, file)
-    except SweepError as e:
-        raise DesignError(str(e)) from None
-    return design_from_dict(data, file)
+    return design_from_dict(read_tables(path, settings, DesignError), str(path))
 
 
 def design_from_dict(data: dict, file: str = "<design>") -> Design:

@@ -197,6 +197,22 @@ def apply_settings(data: dict, settings, file: str) -> dict:
     return data
 
 
+def read_tables(path: str | Path, settings=(), error: type[SweepError] = SweepError) -> dict:
+    """The tables of a design or calibration file (TOML) with the command line's ``settings`` applied
+    (:func:`apply_settings`); an unreadable file, bad TOML or a bad setting is an ``error`` naming the file."""
+    file = str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{file}: not valid TOML ({e})") from None
+    except OSError as e:
+        raise error(f"{file}: cannot be read ({e.strerror or e})") from None
+    try:
+        return apply_settings(data, settings, file)
+    except SweepError as e:
+        raise error(str(e)) from None
+
+
 def load_sweep(path: str | Path, *, seeds: int | None = None, duration: float | None = None,
                dt: float | None = None, warmup: float | None = None, settings=()) -> Sweep:
     """Read and fully validate a sweep file; CLI overrides replace ``[run]`` keys, and ``settings`` (``--set
