@@ -2,13 +2,15 @@
 
     python examples/table1.py [OUT_DIR]
 
-Same numbers as `hpsweep grid sweeps/pressure.toml` at these sizes (256 seeds x 120 s there).
+The control-variate estimates `hpsweep grid sweeps/pressure.toml` prints (the linear twin's exact mean squares as
+controls, docs/model.md §1.6), at these sizes (256 seeds x 120 s there), with the plain ones beside them.
 """
 
 import os
 import sys
 
 from hpsweep import make_sweep, run_sweep, summarize
+from hpsweep.twin import point_twins
 
 SEEDS = int(os.environ.get("EXAMPLE_SEEDS", "64"))  # trajectories per point
 DURATION = float(os.environ.get("EXAMPLE_DURATION", "60"))  # s, warm-up included
@@ -21,7 +23,8 @@ sweep = make_sweep(
 )
 out = sys.argv[1] if len(sys.argv) > 1 else "results/example-table1"
 rows = run_sweep(sweep, out)  # one row per trajectory; resumable like `hpsweep grid`
-table = summarize(rows, ["charge_pressure"])
+table = summarize(rows, ["point", "charge_pressure"], twins=point_twins(sweep.points))  # as the CLI's summary
 table["charge_pressure"] /= 1e6
-print(table[["charge_pressure", "ok", "ba_rms", "ba_rms_ci", "sws_rms", "dtd_rms"]].to_string(index=False))
+print(table[["charge_pressure", "ok", "ba_rms", "ba_rms_ci", "ba_rms_plain", "ba_rms_plain_ci", "sws_rms",
+             "dtd_rms"]].to_string(index=False))
 print("units:", {c: rows.attrs["units"][c] for c in ("ba_rms", "sws_rms", "dtd_rms")})
