@@ -209,14 +209,14 @@ def damper_curve(model: Model, velocity=None) -> pd.DataFrame:
 def thermal_stiffness(model: Model, frequencies=None, amplitude: float = 1e-3, steps_per_cycle: int = 2000,
                       cycles: int | None = None) -> pd.DataFrame:
     """The thermal gas law's dynamic stiffness against frequency (docs/model.md §11), from a sinusoidal stroke of
-    ``amplitude`` [m] through the kernel's laws (:func:`hpsweep.physics.strut.thermal_stroke_harmonic`) beside the
+    ``amplitude`` [m] through the kernel's laws (:func:`hpsweep.core.strut_loop.thermal_stroke_harmonic`) beside the
     closed form :func:`hpsweep.physics.gas_spring.thermal_dynamic_stiffness`: per ``frequency`` [Hz] (default 0.01-30
     Hz) ``stiffness`` = |k| [N/m] and ``loss_angle`` [deg] of the stroke, ``closed_form_stiffness`` and
     ``closed_form_loss_angle``, ``energy_per_cycle`` ∮ F dx [J] and its closed form ``π X² Im k``. The model's own
     ``gas_law`` need not be thermal: the study uses its ``heat_capacity_ratio`` and ``thermal_time_constant``. Enough
     cycles for the temperature's transient (``e^{-t/τ}``) to die out, at least 4 steps a ``τ`` (RK4's stability): ``cycles`` default ``max(3, 12 τ f)`` (3 if
     adiabatic)."""
-    from .physics.strut import strut_coefficients, thermal_stroke_harmonic
+    from .physics.strut import strut_coefficients
 
     f = np.geomspace(0.01, 30.0, 61) if frequencies is None else np.asarray(frequencies, dtype=float)
     m = model.replace(gas_law="thermal", strut="paper")  # no stops or top-out in a small stroke
@@ -228,7 +228,7 @@ def thermal_stiffness(model: Model, frequencies=None, amplitude: float = 1e-3, s
     for fi in f:
         n = cycles or (3 if math.isinf(tau) else int(min(max(3, math.ceil(12.0 * tau * fi) + 1), 2000)))
         steps = steps_per_cycle if math.isinf(tau) else max(steps_per_cycle, math.ceil(4.0 / (fi * tau)))  # dt <= tau/4
-        thermal_stroke_harmonic(sp, 2.0 * math.pi * fi, amplitude, steps, n, out)
+        strut_loop.thermal_stroke_harmonic(sp, 2.0 * math.pi * fi, amplitude, steps, n, out)
         k = complex(out[0], out[1]) / amplitude
         kc = complex(thermal_dynamic_stiffness(2.0 * math.pi * fi, k_iso, gamma, tau))
         rows.append({"frequency": float(fi), "stiffness": abs(k), "loss_angle": math.degrees(math.atan2(k.imag, k.real)),

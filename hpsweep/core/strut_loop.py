@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 from .._numba import jit
+from ..physics.strut import gas_temperature_rate, strut_forces_at
 from .rk4 import rk4_combine
 
 L_A1, L_A2, L_P0, L_H0, L_R, L_K_COM, L_K_REB, L_BETA, L_V1, L_V2, L_X, L_OMEGA = range(12)
@@ -82,3 +83,37 @@ def compressible_loop(prm, dt, n_steps, every, out):
             out[row, 0], out[row, 1], out[row, 2] = t, p1, h
             row += 1
     return row
+
+
+@jit
+def thermal_stroke_harmonic(sp, omega, amplitude, steps_per_cycle, cycles, out):
+    """The gas force's first harmonic under a stroke ``x = X sin ωt`` [m] (compression positive) from static
+    equilibrium: the gas temperature ratio integrated through :func:`hpsweep.physics.strut.gas_temperature_rate` by
+    the RK4 of :mod:`.rk4`, the force from :func:`hpsweep.physics.strut.strut_forces_at` (the kernel's laws;
+    docs/model.md §11), ``steps_per_cycle`` steps a cycle. ``out[0], out[1]`` = ``(2/T) ∫ F sin ωt dt`` and ``(2/T) ∫
+    F cos ωt dt`` [N] over the last of ``cycles`` cycles (the dynamic stiffness is ``(out[0] + j out[1]) / X``),
+    ``out[2]`` = ``∮ F dx`` [J] over that cycle (the energy the gas takes)."""
+    dt = 2.0 * math.pi / (omega * steps_per_cycle)
+    theta = 1.0
+    a, b, e = 0.0, 0.0, 0.0
+    n = steps_per_cycle * cycles
+    for k in range(n):
+        t = k * dt
+        k1 = gas_temperature_rate(amplitude * math.sin(omega * t), -amplitude * omega * math.cos(omega * t), theta, sp)
+        th = t + 0.5 * dt
+        xh, vh = amplitude * math.sin(omega * th), -amplitude * omega * math.cos(omega * th)
+        k2 = gas_temperature_rate(xh, vh, theta + 0.5 * dt * k1, sp)
+        k3 = gas_temperature_rate(xh, vh, theta + 0.5 * dt * k2, sp)
+        te = t + dt
+        k4 = gas_temperature_rate(amplitude * math.sin(omega * te), -amplitude * omega * math.cos(omega * te),
+                                  theta + dt * k3, sp)
+        theta = rk4_combine(theta, k1, k2, k3, k4, dt)
+        if k >= n - steps_per_cycle:  # the last cycle: the force at the step's end, a rectangle rule (exact for harmonics)
+            x, v = amplitude * math.sin(omega * te), -amplitude * omega * math.cos(omega * te)
+            spring, _, _ = strut_forces_at(x, v, theta, sp)
+            a += spring * math.sin(omega * te)
+            b += spring * math.cos(omega * te)
+            e += spring * (-v) * dt  # dx = -v dt: the gas's force on the body times the compression
+    out[0] = 2.0 * a / steps_per_cycle
+    out[1] = 2.0 * b / steps_per_cycle
+    out[2] = e

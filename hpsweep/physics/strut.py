@@ -195,39 +195,6 @@ def _strut_force_loop(x, v, sp, spring, damper, collapsed):
         spring[i], damper[i], collapsed[i] = strut_forces(x[i], v[i], sp)
 
 
-@jit
-def thermal_stroke_harmonic(sp, omega, amplitude, steps_per_cycle, cycles, out):
-    """The gas force's first harmonic under a stroke ``x = X sin ωt`` [m] (compression positive) from static
-    equilibrium, the gas temperature ratio integrated by RK4 through :func:`gas_temperature_rate` and the force from
-    :func:`strut_forces_at` (the kernel's laws; docs/model.md §11), ``steps_per_cycle`` steps a cycle: ``out[0], out[1]``
-    = ``(2/T) ∫ F sin ωt dt`` and ``(2/T) ∫ F cos ωt dt`` [N] over the last of ``cycles`` cycles (the dynamic
-    stiffness is ``(out[0] + j out[1]) / X``), ``out[2]`` = ``∮ F dx`` [J] over that cycle (the energy the gas takes)."""
-    dt = 2.0 * math.pi / (omega * steps_per_cycle)
-    theta = 1.0
-    a, b, e = 0.0, 0.0, 0.0
-    n = steps_per_cycle * cycles
-    for k in range(n):
-        t = k * dt
-        k1 = gas_temperature_rate(amplitude * math.sin(omega * t), -amplitude * omega * math.cos(omega * t), theta, sp)
-        th = t + 0.5 * dt
-        xh, vh = amplitude * math.sin(omega * th), -amplitude * omega * math.cos(omega * th)
-        k2 = gas_temperature_rate(xh, vh, theta + 0.5 * dt * k1, sp)
-        k3 = gas_temperature_rate(xh, vh, theta + 0.5 * dt * k2, sp)
-        te = t + dt
-        k4 = gas_temperature_rate(amplitude * math.sin(omega * te), -amplitude * omega * math.cos(omega * te),
-                                  theta + dt * k3, sp)
-        theta += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        if k >= n - steps_per_cycle:  # the last cycle: the force at the step's end, a rectangle rule (exact for harmonics)
-            x, v = amplitude * math.sin(omega * te), -amplitude * omega * math.cos(omega * te)
-            spring, _, _ = strut_forces_at(x, v, theta, sp)
-            a += spring * math.sin(omega * te)
-            b += spring * math.cos(omega * te)
-            e += spring * (-v) * dt  # dx = -v dt: the gas's force on the body times the compression
-    out[0] = 2.0 * a / steps_per_cycle
-    out[1] = 2.0 * b / steps_per_cycle
-    out[2] = e
-
-
 def strut_coefficients(model) -> StrutCoefficients:
     """The :class:`~hpsweep.coefficients.StrutCoefficients` of a :class:`hpsweep.params.Model`'s strut, by name."""
     inf = math.inf
