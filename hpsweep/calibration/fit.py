@@ -127,6 +127,13 @@ class _Model:
         return [rows[i * n:(i + 1) * n] for i in range(len(todo))]
 
 
+def _neighbours(u: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The forward-difference steps of unit vector ``u`` (``STEP``, inward from a bound so that the step stays in the
+    space) and its neighbours ``u + step_i e_i``: the Jacobian's and the predictions' batches."""
+    steps = np.where(u + STEP <= 1.0, STEP, -STEP)
+    return steps, [u + steps[i] * np.eye(u.size)[i] for i in range(u.size)]
+
+
 def _values_sigmas(calibration: Calibration, case_rows: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The measured metrics' model values, their Monte Carlo standard errors and the measurements, flattened (case
     by case, metric by metric)."""
@@ -187,9 +194,7 @@ def run_calibration(calibration: Calibration, out: str | Path | None = None, *, 
             return cache[key][0]
 
         def jac(u):
-            # forward differences inward from a bound (the step stays in the space), all in one batch
-            steps = np.where(u + STEP <= 1.0, STEP, -STEP)
-            shifted = [u + steps[i] * np.eye(p)[i] for i in range(p)]
+            steps, shifted = _neighbours(u)
             results = residuals_at([u, *shifted])
             base = results[0][0]
             cache.setdefault(tuple(np.round(u, 15)), results[0])
@@ -300,9 +305,10 @@ def _predictions(calibration: Calibration, model: _Model, u_hat, cov_u, identifi
     if not cases:
         return pd.DataFrame({c: pd.Series(dtype=object if c in ("keys", "metric") else float) for c in columns})
     p = u_hat.size
-    steps = np.where(u_hat + STEP <= 1.0, STEP, -STEP)
-    batches = model.rows([u_hat, *[u_hat + steps[i] * np.eye(p)[i] for i in range(p)]], cases)
+    steps, shifted = _neighbours(u_hat)
+    batches = model.rows([u_hat, *shifted], cases)
     metrics = calibration.metrics
+    idx = np.flatnonzero(identified)
     rows = []
     for j, case in enumerate(cases):
         wanted = list(case.measured) or metrics
@@ -310,7 +316,6 @@ def _predictions(calibration: Calibration, model: _Model, u_hat, cov_u, identifi
             value = batches[0][j].get(metric, math.nan)
             se_mc = batches[0][j].get(metric + "_ci", math.nan) / Z95
             g = np.array([(batches[1 + i][j].get(metric, math.nan) - value) / steps[i] for i in range(p)])
-            idx = np.flatnonzero(identified)
             var = float(g[idx] @ cov_u[np.ix_(idx, idx)] @ g[idx]) if idx.size else 0.0
             half = quantile * math.sqrt(max(var, 0.0) + se_mc**2)
             measured = case.measured.get(metric, math.nan)
