@@ -19,7 +19,7 @@ _LAZY = {
     "Model": "params", "Road": "params", "Run": "params", "ParameterError": "errors",
     "read_results": "sweep.store",
     "load_sweep": "sweep", "make_sweep": "sweep", "sweep_from_dict": "sweep", "run_sweep": "sweep",
-    "summarize": "stats", "limit_speed": "limit", "Criterion": "limit", "PitchPlane": "params", "FullVehicle": "params",
+    "summarize": "sweep.runner", "limit_speed": "limit", "Criterion": "limit", "PitchPlane": "params", "FullVehicle": "params",
 }
 
 __all__ = ["Criterion", "FullVehicle", "METRICS", "Model", "ParameterError", "PitchPlane", "Road", "Run", "limit_speed", "load_sweep",

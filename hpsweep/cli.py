@@ -46,6 +46,12 @@ app = typer.Typer(
 def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                        help="Print the version and exit.")):
     """Monte Carlo ride-quality sweeps of a quarter car with a hydropneumatic spring on ISO 8608 roads."""
+    import warnings
+
+    from .errors import ParameterWarning
+
+    # The sweep loader prints its own remarks (file, key, value); the Python API's form of them would repeat each.
+    warnings.filterwarnings("ignore", category=ParameterWarning)
 
 
 def _progress_bar() -> Progress:
@@ -195,6 +201,7 @@ def grid(
         console().print(f"{', '.join(here)}{' of ' + str(len(twins)) + ' points' if len(twins) < len(summaries) else ''}: "
                          f"control-variate estimates with the linear twin (docs/model.md §1.6), as are {', '.join(also)} "
                          "in 'hpsweep report', which puts the plain ones beside them", highlight=False, markup=False)
+    _print_decision(summaries, sweep, target)
     lines, all_failed = failure_lines(summaries, sweep.swept_columns)
     skewed = interval_lines(summaries, sweep.swept_columns)
     for line in skewed[:SUMMARY_ROWS]:
@@ -211,18 +218,36 @@ def grid(
         fail(f"every trajectory failed at {all_failed} grid point(s): no metric there (see the status column)", 1)
 
 
+DECISION_ROWS = 10  # decision lines on the console; the report has them all
+
+
+def _print_decision(summaries: list[dict], sweep, target) -> None:
+    """The best setting per objective (and condition) under the summary table (hpsweep.report.decision)."""
+    from .report.decision import choices, sentence
+
+    found = choices(summaries, sweep.column_keys)
+    for choice in found[:DECISION_ROWS]:
+        console().print("best: " + sentence(choice), highlight=False, markup=False)
+    if len(found) > DECISION_ROWS:
+        console().print(f"... and {len(found) - DECISION_ROWS} more objectives and conditions: 'hpsweep report "
+                        f"{target}' has them all", highlight=False, markup=False)
+
+
 @app.command(short_help="Tables, figures and the paper's values for a results folder.")
 def report(
     results_dir: Path = typer.Argument(..., metavar="DIR", help="A folder written by hpsweep: a sweep's results, a "
                                        "limit-speed study, a spring study or road figures."),
     print_markdown: bool = typer.Option(False, "--print", help="Also print the Markdown to stdout."),
+    point: Optional[int] = typer.Option(None, "--point", metavar="N", help="Grid point of the trajectory figure "
+                                        "[default: the lowest BA's]."),
+    seed: int = typer.Option(0, "--seed", metavar="N", help="Trajectory (seed) of the trajectory figure."),
 ):
-    """Pivot a results folder into the paper's tables (with the paper's values) and write
-    DIR/_report/report.md with figures; prints the path it wrote."""
+    """Pivot a results folder into the paper's tables (with the paper's values), the best setting per objective, and
+    write DIR/_report/report.md with figures; prints the path it wrote."""
     from .report.build import build_report, report_path
 
     with reported():
-        text = build_report(results_dir, on_warning=warn)
+        text = build_report(results_dir, trajectory_seed=seed, on_warning=warn, trajectory_point=point)
     if print_markdown:
         console().print(text, highlight=False, markup=False)
     console().print(f"report: {report_path(results_dir)}", highlight=False, markup=False)

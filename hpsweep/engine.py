@@ -246,6 +246,10 @@ def simulate(model: Model | None = None, road: Road | None = None, run: Run | No
     result = run_batch([(model, road)], run, seeds.start, seeds.stop)
     frame = batch_frame(result, seeds.start).drop(columns="point")
     frame.attrs["units"] = {c: metric_of(c).unit for c in frame.columns if metric_of(c) is not None}
+    from .twin import twin_of
+
+    twin = twin_of(model, road, run)  # its exact mean squares: summarize()'s control variates, as the CLI's
+    frame.attrs["twin"] = dict(twin.mean_squares) if twin is not None else None
     return frame
 
 

@@ -28,6 +28,12 @@ class ParameterError(InputError):
         super().__init__(f"{key} = {value!r}: {allowed}")
 
 
+class ParameterWarning(UserWarning):
+    """A parameter the model accepts but that is probably not what was meant (a bare number far outside its key's
+    physical range, a controller key on a passive strut): the Python API's form of the remarks ``hpsweep`` prints for
+    a sweep file (the CLI, which prints its own, ignores these)."""
+
+
 def memory_limit() -> int:
     """The most memory one array of a command may take [bytes]: a quarter of this machine's (4 GiB where the
     machine does not say). One rule for every command's road tables, ring buffers, histories and samples."""

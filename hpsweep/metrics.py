@@ -188,6 +188,7 @@ METRIC_SETS: dict[str, tuple[str, ...]] = {  # the metrics each report table or 
     "control": ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power", "valve_scale_mean", "damper_power"),
     "control_changes": ("ba_rms", "dtd_rms", "sws_rms", "absorbed_power"),  # as % against the passive reference
     "design": ("ba_rms", "sws_rms", "dtd_rms", "absorbed_power"),  # a design's headline
+    "decision": ("ba_rms", "wk_rms", "absorbed_power", "sws_rms", "dtd_rms"),  # a grid's objectives (less is better)
 }
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ParameterError, is_number
+from .errors import ParameterError, ParameterWarning, is_number
 from .physics import gas_spring, road as road_physics
 from .physics.control import CONTROL_LAWS
 from .physics.profile import OBSTACLES
@@ -79,6 +79,8 @@ def _read_units(obj, section: str) -> None:
     dataclass, converted to the field's SI unit in place: the Python API takes the sweep file's unit strings, with the
     same conversion (:func:`hpsweep.units.to_si`) and a :class:`ParameterError` naming the key when it is no quantity
     of the field's dimension."""
+    from .units import PLAUSIBLE
+
     for f in dataclasses.fields(obj):
         value, unit = getattr(obj, f.name), f.metadata.get("unit")
         if isinstance(value, str) and unit and f.metadata.get("toml_type", f.type.split("|")[0].strip()) == "float":
@@ -88,6 +90,14 @@ def _read_units(obj, section: str) -> None:
                 object.__setattr__(obj, f.name, to_si(value, unit))
             except UnitError as e:
                 raise ParameterError(f"{section}.{f.name}", value, str(e)) from None
+        elif f"{section}.{f.name}" in PLAUSIBLE and is_number(value):  # a bare number: SI, but probably meant so?
+            from .units import plausibility_warning
+
+            remark = plausibility_warning(f"{section}.{f.name}", float(value), unit)
+            if remark is not None:
+                import warnings
+
+                warnings.warn(remark, ParameterWarning, stacklevel=4)
 
 
 def parameter_info(cls) -> dict[str, dict]:
@@ -96,6 +106,8 @@ def parameter_info(cls) -> dict[str, dict]:
                      "type": f.metadata.get("toml_type", f.type.split("|")[0].strip())} for f in dataclasses.fields(cls)}
 
 
+_UNUSED_CONTROL = " is only used by a controlled strut"  # the remark on a controller key of a passive strut
+CONTROL_KEYS = ("control_gain", "hybrid_weight", "scale_min", "scale_max", "valve_time_constant", "actuator_force_limit")
 SEAT_FIELDS = ("seat_mass", "seat_stiffness", "seat_damping", "seat_travel")  # every kind's (docs/model.md §9)
 SEAT_KEYS = SEAT_FIELDS[1:]  # ... that need model.seat_mass
 SEAT_STOP_RATIO = 20.0  # the seat's end stops: an elastic bumper of this many times seat_stiffness (docs/model.md §9)
@@ -333,6 +345,16 @@ class Model:
                                  f"must be <= model.scale_max = {self.scale_max!r} (the valve's range)")
         if self.actuator_force_limit is not None:
             _positive(self, "actuator_force_limit")
+        if not self.controlled:
+            changed = [f.name for f in dataclasses.fields(self) if f.name in CONTROL_KEYS
+                       and getattr(self, f.name) != f.default]
+            if changed:
+                import warnings
+
+                warnings.warn(f"model.{changed[0]} = {getattr(self, changed[0])!r}{_UNUSED_CONTROL}, "
+                              f"and this one has model.control = {self.control!r}: it changes nothing (set control to "
+                              '"skyhook", "groundhook", "hybrid" or "active", docs/model.md §7)', ParameterWarning,
+                              stacklevel=4)
 
     def _check_tyre(self):
         for name in ("tyre_section_height", "tyre_radius"):
@@ -767,14 +789,22 @@ class PitchPlane:
     def axles(self) -> tuple[Model, ...]:
         """The strut and wheel of each axle as a quarter-car Model carrying that axle's load (the whole vehicle's: half
         of it, one wheel's share; validated once)."""
+        import warnings
+
         out = []
-        for i, w in enumerate(self.loads):
-            kwargs = {k: (v[i] if isinstance(v, tuple) else v) for k, v in self.axle}
-            try:
-                out.append(Model(**kwargs, sprung_mass=float(w) / (self._wheels_per_axle * gas_spring.GRAVITY)))
-            except ParameterError as e:
-                raise ParameterError(e.key, e.value, f"{e.allowed} [at axle {i + 1} of {self.n_axles}, load {w:.6g} N]") \
-                    from None
+        with warnings.catch_warnings(record=True) as said:  # each remark once for the vehicle, not once per axle
+            warnings.simplefilter("always", ParameterWarning)
+            for i, w in enumerate(self.loads):
+                kwargs = {k: (v[i] if isinstance(v, tuple) else v) for k, v in self.axle}
+                try:
+                    out.append(Model(**kwargs, sprung_mass=float(w) / (self._wheels_per_axle * gas_spring.GRAVITY)))
+                except ParameterError as e:
+                    raise ParameterError(e.key, e.value, f"{e.allowed} [at axle {i + 1} of {self.n_axles}, load "
+                                         f"{w:.6g} N]") from None
+        controlled = any(m.controlled for m in out)  # a passive axle beside a controlled one ignores the keys
+        for message in dict.fromkeys(str(w.message) for w in said if issubclass(w.category, ParameterWarning)):
+            if not (controlled and _UNUSED_CONTROL in message):
+                warnings.warn(message, ParameterWarning, stacklevel=3)
         return tuple(out)
 
     def max_stable_dt(self) -> tuple[float, str, float]:

@@ -382,7 +382,7 @@ class GroupSummary:
         return row
 
 
-def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) -> pd.DataFrame:
+def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | bool | None = None) -> pd.DataFrame:
     """Pooled values with 95 % confidence intervals, one row per group of trajectories.
 
     Parameters
@@ -397,8 +397,20 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
     squares; fractions and peaks: the mean) with ``<metric>_ci``, the 95 % half-width, in the metric's SI unit.
     With ``twins`` (``{point: the linear twin's exact mean squares}``, :func:`hpsweep.twin.twin_of`; ``by`` must start
     with ``"point"``), BA, SWS, DTD, W_k and absorbed power are control-variate estimates and ``<metric>_plain`` keeps
-    the plain ones (:class:`GroupSummary`).
+    the plain ones (:class:`GroupSummary`). Without it, a frame of one configuration (:func:`hpsweep.simulate`'s)
+    carries its twin in ``frame.attrs["twin"]`` and gets the control-variate estimates the CLI prints;
+    ``twins=False`` asks for the plain ones. (:func:`hpsweep.summarize` does the same for a sweep's rows.)
     """
+    if twins is False:
+        twins = None
+    elif twins is None and frame.attrs.get("twin") is not None:  # one configuration: its twin for every group
+        one = frame.attrs["twin"]
+        return _summarize(frame, by, lambda key: one)
+    return _summarize(frame, by, None if twins is None else (lambda key: twins.get(int(key[0]))))
+
+
+def _summarize(frame: pd.DataFrame, by: list[str], twin_of_group) -> pd.DataFrame:
+    """:func:`summarize` with ``twin_of_group(key)`` the twin of a group (None: plain estimates throughout)."""
     import pandas as pd
 
     columns = {c: frame[c].to_numpy() for c in frame.columns}
@@ -417,8 +429,8 @@ def summarize(frame: pd.DataFrame, by: list[str], twins: Mapping | None = None) 
             group = {c: v[where[0]:where[-1] + 1] for c, v in columns.items()}
         else:
             group = {c: v[where] for c, v in columns.items()}
-        twin = twins.get(int(key[0])) if twins is not None else None
-        rows.append({**dict(zip(by, key)), **GroupSummary(twins is not None, twin).add(group).row()})
+        twin = twin_of_group(key) if twin_of_group is not None else None
+        rows.append({**dict(zip(by, key)), **GroupSummary(twin_of_group is not None, twin).add(group).row()})
     return pd.DataFrame(rows)
 
 

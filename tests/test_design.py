@@ -338,3 +338,33 @@ def test_a_damaged_batch_is_named_quarantined_and_recomputed(tmp_path):
         pd.testing.assert_frame_equal(again.evaluations, clean.evaluations, check_exact=True)
         pd.testing.assert_frame_equal(again.front, clean.front, check_exact=True)
         assert len(list((out / "_quarantine").iterdir())) == n  # each damaged file kept there, none deleted
+
+
+def test_a_batch_of_another_cpu_is_reused_within_the_cross_cpu_tolerance(tmp_path):
+    # Issue 42: on 0fe447d `hpsweep design sweeps/design-paper.toml` in a fresh clone recomputed the committed study
+    # (7 batches rewritten, metrics moved ~2e-10): the method's unit rows are compared bit for bit, and another CPU's
+    # arithmetic (pymoo's, numpy's vector paths) moves them in the last bits. A stored batch whose rows are those asked
+    # for to 1e-12 is reused, and the method goes on from its rows; one that differs by more is recomputed.
+    import json
+
+    from hpsweep.design.store import _sealed
+
+    path = linear(tmp_path, budget=16, population=8, seeds=16, confirm=16, duration=3.0)
+    design = load_design(path)
+    out = tmp_path / "out"
+    clean = run_design(design, out, workers=1)
+    batch = out / "_batches" / "batch-0000.json"
+    for shift, reused in ((4e-16, True), (1e-9, False)):
+        stored = json.loads(batch.read_text())
+        stored.pop("format"), stored.pop("sha256")
+        stored["unit_rows"] = [[x + shift for x in row] for row in stored["unit_rows"]]
+        batch.write_bytes(_sealed(stored))  # another CPU's batch: sealed, rows a little apart
+        (out / "front.parquet").unlink()
+        computed = []
+        again = run_design(design, out, workers=1, on_batch=lambda done, total, now: computed.append(now))
+        assert computed[0] is (not reused), shift
+        if reused:  # the stored metrics, the stored rows: the same front within the shift
+            assert json.loads(batch.read_text())["unit_rows"] == stored["unit_rows"]
+            pd.testing.assert_frame_equal(again.front, clean.front, check_exact=False, rtol=1e-12)
+            metrics = [c for c in clean.evaluations if c.endswith("_rms")]
+            pd.testing.assert_frame_equal(again.evaluations[metrics], clean.evaluations[metrics], check_exact=True)

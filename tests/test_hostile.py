@@ -439,3 +439,25 @@ def test_an_out_that_is_a_symlink_loop_is_named_as_one(tmp_path, command):
     result = runner.invoke(app, args)
     message = " ".join(result.stderr.split())
     assert result.exit_code == 2 and "symbolic link that leads nowhere" in message and "Traceback" not in result.output, message
+
+
+@pytest.mark.filterwarnings("ignore::hpsweep.errors.ParameterWarning")  # dt = 0.1 s on purpose
+@pytest.mark.parametrize("kind", ["quarter car", "quarter car float32", "pitch plane", "whole vehicle"])
+def test_a_numerical_blow_up_is_non_finite_not_a_bottomed_strut(monkeypatch, kind):
+    # Item 8: on 0fe447d a blow-up of a too long step collapsed the gas on its way to inf and was labelled
+    # bottomed_out (a strut driven to its end), sending the user to the charge pressure instead of the step. The dt
+    # guard refuses such a dt (dt = 0.1 s is omega dt = 3.4 for the wheel hop, past RK4's 2.8); with the guard
+    # bypassed, the kernels must call the result what it is: every trajectory non_finite. A resolved collapse (class
+    # H, 3 MPa, tests/test_kernel.py) stays bottomed_out.
+    import hpsweep.full_vehicle as full_vehicle
+    import hpsweep.vehicle as vehicle
+    from hpsweep import FullVehicle, Model, PitchPlane, Road, Run
+    from hpsweep.core.layout import NON_FINITE
+    from hpsweep.engine import run_batch
+
+    for module in (vehicle, full_vehicle):
+        monkeypatch.setattr(module, "check_time_step", lambda *a, **k: None)
+    model = {"pitch plane": PitchPlane(), "whole vehicle": FullVehicle()}.get(kind, Model())
+    run = Run(dt=0.1, duration=20.0, warmup=0.0, precision="float32" if "float32" in kind else "float64")
+    status = run_batch([(model, Road())], run, 0, 16)["status"].reshape(-1)
+    assert (status == NON_FINITE).all(), status

@@ -173,3 +173,71 @@ def test_the_report_of_a_long_grid_shows_its_head_and_keeps_every_point_in_the_c
     assert "| 199 |" in text and "| 200 |" not in text
     assert len(pd.read_csv(tmp_path / "r" / "_report" / "summary.csv")) == 260
     assert (tmp_path / "r" / "_report" / "metrics.png").stat().st_size > 0
+
+
+# --- the decision (hpsweep.report.decision) ---------------------------------------------------------------------------
+def _decision_summary(values, cis, pressures=(5e6, 7e6), dampings=(1.0, 2.0, 4.0), speeds=(12.5,)):
+    """A grid's summary built by hand: BA = ``values[(p, d, v)]`` with CI ``cis`` (one for all), SWS rising with d."""
+    rows = []
+    for v in speeds:
+        for p in pressures:
+            for d in dampings:
+                rows.append({"point": len(rows), "charge_pressure": p, "damping_scale": d, "speed": v,
+                             "ba_rms": values[(p, d, v)], "ba_rms_ci": cis, "sws_rms": 0.03 / d, "sws_rms_ci": 1e-4})
+    return pd.DataFrame(rows)
+
+
+KEYS = {"charge_pressure": "model.charge_pressure", "damping_scale": "model.damping_scale", "speed": "road.speed"}
+
+
+def test_the_decision_names_the_best_setting_its_ties_and_the_edge_to_extend():
+    from hpsweep.report.decision import choices, decision_section, sentence
+
+    # Interior optimum in damping at 7 MPa (d = 2), and 5 MPa x2 within the CIs of it: a tie, no damping edge, but
+    # the pressure's largest value is the best one, so the pressure is to be extended. SWS falls with damping: its
+    # best is the largest damping, an edge.
+    ba = {(5e6, 1.0, 12.5): 1.60, (5e6, 2.0, 12.5): 1.384, (5e6, 4.0, 12.5): 1.45,
+          (7e6, 1.0, 12.5): 1.55, (7e6, 2.0, 12.5): 1.380, (7e6, 4.0, 12.5): 1.42}
+    found = {c.metric: c for c in choices(_decision_summary(ba, 0.003), KEYS)}
+    best = found["ba_rms"]
+    assert best.point == 4 and dict(best.setting) == {"charge_pressure": 7e6, "damping_scale": 2.0}
+    assert dict(best.condition) == {"speed": 12.5}
+    assert best.ties == (1,)  # |1.384 - 1.380| = 0.004 < sqrt(2) 0.003; nothing else is within 0.0042
+    assert best.edges == ("extend model.charge_pressure above 7 MPa",)
+    assert "extend model.damping_scale above 4" in found["sws_rms"].edges
+    line = sentence(best)
+    assert "lowest BA at speed 45 km/h: charge pressure 7 MPa, damping scale 2 (point 4, 1.380 ± 0.003 m/s²)" in line
+    assert "not told apart at 95 % from point 1" in line and "extend model.charge_pressure above 7 MPa" in line
+    section = decision_section(_decision_summary(ba, 0.003), KEYS)
+    assert section.startswith("## Decision") and "optimum may lie beyond" in section
+    for widths in _table_widths(section):
+        assert len(set(widths)) == 1, widths
+    # Tighter CIs: no tie any more.
+    assert {c.metric: c for c in choices(_decision_summary(ba, 0.001), KEYS)}["ba_rms"].ties == ()
+
+
+def test_the_decision_is_made_per_condition_and_is_absent_without_a_setting():
+    from hpsweep.report.decision import choices, decision_section
+
+    speeds = (5.0, 20.0)
+    ba = {(p, d, v): (1.0 + v / 10) * (1.2 if d == 2.0 else 1.0 + 0.01 * d) + (0.0 if p == 5e6 else 0.1)
+          for p in (5e6, 7e6) for d in (1.0, 2.0, 4.0) for v in speeds}
+    found = [c for c in choices(_decision_summary(ba, 1e-3, speeds=speeds), KEYS) if c.metric == "ba_rms"]
+    assert [dict(c.condition)["speed"] for c in found] == list(speeds)
+    assert all(dict(c.setting) == {"charge_pressure": 5e6, "damping_scale": 1.0} for c in found)
+    assert all(c.edges == ("extend model.charge_pressure below 5 MPa", "extend model.damping_scale below 1")
+               for c in found)
+    only_speed = _decision_summary(ba, 1e-3, pressures=(5e6,), dampings=(1.0,), speeds=speeds)
+    assert decision_section(only_speed, {"speed": "road.speed"}) is None
+
+
+def test_a_controlled_best_is_set_against_the_best_passive_setting():
+    from hpsweep.report.decision import choices
+
+    rows = [{"point": i, "control": c, "damping_scale": d, "ba_rms": ba, "ba_rms_ci": 0.001}
+            for i, (c, d, ba) in enumerate([("passive", 1.0, 1.6), ("passive", 2.0, 1.4), ("skyhook", 1.0, 1.05),
+                                            ("skyhook", 2.0, 1.12)])]
+    keys = {"control": "model.control", "damping_scale": "model.damping_scale"}
+    (best,) = choices(pd.DataFrame(rows), keys)
+    assert best.point == 2 and best.passive == (1, 1.4)
+    assert best.edges == ("extend model.damping_scale below 1",)  # the controlled best is at damping x1

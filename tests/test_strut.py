@@ -296,6 +296,7 @@ def test_paper_strut_counts_extrapolation_but_no_stops():
 # --- the dt guard and renamed keys ---------------------------------------------------------------------------
 
 
+@pytest.mark.filterwarnings("ignore::hpsweep.errors.ParameterWarning")  # coarse steps on purpose
 def test_time_step_guard():
     # Paper strut: the wheel-hop mode is the stiffest, omega ~ sqrt((k_s + K_t)/m_u) ~ 34 rad/s.
     limit, name, omega = Model().max_stable_dt()

@@ -209,3 +209,30 @@ def test_shipped_sweeps_are_the_papers_tables():
         run = s.points[0].run
         assert (run.seeds, run.duration, run.warmup, run.dt) == (256, 120.0, 20.0, 1e-3)
         assert s.points[0].road.iso_class == "D" and s.points[0].road.speed == 12.5
+
+
+def test_every_command_line_in_the_readme_names_a_real_command_options_and_files():
+    # Issue 42: the README promised `hpsweep road tracks/course.csv` (no tracks/) and a sweep that did not exist.
+    # Every `hpsweep ...` line of its code blocks must name a command of the CLI, only that command's options, and
+    # files that are in the repository.
+    import re
+    import shlex
+
+    import typer.main
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "README.md").read_text()
+    commands = typer.main.get_command(app).commands
+    lines = [line for block in re.findall(r"```bash\n(.*?)```", text, re.S) for line in block.splitlines()]
+    lines = [line.split("#")[0].strip() for line in lines if re.search(r"(^|\s)hpsweep ", line)]
+    assert len(lines) >= 10, lines
+    for line in lines:
+        words = shlex.split(line[line.index("hpsweep "):])
+        name = words[1]
+        assert name in commands, line
+        options = {o for p in commands[name].params for o in (*p.opts, *p.secondary_opts)}
+        for word in words[2:]:
+            if word.startswith("--"):
+                assert word.split("=")[0] in options, (line, word)
+            elif re.fullmatch(r"[\w./-]+\.(toml|csv|parquet)", word):
+                assert (root / word).is_file(), (line, word)

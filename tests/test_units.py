@@ -339,3 +339,48 @@ def test_the_python_api_takes_the_sweep_files_unit_strings():
         Model(charge_pressure="7 kg")
     with pytest.raises(ParameterError, match=r"road.speed = '4,5 km/h': .*decimal comma"):
         Road(speed="4,5 km/h")
+
+
+def test_the_python_api_gives_the_clis_warnings():
+    # On 0fe447d Road(speed=45) and Model(control_gain=3e4) on a passive strut passed silently in Python, where the
+    # CLI warns about the speed (162 km/h) and refuses the controller key; the API warns about both (a Model may be
+    # a passive point of a sweep that also has controlled ones, so it warns rather than refuses).
+    import warnings
+
+    from hpsweep import Model, Road
+    from hpsweep.errors import ParameterWarning
+
+    with pytest.warns(ParameterWarning, match=r'road.speed = 45 m/s \(162 km/h\).*did you mean "45 km/h"'):
+        Road(speed=45)
+    with pytest.warns(ParameterWarning, match=r"model.control_gain = 30000.0 is only used by a controlled strut"):
+        Model(control_gain=3e4)
+    with pytest.warns(ParameterWarning, match=r'model.charge_pressure = 7 Pa .*did you mean "7 MPa"'):
+        Model(charge_pressure=7)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the plausible and the meant: silent
+        Road(speed="45 km/h"), Road(speed=12.5), Model(control="skyhook", control_gain=3e4), Model(charge_pressure=7e6)
+
+
+def test_summarize_gives_the_clis_control_variate_estimates_without_extra_arguments(tmp_path):
+    # On 0fe447d summarize(results, ...) gave the plain 1.6166 ± 0.0127 where the CLI showed the control-variate
+    # 1.614 ± 0.003: the twins= argument was needed and documented nowhere.
+    from hpsweep import Model, Road, Run, make_sweep, read_results, run_sweep, simulate, summarize
+    from hpsweep.stats import summarize as summarize_rows
+    from hpsweep.twin import point_twins, twin_of
+
+    sweep = make_sweep("cv", run={"seeds": 16, "duration": 2.0, "warmup": 0.5},
+                       grid={"model.charge_pressure": ["5 MPa", "7 MPa"]})
+    rows = run_sweep(sweep, tmp_path / "cv", workers=1)
+    expected = summarize_rows(rows, ["point"], twins=point_twins(sweep.points))  # what the CLI's summary computes
+    plain = summarize_rows(rows, ["point"])
+    for frame in (rows, read_results(tmp_path / "cv")):
+        got = summarize(frame, ["point", "charge_pressure"])
+        np.testing.assert_array_equal(got["ba_rms"], expected["ba_rms"])
+        np.testing.assert_array_equal(got["ba_rms_plain"], plain["ba_rms"])
+        assert (got["ba_rms_ci"] < plain["ba_rms_ci"] / 2).all()  # the twin removes most of the noise here
+    np.testing.assert_array_equal(summarize(rows, ["point"], twins=False)["ba_rms"], plain["ba_rms"])
+    model, road, run = Model(), Road(), Run(seeds=16, duration=2.0, warmup=0.5)
+    one = simulate(model, road, run)
+    np.testing.assert_array_equal(summarize(one, [])["ba_rms"],
+                                  summarize_rows(one.assign(point=0), ["point"],
+                                                 twins={0: twin_of(model, road, run).mean_squares})["ba_rms"])

@@ -32,7 +32,7 @@ from .._numba import jit, record_reader
 from ..physics.control import controller_update
 from ..physics.strut import gas_temperature_rate, strut_forces, strut_forces_at, tyre_force_deviation
 from .filters import comfort_and_twin_loop, shock_peak_loop
-from .kernel import controlled_force, linear_strut_force, road_update, settle_status, table_value
+from .kernel import controlled_force, collapse_resolved, linear_strut_force, road_update, settle_status, table_value
 from .layout import (BOTTOMED_OUT, FULL_MAX_AXLES, FULL_MAX_WHEELS, FULL_PARAMS, FULL_WORK, N_STREAMS,  # noqa: F401
                      NON_FINITE, OK, WHEEL)
 from .noise import FIRST_STEP_NORMAL, LANES, PRE_ROAD_BLOCK, STREAM_BLOCK, fill_normals  # noqa: F401
@@ -238,6 +238,21 @@ def _rk4_law(first, rest, thermal):
 _model_rk4, _twin_rk4 = _rk4_law(_rates_fsal, _rates, True), _rk4_law(_twin_rates, _twin_rates, False)
 
 
+@jit
+def _collapse_resolved_in_lane(b0, zu0, vu0, prm, nw, dt, l):
+    """Whether some strut of lane ``l`` at the body state ``b0`` and wheel states ``zu0, vu0`` (a step's start) could
+    collapse in a step ``dt`` the integration resolves (:func:`hpsweep.core.kernel.collapse_resolved`, the rule of
+    :func:`settle_status`). Read only where a strut collapsed: not in the vectorised loops."""
+    for w in range(nw):
+        base = P_WHEELS + w * WS
+        x, y = prm[base + W_X], prm[base + W_Y]
+        p = b0[l] + x * b0[2 * L + l] + y * b0[4 * L + l]
+        pv = b0[L + l] + x * b0[3 * L + l] + y * b0[5 * L + l]
+        if collapse_resolved(zu0[w * L + l] - p, pv - vu0[w * L + l], _read_strut(prm, base + W_STRUT).alpha, dt):
+            return True
+    return False
+
+
 @jit(inline="always")
 def _offset_states(out, base, a, k, start, n):
     """``out = base + a k`` over the ``n`` entries from ``start``."""
@@ -441,7 +456,8 @@ def advance_full_block(work, hist, params, keys, first_step, n_steps, warmup_ste
                     for i in range(nw * L):
                         total[i % L] += nzu[TH + i]
                 for l in range(L):
-                    s_, ok_ = settle_status(lane[R_STATUS * L + l], coll[l], total[l])
+                    resolved = _collapse_resolved_in_lane(b0, zu0, vu0, prm, nw, dt, l) if coll[l] else False
+                    s_, ok_ = settle_status(lane[R_STATUS * L + l], coll[l], resolved, total[l])
                     lane[R_STATUS * L + l] = s_
                     alive[l] = ok_
                 for i in range(N_BODY):

@@ -82,7 +82,7 @@ def controlled_force(spring, damper, scale, force):
 
 
 def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine, controlled=False):
-    """:func:`settle_status`, :func:`strut_force` and :func:`rk4_step` in the float type ``ftype``, from that
+    """:func:`settle_status`, :func:`strut_force`, :func:`rk4_step` and :func:`collapse_resolved` in the float type ``ftype``, from that
     type's strut laws (:func:`hpsweep.physics.strut.strut_laws`) and RK4 update (one source for both precisions).
 
     ``controlled`` (a compile-time constant) chooses the suspension force: ``F_gas - W + F_stop - F_d``
@@ -92,12 +92,24 @@ def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine, controlled
     ok, bottomed_out, non_finite = ftype(OK), ftype(BOTTOMED_OUT), ftype(NON_FINITE)
 
     @jit(inline="always")
-    def settle_status(st, collapsed, total):
-        """A lane's status after a step, and whether it is still alive: ``BOTTOMED_OUT`` when a strut collapsed,
-        ``NON_FINITE`` when ``total`` (the sum of the new states) is not finite; a failed status stays."""
-        st = bottomed_out if (collapsed & (st == ok)) else st
+    def settle_status(st, collapsed, resolved, total):
+        """A lane's status after a step, and whether it is still alive: ``BOTTOMED_OUT`` when a strut collapsed in a
+        step that resolved it (``resolved``: :func:`collapse_resolved` of the struts at the step start),
+        ``NON_FINITE`` when a strut collapsed in a step that did not (the integration blew up: a step too long for
+        the motion, docs/model.md §1.5) or ``total`` (the sum of the new states) is not finite; a failed status
+        stays."""
+        st = (bottomed_out if resolved else non_finite) if (collapsed & (st == ok)) else st
         st = non_finite if ((not abs(total) < inf) & (st == ok)) else st
         return st, st == ok
+
+    @jit(inline="always")
+    def collapse_resolved(x, v, alpha, dt):
+        """Whether a strut at deflection ``x`` [m] (compression positive) and stroke speed ``v`` [m/s] at a step's start
+        can collapse in a step ``dt`` [s] the integration resolves: its gas volume already under half the static
+        one (``u = 1 - a x / H0 < 1/2``, ``alpha = a / H0`` [1/m], docs/model.md §1.1) and its speed moving it by
+        less than half the gas column in the step (``|alpha v dt| < 1/2``). What tells a strut driven into its
+        collapse from an integration that jumped there (:func:`settle_status`)."""
+        return (alpha * x > half) & (abs(alpha * v * dt) < half)
 
     combine = controlled_force if controlled else passive_force
 
@@ -138,11 +150,11 @@ def _steppers(ftype, strut_forces, tyre_force_deviation, rk4_combine, controlled
         f_n, spring_n, damper_n, c5 = strut_force(zs_n, vs_n, zu_n, vu_n, scale, force, fp)
         return zs_n, vs_n, zu_n, vu_n, f_n, spring_n, damper_n, c2 | c3 | c4 | c5
 
-    return settle_status, strut_force, rk4_step
+    return settle_status, strut_force, rk4_step, collapse_resolved
 
 
-settle_status, strut_force, rk4_step = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine)
-_, controlled_strut_force, controlled_rk4_step = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine,
+settle_status, strut_force, rk4_step, collapse_resolved = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine)
+_, controlled_strut_force, controlled_rk4_step, _ = _steppers(np.float64, strut_forces, tyre_force_deviation, rk4_combine,
                                                            controlled=True)
 _STEPPERS_F32 = _steppers(np.float32, STRUT_LAWS_F32[3], STRUT_LAWS_F32[4], rk4_combine_f32)
 _CONTROLLED_STEPPERS_F32 = _steppers(np.float32, STRUT_LAWS_F32[3], STRUT_LAWS_F32[4], rk4_combine_f32, controlled=True)
@@ -252,7 +264,7 @@ def twin_step(zs, vs, zu, vu, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, k, c):
             rk4_combine(zu, u1, u2, u3, u4, dt), rk4_combine(vu, b1, b2, b3, b4, dt))
 
 
-def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
+def _lane_loop(ftype, settle_status, collapse_resolved, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
     """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
     step functions (:func:`_steppers`): one source for both precisions and for the passive and the controlled
     strut (``controlled``, a compile-time constant: the controller of :mod:`hpsweep.physics.control` runs at the
@@ -317,7 +329,8 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
                     zs0, vs0, zu0, vu0, f0, scale, force, tot0, half * (tot0 + tot1), tot1,
                     dt, inv_ms, inv_mu, kt, tyre, fp,
                 )
-                st, alive = settle_status(lane[W_STATUS * lanes + l], collapsed, zs + vs + zu + vu + f)
+                st, alive = settle_status(lane[W_STATUS * lanes + l], collapsed,
+                                          collapse_resolved(zu0 - zs0, vs0 - vu0, fp.alpha, dt), zs + vs + zu + vu + f)
                 # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane. Written out here: with
                 # store_states this loop compiled differently and moved the last bit of BA and SWS in 10 of the
                 # 60 trajectories the golden test then had (the pitch-plane kernel's numbers did not move).
@@ -396,13 +409,13 @@ def _lane_loop(ftype, settle_status, rk4_step, tyre_force_deviation, controller_
     return advance_group
 
 
-_advance_group = _lane_loop(np.float64, settle_status, rk4_step, tyre_force_deviation, controller_update)
-_advance_group_controlled = _lane_loop(np.float64, settle_status, controlled_rk4_step, tyre_force_deviation,
+_advance_group = _lane_loop(np.float64, settle_status, collapse_resolved, rk4_step, tyre_force_deviation, controller_update)
+_advance_group_controlled = _lane_loop(np.float64, settle_status, collapse_resolved, controlled_rk4_step, tyre_force_deviation,
                                        controller_update, controlled=True)
 PAIR = 2 * LANES  # float32 lanes per lane-loop iteration: two groups side by side, two zmm vectors of 16
-_advance_pair_f32 = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[2], STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4],
+_advance_pair_f32 = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[3], _STEPPERS_F32[2], STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4],
                                PAIR)
-_advance_pair_f32_controlled = _lane_loop(np.float32, _STEPPERS_F32[0], _CONTROLLED_STEPPERS_F32[2], STRUT_LAWS_F32[4],
+_advance_pair_f32_controlled = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[3], _CONTROLLED_STEPPERS_F32[2], STRUT_LAWS_F32[4],
                                           CONTROL_LAWS_F32[4], PAIR, controlled=True)
 _read_tyre, _read_strut, _read_control = (record_reader(PARAMS.record(slot)) for slot in ("tyre", "strut", "control"))
 # Rows the float32 lane loop carries between sub-blocks (stored exactly in the float64 work array), and its
@@ -716,11 +729,12 @@ def trace(y0, road_ends, road_mids, prm, dt, out):
         if k > 0 and status == OK:
             scale, force = controller_update(scale, force, vs, vu, damper, cp)
             f = controlled_force(spring, damper, scale, force)
+            resolved = collapse_resolved(zu - zs, vs - vu, fp.alpha, dt)  # settle_status's rule, at the step start
             zs, vs, zu, vu, f, spring, damper, collapsed = controlled_rk4_step(
                 zs, vs, zu, vu, f, scale, force, road_ends[k - 1], road_mids[k - 1], road_ends[k], dt, inv_ms, inv_mu,
                 kt, tyre_law, fp)
             if collapsed:
-                status = BOTTOMED_OUT
+                status = BOTTOMED_OUT if resolved else NON_FINITE
             elif not abs(zs + vs + zu + vu + f) < np.inf:
                 status = NON_FINITE
         if status != OK:

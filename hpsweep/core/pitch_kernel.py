@@ -21,8 +21,8 @@ from .._numba import jit, record_reader
 from ..physics.control import controller_update
 from ..physics.strut import strut_forces, tyre_force_deviation
 from .filters import comfort_and_twin_loop, shock_peak_loop
-from .kernel import (controlled_force, deterministic_lanes, linear_strut_force, passive_force, road_update,
-                     settle_status, store_states)
+from .kernel import (controlled_force, collapse_resolved, deterministic_lanes, linear_strut_force, passive_force,
+                     road_update, settle_status, store_states)
 from .layout import AXLE, MAX_AXLES, OK, PITCH_PARAMS, PITCH_WORK, BOTTOMED_OUT, NON_FINITE  # noqa: F401
 from .rk4 import rk4_combine
 from .noise import FIRST_STEP_NORMAL, LANES, PRE_ROAD_BLOCK, fill_normals  # noqa: F401
@@ -320,7 +320,10 @@ def _pitch_block(controlled):
                         n1, spn1, dmn1, c10 = axle_force(zn, vzn, thn, vthn, zu1n, vu1n, x1, sp1, sv1, fa1)
                         n2, spn2, dmn2, c11 = axle_force(zn, vzn, thn, vthn, zu2n, vu2n, x2, sp2, sv2, fa2)
                         collapsed = c0 | c1 | c2 | c9 | c10 | c11
-                        st, alive = settle_status(lane[R_STATUS * LANES + l], collapsed,
+                        resolved = (collapse_resolved(zu0 - (z + x0 * th), (vz + x0 * vth) - vu0, sp0.alpha, dt)
+                                    | collapse_resolved(zu1 - (z + x1 * th), (vz + x1 * vth) - vu1, sp1.alpha, dt)
+                                    | collapse_resolved(zu2 - (z + x2 * th), (vz + x2 * vth) - vu2, sp2.alpha, dt))
+                        st, alive = settle_status(lane[R_STATUS * LANES + l], collapsed, resolved,
                                                   zn + vzn + thn + vthn + zu0n + zu1n + zu2n + vu0n + vu1n + vu2n + n0 + n1 + n2)
                         # The metric updates are written out, as in the quarter car's lane loop, and combine booleans with
                         # & and |: under FMA contraction the exact shape of these sums decides the last bits (a shared

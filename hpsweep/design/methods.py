@@ -78,6 +78,7 @@ def _nsga2(design: Design, store: DesignStore, evaluate, on_batch):
         population = algorithm.ask()
         unit_rows = np.asarray(population.get("X"), dtype=float)
         rows, computed = store.batch(g, unit_rows, lambda: evaluate(unit_rows))
+        population.set("X", unit_rows)  # a reused batch's rows as stored (DesignStore.batch)
         batches.append((g, unit_rows, rows))
         F = objective_values(design, rows)
         kwargs = {"F": F}

@@ -142,8 +142,13 @@ class DesignStore:
         self.warn(f"{path}: {why}; moved to {moved} and recomputed")
 
     def batch(self, index: int, unit_rows: np.ndarray, evaluate: Callable[[], list[dict]]) -> tuple[list[dict], bool]:
-        """The summary rows of batch ``index``: stored ones if their rows are ``unit_rows`` exactly, else
-        ``evaluate()``'s, stored. Returns the rows and whether they were computed now."""
+        """The summary rows of batch ``index``: stored ones if their rows are ``unit_rows`` to :data:`UNIT_TOLERANCE`,
+        else ``evaluate()``'s, stored. Returns the rows and whether they were computed now.
+
+        A batch of another CPU is reused: the method's arithmetic (pymoo's, numpy's vector paths) may move a unit
+        row in its last bits between CPUs, which on 0fe447d recomputed every committed batch of a design in a fresh
+        clone. Where a stored batch is reused, its unit rows are copied into ``unit_rows`` (in place), so that the
+        method goes on from the stored run's rows bit for bit."""
         path = self.dir / "_batches" / f"batch-{index:04d}.json"
         if path.is_file():
             try:
@@ -152,7 +157,9 @@ class DesignStore:
                 stored, why = None, f"unreadable ({e.strerror or e})"
             if stored is None:
                 self._quarantine(path, why)
-            elif stored["design_hash"] == self.design.hash and np.array_equal(np.array(stored["unit_rows"]), unit_rows):
+            elif stored["design_hash"] == self.design.hash and _same_rows(np.array(stored["unit_rows"], dtype=float),
+                                                                           unit_rows):
+                unit_rows[...] = np.array(stored["unit_rows"], dtype=float)
                 return [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in stored["rows"]], False
         rows = evaluate()
         blob = {"design_hash": self.design.hash, "unit_rows": unit_rows.tolist(),
@@ -160,6 +167,14 @@ class DesignStore:
                          for row in rows]}
         atomic_write(path, _sealed(blob))  # floats round-trip exactly through JSON's repr
         return rows, True
+
+
+UNIT_TOLERANCE = 1e-12  # unit-cube rows this close are the same request (the last bits of another CPU's arithmetic)
+
+
+def _same_rows(stored: np.ndarray, asked: np.ndarray) -> bool:
+    """Whether a stored batch's unit rows are the ones asked for, to :data:`UNIT_TOLERANCE` in every coordinate."""
+    return stored.shape == asked.shape and bool(np.all(np.abs(stored - asked) <= UNIT_TOLERANCE))
 
 
 def _held_design(manifest: Path) -> str | None:

@@ -17,7 +17,8 @@ from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore, report_folder  # no
 from ..metrics import BY_NAME, METRIC_SETS, TWIN_CONTROLS  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import PointSummaries  # noqa: E402
-from .tables import column_label, failure_lines, format_value, interval_lines, markdown_table, metric_cell, value_label  # noqa: E402
+from .tables import column_label, failure_lines, format_value, interval_lines, markdown_table, metric_cell  # noqa: E402
+from .facets import facet_layout, plot_facets  # noqa: E402
 from .trajectory import plot_trajectory  # noqa: E402
 
 PAPER_METRICS = METRIC_SETS["paper"]  # the paper's Tables 1-2, in its order
@@ -181,63 +182,22 @@ def comfort_layout(summary: pd.DataFrame, columns: list[str]) -> str:
 
 
 REPORT_ROWS = 200  # rows of a per-point table in report.md (summary.csv holds every point)
-MANY_POINTS = 40  # beyond this many points on a line, the CI is a band instead of a whisker per point
-
-
-def _line_with_ci(ax, x, y, ci, label) -> None:
-    """``y`` against ``x`` with its 95 % CI: whiskers for a few points, a band for many (10^5 whiskers take minutes
-    to draw and show nothing)."""
-    if len(x) > MANY_POINTS:
-        (line,) = ax.plot(x, y, "-", lw=1, label=label)
-        ax.fill_between(x, y - ci, y + ci, color=line.get_color(), alpha=0.25, lw=0)
-    else:
-        ax.errorbar(x, y, yerr=ci, fmt="o-", ms=3, capsize=2, label=label)
-
-
 def plot_against_speed(summary: pd.DataFrame, columns: list[str], path: Path, title: str) -> None:
-    """W_k RMS, absorbed power and SWS against speed, one line per other configuration."""
-    others = [c for c in columns if c != "speed"]
-    panels = (("wk_rms", "W_k RMS [m/s²]", 1.0), ("absorbed_power", "absorbed power [W]", 1.0), ("sws_rms", "SWS [mm]", 1e3))
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
-    groups = summary.groupby(others, sort=False) if others else [((), summary)]
-    for key, g in groups:
-        key = key if isinstance(key, tuple) else (key,)
-        g = g.sort_values("speed")
-        label = ", ".join(value_label(c, v) for c, v in zip(others, key)) or None
-        for ax, (m, ylabel, scale) in zip(axes, panels):
-            _line_with_ci(ax, g["speed"] * 3.6, g[m] * scale, g[m + "_ci"] * scale, label)
-            ax.set_xlabel("speed [km/h]")
-            ax.set_ylabel(ylabel)
-            ax.grid(alpha=0.3)
-    axes[1].axhline(ABSORBED_POWER_LIMIT, color="k", ls="--", lw=1, label=f"{ABSORBED_POWER_LIMIT:g} W")
-    axes[1].legend(fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    """W_k RMS, absorbed power (with the 6 W limit) and SWS against speed: small multiples of the other keys
+    (:func:`hpsweep.report.facets.plot_facets`)."""
+    plot_facets(summary, columns, ["wk_rms", "absorbed_power", "sws_rms"], path, title, x="speed",
+                reference={"absorbed_power": (ABSORBED_POWER_LIMIT, f"{ABSORBED_POWER_LIMIT:g} W limit")})
+
+
+BAR_POINTS = 8  # a grid of one key with at most this many points is drawn as bars (the paper's tables), else lines
 
 
 def plot_metrics(summary: pd.DataFrame, columns: list[str], paper: tuple | None, path: Path, title: str) -> None:
-    """BA, SWS, DTD per grid point with 95 % CI whiskers and the paper's values marked: bars for a list of points,
-    lines over one swept key (one line per value of the other) for a two-key grid."""
-    numeric = [c for c in columns if pd.api.types.is_numeric_dtype(summary[c]) and summary[c].nunique() > 1]
-    many = len(columns) == 1 and numeric and len(summary) > MANY_POINTS  # one long swept key: lines, not bars
-    if (len(columns) == 2 and numeric) or many:
-        x_key = max(numeric, key=lambda c: summary[c].nunique())
-        other = next((c for c in columns if c != x_key), None)
-        scale_x = 1e-6 if x_key.endswith("pressure") else (3.6 if x_key == "speed" else 1.0)  # column_label's units
-        fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
-        for value, g in summary.groupby(other, sort=False) if other else [(None, summary)]:
-            g = g.sort_values(x_key)
-            for ax, (m, (label, unit, scale, _)) in zip(axes, METRIC_LABELS.items()):
-                _line_with_ci(ax, g[x_key] * scale_x, g[m] * scale, g[m + "_ci"] * scale,
-                              value_label(other, value) if other else "hpsweep")
-                ax.set_xlabel(column_label(x_key))
-                ax.set_ylabel(f"{label} [{unit}]")
-                ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8, title="95 % CI")
-        fig.suptitle(title, fontsize=10)
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+    """BA, SWS, DTD per grid point with 95 % CI whiskers: bars with the paper's values marked for a short grid of one
+    key (the paper's tables) or one without a numeric key, else small multiples (:func:`hpsweep.report.facets.plot_facets`)."""
+    x, _, _ = facet_layout(summary, columns)
+    if x is not None and not (len(columns) == 1 and len(summary) <= BAR_POINTS):
+        plot_facets(summary, columns, list(PAPER_METRICS), path, title)
         return
     labels = [", ".join(format_value(c, r[c]) for c in columns) or "base" for _, r in summary.iterrows()]
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), constrained_layout=True)
@@ -272,7 +232,8 @@ def report_path(directory: str | Path) -> Path:
     return Path(directory) / REPORT_DIR / "report.md"
 
 
-def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=None) -> str:
+def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=None,
+                 trajectory_point: int | None = None) -> str:
     """The report of any folder hpsweep writes: a sweep's results (:func:`sweep_report`), a ride- or
     shock-limiting speed study (``limits.csv``), a spring study (``energy.parquet``) or road figures; written to
     ``DIR/_report/report.md`` (:func:`report_path`), the Markdown returned."""
@@ -292,7 +253,7 @@ def build_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     if directory.is_dir() and not (directory / MANIFEST).exists() and not any(directory.glob("part-*.parquet")) \
             and any(directory.glob("*_psd.png")):
         return _folder_report(directory, "Road profiles", "")
-    return sweep_report(directory, trajectory_seed, on_warning)
+    return sweep_report(directory, trajectory_seed, on_warning, trajectory_point)
 
 
 def _folder_report(directory: Path, title: str, body: str) -> str:
@@ -307,7 +268,7 @@ def _folder_report(directory: Path, title: str, body: str) -> str:
 def _limit_section(directory: Path) -> str:
     limits = pd.read_csv(directory / "limits.csv")
     fixed = {"configuration", "criterion", "criterion_value", "status", "limit_speed", "limit_speed_ci", "evaluations",
-             "rim_contact"}
+             "rim_contact", "limit_speed_kmh", "limit_speed_ci_kmh"}
     labels = [c for c in limits.columns if c not in fixed]
     rim = "rim_contact" in limits and bool((limits["rim_contact"] > 0).any())
     rows = []
@@ -338,8 +299,23 @@ def _spring_section(directory: Path) -> str:
             + markdown_table(["f [Hz]", "oil", "peak speed [m/s]", "energy per cycle [J]"], rows))
 
 
-def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=None) -> str:
+def _trajectory_point(summary: pd.DataFrame, asked: int | None) -> tuple[int, str]:
+    """The grid point of the report's trajectory figure and why: the one ``asked`` for, else the lowest BA's."""
+    if asked is not None:
+        if not 0 <= asked < len(summary):
+            raise SweepError(f"--point {asked}: the grid has points 0 to {len(summary) - 1}")
+        return asked, ""
+    if len(summary) < 2 or not summary["ba_rms"].notna().any():
+        return 0, ""
+    return int(summary.loc[summary["ba_rms"].idxmin(), "point"]), " (the lowest BA)"
+
+
+def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=None,
+                 trajectory_point: int | None = None) -> str:
     """Write ``DIR/_report/{report.md, summary.csv, metrics.png, trajectory.png}``; return the Markdown.
+
+    The trajectory figure shows seed ``trajectory_seed`` of grid point ``trajectory_point`` (default: the point with
+    the lowest BA, the setting a reader is most likely to choose).
 
     The report lives under ``_report/`` because Parquet dataset discovery skips
     names starting with ``_``: ``pandas.read_parquet(DIR)`` keeps working.
@@ -375,6 +351,11 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
     if failures:
         parts.append("**Failed trajectories** (their metrics are NaN; pooled values describe the survivors):\n\n"
                      + "\n".join(f"- {line}" for line in failures) + "\n")
+    from .decision import decision_section
+
+    decision = decision_section(summary, sweep.column_keys)
+    if decision is not None:
+        parts.append(decision)
     if paper is not None:
         parts.append(PAPER_DIFFERENCE)
         parts.append(paper_layout(summary, *paper))
@@ -417,23 +398,28 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
 
         if sweep.n_axles is not None:
             parts += full_section(sweep, summary, out) if full else vehicle_section(sweep, summary, out)
-        p = sweep.points[0]
+        index, why = _trajectory_point(summary, trajectory_point)
+        p = sweep.points[index]
         hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
         label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
-        plot_vehicle_trajectory(hist, p.run.warmup, f"point 0 ({label}), seed {trajectory_seed} [{status}]",
+        plot_vehicle_trajectory(hist, p.run.warmup, f"point {index} ({label}), seed {trajectory_seed} [{status}]",
                                 out / "trajectory.png")
-        parts.append(f"Representative trajectory (point 0, seed {trajectory_seed}): the seat, pitch{' and roll' if full else ''}, "
-                     "each strut, and the seat PSD.\n\n![trajectory](trajectory.png)\n")
+        parts.append(f"A trajectory of point {index}{why}, seed {trajectory_seed}: the seat, pitch"
+                     f"{' and roll' if full else ''}, each strut, and the seat PSD (`hpsweep report --point N --seed S` "
+                     "shows another).\n\n![trajectory](trajectory.png)\n")
         text = "\n".join(parts)
         (out / "report.md").write_text(text)
         return text
-    p = sweep.points[0]
+    index, why = _trajectory_point(summary, trajectory_point)
+    p = sweep.points[index]
     hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
     label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
-    plot_trajectory(hist, p.run.warmup, f"point 0 ({label}), seed {trajectory_seed} [{status}]", out / "trajectory.png",
-                    model=p.model)
-    parts.append(f"Representative trajectory (point 0, seed {trajectory_seed}): paper Figures 9-12 and the "
-                 f"body-acceleration PSD.\n\n![trajectory](trajectory.png)\n")
+    plot_trajectory(hist, p.run.warmup, f"point {index} ({label}), seed {trajectory_seed} [{status}]",
+                    out / "trajectory.png", model=p.model)
+    parts.append(f"A trajectory of point {index}{why}, seed {trajectory_seed}: the wheel and body accelerations, the "
+                 "deflection and the damper force (the paper's Figures 9-12 show these channels), and the "
+                 "body-acceleration PSD (`hpsweep report --point N --seed S` shows another).\n\n"
+                 "![trajectory](trajectory.png)\n")
     text = "\n".join(parts)
     (out / "report.md").write_text(text)
     return text

@@ -156,7 +156,8 @@ def _damper_figure(d, model, path: Path) -> Path:
 def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion, path) -> None:
     """Metric against speed for every configuration, criterion line, limits marked."""
     label_columns = [c for c in limits.columns if c not in ("configuration", "criterion", "criterion_value", "status",
-                                                             "limit_speed", "limit_speed_ci", "evaluations")]
+                                                             "limit_speed", "limit_speed_ci", "evaluations",
+                                                             "limit_speed_kmh", "limit_speed_ci_kmh", "rim_contact")]
     from .tables import value_label
 
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
@@ -177,7 +178,7 @@ def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion, path) -> N
 
     ax.set_ylabel(f"{metric_of(criterion.metric).label} [{criterion.unit}]")
     ax.set_title("Ride-limiting speed (bisection with common random numbers; 95 % CI)", fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)  # outside: many configurations
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)

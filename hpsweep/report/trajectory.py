@@ -1,4 +1,4 @@
-"""One trajectory's time histories (paper Figures 9-12) and its body-acceleration PSD."""
+"""One trajectory's time histories (the channels of the paper's Figures 9-12) and its body-acceleration PSD."""
 
 from __future__ import annotations
 
@@ -31,16 +31,17 @@ def _psd_panel(ax, hist, column: str, warmup: float, ylabel: str, title: str) ->
 
 
 def plot_trajectory(hist, warmup: float, title: str, path: Path, window: float = 10.0, model=None) -> None:
-    """Figures 9-12 of the paper for a ``window`` [s] after the warm-up [s], plus the BA PSD; with a physical strut's
+    """The wheel and body accelerations, the deflection and the damper force (the channels of the paper's Figures
+    9-12) for a ``window`` [s] after the warm-up [s], plus the BA PSD; with a physical strut's
     ``model``, its end stops and top-out are marked on the deflection."""
     part = hist[(hist.index >= warmup) & (hist.index <= warmup + window)]
     fig, axes = plt.subplots(5, 1, figsize=(9, 12), constrained_layout=True)
-    rows = [("a_u", 1.0, "unsprung acceleration [m/s²]", "Fig. 9"), ("a_s", 1.0, "sprung (body) acceleration [m/s²]", "Fig. 10"),
-            ("x", 1e3, "suspension deflection x [mm]", "Fig. 11"), ("damper_force", 1e-3, "damper force [kN]", "Fig. 12")]
-    for ax, (col, scale, label, fig_no) in zip(axes, rows):
+    rows = [("a_u", 1.0, "unsprung acceleration [m/s²]"), ("a_s", 1.0, "sprung (body) acceleration [m/s²]"),
+            ("x", 1e3, "suspension deflection x [mm]"), ("damper_force", 1e-3, "damper force [kN]")]
+    for ax, (col, scale, label) in zip(axes, rows):
         ax.plot(part.index, part[col] * scale, lw=0.7)
         ax.set_ylabel(label)
-        ax.set_title(f"{fig_no}: {label.split(' [')[0]}", loc="left", fontsize=9)
+        ax.set_title(label.split(' [')[0], loc="left", fontsize=9)
         ax.grid(alpha=0.3)
     axes[2].axhline(100, color="r", ls="--", lw=0.8)
     axes[2].axhline(-100, color="r", ls="--", lw=0.8, label="±100 mm design stroke")

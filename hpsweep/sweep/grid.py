@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 import operator
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterWarning
 from ..params import Model, Road, Run
 from ..physics.orifice import DampingGeometry
 
@@ -124,9 +126,11 @@ class GridPoints(Sequence):
             if section not in self._templates:
                 self._templates[section] = _section_kwargs(section, self._given[section], chosen, self._geometry)
             kwargs = {**self._templates[section], **{k.split(".", 1)[1]: v for k, v in chosen.items()}}
-        obj = (self._vehicle.from_keys(kwargs) if section == "model" and self._vehicle is not None
-               else SECTIONS[section](**kwargs))
-        return obj.replace(**self._run_changes) if section == "run" and self._run_changes else obj
+        with warnings.catch_warnings():  # the sweep's own checks say these once, naming the file (sweep.warnings)
+            warnings.simplefilter("ignore", ParameterWarning)
+            obj = (self._vehicle.from_keys(kwargs) if section == "model" and self._vehicle is not None
+                   else SECTIONS[section](**kwargs))
+            return obj.replace(**self._run_changes) if section == "run" and self._run_changes else obj
 
     def section(self, section: str, combo: int):
         """Combination ``combo`` of ``section``: kept, or remade from its values."""

@@ -47,6 +47,26 @@ def run_sweep(sweep: Sweep, out: str | Path | None = None, **options) -> pd.Data
     return with_units(pd.DataFrame(compute_sweep(sweep, out, **options)), sweep)
 
 
+def summarize(frame: pd.DataFrame, by: list[str], twins=None) -> pd.DataFrame:
+    """:func:`hpsweep.stats.summarize` with the estimates ``hpsweep grid`` prints: a sweep's rows
+    (:func:`run_sweep`, :func:`hpsweep.read_results`: ``frame.attrs["sweep_toml"]``) grouped by ``"point"`` first get
+    the control-variate estimates of each point's linear twin (docs/model.md §1.6) without a ``twins`` argument; a
+    frame of one configuration (:func:`hpsweep.simulate`) its own twin's. ``twins=False``: the plain estimates."""
+    import tomllib
+
+    import pandas as pd
+
+    from ..stats import summarize as summarize_rows
+    from ..twin import point_twins
+    from .spec import sweep_from_dict
+
+    text = frame.attrs.get("sweep_toml")
+    if twins is None and text and by and by[0] == "point" and len(frame):
+        sweep = sweep_from_dict(tomllib.loads(text), frame.attrs.get("sweep", "<sweep>"))
+        twins = point_twins([sweep.points[int(p)] for p in pd.unique(frame["point"])])
+    return summarize_rows(frame, by, twins)
+
+
 def compute_sweep(sweep: Sweep, out: str | Path | None = None, *, workers: int | None = None, executor: str = "local",
                   scheduler: str | None = None, force: bool = False, wait: bool = False,
                   on_start: Callable[[int, int], None] | None = None,

@@ -22,7 +22,7 @@ from pathlib import Path
 from .._version import RESULTS_VERSION
 from ..engine import kind_of
 from ..params import (COMFORT_MAX_DT, RENAMED_KEYS, FullVehicle, Model, ParameterError, SpringStudy, check_enveloping,
-                      check_time_step, tyre_radius_of)
+                      CONTROL_KEYS, check_time_step, tyre_radius_of)
 from ..physics.orifice import DampingGeometry
 
 from .grid import STORED_SECTIONS, GridPoints, Point  # noqa: F401 (re-exported, as the names below)
@@ -441,7 +441,6 @@ def _validate_points(file: str, data: dict, points: GridPoints, overrides: dict,
                                  "metric columns depend on it")
 
 
-CONTROL_KEYS = ("control_gain", "hybrid_weight", "scale_min", "scale_max", "valve_time_constant", "actuator_force_limit")
 
 
 def _check_control_keys(file: str, model: dict, grid: dict, points) -> None:

@@ -626,5 +626,5 @@ def with_units(frame: pd.DataFrame, sweep: Sweep) -> pd.DataFrame:
     """``frame`` with the units of its columns (and whose rows they are) in ``frame.attrs``: pandas keeps no
     Parquet field metadata."""
     frame.attrs.update(units={c: u for c, u in column_units(sweep).items() if c in frame.columns}, sweep=sweep.name,
-                       sweep_hash=sweep.hash, title=sweep.title)
+                       sweep_hash=sweep.hash, title=sweep.title, sweep_toml=sweep.resolved_toml())
     return frame
