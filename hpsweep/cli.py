@@ -293,7 +293,8 @@ def spring(
     compressibility; writes Parquet tables and PNG figures and prints the energy per cycle."""
     from .params import Model
     from .report.figures import spring_figures
-    from .spring import SpringStudy, characterise, write_tables
+    from .spring import SPRING_OUTPUTS, SpringStudy, characterise, write_tables
+    from .sweep.store import claim_outputs
     from .sweep import load_sweep
 
     with reported():
@@ -314,6 +315,7 @@ def spring(
         except ParameterError as e:  # a value valid alone but not with this spring (e.g. stroke beyond collapse)
             raise SweepError(f"{sweep_file}: {e}" if sweep_file else str(e)) from None
         folder = _output_folder(out or Path("results") / (f"{name}-spring" if name else "spring"))
+        claim_outputs(folder, "spring", SPRING_OUTPUTS)
         paths = write_tables(result, folder) + spring_figures(result, model, study, folder)
     from rich.table import Table
 
@@ -350,7 +352,8 @@ def limit_speed(
     """Ride-limiting speed: for each configuration, the speed at which the criterion is reached
     (bracketing and bisection with common random numbers), with its 95 % CI and a plot."""
     interruptible()
-    from .limit import Criterion, limit_study, write_limit_tables
+    from .limit import LIMIT_OUTPUTS, Criterion, limit_study, write_limit_tables
+    from .sweep.store import check_outputs, claim_outputs
     from .report.figures import plot_limit_curve, plot_limits
     from .sweep import load_sweep
 
@@ -360,12 +363,14 @@ def limit_speed(
         for w in sweep.warnings:
             warn(w)
         folder = _output_folder(out or Path("results") / f"{sweep.name}-limit")  # before the work, not after it
+        check_outputs(folder, "limit-speed", LIMIT_OUTPUTS)
         study = limit_study(sweep, crit, speeds, tolerance, workers)
     for w in study.warnings:
         warn(w)
     if study.failure_warning():
         warn(study.failure_warning())
     with reported():
+        claim_outputs(folder, "limit-speed", LIMIT_OUTPUTS)
         limits, evals = write_limit_tables(study, folder)
         plot_limits(limits, evals, crit, folder / "limit_speed.png")
         numeric = [c for c in study.labels[0] if isinstance(study.labels[0][c], float)]
@@ -509,6 +514,7 @@ def road(
     PSD figure with the A-H class bands."""
     from .physics.profile import CLASS_LETTERS, fit_iso_8608, read_profile, synthetic_profile
     from .report.figures import plot_road_fit
+    from .sweep.store import claim_outputs
 
     with reported(os_error=2):  # it reads the user's file and writes a figure
         if (profile is None) == (iso_class is None):
@@ -533,7 +539,7 @@ def road(
             tracks = ([(name, stem, p.elevation)] if not p.two_track else
                       [(f"{name}, {side} track", f"{stem}_{side}", z) for side, z in zip(("left", "right"), p.tracks)])
         folder = _output_folder(out or Path("results") / "road")
-        folder.mkdir(parents=True, exist_ok=True)
+        claim_outputs(folder, "road", [f"{stem}_psd.png".replace(" ", "_") for _, stem, _ in tracks])
         fits = []
         for label, stem, elevation in tracks:
             fit = fit_iso_8608(distance, elevation)

@@ -316,6 +316,10 @@ def limit_study(sweep, criterion: Criterion, speeds: tuple[float, float] | None 
     return LimitStudy(criterion, tuple(labels), tuple(results), low, high, sweep.seeds, warnings)
 
 
+LIMIT_OUTPUTS = ("limits.csv", "evaluations.parquet", "limit_speed.png", "limit_curve.png")
+"""Every file ``hpsweep limit-speed`` may write: what it claims in its folder (:func:`hpsweep.sweep.store.claim_outputs`)."""
+
+
 def write_limit_tables(study: LimitStudy, folder) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``limits.csv`` and ``evaluations.parquet`` into ``folder``; returns the two tables."""
     from pathlib import Path

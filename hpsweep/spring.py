@@ -270,6 +270,14 @@ def characterise(model: Model, study: SpringStudy, charge_pressures=None) -> Spr
                                  damper_curve(model), thermal_stiffness(model))
 
 
+SPRING_OUTPUTS = ("force_deflection.parquet", "strut_force_deflection.parquet", "loops.parquet", "energy.parquet",
+                  "damper_force_velocity.parquet", "thermal_stiffness.parquet", "fig4_force_deflection.png",
+                  "fig5_stiffness_deflection.png", "strut_force_deflection.png", "fig6_load_deflection.png",
+                  "fig7_load_velocity.png", "damper_force_velocity.png", "thermal_stiffness.png")
+"""Every file ``hpsweep spring`` may write (:func:`write_tables`, :func:`hpsweep.report.figures.spring_figures`): what
+it claims in its folder before writing (:func:`hpsweep.sweep.store.claim_outputs`)."""
+
+
 def write_tables(result: SpringCharacteristics, out: Path) -> list[Path]:
     """The characterisation's Parquet tables into ``out`` (each written whole, then renamed); returns their paths.
 

@@ -461,3 +461,37 @@ def test_a_numerical_blow_up_is_non_finite_not_a_bottomed_strut(monkeypatch, kin
     run = Run(dt=0.1, duration=20.0, warmup=0.0, precision="float32" if "float32" in kind else "float64")
     status = run_batch([(model, Road())], run, 0, 16)["status"].reshape(-1)
     assert (status == NON_FINITE).all(), status
+
+
+def test_limit_speed_spring_and_road_never_overwrite_a_users_file_and_refuse_other_tools_folders(tmp_path):
+    # "Ownership everywhere": on 2a7afb2 hpsweep limit-speed, spring and road overwrote any file under their output
+    # names (a user's limits.csv, energy.parquet, synthetic-D_psd.png) and wrote into another tool's folder. A file is
+    # theirs when the folder's sealed marker lists it; anything else under their names is refused, untouched.
+    path = write(tmp_path, TWO_POINTS)
+    for args, name in ((["limit-speed", str(path), "--criterion", "absorbed-power=6"], "limits.csv"),
+                       (["spring"], "energy.parquet"),
+                       (["road", "--iso-class", "D", "--length", "200"], "synthetic-D_psd.png")):
+        out = tmp_path / f"users-{args[0]}"
+        out.mkdir()
+        (out / name).write_text("the user's own")
+        result = runner.invoke(app, [*args, "--out", str(out)])
+        message = " ".join(result.stderr.split())
+        assert result.exit_code == 2 and name in message and "did not write" in message, (args, result.output)
+        assert (out / name).read_text() == "the user's own" and sorted(p.name for p in out.iterdir()) == [name]
+    # Its own folder again: the marker lists what it wrote, the second run replaces it; a link under its name is not.
+    road = tmp_path / "road"
+    for _ in range(2):
+        assert runner.invoke(app, ["road", "--iso-class", "D", "--length", "200", "--out", str(road)]).exit_code == 0
+    assert sorted(p.name for p in road.iterdir()) == ["_road.json", "synthetic-D_psd.png"]
+    (road / "synthetic-D_psd.png").unlink()
+    (road / "synthetic-D_psd.png").symlink_to(tmp_path / "elsewhere.png")
+    result = runner.invoke(app, ["road", "--iso-class", "D", "--length", "200", "--out", str(road)])
+    assert result.exit_code == 2 and "link" in result.stderr and not (tmp_path / "elsewhere.png").exists()
+    # One tool's folder refuses another's output: grid into the road folder, road into a results folder.
+    result = runner.invoke(app, ["grid", str(path), "--out", str(road)])
+    assert result.exit_code == 2 and "road figures" in result.stderr
+    results = tmp_path / "results"
+    run_sweep(load_sweep(path), results, workers=1)
+    result = runner.invoke(app, ["road", "--iso-class", "D", "--length", "200", "--out", str(results)])
+    assert result.exit_code == 2 and "results of a sweep" in result.stderr
+    assert not (results / "synthetic-D_psd.png").exists()

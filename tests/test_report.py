@@ -241,3 +241,23 @@ def test_a_controlled_best_is_set_against_the_best_passive_setting():
     (best,) = choices(pd.DataFrame(rows), keys)
     assert best.point == 2 and best.passive == (1, 1.4)
     assert best.edges == ("extend model.damping_scale below 1",)  # the controlled best is at damping x1
+
+
+def test_the_report_draws_the_trajectory_of_the_chosen_point_on_its_own_kernel(tmp_path):
+    # The trajectory figure shows the lowest BA's point; where that point runs on the body kernel (a gas temperature)
+    # and point 0 on the quarter car's, the figure must follow the chosen point (on the first try it drew point 0's
+    # kind and failed with KeyError 'a_u' on results/strut-as-built).
+    sweep = tmp_path / "mixed.toml"
+    sweep.write_text('name = "mixed"\n[model]\nstrut = "physical"\n[run]\nseeds = 8\nduration = 2.0\nwarmup = 0.5\n'
+                     '[grid]\n"model.gas_law" = ["polytropic", "thermal"]\n')
+    out = tmp_path / "res"
+    assert runner.invoke(app, ["grid", str(sweep), "--out", str(out), "--workers", "1"]).exit_code == 0
+    summary = summarize(pd.read_parquet(out), ["point"])
+    best = int(summary.loc[summary["ba_rms"].idxmin(), "point"])
+    assert best == 1  # heat exchange softens the spring at the body's frequency (docs/model.md §11)
+    result = runner.invoke(app, ["report", str(out)])
+    assert result.exit_code == 0, result.output
+    assert f"A trajectory of point {best} (the lowest BA)" in (out / "_report" / "report.md").read_text()
+    result = runner.invoke(app, ["report", str(out), "--point", "0", "--seed", "2"])
+    assert result.exit_code == 0 and "A trajectory of point 0, seed 2" in (out / "_report" / "report.md").read_text()
+    assert runner.invoke(app, ["report", str(out), "--point", "5"]).exit_code == 2

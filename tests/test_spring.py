@@ -187,6 +187,9 @@ def test_spring_command_writes_curves_figures_and_energy(tmp_path):
     damper = pd.read_parquet(out / "damper_force_velocity.parquet")  # the ideal strut: no knee, no friction
     np.testing.assert_array_equal(damper["damper"], damper["blasius"])
     assert (damper["friction"] == 0).all()
+    from hpsweep.spring import SPRING_OUTPUTS  # what it claims before writing: everything it wrote, and only that
+
+    assert {p.name for p in out.iterdir()} - {"_spring.json"} <= set(SPRING_OUTPUTS)
     # the thermal gas's dynamic stiffness at the model's tau (default 1 s): the stroke on the closed form (the closed
     # form's own check is tests/test_as_built.py)
     assert (out / "thermal_stiffness.png").stat().st_size > 0

@@ -391,35 +391,28 @@ def sweep_report(directory: str | Path, trajectory_seed: int = 0, on_warning=Non
         parts += control_section(sweep, summary, out)
     from ..full_vehicle import uses_body
 
-    if sweep.n_axles is not None or uses_body(sweep.points[0].model):  # a vehicle or a seat: the body's histories
+    if sweep.n_axles is not None:
         from .vehicle import full_section, vehicle_section
 
-        from .trajectory import plot_vehicle_trajectory
-
-        if sweep.n_axles is not None:
-            parts += full_section(sweep, summary, out) if full else vehicle_section(sweep, summary, out)
-        index, why = _trajectory_point(summary, trajectory_point)
-        p = sweep.points[index]
-        hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
-        label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
-        plot_vehicle_trajectory(hist, p.run.warmup, f"point {index} ({label}), seed {trajectory_seed} [{status}]",
-                                out / "trajectory.png")
-        parts.append(f"A trajectory of point {index}{why}, seed {trajectory_seed}: the seat, pitch"
-                     f"{' and roll' if full else ''}, each strut, and the seat PSD (`hpsweep report --point N --seed S` "
-                     "shows another).\n\n![trajectory](trajectory.png)\n")
-        text = "\n".join(parts)
-        (out / "report.md").write_text(text)
-        return text
+        parts += full_section(sweep, summary, out) if full else vehicle_section(sweep, summary, out)
     index, why = _trajectory_point(summary, trajectory_point)
     p = sweep.points[index]
     hist, status = simulate_history(p.model, p.road, p.run, seed=trajectory_seed)
     label = ", ".join(f"{k} = {format_value(k, v)}" for k, v in p.values.items()) or "base configuration"
-    plot_trajectory(hist, p.run.warmup, f"point {index} ({label}), seed {trajectory_seed} [{status}]",
-                    out / "trajectory.png", model=p.model)
-    parts.append(f"A trajectory of point {index}{why}, seed {trajectory_seed}: the wheel and body accelerations, the "
-                 "deflection and the damper force (the paper's Figures 9-12 show these channels), and the "
-                 "body-acceleration PSD (`hpsweep report --point N --seed S` shows another).\n\n"
-                 "![trajectory](trajectory.png)\n")
+    title = f"point {index} ({label}), seed {trajectory_seed} [{status}]"
+    if sweep.n_axles is not None or uses_body(p.model):  # a vehicle, a seat or a gas temperature: the body's histories
+        from .trajectory import plot_vehicle_trajectory
+
+        plot_vehicle_trajectory(hist, p.run.warmup, title, out / "trajectory.png")
+        parts.append(f"A trajectory of point {index}{why}, seed {trajectory_seed}: the seat (or the body), pitch"
+                     f"{' and roll' if full else ''}, each strut, and the seat PSD (`hpsweep report --point N --seed S` "
+                     "shows another).\n\n![trajectory](trajectory.png)\n")
+    else:
+        plot_trajectory(hist, p.run.warmup, title, out / "trajectory.png", model=p.model)
+        parts.append(f"A trajectory of point {index}{why}, seed {trajectory_seed}: the wheel and body accelerations, "
+                     "the deflection and the damper force (the paper's Figures 9-12 show these channels), and the "
+                     "body-acceleration PSD (`hpsweep report --point N --seed S` shows another).\n\n"
+                     "![trajectory](trajectory.png)\n")
     text = "\n".join(parts)
     (out / "report.md").write_text(text)
     return text

@@ -44,11 +44,11 @@ def _shown(column: str, value) -> str:
 def _edge(column: str, key: str, value, values) -> str | None:
     """The remark for a best ``value`` at the end of the swept ``values`` of a numeric column, else None."""
     numbers = sorted({v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)})
-    if len(numbers) < 2 or isinstance(value, str):
+    if len(numbers) < 2 or isinstance(value, str) or not math.isfinite(value):  # inf: no valve, no heat exchange
         return None
     if value == numbers[-1]:
         return f"extend {key} above {format_value(column, value)}"
-    if value == numbers[0]:
+    if value == numbers[0] and value != 0:  # 0 (no bar, no friction, no damping) is a key's physical end
         return f"extend {key} below {format_value(column, value)}"
     return None
 
@@ -87,8 +87,8 @@ def choices(summary, column_keys: dict[str, str], metrics=None) -> list[Choice]:
             ci = _number(best.get(m + "_ci"))
             ties = tuple(int(r["point"]) for r in valid if r is not best
                          and r[m] - best[m] <= math.hypot(ci, _number(r.get(m + "_ci"))))
-            edges = tuple(e for c in settings
-                          if (e := _edge(c, column_keys[c], best[c], [r[c] for r in group])) is not None)
+            edges = tuple(dict.fromkeys(e for c in settings  # a per-axle key's columns: one remark
+                                        if (e := _edge(c, column_keys[c], best[c], [r[c] for r in group])) is not None))
             passive = None
             if "control" in settings and best["control"] != "passive":
                 pas = [r for r in valid if r["control"] == "passive"]
@@ -139,9 +139,9 @@ def decision_section(summary, column_keys: dict[str, str]) -> str | None:
                 if ch.passive else ""),
              ", ".join(map(str, ch.ties)) or "-", "; ".join(ch.edges) or "-"] for ch in found]
     edges = sorted({e for ch in found for e in ch.edges})
-    advice = ("\n\nThe best setting lies on the grid's edge for some objective, and the optimum may lie beyond: "
+    advice = ("\nThe best setting lies on the grid's edge for some objective, and the optimum may lie beyond: "
               + "; ".join(edges) + "." if edges else
-              "\n\nEvery best setting lies inside the grid.")
+              "\nEvery best setting lies inside the grid.")
     return ("## Decision\n\nThe best swept setting for each objective (less is better) under each condition. "
             "*Tied*: points whose value the two 95 % CIs cannot tell from the best's (a conservative test: on common "
             "random numbers a paired comparison is sharper). Settings are the swept `model` keys, conditions the "

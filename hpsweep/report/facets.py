@@ -37,13 +37,23 @@ def facet_layout(summary: pd.DataFrame, columns: list[str], x: str | None = None
     """``(x, lines, facets)``: the swept key on the x axis (``x`` if given and swept, else the numeric key with the
     most values), the one drawn as lines (the next most values) and the rest, one row of panels per combination.
     ``x`` is None where no numeric key varies (the caller draws bars)."""
-    varying = [c for c in columns if summary[c].nunique() > 1]
+    varying = []
+    for c in (c for c in columns if summary[c].nunique() > 1):  # one per factor: a per-axle key's columns move together
+        if not any(_same_partition(summary, c, other) for other in varying):
+            varying.append(c)
     numeric = [c for c in varying if pd.api.types.is_numeric_dtype(summary[c])]
     if x not in numeric:
         x = max(numeric, key=lambda c: summary[c].nunique()) if numeric else None
     rest = [c for c in varying if c != x]
     lines = max(rest, key=lambda c: summary[c].nunique()) if rest else None
     return x, lines, [c for c in rest if c != lines]
+
+
+def _same_partition(summary: pd.DataFrame, a: str, b: str) -> bool:
+    """Whether columns ``a`` and ``b`` take their values together (each value of one goes with one of the other): two
+    columns of one swept key (a per-axle value), one factor of the figure."""
+    return (summary.groupby(a, sort=False)[b].nunique().max() == 1
+            and summary.groupby(b, sort=False)[a].nunique().max() == 1)
 
 
 def plot_facets(summary: pd.DataFrame, columns: list[str], metrics: list[str], path: Path, title: str,

@@ -143,8 +143,12 @@ def _part_meta(path: Path) -> dict:
 
 FOLDER_MARKERS = {"grid": (MANIFEST, "the results of a sweep (hpsweep grid)"),
                   "design": ("_design.json", "a design's evaluations (hpsweep design)"),
-                  "calibrate": ("_calibration.json", "a calibration (hpsweep calibrate)")}
+                  "calibrate": ("_calibration.json", "a calibration (hpsweep calibrate)"),
+                  "limit-speed": ("_limit.json", "ride- or shock-limiting speeds (hpsweep limit-speed)"),
+                  "spring": ("_spring.json", "a spring study (hpsweep spring)"),
+                  "road": ("_road.json", "road figures (hpsweep road)")}
 """The file that makes a folder one tool's: a folder of one is refused as --out by every other."""
+OUTPUTS_FORMAT = "hpsweep-outputs/1"  # the marker of a folder of plain files (limit-speed, spring, road)
 
 
 def refuse_another_tools_folder(directory: str | Path, tool: str) -> None:
@@ -157,6 +161,53 @@ def refuse_another_tools_folder(directory: str | Path, tool: str) -> None:
                     else "")
             raise SweepError(f"{directory}: --out holds {what}, and hpsweep {tool} writes into a folder of its own: "
                              f"choose another --out{hint}")
+
+
+def own_outputs(directory: str | Path, tool: str) -> set[str]:
+    """The files of ``directory`` that ``tool`` (limit-speed, spring, road) wrote: those its marker
+    (:data:`FOLDER_MARKERS`) lists, where the marker verifies (its sha256); empty without one."""
+    try:
+        stored = json.loads((Path(directory) / FOLDER_MARKERS[tool][0]).read_text())
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(stored, dict):
+        return set()
+    sealed = stored.pop("sha256", None)
+    outputs = stored.get("outputs")
+    if (stored.get("format") != OUTPUTS_FORMAT or stored.get("tool") != tool or sealed != content_digest(stored)
+            or not (isinstance(outputs, list) and all(isinstance(n, str) for n in outputs))):
+        return set()
+    return set(outputs)
+
+
+def check_outputs(directory: str | Path, tool: str, names) -> None:
+    """Bad input where ``tool`` may not write ``names`` into ``directory``: another tool's folder, or a file under one
+    of the names that this tool's marker does not list (a user's, or a link) — never overwritten."""
+    directory = Path(directory)
+    refuse_another_tools_folder(directory, tool)
+    if not directory.is_dir():
+        return
+    ours = own_outputs(directory, tool)
+    marker = FOLDER_MARKERS[tool][0]
+    for name in names:
+        path = directory / name
+        if path.is_symlink() or (path.exists() and (name not in ours or not path.is_file())):
+            raise SweepError(f"{path}: --out holds this file, which hpsweep {tool} did not write ({marker} does not "
+                             "list it" + (", and it is a link" if path.is_symlink() else "") + "): it is never "
+                             "overwritten; move it away (a folder of hpsweep 0.4.0 or earlier, which did not mark its files: remove them) "
+                             "or choose another --out")
+
+
+def claim_outputs(directory: str | Path, tool: str, names) -> None:
+    """:func:`check_outputs`, then the folder's marker lists ``names`` as ``tool``'s (sealed by its sha256): what a
+    command writing a few plain files calls before it writes them."""
+    directory = Path(directory)
+    check_outputs(directory, tool, names)
+    directory.mkdir(parents=True, exist_ok=True)
+    content = {"format": OUTPUTS_FORMAT, "tool": tool,
+               "outputs": sorted(own_outputs(directory, tool) | set(names))}
+    atomic_write(directory / FOLDER_MARKERS[tool][0], json.dumps({**content, "sha256": content_digest(content)},
+                                                                 indent=1).encode())
 
 
 def dangling_link(folder: Path) -> None:
