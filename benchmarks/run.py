@@ -38,6 +38,17 @@ F32 = "hpsweep kernel float32 (1 core, 1 point x 256 seeds)"  # run.precision = 
 PROBE = ROOT.parent / "shared" / "bench" / "probe.py"  # the reference probe beside the checkout, where there is one
 
 
+def _family_tag() -> str:
+    """``-family25-model1`` from /proc/cpuinfo (two AMD EPYC generations share the name "AMD EPYC"); empty elsewhere."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            info = dict(line.split(":", 1) for line in f if ":" in line and line.split(":")[0].strip() in ("cpu family", "model"))
+    except OSError:
+        return ""
+    fields = {k.strip(): v.strip() for k, v in info.items()}
+    return f"-family{fields['cpu family']}-model{fields['model']}" if {"cpu family", "model"} <= fields.keys() else ""
+
+
 def reference_probe(contract: bool, seeds: int = 512, seconds: float = 20.0) -> dict | None:
     """``../shared/bench/probe.py SEEDS SECONDS [--contract]`` in a process of its own (1 core, compile excluded):
     the plain vectorised quarter car (no twin, no comfort filters, 3 metrics) the kernel's speed is quoted against.
@@ -475,7 +486,7 @@ def main(argv=None):
     print("reference probe (../shared/bench/probe.py 512 20), 1 core ...", flush=True)
     res["probe"] = probe_ratios(base)
     if args.probe:
-        tag = re.sub(r"[^a-z0-9]+", "-", res["machine"]["cpu"].lower()).strip("-")
+        tag = re.sub(r"[^a-z0-9]+", "-", res["machine"]["cpu"].lower()).strip("-") + _family_tag()
         path = ROOT / "results" / "benchmarks" / f"probe_{tag}.json"
         path.write_text(json.dumps(res, indent=2))
         for name in kernel_lines:

@@ -151,9 +151,16 @@ class QuarterCar(VehicleKind):
         # A batch with a controlled strut at any point runs the controlled kernel, its passive points included (the
         # neutral controller gives them the passive kernel's numbers); a passive batch never compiles it.
         controlled = any(m.controlled for m, _ in points)
-        advance = {(False, False): kernel.advance_block, (False, True): kernel.advance_block_f32,
-                   (True, False): kernel.advance_block_controlled,
-                   (True, True): kernel.advance_block_f32_controlled}[controlled, bool(single)]
+        # ... and a batch without seal friction at any point the kernel without it (the same bits, faster)
+        friction = any(m.seal_friction != 0.0 for m, _ in points)  # F_c of strut_coefficients
+        advance = {(False, False, True): kernel.advance_block, (False, True, True): kernel.advance_block_f32,
+                   (True, False, True): kernel.advance_block_controlled,
+                   (True, True, True): kernel.advance_block_f32_controlled,
+                   (False, False, False): kernel.advance_block_no_friction,
+                   (False, True, False): kernel.advance_block_f32_no_friction,
+                   (True, False, False): kernel.advance_block_controlled_no_friction,
+                   (True, True, False): kernel.advance_block_f32_controlled_no_friction}[controlled, bool(single),
+                                                                                         friction]
         for step in range(0, run.n_steps, block_steps):
             steps = min(block_steps, run.n_steps - step)
             advance(flat, params, keys, step, steps, run.warmup_steps, run.dt, scratch, accel, run.comfort, tables, dets,

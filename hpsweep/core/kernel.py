@@ -28,7 +28,7 @@ from .layout import (BOTTOMED_OUT, N_AP_SECTIONS, N_COMFORT_SECTIONS, N_SECTIONS
 from .rk4 import rk4_combine, rk4_combine_f32
 from .noise import FIRST_STEP_NORMAL, LANES, fill_normals, stream_keys
 from ..physics.control import CONTROL_LAWS_F32, controller_update
-from ..physics.strut import STRUT_LAWS_F32, strut_forces, tyre_force_deviation
+from ..physics.strut import STRUT_LAWS_F32, strut_forces, strut_forces_frictionless, tyre_force_deviation
 from ..vecmath import max2, min2, to_int64
 
 P_INV_MS, P_INV_MU, P_KT = PARAMS.inv_ms, PARAMS.inv_mu, PARAMS.kt
@@ -158,6 +158,14 @@ _, controlled_strut_force, controlled_rk4_step, _ = _steppers(np.float64, strut_
                                                            controlled=True)
 _STEPPERS_F32 = _steppers(np.float32, STRUT_LAWS_F32[3], STRUT_LAWS_F32[4], rk4_combine_f32)
 _CONTROLLED_STEPPERS_F32 = _steppers(np.float32, STRUT_LAWS_F32[3], STRUT_LAWS_F32[4], rk4_combine_f32, controlled=True)
+# ... of a strut without seal friction (F_c = 0): the same bits without the friction's exponential (about a quarter
+# of the quarter car's step, docs/benchmarks.md). Kernels of their own (the *_no_friction entry points below): a
+# batch with no friction at any point runs them, and compiles only them.
+_FREE = [_steppers(ftype, law, tyre, combine, controlled=c)[2]
+         for ftype, law, tyre, combine in ((np.float64, strut_forces_frictionless, tyre_force_deviation, rk4_combine),
+                                           (np.float32, STRUT_LAWS_F32[7], STRUT_LAWS_F32[4], rk4_combine_f32))
+         for c in (False, True)]
+_RK4_FREE, _CONTROLLED_RK4_FREE, _RK4_FREE_F32, _CONTROLLED_RK4_FREE_F32 = _FREE
 
 
 @jit(inline="always")
@@ -412,11 +420,19 @@ def _lane_loop(ftype, settle_status, collapse_resolved, rk4_step, tyre_force_dev
 _advance_group = _lane_loop(np.float64, settle_status, collapse_resolved, rk4_step, tyre_force_deviation, controller_update)
 _advance_group_controlled = _lane_loop(np.float64, settle_status, collapse_resolved, controlled_rk4_step, tyre_force_deviation,
                                        controller_update, controlled=True)
+_advance_group_nf = _lane_loop(np.float64, settle_status, collapse_resolved, _RK4_FREE, tyre_force_deviation,
+                               controller_update)
+_advance_group_controlled_nf = _lane_loop(np.float64, settle_status, collapse_resolved, _CONTROLLED_RK4_FREE,
+                                          tyre_force_deviation, controller_update, controlled=True)
 PAIR = 2 * LANES  # float32 lanes per lane-loop iteration: two groups side by side, two zmm vectors of 16
 _advance_pair_f32 = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[3], _STEPPERS_F32[2], STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4],
                                PAIR)
 _advance_pair_f32_controlled = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[3], _CONTROLLED_STEPPERS_F32[2], STRUT_LAWS_F32[4],
                                           CONTROL_LAWS_F32[4], PAIR, controlled=True)
+_advance_pair_f32_nf = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[3], _RK4_FREE_F32, STRUT_LAWS_F32[4],
+                                  CONTROL_LAWS_F32[4], PAIR)
+_advance_pair_f32_controlled_nf = _lane_loop(np.float32, _STEPPERS_F32[0], _STEPPERS_F32[3], _CONTROLLED_RK4_FREE_F32,
+                                             STRUT_LAWS_F32[4], CONTROL_LAWS_F32[4], PAIR, controlled=True)
 _read_tyre, _read_strut, _read_control = (record_reader(PARAMS.record(slot)) for slot in ("tyre", "strut", "control"))
 # Rows the float32 lane loop carries between sub-blocks (stored exactly in the float64 work array), and its
 # partial sums over one sub-block (added to the float64 accumulators after it; W_PEAK is a maximum).
@@ -436,6 +452,16 @@ def _pair_lane_loop(lane32, xi32, dets32, accel32, prm, first_step, n_steps, war
 @jit  # the same, for the controlled strut
 def _pair_lane_loop_controlled(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt):
     _advance_pair_f32_controlled(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt)
+
+
+@jit  # the same, without seal friction
+def _pair_lane_loop_nf(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt):
+    _advance_pair_f32_nf(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt)
+
+
+@jit  # the same, controlled, without seal friction
+def _pair_lane_loop_controlled_nf(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt):
+    _advance_pair_f32_controlled_nf(lane32, xi32, dets32, accel32, prm, first_step, n_steps, warmup_steps, dt)
 
 
 @jit(inline="always")
@@ -577,6 +603,7 @@ def _block(advance_group):
 
 
 _block_passive, _block_controlled = _block(_advance_group), _block(_advance_group_controlled)
+_block_passive_nf, _block_controlled_nf = _block(_advance_group_nf), _block(_advance_group_controlled_nf)
 
 
 @jit
@@ -620,6 +647,22 @@ def advance_block_controlled(work, params, keys, first_step, n_steps, warmup_ste
     :mod:`hpsweep.physics.control` runs at the start of each step. A passive point (packed with the neutral
     controller) gives the same numbers as in :func:`advance_block`, bit for bit."""
     _block_controlled(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets)
+
+
+@jit
+def advance_block_no_friction(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
+                              dets):
+    """:func:`advance_block` for batches whose struts have no seal friction (``F_c = 0`` at every point): the same
+    bits without the friction's exponential."""
+    _block_passive_nf(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables, dets)
+
+
+@jit
+def advance_block_controlled_no_friction(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel,
+                                         comfort, tables, dets):
+    """:func:`advance_block_controlled` without seal friction (:func:`advance_block_no_friction`)."""
+    _block_controlled_nf(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
+                         dets)
 
 
 def _block_f32(pair_lane_loop):
@@ -666,6 +709,7 @@ def _block_f32(pair_lane_loop):
 
 
 _block_f32_passive, _block_f32_controlled = _block_f32(_pair_lane_loop), _block_f32(_pair_lane_loop_controlled)
+_block_f32_passive_nf, _block_f32_controlled_nf = _block_f32(_pair_lane_loop_nf), _block_f32(_pair_lane_loop_controlled_nf)
 
 
 @jit
@@ -694,6 +738,22 @@ def advance_block_f32_controlled(work, params, keys, first_step, n_steps, warmup
     """:func:`advance_block_f32` for batches with a controlled strut (:func:`advance_block_controlled`)."""
     _block_f32_controlled(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
                           dets, scratch32)
+
+
+@jit
+def advance_block_f32_no_friction(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort,
+                                  tables, dets, scratch32):
+    """:func:`advance_block_f32` without seal friction (:func:`advance_block_no_friction`)."""
+    _block_f32_passive_nf(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort, tables,
+                          dets, scratch32)
+
+
+@jit
+def advance_block_f32_controlled_no_friction(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel,
+                                             comfort, tables, dets, scratch32):
+    """:func:`advance_block_f32_controlled` without seal friction (:func:`advance_block_no_friction`)."""
+    _block_f32_controlled_nf(work, params, keys, first_step, n_steps, warmup_steps, dt, normals, accel, comfort,
+                             tables, dets, scratch32)
 
 
 @jit

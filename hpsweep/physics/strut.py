@@ -30,7 +30,7 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
     Every constant is an ``ftype`` scalar (numba freezes closure constants with their type), so float32
     arguments give float32 arithmetic throughout; ``pow_positive``, ``pow_1_75`` and ``exp_bounded`` are that
     type's :mod:`hpsweep.vecmath` functions. Returns ``(gas_force_deviation, stop_force, blasius_damper_force,
-    strut_forces, tyre_force_deviation, strut_forces_at, gas_temperature_rate)``.
+    strut_forces, tyre_force_deviation, strut_forces_at, gas_temperature_rate, strut_forces_frictionless)``.
     """
     zero, one, two = ftype(0.0), ftype(1.0), ftype(2.0)
 
@@ -91,28 +91,43 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         t = (one - e) / (one + e)
         return f_c * (t if v >= zero else -t)
 
-    @jit(inline="always")
-    def strut_forces_at(x, v, theta, sp):
-        """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s] and the gas's temperature
-        ratio ``theta`` [-] (1 for the polytropic law; :func:`gas_temperature_rate`).
+    def strut_law(friction):
+        """:func:`strut_forces_at` with (``friction``, a compile-time constant) or without the seal friction: the
+        kernels' fast path for a strut without it (``F_c = 0``: the same bits, without its exponential)."""
 
-        The spring part is ``F_gas - W + F_stop + K_lin x - F_f`` (one of gas and linear
-        spring has zero coefficients; ``F_f`` the seal friction, which a valve does not scale), the damper part
-        ``F_d + C_lin v`` (the valve's); the suspension force on the body is ``spring - damper``
-        (docs/model.md §1.3, §11). Returns ``(spring, damper, collapsed)``.
-        """
-        gas, collapsed = gas_force_deviation(x, sp.w, sp.alpha, sp.neg_r, sp.u_top, sp.x_top, sp.k_oil, theta)
-        spring = gas + stop_force(x, sp.k_stop, sp.s_c, sp.s_r) + sp.k_lin * x
-        spring = spring - seal_friction_force(v, sp.f_c, sp.inv_v_eps)
-        damper = (blasius_damper_force(v, sp.c_reb, sp.c_com, sp.vb_reb, sp.vb_com, sp.kb_reb, sp.kb_com)
-                  + sp.c_lin * v)
-        return spring, damper, collapsed
+        @jit(inline="always")
+        def strut_forces_at(x, v, theta, sp):
+            """Spring and damper parts of the strut at deflection ``x`` [m], velocity ``v`` [m/s] and the gas's
+            temperature ratio ``theta`` [-] (1 for the polytropic law; :func:`gas_temperature_rate`).
+
+            The spring part is ``F_gas - W + F_stop + K_lin x - F_f`` (one of gas and linear
+            spring has zero coefficients; ``F_f`` the seal friction, which a valve does not scale), the damper part
+            ``F_d + C_lin v`` (the valve's); the suspension force on the body is ``spring - damper``
+            (docs/model.md §1.3, §11). Returns ``(spring, damper, collapsed)``.
+            """
+            gas, collapsed = gas_force_deviation(x, sp.w, sp.alpha, sp.neg_r, sp.u_top, sp.x_top, sp.k_oil, theta)
+            spring = gas + stop_force(x, sp.k_stop, sp.s_c, sp.s_r) + sp.k_lin * x
+            if friction:
+                spring = spring - seal_friction_force(v, sp.f_c, sp.inv_v_eps)
+            damper = (blasius_damper_force(v, sp.c_reb, sp.c_com, sp.vb_reb, sp.vb_com, sp.kb_reb, sp.kb_com)
+                      + sp.c_lin * v)
+            return spring, damper, collapsed
+
+        return strut_forces_at
+
+    strut_forces_at, frictionless_at = strut_law(True), strut_law(False)
 
     @jit(inline="always")
     def strut_forces(x, v, sp):
         """:func:`strut_forces_at` with the gas at its wall temperature (``theta = 1``): the polytropic law's strut,
         the quarter car's and the pitch plane's (docs/model.md §1.3). Returns ``(spring, damper, collapsed)``."""
         return strut_forces_at(x, v, one, sp)
+
+    @jit(inline="always")
+    def strut_forces_frictionless(x, v, sp):
+        """:func:`strut_forces` of a strut without seal friction (``F_c = 0``, checked by the caller): the same bits
+        without the friction's exponential (``spring - 0 tanh(.)`` is ``spring``)."""
+        return frictionless_at(x, v, one, sp)
 
     @jit(inline="always")
     def tyre_force_deviation(d, kt, tyre):
@@ -128,7 +143,7 @@ def strut_laws(ftype, pow_positive, pow_1_75, exp_bounded):
         return max2(-kt * d + rim, tyre.floor)
 
     return (gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation, strut_forces_at,
-            gas_temperature_rate)
+            gas_temperature_rate, strut_forces_frictionless)
 
 
 def static_tyre_deflection(load: float, stiffness: float, section_height: float | None, rim_stiffness: float) -> float:
@@ -153,7 +168,7 @@ def tyre_coefficients(floor: float, load: float, stiffness: float, section_heigh
 
 # float64, the default precision: the names every caller imports.
 (gas_force_deviation, stop_force, blasius_damper_force, strut_forces, tyre_force_deviation, strut_forces_at,
- gas_temperature_rate) = strut_laws(np.float64, pow_positive, pow_1_75, exp_bounded)
+ gas_temperature_rate, strut_forces_frictionless) = strut_laws(np.float64, pow_positive, pow_1_75, exp_bounded)
 STRUT_LAWS_F32 = strut_laws(np.float32, pow_positive_f32, pow_1_75, exp_bounded_f32)
 """The same laws in float32 (``run.precision = "float32"``), in the order :func:`strut_laws` returns them."""
 

@@ -13,7 +13,7 @@ from ..params import Model, Road  # noqa: E402
 from ..physics.comfort import ABSORBED_POWER_LIMIT  # noqa: E402
 from ..sweep.spec import Sweep, SweepError  # noqa: E402
 from ..sweep.executors import default_workers, parallel_point_twins  # noqa: E402
-from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore, report_folder  # noqa: E402
+from ..sweep.store import MANIFEST, REPORT_DIR, ResultStore, own_outputs, report_folder  # noqa: E402
 from ..metrics import BY_NAME, METRIC_SETS, TWIN_CONTROLS  # noqa: E402
 from ..physics.linear import stationary_rms  # noqa: E402
 from ..stats import PointSummaries  # noqa: E402
@@ -266,10 +266,17 @@ def _folder_report(directory: Path, title: str, body: str) -> str:
 
 
 def _limit_section(directory: Path) -> str:
+    from .figures import LIMIT_FIXED, plot_limits
+
     limits = pd.read_csv(directory / "limits.csv")
-    fixed = {"configuration", "criterion", "criterion_value", "status", "limit_speed", "limit_speed_ci", "evaluations",
-             "rim_contact", "limit_speed_kmh", "limit_speed_ci_kmh"}
-    labels = [c for c in limits.columns if c not in fixed]
+    labels = [c for c in limits.columns if c not in LIMIT_FIXED]
+    evaluations = directory / "evaluations.parquet"
+    if ("limit_speed.png" in own_outputs(directory, "limit-speed") and evaluations.is_file() and len(limits)
+            and limits["criterion"].nunique() == 1):  # the figure redrawn from the tables, as the command draws it
+        from ..limit import Criterion
+
+        criterion = Criterion.parse(f"{limits['criterion'].iloc[0]}={float(limits['criterion_value'].iloc[0])!r}")
+        plot_limits(limits, pd.read_parquet(evaluations), criterion, directory / "limit_speed.png")
     rim = "rim_contact" in limits and bool((limits["rim_contact"] > 0).any())
     rows = []
     for r in limits.itertuples():

@@ -153,33 +153,50 @@ def _damper_figure(d, model, path: Path) -> Path:
     return path
 
 
+LIMIT_FIXED = ("configuration", "criterion", "criterion_value", "status", "limit_speed", "limit_speed_ci", "evaluations",
+               "limit_speed_kmh", "limit_speed_ci_kmh", "rim_contact")  # limits.csv's columns that are no label
+
+
 def plot_limits(limits: pd.DataFrame, evals: pd.DataFrame, criterion, path) -> None:
-    """Metric against speed for every configuration, criterion line, limits marked."""
-    label_columns = [c for c in limits.columns if c not in ("configuration", "criterion", "criterion_value", "status",
-                                                             "limit_speed", "limit_speed_ci", "evaluations",
-                                                             "limit_speed_kmh", "limit_speed_ci_kmh", "rim_contact")]
+    """The criterion's metric against speed for every configuration, the criterion line and each limit with its CI:
+    one panel per value of the first varying label where there are two or more (small multiples: at most 6 lines
+    a panel), the legend outside."""
     from .tables import value_label
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    labels = [c for c in limits.columns if c not in LIMIT_FIXED]
+    varying = [c for c in labels if limits[c].nunique() > 1]
+    facet = varying[0] if len(varying) >= 2 else None
+    keys = list(dict.fromkeys(limits[facet])) if facet else [None]
+    fig, axes = plt.subplots(1, len(keys), figsize=(5.2 * len(keys) + 2.4, 4.6), squeeze=False, sharey=True,
+                             layout="constrained")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, row in limits.iterrows():
-        e = evals[evals["configuration"] == row["configuration"]]
-        color = colors[i % len(colors)]
-        name = ", ".join(value_label(c, row[c]) for c in label_columns) or "configuration"
-        ax.errorbar(e["speed"] * 3.6, e["estimate"], yerr=e["half_width"], fmt="o-", ms=3, color=color, label=name,
-                    capsize=2, lw=1)
-        if row["status"] == "found":
-            ax.axvline(row["limit_speed"] * 3.6, color=color, ls=":", lw=1)
-            ax.axvspan((row["limit_speed"] - row["limit_speed_ci"]) * 3.6, (row["limit_speed"] + row["limit_speed_ci"]) * 3.6,
-                       color=color, alpha=0.15)
-    ax.axhline(criterion.value, color="k", ls="--", lw=1, label=f"criterion {criterion.name} = {criterion.value:g} {criterion.unit}")
-    ax.set_xlabel("speed [km/h]")
+    shown = [c for c in (varying if varying else labels) if c != facet]
     from ..metrics import metric_of
 
-    ax.set_ylabel(f"{metric_of(criterion.metric).label} [{criterion.unit}]")
-    ax.set_title("Ride-limiting speed (bisection with common random numbers; 95 % CI)", fontsize=10)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)  # outside: many configurations
-    ax.grid(alpha=0.3)
+    for ax, key in zip(axes[0], keys):
+        part = limits if facet is None else limits[limits[facet] == key]
+        for i, (_, row) in enumerate(part.iterrows()):
+            e = evals[evals["configuration"] == row["configuration"]]
+            color = colors[i % len(colors)]
+            name = ", ".join(value_label(c, row[c]) for c in shown) or "configuration"
+            ax.errorbar(e["speed"] * 3.6, e["estimate"], yerr=e["half_width"], fmt="o-", ms=3, color=color,
+                        label=name, capsize=2, lw=1)
+            if row["status"] == "found":
+                ax.axvline(row["limit_speed"] * 3.6, color=color, ls=":", lw=1)
+                ax.axvspan((row["limit_speed"] - row["limit_speed_ci"]) * 3.6,
+                           (row["limit_speed"] + row["limit_speed_ci"]) * 3.6, color=color, alpha=0.15)
+        ax.axhline(criterion.value, color="k", ls="--", lw=1,
+                   label=f"criterion {criterion.name} = {criterion.value:g} {criterion.unit}")
+        ax.set_xlabel("speed [km/h]")
+        ax.grid(alpha=0.3)
+        if facet is not None:
+            ax.set_title(value_label(facet, key), fontsize=9, loc="left")
+    axes[0][0].set_ylabel(f"{metric_of(criterion.metric).label} [{criterion.unit}]")
+    handles, names = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, fontsize=8, loc="outside right center", frameon=False)
+    kind = "Shock" if criterion.name == "peak-accel" else "Ride"
+    fig.suptitle(f"{kind}-limiting speed (bisection with common random numbers; 95 % CI; dotted: the limits)",
+                 fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
