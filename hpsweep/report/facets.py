@@ -10,7 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ..metrics import metric_of  # noqa: E402
-from .tables import column_label, format_value  # noqa: E402
+from .tables import column_label, format_value, value_label  # noqa: E402
 
 MAX_PANEL_ROWS = 8  # beyond this many combinations of the facet keys the figure shows the first ones and says so
 MANY_POINTS = 40  # beyond this many points on a line, the CI is a band instead of a whisker per point
@@ -70,7 +70,7 @@ def plot_facets(summary: pd.DataFrame, columns: list[str], metrics: list[str], p
                              sharex=True, layout="constrained")
     for row, (key, part) in zip(axes, shown):
         key = key if isinstance(key, tuple) else (key,)
-        where = ", ".join(f"{c.replace('_', ' ')} {format_value(c, v)}" for c, v in zip(facets, key))
+        where = ", ".join(value_label(c, v) for c, v in zip(facets, key))
         for ax, m in zip(row, metrics):
             unit, scale, _ = metric_of(m).display
             for value, g in (part.groupby(lines, sort=False) if lines else [(None, part)]):

@@ -41,18 +41,35 @@ def format_value(column: str, value) -> str:
 _DISPLAY_UNITS = {"speed": "km/h"}
 
 
+def registry_unit(column: str) -> str:
+    """The SI unit of a swept column from the parameter registry (a per-axle or per-wheel column's key's: ``_a2``,
+    ``_a2l`` stripped), ``""`` for a plain number or a column the registry does not know."""
+    import re
+
+    from ..sweep.spec import PARAMETER_INFO
+
+    key = re.sub(r"_a\d+[lr]?$", "", column)
+    for info in PARAMETER_INFO.values():
+        if key in info:
+            return "" if info[key]["unit"] in ("", "1") else info[key]["unit"]
+    return ""
+
+
 def column_label(column: str) -> str:
     """A swept column in words, with the unit its values are shown in: ``charge_pressure`` -> ``charge pressure
-    [MPa]``, ``damping_scale`` -> ``damping scale [-]``."""
+    [MPa]``, ``seat_mass`` -> ``seat mass [kg]``, ``damping_scale`` -> ``damping scale``."""
     words = column.replace("_", " ")
-    unit = "MPa" if column.endswith("pressure") else _DISPLAY_UNITS.get(column)
+    unit = "MPa" if column.endswith("pressure") else _DISPLAY_UNITS.get(column) or registry_unit(column)
     return f"{words} [{unit}]" if unit else words
 
 
 def value_label(column: str, value) -> str:
-    """``column`` = ``value`` for a legend, in words and display units: ``charge pressure 7 MPa``,
-    ``damping scale 2``, ``speed 45 km/h``."""
-    return f"{column.replace('_', ' ')} {format_value(column, value)}"
+    """``column`` = ``value`` for a legend or a panel, in words and display units: ``charge pressure 7 MPa``,
+    ``damping scale 2``, ``speed 45 km/h``, ``pitch inertia 12000 kg m^2``."""
+    shown = format_value(column, value)
+    unit = "" if isinstance(value, str) or column.endswith("pressure") or column in _DISPLAY_UNITS \
+        else registry_unit(column)
+    return f"{column.replace('_', ' ')} {shown}" + (f" {unit}" if unit else "")
 
 
 SUMMARY_COLUMNS = (*METRIC_SETS["summary"], "status")
