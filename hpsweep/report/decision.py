@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 from ..metrics import BY_NAME, METRIC_SETS, metric_of
-from .tables import format_value, markdown_table
+from .tables import format_value, markdown_table, metric_cell
 
 
 @dataclass(frozen=True)
@@ -101,9 +101,10 @@ def choices(summary, column_keys: dict[str, str], metrics=None) -> list[Choice]:
 
 
 def _value(metric: str, value: float, ci: float | None = None) -> str:
-    unit, scale, digits = metric_of(metric).display
-    text = f"{value * scale:.{digits}f}" + (f" ± {ci * scale:.{digits}f}" if ci is not None and ci == ci else "")
-    return f"{text} {unit}".rstrip()
+    """``value ± ci`` as the tables print a metric (:func:`hpsweep.report.tables.metric_cell`), with its unit."""
+    unit = metric_of(metric).display[0]
+    text = metric_cell({metric: value, metric + "_ci": ci}, metric)
+    return text if unit in ("", "%") else f"{text} {unit}"
 
 
 def sentence(choice: Choice) -> str:
