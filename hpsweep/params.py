@@ -74,26 +74,34 @@ def _param(default, unit: str, doc: str, **extra):
     return field(default=default, metadata={"unit": unit, "doc": doc, **extra})
 
 
+@functools.cache
+def _unit_fields(cls, section: str) -> tuple[tuple[str, str, bool, bool], ...]:
+    """``(name, unit, takes a unit string, has a plausible range)`` of the fields of a parameter class that take a
+    unit string or have a plausible range: read from its metadata once per class, not at each of a grid's points."""
+    from .units import PLAUSIBLE
+
+    fields = ((f.name, f.metadata.get("unit"),
+               bool(f.metadata.get("unit")) and f.metadata.get("toml_type", f.type.split("|")[0].strip()) == "float",
+               f"{section}.{f.name}" in PLAUSIBLE) for f in dataclasses.fields(cls))
+    return tuple(f for f in fields if f[2] or f[3])
+
+
 def _read_units(obj, section: str) -> None:
     """A number given as a string with its unit (``"7 MPa"``, ``"45 km/h"``) in a float field of a frozen parameter
     dataclass, converted to the field's SI unit in place: the Python API takes the sweep file's unit strings, with the
     same conversion (:func:`hpsweep.units.to_si`) and a :class:`ParameterError` naming the key when it is no quantity
     of the field's dimension."""
-    from .units import PLAUSIBLE
+    from .units import UnitError, plausibility_warning, to_si
 
-    for f in dataclasses.fields(obj):
-        value, unit = getattr(obj, f.name), f.metadata.get("unit")
-        if isinstance(value, str) and unit and f.metadata.get("toml_type", f.type.split("|")[0].strip()) == "float":
-            from .units import UnitError, to_si
-
+    for name, unit, takes_unit, plausible in _unit_fields(type(obj), section):
+        value = getattr(obj, name)
+        if takes_unit and isinstance(value, str):
             try:
-                object.__setattr__(obj, f.name, to_si(value, unit))
+                object.__setattr__(obj, name, to_si(value, unit))
             except UnitError as e:
-                raise ParameterError(f"{section}.{f.name}", value, str(e)) from None
-        elif f"{section}.{f.name}" in PLAUSIBLE and is_number(value):  # a bare number: SI, but probably meant so?
-            from .units import plausibility_warning
-
-            remark = plausibility_warning(f"{section}.{f.name}", float(value), unit)
+                raise ParameterError(f"{section}.{name}", value, str(e)) from None
+        elif plausible and is_number(value):  # a bare number: SI, but probably meant so?
+            remark = plausibility_warning(f"{section}.{name}", float(value), unit)
             if remark is not None:
                 import warnings
 
