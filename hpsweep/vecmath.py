@@ -42,6 +42,13 @@ _LG7 = 1.479819860511658591e-01
 _MANTISSA = 0x000FFFFFFFFFFFFF
 _ONE_BITS = 0x3FF0000000000000  # bit pattern of 1.0: exponent field 1023
 _TINY = 2.2250738585072014e-308  # smallest normal double
+# 2**52 and its bit pattern: for an integer 0 <= j < 2**52, the double 2**52 + j has j in its mantissa field, so
+# integers move between int64 and float64 with an add or an or and a bit cast. AVX2 has no vector conversion between
+# int64 and float64 (AVX-512DQ has): numba's int()/float() there become four scalar conversions per vector, which were
+# about a third of the gas law's power on AMD Zen 3 (docs/benchmarks.md).
+_TWO_52 = 2.0**52
+_TWO_52_BITS = 0x4330000000000000
+_EXP_BIAS_52 = 2.0**52 + 1023.0  # 2**52 + the exponent bias
 
 
 def _bitcast(source: str, target: str, doc: str):
@@ -121,7 +128,7 @@ def log_positive(x):
     as the smallest normal number. ``log_positive(1.0) == 0.0``.
     """
     bits = float_bits(max2(x, _TINY))
-    m = float((bits >> 52) - 1023)
+    m = (bits_float((bits >> 52) | _TWO_52_BITS) - _TWO_52) - 1023.0  # the exponent field (1 .. 2046), unbiased
     w = bits_float((bits & _MANTISSA) | _ONE_BITS)  # in [1, 2)
     high = w > _SQRT_TWO
     w = w * 0.5 if high else w
@@ -145,7 +152,7 @@ def exp_bounded(y):
     correctly). ``exp_bounded(0) == 1``.
     """
     y = min2(max2(y, -800.0), 800.0)
-    k = math.floor(y * _INV_LN2 + 0.5)
+    k = np.floor(y * _INV_LN2 + 0.5)  # a float64 (math.floor would be an int64: a scalar conversion on AVX2)
     f = (y - k * _LN2_HI) - k * _LN2_LO
     p = 1.0 / 6227020800.0
     p = p * f + 1.0 / 479001600.0
@@ -161,10 +168,10 @@ def exp_bounded(y):
     p = p * f + 0.5
     p = p * f + 1.0
     p = p * f + 1.0
-    ki = to_int64(k)
-    k1 = ki >> 1
-    k2 = ki - k1
-    return p * bits_float((k1 + 1023) << 52) * bits_float((k2 + 1023) << 52)
+    k1 = np.floor(0.5 * k)  # k >> 1, exactly
+    k2 = k - k1
+    # 2**k1 and 2**k2: k_i + 1023 (in 445 .. 1601) in the mantissa of 2**52 + k_i + 1023, shifted into the exponent
+    return p * bits_float(float_bits(k1 + _EXP_BIAS_52) << 52) * bits_float(float_bits(k2 + _EXP_BIAS_52) << 52)
 
 
 @jit(inline="always")

@@ -135,3 +135,63 @@ def test_max2_min2_and_to_int64_are_the_builtins_bit_for_bit():
             assert np.array([m2, n2]).tobytes() == np.array([m, n]).tobytes(), (a, b)
     for x in (0.0, -0.0, 0.99, -0.99, 2.5, -2.5, 1e15 + 0.5, -7.0):
         assert ints(x)[0] == ints(x)[1] == int(x)
+
+
+def test_the_float64_power_and_the_noise_need_no_scalar_int_float_conversion():
+    # AVX2 has no vector conversion between int64 and float64: on 61f2a00 numba's float()/math.floor in log_positive
+    # and exp_bounded compiled to 19 scalar vcvt instructions in a vectorised loop of pow_positive (AMD Zen 3), a fifth
+    # of the power's time. The exponent fields now move through 2**52's mantissa: no scalar conversion on any x86-64.
+    import platform
+    import re
+
+    import pytest
+
+    from hpsweep._numba import jit
+    from hpsweep.core.noise import box_muller
+
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip("an x86-64 instruction count")
+
+    @jit(cache=False)
+    def powers(x, out):
+        for i in range(x.size):
+            out[i] = pow_positive(x[i], -1.4)
+
+    @jit(cache=False)
+    def normals(w, out):
+        for i in range(w.size // 2):
+            out[2 * i], out[2 * i + 1] = box_muller(w[2 * i], w[2 * i + 1])
+
+    x = np.linspace(0.5, 2.0, 64)
+    powers(x, np.empty_like(x))
+    w = np.arange(64, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+    normals(w, np.empty(64))
+    for fn in (powers, normals):
+        asm = fn.inspect_asm(fn.signatures[0])
+        assert not re.findall(r"\bvcvtt?s[id]2s[id]q?\b|\bcvtt?s[id]2s[id]q?\b", asm), fn.__name__
+
+
+def test_the_exponent_field_arithmetic_is_exact_at_its_edges():
+    # log's exponent, exp's two powers of two and the noise's 53-bit integers: the same values as the integer
+    # conversions they replace, at every edge of their ranges (so no result moved: the golden frames are bit for bit).
+    from hpsweep._numba import jit
+    from hpsweep.core.noise import top53_to_float
+
+    for x in (2.2250738585072014e-308, 5e-324, 0.5, 1.0, 1.0 - 2**-53, 2.0, 1.7976931348623157e308):
+        exact = math.log(max(x, 2.2250738585072014e-308))  # subnormals are taken as the smallest normal number
+        assert abs(log_positive(x) - exact) <= 4.5e-16 * max(1.0, abs(exact)), x
+    assert exp_bounded(800.0) == math.inf and exp_bounded(-800.0) == 0.0
+    for y in (-708.3, -707.9, -1.0, -0.5, 0.5, 1.0, 708.0, 709.7):  # k = y / ln 2 odd and even, both signs
+        assert abs(exp_bounded(y) / math.exp(y) - 1.0) <= 6.7e-16, y
+
+    @jit(cache=False)
+    def tops(w, out):
+        for i in range(w.size):
+            out[i] = top53_to_float(w[i])
+
+    w = np.array([0, 1, 2**11 - 1, 2**11, 2**32 - 1, 2**32, 2**63, 2**64 - 1, 2**64 - 2**11, 0x9E3779B97F4A7C15],
+                 dtype=np.uint64)
+    w = np.concatenate([w, np.random.default_rng(5).integers(0, 2**64, 10_000, dtype=np.uint64, endpoint=False)])
+    out = np.empty(w.size)
+    tops(w, out)
+    assert (out == (w >> np.uint64(11)).astype(np.float64)).all()

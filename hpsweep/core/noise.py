@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from .._numba import jit
-from ..vecmath import log_positive
+from ..vecmath import bits_float, log_positive
 
 LANES = 16  # trajectories per group (the kernel's SIMD width); see core.kernel
 FIRST_STEP_NORMAL = 4  # index of the normal of step 0 in a trajectory's stream
@@ -43,6 +43,11 @@ _LOW32 = np.uint64(0xFFFFFFFF)
 _S32 = np.uint64(32)
 _S11 = np.uint64(11)
 _TWO_M53 = 2.0**-53
+_LOW21 = np.uint64(0x1FFFFF)
+_S21 = np.uint64(21)
+_TWO_52_BITS = np.uint64(0x4330000000000000)  # the bit pattern of 2**52 (hpsweep.vecmath)
+_TWO_52 = 2.0**52
+_TWO_21 = 2.0**21
 
 # fdlibm __kernel_sin / __kernel_cos minimax coefficients on [-pi/4, pi/4].
 _S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
@@ -176,12 +181,12 @@ def sincos_turns(v):
     polynomials on [-pi/4, pi/4]; the quadrant is applied with selects.
     """
     t = 4.0 * v
-    q = math.floor(t + 0.5)
+    q = np.floor(t + 0.5)  # a float64: numba's math.floor is an int64 (scalar conversions on AVX2)
     x = (t - q) * _HALF_PI
     z = x * x
     s = x + x * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
     c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
-    quadrant = q - 4.0 * math.floor(q * 0.25)  # 0, 1, 2, 3
+    quadrant = q - 4.0 * np.floor(q * 0.25)  # 0, 1, 2, 3
     odd = quadrant == 1.0 or quadrant == 3.0
     cos_, sin_ = (s, c) if odd else (c, s)
     cos_ = -cos_ if (quadrant == 1.0 or quadrant == 2.0) else cos_
@@ -190,10 +195,23 @@ def sincos_turns(v):
 
 
 @jit(inline="always")
+def _small_uint_to_float(j):
+    """The float64 of a uint64 ``j < 2**52``, exactly: ``2**52 + j`` has ``j`` in its mantissa field."""
+    return bits_float(np.int64(j | _TWO_52_BITS)) - _TWO_52
+
+
+@jit(inline="always")
+def top53_to_float(w):
+    """``float(w >> 11)`` of a uint64 ``w``, exactly, as two halves of 32 and 21 bits: AVX2 has no vector conversion
+    from 64-bit integers (numba's ``float`` there is four scalar conversions per vector)."""
+    return (_small_uint_to_float(w >> _S32) * _TWO_21) + _small_uint_to_float((w >> _S11) & _LOW21)
+
+
+@jit(inline="always")
 def box_muller(w_radius, w_angle):
     """Two independent standard normals from two raw 64-bit outputs."""
-    u = 1.0 - float(w_radius >> _S11) * _TWO_M53  # (0, 1]: the logarithm stays finite
-    v = float(w_angle >> _S11) * _TWO_M53
+    u = 1.0 - top53_to_float(w_radius) * _TWO_M53  # (0, 1]: the logarithm stays finite
+    v = top53_to_float(w_angle) * _TWO_M53
     r = math.sqrt(abs(-2.0 * log_positive(u)))  # abs: provably >= 0, so LLVM emits vsqrtpd, not a libm call
     c, s = sincos_turns(v)
     return r * c, r * s
