@@ -38,12 +38,30 @@
   not key on it, so compare with ``HPSWEEP_NUMBA_CACHE=0``. The pipeline is a
   subclass of numba's ``Compiler``; if a numba release changes what it relies
   on, the kernels compile without interleave and a warning says so once.
+- **Inlining without the redundant copies.** The laws are ``inline="always"``
+  (inlined in numba's IR, so that LLVM sees one lane loop to vectorise; as
+  separate functions the quarter car's kernel ran 3x slower), and numba's
+  inliner deep-copies the callee's IR twice at every call site, block by block
+  with a fresh memo, so that each block copies the function's whole scope
+  (numba issues 8989 and 9204): 70 % of the quarter car's cold compile on AMD
+  Zen 3. While this package's functions compile (:data:`KernelCompiler`),
+  ``InlineWorker.inline_ir`` is numba's own with two edits, made on its source
+  text (:func:`lean_inline_ir`): the unmutated callee it returns is the one it
+  was given (every caller in numba discards it), and the callee's blocks are
+  copied with one memo (one scope, as in the function copied). The compiled
+  code is the same bit for bit (the golden frames did not move); the first
+  quarter-car compile takes 14 s instead of 31 (docs/benchmarks.md). Where a
+  numba release changed that source, the edits are not made and numba's own
+  method runs (slower compile, same results); ``HPSWEEP_LEAN_INLINE=0`` turns
+  them off. User code jitted in the same process compiles with numba's own.
 """
 
 from __future__ import annotations
 
 import contextlib
+import inspect
 import os
+import textwrap
 import warnings
 
 import llvmlite.binding as llvm
@@ -131,6 +149,73 @@ def forced_interleave():
             llvm.set_option("hpsweep", "-memory-check-merge-threshold=100")
 
 
+# numba's InlineWorker.inline_ir (numba/core/inline_closurecall.py, 0.59 to at least 0.68): the two edits
+# lean_inline_ir makes on its source, each of which must appear exactly once.
+_INLINE_EDITS = (
+    ("""            kernel_copy.blocks = {}
+            for block_label, block in the_ir.blocks.items():
+                new_block = copy.deepcopy(the_ir.blocks[block_label])
+                kernel_copy.blocks[block_label] = new_block
+            return kernel_copy""",
+     """            kernel_copy.blocks = copy.deepcopy(the_ir.blocks)  # hpsweep: one memo, one scope
+            return kernel_copy"""),
+    ("""        callee_ir = copy_ir(callee_ir)
+""",
+     """        callee_ir_original = callee_ir  # hpsweep: unmutated (the copy below is what gets mutated)
+        callee_ir = copy_ir(callee_ir)
+"""),
+    ("""        # save an unmutated copy of the callee_ir to return
+        callee_ir_original = copy_ir(callee_ir)
+""", ""),
+)
+
+
+def lean_inline_ir(worker_class=None):
+    """numba's ``InlineWorker.inline_ir`` with the edits of :data:`_INLINE_EDITS` (see the module's docstring), or
+    None where its source is not the one they were made for (another numba release) or cannot be read."""
+    try:
+        if worker_class is None:
+            from numba.core.inline_closurecall import InlineWorker as worker_class
+        module = inspect.getmodule(worker_class)
+        source = inspect.getsource(worker_class.inline_ir)  # as written in the class: the edits are indented so
+    except (ImportError, AttributeError, OSError, TypeError):
+        return None
+    for old, new in _INLINE_EDITS:
+        if source.count(old) != 1:
+            return None
+        source = source.replace(old, new)
+    namespace: dict = {}
+    exec(compile(textwrap.dedent(source), inspect.getsourcefile(worker_class) or "<numba>", "exec"), vars(module),
+         namespace)
+    return namespace["inline_ir"]
+
+
+_LEAN_INLINE_IR = lean_inline_ir() if os.environ.get("HPSWEEP_LEAN_INLINE", "1") != "0" else None
+_inlining = 0  # depth of nested compilations under lean_inlining
+
+
+@contextlib.contextmanager
+def lean_inlining():
+    """numba's inliner with :func:`lean_inline_ir` for the duration (numba compiles under a global lock), its own
+    again once the outermost ends; nothing where that is None."""
+    global _inlining
+    if _LEAN_INLINE_IR is None:
+        yield
+        return
+    from numba.core.inline_closurecall import InlineWorker
+
+    if _inlining == 0:
+        own = InlineWorker.inline_ir
+        InlineWorker.inline_ir = _LEAN_INLINE_IR
+    _inlining += 1
+    try:
+        yield
+    finally:
+        _inlining -= 1
+        if _inlining == 0:
+            InlineWorker.inline_ir = own
+
+
 def _kernel_compiler(compiler=None):
     """numba's standard pipeline under :func:`forced_interleave`, or None (with one warning) where this numba's
     ``compiler`` module (``numba.core.compiler``) has no ``Compiler`` class with the two entry points it overrides."""
@@ -147,11 +232,11 @@ def _kernel_compiler(compiler=None):
         module is optimised while the pipeline runs, so the option covers the function and everything inlined."""
 
         def compile_extra(self, func):
-            with forced_interleave():
+            with forced_interleave(), lean_inlining():
                 return super().compile_extra(func)
 
         def compile_ir(self, func_ir, lifted=(), lifted_from=None):
-            with forced_interleave():
+            with forced_interleave(), lean_inlining():
                 return super().compile_ir(func_ir, lifted, lifted_from)
 
     return KernelCompiler

@@ -129,3 +129,40 @@ def test_an_invalid_environment_variable_is_one_line_and_exit_2(variable, value,
     assert out.returncode == 2, out.stderr
     assert "Traceback" not in out.stderr and out.stderr.count("\n") == 1
     assert all(w in out.stderr for w in words) and variable in out.stderr
+
+
+def test_the_lean_inliner_is_numbas_own_with_its_two_edits_and_only_while_the_package_compiles():
+    # numba's inliner deep-copies each callee's IR twice, block by block (numba issues 8989, 9204): 70 % of the
+    # quarter car's cold compile. hpsweep._numba swaps in numba's own inline_ir with two edits, made on its source,
+    # only while one of its functions compiles; where the source is another one, nothing is swapped.
+    import numba
+    from numba.core.inline_closurecall import InlineWorker
+
+    from hpsweep import _numba
+
+    own = InlineWorker.inline_ir
+    lean = _numba.lean_inline_ir()
+    if numba.__version__.startswith("0.68."):  # the release the edits were made for
+        assert lean is not None and lean.__code__.co_filename == own.__code__.co_filename
+    if lean is not None:
+        with _numba.lean_inlining():
+            with _numba.lean_inlining():  # nested compilations
+                assert InlineWorker.inline_ir is _numba._LEAN_INLINE_IR
+            assert InlineWorker.inline_ir is _numba._LEAN_INLINE_IR
+        assert InlineWorker.inline_ir is own  # user code compiles with numba's own
+
+    class Changed:  # another numba's inline_ir: no edit applies, nothing is swapped
+        def inline_ir(self, caller_ir, block, i, callee_ir, callee_freevars, arg_typs=None):
+            return copy_everything(callee_ir)  # noqa: F821
+
+    assert _numba.lean_inline_ir(Changed) is None
+
+    @numba.njit(inline="always")
+    def inner(x):
+        return x * 2.0 if x > 0.0 else -x
+
+    @_numba.jit(cache=False)
+    def outer(x):
+        return inner(x) + inner(x + 1.0)  # two inline sites of one callee: its variables renamed apart
+
+    assert outer(1.5) == 3.0 + 5.0 and outer(-3.0) == 3.0 + 2.0
