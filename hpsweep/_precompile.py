@@ -14,11 +14,12 @@ import subprocess
 import sys
 import time
 
-# Each variant a two-step warm-up (hpsweep.engine.warm_up) or history, balanced over two processes by their
-# cold-compile times (AMD EPYC: each pitch-plane variant about 2 minutes, each quarter-car pair 1.5, the whole vehicle's
-# one kernel 45 s). The quarter car's kernels are those without seal friction (the default); the float64 passive one
-# with it is compiled too (the strut-as-built tests run it), the others on demand.
-VARIANTS = {  # in this order two processes get about 250 and 235 s of the times above
+# Each variant a two-step warm-up (hpsweep.engine.warm_up) or history, dealt to the processes in turn, in an order
+# that balances two of them by their cold-compile times (AMD EPYC Zen 3: each pitch-plane variant about 50 s, each
+# quarter-car pair 30, the whole vehicle's one kernel 47). The quarter car's and the pitch plane's kernels are those
+# without seal friction (the default); the passive ones with it are compiled too (the strut-as-built tests run them),
+# the controlled ones with it on demand.
+VARIANTS = {  # in this order two processes get about 150 and 146 s of the times above
     "pitch plane, passive": "warm_up(PitchPlane(), Road(), RUN)",
     "quarter car float64, passive and controlled": "warm_up(Model(), Road(), RUN); "
                                                    "warm_up(Model(control='skyhook'), Road(), RUN)",
@@ -28,6 +29,7 @@ VARIANTS = {  # in this order two processes get about 250 and 235 s of the times
     "whole vehicle": "warm_up(FullVehicle(), Road(), RUN)",
     "quarter car trace": "simulate_history(Model(control='skyhook'), Road(), RUN)",
     "quarter car float64 with seal friction": "warm_up(Model(strut='physical', seal_friction=300.0), Road(), RUN)",
+    "pitch plane with seal friction": "warm_up(PitchPlane(axle={'seal_friction': [0.0, 0.0, 300.0]}), Road(), RUN)",
 }
 PRELUDE = ("import time\n"
            "from hpsweep import FullVehicle, Model, PitchPlane, Road, Run, simulate_history\n"

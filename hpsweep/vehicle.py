@@ -127,7 +127,11 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     flat, hflat = work.reshape(-1), hist.reshape(-1)
     normals = np.empty(4 * (block // 4 + 2) * LANES)
     accel = np.empty(2 * block * LANES)  # the model's and the twin's seat accelerations, interleaved
-    advance = pk.advance_pitch_block_controlled if vehicle.controlled else pk.advance_pitch_block
+    # the kernel without seal friction where no axle has it (the same bits, faster), as the quarter car's
+    friction = any(m.seal_friction != 0.0 for m in axles)
+    advance = {(False, True): pk.advance_pitch_block, (True, True): pk.advance_pitch_block_controlled,
+               (False, False): pk.advance_pitch_block_no_friction,
+               (True, False): pk.advance_pitch_block_controlled_no_friction}[vehicle.controlled, friction]
     for step in range(0, run.n_steps, block):
         steps = min(block, run.n_steps - step)
         advance(flat, hflat, prm[None, :], keys, step, steps, run.warmup_steps, run.dt, n_hist, normals, accel,

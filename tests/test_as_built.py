@@ -249,6 +249,22 @@ def test_as_built_keys_sweep_per_axle_and_at_their_defaults_change_nothing():
     assert (rough.sws_rms_a3 < base.sws_rms_a3).all() and (rough.sws_rms_a1 != base.sws_rms_a1).any()
 
 
+def test_the_pitch_planes_kernel_without_friction_gives_the_friction_kernels_bits(monkeypatch):
+    """A pitch-plane batch with F_c = 0 on every axle runs the kernel without the friction's exponential; the kernel
+    with it gives the same trajectories bit for bit there (``spring - 0 tanh(.)`` is ``spring``)."""
+    from hpsweep.core import pitch_kernel as pk
+    from hpsweep.vehicle import run_vehicle
+
+    vehicle, road, run = PitchPlane(axle={"strut": "physical"}), Road(iso_class="E"), Run(duration=2.0, warmup=0.5,
+                                                                                        seeds=16)
+    fast = run_vehicle(vehicle, road, run, 0, 16)
+    monkeypatch.setattr(pk, "advance_pitch_block_no_friction", pk.advance_pitch_block)
+    slow = run_vehicle(vehicle, road, run, 0, 16)
+    assert fast.keys() == slow.keys()
+    for name in fast:
+        np.testing.assert_array_equal(fast[name], slow[name], err_msg=name)
+
+
 # --- the thermal gas law (docs/model.md §11) ------------------------------------------------------------------------
 
 def _thermal_k(omega, k_iso, gamma, tau):

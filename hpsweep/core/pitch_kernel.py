@@ -19,7 +19,7 @@ import numpy as np
 
 from .._numba import jit, record_reader
 from ..physics.control import controller_update
-from ..physics.strut import strut_forces, tyre_force_deviation
+from ..physics.strut import strut_forces, strut_forces_frictionless, tyre_force_deviation
 from .filters import comfort_and_twin_loop, shock_peak_loop
 from .kernel import (controlled_force, collapse_resolved, deterministic_lanes, linear_strut_force, passive_force,
                      road_update, settle_status, store_states)
@@ -120,9 +120,11 @@ def _twin_stage(s, r0, r1, r2, tgeo):
             s[9], (kt2 * (r2 - s[8]) - f2) * m2)
 
 
-def _axle_laws(combine):
+def _axle_laws(combine, strut_forces=strut_forces):
     """The axle's strut force and the RK4 stage with the force law ``combine`` (:func:`hpsweep.core.kernel.passive_force`
-    or ``controlled_force``): one source for the passive and the controlled kernel."""
+    or ``controlled_force``) and the strut law ``strut_forces`` (with the seal friction, or
+    :func:`hpsweep.physics.strut.strut_forces_frictionless` for a batch without it: the same bits without its
+    exponential): one source for the four kernels."""
 
     @jit(inline="always")
     def axle_force(z, vz, th, vth, zu, vu, x, sp, scale, force):
@@ -149,8 +151,9 @@ def _axle_laws(combine):
     return axle_force, stage
 
 
-_axle_force, _stage = _axle_laws(passive_force)
-_controlled_axle_force, _controlled_stage = _axle_laws(controlled_force)
+_LAWS = {(controlled, friction): _axle_laws(controlled_force if controlled else passive_force,
+                                           strut_forces if friction else strut_forces_frictionless)
+         for controlled in (False, True) for friction in (False, True)}  # (axle_force, stage) of each kernel
 
 
 @jit
@@ -199,10 +202,11 @@ def _slots(position, n_hist):
     return (i0 % n_hist) * LANES, ((i0 + 1) % n_hist) * LANES, position - i0
 
 
-def _pitch_block(controlled):
+def _pitch_block(controlled, friction=True):
     """The body of :func:`advance_pitch_block`, for the passive or (``controlled``, a compile-time constant) the
-    controlled struts: one controller per axle, reading the body point above it (docs/model.md §7)."""
-    axle_force, stage = (_controlled_axle_force, _controlled_stage) if controlled else (_axle_force, _stage)
+    controlled struts: one controller per axle, reading the body point above it (docs/model.md §7); with or without
+    (``friction``) the seal friction's law."""
+    axle_force, stage = _LAWS[controlled, friction]
 
     @jit(inline="always")
     def block(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort, tables):
@@ -451,6 +455,9 @@ def _pitch_block(controlled):
 
 
 _pitch_passive, _pitch_controlled = _pitch_block(False), _pitch_block(True)
+# ... without seal friction (F_c = 0 on every axle of every point): the friction's exponential was about a quarter of
+# the step; the same bits (docs/benchmarks.md). A batch with friction at no point runs these and compiles only them.
+_pitch_passive_nf, _pitch_controlled_nf = _pitch_block(False, False), _pitch_block(True, False)
 
 
 @jit
@@ -476,3 +483,19 @@ def advance_pitch_block_controlled(work, hist, params, keys, first_step, n_steps
     controller) give the passive kernel's numbers bit for bit."""
     _pitch_controlled(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort,
                       tables)
+
+
+@jit
+def advance_pitch_block_no_friction(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals,
+                                    accel, comfort, tables):
+    """:func:`advance_pitch_block` of a batch whose struts have no seal friction (``F_c = 0``): the same bits."""
+    _pitch_passive_nf(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel, comfort,
+                      tables)
+
+
+@jit
+def advance_pitch_block_controlled_no_friction(work, hist, params, keys, first_step, n_steps, warmup_steps, dt,
+                                               n_hist, normals, accel, comfort, tables):
+    """:func:`advance_pitch_block_controlled` of a batch whose struts have no seal friction: the same bits."""
+    _pitch_controlled_nf(work, hist, params, keys, first_step, n_steps, warmup_steps, dt, n_hist, normals, accel,
+                         comfort, tables)
