@@ -50,7 +50,7 @@
   was given (every caller in numba discards it), and the callee's blocks are
   copied with one memo (one scope, as in the function copied). The compiled
   code is the same bit for bit (the golden frames did not move); the first
-  quarter-car compile takes 14 s instead of 31 (docs/benchmarks.md). Where a
+  quarter-car compile takes 16 s instead of 36 (docs/benchmarks.md). Where a
   numba release changed that source, the edits are not made and numba's own
   method runs (slower compile, same results); ``HPSWEEP_LEAN_INLINE=0`` turns
   them off. User code jitted in the same process compiles with numba's own.
