@@ -149,8 +149,8 @@ def forced_interleave():
             llvm.set_option("hpsweep", "-memory-check-merge-threshold=100")
 
 
-# numba's InlineWorker.inline_ir (numba/core/inline_closurecall.py, 0.59 to at least 0.68): the two edits
-# lean_inline_ir makes on its source, each of which must appear exactly once.
+# numba's InlineWorker.inline_ir (numba/core/inline_closurecall.py, as in numba 0.68): the two edits lean_inline_ir
+# makes on its source (the second in two parts), each old text of which must appear exactly once.
 _INLINE_EDITS = (
     ("""            kernel_copy.blocks = {}
             for block_label, block in the_ir.blocks.items():
@@ -177,7 +177,7 @@ def lean_inline_ir(worker_class=None):
         if worker_class is None:
             from numba.core.inline_closurecall import InlineWorker as worker_class
         module = inspect.getmodule(worker_class)
-        source = inspect.getsource(worker_class.inline_ir)  # as written in the class: the edits are indented so
+        source = inspect.getsource(worker_class.inline_ir)  # indented as in the class, as the edits are
     except (ImportError, AttributeError, OSError, TypeError):
         return None
     for old, new in _INLINE_EDITS:

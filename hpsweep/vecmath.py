@@ -44,8 +44,8 @@ _ONE_BITS = 0x3FF0000000000000  # bit pattern of 1.0: exponent field 1023
 _TINY = 2.2250738585072014e-308  # smallest normal double
 # 2**52 and its bit pattern: for an integer 0 <= j < 2**52, the double 2**52 + j has j in its mantissa field, so
 # integers move between int64 and float64 with an add or an or and a bit cast. AVX2 has no vector conversion between
-# int64 and float64 (AVX-512DQ has): numba's int()/float() there become four scalar conversions per vector, which were
-# about a third of the gas law's power on AMD Zen 3 (docs/benchmarks.md).
+# int64 and float64 (AVX-512DQ has): numba's int()/float() there become four scalar conversions per vector, about a
+# fifth of the gas law's power on AMD Zen 3 (docs/benchmarks.md).
 _TWO_52 = 2.0**52
 _TWO_52_BITS = 0x4330000000000000
 _EXP_BIAS_52 = 2.0**52 + 1023.0  # 2**52 + the exponent bias
@@ -118,6 +118,13 @@ bits_float = _bitcast("int64", "float64", "The float64 whose IEEE-754 bit patter
 
 
 @jit(inline="always")
+def small_int_to_float(j):
+    """The float64 of an int64 ``0 <= j < 2**52``, exactly, without an integer conversion: ``2**52 + j`` has ``j`` in
+    its mantissa field."""
+    return bits_float(j | _TWO_52_BITS) - _TWO_52
+
+
+@jit(inline="always")
 def log_positive(x):
     """Natural logarithm of a positive float ``x`` (a few ulp).
 
@@ -128,7 +135,7 @@ def log_positive(x):
     as the smallest normal number. ``log_positive(1.0) == 0.0``.
     """
     bits = float_bits(max2(x, _TINY))
-    m = (bits_float((bits >> 52) | _TWO_52_BITS) - _TWO_52) - 1023.0  # the exponent field (1 .. 2046), unbiased
+    m = small_int_to_float(bits >> 52) - 1023.0  # the exponent field (1 .. 2046), unbiased
     w = bits_float((bits & _MANTISSA) | _ONE_BITS)  # in [1, 2)
     high = w > _SQRT_TWO
     w = w * 0.5 if high else w

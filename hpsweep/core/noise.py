@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from .._numba import jit
-from ..vecmath import bits_float, log_positive
+from ..vecmath import log_positive, small_int_to_float
 
 LANES = 16  # trajectories per group (the kernel's SIMD width); see core.kernel
 FIRST_STEP_NORMAL = 4  # index of the normal of step 0 in a trajectory's stream
@@ -44,9 +44,6 @@ _S32 = np.uint64(32)
 _S11 = np.uint64(11)
 _TWO_M53 = 2.0**-53
 _LOW21 = np.uint64(0x1FFFFF)
-_S21 = np.uint64(21)
-_TWO_52_BITS = np.uint64(0x4330000000000000)  # the bit pattern of 2**52 (hpsweep.vecmath)
-_TWO_52 = 2.0**52
 _TWO_21 = 2.0**21
 
 # fdlibm __kernel_sin / __kernel_cos minimax coefficients on [-pi/4, pi/4].
@@ -195,16 +192,10 @@ def sincos_turns(v):
 
 
 @jit(inline="always")
-def _small_uint_to_float(j):
-    """The float64 of a uint64 ``j < 2**52``, exactly: ``2**52 + j`` has ``j`` in its mantissa field."""
-    return bits_float(np.int64(j | _TWO_52_BITS)) - _TWO_52
-
-
-@jit(inline="always")
 def top53_to_float(w):
     """``float(w >> 11)`` of a uint64 ``w``, exactly, as two halves of 32 and 21 bits: AVX2 has no vector conversion
     from 64-bit integers (numba's ``float`` there is four scalar conversions per vector)."""
-    return (_small_uint_to_float(w >> _S32) * _TWO_21) + _small_uint_to_float((w >> _S11) & _LOW21)
+    return (small_int_to_float(np.int64(w >> _S32)) * _TWO_21) + small_int_to_float(np.int64((w >> _S11) & _LOW21))
 
 
 @jit(inline="always")
