@@ -152,7 +152,7 @@ class QuarterCar(VehicleKind):
         # neutral controller gives them the passive kernel's numbers); a passive batch never compiles it.
         controlled = any(m.controlled for m, _ in points)
         # ... and a batch without seal friction at any point the kernel without it (the same bits, faster)
-        friction = any(m.seal_friction != 0.0 for m, _ in points)  # F_c of strut_coefficients
+        friction = any(m.frictional for m, _ in points)
         advance = {(False, False, True): kernel.advance_block, (False, True, True): kernel.advance_block_f32,
                    (True, False, True): kernel.advance_block_controlled,
                    (True, True, True): kernel.advance_block_f32_controlled,

@@ -399,6 +399,12 @@ class Model:
         return self.control != "passive"
 
     @property
+    def frictional(self) -> bool:
+        """The strut has seal friction (``F_c != 0``, docs/model.md §11): the kernels without its exponential run
+        where no strut of a batch has it."""
+        return self.seal_friction != 0.0
+
+    @property
     def weight(self) -> float:
         """Static load on the strut W = m_s g [N]."""
         return self.sprung_mass * gas_spring.GRAVITY
@@ -781,6 +787,11 @@ class PitchPlane:
     def controlled(self) -> bool:
         """Some axle's strut has a controller (docs/model.md §7)."""
         return any(m.controlled for m in self.axles)
+
+    @property
+    def frictional(self) -> bool:
+        """Some axle's strut has seal friction (docs/model.md §11)."""
+        return any(m.frictional for m in self.axles)
 
     @functools.cached_property  # computed once (a frozen dataclass: cached_property bypasses __setattr__)
     def loads(self) -> np.ndarray:

@@ -128,7 +128,7 @@ def run_vehicle(vehicle: PitchPlane, road: Road, run: Run, first_seed: int, stop
     normals = np.empty(4 * (block // 4 + 2) * LANES)
     accel = np.empty(2 * block * LANES)  # the model's and the twin's seat accelerations, interleaved
     # the kernel without seal friction where no axle has it (the same bits, faster), as the quarter car's
-    friction = any(m.seal_friction != 0.0 for m in axles)
+    friction = vehicle.frictional
     advance = {(False, True): pk.advance_pitch_block, (True, True): pk.advance_pitch_block_controlled,
                (False, False): pk.advance_pitch_block_no_friction,
                (True, False): pk.advance_pitch_block_controlled_no_friction}[vehicle.controlled, friction]
