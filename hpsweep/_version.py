@@ -2,9 +2,14 @@
 
 __version__ = "0.4.0"
 
-RESULTS_VERSION = 11
+RESULTS_VERSION = 12
 """Bump when the same sweep would give different numbers: part of the sweep hash, pinned by the golden test.
 
+12: the quarter car's kernels step the linear twin through its exact RK4 map (``x' = x + (M - I) x + N0 r0 + N1 r1``,
+24 multiply-adds, instead of four rate evaluations) and let a failed trajectory run on unused instead of freezing it
+at zero (its metrics were and are NaN) with no selects on the sums (docs/benchmarks.md): the quarter car's columns
+move in the last bits (1-2 ulp in BA/SWS/DTD, ~1e-13 relative in the twin_* columns; float32's twin_* by ~5e-7
+relative, the float64 map rounded), statuses unchanged; the pitch plane and the whole vehicle bit for bit;
 11: the semi-active hybrid demands each component under its own condition (docs/model.md §7, §11) instead of summing
 them before the valve's clip (which at hybrid_weight 0.5 was the passive linear damper -(c/2) v): "hybrid" points move;
 skyhook, groundhook, active and passive points unchanged bit for bit, as are the new strut keys at their defaults;

@@ -173,16 +173,20 @@ EPYC_CPU = "AuthenticAMD family 23 model 1, 256-bit vectors"  # AMD EPYC (AVX2),
 ZEN3_CPU = "AuthenticAMD family 25 model 1, 256-bit vectors"  # AMD EPYC (Zen 3, AVX2): v10's hashes were the EPYC's
 GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
     11: {ZEN3_CPU: "36f90fa8b410cf0f0a8e4aa13fd1e24d"},
+    12: {ZEN3_CPU: "03aeb76d0ecb435286b9f3f403a64330"},
 }
-GOLDEN_F32 = {11: {ZEN3_CPU: "533d67dbd31642ffbf409d27bfda08a0"}}  # run.precision = "float32"
-# The pitch-plane kernel's frame has no hybrid: v11 left it bit for bit, so v10's hashes hold on every CPU.
-GOLDEN_VEHICLE = {11: {PINNED_CPU: "45679089be128d0bc76a4d31b905f251", EPYC_CPU: "e532ece264b9f1f2486885703af36517",
-                       ZEN3_CPU: "e532ece264b9f1f2486885703af36517"}}
-# v11 moved the quarter car's hybrid (case 3) only; its float64 and float32 hashes on the Xeon and on the older EPYC
-# are to be pinned there (v10's: Xeon 3fba26c5… / 75856595…, EPYC 85249bd0… / 6f231d02…, the Zen 3's the same as
-# the EPYC's). Until then those CPUs check the numbers to RTOL against the frame.
+GOLDEN_F32 = {11: {ZEN3_CPU: "533d67dbd31642ffbf409d27bfda08a0"},  # run.precision = "float32"
+              12: {ZEN3_CPU: "8f5956acd12759eb1129be6a7a94d64e"}}
+# The pitch-plane kernel's frame has no hybrid and its kernel did not change in v12: v10's hashes hold on every CPU.
+_VEHICLE_V10 = {PINNED_CPU: "45679089be128d0bc76a4d31b905f251", EPYC_CPU: "e532ece264b9f1f2486885703af36517",
+                ZEN3_CPU: "e532ece264b9f1f2486885703af36517"}
+GOLDEN_VEHICLE = {11: _VEHICLE_V10, 12: _VEHICLE_V10}
+# v11 moved the quarter car's hybrid (case 3) only and v12 every quarter-car row in its last bits; their float64 and
+# float32 hashes on the Xeon and on the older EPYC are to be pinned there (v10's: Xeon 3fba26c5… / 75856595…, EPYC
+# 85249bd0… / 6f231d02…, the Zen 3's the same as the EPYC's). Until then those CPUs check the numbers to RTOL against
+# the frame.
 RTOL = {"float64": 1e-9, "float32": 1e-5}
-RESULTS_CPU = ZEN3_CPU  # where the committed results/ were made (regenerated at RESULTS_VERSION 11)
+RESULTS_CPU = ZEN3_CPU  # where the committed results/ were made (regenerated at RESULTS_VERSION 12)
 HYBRID_CASE = 3  # golden_frame's semi-active hybrid
 
 
@@ -283,7 +287,8 @@ def test_golden_numbers_are_pinned_to_the_results_version(case):
 @pytest.mark.parametrize("case", list(GOLDEN_CASES))
 def test_the_v9_columns_left_every_v8_number_where_it_was(case):
     # RESULTS_VERSION 9 gave the float32 kernels the linear twin: their twin columns, NaN in v8, have values (within
-    # 1e-5 of the float64 ones). Every v8 number is the v9 kernels' output, bit for bit on the CPU it was made on.
+    # 1e-5 of the float64 ones). Every v8 number is the v9 kernels' output, bit for bit on the CPU it was made on
+    # until v12, to RTOL since.
     make, _, precision = GOLDEN_CASES[case]
     frame = make()
     v8 = pd.read_parquet(GOLDEN_DIR / f"v8-{case}.parquet")
@@ -293,7 +298,8 @@ def test_the_v9_columns_left_every_v8_number_where_it_was(case):
     new = [c for c in v8.columns if c.startswith("twin_") and precision == "float32"]
     columns = [c for c in v8.columns if c != "status" and c not in new]
     assert (frame.status.astype(str) == v8.status.astype(str)).all()
-    rtol = 0.0 if cpu_key() == PINNED_CPU else RTOL[precision]
+    # v12 moved the quarter car's last bits (the twin's map, no freezing selects): bit for bit only for the vehicle
+    rtol = 0.0 if (cpu_key() == PINNED_CPU and case == "vehicle") else RTOL[precision]
     np.testing.assert_allclose(frame[columns].to_numpy(float), v8[columns].to_numpy(float), rtol=rtol, atol=0)
     assert v8[new].isna().all().all()
     if new:

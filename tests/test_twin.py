@@ -34,6 +34,27 @@ def test_the_linear_map_is_the_kernels_twin_step():
         np.testing.assert_allclose(step, m @ x + n0 * r0 + n1 * r1, rtol=1e-12, atol=1e-15)
 
 
+def test_the_kernels_twin_map_is_the_rk4_linear_map():
+    # The kernels step the twin through twin_map's 24 numbers (M - I, N0, N1): they are the map that the exact mean
+    # squares use, to float64 rounding (entries of M - I are O(dt): an absolute 1e-16 on M is 1e-13 of them), and
+    # a step through them is the RK4 step to rounding; in float32 each number is the float64 one rounded.
+    ms, mu, kt, k, c, dt = 3120.0, 615.0, 6e5, 1.2e5, 3.6e3, 1e-3
+    a = np.array([[0, 1, 0, 0], [-k / ms, -c / ms, k / ms, c / ms], [0, 0, 0, 1], [k / mu, c / mu, -(k + kt) / mu, -c / mu]])
+    m, n0, n1 = rk4_linear_map(a, np.array([0, 0, 0, kt / mu]), dt)
+    t = np.array(kernel.twin_map(dt, 1 / ms, 1 / mu, kt, k, c))
+    np.testing.assert_allclose(t[:16].reshape(4, 4), m - np.eye(4), rtol=1e-11, atol=1e-17)
+    np.testing.assert_allclose(t[16:20], n0, rtol=1e-11, atol=1e-17)
+    np.testing.assert_allclose(t[20:], n1, rtol=1e-11, atol=1e-17)
+    t32 = np.array(kernel.twin_map_f32(dt, 1 / ms, 1 / mu, kt, k, c))
+    assert (t32 == t.astype(np.float32)).all()  # (boxed as Python floats: each the float32 rounding, exactly)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        x, (r0, r1) = rng.normal(size=4) * (0.05, 0.5, 0.05, 0.5), rng.normal(size=2) * 0.05
+        np.testing.assert_allclose(kernel.twin_map_step(*x, r0, r1, tuple(t)),
+                                   kernel.twin_step(*x, r0, 0.5 * (r0 + r1), r1, dt, 1 / ms, 1 / mu, kt, k, c),
+                                   rtol=1e-12, atol=1e-15)
+
+
 @pytest.mark.parametrize("model,road,run", [
     (Model(), Road(), Run(seeds=256, duration=60.0, warmup=10.0)),
     # A short warm-up: the start's transient (the equilibrium over z_r(0) is not the stationary state) is in the mean.

@@ -171,7 +171,7 @@ _RK4_FREE, _CONTROLLED_RK4_FREE, _RK4_FREE_F32, _CONTROLLED_RK4_FREE_F32 = _FREE
 @jit(inline="always")
 def store_states(lane, row, l, values, alive):
     """Write the tuple ``values`` to rows ``row, row + 1, ...`` of lane ``l``. A failed lane (not ``alive``) is
-    frozen at zero: no NaN or denormal traffic in it."""
+    frozen at zero (the pitch plane's kernel; the quarter car's lets a failed lane run on, unused)."""
     for i in range(len(values)):
         lane[(row + i) * LANES + l] = values[i] if alive else 0.0
 
@@ -272,6 +272,50 @@ def twin_step(zs, vs, zu, vu, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, k, c):
             rk4_combine(zu, u1, u2, u3, u4, dt), rk4_combine(vu, b1, b2, b3, b4, dt))
 
 
+def twin_map_for(ftype):
+    """:func:`twin_map` with its 24 numbers rounded to ``ftype`` (found in float64 either way)."""
+
+    @jit(inline="always")
+    def twin_map(dt, inv_ms, inv_mu, kt, k, c):
+        """The linear twin's RK4 step as its linear map (docs/model.md §1.6): ``x' = x + (M - I) x + N0 r0 + N1 r1``
+        over a road linear from ``r0`` to ``r1`` (midpoint ``(r0 + r1) / 2``), as the 24 numbers
+        ``(M - I row by row, N0, N1)``, found by taking the float64 :func:`twin_step` from the unit states and roads
+        (the map :func:`hpsweep.twin.rk4_linear_map` computes). Arguments as :func:`twin_step`'s, float64. A step is
+        then 24 multiply-adds (:func:`twin_map_step`), not the RK4's four rate evaluations. ``M - I`` (entries of order
+        ``dt``), not ``M`` (near 1), is what is rounded to ``ftype``: float32's rounding of ``M`` itself moved the
+        twin's damping per step, and its mean squares, by 5e-5 relative."""
+        cols = (twin_step(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, dt, inv_ms, inv_mu, kt, k, c),
+                twin_step(0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, dt, inv_ms, inv_mu, kt, k, c),
+                twin_step(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, dt, inv_ms, inv_mu, kt, k, c),
+                twin_step(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, dt, inv_ms, inv_mu, kt, k, c))
+        n0 = twin_step(0.0, 0.0, 0.0, 0.0, 1.0, 0.5, 0.0, dt, inv_ms, inv_mu, kt, k, c)
+        n1 = twin_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 1.0, dt, inv_ms, inv_mu, kt, k, c)
+        m = (cols[0][0] - 1.0, cols[1][0], cols[2][0], cols[3][0], cols[0][1], cols[1][1] - 1.0, cols[2][1],
+             cols[3][1], cols[0][2], cols[1][2], cols[2][2] - 1.0, cols[3][2], cols[0][3], cols[1][3], cols[2][3],
+             cols[3][3] - 1.0,
+             n0[0], n0[1], n0[2], n0[3], n1[0], n1[1], n1[2], n1[3])
+        return (ftype(m[0]), ftype(m[1]), ftype(m[2]), ftype(m[3]), ftype(m[4]), ftype(m[5]), ftype(m[6]),
+                ftype(m[7]), ftype(m[8]), ftype(m[9]), ftype(m[10]), ftype(m[11]), ftype(m[12]), ftype(m[13]),
+                ftype(m[14]), ftype(m[15]), ftype(m[16]), ftype(m[17]), ftype(m[18]), ftype(m[19]), ftype(m[20]),
+                ftype(m[21]), ftype(m[22]), ftype(m[23]))
+
+    return twin_map
+
+
+twin_map = twin_map_for(np.float64)
+twin_map_f32 = twin_map_for(np.float32)
+
+
+@jit(inline="always")
+def twin_map_step(zs, vs, zu, vu, r0, r1, m):
+    """One step of the linear twin through its map ``m`` (:func:`twin_map`): the RK4 step :func:`twin_step` on a road
+    from ``r0`` to ``r1``, to rounding."""
+    return (zs + (m[0] * zs + m[1] * vs + m[2] * zu + m[3] * vu + m[16] * r0 + m[20] * r1),
+            vs + (m[4] * zs + m[5] * vs + m[6] * zu + m[7] * vu + m[17] * r0 + m[21] * r1),
+            zu + (m[8] * zs + m[9] * vs + m[10] * zu + m[11] * vu + m[18] * r0 + m[22] * r1),
+            vu + (m[12] * zs + m[13] * vs + m[14] * zu + m[15] * vu + m[19] * r0 + m[23] * r1))
+
+
 def _lane_loop(ftype, settle_status, collapse_resolved, rk4_step, tyre_force_deviation, controller_update, lanes=LANES, controlled=False):
     """The lane loop :func:`_advance_group` in the float type ``ftype`` over ``lanes`` lanes, from that type's
     step functions (:func:`_steppers`): one source for both precisions and for the passive and the controlled
@@ -285,6 +329,7 @@ def _lane_loop(ftype, settle_status, collapse_resolved, rk4_step, tyre_force_dev
     zero, half, one = ftype(0.0), ftype(0.5), ftype(1.0)
     read_tyre, read_strut, read_control = (record_reader(PARAMS.record(slot), ftype) for slot in ("tyre", "strut",
                                                                                                  "control"))
+    twin_map = twin_map_for(ftype)
 
     @jit(inline="always")
     def advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
@@ -312,11 +357,12 @@ def _lane_loop(ftype, settle_status, collapse_resolved, rk4_step, tyre_force_dev
         stop_r = -ftype(prm[P_STOP_R])
         phi = ftype(prm[P_PHI])
         q = ftype(prm[P_Q])
+        tm = twin_map(dt, prm[P_INV_MS], prm[P_INV_MU], prm[P_KT], prm[P_TWIN_K], prm[P_TWIN_C])  # float64 dt
         dt = ftype(dt)
         inv_dt = one / dt
         tk, tc = ftype(prm[P_TWIN_K]), ftype(prm[P_TWIN_C])
         for k in range(n_steps):
-            sampled = first_step + k >= warmup_steps
+            w = one if first_step + k >= warmup_steps else zero  # a step's weight in the sums: 0 in the warm-up
             for l in range(lanes):
                 zr0 = lane[W_ZR * lanes + l]
                 zr1 = road_update(zr0, xi[k * lanes + l], phi, q)
@@ -337,81 +383,80 @@ def _lane_loop(ftype, settle_status, collapse_resolved, rk4_step, tyre_force_dev
                     zs0, vs0, zu0, vu0, f0, scale, force, tot0, half * (tot0 + tot1), tot1,
                     dt, inv_ms, inv_mu, kt, tyre, fp,
                 )
-                st, alive = settle_status(lane[W_STATUS * lanes + l], collapsed,
-                                          collapse_resolved(zu0 - zs0, vs0 - vu0, fp.alpha, dt), zs + vs + zu + vu + f)
-                # A failed trajectory is frozen at zero: no NaN/denormal traffic in its lane. Written out here: with
-                # store_states this loop compiled differently and moved the last bit of BA and SWS in 10 of the
-                # 60 trajectories the golden test then had (the pitch-plane kernel's numbers did not move).
-                lane[W_ZS * lanes + l] = zs if alive else zero
-                lane[W_VS * lanes + l] = vs if alive else zero
-                lane[W_ZU * lanes + l] = zu if alive else zero
-                lane[W_VU * lanes + l] = vu if alive else zero
+                st, _ = settle_status(lane[W_STATUS * lanes + l], collapsed,
+                                      collapse_resolved(zu0 - zs0, vs0 - vu0, fp.alpha, dt), zs + vs + zu + vu + f)
+                # A failed trajectory runs on, unused: its status stays failed and the engine reports NaN for every
+                # metric of it, so nothing it sums or filters after its failure is read (NaN arithmetic is full speed
+                # on x86). Freezing it at zero and keeping it out of the sums put selects on the state's own
+                # dependency chain and on every sum: 41 of the step's 186 cycles (docs/benchmarks.md).
+                lane[W_ZS * lanes + l] = zs
+                lane[W_VS * lanes + l] = vs
+                lane[W_ZU * lanes + l] = zu
+                lane[W_VU * lanes + l] = vu
                 if controlled:
-                    lane[W_F * lanes + l] = spring if alive else zero
-                    lane[W_DAMPER * lanes + l] = damper if alive else zero
-                    lane[W_SCALE * lanes + l] = scale if alive else zero
-                    lane[W_FORCE * lanes + l] = force if alive else zero
+                    lane[W_F * lanes + l] = spring
+                    lane[W_DAMPER * lanes + l] = damper
+                    lane[W_SCALE * lanes + l] = scale
+                    lane[W_FORCE * lanes + l] = force
                 else:
-                    lane[W_F * lanes + l] = f if alive else zero
+                    lane[W_F * lanes + l] = f
                 lane[W_ZR * lanes + l] = zr1
                 lane[W_DET * lanes + l] = det1
                 lane[W_STATUS * lanes + l] = st
-                use = alive & sampled
                 a_s = f * inv_ms
-                accel[(k * stride) * lanes + l] = a_s if alive else zero
+                accel[(k * stride) * lanes + l] = a_s
                 x = zu - zs
                 d = zu - tot1
                 ax = abs(x)
                 i = W_BA2 * lanes + l
-                lane[i] = lane[i] + (a_s * a_s if use else zero)
+                lane[i] = lane[i] + w * (a_s * a_s)
                 i = W_X2 * lanes + l
-                lane[i] = lane[i] + (x * x if use else zero)
+                lane[i] = lane[i] + w * (x * x)
                 i = W_DTD2 * lanes + l
-                lane[i] = lane[i] + (d * d if use else zero)
+                lane[i] = lane[i] + w * (d * d)
                 i = W_PEAK * lanes + l
-                lane[i] = max2(lane[i], ax if use else zero)  # ax >= 0 and the peak starts at 0
+                lane[i] = max2(lane[i], w * ax)  # ax >= 0 and the peak starts at 0
                 i = W_EXCEED * lanes + l
-                lane[i] = lane[i] + (one if (use & (ax > stroke)) else zero)
+                lane[i] = lane[i] + (w if (ax > stroke) else zero)
                 i = W_LIFT * lanes + l
-                lane[i] = lane[i] + (one if (use & (d > lift)) else zero)
+                lane[i] = lane[i] + (w if (d > lift) else zero)
                 i = W_STOP * lanes + l
-                lane[i] = lane[i] + (one if (use & ((x > stop_c) | (x < stop_r))) else zero)
+                lane[i] = lane[i] + (w if ((x > stop_c) | (x < stop_r)) else zero)
                 i = W_TOP * lanes + l
-                lane[i] = lane[i] + (one if (use & (x < x_top)) else zero)
+                lane[i] = lane[i] + (w if (x < x_top) else zero)
                 # The damper's power at the step end, with the scale held over the step. Accumulated before the tyre
                 # load: after it, LLVM contracted the tyre load's square differently and moved its last bit in 11 of
                 # the 60 trajectories the golden test then had.
                 v = vs - vu
                 i = W_DPOWER * lanes + l
-                lane[i] = lane[i] + ((scale * damper) * v if use else zero)
+                lane[i] = lane[i] + w * ((scale * damper) * v)
                 load = tyre_force_deviation(d, kt, tyre) * inv_tyre
                 i = W_TYRE2 * lanes + l
-                lane[i] = lane[i] + (load * load if use else zero)
+                lane[i] = lane[i] + w * (load * load)
                 i = W_RIM * lanes + l
-                lane[i] = lane[i] + (one if (use & (d < rim_d)) else zero)
+                lane[i] = lane[i] + (w if (d < rim_d) else zero)
                 if controlled:  # the passive valve is 1 (the engine fills its column); the actuator's work over the
                     # step is the held force times the strut's travel
                     i = W_SCALE_SUM * lanes + l
-                    lane[i] = lane[i] + (scale if use else zero)
+                    lane[i] = lane[i] + w * scale
                     i = W_APOWER * lanes + l
-                    lane[i] = lane[i] + (force * (((zs - zu) - (zs0 - zu0)) * inv_dt) if use else zero)
+                    lane[i] = lane[i] + w * (force * (((zs - zu) - (zs0 - zu0)) * inv_dt))
                     i = W_FORCE2 * lanes + l
-                    lane[i] = lane[i] + (force * force if use else zero)
+                    lane[i] = lane[i] + w * (force * force)
                 # the linear twin on the same road, in this float type (a control variate, docs/model.md §1.6)
                 t0, t1 = W_TWIN * lanes + l, (W_TWIN + 1) * lanes + l
                 t2, t3 = (W_TWIN + 2) * lanes + l, (W_TWIN + 3) * lanes + l
-                tzs, tvs, tzu, tvu = twin_step(lane[t0], lane[t1], lane[t2], lane[t3], tot0, half * (tot0 + tot1),
-                                               tot1, dt, inv_ms, inv_mu, kt, tk, tc)
+                tzs, tvs, tzu, tvu = twin_map_step(lane[t0], lane[t1], lane[t2], lane[t3], tot0, tot1, tm)
                 lane[t0], lane[t1], lane[t2], lane[t3] = tzs, tvs, tzu, tvu
                 tx = tzu - tzs
                 ta = linear_strut_force(tx, tvs - tvu, tk, tc) * inv_ms
                 td = tzu - tot1
                 i = W_TWIN_BA2 * lanes + l
-                lane[i] = lane[i] + (ta * ta if use else zero)
+                lane[i] = lane[i] + w * (ta * ta)
                 i = W_TWIN_X2 * lanes + l
-                lane[i] = lane[i] + (tx * tx if use else zero)
+                lane[i] = lane[i] + w * (tx * tx)
                 i = W_TWIN_DTD2 * lanes + l
-                lane[i] = lane[i] + (td * td if use else zero)
+                lane[i] = lane[i] + w * (td * td)
                 accel[(k * stride) * lanes + (lanes + l)] = ta  # beside the model's: the twin's comfort filters read it
 
     return advance_group
