@@ -178,6 +178,18 @@ def test_gas_collapse_is_reported_not_averaged():
     assert df[df.status != "ok"][list(METRICS3)].isna().all().all()
 
 
+def test_a_failed_trajectory_keeps_the_status_its_own_trace_gives():
+    # The lane loop lets a failed trajectory run on, unused (no select freezes it): its status must stay the one it
+    # failed with, and each trajectory's status in a batch where most fail is the one the scalar trace of that seed
+    # alone reaches (another code path: it stops at the failure). Class H at 36 km/h on 1.5 MPa: a mix of both.
+    model, road, run = Model(charge_pressure=1.5e6), Road(iso_class="H", speed=10.0), Run(seeds=16, duration=10.0,
+                                                                                          warmup=1.0)
+    df = simulate(model, road, run)
+    assert 0 < (df.status == "bottomed_out").sum() < len(df)
+    for s in range(run.seeds):
+        assert simulate_history(model, road, run, seed=s)[1] == df.status[s], s
+
+
 def test_stroke_and_lift_off_fractions():
     # Class E at 45 km/h with the paper's strut: SWS ~ 2x class D, so |x| > 100 mm happens but rarely.
     df = simulate(Model(), Road(iso_class="E"), Run(seeds=16, duration=30.0, warmup=5.0))
