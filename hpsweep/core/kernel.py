@@ -273,9 +273,11 @@ def twin_step(zs, vs, zu, vu, zr0, zrm, zr1, dt, inv_ms, inv_mu, kt, k, c):
 
 
 def twin_map_for(ftype):
-    """:func:`twin_map` with its 24 numbers rounded to ``ftype`` (found in float64 either way)."""
+    """:func:`twin_map` with its 24 numbers rounded to ``ftype`` (found in float64 either way). Not inlined: it runs
+    once per point and sub-block, outside the lane loop, and its six inlined RK4 steps added 2-4 s (a quarter) to the
+    kernel's first compile in every variant that inlined it."""
 
-    @jit(inline="always")
+    @jit
     def twin_map(dt, inv_ms, inv_mu, kt, k, c):
         """The linear twin's RK4 step as its linear map (docs/model.md §1.6): ``x' = x + (M - I) x + N0 r0 + N1 r1``
         over a road linear from ``r0`` to ``r1`` (midpoint ``(r0 + r1) / 2``), as the 24 numbers
@@ -304,6 +306,7 @@ def twin_map_for(ftype):
 
 twin_map = twin_map_for(np.float64)
 twin_map_f32 = twin_map_for(np.float32)
+TWIN_MAPS = {np.float64: twin_map, np.float32: twin_map_f32}
 
 
 @jit(inline="always")
@@ -329,7 +332,7 @@ def _lane_loop(ftype, settle_status, collapse_resolved, rk4_step, tyre_force_dev
     zero, half, one = ftype(0.0), ftype(0.5), ftype(1.0)
     read_tyre, read_strut, read_control = (record_reader(PARAMS.record(slot), ftype) for slot in ("tyre", "strut",
                                                                                                  "control"))
-    twin_map = twin_map_for(ftype)
+    twin_map = TWIN_MAPS[ftype]
 
     @jit(inline="always")
     def advance_group(lane, xi, dets, accel, prm, first_step, n_steps, warmup_steps, dt):
