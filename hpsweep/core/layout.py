@@ -171,6 +171,9 @@ PITCH_WORK = Layout(
     # accelerations², per axle x² and (z_u - z_r)²; its W_k and absorbed-power filters and their sums of a_w², AP².
     twin=4 + 2 * MAX_AXLES, twin_ba2=1, twin_pitch2=1, twin_x2=MAX_AXLES, twin_dtd2=MAX_AXLES,
     twin_filt=2 * N_COMFORT_SECTIONS, twin_wk2=1, twin_ap2=1,
+    # Scratch of one step: each axle's road at the step's three stage times (axle 0 at t, t + dt/2, t + dt, then axle
+    # 1, 2), interpolated from the ring buffer once by the road's lane loop and read by the model's and the twin's.
+    roads=3 * MAX_AXLES,
 )
 
 # --- the whole vehicle on two tracks (core.body_kernel; docs/model.md §9) --------------------------------------------

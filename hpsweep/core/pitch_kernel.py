@@ -51,7 +51,7 @@ R_WK2, R_WK4, R_WKPEAK, R_AP2, R_SHOCKPEAK, R_STATUS = W.wk2, W.wk4, W.wkpeak, W
 R_DAMPER, R_SCALE, R_FORCE = W.damper, W.scale, W.force
 R_SCALE_SUM, R_DPOWER, R_APOWER, R_FORCE2 = W.scale_sum, W.dpower, W.apower, W.force2
 R_TWIN, R_TWIN_BA2, R_TWIN_PITCH2, R_TWIN_X2, R_TWIN_DTD2 = W.twin, W.twin_ba2, W.twin_pitch2, W.twin_x2, W.twin_dtd2
-R_TWIN_FILT, R_TWIN_WK2, R_TWIN_AP2 = W.twin_filt, W.twin_wk2, W.twin_ap2
+R_TWIN_FILT, R_TWIN_WK2, R_TWIN_AP2, R_ROADS = W.twin_filt, W.twin_wk2, W.twin_ap2, W.roads
 assert (R_ZU, R_F, R_DAMPER, R_SCALE, R_FORCE) == (R_Z + 4, R_Z + 10, R_Z + 13, R_Z + 16, R_Z + 19), "store_states order"
 N_PITCH_WORK = W.size
 del W
@@ -196,6 +196,21 @@ def _roads(ring, l, slots):
 
 
 @jit(inline="always")
+def _store_roads(lane, l, roads):
+    """The nine roads of :func:`_roads` into lane ``l``'s scratch rows ``R_ROADS ..``."""
+    for i in range(len(roads)):
+        lane[(R_ROADS + i) * LANES + l] = roads[i]
+
+
+@jit(inline="always")
+def _load_roads(lane, l):
+    """The nine roads :func:`_store_roads` wrote for lane ``l``."""
+    r = R_ROADS * LANES + l
+    return (lane[r], lane[r + LANES], lane[r + 2 * LANES], lane[r + 3 * LANES], lane[r + 4 * LANES],
+            lane[r + 5 * LANES], lane[r + 6 * LANES], lane[r + 7 * LANES], lane[r + 8 * LANES])
+
+
+@jit(inline="always")
 def _slots(position, n_hist):
     """Ring-buffer offsets (in lanes) of the two samples around fractional step ``position``, and the weight of the second."""
     i0 = int(math.floor(position))
@@ -271,14 +286,18 @@ def _pitch_block(controlled, friction=True):
                             zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
                             lane[R_ZR * LANES + l] = zr1
                             ring[new * LANES + l] = zr1 + ring[new * LANES + l]
+                            _store_roads(lane, l, _roads(ring, l, slots))
                     else:
                         for l in range(LANES):
                             zr1 = road_update(lane[R_ZR * LANES + l], xi[l], phi, q)
                             ring[new * LANES + l] = zr1
                             lane[R_ZR * LANES + l] = zr1
-                    # Roads under each wheel (front: the same arithmetic as the quarter car's 0.5 (z0 + z1)).
+                            _store_roads(lane, l, _roads(ring, l, slots))
+                    # Roads under each wheel (front: the same arithmetic as the quarter car's 0.5 (z0 + z1)), from the
+                    # rows the road's loop wrote: this loop and the twin's read no ring-buffer slot at a run-time offset,
+                    # so LLVM checks no overlap of those slots with the lane block before it vectorises them.
                     for l in range(LANES):
-                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _roads(ring, l, slots)
+                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _load_roads(lane, l)
 
                         z, vz = lane[R_Z * LANES + l], lane[R_VZ * LANES + l]
                         th, vth = lane[R_TH * LANES + l], lane[R_VTH * LANES + l]
@@ -410,7 +429,7 @@ def _pitch_block(controlled, friction=True):
                     # in the model's, its loads and stores took LLVM's dependence analysis past its limit and nothing was
                     # vectorised (4.5x slower). It never fails, so it runs on in a failed lane (whose columns are NaN).
                     for l in range(LANES):
-                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _roads(ring, l, slots)
+                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _load_roads(lane, l)
                         t = R_TWIN * LANES + l
                         ty = (lane[t], lane[t + LANES], lane[t + 2 * LANES], lane[t + 3 * LANES], lane[t + 4 * LANES],
                               lane[t + 5 * LANES], lane[t + 6 * LANES], lane[t + 7 * LANES], lane[t + 8 * LANES],
