@@ -177,7 +177,7 @@ GOLDEN = {  # RESULTS_VERSION -> {CPU: hash}
 }
 GOLDEN_F32 = {11: {ZEN3_CPU: "533d67dbd31642ffbf409d27bfda08a0"},  # run.precision = "float32"
               12: {ZEN3_CPU: "8f5956acd12759eb1129be6a7a94d64e"}}
-# The pitch-plane kernel's frame has no hybrid and its kernel did not change in v12: v10's hashes hold on every CPU.
+# The pitch-plane kernel's frame has no hybrid and its numbers did not move in v12: v10's hashes hold on every CPU.
 _VEHICLE_V10 = {PINNED_CPU: "45679089be128d0bc76a4d31b905f251", EPYC_CPU: "e532ece264b9f1f2486885703af36517",
                 ZEN3_CPU: "e532ece264b9f1f2486885703af36517"}
 GOLDEN_VEHICLE = {11: _VEHICLE_V10, 12: _VEHICLE_V10}
