@@ -11,6 +11,7 @@ import numpy as np
 
 from .metrics import metric_columns, wheel_labels
 from .params import FullVehicle, PitchPlane, Road
+from .structure import Element, Output, Structure
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,3 +110,55 @@ def body_columns(model) -> tuple[str, ...]:
     if isinstance(model, FullVehicle):
         return metric_columns(wheel_labels(model.n_axles))
     return metric_columns(model.n_axles if isinstance(model, PitchPlane) else None, seat=model.seat_mass is not None)
+
+
+def body_structure(model, stiffness, damping) -> Structure:
+    """The :class:`hpsweep.structure.Structure` of a model's rigid body on its wheels (docs/model.md §9, §1.6), with
+    linear struts ``stiffness`` [N/m] and ``damping`` [N s/m] per axle (the linear twin's, or any linearisation):
+    the one declaration from which the linear twins and exact references of every kind are built.
+
+    Coordinates: the body's heave ``z``, its pitch ``θ`` (the pitch plane and the whole vehicle), its roll ``φ`` (the
+    whole vehicle), the seat ``z_s`` (with a suspended seat), each wheel's ``z_u`` (``z_u_a1l``, … as
+    :func:`body_labels`). Elements, wheel by wheel: the strut along ``z_u - (z + x θ + y φ)``, the tyre along ``z_u``
+    from the wheel's road input (wheel ``w`` reads input ``w``; it never leaves the ground); then each axle's anti-roll
+    bar along ``φ - (z_uL - z_uR)/B``, the seat along ``z_s - p_d``. Outputs: ``ba_rms`` (the seat's acceleration, or
+    the driver's point's), ``pitch_rms``, ``roll_rms`` (where the body has those coordinates), and per wheel
+    ``sws_rms_<w>`` (the strut's deflection), ``dtd_rms_<w>`` (the tyre's, less its road) and ``zu_<w>``."""
+    body = body_of(model)
+    labels = body_labels(model)
+    rotations = {FullVehicle: ("th", "ph"), PitchPlane: ("th",)}.get(type(model), ())
+    seated = body.seat is not None
+    coordinates = ("z", *rotations, *(("zs",) if seated else ()), *(f"zu_{w}" for w in labels))
+    at = {name: i for i, name in enumerate(coordinates)}
+    inertias = {"th": body.pitch_inertia, "ph": body.roll_inertia}
+    axles = [body.axles[a] for a in body.axle_of]
+    mass = np.diag([body.mass, *(inertias[r] for r in rotations), *([body.seat[0]] if seated else []),
+                    *(m.unsprung_mass for m in axles)])
+    xd, yd = body.driver
+
+    def point(x, y, sign=-1.0):  # the body point (x, y) as row entries, times sign
+        lever = {"th": x, "ph": y}
+        return ((at["z"], sign), *((at[r], sign * lever[r]) for r in rotations))
+
+    elements = []
+    for w, label in enumerate(labels):
+        a, zu = int(body.axle_of[w]), at[f"zu_{label}"]
+        elements.append(Element("strut", (*point(body.x[w], body.y[w]), (zu, 1.0)), stiffness[a], damping[a], wheel=w,
+                                label=f"strut_{label}"))
+        elements.append(Element("tyre", ((zu, 1.0),), axles[w].tyre_stiffness, input=w, wheel=w, label=f"tyre_{label}"))
+    for i, (karb, track) in enumerate(body.bars):
+        if karb != 0.0:
+            left, right = at[f"zu_{labels[2 * i]}"], at[f"zu_{labels[2 * i + 1]}"]
+            elements.append(Element("spring", ((at["ph"], 1.0), (left, -1.0 / track), (right, 1.0 / track)), karb,
+                                    label=f"bar_a{i + 1}"))
+    if seated:
+        elements.append(Element("spring", ((at["zs"], 1.0), *point(xd, yd)), body.seat[1], body.seat[2], label="seat"))
+    outputs = {"ba_rms": Output("a", ((at["zs"], 1.0),) if seated else point(xd, yd, 1.0))}
+    outputs.update({name: Output("a", ((at[r], 1.0),)) for r, name in (("th", "pitch_rms"), ("ph", "roll_rms"))
+                    if r in at})
+    for w, label in enumerate(labels):
+        zu = at[f"zu_{label}"]
+        outputs[f"sws_rms_{label}"] = Output("q", ((zu, 1.0), *point(body.x[w], body.y[w])))
+        outputs[f"dtd_rms_{label}"] = Output("q", ((zu, 1.0),), input=w)
+        outputs[f"zu_{label}"] = Output("q", ((zu, 1.0),))
+    return Structure(coordinates, mass, tuple(elements), n_inputs=len(labels), outputs=outputs)

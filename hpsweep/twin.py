@@ -23,9 +23,10 @@ from .core.filters import comfort_filters, digital_response, digital_state_space
 from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
 from .metrics import TWIN_METRICS  # noqa: F401 (re-exported: hpsweep.twin.TWIN_METRICS)
+from .bodies import body_structure
 from .params import FullVehicle, Model, PitchPlane, Road, Run
 from .physics.gas_spring import thermal_dynamic_stiffness
-from .physics.linear import body_on_wheels, state_space, stationary_covariance
+from .physics.linear import state_space, stationary_covariance
 from .physics.road import road_update_coefficients
 
 # TWIN_METRICS (the registry's): the metrics the quarter car's twin controls, TWIN_CONTROLS maps them to its columns;
@@ -209,8 +210,7 @@ def sampled_mean_squares(model: Model, road: Road, run: Run, stiffness: float, d
     closed form. Returns ``{"ba_rms": E[mean a_s²], "sws_rms": E[mean x²], "dtd_rms": E[mean (z_u - z_r)²],
     "wk_rms": E[mean a_w²], "absorbed_power": E[mean AP output²]}`` (the last in W).
     """
-    a, b, car = body_on_wheels(model.sprung_mass, (model.unsprung_mass,), (model.tyre_stiffness,), (stiffness,),
-                               (damping,))
+    a, b, car, _ = body_structure(model, (stiffness,), (damping,)).linear_system("interleaved")
     m, n0, n1 = rk4_linear_map(a, b[:, 0], run.dt)
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
     f = np.zeros((5, 5))
@@ -361,19 +361,6 @@ def _road_weights(position: float) -> tuple[tuple[int, float], ...]:
     return tuple((i, v) for i, v in ((i0, 1.0 - w), (i0 + 1, w)) if v != 0.0)
 
 
-def vehicle_twin_matrices(vehicle: PitchPlane, stiffness, damping) -> tuple[np.ndarray, np.ndarray, dict]:
-    """``(A, B, rows)`` of the linear pitch-plane twin ``dx/dt = A x + B r``: state ``x = (z, ż, θ, θ̇, z_u,1, ż_u,1,
-    …)`` (``4 + 2 n`` for ``n`` axles), ``r`` the road under each axle; strut ``i`` gives ``k_i x_i - c_i v_i`` on the
-    body with ``x_i = z_u,i - (z + x_i θ)`` and ``v_i = ż + x_i θ̇ - ż_u,i`` (stiffness [N/m], damping [N s/m] per
-    axle), its tyre ``K_t,i (z_r,i - z_u,i)`` never leaves the ground. ``rows``: the state rows of the driver-seat
-    acceleration ``z̈ + x_d θ̈`` (``"ba_rms"``), the pitch acceleration (``"pitch_rms"``), and ``"sws_rms_a1"``, ….
-    The wheel's rows are ``"zu_a1"``, …."""
-    axles = vehicle.axles
-    return body_on_wheels(vehicle.body_mass, [m.unsprung_mass for m in axles], [m.tyre_stiffness for m in axles],
-                          stiffness, damping, positions=tuple(float(x) for x in vehicle.axle_positions),
-                          pitch_inertia=vehicle.pitch_inertia, driver=vehicle.driver_position)
-
-
 def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stiffness, damping) -> dict:
     """The pitch-plane twin's exact expected mean squares over the sampled steps, as the kernel integrates it.
 
@@ -390,7 +377,7 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
     congruence sum of ``[[F, B ρ], [0, φ]]``). Returns ``{"ba_rms", "pitch_rms", "wk_rms", "absorbed_power",
     "sws_rms_a1", "dtd_rms_a1", …}``: the expected mean squares (absorbed power: of the filter output, W).
     """
-    a, b, rows = vehicle_twin_matrices(vehicle, stiffness, damping)
+    a, b, rows, _ = body_structure(vehicle, stiffness, damping).linear_system("interleaved")
     nx, n_axles = b.shape
     m, *stage_maps = rk4_stage_map(a, b, run.dt)
     delays = vehicle.delays(road.speed) / run.dt
@@ -488,71 +475,6 @@ def vehicle_sampled_mean_squares(vehicle: PitchPlane, road: Road, run: Run, stif
 TRANSIENT_BIAS = 1e-6  # the largest relative bias the start's transient may leave in a stationary expectation
 
 
-def full_twin_matrices(vehicle, stiffness, damping) -> tuple[np.ndarray, np.ndarray, dict]:
-    """``(A, B, rows)`` of the linear twin ``dx/dt = A x + B r`` of a model on the body kernel
-    (:func:`hpsweep.bodies.body_of`: the whole vehicle, or a quarter car or pitch plane with a seat): ``x = (q, q̇)``
-    with the coordinates ``q = (z, θ, φ, [z_s,] z_u,1, …)`` (the seat's only with a suspended seat), ``r`` the road
-    under each wheel. Built from the energies: each strut ``k_i (z_u - p_w)²/2`` and ``c_i`` alike
-    (``p_w = z + x_w θ + y_w φ``; ``stiffness``, ``damping`` per axle), each tyre ``K_t (z_u - z_r)²/2``, each anti-roll
-    bar ``k_arb (φ - (z_uL - z_uR)/B)²/2``, the seat ``k_s (z_s - p_d)²/2`` and ``c_s``, on the body's rigid mass and
-    inertias. ``rows``: the seat's (or the driver's point's) acceleration ``"ba_rms"``, ``"pitch_rms"``, ``"roll_rms"``,
-    each wheel's deflection ``"sws_rms_a1l"`` and position ``"zu_a1l"``, … (:func:`hpsweep.bodies.body_labels`;
-    rows of ``x``: no input reaches them directly)."""
-    from .bodies import body_labels, body_of
-
-    body = body_of(vehicle)
-    labels = body_labels(vehicle)
-    nw = body.n_wheels
-    x, y = body.x, body.y
-    seated = body.seat is not None
-    s0 = 4 if seated else 3  # the first wheel's coordinate
-    n = s0 + nw
-    axles = [body.axles[a] for a in body.axle_of]
-    mass = np.diag([body.mass, body.pitch_inertia, body.roll_inertia, *([body.seat[0]] if seated else []),
-                    *(m.unsprung_mass for m in axles)])
-    kk, cc, bq = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, nw))
-    xd, yd = body.driver
-    for w in range(nw):
-        a = np.zeros(n)
-        a[s0 + w], a[:3] = 1.0, (-1.0, -x[w], -y[w])
-        kk += stiffness[body.axle_of[w]] * np.outer(a, a)
-        cc += damping[body.axle_of[w]] * np.outer(a, a)
-        kt = axles[w].tyre_stiffness
-        kk[s0 + w, s0 + w] += kt
-        bq[s0 + w, w] = kt
-    for i, (karb, b) in enumerate(body.bars):
-        a = np.zeros(n)
-        a[2], a[s0 + 2 * i], a[s0 + 2 * i + 1] = 1.0, -1.0 / b, 1.0 / b
-        kk += karb * np.outer(a, a)
-    if seated:
-        a = np.zeros(n)
-        a[3], a[:3] = 1.0, (-1.0, -xd, -yd)
-        kk += body.seat[1] * np.outer(a, a)
-        cc += body.seat[2] * np.outer(a, a)
-    inv = np.linalg.inv(mass)
-    big = np.zeros((2 * n, 2 * n))
-    big[:n, n:] = np.eye(n)
-    big[n:, :n], big[n:, n:] = -inv @ kk, -inv @ cc
-    b_in = np.zeros((2 * n, nw))
-    b_in[n:] = inv @ bq
-    accel = big[n:]  # q̈ = (its rows) x, with no input on the body's and the seat's rows
-    rows = {"ba_rms": accel[3] if seated else accel[0] + xd * accel[1] + yd * accel[2],
-            "pitch_rms": accel[1], "roll_rms": accel[2]}
-    for w, label in enumerate(labels):
-        pos = np.zeros(2 * n)
-        pos[s0 + w] = 1.0
-        rows[f"zu_{label}"] = pos
-        rows[f"sws_rms_{label}"] = pos - np.concatenate([[1.0, x[w], y[w]], np.zeros(2 * n - 3)])
-    # A one-track body does not roll, the quarter car's does not pitch either: those coordinates have no stiffness (they
-    # would be free integrators) and nothing couples them to the others, so they are left out with their outputs.
-    dropped = {FullVehicle: (), PitchPlane: (2,)}.get(type(vehicle), (1, 2))
-    keep = [i for i in range(n) if i not in dropped]
-    keep += [n + i for i in keep]
-    gone = {1: "pitch_rms", 2: "roll_rms"}
-    rows = {k: v[keep] for k, v in rows.items() if k not in {gone[i] for i in dropped}}
-    return big[np.ix_(keep, keep)], b_in[keep], rows
-
-
 def _track_spectra(road: Road, run: Run, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The sampled tracks' spectral densities ``(S_LL = S_RR, S_LR)`` at normalised frequencies ``omega`` [rad/sample]
     (``var = (1/2π) ∫ S dω`` over ``[-π, π]``), exactly as the kernel makes them (docs/model.md §9): each track
@@ -598,7 +520,7 @@ def full_sampled_mean_squares(vehicle, road: Road, run: Run, stiffness, damping)
     "absorbed_power", "sws_rms_a1l", "dtd_rms_a1l", …}``."""
     from .bodies import body_labels, body_of
 
-    a, b, rows = full_twin_matrices(vehicle, stiffness, damping)
+    a, b, rows, _ = body_structure(vehicle, stiffness, damping).linear_system()
     body = body_of(vehicle)
     labels = body_labels(vehicle)
     m, start, mid, end = rk4_stage_map(a, b, run.dt)

@@ -19,7 +19,7 @@ PACKAGE = ROOT / "hpsweep"
 # layer and the layers below, never above. The jitted elementary functions (vecmath) sit below both the
 # published equations (physics) and the kernels (core), so that physics never imports core.
 LAYERS = {
-    "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0, "hpsweep.coefficients": 0,
+    "hpsweep._numba": 0, "hpsweep._version": 0, "hpsweep.errors": 0, "hpsweep.vecmath": 0, "hpsweep.coefficients": 0, "hpsweep.structure": 0,
     "hpsweep.physics": 1,
     "hpsweep.core": 2,
     "hpsweep.params": 3, "hpsweep.metrics": 3, "hpsweep.reference": 3, "hpsweep.units": 3, "hpsweep.twin": 3, "hpsweep.bodies": 3,

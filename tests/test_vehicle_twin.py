@@ -12,8 +12,8 @@ from hpsweep.metrics import BY_NAME, metric_of, twin_column
 from hpsweep.params import PitchPlane
 from hpsweep.physics.road import road_update_coefficients
 from hpsweep.stats import GroupSummary
-from hpsweep.twin import (rk4_stage_map, sampled_mean_squares, twin_of, vehicle_sampled_mean_squares,
-                          vehicle_twin_matrices)
+from hpsweep.bodies import body_structure
+from hpsweep.twin import rk4_stage_map, sampled_mean_squares, twin_of, vehicle_sampled_mean_squares
 from hpsweep.vehicle import run_vehicle
 
 
@@ -34,7 +34,7 @@ def covariance_by_propagation(vehicle, road, run, stiffness, damping):
     and a window of road samples ``Z_k = (x_k, s_k, v_k)`` is propagated one step at a time, ``P ← T P Tᵀ + G Gᵀ``,
     from the rest pose over the initial roads, with every output read off ``Z_k`` (an independent construction of
     what :func:`vehicle_sampled_mean_squares` computes in closed form). Only for short runs and short delays."""
-    a, b, rows = vehicle_twin_matrices(vehicle, stiffness, damping)
+    a, b, rows, _ = body_structure(vehicle, stiffness, damping).linear_system("interleaved")
     nx, n_axles = b.shape
     m, n_start, n_mid, n_end = rk4_stage_map(a, b, run.dt)
     delays = vehicle.delays(road.speed) / run.dt

@@ -110,7 +110,7 @@ def _offset(y, a, k):
 @jit(inline="always")
 def _twin_stage(s, r0, r1, r2, tgeo):
     """The linear twin's rates in the state ``s`` on the roads ``r0, r1, r2`` under its axles: the tyre
-    ``K_t (z_r - z_u)`` never leaves the ground (:func:`hpsweep.twin.vehicle_twin_matrices` is this system)."""
+    ``K_t (z_r - z_u)`` never leaves the ground (:func:`hpsweep.bodies.body_structure`'s linear system is this one)."""
     inv_m, inv_i, m0, m1, m2 = tgeo[3], tgeo[4], tgeo[5], tgeo[6], tgeo[7]
     kt0, kt1, kt2 = tgeo[14], tgeo[15], tgeo[16]
     f0, f1, f2 = _twin_forces(s, tgeo)

@@ -11,62 +11,29 @@ import math
 
 import numpy as np
 
+from ..structure import Element, Output, Structure
 from .road import REFERENCE_WAVENUMBER
 
 
-def body_on_wheels(body_mass, unsprung_masses, tyre_stiffnesses, stiffnesses, dampings, positions=(0.0,),
-                   pitch_inertia=None, driver=0.0):
-    """``(A, B, rows)`` of a rigid body on ``n`` linear wheels, ``dx/dt = A x + B r``: the one state-space builder
-    of the linear twins and the exact references (docs/model.md §1.6, §5).
-
-    State ``x = (z, ż, θ, θ̇, z_u,1, ż_u,1, …)``, without ``θ, θ̇`` where ``pitch_inertia`` is None (heave only:
-    one wheel at the body's centre is the quarter car, ``x = (z_s, ż_s, z_u, ż_u)``); ``r`` the road height under
-    each wheel [m]. Strut ``i`` at ``positions[i]`` [m, forward] puts ``K_i x_i - C_i v_i`` on the body with
-    ``x_i = z_u,i - (z + x_i θ)`` and ``v_i = ż + x_i θ̇ - ż_u,i``; its tyre ``K_t,i (z_r,i - z_u,i)`` never leaves
-    the ground.
+def quarter_car(sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping) -> Structure:
+    """The linear quarter car of eqs. 15-16 as a :class:`hpsweep.structure.Structure`: coordinates ``(z_s, z_u)``, the
+    strut along ``z_u - z_s`` (force ``K_s x - C_s v`` on the body), the tyre along ``z_u`` from the road (input 0);
+    outputs ``ba_rms`` (``z̈_s``), ``sws_rms`` (``z_u - z_s``), ``dtd_rms`` (``z_u - z_r``).
 
     Parameters
     ----------
-    body_mass : M [kg]; unsprung_masses : m_u,i [kg]; tyre_stiffnesses : K_t,i [N/m]
-    stiffnesses, dampings : K_i [N/m], C_i [N s/m] of each strut
-    positions : x_i [m] from the centre of gravity; pitch_inertia : I [kg m²] or None; driver : x_d [m]
-
-    Returns ``rows``: the state rows of the body's acceleration at the driver ``z̈ + x_d θ̈`` (``"ba_rms"``), the
-    pitch acceleration (``"pitch_rms"``, with pitch), each strut's deflection ``"sws_rms_a1"``, … and each wheel's
-    height ``"zu_a1"``, ….
+    sprung_mass, unsprung_mass : m_s, m_u [kg]; tyre_stiffness : K_t [N/m]
+    stiffness, damping : K_s [N/m], C_s [N s/m]
     """
-    n = len(positions)
-    body = 4 if pitch_inertia is not None else 2
-    size = body + 2 * n
-    a, b = np.zeros((size, size)), np.zeros((size, n))
-    heave, pitch = np.zeros(size), np.zeros(size)
-    rows = {}
-    for i, x in enumerate(positions):
-        zu, vu = body + 2 * i, body + 2 * i + 1
-        deflection, velocity = np.zeros(size), np.zeros(size)
-        deflection[[zu, 0]], velocity[[1, vu]] = (1.0, -1.0), (1.0, -1.0)
-        if pitch_inertia is not None:
-            deflection[2], velocity[3] = -x, x
-        force = stiffnesses[i] * deflection - dampings[i] * velocity  # on the body, up
-        heave += force / body_mass
-        if pitch_inertia is not None:
-            pitch += x * force / pitch_inertia
-        tyre = np.zeros(size)
-        tyre[zu] = tyre_stiffnesses[i]
-        a[zu, vu] = 1.0
-        a[vu] = -(force + tyre) / unsprung_masses[i]
-        b[vu, i] = tyre_stiffnesses[i] / unsprung_masses[i]
-        rows[f"sws_rms_a{i + 1}"] = deflection
-        rows[f"zu_a{i + 1}"] = np.eye(size)[zu]
-    a[0, 1], a[1] = 1.0, heave
-    if pitch_inertia is None:
-        return a, b, {"ba_rms": heave, **rows}
-    a[2, 3], a[3] = 1.0, pitch
-    return a, b, {"ba_rms": heave + driver * pitch, "pitch_rms": pitch, **rows}
+    return Structure(("zs", "zu"), np.diag([sprung_mass, unsprung_mass]),
+                     (Element("strut", ((0, -1.0), (1, 1.0)), stiffness, damping, wheel=0, label="strut"),
+                      Element("tyre", ((1, 1.0),), tyre_stiffness, input=0, wheel=0, label="tyre")),
+                     n_inputs=1, outputs={"ba_rms": Output("a", ((0, 1.0),)), "sws_rms": Output("q", ((0, -1.0), (1, 1.0))),
+                                          "dtd_rms": Output("q", ((1, 1.0),), input=0)})
 
 
 def state_space(sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping, roughness, speed, cutoff_frequency):
-    """Matrices ``(A, B)`` of the linear quarter car (:func:`body_on_wheels` with one wheel) driven by the road
+    """Matrices ``(A, B)`` of the linear quarter car (:func:`quarter_car`'s linear system) driven by the road
     process, ``X = (z_s, ż_s, z_u, ż_u, z_r)``.
 
     Parameters
@@ -76,7 +43,8 @@ def state_space(sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping, 
     stiffness, damping : K_s [N/m], C_s [N s/m] (suspension force K_s x - C_s v)
     roughness : G0 [m³]; speed : v [m/s]; cutoff_frequency : f0 [Hz]
     """
-    car, road, _ = body_on_wheels(sprung_mass, (unsprung_mass,), (tyre_stiffness,), (stiffness,), (damping,))
+    car, road, _, _ = quarter_car(sprung_mass, unsprung_mass, tyre_stiffness, stiffness, damping).linear_system(
+        "interleaved")
     a = np.zeros((5, 5))
     a[:4, :4], a[:4, 4] = car, road[:, 0]
     a[4, 4] = -2.0 * math.pi * cutoff_frequency
