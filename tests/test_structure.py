@@ -13,28 +13,8 @@ import scipy.linalg
 from hpsweep.bodies import body_structure
 from hpsweep.params import FullVehicle, Model, PitchPlane
 from hpsweep.physics.linear import quarter_car, stationary_covariance
-from hpsweep.structure import Element, Output, Structure
-
-
-def random_structure(rng, n=6, n_elements=9, n_inputs=2, width=3):
-    """A random symmetric positive-definite mass matrix (full: every coordinate coupled), random sparse rows of
-    ``width`` coordinates, linear springs and dampers, some measured from road inputs."""
-    a = rng.normal(size=(n, n))
-    mass = a @ a.T + n * np.eye(n)
-    mass = 0.5 * (mass + mass.T)
-    elements = []
-    for e in range(n_elements):
-        cols = rng.choice(n, size=width, replace=False)
-        row = tuple((int(i), float(rng.normal())) for i in cols)
-        tyre = e < n_inputs
-        elements.append(Element("tyre" if tyre else "spring", row, float(rng.uniform(1.0, 10.0)),
-                                0.0 if tyre else float(rng.uniform(0.2, 2.0)), input=e if tyre else -1, label=f"e{e}"))
-    # every coordinate damped and sprung a little, so the system is asymptotically stable whatever the rows
-    for i in range(n):
-        elements.append(Element("spring", ((i, 1.0),), 0.5, 2.0, label=f"ground{i}"))
-    outputs = {"a0": Output("a", ((0, 1.0), (n - 1, -0.5))), "q1": Output("q", ((1, 1.0),)),
-               "v2": Output("v", ((2, 2.0),)), "d0": Output("q", elements[0].row, input=0)}
-    return Structure(tuple(f"c{i}" for i in range(n)), mass, tuple(elements), n_inputs=n_inputs, outputs=outputs)
+from hpsweep.structure import Element, Structure
+from structures import random_structure
 
 
 def test_the_quarter_car_is_eqs_15_16_bit_for_bit():

@@ -15,30 +15,16 @@ from hpsweep.core.layout import OK
 from hpsweep.engine import pack_point
 from hpsweep.params import Model, Road
 from hpsweep.physics.linear import stationary_covariance
-from hpsweep.structure import Element, Output, Structure
+from structures import random_structure
 from hpsweep.twin import rk4_stage_map
 
 L = sk.L
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _random_structure(rng, n=5, n_elements=7, n_inputs=2, width=3):
-    """A full random SPD mass matrix, random sparse rows, linear springs and dampers (the first ``n_inputs`` measured
-    from a road input each), every coordinate also held a little, so the system is stable whatever the rows."""
-    a = rng.normal(size=(n, n))
-    mass = a @ a.T + n * np.eye(n)
-    mass = 0.5 * (mass + mass.T)
-    elements = []
-    for e in range(n_elements):
-        cols = rng.choice(n, size=width, replace=False)
-        tyre = e < n_inputs
-        elements.append(Element("spring", tuple((int(i), float(rng.normal())) for i in cols),
-                                float(rng.uniform(20.0, 60.0)), 0.0 if tyre else float(rng.uniform(1.0, 4.0)),
-                                input=e if tyre else -1, label=f"e{e}"))
-    elements += [Element("spring", ((i, 1.0),), 5.0, 25.0, label=f"hold{i}") for i in range(n)]
-    outputs = {"q0": Output("q", ((0, 1.0), (1, -0.5))), "v1": Output("v", ((1, 1.0),)),
-               "a2": Output("a", ((2, 1.0), (n - 1, 0.3))), "d0": Output("q", elements[0].row, input=0)}
-    return Structure(tuple(f"c{i}" for i in range(n)), mass, tuple(elements), n_inputs=n_inputs, outputs=outputs)
+def _random_structure(rng):
+    """A random structure stiff and damped enough for a short warm-up (slowest pole about -0.8 /s)."""
+    return random_structure(rng, n=5, n_elements=7, stiffness=(20.0, 60.0), damping=(1.0, 4.0), hold=(5.0, 25.0))
 
 
 def _run(packed, n, n_outputs, ends, mids, dt, warmup=0, state=None):

@@ -91,7 +91,8 @@ def pack(structure, records=None, linear=False):
 
 @jit(inline="always")
 def _row_value(x, idx, coef, e, l):
-    """``g_e·x`` of lane ``l`` (``x`` rows of ``L`` lanes)."""
+    """``g_e·x`` of lane ``l`` (``x`` rows of ``L`` lanes): for the scalar loops (statuses); the lane loops use
+    :func:`_row_lanes`."""
     s = 0.0
     for j in range(ROW_WIDTH):
         s += coef[e, j] * x[idx[e, j] * L + l]
@@ -99,43 +100,57 @@ def _row_value(x, idx, coef, e, l):
 
 
 @jit(inline="always")
-def _rates(sq, sv, road, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, force, gen, oq, ov, coll):
+def _row_lanes(x, idx, coef, e, road, ro, out):
+    """``out = g_e·x - road[ro:ro + L]`` over the ``L`` lanes: the row's slots read into scalars first (so the lane
+    loop is flat, its loads at offsets fixed for the loop; a row's unused slots have coefficient 0)."""
+    o0, o1, o2, o3, o4, o5 = idx[e, 0] * L, idx[e, 1] * L, idx[e, 2] * L, idx[e, 3] * L, idx[e, 4] * L, idx[e, 5] * L
+    c0, c1, c2, c3, c4, c5 = coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3], coef[e, 4], coef[e, 5]
+    for l in range(L):
+        out[l] = (c0 * x[o0 + l] + c1 * x[o1 + l] + c2 * x[o2 + l] + c3 * x[o3 + l] + c4 * x[o4 + l] + c5 * x[o5 + l]
+                  - road[ro + l])
+
+
+@jit(inline="always")
+def _rates(sq, sv, road, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, force, gen, d, dd, oq, ov, coll):
     """The rates ``oq = q̇``, ``ov = q̈`` at the stage state ``sq, sv`` (rows of ``L`` lanes) on the road inputs
-    ``road`` (one row per input); ``force``: each element's force (scratch, kept: the step end's are the outputs');
-    ``gen``: the generalised forces (scratch); ``coll``: set where a strut collapsed."""
+    ``road`` (one row per input, then a row of zeros: what an element without an input reads); ``force``: each
+    element's force (scratch, kept: the step end's are the outputs'); ``gen``: the generalised forces, ``d, dd``: one
+    element's deflection and rate (scratch); ``coll``: set where a strut collapsed."""
+    zero_row = (road.shape[0] // L - 1) * L
     for i in range(n * L):
         oq[i] = sv[i]
         gen[i] = 0.0
     for e in range(law.shape[0]):
         lw, k, c, r = law[e], kk[e], cc[e], inputs[e]
         base = e * RECORD_SIZE
+        _row_lanes(sq, idx, coef, e, road, r * L if r >= 0 else zero_row, d)
+        _row_lanes(sv, idx, coef, e, road, zero_row, dd)
+        fo = e * L
         if lw == SPRING:
             for l in range(L):
-                d = _row_value(sq, idx, coef, e, l) - (road[r * L + l] if r >= 0 else 0.0)
-                force[e * L + l] = k * d + c * _row_value(sv, idx, coef, e, l)
+                force[fo + l] = k * d[l] + c * dd[l]
         elif lw == TYRE:
             ty = _read_tyre(rec, base)
             for l in range(L):
-                d = _row_value(sq, idx, coef, e, l) - (road[r * L + l] if r >= 0 else 0.0)
-                force[e * L + l] = -tyre_force_deviation(d, k, ty)
+                force[fo + l] = -tyre_force_deviation(d[l], k, ty)
         else:
             sp = _read_strut(rec, base)
             for l in range(L):
-                d = _row_value(sq, idx, coef, e, l) - (road[r * L + l] if r >= 0 else 0.0)
-                spring, damper, cl = strut_forces(d, -_row_value(sv, idx, coef, e, l), sp)
-                force[e * L + l] = spring - damper
+                spring, damper, cl = strut_forces(d[l], -dd[l], sp)
+                force[fo + l] = spring - damper
                 coll[l] = coll[l] | cl
         for j in range(ROW_WIDTH):  # Q -= g_e F_e
-            i, g = idx[e, j], coef[e, j]
+            g = coef[e, j]
             if g != 0.0:
+                go = idx[e, j] * L
                 for l in range(L):
-                    gen[i * L + l] -= g * force[e * L + l]
+                    gen[go + l] -= g * force[fo + l]
     for i in range(n * L):
         ov[i] = 0.0
     for m in range(mr.shape[0]):  # q̈ = M⁻¹ Q over M⁻¹'s nonzeros
-        a, b, w = mr[m], mc[m], mv[m]
+        ao, bo, w = mr[m] * L, mc[m] * L, mv[m]
         for l in range(L):
-            ov[a * L + l] += w * gen[b * L + l]
+            ov[ao + l] += w * gen[bo + l]
 
 
 @jit
@@ -159,31 +174,37 @@ def advance_structure(state, status, sums, roads_end, roads_mid, first_step, n_s
     kq, kv = np.empty((4, n * L)), np.empty((4, n * L))
     eq, ev = np.empty(n * L), np.empty(n * L)
     force, gen = np.empty(max(1, ne) * L), np.empty(n * L)
+    d, dd, y = np.empty(L), np.empty(L), np.empty(L)
     coll = np.empty(L, dtype=np.bool_)
     total = np.empty(L)
+    # the road inputs at the three stage times of a step, each followed by a row of zeros (see _rates)
+    r_start, r_mid, r_stop = np.zeros((ni + 1) * L), np.zeros((ni + 1) * L), np.zeros((ni + 1) * L)
     for k in range(n_steps):
-        r_start = roads_end[k * ni * L:(k + 1) * ni * L]
-        r_mid = roads_mid[k * ni * L:(k + 1) * ni * L]
-        r_stop = roads_end[(k + 1) * ni * L:(k + 2) * ni * L]
+        for i in range(ni * L):
+            r_start[i] = roads_end[k * ni * L + i]
+            r_mid[i] = roads_mid[k * ni * L + i]
+            r_stop[i] = roads_end[(k + 1) * ni * L + i]
         for i in range(n * L):
             q0[i] = state[i]
             v0[i] = state[n * L + i]
         for l in range(L):
             coll[l] = False
-        _rates(q0, v0, r_start, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, force, gen, kq[0], kv[0], coll)
+        _rates(q0, v0, r_start, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, force, gen, d, dd, kq[0], kv[0], coll)
         for st in range(1, 4):
             a = dt if st == 3 else h
             for i in range(n * L):
                 sq[i] = q0[i] + a * kq[st - 1, i]
                 sv[i] = v0[i] + a * kv[st - 1, i]
             _rates(sq, sv, r_stop if st == 3 else r_mid, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, force, gen,
-                   kq[st], kv[st], coll)
+                   d, dd, kq[st], kv[st], coll)
         for i in range(n * L):
             state[i] = rk4_combine(q0[i], kq[0, i], kq[1, i], kq[2, i], kq[3, i], dt)
             state[n * L + i] = rk4_combine(v0[i], kv[0, i], kv[1, i], kv[2, i], kv[3, i], dt)
         # the rates at the step end: the accelerations the outputs read (the element forces there, too)
-        _rates(state[:n * L], state[n * L:], r_stop, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, force, gen, eq,
-               ev, coll)
+        for i in range(n * L):
+            sq[i] = state[i]
+            sv[i] = state[n * L + i]
+        _rates(sq, sv, r_stop, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, force, gen, d, dd, eq, ev, coll)
         for l in range(L):
             total[l] = 0.0
         for i in range(2 * n):
@@ -200,14 +221,10 @@ def advance_structure(state, status, sums, roads_end, roads_mid, first_step, n_s
             s_, _ = settle_status(status[l], coll[l], resolved, total[l])
             status[l] = s_
         weight = 1.0 if first_step + k >= warmup_steps else 0.0
+        zero_row = ni * L
         for o in range(out_kind.shape[0]):
             kind, r = out_kind[o], out_input[o]
+            src = sq if kind == 0 else (sv if kind == 1 else ev)
+            _row_lanes(src, out_idx, out_coef, o, r_stop, r * L if r >= 0 else zero_row, y)
             for l in range(L):
-                if kind == 0:
-                    y = _row_value(state, out_idx, out_coef, o, l)
-                elif kind == 1:
-                    y = _row_value(state[n * L:], out_idx, out_coef, o, l)
-                else:
-                    y = _row_value(ev, out_idx, out_coef, o, l)
-                y -= r_stop[r * L + l] if r >= 0 else 0.0
-                sums[o * L + l] += weight * (y * y)
+                sums[o * L + l] += weight * (y[l] * y[l])
