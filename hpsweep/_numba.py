@@ -50,10 +50,13 @@
   was given (every caller in numba discards it), and the callee's blocks are
   copied with one memo (one scope, as in the function copied). The compiled
   code is the same bit for bit (the golden frames did not move); the first
-  quarter-car compile takes 16 s instead of 36 (docs/benchmarks.md). Where a
-  numba release changed that source, the edits are not made and numba's own
-  method runs (slower compile, same results); ``HPSWEEP_LEAN_INLINE=0`` turns
-  them off. User code jitted in the same process compiles with numba's own.
+  quarter-car compile takes 16 s instead of 36 (docs/benchmarks.md). The edits
+  are made only on the numba releases they were read against
+  (:data:`CHECKED_NUMBA`; pyproject bounds numba to them) and only where the
+  source is the one they were made for; elsewhere numba's own method runs
+  (slower compile, same results). ``HPSWEEP_LEAN_INLINE=0`` turns them off,
+  the path a test compiles one kernel by and compares bit for bit. User code
+  jitted in the same process compiles with numba's own.
 """
 
 from __future__ import annotations
@@ -170,11 +173,18 @@ _INLINE_EDITS = (
 )
 
 
+CHECKED_NUMBA = ("0.68.",)  # the numba releases whose inliner the edits were read against (pyproject bounds numba too)
+
+
 def lean_inline_ir(worker_class=None):
     """numba's ``InlineWorker.inline_ir`` with the edits of :data:`_INLINE_EDITS` (see the module's docstring), or
-    None where its source is not the one they were made for (another numba release) or cannot be read."""
+    None where its source is not the one they were made for or cannot be read, and for numba's own inliner (no
+    ``worker_class`` given) in any numba release but those of :data:`CHECKED_NUMBA`: a later release that kept the
+    lines but changed what they mean is not patched."""
     try:
         if worker_class is None:
+            if not numba.__version__.startswith(CHECKED_NUMBA):
+                return None
             from numba.core.inline_closurecall import InlineWorker as worker_class
         module = inspect.getmodule(worker_class)
         source = inspect.getsource(worker_class.inline_ir)  # indented as in the class, as the edits are

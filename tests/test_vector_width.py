@@ -166,3 +166,41 @@ def test_the_lean_inliner_is_numbas_own_with_its_two_edits_and_only_while_the_pa
         return inner(x) + inner(x + 1.0)  # two inline sites of one callee: its variables renamed apart
 
     assert outer(1.5) == 3.0 + 5.0 and outer(-3.0) == 3.0 + 2.0
+
+
+@pytest.mark.slow
+def test_the_fallback_without_the_lean_inliner_compiles_and_gives_the_same_bits(tmp_path):
+    # HPSWEEP_LEAN_INLINE=0 (and any numba release but CHECKED_NUMBA's) compiles with numba's own inliner: the quarter
+    # car's trace kernel compiled that way, in a process of its own with no cache, integrates a nonlinear trajectory to
+    # the same bits as this process's kernels (compiled with the lean inliner, or loaded from their cache).
+    import numpy as np
+
+    from hpsweep import Model, Road
+    from hpsweep.core import kernel
+    from hpsweep.engine import pack_point
+
+    dt, n = 1e-3, 2000
+    t = np.arange(n + 1) * dt
+    road = lambda tt: 0.05 * np.sin(2 * np.pi * 1.9 * tt) + 0.02 * np.sin(2 * np.pi * 7.3 * tt)
+    prm = pack_point(Model(charge_pressure=3e6), Road(), dt)
+    out = np.empty((n + 1, kernel.N_TRACE))
+    assert kernel.trace(np.zeros(4), road(t), road(t[:-1] + dt / 2), prm, dt, out) == kernel.OK
+    np.save(tmp_path / "here.npy", out)
+    script = f"""
+import numpy as np
+from hpsweep import Model, Road, _numba
+from hpsweep.core import kernel
+from hpsweep.engine import pack_point
+assert _numba._LEAN_INLINE_IR is None  # numba's own inliner
+dt, n = {dt!r}, {n}
+t = np.arange(n + 1) * dt
+road = lambda tt: 0.05 * np.sin(2 * np.pi * 1.9 * tt) + 0.02 * np.sin(2 * np.pi * 7.3 * tt)
+prm = pack_point(Model(charge_pressure=3e6), Road(), dt)
+out = np.empty((n + 1, kernel.N_TRACE))
+assert kernel.trace(np.zeros(4), road(t), road(t[:-1] + dt / 2), prm, dt, out) == kernel.OK
+np.save({str(tmp_path / "there.npy")!r}, out)
+"""
+    env = {**os.environ, "HPSWEEP_LEAN_INLINE": "0", "HPSWEEP_NUMBA_CACHE": "0"}
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert np.array_equal(np.load(tmp_path / "here.npy"), np.load(tmp_path / "there.npy"), equal_nan=True)
