@@ -39,6 +39,10 @@ ROW_WIDTH = 6  # coordinates one element's (or output's) row may touch
 SPRING, TYRE, STRUT = 0, 1, 2  # element laws
 LAWS = {"spring": SPRING, "tyre": TYRE, "strut": STRUT}
 QUANTITY = {"q": 0, "v": 1, "a": 2}
+# Offsets read from the packed arrays are masked to this (numba's indexing wraps a negative index, and LLVM cannot
+# bound an access whose index may be negative: "cannot identify array bounds", the lane loop stays scalar). Every
+# index is far below it (pack checks).
+INDEX_MASK = 0xFFFF
 RECORD_SIZE = max(len(StrutCoefficients._fields), len(TyreCoefficients._fields))  # one law record's slots
 
 _read_strut, _read_tyre = record_reader(StrutCoefficients), record_reader(TyreCoefficients)
@@ -56,6 +60,8 @@ def pack(structure, records=None, linear=False):
     """
     records = records or {}
     n = structure.n
+    if n >= INDEX_MASK or len(structure.elements) >= INDEX_MASK or structure.n_inputs >= INDEX_MASK:
+        raise ValueError(f"a structure of {n} coordinates, {len(structure.elements)} elements: too large for the kernel")
     minv = np.linalg.inv(structure.mass)
     # M is symmetric positive definite; its inverse's structural zeros (the blocks nothing couples) are exact zeros
     rows, cols = np.nonzero(minv)
@@ -103,7 +109,9 @@ def _row_value(x, idx, coef, e, l):
 def _row_lanes(x, idx, coef, e, road, ro, out):
     """``out = g_e·x - road[ro:ro + L]`` over the ``L`` lanes: the row's slots read into scalars first (so the lane
     loop is flat, its loads at offsets fixed for the loop; a row's unused slots have coefficient 0)."""
-    o0, o1, o2, o3, o4, o5 = idx[e, 0] * L, idx[e, 1] * L, idx[e, 2] * L, idx[e, 3] * L, idx[e, 4] * L, idx[e, 5] * L
+    o0, o1, o2 = (idx[e, 0] & INDEX_MASK) * L, (idx[e, 1] & INDEX_MASK) * L, (idx[e, 2] & INDEX_MASK) * L
+    o3, o4, o5 = (idx[e, 3] & INDEX_MASK) * L, (idx[e, 4] & INDEX_MASK) * L, (idx[e, 5] & INDEX_MASK) * L
+    ro = ro & (INDEX_MASK * L)
     c0, c1, c2, c3, c4, c5 = coef[e, 0], coef[e, 1], coef[e, 2], coef[e, 3], coef[e, 4], coef[e, 5]
     for l in range(L):
         out[l] = (c0 * x[o0 + l] + c1 * x[o1 + l] + c2 * x[o2 + l] + c3 * x[o3 + l] + c4 * x[o4 + l] + c5 * x[o5 + l]
@@ -142,13 +150,13 @@ def _rates(sq, sv, road, n, mr, mc, mv, law, idx, coef, kk, cc, inputs, rec, for
         for j in range(ROW_WIDTH):  # Q -= g_e F_e
             g = coef[e, j]
             if g != 0.0:
-                go = idx[e, j] * L
+                go = (idx[e, j] & INDEX_MASK) * L
                 for l in range(L):
                     gen[go + l] -= g * force[fo + l]
     for i in range(n * L):
         ov[i] = 0.0
     for m in range(mr.shape[0]):  # q̈ = M⁻¹ Q over M⁻¹'s nonzeros
-        ao, bo, w = mr[m] * L, mc[m] * L, mv[m]
+        ao, bo, w = (mr[m] & INDEX_MASK) * L, (mc[m] & INDEX_MASK) * L, mv[m]
         for l in range(L):
             ov[ao + l] += w * gen[bo + l]
 
