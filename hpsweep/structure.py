@@ -231,8 +231,8 @@ class Structure:
             row, ft = np.zeros(2 * n), np.zeros(self.n_inputs)
             if out.quantity == "a":
                 for i, c in out.row:
-                    row += c * lower[i] if c != 1.0 else lower[i]
-                    ft += c * drive[i] if c != 1.0 else drive[i]
+                    row += c * lower[i]
+                    ft += c * drive[i]
             else:
                 shift = 0 if out.quantity == "q" else n
                 for i, c in out.row:
@@ -249,11 +249,20 @@ class Structure:
     def element_rows(self, width: int) -> tuple[np.ndarray, np.ndarray]:
         """Every element's row as ``width`` fixed slots, ``(index int64[n_e, width], coefficient float64[n_e,
         width])``, unused slots coefficient 0 on coordinate 0: the flat form a kernel loops over."""
-        index = np.zeros((len(self.elements), width), dtype=np.int64)
-        coef = np.zeros((len(self.elements), width))
-        for k, e in enumerate(self.elements):
-            if len(e.row) > width:
-                raise ValueError(f"element {e.label!r} touches {len(e.row)} coordinates, more than {width}")
-            for j, (i, c) in enumerate(e.row):
-                index[k, j], coef[k, j] = i, c
-        return index, coef
+        return _fixed_rows([(e.label, e.row) for e in self.elements], width, "element")
+
+    def output_rows(self, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """Every output's row (in the order of :attr:`outputs`) in the fixed slots of :meth:`element_rows`."""
+        return _fixed_rows(list((name, out.row) for name, out in self.outputs.items()), width, "output")
+
+
+def _fixed_rows(rows, width: int, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """``rows`` (``(label, ((coordinate, coefficient), …))``) as ``width`` fixed slots each."""
+    index = np.zeros((len(rows), width), dtype=np.int64)
+    coef = np.zeros((len(rows), width))
+    for k, (label, row) in enumerate(rows):
+        if len(row) > width:
+            raise ValueError(f"{what} {label!r} touches {len(row)} coordinates, more than {width}")
+        for j, (i, c) in enumerate(row):
+            index[k, j], coef[k, j] = i, c
+    return index, coef

@@ -82,15 +82,8 @@ def pack(structure, records=None, linear=False):
             rec[i * RECORD_SIZE: i * RECORD_SIZE + len(record)] = record
     names = list(structure.outputs)
     out_kind = np.array([QUANTITY[structure.outputs[o].quantity] for o in names], dtype=np.int64)
-    out_idx = np.zeros((len(names), ROW_WIDTH), dtype=np.int64)
-    out_coef = np.zeros((len(names), ROW_WIDTH))
+    out_idx, out_coef = structure.output_rows(ROW_WIDTH)
     out_input = np.array([structure.outputs[o].input for o in names], dtype=np.int64)
-    for j, o in enumerate(names):
-        row = structure.outputs[o].row
-        if len(row) > ROW_WIDTH:
-            raise ValueError(f"output {o!r} touches {len(row)} coordinates, more than {ROW_WIDTH}")
-        for s, (i, v) in enumerate(row):
-            out_idx[j, s], out_coef[j, s] = i, v
     return (rows.astype(np.int64), cols.astype(np.int64), minv[rows, cols].copy(), law, idx, coef, k, c, inputs, rec,
             out_kind, out_idx, out_coef, out_input)
 
