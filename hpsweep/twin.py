@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bodies import body_labels, body_of, body_structure, streams_of
 from .core.filters import comfort_filters, digital_response, digital_state_space
 from .core.kernel import N_AP_SECTIONS, N_WK_SECTIONS
 from .core.rk4 import NODES, WEIGHTS
 from .metrics import TWIN_METRICS  # noqa: F401 (re-exported: hpsweep.twin.TWIN_METRICS)
-from .bodies import body_structure
 from .params import FullVehicle, Model, PitchPlane, Road, Run
 from .physics.gas_spring import thermal_dynamic_stiffness
 from .physics.linear import state_space, stationary_covariance
@@ -479,7 +479,6 @@ def _track_spectra(road: Road, run: Run, omega: np.ndarray) -> tuple[np.ndarray,
     """The sampled tracks' spectral densities ``(S_LL = S_RR, S_LR)`` at normalised frequencies ``omega`` [rad/sample]
     (``var = (1/2π) ∫ S dω`` over ``[-π, π]``), exactly as the kernel makes them (docs/model.md §9): each track
     process's sampled Gauss-Markov recursion, the half-sum and half-difference of two independent ones."""
-    from .bodies import streams_of
     from .physics.road import coherence_filter, track_mixing
 
     phi, q = road_update_coefficients(road.sigma, road.f0, run.dt)
@@ -518,8 +517,6 @@ def full_sampled_mean_squares(vehicle, road: Road, run: Run, stiffness, damping)
     ``ρ^(2 W)`` (ρ the twin's and the comfort filters' slowest pole, ``W`` the warm-up steps); where it could exceed
     :data:`TRANSIENT_BIAS`, None (the plain estimates stand). Returns ``{"ba_rms", "pitch_rms", "roll_rms", "wk_rms",
     "absorbed_power", "sws_rms_a1l", "dtd_rms_a1l", …}``."""
-    from .bodies import body_labels, body_of
-
     a, b, rows, _ = body_structure(vehicle, stiffness, damping).linear_system()
     body = body_of(vehicle)
     labels = body_labels(vehicle)
